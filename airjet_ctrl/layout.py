@@ -1,0 +1,125 @@
+"""Nozzle layouts: positions, jet axes, detectors and per-nozzle local views.
+
+A layout is read from the FMU's ``resources/layout.json`` (the single source
+of these facts); this module only parses and checks it.  Lengths are in mm,
+as the paper writes them; origin at the south-west corner, x east, y north.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import LayoutError
+
+__all__ = ["Layout", "AXIS_X", "AXIS_Y"]
+
+AXIS_X = 0
+AXIS_Y = 1
+_AXES = {"x": AXIS_X, "y": AXIS_Y}
+
+
+@dataclass(frozen=True, eq=False)
+class Layout:
+    """A nozzle layout.
+
+    Attributes
+    ----------
+    name : str
+        Layout name (``"surface"``, ``"strip"``).
+    area : tuple of float
+        ``(x_min, x_max, y_min, y_max)`` of the active surface, mm.
+    nozzle_xy : ndarray, shape (M, 2)
+        Nozzle centres, mm.  Row i is the FMU's ``valve[i + 1]``.
+    nozzle_axis : ndarray of int, shape (M,)
+        Jet axis of each nozzle: ``AXIS_X`` (0) or ``AXIS_Y`` (1).  Valve +1
+        blows towards +axis, -1 towards -axis.
+    detector_xy : ndarray, shape (D, 2)
+        Detector positions, mm.  Row j is the FMU's ``sensor[j + 1]``.
+    view : ndarray of int, shape (M, 5)
+        For each nozzle, the 0-based indices of its five detectors ordered
+        along +axis; -1 where no detector exists (it reads as not covered).
+    """
+
+    name: str
+    area: tuple[float, float, float, float]
+    nozzle_xy: np.ndarray
+    nozzle_axis: np.ndarray
+    detector_xy: np.ndarray
+    view: np.ndarray
+
+    @property
+    def n_nozzles(self) -> int:
+        """Number of nozzles M."""
+        return len(self.nozzle_xy)
+
+    @property
+    def n_detectors(self) -> int:
+        """Number of detectors D."""
+        return len(self.detector_xy)
+
+    @classmethod
+    def from_dict(cls, data: dict, source: str = "layout") -> Layout:
+        """Parse a layout from its JSON structure, checking every field."""
+        def need(obj, key, where):
+            if not isinstance(obj, dict) or key not in obj:
+                raise LayoutError(f"{source}: missing field '{key}' in {where}")
+            return obj[key]
+
+        area = need(data, "area", "the layout")
+        try:
+            box = tuple(float(need(area, k, "'area'")) for k in ("x_min", "x_max", "y_min", "y_max"))
+        except (TypeError, ValueError) as exc:
+            raise LayoutError(f"{source}: 'area' must hold numbers x_min, x_max, y_min, y_max") from exc
+        nozzles = need(data, "nozzles", "the layout")
+        detectors = need(data, "detectors", "the layout")
+        if not isinstance(nozzles, list) or not nozzles:
+            raise LayoutError(f"{source}: 'nozzles' must be a non-empty list")
+        if not isinstance(detectors, list):
+            raise LayoutError(f"{source}: 'detectors' must be a list")
+        xy, axis, view = [], [], []
+        for i, nz in enumerate(nozzles):
+            where = f"nozzle {i + 1}"
+            try:
+                xy.append((float(need(nz, "x", where)), float(need(nz, "y", where))))
+            except (TypeError, ValueError) as exc:
+                raise LayoutError(f"{source}: {where}: x and y must be numbers (mm)") from exc
+            a = need(nz, "axis", where)
+            if a not in _AXES:
+                raise LayoutError(f"{source}: {where}: axis must be 'x' or 'y', got {a!r}")
+            axis.append(_AXES[a])
+            v = need(nz, "view", where)
+            if (not isinstance(v, list) or len(v) != 5
+                    or not all(isinstance(k, int) and 0 <= k <= len(detectors) for k in v)):
+                raise LayoutError(f"{source}: {where}: view must be 5 detector numbers in "
+                                  f"0..{len(detectors)} (0: no detector)")
+            view.append([k - 1 for k in v])
+        det = []
+        for j, d in enumerate(detectors):
+            try:
+                det.append((float(need(d, "x", f"detector {j + 1}")), float(need(d, "y", f"detector {j + 1}"))))
+            except (TypeError, ValueError) as exc:
+                raise LayoutError(f"{source}: detector {j + 1}: x and y must be numbers (mm)") from exc
+        return cls(
+            name=str(data.get("name", "")),
+            area=box,
+            nozzle_xy=np.array(xy, dtype=float),
+            nozzle_axis=np.array(axis, dtype=np.int8),
+            detector_xy=np.array(det, dtype=float).reshape(-1, 2),
+            view=np.array(view, dtype=np.int64),
+        )
+
+    @classmethod
+    def from_json(cls, path: str | Path) -> Layout:
+        """Read a layout file (``layouts/*.json`` or an FMU's ``resources/layout.json``)."""
+        path = Path(path)
+        try:
+            data = json.loads(path.read_text())
+        except OSError as exc:
+            raise LayoutError(f"{path}: cannot read the layout file ({exc.strerror})") from exc
+        except json.JSONDecodeError as exc:
+            raise LayoutError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno})") from exc
+        return cls.from_dict(data, source=str(path))

@@ -1,0 +1,113 @@
+"""The ``airjet`` command.
+
+``airjet demo --out DIR``: a short open-loop run of the surface FMU that
+writes ``trajectory.csv`` and ``demo.png``.  Later commands (simulate, train,
+compare, reproduce) join it here.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from airjet_ctrl import AXIS_X, AirJetError
+
+from .plant import REAL_OUTPUTS, Plant
+
+
+class UsageError(AirJetError, ValueError):
+    """A command-line value is invalid (reported in one line, exit code 2)."""
+
+
+def _out_dir(path: Path, files: list[str], force: bool) -> Path:
+    existing = [f for f in files if (path / f).exists()]
+    if existing and not force:
+        raise UsageError(f"--out {path}: {existing[0]} exists; choose another folder or pass --force")
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def demo(out: Path, duration: float, vx0_mm_s: float, force: bool) -> None:
+    """Convey a part with a naive open-loop field: y-jets north, x-jets towards x = 7.5 mm."""
+    if not (0 < duration <= 60):
+        raise UsageError(f"--duration {duration}: expected a number of seconds in (0, 60]")
+    out = _out_dir(out, ["trajectory.csv", "demo.png"], force)
+    with Plant("surface") as plant:
+        lay = plant.layout
+        x_mid = 0.5 * (lay.area[0] + lay.area[1])
+        valves = np.where(lay.nozzle_axis == AXIS_X, np.sign(x_mid - lay.nozzle_xy[:, 0]), 1).astype(np.int32)
+        plant.reset(x0=7.5e-3, y0=1.5e-3, vx0=vx0_mm_s * 1e-3)
+        rows = [(plant.time, *plant.outputs)]
+        while plant.time < duration - 1e-9:
+            plant.step(valves)
+            rows.append((plant.time, *plant.outputs))
+            x, y = plant.outputs[0] * 1e3, plant.outputs[1] * 1e3
+            if not (lay.area[0] <= x <= lay.area[1] and lay.area[2] <= y <= lay.area[3]):
+                break  # the centre left the surface
+    data = np.array(rows)
+    tmp = out / "trajectory.csv.part"
+    with open(tmp, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["t_s", *(f"{n}_SI" for n in REAL_OUTPUTS)])
+        w.writerows(data.tolist())
+    tmp.replace(out / "trajectory.csv")
+    _plot_demo(data, lay, valves, out / "demo.png", vx0_mm_s)
+    print(f"wrote {out / 'trajectory.csv'} ({len(data)} rows, {data[-1, 0]:.2f} s) and {out / 'demo.png'}")
+
+
+def _plot_demo(data, lay, valves, path: Path, vx0_mm_s: float) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11, 5))
+    xy = lay.nozzle_xy
+    u = np.where(lay.nozzle_axis == AXIS_X, valves, 0)
+    v = np.where(lay.nozzle_axis == AXIS_X, 0, valves)
+    ax.quiver(xy[:, 0], xy[:, 1], u, v, color="0.6", scale=25, width=0.004, label="jet directions")
+    ax.plot(data[:, 1] * 1e3, data[:, 2] * 1e3, "C0-", label=f"centre of the part (vx0 = {vx0_mm_s:g} mm/s)")
+    ax.set(xlim=lay.area[:2], ylim=lay.area[2:], aspect="equal", xlabel="x (mm)", ylabel="y (mm)",
+           title="Open-loop field on the surface")
+    ax.legend(loc="upper left", fontsize=8)
+    ax2.plot(data[:, 0], data[:, 1] * 1e3, label="x")
+    ax2.plot(data[:, 0], data[:, 2] * 1e3, label="y")
+    ax2.set(xlabel="time (s)", ylabel="position (mm)", title="Position of the part's centre")
+    ax2.legend()
+    ax2.grid(alpha=0.3)
+    fig.tight_layout()
+    tmp = path.with_suffix(".part.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(path)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="airjet", description="AirJet: control of distributed-air-jet micromanipulators.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("demo", help="a short open-loop run of the surface FMU, with a plot")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--duration", type=float, default=1.5, help="simulated time, s (default 1.5)")
+    p.add_argument("--vx0", type=float, default=-30.0, help="initial x-speed of the part, mm/s (default -30)")
+    p.add_argument("--force", action="store_true", help="overwrite existing outputs")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "demo":
+            demo(args.out, args.duration, args.vx0, args.force)
+    except AirJetError as exc:
+        print(f"airjet {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,269 @@
+"""The plant wrapper: one AirJet FMU instance driven period by period through fmpy.
+
+FMI names stay here.  Above this module everything is plain Python: value
+references are resolved by name once, all valves are written with one call
+and all outputs read with one call (per type) each period, and every FMI
+error status becomes one :class:`~co_sim.errors.FMIError` carrying the
+function name and the FMU's log.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import shutil
+import tempfile
+from collections import deque
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+
+from airjet_ctrl.layout import Layout
+
+from .errors import FMIError, FMUFileError
+
+__all__ = ["Plant", "REAL_OUTPUTS", "find_fmu"]
+
+#: The real outputs read every period, in this order.
+REAL_OUTPUTS = ("x", "y", "theta", "vx", "vy", "omega", "F_Tx", "F_Ty", "M_T")
+_STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
+
+try:  # fmpy's C shim formats the FMU's printf-style log messages
+    from fmpy.logging import addLoggerProxy
+except ImportError:  # pragma: no cover - every fmpy release of the last years has it
+    addLoggerProxy = None
+
+
+def find_fmu(name: str) -> Path:
+    """Path of a built AirJet FMU, ``"surface"`` or ``"strip"`` (or a path to an FMU).
+
+    Looks in ``$AIRJET_FMU_DIR`` if set, else in the repository's ``build/``.
+    """
+    candidate = Path(name)
+    if candidate.suffix == ".fmu":
+        if not candidate.is_file():
+            raise FMUFileError(f"FMU file {candidate} does not exist")
+        return candidate
+    if name not in ("surface", "strip"):
+        raise FMUFileError(f"unknown plant {name!r}: expected 'surface', 'strip' or a path to an .fmu file")
+    folder = Path(os.environ.get("AIRJET_FMU_DIR", Path(__file__).resolve().parent.parent / "build"))
+    path = folder / f"AirJet{name.capitalize()}.fmu"
+    if not path.is_file():
+        raise FMUFileError(f"{path} does not exist: build the FMUs with `make fmus` "
+                           "(or set AIRJET_FMU_DIR to the folder that holds them)")
+    return path
+
+
+class Plant:
+    """One instance of an AirJet FMU, stepped every sample period.
+
+    Parameters
+    ----------
+    fmu : str or Path
+        ``"surface"``, ``"strip"`` or the path of an AirJet FMU.
+    parameters : mapping, optional
+        FMU parameters by name, in SI units (``{"lock_x": True, "y0": 3e-3}``),
+        applied at every :meth:`reset` unless overridden there.
+    tolerance : float, optional
+        Relative tolerance passed to ``fmi2SetupExperiment``; by default the
+        FMU's own (``rtol`` parameter, 1e-3).
+    log_size : int
+        How many of the FMU's latest log messages to keep for error reports.
+
+    Attributes
+    ----------
+    layout : airjet_ctrl.Layout
+        The layout read from the FMU's ``resources/layout.json``.
+    outputs : ndarray, shape (9,)
+        The latest real outputs, in the order of :data:`REAL_OUTPUTS` (SI).
+    sensors : ndarray of bool, shape (D,)
+        The latest detector readings.
+    time : float
+        The plant's time, s.
+
+    Examples
+    --------
+    >>> plant = Plant("strip", parameters={"lock_x": True, "lock_theta": True})
+    >>> plant.reset(y0=5e-3)
+    >>> valves = np.zeros(plant.layout.n_nozzles, dtype=np.int32)
+    >>> plant.step(valves)
+    >>> round(plant.time, 6)
+    0.01
+    >>> plant.close()
+    """
+
+    def __init__(self, fmu: str | Path, parameters: Mapping[str, float] | None = None, *,
+                 tolerance: float | None = None, instance_name: str = "plant",
+                 log_size: int = 50) -> None:
+        self.path = find_fmu(str(fmu))
+        try:
+            self.model_description = read_model_description(str(self.path), validate=False)
+        except Exception as exc:  # fmpy raises plain exceptions for bad archives
+            raise FMUFileError(f"{self.path}: not a readable FMU ({exc})") from exc
+        self._dir = tempfile.mkdtemp(prefix="airjet-fmu-")
+        extract(str(self.path), self._dir)
+        self.layout = Layout.from_json(Path(self._dir) / "resources" / "layout.json")
+        self._vars = {v.name: v for v in self.model_description.modelVariables}
+        self._vr = {name: v.valueReference for name, v in self._vars.items()}
+        self.default_parameters = dict(parameters or {})
+        self._check_parameter_names(self.default_parameters)
+        self.tolerance = tolerance
+        self.log: deque[str] = deque(maxlen=log_size)
+        self.step_size = 0.01
+        self.time = 0.0
+
+        m, d = self.layout.n_nozzles, self.layout.n_detectors
+        self._valve_vr = self._vr_array([f"valve[{i + 1}]" for i in range(m)])
+        self._real_vr = self._vr_array(list(REAL_OUTPUTS))
+        self._sensor_vr = self._vr_array([f"sensor[{j + 1}]" for j in range(d)])
+        self._valve_buf = np.zeros(m, dtype=np.int32)
+        self.outputs = np.zeros(len(REAL_OUTPUTS))
+        self._sensor_buf = np.zeros(d, dtype=np.int32)
+        self.sensors = np.zeros(d, dtype=bool)
+
+        self._callbacks = fmi2CallbackFunctions()
+        self._logger = fmi2CallbackLoggerTYPE(self._on_log)
+        self._callbacks.logger = self._logger
+        if addLoggerProxy is not None:
+            addLoggerProxy(ctypes.byref(self._callbacks))
+        ident = self.model_description.coSimulation.modelIdentifier
+        self._fmu = FMU2Slave(guid=self.model_description.guid, unzipDirectory=self._dir,
+                              modelIdentifier=ident, instanceName=instance_name)
+        self._fmu.instantiate(callbacks=self._callbacks, loggingOn=False)
+        self._raw = {name: self._fmu._functions[name] for name in
+                     ("fmi2SetInteger", "fmi2GetReal", "fmi2GetBoolean", "fmi2DoStep")}
+        self._comp = self._fmu.component
+        self._initialized = False
+        # ctypes views of the fixed buffers, made once: nothing is allocated per step
+        uint_p, int_p = ctypes.POINTER(ctypes.c_uint), ctypes.POINTER(ctypes.c_int)
+        self._args_set_valves = (self._comp, self._valve_vr.ctypes.data_as(uint_p), m,
+                                 self._valve_buf.ctypes.data_as(int_p))
+        self._args_get_reals = (self._comp, self._real_vr.ctypes.data_as(uint_p), len(self._real_vr),
+                                self.outputs.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))
+        self._args_get_sensors = (self._comp, self._sensor_vr.ctypes.data_as(uint_p), d,
+                                  self._sensor_buf.ctypes.data_as(int_p))
+
+    # -- helpers ---------------------------------------------------------------
+    def _vr_array(self, names: list[str]) -> np.ndarray:
+        missing = [n for n in names if n not in self._vr]
+        if missing:
+            raise FMUFileError(f"{self.path}: the FMU has no variable {missing[0]!r}")
+        return np.array([self._vr[n] for n in names], dtype=np.uint32)
+
+    def _check_parameter_names(self, params: Mapping[str, float]) -> None:
+        for name in params:
+            var = self._vars.get(name)
+            if var is None or var.causality != "parameter":
+                known = sorted(n for n, v in self._vars.items() if v.causality == "parameter")
+                raise ValueError(f"unknown parameter {name!r} of {self.path.name}; known: {', '.join(known)}")
+
+    def _on_log(self, env, instance, status, category, message) -> None:
+        text = message.decode("utf-8", "replace") if message else ""
+        self.log.append(f"[{_STATUS[status] if 0 <= status < 6 else status}] {text}")
+
+    def _check(self, function: str, status: int) -> None:
+        if status > 1:  # fmi2Discard, fmi2Error, fmi2Fatal
+            raise FMIError(function, status, list(self.log))
+
+    def _call(self, function: str, *args):
+        try:
+            return getattr(self._fmu, function)(*args)
+        except Exception as exc:  # fmpy's FMICallException or a ctypes error
+            raise FMIError(function, 3, list(self.log)) from exc
+
+    def vr(self, name: str) -> int:
+        """Value reference of a variable (resolved once, here, by name)."""
+        try:
+            return self._vr[name]
+        except KeyError:
+            raise KeyError(f"{self.path.name} has no variable {name!r}") from None
+
+    # -- life cycle ------------------------------------------------------------
+    def reset(self, **parameters: float) -> None:
+        """Start a new run at t = 0 with the default parameters updated by ``parameters``."""
+        params = {**self.default_parameters, **parameters}
+        self._check_parameter_names(params)
+        if self._initialized:
+            self._call("reset")
+        self._set_parameters(params)
+        self._call("setupExperiment", self.tolerance, 0.0)
+        self._call("enterInitializationMode")
+        self._call("exitInitializationMode")
+        self._initialized = True
+        self.time = 0.0
+        self._read_outputs()
+
+    def _set_parameters(self, params: Mapping[str, float]) -> None:
+        by_type: dict[str, tuple[list[int], list]] = {"Real": ([], []), "Integer": ([], []), "Boolean": ([], [])}
+        for name, value in params.items():
+            vrs, values = by_type[self._vars[name].type]
+            vrs.append(self._vr[name])
+            values.append(value)
+        for type_, (vrs, values) in by_type.items():
+            if vrs:
+                self._call(f"set{type_}", vrs, values)
+
+    def set_disturbance(self, fx: float, fy: float) -> None:
+        """External disturbance force (N) applied from now on."""
+        self._call("setReal", [self._vr["disturbance_fx"], self._vr["disturbance_fy"]], [fx, fy])
+
+    def step(self, valves: np.ndarray, h: float | None = None) -> None:
+        """Write all valves, advance one period (or ``h`` seconds), read all outputs.
+
+        ``valves`` holds one command in {-1, 0, 1} per nozzle (layout order).
+        """
+        self._valve_buf[:] = valves
+        h = self.step_size if h is None else h
+        self._check("fmi2SetInteger", self._raw["fmi2SetInteger"](*self._args_set_valves))
+        self._check("fmi2DoStep", self._raw["fmi2DoStep"](self._comp, self.time, h, 1))
+        self.time += h
+        self._read_outputs()
+
+    def _read_outputs(self) -> None:
+        self._check("fmi2GetReal", self._raw["fmi2GetReal"](*self._args_get_reals))
+        self._check("fmi2GetBoolean", self._raw["fmi2GetBoolean"](*self._args_get_sensors))
+        np.not_equal(self._sensor_buf, 0, out=self.sensors)
+
+    # -- FMU states ------------------------------------------------------------
+    def save_state(self):
+        """An opaque snapshot of the plant (FMU state and time)."""
+        return (self._call("getFMUstate"), self.time)
+
+    def restore_state(self, snapshot) -> None:
+        """Go back to a snapshot taken by :meth:`save_state`."""
+        state, time = snapshot
+        self._call("setFMUstate", state)
+        self.time = time
+        self._read_outputs()
+
+    def serialize_state(self, snapshot) -> bytes:
+        """The bytes of a snapshot's FMU state (to store it or send it elsewhere)."""
+        return bytes(self._call("serializeFMUstate", snapshot[0]))
+
+    def deserialize_state(self, data: bytes, time: float):
+        """A snapshot from bytes written by :meth:`serialize_state`."""
+        return (self._call("deSerializeFMUstate", data), time)
+
+    def close(self) -> None:
+        """Free the instance and remove the extracted FMU."""
+        if getattr(self, "_fmu", None) is not None:
+            try:
+                self._fmu.freeInstance()
+            finally:
+                self._fmu = None
+                shutil.rmtree(self._dir, ignore_errors=True)
+
+    def __enter__(self) -> Plant:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __del__(self) -> None:  # pragma: no cover - best effort
+        try:
+            self.close()
+        except Exception:
+            pass

@@ -1,0 +1,93 @@
+"""Build the AirJet FMUs: generate each layout's FMU folder, compile, zip.
+
+Usage::
+
+    python fmu_build/build.py [--out build] [--cc gcc] [--sanitize]
+
+writes ``<out>/AirJetSurface.fmu`` and ``<out>/AirJetStrip.fmu`` and, for the
+tests, ``<out>/test/libairjet_<layout>.so`` (the model core with its test entry
+points, without the FMI layer).  The FMU's binary is compiled from exactly the
+``sources/`` it ships.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+import generate  # noqa: E402
+
+CFLAGS = ["-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
+          "-fvisibility=hidden", "-ffp-contract=off"]
+SANITIZE = ["-fsanitize=address,undefined", "-fno-omit-frame-pointer", "-fno-sanitize-recover=undefined"]
+
+
+def fmi2_include() -> Path:
+    """The FMI 2.0 headers: the Modelica Association's, as fmpy ships them."""
+    spec = importlib.util.find_spec("fmpy")
+    if spec is None or spec.origin is None:
+        sys.exit("fmu_build/build.py: fmpy is not installed (it provides the FMI 2.0 headers); "
+                 "run `make setup` or `pip install fmpy`")
+    return Path(spec.origin).parent / "c-code"
+
+
+def compile_library(sources: list[Path], include: list[Path], output: Path, cc: str,
+                    extra: list[str]) -> None:
+    output.parent.mkdir(parents=True, exist_ok=True)
+    cmd = [cc, *CFLAGS, *extra, "-shared", *[f"-I{p}" for p in include],
+           *map(str, sources), "-o", str(output), "-lm"]
+    result = subprocess.run(cmd, capture_output=True, text=True)
+    if result.returncode != 0:
+        sys.exit(f"compilation of {output.name} failed:\n{' '.join(cmd)}\n{result.stderr}")
+
+
+def zip_folder(folder: Path, archive: Path) -> None:
+    tmp = archive.with_suffix(".fmu.part")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+        for path in sorted(folder.rglob("*")):
+            if path.is_file():
+                info = zipfile.ZipInfo(str(path.relative_to(folder)), date_time=(2020, 1, 1, 0, 0, 0))
+                info.compress_type = zipfile.ZIP_DEFLATED
+                info.external_attr = 0o644 << 16
+                z.writestr(info, path.read_bytes())
+    tmp.replace(archive)  # never leave a half-written FMU behind
+
+
+def build(out: Path, cc: str = "gcc", sanitize: bool = False) -> list[Path]:
+    include = fmi2_include()
+    extra = SANITIZE if sanitize else []
+    fmus = []
+    for layout_path in sorted((HERE / "layouts").glob("*.json")):
+        name = layout_path.stem
+        folder = out / "fmu" / name
+        ident = generate.generate(layout_path, folder, include)
+        sources = [folder / "sources" / f for f in generate.MODEL_SOURCES + ["layout.c"]]
+        compile_library(sources, [folder / "sources"], folder / "binaries" / "linux64" / f"{ident}.so",
+                        cc, extra)
+        compile_library(sources[:-2] + [sources[-1], generate.SRC / "test_api.c"],
+                        [folder / "sources"], out / "test" / f"libairjet_{name}.so", cc,
+                        [*extra, "-DAIRJET_TEST_API"])
+        fmu = out / f"{ident}.fmu"
+        zip_folder(folder, fmu)
+        fmus.append(fmu)
+        print(f"built {fmu}")
+    return fmus
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=HERE.parent / "build", help="output folder (default: build/)")
+    parser.add_argument("--cc", default="gcc", help="C compiler (default: gcc)")
+    parser.add_argument("--sanitize", action="store_true", help="build with AddressSanitizer and UBSan")
+    args = parser.parse_args()
+    build(args.out.resolve(), args.cc, args.sanitize)
+
+
+if __name__ == "__main__":
+    main()

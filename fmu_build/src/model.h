@@ -1,0 +1,143 @@
+/*
+ * The plant of the distributed-air-jet micromanipulator: the object's state,
+ * its parameters and the functions that compute eqs. (1)-(7) of the seed paper.
+ *
+ * Nothing here knows about FMI: the wrapper (fmi2_wrapper.c) owns the calling
+ * sequence, this core owns the physics.  Everything is in SI units.
+ * config.h is generated per layout by fmu_build/generate.py.
+ */
+#ifndef AIRJET_MODEL_H
+#define AIRJET_MODEL_H
+
+#include <stddef.h>
+
+#include "config.h"
+
+#define AIRJET_MAX_FACES 64
+#define AIRJET_N_STATES 6
+#define AIRJET_MSG_LEN 512
+
+#if defined(AIRJET_TEST_API)
+#define AIRJET_TEST_EXPORT __attribute__((visibility("default")))
+#else
+#define AIRJET_TEST_EXPORT
+#endif
+
+/* One nozzle of the layout: centre (m) and jet axis (0: x, 1: y). */
+typedef struct {
+    double x, y;
+    int axis;
+} Nozzle;
+
+/* One detector of the layout: a point (m) that reads true under the object. */
+typedef struct {
+    double x, y;
+} Detector;
+
+extern const Nozzle AIRJET_NOZZLES[AIRJET_N_NOZZLES];
+extern const Detector AIRJET_DETECTORS[AIRJET_N_DETECTORS];
+
+/*
+ * Everything that defines the instance's behaviour from now on.  Plain data
+ * with no pointers, so that it can be copied, saved and serialized as bytes.
+ */
+typedef struct {
+    /* parameters (appendix A, eq. (3), object, failures, integration, locks) */
+    double m, J, Cx, rho, eta, K, l, R;
+    int N;
+    double v_jet, c_jet, v_counter, c_counter, reach, nozzle_opening;
+    double failure_probability, failure_period;
+    int seed;
+    double gain_dispersion;
+    double x0, y0, theta0, vx0, vy0, omega0;
+    int lock_x, lock_y, lock_theta;
+    double rtol, atol;
+    int max_steps;
+
+    /* inputs */
+    int valve[AIRJET_N_NOZZLES];
+    double disturbance_fx, disturbance_fy;
+
+    /* continuous state: x, y, theta, vx, vy, omega (m, m, rad, m/s, m/s, rad/s) */
+    double time;
+    double s[AIRJET_N_STATES];
+
+    /* integrator memory: the next step size to try (s); part of the state so
+     * that a restored run continues bit-identically */
+    double h;
+    double rtol_used;
+
+    /* derived at initialization from the parameters */
+    double gain[AIRJET_N_NOZZLES];
+    double unit_vertex[AIRJET_MAX_FACES][2];
+    double unit_normal[AIRJET_MAX_FACES][2];
+
+    /* outputs at the current time and inputs */
+    int sensor[AIRJET_N_DETECTORS];
+    double F_Tx, F_Ty, M_T;
+    int outputs_valid;
+
+    /* integrator statistics since initialization */
+    double n_accepted, n_rejected, n_rhs;
+} ModelData;
+
+typedef struct {
+    double Fx, Fy, Mz;
+} Wrench;
+
+/* Variable table, generated from the same list as modelDescription.xml. */
+typedef enum { AIRJET_REAL, AIRJET_INTEGER, AIRJET_BOOLEAN } VariableType;
+typedef enum { AIRJET_PARAMETER, AIRJET_INPUT, AIRJET_OUTPUT } VariableCausality;
+
+typedef struct {
+    const char *name;
+    VariableType type;
+    VariableCausality causality;
+    size_t offset;    /* of the value inside ModelData */
+    double start;     /* default value */
+    double min, max;  /* inclusive bounds; -inf / +inf where there is none */
+    int positive;     /* 1: the value must be > 0 (strict bound, not expressible in the XML) */
+} VariableInfo;
+
+extern const VariableInfo AIRJET_VARIABLES[AIRJET_N_VARIABLES];
+
+/* --- model.c: parameters, variables, initialization ------------------------ */
+AIRJET_TEST_EXPORT void airjet_set_defaults(ModelData *md);
+/* 0 if every parameter and input is valid, else 1 with a message naming it. */
+AIRJET_TEST_EXPORT int airjet_check_values(const ModelData *md, char *msg, size_t len);
+/* Derived quantities and the initial state from the parameters. */
+AIRJET_TEST_EXPORT int airjet_initialize(ModelData *md, double start_time, char *msg, size_t len);
+AIRJET_TEST_EXPORT void airjet_update_derived(ModelData *md);
+/* The state (x, y, theta, vx, vy, omega) from the initial-state parameters. */
+void airjet_set_initial_state(ModelData *md);
+/* Check one value against the variable's type and bounds before storing it. */
+int airjet_check_value(unsigned vr, double value, char *msg, size_t len);
+double *airjet_real_ref(ModelData *md, unsigned vr);
+int *airjet_int_ref(ModelData *md, unsigned vr);
+
+/* --- thrust.c: eqs. (1)-(5) and the detectors ------------------------------ */
+/* Thrust force and torque on the object in state s, inputs md->valve, for
+ * failure time cell `cell` (ignored when failure_probability is 0). */
+AIRJET_TEST_EXPORT Wrench airjet_thrust(const ModelData *md, const double s[AIRJET_N_STATES],
+                                        long cell);
+/* 1 if the point (px, py) (m) lies inside the object's polygon in state s. */
+AIRJET_TEST_EXPORT int airjet_covers(const ModelData *md, const double s[AIRJET_N_STATES],
+                                     double px, double py);
+void airjet_update_outputs(ModelData *md);
+
+/* --- failures.c: counter-based random draws -------------------------------- */
+/* Uniform draw in [0, 1) keyed on (seed, stream, a, b): the same key always
+ * gives the same number, whatever the order of the calls. */
+AIRJET_TEST_EXPORT double airjet_uniform(int seed, unsigned stream, long a, long b);
+/* 1 if the elementary force of nozzle i on face n is zeroed in time cell k. */
+AIRJET_TEST_EXPORT int airjet_failed(const ModelData *md, long cell, int i, int n);
+/* Failure time cell of instant t (robust to round-off at the cell edges). */
+AIRJET_TEST_EXPORT long airjet_cell_of(double t, double period);
+
+/* --- dynamics.c: eqs. (6)-(7) and the integration between two instants ----- */
+AIRJET_TEST_EXPORT void airjet_rhs(const ModelData *md, const double s[AIRJET_N_STATES],
+                                   long cell, double ds[AIRJET_N_STATES]);
+/* Advance md from md->time to t_end.  0 on success, else 1 with a message. */
+AIRJET_TEST_EXPORT int airjet_advance(ModelData *md, double t_end, char *msg, size_t len);
+
+#endif
