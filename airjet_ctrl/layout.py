@@ -70,8 +70,9 @@ class Layout:
             return obj[key]
 
         area = need(data, "area", "the layout")
+        raw = [need(area, k, "'area'") for k in ("x_min", "x_max", "y_min", "y_max")]
         try:
-            box = tuple(float(need(area, k, "'area'")) for k in ("x_min", "x_max", "y_min", "y_max"))
+            box = tuple(float(b) for b in raw)
         except (TypeError, ValueError) as exc:
             raise LayoutError(f"{source}: 'area' must hold numbers x_min, x_max, y_min, y_max") from exc
         nozzles = need(data, "nozzles", "the layout")
@@ -83,8 +84,9 @@ class Layout:
         xy, axis, view = [], [], []
         for i, nz in enumerate(nozzles):
             where = f"nozzle {i + 1}"
+            raw = (need(nz, "x", where), need(nz, "y", where))
             try:
-                xy.append((float(need(nz, "x", where)), float(need(nz, "y", where))))
+                xy.append((float(raw[0]), float(raw[1])))
             except (TypeError, ValueError) as exc:
                 raise LayoutError(f"{source}: {where}: x and y must be numbers (mm)") from exc
             a = need(nz, "axis", where)
@@ -99,8 +101,9 @@ class Layout:
             view.append([k - 1 for k in v])
         det = []
         for j, d in enumerate(detectors):
+            raw = (need(d, "x", f"detector {j + 1}"), need(d, "y", f"detector {j + 1}"))
             try:
-                det.append((float(need(d, "x", f"detector {j + 1}")), float(need(d, "y", f"detector {j + 1}"))))
+                det.append((float(raw[0]), float(raw[1])))
             except (TypeError, ValueError) as exc:
                 raise LayoutError(f"{source}: detector {j + 1}: x and y must be numbers (mm)") from exc
         return cls(

@@ -10,6 +10,7 @@ function name and the FMU's log.
 from __future__ import annotations
 
 import ctypes
+import itertools
 import os
 import shutil
 import tempfile
@@ -19,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2LastSuccessfulTime
 
 from airjet_ctrl.layout import Layout
 
@@ -35,6 +36,22 @@ try:  # fmpy's C shim formats the FMU's printf-style log messages
     from fmpy.logging import addLoggerProxy
 except ImportError:  # pragma: no cover - every fmpy release of the last years has it
     addLoggerProxy = None
+
+# fmpy's logger proxy keeps one Python logger for the whole process, so every
+# instance shares one dispatcher that routes each message by its component
+# environment (a key per Plant) to that Plant's log.
+_LOGS: dict[int, deque] = {}
+_next_key = itertools.count(1)
+
+
+def _dispatch(env, instance, status, category, message) -> None:
+    log = _LOGS.get(env or 0)
+    if log is not None:
+        text = message.decode("utf-8", "replace") if message else ""
+        log.append(f"[{_STATUS[status] if 0 <= status < 6 else status}] {text}")
+
+
+_DISPATCH = fmi2CallbackLoggerTYPE(_dispatch)
 
 
 def find_fmu(name: str) -> Path:
@@ -124,9 +141,11 @@ class Plant:
         self._sensor_buf = np.zeros(d, dtype=np.int32)
         self.sensors = np.zeros(d, dtype=bool)
 
+        self._log_key = next(_next_key)
+        _LOGS[self._log_key] = self.log
         self._callbacks = fmi2CallbackFunctions()
-        self._logger = fmi2CallbackLoggerTYPE(self._on_log)
-        self._callbacks.logger = self._logger
+        self._callbacks.logger = _DISPATCH
+        self._callbacks.componentEnvironment = self._log_key
         if addLoggerProxy is not None:
             addLoggerProxy(ctypes.byref(self._callbacks))
         ident = self.model_description.coSimulation.modelIdentifier
@@ -160,15 +179,12 @@ class Plant:
                 known = sorted(n for n, v in self._vars.items() if v.causality == "parameter")
                 raise ValueError(f"unknown parameter {name!r} of {self.path.name}; known: {', '.join(known)}")
 
-    def _on_log(self, env, instance, status, category, message) -> None:
-        text = message.decode("utf-8", "replace") if message else ""
-        self.log.append(f"[{_STATUS[status] if 0 <= status < 6 else status}] {text}")
-
     def _check(self, function: str, status: int) -> None:
         if status > 1:  # fmi2Discard, fmi2Error, fmi2Fatal
             raise FMIError(function, status, list(self.log))
 
-    def _call(self, function: str, *args):
+    def call(self, function: str, *args):
+        """Call an fmpy ``FMU2Slave`` method by name; a failure becomes :class:`FMIError`."""
         try:
             return getattr(self._fmu, function)(*args)
         except Exception as exc:  # fmpy's FMICallException or a ctypes error
@@ -187,11 +203,11 @@ class Plant:
         params = {**self.default_parameters, **parameters}
         self._check_parameter_names(params)
         if self._initialized:
-            self._call("reset")
+            self.call("reset")
         self._set_parameters(params)
-        self._call("setupExperiment", self.tolerance, 0.0)
-        self._call("enterInitializationMode")
-        self._call("exitInitializationMode")
+        self.call("setupExperiment", self.tolerance, 0.0)
+        self.call("enterInitializationMode")
+        self.call("exitInitializationMode")
         self._initialized = True
         self.time = 0.0
         self._read_outputs()
@@ -204,11 +220,11 @@ class Plant:
             values.append(value)
         for type_, (vrs, values) in by_type.items():
             if vrs:
-                self._call(f"set{type_}", vrs, values)
+                self.call(f"set{type_}", vrs, values)
 
     def set_disturbance(self, fx: float, fy: float) -> None:
         """External disturbance force (N) applied from now on."""
-        self._call("setReal", [self._vr["disturbance_fx"], self._vr["disturbance_fy"]], [fx, fy])
+        self.call("setReal", [self._vr["disturbance_fx"], self._vr["disturbance_fy"]], [fx, fy])
 
     def step(self, valves: np.ndarray, h: float | None = None) -> None:
         """Write all valves, advance one period (or ``h`` seconds), read all outputs.
@@ -229,23 +245,22 @@ class Plant:
 
     # -- FMU states ------------------------------------------------------------
     def save_state(self):
-        """An opaque snapshot of the plant (FMU state and time)."""
-        return (self._call("getFMUstate"), self.time)
+        """An opaque snapshot of the plant (an FMU state)."""
+        return self.call("getFMUstate")
 
     def restore_state(self, snapshot) -> None:
-        """Go back to a snapshot taken by :meth:`save_state`."""
-        state, time = snapshot
-        self._call("setFMUstate", state)
-        self.time = time
+        """Go back to a snapshot taken by :meth:`save_state` or :meth:`deserialize_state`."""
+        self.call("setFMUstate", snapshot)
+        self.time = self.call("getRealStatus", fmi2LastSuccessfulTime)
         self._read_outputs()
 
     def serialize_state(self, snapshot) -> bytes:
-        """The bytes of a snapshot's FMU state (to store it or send it elsewhere)."""
-        return bytes(self._call("serializeFMUstate", snapshot[0]))
+        """The bytes of a snapshot (to store it, or restore it in another instance)."""
+        return bytes(self.call("serializeFMUstate", snapshot))
 
-    def deserialize_state(self, data: bytes, time: float):
+    def deserialize_state(self, data: bytes):
         """A snapshot from bytes written by :meth:`serialize_state`."""
-        return (self._call("deSerializeFMUstate", data), time)
+        return self.call("deSerializeFMUstate", data)
 
     def close(self) -> None:
         """Free the instance and remove the extracted FMU."""
@@ -254,6 +269,7 @@ class Plant:
                 self._fmu.freeInstance()
             finally:
                 self._fmu = None
+                _LOGS.pop(self._log_key, None)
                 shutil.rmtree(self._dir, ignore_errors=True)
 
     def __enter__(self) -> Plant:

@@ -62,7 +62,7 @@ int airjet_check_value(unsigned vr, double value, char *msg, size_t len) {
         return 0;
     }
     if (value < v->min || value > v->max) {
-        snprintf(msg, len, "%s = %.17g is outside [%g, %g]", v->name, value, v->min, v->max);
+        snprintf(msg, len, "%s = %.15g is outside [%g, %g]", v->name, value, v->min, v->max);
         return 1;
     }
     return 0;
@@ -121,6 +121,7 @@ int airjet_initialize(ModelData *md, double start_time, char *msg, size_t len) {
     md->time = start_time;
     airjet_set_initial_state(md);
     md->h = 0;
+    md->rtol_used = md->rtol; /* the FMI layer may override it with the experiment's tolerance */
     md->n_accepted = md->n_rejected = md->n_rhs = 0;
     airjet_update_derived(md);
     return 0;

@@ -60,3 +60,9 @@ EXPORT int airjet_test_advance(ModelData *md, double t_end) {
     char msg[AIRJET_MSG_LEN];
     return airjet_advance(md, t_end, msg, sizeof(msg));
 }
+
+EXPORT void airjet_test_stats(const ModelData *md, double *accepted, double *rejected, double *rhs) {
+    *accepted = md->n_accepted;
+    *rejected = md->n_rejected;
+    *rhs = md->n_rhs;
+}

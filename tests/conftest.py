@@ -1,0 +1,97 @@
+"""Shared fixtures: the built FMUs, their model descriptions, and the model core via ctypes."""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import read_model_description
+
+ROOT = Path(__file__).resolve().parent.parent
+BUILD = Path(os.environ.get("AIRJET_FMU_DIR", ROOT / "build"))
+LAYOUTS = ("surface", "strip")
+
+
+def _ensure_built() -> None:
+    if not all((BUILD / f"AirJet{n.capitalize()}.fmu").is_file() for n in LAYOUTS):
+        subprocess.run([sys.executable, str(ROOT / "fmu_build" / "build.py"), "--out", str(BUILD)], check=True)
+
+
+_ensure_built()
+
+
+def fmu_path(layout: str) -> Path:
+    return BUILD / f"AirJet{layout.capitalize()}.fmu"
+
+
+@pytest.fixture(params=LAYOUTS)
+def layout_name(request) -> str:
+    return request.param
+
+
+class Core:
+    """The model core of one layout (no FMI layer), through its test entry points."""
+
+    def __init__(self, layout: str):
+        self.lib = lib = ctypes.CDLL(str(BUILD / "test" / f"libairjet_{layout}.so"))
+        vp, d, u, i = ctypes.c_void_p, ctypes.c_double, ctypes.c_uint, ctypes.c_int
+        dp = ctypes.POINTER(ctypes.c_double)
+        lib.airjet_test_new.restype = vp
+        lib.airjet_test_free.argtypes = [vp]
+        lib.airjet_test_set.argtypes = [vp, u, d]
+        lib.airjet_test_get.argtypes = [vp, u]
+        lib.airjet_test_get.restype = d
+        lib.airjet_test_state.argtypes = [vp]
+        lib.airjet_test_state.restype = dp
+        lib.airjet_test_time.argtypes = [vp]
+        lib.airjet_test_time.restype = d
+        lib.airjet_test_advance.argtypes = [vp, d]
+        lib.airjet_rhs.argtypes = [vp, dp, ctypes.c_long, dp]
+        lib.airjet_initialize.argtypes = [vp, d, ctypes.c_char_p, ctypes.c_size_t]
+        lib.airjet_uniform.argtypes = [i, u, ctypes.c_long, ctypes.c_long]
+        lib.airjet_uniform.restype = d
+        lib.airjet_failed.argtypes = [vp, ctypes.c_long, i, i]
+        lib.airjet_cell_of.argtypes = [d, d]
+        lib.airjet_cell_of.restype = ctypes.c_long
+        lib.airjet_test_variable_name.argtypes = [u]
+        lib.airjet_test_variable_name.restype = ctypes.c_char_p
+        lib.airjet_test_nozzle.argtypes = [i, dp, dp, ctypes.POINTER(i)]
+        lib.airjet_test_detector.argtypes = [i, dp, dp]
+        self.md = fmu_md = read_model_description(str(fmu_path(layout)), validate=False)
+        self.vr = {v.name: v.valueReference for v in fmu_md.modelVariables}
+
+    def new(self, **values) -> int:
+        md = self.lib.airjet_test_new()
+        for name, value in values.items():
+            self.set(md, name, value)
+        msg = ctypes.create_string_buffer(512)
+        assert self.lib.airjet_initialize(md, 0.0, msg, 512) == 0, msg.value
+        return md
+
+    def set(self, md, name, value) -> None:
+        assert self.lib.airjet_test_set(md, self.vr[name], float(value)) == 0, (name, value)
+
+    def state(self, md) -> np.ndarray:
+        return np.ctypeslib.as_array(self.lib.airjet_test_state(md), shape=(6,))
+
+    def rhs(self, md, s, cell: int = 0) -> np.ndarray:
+        s = np.ascontiguousarray(s, dtype=float)
+        ds = np.zeros(6)
+        dp = ctypes.POINTER(ctypes.c_double)
+        self.lib.airjet_rhs(md, s.ctypes.data_as(dp), cell, ds.ctypes.data_as(dp))
+        return ds
+
+
+@pytest.fixture(scope="session")
+def surface_core() -> Core:
+    return Core("surface")
+
+
+@pytest.fixture(scope="session")
+def strip_core() -> Core:
+    return Core("strip")

@@ -1,0 +1,125 @@
+"""Bad input never crashes or hangs the FMU: each case returns an error status with a log
+message naming the variable (or argument) and the value."""
+
+from __future__ import annotations
+
+import math
+import re
+
+import numpy as np
+import pytest
+
+from co_sim import FMIError, Plant
+
+
+def init(p: Plant) -> None:
+    p.reset()
+
+
+def set_int(name, value):
+    return lambda p: p.call("setInteger", [p.vr(name)], [value])
+
+
+def set_real(name, value):
+    return lambda p: p.call("setReal", [p.vr(name)], [value])
+
+
+def after_init(action):
+    def run(p):
+        init(p)
+        action(p)
+    return run
+
+
+def do_step(t, h):
+    return after_init(lambda p: p.call("doStep", t, h))
+
+
+def corrupt(mutate):
+    def run(p):
+        init(p)
+        data = bytearray(p.serialize_state(p.save_state()))
+        p.call("deSerializeFMUstate", bytes(mutate(data)))
+    return run
+
+
+def flip(data, at):
+    data[at] ^= 0xFF
+    return data
+
+
+def foreign_state(p):
+    with Plant("strip") as other:
+        other.reset()
+        data = other.serialize_state(other.save_state())
+    init(p)
+    p.call("deSerializeFMUstate", data)
+
+
+# (case, action on a freshly instantiated surface FMU, regex the error must match)
+CASES = [
+    ("valve out of range +2", after_init(set_int("valve[1]", 2)), r"valve\[1\] = 2 is outside \[-1, 1\]"),
+    ("valve out of range -5", after_init(set_int("valve[96]", -5)), r"valve\[96\] = -5 is outside"),
+    ("NaN disturbance", after_init(set_real("disturbance_fx", math.nan)), r"disturbance_fx = nan is not a finite"),
+    ("infinite disturbance", after_init(set_real("disturbance_fy", math.inf)), r"disturbance_fy = inf is not a finite"),
+    ("zero step", do_step(0.0, 0.0), r"communicationStepSize = 0 must be"),
+    ("negative step", do_step(0.0, -0.01), r"communicationStepSize = -0.01 must be"),
+    ("NaN step", do_step(0.0, math.nan), r"communicationStepSize = nan must be"),
+    ("infinite step", do_step(0.0, math.inf), r"communicationStepSize = inf must be"),
+    ("wrong communication point", do_step(0.5, 0.01), r"currentCommunicationPoint = 0.5 s is not the FMU's time 0"),
+    ("zero mass", set_real("m", 0.0), r"m = 0 must be > 0"),
+    ("negative mass", set_real("m", -1e-6), r"m = -1e-06 must be > 0"),
+    ("NaN inertia", set_real("J", math.nan), r"J = nan is not a finite"),
+    ("failure probability > 1", set_real("failure_probability", 1.5), r"failure_probability = 1.5 is outside \[0, 1\]"),
+    ("failure probability < 0", set_real("failure_probability", -0.1), r"failure_probability = -0.1.* is outside \[0, 1\]"),
+    ("zero failure period", set_real("failure_period", 0.0), r"failure_period = 0 must be > 0"),
+    ("two faces", set_int("N", 2), r"N = 2 is outside \[3, 64\]"),
+    ("rtol too large", set_real("rtol", 0.9), r"rtol = 0.9 is outside"),
+    ("fixed parameter after initialization", after_init(set_real("m", 1e-5)), r"m \(value reference \d+\) is a fixed parameter"),
+    ("setting an output", after_init(set_real("x", 0.0)), r"x \(value reference \d+\) is an output"),
+    ("unknown value reference", after_init(lambda p: p.call("getReal", [99999])), r"unknown Real value reference 99999"),
+    ("Real reference used as Integer", after_init(lambda p: p.call("getInteger", [p.vr("m")])), r"unknown Integer value reference"),
+    ("doStep before initialization", lambda p: p.call("doStep", 0.0, 0.01), r"fmi2DoStep must not be called in the current state"),
+    ("exit initialization without entering", lambda p: p.call("exitInitializationMode"), r"fmi2ExitInitializationMode must not be called"),
+    ("setupExperiment twice", after_init(lambda p: p.call("setupExperiment", None, 0.0)), r"fmi2SetupExperiment must not be called"),
+    ("tolerance out of range", lambda p: p.call("setupExperiment", 2.0, 0.0), r"tolerance = 2 must be in \(0, 1\)"),
+    ("corrupted state: a flipped byte", corrupt(lambda d: flip(d, len(d) // 2)), r"checksum mismatch"),
+    ("corrupted state: truncated", corrupt(lambda d: d[:-9]), r"bytes given, a state of AirJetSurface has"),
+    ("corrupted state: random bytes", corrupt(lambda d: bytearray(np.random.default_rng(0).bytes(len(d)))), r"not a serialized state of AirJetSurface"),
+    ("state of another FMU", foreign_state, r"(bytes given|not a serialized state)"),
+    ("too much work in one step", lambda p: (p.reset(max_steps=3, x0=6e-3, y0=7e-3), p.step(np.ones(96), 50.0)), r"more than max_steps = 3 steps"),
+]
+
+
+@pytest.mark.parametrize("case,action,message", CASES, ids=[c[0] for c in CASES])
+def test_bad_input_returns_an_error_status_and_names_it(case, action, message):
+    with Plant("surface") as p:
+        with pytest.raises(FMIError) as info:
+            action(p)
+        assert info.value.status == 3
+        assert any(re.search(message, line) for line in info.value.log), info.value.log
+        # the instance survives: it can be reset and run again
+        p.call("reset")
+        p._initialized = False
+        p.reset()
+        p.step(np.zeros(96))
+        assert p.time == pytest.approx(0.01)
+
+
+def test_rejected_set_changes_nothing():
+    """A set call with one bad value among good ones stores none of them."""
+    with Plant("surface") as p:
+        p.reset()
+        with pytest.raises(FMIError):
+            p.call("setInteger", [p.vr("valve[1]"), p.vr("valve[2]")], [1, 7])
+        assert p.call("getInteger", [p.vr("valve[1]"), p.vr("valve[2]")]) == [0, 0]
+
+
+def test_each_instance_gets_its_own_log_messages():
+    with Plant("surface") as a, Plant("surface") as b:
+        a.reset()
+        b.reset()
+        with pytest.raises(FMIError):
+            b.call("setInteger", [b.vr("valve[3]")], [9])
+        assert any("valve[3] = 9" in line for line in b.log)
+        assert not any("valve[3]" in line for line in a.log)

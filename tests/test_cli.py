@@ -1,0 +1,37 @@
+"""Smoke tests of the ``airjet`` command."""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+
+import pytest
+
+from co_sim.cli import main
+
+
+def test_demo_writes_trajectory_and_plot(tmp_path):
+    assert main(["demo", "--out", str(tmp_path), "--duration", "0.3"]) == 0
+    rows = list(csv.reader(open(tmp_path / "trajectory.csv")))
+    assert rows[0][:3] == ["t_s", "x_SI", "y_SI"]
+    assert len(rows) == 1 + 31
+    assert float(rows[-1][0]) == pytest.approx(0.3)
+    assert (tmp_path / "demo.png").stat().st_size > 10_000
+
+
+def test_demo_refuses_to_overwrite_without_force(tmp_path, capsys):
+    (tmp_path / "demo.png").write_bytes(b"keep me")
+    assert main(["demo", "--out", str(tmp_path), "--duration", "0.1"]) == 2
+    assert "demo.png exists" in capsys.readouterr().err
+    assert (tmp_path / "demo.png").read_bytes() == b"keep me"
+    assert main(["demo", "--out", str(tmp_path), "--duration", "0.1", "--force"]) == 0
+    assert (tmp_path / "demo.png").read_bytes() != b"keep me"
+
+
+def test_bad_option_value_is_one_line_and_exit_2(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "co_sim.cli", "demo", "--out", str(tmp_path), "--duration", "-1"],
+                       capture_output=True, text=True)
+    assert r.returncode == 2
+    assert r.stderr.strip().count("\n") == 0 and "--duration -1" in r.stderr
+    assert not (tmp_path / "trajectory.csv").exists()

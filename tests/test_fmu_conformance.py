@@ -1,0 +1,130 @@
+"""Conformance: the FMUs validate and simulate in fmpy, and their interface agrees with the layouts."""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import re
+import subprocess
+import zipfile
+
+import numpy as np
+import pytest
+from fmpy import read_model_description, simulate_fmu
+from fmpy.validation import validate_fmu
+
+from conftest import BUILD, ROOT, Core, fmu_path
+
+FMI2_CS_FUNCTIONS = {
+    "fmi2GetTypesPlatform", "fmi2GetVersion", "fmi2SetDebugLogging", "fmi2Instantiate",
+    "fmi2FreeInstance", "fmi2SetupExperiment", "fmi2EnterInitializationMode",
+    "fmi2ExitInitializationMode", "fmi2Terminate", "fmi2Reset", "fmi2GetReal", "fmi2GetInteger",
+    "fmi2GetBoolean", "fmi2GetString", "fmi2SetReal", "fmi2SetInteger", "fmi2SetBoolean",
+    "fmi2SetString", "fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate",
+    "fmi2SerializedFMUstateSize", "fmi2SerializeFMUstate", "fmi2DeSerializeFMUstate",
+    "fmi2GetDirectionalDerivative", "fmi2SetRealInputDerivatives", "fmi2GetRealOutputDerivatives",
+    "fmi2DoStep", "fmi2CancelStep", "fmi2GetStatus", "fmi2GetRealStatus", "fmi2GetIntegerStatus",
+    "fmi2GetBooleanStatus", "fmi2GetStringStatus",
+}
+
+
+def test_validate_fmu_reports_no_problem(layout_name):
+    assert validate_fmu(str(fmu_path(layout_name))) == []
+
+
+def test_fmpy_simulates_default_experiment(layout_name):
+    result = simulate_fmu(str(fmu_path(layout_name)), output=["x", "y", "vx"])
+    # the default experiment: 0 .. 1 s, 0.01 s steps, closed valves, object at rest
+    assert len(result) == 101
+    assert result["time"][-1] == pytest.approx(1.0)
+    assert np.all(result["vx"] == 0.0)
+
+
+def test_fmu_archive_layout(layout_name):
+    ident = f"AirJet{layout_name.capitalize()}"
+    with zipfile.ZipFile(fmu_path(layout_name)) as z:
+        names = set(z.namelist())
+    for required in ("modelDescription.xml", f"binaries/linux64/{ident}.so", "resources/layout.json",
+                     "documentation/index.html", "documentation/MODEL.md", "sources/model.c",
+                     "sources/fmi2_wrapper.c", "sources/layout.c", "sources/config.h",
+                     "sources/fmi2Functions.h"):
+        assert required in names
+
+
+def test_binary_exports_exactly_the_fmi2_functions(layout_name):
+    ident = f"AirJet{layout_name.capitalize()}"
+    so = BUILD / "fmu" / layout_name / "binaries" / "linux64" / f"{ident}.so"
+    out = subprocess.run(["nm", "-D", "--defined-only", str(so)], capture_output=True, text=True, check=True)
+    exported = {line.split()[-1] for line in out.stdout.splitlines() if " T " in line}
+    assert exported == FMI2_CS_FUNCTIONS
+
+
+def test_model_description_capabilities(layout_name):
+    md = read_model_description(str(fmu_path(layout_name)))
+    cs = md.coSimulation
+    assert cs.canHandleVariableCommunicationStepSize
+    assert cs.canGetAndSetFMUstate and cs.canSerializeFMUstate
+    assert float(md.defaultExperiment.stepSize) == 0.01
+    assert {c.name for c in md.logCategories} >= {"logEvents", "logStatusError"}
+    units = {u.name: u for u in md.unitDefinitions}
+    assert [d.name for d in units["m"].displayUnits] == ["mm"]
+    assert units["m"].displayUnits[0].factor == 1000.0
+
+
+def test_variables_agree_with_layout_file(layout_name):
+    """modelDescription.xml, the layout file and the C tables describe the same nozzles and detectors."""
+    layout = json.loads((ROOT / "fmu_build" / "layouts" / f"{layout_name}.json").read_text())
+    md = read_model_description(str(fmu_path(layout_name)))
+    by_name = {v.name: v for v in md.modelVariables}
+    core = Core(layout_name)
+    lib = core.lib
+    assert lib.airjet_test_n_nozzles() == len(layout["nozzles"])
+    assert lib.airjet_test_n_detectors() == len(layout["detectors"])
+    x, y, axis = ctypes.c_double(), ctypes.c_double(), ctypes.c_int()
+    for i, nz in enumerate(layout["nozzles"]):
+        v = by_name[f"valve[{i + 1}]"]
+        assert v.causality == "input" and v.type == "Integer" and int(v.min) == -1 and int(v.max) == 1
+        m = re.search(r"at \(x, y\) = \(([\d.]+), ([\d.]+)\) mm, jet axis (\w)", v.description)
+        assert (float(m[1]), float(m[2]), m[3]) == (nz["x"], nz["y"], nz["axis"])
+        lib.airjet_test_nozzle(i, ctypes.byref(x), ctypes.byref(y), ctypes.byref(axis))
+        assert (x.value, y.value) == pytest.approx((nz["x"] * 1e-3, nz["y"] * 1e-3), rel=1e-15)
+        assert axis.value == (0 if nz["axis"] == "x" else 1)
+    assert f"valve[{len(layout['nozzles']) + 1}]" not in by_name
+    for j, det in enumerate(layout["detectors"]):
+        v = by_name[f"sensor[{j + 1}]"]
+        assert v.causality == "output" and v.type == "Boolean"
+        lib.airjet_test_detector(j, ctypes.byref(x), ctypes.byref(y))
+        assert (x.value, y.value) == pytest.approx((det["x"] * 1e-3, det["y"] * 1e-3), rel=1e-15)
+    # the C variable table and the XML give each value reference the same name
+    assert lib.airjet_test_n_variables() == len(md.modelVariables)
+    for v in md.modelVariables:
+        assert lib.airjet_test_variable_name(v.valueReference).decode() == v.name
+    # the layout inside the FMU is the layout file
+    with zipfile.ZipFile(fmu_path(layout_name)) as z:
+        assert json.loads(z.read("resources/layout.json")) == layout
+
+
+def test_parameter_defaults_reach_the_c_core(layout_name):
+    """Every parameter's start value in the XML is the C default."""
+    core = Core(layout_name)
+    handle = core.lib.airjet_test_new()
+    try:
+        for v in core.md.modelVariables:
+            if v.causality in ("parameter", "input"):
+                expected = {"true": 1.0, "false": 0.0}.get(str(v.start).lower(), None)
+                expected = float(v.start) if expected is None else expected
+                assert core.lib.airjet_test_get(handle, v.valueReference) == expected, v.name
+    finally:
+        core.lib.airjet_test_free(handle)
+
+
+def test_appendix_a_values_in_si(layout_name):
+    md = read_model_description(str(fmu_path(layout_name)))
+    start = {v.name: float(v.start) for v in md.modelVariables if v.causality == "parameter" and v.type == "Real"}
+    assert start["m"] == 6.6e-6          # 6.6e-3 g
+    assert start["J"] == 5e-11           # 0.05 g.mm2
+    assert start["K"] * start["eta"] == pytest.approx(4.9775e-8)
+    assert start["m"] / (start["K"] * start["eta"]) == pytest.approx(132.6, abs=0.1)  # "very weak" damping, s
+    assert (start["Cx"], start["rho"], start["l"], start["R"]) == (1.11, 1.3, 0.25e-3, 1e-3)
+    assert (start["v_jet"], start["c_jet"], start["v_counter"], start["c_counter"]) == (5.5, 3.38e-6, 1.0, 0.08e-6)
+    assert (start["reach"], start["nozzle_opening"], start["failure_probability"]) == (5e-3, 1e-3, 0.05)
