@@ -128,3 +128,23 @@ def test_appendix_a_values_in_si(layout_name):
     assert (start["Cx"], start["rho"], start["l"], start["R"]) == (1.11, 1.3, 0.25e-3, 1e-3)
     assert (start["v_jet"], start["c_jet"], start["v_counter"], start["c_counter"]) == (5.5, 3.38e-6, 1.0, 0.08e-6)
     assert (start["reach"], start["nozzle_opening"], start["failure_probability"]) == (5e-3, 1e-3, 0.05)
+
+
+def test_shipped_sources_compile_with_plain_gcc_and_give_the_same_trajectory(tmp_path, layout_name):
+    """A partner recompiles the FMU from its sources/ alone, with plain gcc and no flags of ours."""
+    from fmpy import extract
+
+    ident = f"AirJet{layout_name.capitalize()}"
+    folder = tmp_path / "fmu"
+    extract(str(fmu_path(layout_name)), str(folder))
+    so = folder / "binaries" / "linux64" / f"{ident}.so"
+    so.unlink()
+    sources = sorted(str(p) for p in (folder / "sources").glob("*.c"))
+    subprocess.run(["gcc", "-shared", "-fPIC", *sources, "-o", str(so), "-lm"], check=True,
+                   capture_output=True)
+    start = {"valve[1]": 1, "valve[2]": -1, "valve[5]": 1, "x0": 1.0e-3, "y0": 2.5e-3, "vy0": 0.01}
+    shipped = simulate_fmu(str(fmu_path(layout_name)), start_values=start, output=["x", "y"])
+    rebuilt = simulate_fmu(str(folder), start_values=start, output=["x", "y"])
+    assert np.abs(rebuilt["y"] - rebuilt["y"][0]).max() > 1e-4  # the object moves
+    assert np.allclose(rebuilt["x"], shipped["x"], rtol=1e-12, atol=0)
+    assert np.allclose(rebuilt["y"], shipped["y"], rtol=1e-12, atol=0)
