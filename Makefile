@@ -8,7 +8,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 FMU_INPUTS := $(wildcard fmu_build/src/*.c fmu_build/src/*.h fmu_build/layouts/*.json) fmu_build/generate.py fmu_build/build.py fmu_build/MODEL.md
 
-.PHONY: setup fmus demo test bench clean
+.PHONY: setup fmus modelica demo test bench clean
 
 setup: $(STAMP) build/.fmus
 
@@ -23,6 +23,9 @@ build/.fmus: $(STAMP) $(FMU_INPUTS)
 	touch $@
 
 fmus: build/.fmus
+
+modelica: $(STAMP)
+	$(PY) fmu_build/generate.py --modelica modelica/AirJet
 
 demo: setup
 	$(VENV)/bin/airjet demo --out out/demo --force

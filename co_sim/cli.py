@@ -1,8 +1,9 @@
 """The ``airjet`` command.
 
 ``airjet demo --out DIR``: a short open-loop run of the surface FMU that
-writes ``trajectory.csv`` and ``demo.png``.  Later commands (simulate, train,
-compare, reproduce) join it here.
+writes ``trajectory.csv`` and ``demo.png``.  ``airjet modelica-check``: the
+Modelica package against the FMU.  Later commands (simulate, train, compare,
+reproduce) join them here.
 """
 
 from __future__ import annotations
@@ -86,6 +87,19 @@ def _plot_demo(data, lay, valves, path: Path, vx0_mm_s: float) -> None:
     tmp.replace(path)
 
 
+def modelica_check(rtol: float, limit: float) -> int:
+    """Run the Modelica package and the FMU on the same scenarios; print the differences."""
+    from .modelica_check import check, format_table
+
+    if not (0 < rtol < 1e-2):
+        raise UsageError(f"--rtol {rtol}: expected a relative tolerance in (0, 0.01)")
+    results = check(rtol=rtol, atol=rtol * 1e-3)
+    print(format_table(results))
+    worst = max(r.max_position_difference for r in results)
+    print(f"largest position difference {worst:.2e} m ({'within' if worst <= limit else 'OVER'} {limit:g} m)")
+    return 0 if worst <= limit else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="airjet", description="AirJet: control of distributed-air-jet micromanipulators.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -94,6 +108,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, default=1.5, help="simulated time, s (default 1.5)")
     p.add_argument("--vx0", type=float, default=-30.0, help="initial x-speed of the part, mm/s (default -30)")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
+    p = sub.add_parser("modelica-check", help="compare the Modelica package (rumoca) with the FMU on the examples")
+    p.add_argument("--rtol", type=float, default=1e-9, help="relative tolerance of both runs (default 1e-9)")
+    p.add_argument("--limit", type=float, default=1e-6, help="largest position difference accepted, m (default 1e-6)")
     return parser
 
 
@@ -103,6 +120,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "demo":
             demo(args.out, args.duration, args.vx0, args.force)
+        elif args.command == "modelica-check":
+            return modelica_check(args.rtol, args.limit)
     except AirJetError as exc:
         print(f"airjet {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -74,6 +74,22 @@ def find_fmu(name: str) -> Path:
     return path
 
 
+def _convert(name: str, type_: str, value):
+    """A parameter value as the FMI type wants it, or a ValueError naming the parameter."""
+    try:
+        if type_ == "Real":
+            return float(value)
+        if type_ == "Boolean":
+            if value not in (0, 1, True, False):
+                raise ValueError
+            return bool(value)
+        if float(value) != int(value):
+            raise ValueError
+        return int(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"parameter {name} = {value!r}: expected a {type_} value") from None
+
+
 class Plant:
     """One instance of an AirJet FMU, stepped every sample period.
 
@@ -215,9 +231,9 @@ class Plant:
     def _set_parameters(self, params: Mapping[str, float]) -> None:
         by_type: dict[str, tuple[list[int], list]] = {"Real": ([], []), "Integer": ([], []), "Boolean": ([], [])}
         for name, value in params.items():
-            vrs, values = by_type[self._vars[name].type]
-            vrs.append(self._vr[name])
-            values.append(value)
+            type_ = self._vars[name].type
+            by_type[type_][0].append(self._vr[name])
+            by_type[type_][1].append(_convert(name, type_, value))
         for type_, (vrs, values) in by_type.items():
             if vrs:
                 self.call(f"set{type_}", vrs, values)

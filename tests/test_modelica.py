@@ -1,0 +1,135 @@
+"""The Modelica package: its structure, its generated layouts, and the cross-check against the FMU."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rumoca
+from fmpy import read_model_description
+
+from co_sim.modelica_check import MODELICA_ROOT, SCENARIOS, format_table, run_scenario
+from conftest import ROOT, fmu_path
+
+PACKAGE = MODELICA_ROOT / "AirJet"
+GENERATE = ROOT / "fmu_build" / "generate.py"
+
+
+@pytest.fixture(scope="module")
+def session():
+    return rumoca.Session(roots=[str(MODELICA_ROOT.resolve())])
+
+
+@pytest.fixture(scope="module")
+def results(session):
+    return {name: run_scenario(name, session=session) for name in SCENARIOS}
+
+
+@pytest.mark.parametrize("name", list(SCENARIOS))
+def test_modelica_and_fmu_agree(results, name):
+    r = results[name]
+    print(f"\n{format_table([r])}")
+    assert r.travel > 1e-3  # the scenario does move the object
+    assert r.max_position_difference <= 1e-6
+    assert r.max_angle_difference <= 1e-6
+
+
+def test_counter_jet_bounce_really_bounces(results):
+    r = results["CounterJetBounce"]
+    vx = np.gradient(r.modelica[:, 0], r.time)
+    assert vx[0] > 0 and vx[-1] < 0  # drifts east, comes back west
+    assert r.modelica[:, 0].max() < 6.75e-3 - 1e-3  # never reaches over the nozzle
+
+
+def test_strip_field_keeps_x_and_theta_locked(results):
+    r = results["StripVectorField"]
+    assert np.all(r.modelica[:, 0] == r.modelica[0, 0]) and np.all(r.modelica[:, 2] == 0)
+    assert r.modelica[:, 1].max() > 9.5e-3 > r.modelica[:, 1].min()  # it swings across the target
+
+
+@pytest.mark.parametrize("top,fmu", [("Surface", "surface"), ("Strip", "strip")])
+def test_top_level_model_is_causal_with_the_fmu_interface_and_defaults(tmp_path, session, top, fmu):
+    # rumoca 0.10 mis-counts equations when a package class with inputs is the root model,
+    # so it is compiled through a one-line wrapper (as an FMU export would instantiate it)
+    wrapper = tmp_path / f"Export{top}.mo"
+    wrapper.write_text(f"model Export{top}\n  extends AirJet.{top};\nend Export{top};\n")
+    model = session.load(str(wrapper), model=f"Export{top}")
+    info = model.structure()
+    assert info.is_balanced and info.n_states == 6
+    assert set(model.inputs.names) == {"valve", "disturbance_fx", "disturbance_fy"}
+    md = read_model_description(str(fmu_path(fmu)))
+    fmu_params = {v.name: v for v in md.modelVariables if v.causality == "parameter"}
+    shared = 0
+    for name in model.parameters.names:
+        if name in fmu_params:
+            start = fmu_params[name].start
+            expected = {"true": True, "false": False}.get(str(start).lower(), None)
+            value = model.parameters[name].value
+            if expected is None:
+                assert float(value) == float(start), name
+            else:
+                assert bool(value) == expected, name
+            shared += 1
+    # every physical parameter, initial state and lock of the FMU exists in Modelica
+    modelica_only_missing = set(fmu_params) - set(model.parameters.names)
+    assert modelica_only_missing == {"failure_probability", "failure_period", "seed", "gain_dispersion",
+                                     "rtol", "atol", "max_steps"}
+    assert shared == len(fmu_params) - 7
+
+
+def test_generated_layout_files_are_up_to_date():
+    import importlib.util
+
+    import sys
+
+    spec = importlib.util.spec_from_file_location("airjet_generate", GENERATE)
+    gen = importlib.util.module_from_spec(spec)
+    sys.modules["airjet_generate"] = gen
+    spec.loader.exec_module(gen)
+    import json
+
+    for layout_path in sorted((ROOT / "fmu_build" / "layouts").glob("*.json")):
+        for rel, text in gen.modelica_files(json.loads(layout_path.read_text())).items():
+            assert (PACKAGE / rel).read_text() == text, f"{rel} is stale: run python fmu_build/generate.py"
+
+
+def _mo_files():
+    return sorted(PACKAGE.rglob("*.mo"))
+
+
+def test_package_follows_the_msl_layout():
+    for folder in [PACKAGE, *[p for p in PACKAGE.rglob("*") if p.is_dir()]]:
+        order = (folder / "package.order").read_text().split()
+        entries = {p.stem for p in folder.glob("*.mo") if p.name != "package.mo"} | \
+                  {p.name for p in folder.iterdir() if p.is_dir()}
+        assert entries <= set(order), folder  # every class file and sub-package is ordered
+        assert len(order) == len(set(order)), folder
+    for path in _mo_files():
+        text = path.read_text()
+        within = path.parent.relative_to(MODELICA_ROOT).as_posix().replace("/", ".")
+        expected = "within;" if path == PACKAGE / "package.mo" else \
+            f"within {within if path.name != 'package.mo' else within.rsplit('.', 1)[0]};"
+        assert text.startswith(expected), (path, expected)
+        assert "Documentation(info=" in text, path
+
+
+def test_every_parameter_and_variable_has_a_description():
+    decl = re.compile(r'^\s*(?:parameter|input|output|constant)?\s*(?:Units\.\w+|Real|Integer|Boolean)\b(?:[^;"]|"[^"]*")*;',
+                      re.M)
+    checked = 0
+    for path in _mo_files():
+        for match in decl.finditer(path.read_text()):
+            line = match.group(0)
+            if "constant Real pi" in line:
+                continue
+            assert re.search(r'"[^"]+"\s*;\s*$', line), f"{path.name}: {line.strip()}"
+            checked += 1
+    assert checked > 100  # the parameters, inputs, outputs, function arguments and locals
+
+
+def test_examples_have_experiment_annotations():
+    for path in (PACKAGE / "Examples").glob("*.mo"):
+        if path.name != "package.mo":
+            assert re.search(r"experiment\(StopTime=[\d.]+, Interval=[\d.]+\)", path.read_text()), path
