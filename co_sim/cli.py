@@ -24,6 +24,20 @@ class UsageError(AirJetError, ValueError):
     """A command-line value is invalid (reported in one line, exit code 2)."""
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (exit code 2), no usage dump."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _floats(text: str) -> list[float]:
+    try:
+        return [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected comma-separated numbers") from None
+
+
 def _out_dir(path: Path, files: list[str], force: bool) -> Path:
     existing = [f for f in files if (path / f).exists()]
     if existing and not force:
@@ -100,9 +114,55 @@ def modelica_check(rtol: float, limit: float) -> int:
     return 0 if worst <= limit else 1
 
 
+def run_simulate(args) -> None:
+    from .experiments import simulate
+    from .tasks import get_task
+
+    task = get_task(args.task)
+    args.vx0 = [v for group in args.vx0 for v in group] if args.vx0 else None
+    args.perturb = [v for group in args.perturb for v in group] if args.perturb else []
+    if args.duration is not None and not (0 < args.duration <= 600):
+        raise UsageError(f"--duration {args.duration}: expected seconds in (0, 600]")
+    if task.name == "stabilization" and args.vx0:
+        raise UsageError("--vx0: the stabilization task regulates y only; use --y0")
+    if task.name != "stabilization" and (args.perturb or args.y0 is not None):
+        raise UsageError("--perturb and --y0 apply to the stabilization task only")
+    if args.y0 is not None and not (0 < args.y0 < 19):
+        raise UsageError(f"--y0 {args.y0}: expected a position on the strip, in (0, 19) mm")
+    if any(not (-500 <= v <= 500) for v in args.vx0 or []):
+        raise UsageError("--vx0: expected speeds in [-500, 500] mm/s")
+    out = _out_dir(args.out, ["trajectory.csv", "summary.json", f"{task.name}_{args.controller}.png"], args.force)
+    summary = simulate(task, args.controller, out, seed=args.seed, duration=args.duration, vx0=args.vx0,
+                       y0=args.y0, perturb=args.perturb or [])
+    for label, run in summary["runs"].items():
+        shown = {k: (round(v, 4) if isinstance(v, float) else v) for k, v in run["metrics"].items()}
+        print(f"{label}: {shown}")
+    print(f"wrote {out / 'trajectory.csv'}, {out / 'summary.json'}, {out / summary['figure']}")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="airjet", description="AirJet: control of distributed-air-jet micromanipulators.")
-    sub = parser.add_subparsers(dest="command", required=True)
+    from .controllers import CONTROLLERS
+    from .tasks import TASKS
+
+    parser = _Parser(prog="airjet", description="AirJet: control of distributed-air-jet micromanipulators.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    p = sub.add_parser("simulate", help="run one controller on one task; write trajectory.csv, summary.json, a PNG",
+                       description="Run one controller on one task over the plant FMU. Writes trajectory.csv "
+                                   "(every period: state in mm, mm/s, rad; reward; valves), summary.json (the "
+                                   "task's metrics) and a PNG in the style of the paper's figures 6 and 8.")
+    p.add_argument("--task", required=True, choices=list(TASKS), help="the task")
+    p.add_argument("--controller", required=True, choices=list(CONTROLLERS),
+                   help="; ".join(f"{k}: {v}" for k, v in CONTROLLERS.items()))
+    p.add_argument("--vx0", type=_floats, nargs="+", default=None,
+                   help="conveying: initial x-speed(s), mm/s: --vx0 -30, --vx0 -10 -30 -50 or --vx0=-10,-30 "
+                        "(default: drawn in the task's range)")
+    p.add_argument("--y0", type=float, default=None, help="stabilization: initial y, mm (default: drawn in [3, 15])")
+    p.add_argument("--duration", type=float, default=None, help="time limit, s (default: the task's, 10 s)")
+    p.add_argument("--perturb", type=_floats, nargs="+", default=None,
+                   help="stabilization: times of short pushes, s (--perturb 0,5,10 or --perturb 0 5 10)")
+    p.add_argument("--seed", type=int, default=1, help="seed of every random draw (default 1)")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--force", action="store_true", help="overwrite existing outputs in --out")
     p = sub.add_parser("demo", help="a short open-loop run of the surface FMU, with a plot")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--duration", type=float, default=1.5, help="simulated time, s (default 1.5)")
@@ -120,9 +180,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "demo":
             demo(args.out, args.duration, args.vx0, args.force)
+        elif args.command == "simulate":
+            run_simulate(args)
         elif args.command == "modelica-check":
             return modelica_check(args.rtol, args.limit)
-    except AirJetError as exc:
+    except (AirJetError, ValueError) as exc:
         print(f"airjet {args.command}: error: {exc}", file=sys.stderr)
         return 2
     return 0

@@ -1,0 +1,69 @@
+"""The one interface every AirJet controller implements, and the observation it receives.
+
+A controller is stepped once per sample period (T = 0.01 s) by a master (``co_sim`` in
+simulation, a hardware loop on a real device)::
+
+    controller.reset(rng)                      # start of an episode
+    valves = controller.act(obs)               # -> one command in {-1, 0, 1} per nozzle
+    ...                                        # the plant advances one period
+    controller.learn(reward, next_obs, terminated, truncated)   # learning controllers only
+
+Observations are plain numpy arrays.  The broadcast observation (a camera over the
+surface, the paper's section 4) has the fields below, in the paper's units.  The local
+observation of fully decentralized controllers (section 5) is the array of detector bits.
+
+==========  =====  =======  ===============================================
+field       index  unit     meaning
+==========  =====  =======  ===============================================
+``x``       0      mm       x of the object's centre G (east)
+``y``       1      mm       y of the object's centre G (north)
+``theta``   2      rad      orientation of the object
+``vx``      3      mm/s     x-speed of G
+``vy``      4      mm/s     y-speed of G
+``omega``   5      rad/s    angular speed
+==========  =====  =======  ===============================================
+"""
+
+from __future__ import annotations
+
+import abc
+
+import numpy as np
+
+__all__ = ["Controller", "OBS_X", "OBS_Y", "OBS_THETA", "OBS_VX", "OBS_VY", "OBS_OMEGA", "OBS_FIELDS",
+           "VALVE_DTYPE"]
+
+OBS_X, OBS_Y, OBS_THETA, OBS_VX, OBS_VY, OBS_OMEGA = range(6)
+OBS_FIELDS = ("x", "y", "theta", "vx", "vy", "omega")
+#: dtype of valve command arrays
+VALVE_DTYPE = np.int8
+
+
+class Controller(abc.ABC):
+    """Base class of all controllers.
+
+    Attributes
+    ----------
+    n_nozzles : int
+        Length of the valve-command array :meth:`act` returns.
+    observation : str
+        ``"state"`` for the broadcast observation (array of shape (6,), fields above) or
+        ``"detectors"`` for the local detector bits (bool array of shape (D,)).
+    """
+
+    n_nozzles: int
+    observation: str = "state"
+
+    def reset(self, rng: np.random.Generator | None = None) -> None:
+        """Start an episode.  ``rng`` is the only source of randomness a controller may use."""
+
+    @abc.abstractmethod
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """Valve commands for the coming period: an int8 array of shape (n_nozzles,) in {-1, 0, 1}."""
+
+    def learn(self, reward: float, next_obs: np.ndarray, terminated: bool, truncated: bool) -> None:
+        """Learning hook, called after each period with its reward (no-op for fixed controllers).
+
+        ``terminated``: the episode reached a terminal state of the task (no bootstrapping);
+        ``truncated``: it was cut by the time limit (bootstrapping from ``next_obs`` is right).
+        """

@@ -1,0 +1,88 @@
+"""Experiments behind the ``airjet`` command: ``simulate`` (one controller on one task)."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+
+import airjet_ctrl
+
+from .controllers import make_controller
+from .master import Episode, Simulation
+from .metrics import conveying_metrics, stabilization_metrics
+from .plots import plot_stabilization, plot_trajectories
+from .tasks import Task
+
+__all__ = ["simulate", "write_trajectories", "write_json"]
+
+
+def write_json(path: Path, data) -> None:
+    """Write JSON atomically (temporary file, then rename)."""
+    tmp = path.with_name(path.name + ".part")
+    tmp.write_text(json.dumps(data, indent=2, allow_nan=True) + "\n")
+    tmp.replace(path)
+
+
+def write_trajectories(path: Path, runs: dict[str, Episode]) -> None:
+    """One CSV with every period of every run: state (mm, mm/s, rad), reward, valves ('+', '0', '-')."""
+    tmp = path.with_name(path.name + ".part")
+    symbols = np.array(["-", "0", "+"])
+    with open(tmp, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["run", "t_s", "x_mm", "y_mm", "theta_rad", "vx_mm_s", "vy_mm_s", "omega_rad_s", "reward", "valves"])
+        for label, ep in runs.items():
+            for k in range(len(ep.t)):
+                last = k == len(ep.t) - 1
+                reward = "" if last else f"{ep.reward[k]:.6g}"
+                valves = "" if last else "".join(symbols[ep.valves[k] + 1])
+                w.writerow([label, f"{ep.t[k]:.2f}", *(f"{v:.9g}" for v in ep.state[k]), reward, valves])
+    tmp.replace(path)
+
+
+def simulate(task: Task, controller: str, out: Path, *, seed: int = 1, duration: float | None = None,
+             vx0: list[float] | None = None, y0: float | None = None, perturb: list[float] = (),
+             parameters: dict | None = None) -> dict:
+    """Run one controller on one task and write ``trajectory.csv``, ``summary.json`` and a PNG.
+
+    For the conveying tasks, one run per x-speed of ``vx0`` (mm/s); for stabilization one
+    run from ``y0`` (mm), with short pushes at the ``perturb`` times (s).  Returns the summary.
+    """
+    with Simulation(task, parameters) as sim:
+        ctl = make_controller(controller, sim)
+        runs: dict[str, Episode] = {}
+        metrics: dict[str, dict] = {}
+        if task.name == "stabilization":
+            start = {} if y0 is None else {"y0": y0}
+            pushes = task.perturbations(perturb)
+            ep = sim.run(ctl, rng=np.random.default_rng(seed), start=start, duration=duration, perturbations=pushes)
+            label = f"{controller}, y0 = {ep.start['y0'] * 1e3:.2f} mm"
+            runs[label] = ep
+            metrics[label] = stabilization_metrics(ep, task.y_g, task.band, perturb)
+        else:
+            for k, v in enumerate(vx0 or [None]):
+                start = {} if v is None else {"vx0": v}
+                ep = sim.run(ctl, rng=np.random.default_rng([seed, k]), start=start, duration=duration)
+                label = f"{controller}, vx0 = {ep.start['vx0'] * 1e3:g} mm/s"
+                runs[label] = ep
+                metrics[label] = conveying_metrics(ep, task.x_target(sim.layout))
+        guid = sim.plant.model_description.guid
+        layout = sim.layout
+    write_trajectories(out / "trajectory.csv", runs)
+    png = out / f"{task.name}_{controller}.png"
+    if task.name == "stabilization":
+        plot_stabilization(runs, task.y_g, task.band, list(perturb), png,
+                           f"Stabilization on the strip, {controller} (cf. the paper's figure {6 if controller == 'pvf' else 11})")
+    else:
+        plot_trajectories(runs, layout, png, f"{task.name}, {controller} (cf. the paper's figure 8)",
+                          task.x_target(layout), task.window)
+    summary = {
+        "task": task.name, "controller": controller, "seed": seed, "fmu_guid": guid,
+        "airjet_version": airjet_ctrl.__version__, "perturbations_s": list(perturb),
+        "runs": {label: {"start_SI": ep.start, "metrics": metrics[label]} for label, ep in runs.items()},
+        "figure": png.name,
+    }
+    write_json(out / "summary.json", summary)
+    return summary

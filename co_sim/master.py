@@ -1,0 +1,196 @@
+"""The co-simulation loop: plant and controller stepped every sample period.
+
+One period of T = 0.01 s: the plant's outputs (read in one call by :class:`Plant`) become
+the controller's observation, the controller acts, one call sets all valves and one
+``fmi2DoStep`` advances the plant; then the task's reward and termination, and the
+controller's learning hook.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from airjet_ctrl.controller import Controller
+
+from .plant import Plant
+from .tasks import Perturbation, Task
+
+__all__ = ["Episode", "Simulation", "SAMPLE_PERIOD"]
+
+SAMPLE_PERIOD = 0.01
+#: plant outputs (SI) -> observation units (mm, rad, mm/s, rad/s)
+_TO_OBS = np.array([1e3, 1e3, 1.0, 1e3, 1e3, 1.0])
+
+
+@dataclass
+class Episode:
+    """The record of one run.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n + 1,)
+        Instants, s.
+    state : ndarray, shape (n + 1, 6)
+        Observation at each instant: x, y (mm), theta (rad), vx, vy (mm/s), omega (rad/s).
+    valves : ndarray, shape (n, M)
+        Commands applied over each period.
+    reward : ndarray, shape (n,)
+        Reward of each transition.
+    terminated, truncated : bool
+        Ended by the task (the centre left the area) or by the time limit.
+    success : bool or None
+        Task success (None for a task without one).
+    crossing_x : float or None
+        Where the centre crossed the north border, mm (conveying tasks).
+    start : dict
+        FMU start parameters (SI).
+    """
+
+    t: np.ndarray
+    state: np.ndarray
+    valves: np.ndarray
+    reward: np.ndarray
+    terminated: bool
+    truncated: bool
+    success: bool | None
+    crossing_x: float | None
+    start: dict = field(default_factory=dict)
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1] - self.t[0])
+
+    @property
+    def total_reward(self) -> float:
+        return float(self.reward.sum())
+
+
+class Simulation:
+    """A task's plant, ready to run episodes with any controller.
+
+    Parameters
+    ----------
+    task : Task
+        The task (it names the FMU and the parameters it fixes).
+    parameters : dict, optional
+        More FMU parameters (SI), e.g. ``{"failure_probability": 0.0}``.
+    fmu : str, optional
+        Another FMU file for the task's layout.
+
+    Notes
+    -----
+    A new start (initial state, failure seed) re-initializes the instance with
+    ``fmi2Reset`` (the FMU's start values are fixed parameters); a start already seen
+    restores the FMU state saved right after its initialization instead.  The instance is
+    never re-created.
+    """
+
+    def __init__(self, task: Task, parameters: dict | None = None, *, fmu: str | None = None,
+                 cache_size: int = 32) -> None:
+        self.task = task
+        self.plant = Plant(fmu or task.fmu, {**task.fixed, **(parameters or {})})
+        self.layout = self.plant.layout
+        self._snapshots: OrderedDict = OrderedDict()
+        self._cache_size = cache_size
+
+    def close(self) -> None:
+        self.plant.close()
+
+    def __enter__(self) -> Simulation:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def start_episode(self, start: dict) -> None:
+        """Put the plant at t = 0 in the start state (SI parameters)."""
+        key = tuple(sorted(start.items()))
+        snap = self._snapshots.get(key)
+        if snap is not None:
+            self._snapshots.move_to_end(key)
+            self.plant.restore_state(snap)
+            return
+        self.plant.reset(**start)
+        self._snapshots[key] = self.plant.save_state()
+        if len(self._snapshots) > self._cache_size:
+            _, old = self._snapshots.popitem(last=False)
+            self.plant.call("freeFMUstate", old)
+
+    def observation(self) -> np.ndarray:
+        """The current broadcast observation (mm, rad, mm/s, rad/s)."""
+        return self.plant.outputs[:6] * _TO_OBS
+
+    def run(self, controller: Controller, *, rng: np.random.Generator, start: dict | None = None,
+            duration: float | None = None, perturbations: list[Perturbation] = (), learn: bool = False,
+            seed_failures: bool = True) -> Episode:
+        """Run one episode.
+
+        Parameters
+        ----------
+        controller : Controller
+            Acts every period; its :meth:`~Controller.learn` is called when ``learn``.
+        rng : numpy.random.Generator
+            The episode's randomness: the task's start draw, the failure seed, the controller.
+        start : dict, optional
+            Start values in mm and mm/s (``{"y0": 5}``, ``{"vx0": -30}``); missing ones are
+            drawn by the task.
+        duration : float, optional
+            Time limit, s (default: the task's ``max_duration``).
+        perturbations : list of Perturbation
+            Pushes applied during the episode.
+        seed_failures : bool
+            Draw the FMU's failure ``seed`` from ``rng`` (default), so that episodes see
+            different failure patterns; otherwise keep the plant's parameter.
+        """
+        task, plant, layout = self.task, self.plant, self.layout
+        fmu_start = task.start(layout, rng, **(start or {}))
+        if seed_failures:
+            fmu_start["seed"] = int(rng.integers(0, 2**31 - 1))
+        self.start_episode(fmu_start)
+        controller.reset(rng)
+        duration = task.max_duration if duration is None else duration
+        n_max = int(round(duration / SAMPLE_PERIOD))
+        states = np.empty((n_max + 1, 6))
+        valves = np.empty((n_max, controller.n_nozzles), dtype=np.int8)
+        rewards = np.empty(n_max)
+        uses_detectors = controller.observation == "detectors"
+        np.multiply(plant.outputs[:6], _TO_OBS, out=states[0])
+        s = states[0]  # rows of the record are never overwritten: safe to hand out
+        disturbed = False
+        terminated = truncated = False
+        success = crossing = None
+        k = 0
+        while k < n_max:
+            t = k * SAMPLE_PERIOD
+            push = next((p for p in perturbations if p.active(t)), None)
+            if push is not None or disturbed:
+                plant.set_disturbance(*(push.force if push else (0.0, 0.0)))
+                disturbed = push is not None
+            a = controller.act(plant.sensors if uses_detectors else s)
+            valves[k] = a
+            plant.step(a, SAMPLE_PERIOD)
+            s_prev = states[k]
+            k += 1
+            np.multiply(plant.outputs[:6], _TO_OBS, out=states[k])
+            s = states[k]
+            r = task.reward(s, s_prev, layout)
+            rewards[k - 1] = r
+            terminated = task.terminated(s, layout)
+            truncated = not terminated and k == n_max
+            if learn:
+                controller.learn(r, plant.sensors if uses_detectors else s, terminated, truncated)
+            if terminated:
+                success = task.success(s, s_prev, layout)
+                if hasattr(task, "crossing_point"):
+                    crossing = task.crossing_point(s, s_prev, layout)
+                break
+        if truncated and hasattr(task, "crossing_point"):
+            success = False  # the time limit counts as a failure
+        if disturbed:
+            plant.set_disturbance(0.0, 0.0)
+        t = np.arange(k + 1) * SAMPLE_PERIOD
+        return Episode(t, states[: k + 1].copy(), valves[:k].copy(), rewards[:k].copy(), terminated,
+                       truncated, success, crossing, fmu_start)

@@ -1,0 +1,209 @@
+"""The paper's three tasks: start state, reward, termination and success.
+
+Positions are in mm and speeds in mm/s, as the paper writes them (the observation of
+:mod:`airjet_ctrl.controller`); the FMU start parameters a task returns are SI.
+
+=================  ========  =========================================================
+task               FMU       paper
+=================  ========  =========================================================
+stabilization      strip     sections 3.3 and 4.5: hold y at y_g = 9.5 mm, eq. (12)
+conveying          surface   sections 3.4 and 4.6: from (7.5, 1.5) mm at vx0 in
+                             [-50, -10] mm/s to the middle of the north border, eq. (13)
+conveying-local    surface   section 5.4: from the centre at -1 mm/s, eq. (13)
+=================  ========  =========================================================
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from airjet_ctrl.layout import Layout
+
+__all__ = ["Task", "Stabilization", "Conveying", "ConveyingLocal", "Perturbation", "TASKS", "get_task"]
+
+
+@dataclass(frozen=True)
+class Perturbation:
+    """A short external push: a constant disturbance force over ``duration`` seconds from ``time``.
+
+    Attributes
+    ----------
+    time : float
+        Start, s.
+    force : tuple of float
+        (F_x, F_y), N.
+    duration : float
+        Length, s (default two periods).
+    """
+
+    time: float
+    force: tuple[float, float]
+    duration: float = 0.02
+
+    def active(self, t: float) -> bool:
+        return self.time - 1e-9 <= t < self.time + self.duration - 1e-9
+
+
+@dataclass(frozen=True)
+class Task:
+    """Base class of the tasks.
+
+    Attributes
+    ----------
+    name : str
+        Task name as the CLI spells it.
+    fmu : str
+        ``"strip"`` or ``"surface"``.
+    fixed : dict
+        FMU parameters the task always sets (SI).
+    max_duration : float
+        Episode cap, s (the paper's trials run "at the most 10 seconds").
+    """
+
+    name: str
+    fmu: str
+    fixed: dict = field(default_factory=dict)
+    max_duration: float = 10.0
+
+    def start(self, layout: Layout, rng: np.random.Generator, **given: float) -> dict:
+        """FMU start parameters (SI) of an episode: ``given`` values (mm, mm/s) or the task's draw."""
+        raise NotImplementedError
+
+    def reward(self, s: np.ndarray, s_prev: np.ndarray, layout: Layout) -> float:
+        """Reward of the transition to state ``s`` (mm) from ``s_prev``."""
+        raise NotImplementedError
+
+    def terminated(self, s: np.ndarray, layout: Layout) -> bool:
+        """True when the centre has left the task's area (the episode ends)."""
+        x0, x1, y0, y1 = self.bounds(layout)
+        return not (x0 <= s[0] <= x1 and y0 <= s[1] <= y1)
+
+    def bounds(self, layout: Layout) -> tuple[float, float, float, float]:
+        """(x_min, x_max, y_min, y_max) of the area the centre must stay in, mm."""
+        return layout.area
+
+    def success(self, s: np.ndarray, s_prev: np.ndarray, layout: Layout) -> bool | None:
+        """Whether an episode that ends on this transition succeeded (None: no notion of success)."""
+        return None
+
+
+@dataclass(frozen=True)
+class Stabilization(Task):
+    """Hold the part at y_g on the strip, x and theta locked (paper, sections 3.3 and 4.5).
+
+    Reward, eq. (12): 1 when both y_k and y_{k-1} lie within rho of y_g; -1 when y_k
+    leaves [y_min, y_max] (the strip, 0 .. 19 mm); 0 otherwise.  Start: y0 uniform in
+    [3, 15] mm at rest, unless given.
+    """
+
+    name: str = "stabilization"
+    fmu: str = "strip"
+    fixed: dict = field(default_factory=lambda: {"lock_x": True, "lock_theta": True})
+    y_g: float = 9.5
+    rho: float = 0.5
+    band: float = 0.1  #: the +/- band of the paper's figure 11, mm
+    y0_range: tuple[float, float] = (3.0, 15.0)
+
+    def start(self, layout, rng, **given):
+        y0 = given.pop("y0", None)
+        if y0 is None:
+            y0 = rng.uniform(*self.y0_range)
+        x_mid = 0.5 * (layout.area[0] + layout.area[1])
+        out = {"x0": x_mid * 1e-3, "y0": y0 * 1e-3, "vy0": given.pop("vy0", 0.0) * 1e-3}
+        _no_more(given, self.name)
+        return out
+
+    def reward(self, s, s_prev, layout):
+        if self.terminated(s, layout):
+            return -1.0
+        lo, hi = self.y_g - self.rho, self.y_g + self.rho
+        return 1.0 if (lo <= s[1] <= hi and lo <= s_prev[1] <= hi) else 0.0
+
+    def perturbations(self, times, force: float = 6.6e-6, duration: float = 0.02) -> list[Perturbation]:
+        """Short pushes along y at ``times`` (s), alternately north and south.
+
+        The default, 6.6 uN for two periods, is a speed kick of 20 mm/s on the 6.6 mg part.
+        """
+        return [Perturbation(t, (0.0, force if k % 2 == 0 else -force), duration) for k, t in enumerate(times)]
+
+
+@dataclass(frozen=True)
+class Conveying(Task):
+    """Convey the part to the middle of the north border (paper, sections 3.4 and 4.6).
+
+    Reward, eq. (13), with x_target the middle of the north border (the paper writes
+    x_max in the exponent; its text's target is the middle): 10 exp(-(x - x_target)^2 / 2)
+    when the centre reaches y_max, -3 when it crosses another border, 0 otherwise.
+    Success: the centre crosses the north border within x_target +/- 2.5 mm.
+    """
+
+    name: str = "conveying"
+    fmu: str = "surface"
+    x_start: float = 7.5
+    y_start: float = 1.5
+    vx0_range: tuple[float, float] = (-50.0, -10.0)
+    window: float = 2.5
+
+    def x_target(self, layout: Layout) -> float:
+        return 0.5 * (layout.area[0] + layout.area[1])
+
+    def start(self, layout, rng, **given):
+        vx0 = given.pop("vx0", None)
+        if vx0 is None:
+            vx0 = rng.uniform(*self.vx0_range)
+        out = {"x0": given.pop("x0", self.x_start) * 1e-3, "y0": given.pop("y0", self.y_start) * 1e-3,
+               "vx0": vx0 * 1e-3, "vy0": given.pop("vy0", 0.0) * 1e-3}
+        _no_more(given, self.name)
+        return out
+
+    def reward(self, s, s_prev, layout):
+        x0, x1, y0, y1 = layout.area
+        if s[1] >= y1:
+            return 10.0 * np.exp(-((s[0] - self.x_target(layout)) ** 2) / 2.0)
+        if s[0] < x0 or s[0] > x1 or s[1] < y0:
+            return -3.0
+        return 0.0
+
+    def crossing_point(self, s, s_prev, layout) -> float | None:
+        """x (mm) where the segment s_prev -> s crosses the north border, or None."""
+        y1 = layout.area[3]
+        if s[1] < y1 or s_prev[1] >= y1:
+            return None
+        f = (y1 - s_prev[1]) / (s[1] - s_prev[1])
+        return float(s_prev[0] + f * (s[0] - s_prev[0]))
+
+    def success(self, s, s_prev, layout):
+        x = self.crossing_point(s, s_prev, layout)
+        return x is not None and abs(x - self.x_target(layout)) <= self.window
+
+
+@dataclass(frozen=True)
+class ConveyingLocal(Conveying):
+    """Conveying for the fully decentralized controllers (paper, section 5.4).
+
+    Start at the surface's centre with -1 mm/s to the west; reward, end and success as
+    :class:`Conveying`.
+    """
+
+    name: str = "conveying-local"
+    x_start: float = 7.5
+    y_start: float = 7.5
+    vx0_range: tuple[float, float] = (-1.0, -1.0)
+
+
+def _no_more(given: dict, task: str) -> None:
+    if given:
+        raise ValueError(f"task {task}: unknown start value(s) {', '.join(sorted(given))}")
+
+
+TASKS: dict[str, Task] = {t.name: t for t in (Stabilization(), Conveying(), ConveyingLocal())}
+
+
+def get_task(name: str) -> Task:
+    """The task of that name, or a ValueError listing the known ones."""
+    try:
+        return TASKS[name]
+    except KeyError:
+        raise ValueError(f"unknown task {name!r}: expected one of {', '.join(TASKS)}") from None
