@@ -132,12 +132,39 @@ def run_simulate(args) -> None:
     if any(not (-500 <= v <= 500) for v in args.vx0 or []):
         raise UsageError("--vx0: expected speeds in [-500, 500] mm/s")
     out = _out_dir(args.out, ["trajectory.csv", "summary.json", f"{task.name}_{args.controller}.png"], args.force)
+    if (args.controller == "learned") != (args.policy is not None):
+        raise UsageError("--policy FILE goes with --controller learned, and only with it")
     summary = simulate(task, args.controller, out, seed=args.seed, duration=args.duration, vx0=args.vx0,
-                       y0=args.y0, perturb=args.perturb or [])
+                       y0=args.y0, perturb=args.perturb or [], policy=args.policy)
     for label, run in summary["runs"].items():
         shown = {k: (round(v, 4) if isinstance(v, float) else v) for k, v in run["metrics"].items()}
         print(f"{label}: {shown}")
     print(f"wrote {out / 'trajectory.csv'}, {out / 'summary.json'}, {out / summary['figure']}")
+
+
+def run_train(args) -> None:
+    from .experiments import train_and_evaluate
+    from .tasks import get_task
+    from .training import TrainConfig
+
+    extra = {}
+    if args.lam is not None:
+        extra["lam"] = args.lam
+    if args.no_bias:
+        extra["bias"] = 0.0
+    cfg = TrainConfig.paper(args.task, args.algo, args.trials, args.seed, checkpoint_every=args.checkpoint_every,
+                            **extra)
+    cfg.check()
+    outputs = ["policy.npz", "history.csv", "summary.json", "checkpoint.npz"]
+    if args.resume:
+        args.out.mkdir(parents=True, exist_ok=True)
+        out = args.out
+    else:
+        out = _out_dir(args.out, outputs, args.force)
+    summary = train_and_evaluate(get_task(args.task), cfg, out, resume=args.resume, progress=not args.no_progress)
+    print(f"trained {cfg.trials} episodes in {summary['train_wall_s']:.1f} s "
+          f"({summary['train_steps_per_s']:.0f} steps/s); evaluation: {summary['evaluation_brief']}")
+    print(f"wrote {out / 'policy.npz'}, {out / 'history.csv'}, {out / 'summary.json'}, {out / summary['figure']}")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -160,7 +187,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, default=None, help="time limit, s (default: the task's, 10 s)")
     p.add_argument("--perturb", type=_floats, nargs="+", default=None,
                    help="stabilization: times of short pushes, s (--perturb 0,5,10 or --perturb 0 5 10)")
+    p.add_argument("--policy", type=Path, default=None, help="policy file (.npz) of --controller learned")
     p.add_argument("--seed", type=int, default=1, help="seed of every random draw (default 1)")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--force", action="store_true", help="overwrite existing outputs in --out")
+    p = sub.add_parser("train", help="train the semi-decentralized learners (paper, section 4), then evaluate them",
+                       description="Train independent learners on a task through the FMU (the paper's settings by "
+                                   "default: stabilization with Q-learning, 300 trials; conveying with Q(lambda), "
+                                   "lambda 0.7, 1000 trials, biased by the conveying field), then run the greedy "
+                                   "policy: figure 11 (pushes at 0, 2, 4 s) or figure 12 (x-speeds -10 .. -50 mm/s). "
+                                   "Writes policy.npz, checkpoint.npz, history.csv, summary.json and the figure.")
+    p.add_argument("--task", required=True, choices=["stabilization", "conveying"], help="the task")
+    p.add_argument("--algo", choices=["q", "qlambda"], default=None,
+                   help="q: Q-learning (eq. 10); qlambda: Watkins's Q(lambda) (eq. 11) (default: the paper's)")
+    p.add_argument("--trials", type=int, default=None, help="learning episodes (default: the paper's, 300 or 1000)")
+    p.add_argument("--lam", type=float, default=None, help="lambda of Q(lambda) (default 0.7)")
+    p.add_argument("--no-bias", action="store_true", help="conveying: learn from scratch, without the transient bias")
+    p.add_argument("--seed", type=int, default=1, help="seed of every random draw (default 1)")
+    p.add_argument("--checkpoint-every", type=int, default=50, help="episodes between checkpoints (default 50)")
+    p.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.npz")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs in --out")
     p = sub.add_parser("demo", help="a short open-loop run of the surface FMU, with a plot")
@@ -182,6 +228,8 @@ def main(argv: list[str] | None = None) -> int:
             demo(args.out, args.duration, args.vx0, args.force)
         elif args.command == "simulate":
             run_simulate(args)
+        elif args.command == "train":
+            run_train(args)
         elif args.command == "modelica-check":
             return modelica_check(args.rtol, args.limit)
     except (AirJetError, ValueError) as exc:

@@ -13,12 +13,24 @@ __all__ = ["CONTROLLERS", "make_controller"]
 CONTROLLERS = {
     "pvf": "static programmable vector field (paper, figures 5 and 7)",
     "dvf": "closed-loop dynamic vector field (LQR + thrust allocation)",
+    "learned": "a policy trained by `airjet train` (needs --policy FILE)",
 }
 
 
-def make_controller(kind: str, sim: Simulation) -> Controller:
-    """A built-in controller for the simulation's task and layout."""
+def make_controller(kind: str, sim: Simulation, policy: str | None = None) -> Controller:
+    """A built-in controller for the simulation's task and layout (``learned``: the greedy policy of a file)."""
     task, layout = sim.task, sim.layout
+    if kind == "learned":
+        from airjet_ctrl.tabular import PolicyFileError, TabularController
+
+        if policy is None:
+            raise ValueError("--controller learned needs --policy FILE (a policy.npz written by airjet train)")
+        ctl = TabularController.load(policy, learning=False)
+        trained_for = ctl.meta.get("task")
+        if trained_for != task.name or ctl.n_nozzles != layout.n_nozzles:
+            raise PolicyFileError(f"{policy}: a policy for task {trained_for!r} ({ctl.n_nozzles} nozzles), "
+                                  f"not for {task.name!r} ({layout.n_nozzles} nozzles)")
+        return ctl
     stabilizing = task.name == "stabilization"
     if kind == "pvf":
         field = stabilization_field(layout, task.y_g) if stabilizing else conveying_field(layout)

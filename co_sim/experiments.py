@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -44,14 +45,14 @@ def write_trajectories(path: Path, runs: dict[str, Episode]) -> None:
 
 def simulate(task: Task, controller: str, out: Path, *, seed: int = 1, duration: float | None = None,
              vx0: list[float] | None = None, y0: float | None = None, perturb: list[float] = (),
-             parameters: dict | None = None) -> dict:
+             parameters: dict | None = None, policy: str | None = None) -> dict:
     """Run one controller on one task and write ``trajectory.csv``, ``summary.json`` and a PNG.
 
     For the conveying tasks, one run per x-speed of ``vx0`` (mm/s); for stabilization one
     run from ``y0`` (mm), with short pushes at the ``perturb`` times (s).  Returns the summary.
     """
     with Simulation(task, parameters) as sim:
-        ctl = make_controller(controller, sim)
+        ctl = make_controller(controller, sim, policy)
         runs: dict[str, Episode] = {}
         metrics: dict[str, dict] = {}
         if task.name == "stabilization":
@@ -74,7 +75,8 @@ def simulate(task: Task, controller: str, out: Path, *, seed: int = 1, duration:
     png = out / f"{task.name}_{controller}.png"
     if task.name == "stabilization":
         plot_stabilization(runs, task.y_g, task.band, list(perturb), png,
-                           f"Stabilization on the strip, {controller} (cf. the paper's figure {6 if controller == 'pvf' else 11})")
+                           f"Stabilization on the strip, {controller} (cf. the paper's figure "
+                           f"{6 if controller == 'pvf' else 11})")
     else:
         plot_trajectories(runs, layout, png, f"{task.name}, {controller} (cf. the paper's figure 8)",
                           task.x_target(layout), task.window)
@@ -83,6 +85,66 @@ def simulate(task: Task, controller: str, out: Path, *, seed: int = 1, duration:
         "airjet_version": airjet_ctrl.__version__, "perturbations_s": list(perturb),
         "runs": {label: {"start_SI": ep.start, "metrics": metrics[label]} for label, ep in runs.items()},
         "figure": png.name,
+    }
+    write_json(out / "summary.json", summary)
+    return summary
+
+
+FIG11_PUSHES = (0.0, 2.0, 4.0)
+FIG12_SPEEDS = (-10.0, -20.0, -30.0, -40.0, -50.0)
+
+
+def evaluate_stabilization(sim: Simulation, ctl, seed: int, y0: float = 6.0, duration: float = 6.0) -> tuple:
+    """Figure 11's run: the greedy policy from y0 with pushes at 0, 2 and 4 s; (episode, metrics)."""
+    task = sim.task
+    ep = sim.run(ctl, rng=np.random.default_rng([seed, 11]), start={"y0": y0}, duration=duration,
+                 perturbations=task.perturbations(FIG11_PUSHES))
+    return ep, stabilization_metrics(ep, task.y_g, task.band, FIG11_PUSHES)
+
+
+def evaluate_conveying(sim: Simulation, ctl, seed: int, speeds=FIG12_SPEEDS) -> dict:
+    """Figure 12's runs: the greedy policy for each x-speed; {vx0: (episode, metrics)}."""
+    out = {}
+    for k, v in enumerate(speeds):
+        ep = sim.run(ctl, rng=np.random.default_rng([seed, 12, k]), start={"vx0": v})
+        out[v] = (ep, conveying_metrics(ep, sim.task.x_target(sim.layout)))
+    return out
+
+
+def train_and_evaluate(task: Task, cfg, out: Path, *, resume: bool = False, progress: bool = True) -> dict:
+    """``airjet train``: train, save, run the greedy policy as in figure 11 or 12, write summary.json and the figure."""
+    from .training import train
+
+    result = train(task, cfg, out, resume=resume, progress=progress)
+    ctl = result.controller
+    with Simulation(task) as sim:
+        if task.name == "stabilization":
+            ep, m = evaluate_stabilization(sim, ctl, cfg.seed)
+            png = out / "figure11.png"
+            plot_stabilization({f"learned ({cfg.algo}, {cfg.trials} trials)": ep}, task.y_g, task.band,
+                               list(FIG11_PUSHES), png, "Greedy policy after learning (cf. the paper's figure 11)")
+            evaluation = {"figure11": m}
+            brief = (f"settling {m['settling_time']:.2f} s, recoveries {m['recovery_times']}, "
+                     f"range {m['oscillation_range']:.3f} mm, steady error {m['steady_error']:.3f} mm")
+        else:
+            runs = evaluate_conveying(sim, ctl, cfg.seed)
+            png = out / "figure12.png"
+            plot_trajectories({f"vx0 = {v:g} mm/s": ep for v, (ep, _) in runs.items()}, sim.layout, png,
+                              f"Greedy policy after {cfg.trials} trials of {cfg.algo} (cf. the paper's figure 12)",
+                              task.x_target(sim.layout), task.window)
+            evaluation = {"figure12": {str(v): m for v, (_, m) in runs.items()}}
+            ok = sum(m["success"] for _, m in runs.values())
+            brief = f"{ok}/{len(runs)} speeds conveyed; crossings " + ", ".join(
+                f"{v:g}: {m['crossing_x']:.2f}" if m["crossing_x"] is not None else f"{v:g}: {m['exit']}"
+                for v, (_, m) in runs.items())
+        guid = sim.plant.model_description.guid
+    h = result.history
+    summary = {
+        "task": task.name, "config": asdict(cfg), "fmu_guid": guid, "airjet_version": airjet_ctrl.__version__,
+        "train_wall_s": result.wall_seconds, "train_steps": result.steps,
+        "train_steps_per_s": result.steps / max(result.wall_seconds, 1e-9),
+        "mean_return_last_50": float(np.mean(h["return"][-50:])),
+        "evaluation": evaluation, "evaluation_brief": brief, "figure": png.name,
     }
     write_json(out / "summary.json", summary)
     return summary

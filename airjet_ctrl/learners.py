@@ -1,0 +1,218 @@
+"""Independent tabular learners, vectorized over agents: decentralized Q-learning and Watkins's Q(lambda).
+
+Every agent i keeps its own table Q_i of size |S| x |A_i| (the paper's section 4.3); all
+tables live in one array ``Q`` of shape (n_agents, n_states, n_actions), and one call
+updates every agent at once.  States are given per agent (an array of n_agents state
+indices): the broadcast architecture passes the same index to all, the fully
+decentralized one each agent's own.
+
+Decentralized Q-learning, eq. (10)::
+
+    delta_i = r + gamma max_b Q_i(s'_i, b) - Q_i(s_i, a_i)
+    Q_i(s_i, a_i) += alpha delta_i
+
+Watkins's Q(lambda), eq. (11), with accumulating eligibility traces (Sutton and Barto,
+*Reinforcement Learning*, 1998, figure 7.14): the trace of the pair just visited is
+increased by 1, every live pair is updated by alpha delta_i e_i(s, a), and then the traces
+decay by gamma lambda if the agent's next action is greedy and are cut to 0 if it
+explores.  The traces are kept sparse: a short buffer of the recent (state, action) pairs
+with their per-agent traces, pruned once every agent's trace of the oldest pair is below
+``trace_threshold``; a step costs in proportion to the live traces, not to the table.
+With lambda = 0 it is Q-learning exactly.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+__all__ = ["LearnerConfig", "IndependentLearners", "QLearners", "WatkinsQLambda", "field_bias"]
+
+
+@dataclass(frozen=True)
+class LearnerConfig:
+    """Hyper-parameters of the tabular learners (defaults: the paper's sections 4.5 and 4.6)."""
+
+    alpha: float = 0.1
+    """Learning rate alpha in ]0, 1]."""
+    gamma: float = 0.9
+    """Discount factor gamma in [0, 1[."""
+    epsilon: float = 0.01
+    """Probability that an agent takes a uniformly random action (epsilon-greedy)."""
+    lam: float = 0.0
+    """Trace decay lambda of Watkins's Q(lambda); 0 is Q-learning."""
+    trace_threshold: float = 1e-3
+    """Traces below this are dropped (sparse traces)."""
+
+    def __post_init__(self) -> None:
+        checks = [("alpha", 0 < self.alpha <= 1, "in ]0, 1]"), ("gamma", 0 <= self.gamma < 1, "in [0, 1["),
+                  ("epsilon", 0 <= self.epsilon <= 1, "in [0, 1]"), ("lam", 0 <= self.lam <= 1, "in [0, 1]"),
+                  ("trace_threshold", 0 < self.trace_threshold < 1, "in ]0, 1[")]
+        for name, ok, expected in checks:
+            if not ok:
+                raise ValueError(f"{name} = {getattr(self, name)!r}: expected a value {expected}")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def field_bias(field_actions: np.ndarray, n_states: int, n_actions: int, bias: float = 1.0) -> np.ndarray:
+    """Initial Q tables whose greedy actions reproduce a vector field: the transient bias of section 4.6.
+
+    Following the paper's ref. [20], the bias is embedded in the initial Q values: for
+    every state, agent i's action ``field_actions[i]`` starts at ``bias`` and the others at 0.
+    The greedy policy is then the field everywhere; as soon as learning moves a value by
+    more than ``bias`` the agent's choice in that state can change, so the bias is
+    transient.
+
+    Returns
+    -------
+    ndarray, shape (n_agents, n_states, n_actions)
+    """
+    field_actions = np.asarray(field_actions, dtype=np.int64)
+    q = np.zeros((len(field_actions), n_states, n_actions))
+    q[np.arange(len(field_actions)), :, field_actions] = bias
+    return q
+
+
+class IndependentLearners:
+    """Base of the tabular independent learners: the tables and epsilon-greedy selection.
+
+    Parameters
+    ----------
+    n_agents, n_states, n_actions : int
+        Table sizes.
+    config : LearnerConfig
+        Hyper-parameters.
+    q0 : ndarray, optional
+        Initial tables (default zeros), shape (n_agents, n_states, n_actions).
+    """
+
+    kind = "base"
+
+    def __init__(self, n_agents: int, n_states: int, n_actions: int, config: LearnerConfig = LearnerConfig(),
+                 q0: np.ndarray | None = None) -> None:
+        self.config = config
+        self.n_agents, self.n_states, self.n_actions = n_agents, n_states, n_actions
+        shape = (n_agents, n_states, n_actions)
+        self.Q = np.zeros(shape) if q0 is None else np.array(q0, dtype=float)
+        if self.Q.shape != shape:
+            raise ValueError(f"q0: expected shape {shape}, got {self.Q.shape}")
+        self._agents = np.arange(n_agents)
+
+    def values(self, s: np.ndarray) -> np.ndarray:
+        """Action values the policy is greedy on, shape (n_agents, n_actions)."""
+        return self.Q[self._agents, s]
+
+    def greedy(self, s: np.ndarray) -> np.ndarray:
+        """Greedy action of each agent in its state (the first of equal maxima)."""
+        return np.argmax(self.values(s), axis=1)
+
+    def choose(self, s: np.ndarray, rng: np.random.Generator, epsilon: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Epsilon-greedy actions and the mask of agents that explored (took a non-greedy action).
+
+        Equal maxima are broken at random (so untrained, all-zero tables act at random
+        rather than all alike); an action is exploratory when its value is below the
+        agent's maximum.
+        """
+        eps = self.config.epsilon if epsilon is None else epsilon
+        v = self.values(s)
+        best = v.max(axis=1, keepdims=True)
+        tied = v == best
+        greedy = np.argmax(np.where(tied, rng.random(v.shape), -1.0), axis=1)
+        if eps <= 0:
+            return greedy, np.zeros(self.n_agents, bool)
+        explore = rng.random(self.n_agents) < eps
+        actions = np.where(explore, rng.integers(0, self.n_actions, self.n_agents), greedy)
+        return actions, ~tied[self._agents, actions]
+
+    def update(self, s, a, r, s_next, discount, terminal: bool, next_explored=None) -> np.ndarray:
+        """One transition for every agent; returns the TD errors delta_i.
+
+        ``discount`` is gamma (or, per agent, the discount accumulated over an option);
+        ``terminal``: no bootstrap from ``s_next``; ``next_explored``: agents whose next
+        action is exploratory (Watkins cuts their traces).
+        """
+        raise NotImplementedError
+
+    def end_episode(self) -> None:
+        """Forget what only lives within an episode (the traces)."""
+
+    def state_dict(self) -> dict:
+        """Arrays to save (``.npz``)."""
+        return {"Q": self.Q}
+
+    def load_state_dict(self, d: dict) -> None:
+        if d["Q"].shape != self.Q.shape:
+            raise ValueError(f"Q: expected shape {self.Q.shape}, got {d['Q'].shape}")
+        self.Q[...] = d["Q"]
+
+
+class QLearners(IndependentLearners):
+    """Decentralized Q-learning, eq. (10), for all agents at once."""
+
+    kind = "q"
+
+    def update(self, s, a, r, s_next, discount, terminal, next_explored=None):
+        i = self._agents
+        target = r + (0.0 if terminal else discount * self.Q[i, s_next].max(axis=1))
+        delta = target - self.Q[i, s, a]
+        self.Q[i, s, a] += self.config.alpha * delta
+        return delta
+
+
+class WatkinsQLambda(IndependentLearners):
+    """Watkins's Q(lambda), eq. (11), with sparse accumulating traces cut on exploratory actions."""
+
+    kind = "qlambda"
+
+    def __init__(self, n_agents, n_states, n_actions, config=LearnerConfig(lam=0.7), q0=None):
+        super().__init__(n_agents, n_states, n_actions, config, q0)
+        decay = config.gamma * config.lam
+        live = 1 if decay <= 0 else math.ceil(math.log(config.trace_threshold) / math.log(decay)) + 1
+        self._cap = max(2, live + 1)
+        self._s = np.zeros((self._cap, n_agents), dtype=np.int64)
+        self._a = np.zeros((self._cap, n_agents), dtype=np.int64)
+        self._e = np.zeros((self._cap, n_agents))
+        self._n = 0
+
+    @property
+    def live_traces(self) -> int:
+        """Number of (state, action) pairs currently in the trace buffer."""
+        return self._n
+
+    def end_episode(self) -> None:
+        self._n = 0
+
+    def update(self, s, a, r, s_next, discount, terminal, next_explored=None):
+        cfg, i = self.config, self._agents
+        target = r + (0.0 if terminal else discount * self.Q[i, s_next].max(axis=1))
+        delta = target - self.Q[i, s, a]
+        if self._n == self._cap:  # cannot happen with the computed capacity; keep the newest
+            self._drop(1)
+        n = self._n
+        self._s[n], self._a[n], self._e[n] = s, a, 1.0
+        self._n = n = n + 1
+        grid = np.broadcast_to(i, (n, self.n_agents))
+        np.add.at(self.Q, (grid, self._s[:n], self._a[:n]), cfg.alpha * delta * self._e[:n])
+        if terminal:
+            self._n = 0
+            return delta
+        self._e[:n] *= discount * cfg.lam
+        if next_explored is not None and np.any(next_explored):
+            self._e[:n, next_explored] = 0.0
+        # prune the oldest pairs once every agent's trace of them is negligible
+        dead = 0
+        while dead < n and self._e[dead].max() < cfg.trace_threshold:
+            dead += 1
+        if dead:
+            self._drop(dead)
+        return delta
+
+    def _drop(self, k: int) -> None:
+        n = self._n
+        for buf in (self._s, self._a, self._e):
+            buf[: n - k] = buf[k:n]
+        self._n = n - k

@@ -1,0 +1,200 @@
+"""Semi-decentralized learning controllers: one independent learner per air jet (or per column).
+
+The object's position is broadcast to every agent (the paper's section 4, figure 10);
+each agent drives one nozzle, or a group of nozzles that share a command (the strip's
+columns, section 4.5).  Actions are the three valve states: index 0, 1, 2 = valve -1, 0, +1.
+
+The state of each period is the tile-coded (position, displacement) of
+:mod:`airjet_ctrl.tiles`, the displacement measured from the previous observation (0 at
+the first period of an episode).  The next action is chosen (epsilon-greedy) before the
+update of the transition that leads to it, as Watkins's Q(lambda) needs; Q-learning uses
+the same order, so that lambda = 0 gives the same tables with either learner.
+
+Policies are saved as ``.npz`` (no pickle): the tables plus a JSON record of the tiling,
+the hyper-parameters, the agent-to-nozzle map and the training history.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .controller import OBS_X, OBS_Y, VALVE_DTYPE, Controller
+from .errors import AirJetError
+from .layout import AXIS_Y, Layout
+from .learners import IndependentLearners, LearnerConfig, QLearners, WatkinsQLambda
+from .tiles import TileCoding
+
+__all__ = ["ACTIONS", "TabularController", "PolicyFileError", "column_agents", "nozzle_agents", "LEARNERS"]
+
+#: valve command of each action index
+ACTIONS = np.array([-1, 0, 1], dtype=VALVE_DTYPE)
+LEARNERS = {"q": QLearners, "qlambda": WatkinsQLambda}
+_FEATURES = {"y": (OBS_Y,), "xy": (OBS_X, OBS_Y)}
+POLICY_FORMAT = "airjet-policy/1"
+
+
+class PolicyFileError(AirJetError, ValueError):
+    """A policy or checkpoint file is unreadable, corrupt or does not fit; the message says which."""
+
+
+def column_agents(layout: Layout, axis: int = AXIS_Y) -> np.ndarray:
+    """One agent per column of nozzles blowing along ``axis`` (nozzles sharing the axis coordinate).
+
+    Returns the agent of each nozzle, -1 for nozzles that stay closed (the other axis):
+    on the strip, 10 agents for its 10 along-axis columns of two nozzles.
+    """
+    along = layout.nozzle_axis == axis
+    coord = np.round(layout.nozzle_xy[:, axis], 9)
+    columns = np.unique(coord[along])
+    out = np.full(layout.n_nozzles, -1, dtype=np.int64)
+    out[along] = np.searchsorted(columns, coord[along])
+    return out
+
+
+def nozzle_agents(layout: Layout) -> np.ndarray:
+    """One agent per nozzle."""
+    return np.arange(layout.n_nozzles, dtype=np.int64)
+
+
+class TabularController(Controller):
+    """Independent tabular learners behind the controller interface.
+
+    Parameters
+    ----------
+    learners : IndependentLearners
+        The agents' tables and update rule.
+    tiling : TileCoding
+        Coding of (position, displacement) into states.
+    agent_of_nozzle : array_like of int, shape (M,)
+        Which agent drives each nozzle (-1: kept closed).
+    features : {"y", "xy"}
+        Which position(s) the state codes: y only (the strip) or x and y (the surface).
+    learning : bool
+        Explore and learn (True) or follow the greedy policy (False).
+    """
+
+    def __init__(self, learners: IndependentLearners, tiling: TileCoding, agent_of_nozzle, features: str,
+                 *, learning: bool = True, meta: dict | None = None) -> None:
+        self.learners = learners
+        self.tiling = tiling
+        self.agent_of_nozzle = np.asarray(agent_of_nozzle, dtype=np.int64)
+        self.n_nozzles = len(self.agent_of_nozzle)
+        if features not in _FEATURES:
+            raise ValueError(f"features: expected 'y' or 'xy', got {features!r}")
+        self.features = features
+        self._pos = _FEATURES[features]
+        if len(self._pos) * 2 != len(tiling.sizes):
+            raise ValueError(f"tiling has {len(tiling.sizes)} axes; features {features!r} need {2 * len(self._pos)}")
+        if self.agent_of_nozzle.max() + 1 != learners.n_agents:
+            raise ValueError("agent_of_nozzle: its agents must be 0 .. n_agents - 1")
+        self._driven = self.agent_of_nozzle >= 0
+        self.learning = learning
+        self.meta = dict(meta or {})
+        self._rng = np.random.default_rng(0)
+        self.reset()
+
+    # -- the controller interface ---------------------------------------------------
+    def reset(self, rng: np.random.Generator | None = None) -> None:
+        if rng is not None:
+            self._rng = rng
+        self._prev = None
+        self._s = self._a = self._pending = None
+        self.learners.end_episode()
+
+    def state_index(self, obs: np.ndarray, prev: np.ndarray | None) -> int:
+        """Tile-coded state of an observation, given the previous position (or None)."""
+        p = obs[list(self._pos)]
+        d = np.zeros_like(p) if prev is None else p - prev
+        return self.tiling.index(np.r_[p, d])
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        s = np.full(self.learners.n_agents, self.state_index(obs, self._prev))
+        if self._pending is not None:
+            a = self._pending
+        else:
+            a, _ = self.learners.choose(s, self._rng, None if self.learning else 0.0)
+        self._s, self._a, self._pending = s, a, None
+        self._prev = obs[list(self._pos)].copy()
+        valves = np.zeros(self.n_nozzles, dtype=VALVE_DTYPE)
+        valves[self._driven] = ACTIONS[a[self.agent_of_nozzle[self._driven]]]
+        return valves
+
+    def learn(self, reward: float, next_obs: np.ndarray, terminated: bool, truncated: bool) -> None:
+        if not self.learning or self._s is None:
+            return
+        L = self.learners
+        s_next = np.full(L.n_agents, self.state_index(next_obs, self._prev))
+        gamma = L.config.gamma
+        if terminated:
+            L.update(self._s, self._a, reward, s_next, gamma, True)
+            self.reset()
+            return
+        a_next, explored = L.choose(s_next, self._rng)
+        L.update(self._s, self._a, reward, s_next, gamma, False, explored)
+        self._pending = None if truncated else a_next
+        if truncated:
+            L.end_episode()
+
+    # -- policies on disk -----------------------------------------------------------
+    def save(self, path: str | Path, **history) -> None:
+        """Write the policy as ``.npz`` (atomically: a temporary file, then a rename)."""
+        path = Path(path)
+        meta = {
+            "format": POLICY_FORMAT, "learner": self.learners.kind, "config": self.learners.config.to_dict(),
+            "tiling": self.tiling.to_dict(), "features": self.features,
+            "n_agents": self.learners.n_agents, "n_actions": self.learners.n_actions,
+            "actions": ACTIONS.tolist(), **self.meta, **history,
+        }
+        arrays = {k: np.ascontiguousarray(v) for k, v in self.learners.state_dict().items()}
+        arrays["agent_of_nozzle"] = self.agent_of_nozzle
+        meta["checksum"] = _checksum(arrays)
+        tmp = path.with_name(path.name + ".part")
+        with open(tmp, "wb") as f:
+            np.savez(f, meta=np.array(json.dumps(meta, sort_keys=True)), **arrays)
+        tmp.replace(path)
+
+    @classmethod
+    def load(cls, path: str | Path, *, learning: bool = False) -> TabularController:
+        """Read a policy written by :meth:`save`; a damaged or foreign file raises :class:`PolicyFileError`."""
+        path = Path(path)
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                data = {k: z[k] for k in z.files}
+        except FileNotFoundError:
+            raise PolicyFileError(f"policy file {path} does not exist") from None
+        except Exception as exc:
+            raise PolicyFileError(f"{path}: not a readable .npz policy file ({exc.__class__.__name__})") from exc
+        try:
+            meta = json.loads(str(data.pop("meta")))
+        except (KeyError, ValueError):
+            raise PolicyFileError(f"{path}: no policy record ('meta') in the file") from None
+        if meta.get("format") != POLICY_FORMAT:
+            raise PolicyFileError(f"{path}: format {meta.get('format')!r}, expected {POLICY_FORMAT!r}")
+        if meta.get("checksum") != _checksum(data):
+            raise PolicyFileError(f"{path}: checksum mismatch, the file is corrupted")
+        if meta.get("learner") not in LEARNERS:
+            raise PolicyFileError(f"{path}: unknown learner {meta.get('learner')!r}")
+        tiling = TileCoding.from_dict(meta["tiling"])
+        config = LearnerConfig(**meta["config"])
+        learners = LEARNERS[meta["learner"]](int(meta["n_agents"]), tiling.n_states, int(meta["n_actions"]), config)
+        try:
+            learners.load_state_dict(data)
+        except (KeyError, ValueError) as exc:
+            raise PolicyFileError(f"{path}: tables do not fit the recorded sizes ({exc})") from None
+        extra = {k: v for k, v in meta.items() if k not in ("format", "learner", "config", "tiling", "features",
+                                                             "n_agents", "n_actions", "actions", "checksum")}
+        return cls(learners, tiling, data["agent_of_nozzle"], meta["features"], learning=learning, meta=extra)
+
+
+def _checksum(arrays: dict) -> str:
+    h = hashlib.sha256()
+    for k in sorted(arrays):
+        a = np.ascontiguousarray(arrays[k])
+        h.update(k.encode())
+        h.update(str(a.dtype).encode() + str(a.shape).encode())
+        h.update(a.tobytes())
+    return h.hexdigest()

@@ -1,0 +1,98 @@
+"""Tile coding of the broadcast observation into one discrete state per period.
+
+The paper discretizes the state s_k = (y_k, y_{k-1}) of the stabilization task with a
+"41 x 41 spatial tile-coding" and the state (x_k, y_k, x_{k-1}, y_{k-1}) of the conveying
+task with a "13 x 13 x 9 x 9" one, and gives Q tables of size 41 x 41 x 3: one grid
+(a single tiling), one cell per state.
+
+Reading taken here: the same information, (position, previous position), is coded as
+(position, displacement since the previous period).  The displacement carries the speed
+(a displacement of 0.2 mm per 0.01 s period is 20 mm/s); with two position axes of the
+same 41 cells, a part moving less than a cell per period (0.46 mm, 46 mm/s) would get the
+same or neighbouring cells for y_k and y_{k-1} and its speed would be lost.  Values
+beyond an axis's range fall in its first or last cell.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["TileCoding", "stabilization_tiling", "conveying_tiling"]
+
+
+@dataclass(frozen=True)
+class TileCoding:
+    """A single regular grid over a few observation features.
+
+    Attributes
+    ----------
+    names : tuple of str
+        What each axis codes (documentation and saved policies).
+    low, high : tuple of float
+        Range of each axis; cells split it evenly.
+    sizes : tuple of int
+        Cells per axis.
+    """
+
+    names: tuple[str, ...]
+    low: tuple[float, ...]
+    high: tuple[float, ...]
+    sizes: tuple[int, ...]
+
+    def __post_init__(self) -> None:
+        n = len(self.sizes)
+        if not (len(self.names) == len(self.low) == len(self.high) == n) or n == 0:
+            raise ValueError("tiling: names, low, high and sizes must have the same non-zero length")
+        if any(h <= lo for lo, h in zip(self.low, self.high)) or any(s < 1 for s in self.sizes):
+            raise ValueError("tiling: every axis needs high > low and at least one cell")
+
+    @property
+    def n_states(self) -> int:
+        """Number of discrete states |S|."""
+        return int(np.prod(self.sizes))
+
+    def cells(self, features) -> tuple[int, ...]:
+        """Cell of each axis for one feature vector."""
+        f = np.asarray(features, dtype=float)
+        lo, hi, n = np.asarray(self.low), np.asarray(self.high), np.asarray(self.sizes)
+        c = np.floor((f - lo) / (hi - lo) * n).astype(np.int64)
+        return tuple(int(v) for v in np.clip(c, 0, n - 1))
+
+    def index(self, features) -> int:
+        """Flat state index in [0, n_states) (C order: the last axis varies fastest)."""
+        return int(np.ravel_multi_index(self.cells(features), self.sizes))
+
+    def to_dict(self) -> dict:
+        return {"names": list(self.names), "low": list(self.low), "high": list(self.high), "sizes": list(self.sizes)}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> TileCoding:
+        return cls(tuple(d["names"]), tuple(float(v) for v in d["low"]), tuple(float(v) for v in d["high"]),
+                   tuple(int(v) for v in d["sizes"]))
+
+
+def stabilization_tiling(y_range=(0.0, 19.0), max_step: float = 0.6) -> TileCoding:
+    """The paper's 41 x 41 coding of (y_k, y_{k-1}): y_k over the strip, y_k - y_{k-1} over +/- ``max_step`` mm.
+
+    Examples
+    --------
+    >>> t = stabilization_tiling()
+    >>> t.n_states
+    1681
+    >>> t.cells([9.5, 0.0]), t.cells([0.0, -0.6]), t.cells([25.0, 1.0])
+    ((20, 20), (0, 0), (40, 40))
+    """
+    return TileCoding(("y_mm", "dy_mm"), (y_range[0], -max_step), (y_range[1], max_step), (41, 41))
+
+
+def conveying_tiling(area=(0.0, 15.0, 0.0, 15.0), max_step: float = 0.6) -> TileCoding:
+    """The paper's 13 x 13 x 9 x 9 coding of (x_k, y_k, x_{k-1}, y_{k-1}).
+
+    Axes: x_k and y_k over the surface (13 cells each), x_k - x_{k-1} and y_k - y_{k-1}
+    over +/- ``max_step`` mm (9 cells each: 13.3 mm/s per cell).
+    """
+    x0, x1, y0, y1 = area
+    return TileCoding(("x_mm", "y_mm", "dx_mm", "dy_mm"), (x0, y0, -max_step, -max_step),
+                      (x1, y1, max_step, max_step), (13, 13, 9, 9))
