@@ -102,7 +102,7 @@ class TabularController(Controller):
         if rng is not None:
             self._rng = rng
         self._prev = None
-        self._s = self._a = self._pending = None
+        self._s = self._a = self._pending = self._pending_s = None
         self.learners.end_episode()
 
     def state_index(self, obs: np.ndarray, prev: np.ndarray | None) -> int:
@@ -112,10 +112,10 @@ class TabularController(Controller):
         return self.tiling.index(np.r_[p, d])
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        s = np.full(self.learners.n_agents, self.state_index(obs, self._prev))
-        if self._pending is not None:
-            a = self._pending
+        if self._pending is not None:  # chosen by learn() for this very observation
+            s, a = self._pending_s, self._pending
         else:
+            s = np.full(self.learners.n_agents, self.state_index(obs, self._prev))
             a, _ = self.learners.choose(s, self._rng, None if self.learning else 0.0)
         self._s, self._a, self._pending = s, a, None
         self._prev = obs[list(self._pos)].copy()
@@ -135,7 +135,7 @@ class TabularController(Controller):
             return
         a_next, explored = L.choose(s_next, self._rng)
         L.update(self._s, self._a, reward, s_next, gamma, False, explored)
-        self._pending = None if truncated else a_next
+        self._pending, self._pending_s = (None, None) if truncated else (a_next, s_next)
         if truncated:
             L.end_episode()
 

@@ -15,7 +15,8 @@ beyond an axis's range fall in its first or last cell.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -41,12 +42,21 @@ class TileCoding:
     high: tuple[float, ...]
     sizes: tuple[int, ...]
 
+    _scale: tuple = field(init=False, repr=False, compare=False)
+    _stride: tuple = field(init=False, repr=False, compare=False)
+
     def __post_init__(self) -> None:
         n = len(self.sizes)
         if not (len(self.names) == len(self.low) == len(self.high) == n) or n == 0:
             raise ValueError("tiling: names, low, high and sizes must have the same non-zero length")
         if any(h <= lo for lo, h in zip(self.low, self.high)) or any(s < 1 for s in self.sizes):
             raise ValueError("tiling: every axis needs high > low and at least one cell")
+        # plain floats: the per-period index is a few scalar operations, no numpy call
+        object.__setattr__(self, "_scale", tuple(s / (h - lo) for lo, h, s in zip(self.low, self.high, self.sizes)))
+        stride = [1] * n
+        for k in range(n - 2, -1, -1):
+            stride[k] = stride[k + 1] * self.sizes[k + 1]
+        object.__setattr__(self, "_stride", tuple(stride))
 
     @property
     def n_states(self) -> int:
@@ -55,14 +65,21 @@ class TileCoding:
 
     def cells(self, features) -> tuple[int, ...]:
         """Cell of each axis for one feature vector."""
-        f = np.asarray(features, dtype=float)
-        lo, hi, n = np.asarray(self.low), np.asarray(self.high), np.asarray(self.sizes)
-        c = np.floor((f - lo) / (hi - lo) * n).astype(np.int64)
-        return tuple(int(v) for v in np.clip(c, 0, n - 1))
+        out = []
+        for f, lo, sc, n in zip(features, self.low, self._scale, self.sizes):
+            c = math.floor((float(f) - lo) * sc) if math.isfinite(f) else (0 if f < 0 else n - 1)
+            out.append(0 if c < 0 else n - 1 if c >= n else c)
+        return tuple(out)
 
     def index(self, features) -> int:
         """Flat state index in [0, n_states) (C order: the last axis varies fastest)."""
-        return int(np.ravel_multi_index(self.cells(features), self.sizes))
+        return sum(c * s for c, s in zip(self.cells(features), self._stride))
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, TileCoding) and self.to_dict() == other.to_dict()
+
+    def __hash__(self) -> int:
+        return hash((self.names, self.low, self.high, self.sizes))
 
     def to_dict(self) -> dict:
         return {"names": list(self.names), "low": list(self.low), "high": list(self.high), "sizes": list(self.sizes)}
