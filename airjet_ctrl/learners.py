@@ -28,7 +28,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-__all__ = ["LearnerConfig", "IndependentLearners", "QLearners", "WatkinsQLambda", "field_bias"]
+__all__ = ["LearnerConfig", "IndependentLearners", "QLearners", "HystereticQ", "SOaN", "WatkinsQLambda", "field_bias"]
 
 
 @dataclass(frozen=True)
@@ -128,14 +128,23 @@ class IndependentLearners:
         actions = np.where(explore, rng.integers(0, self.n_actions, self.n_agents), greedy)
         return actions, ~tied[self._agents, actions]
 
-    def update(self, s, a, r, s_next, discount, terminal: bool, next_explored=None) -> np.ndarray:
+    def update(self, s, a, r, s_next, discount, terminal: bool, next_explored=None, mask=None) -> np.ndarray:
         """One transition for every agent; returns the TD errors delta_i.
 
-        ``discount`` is gamma (or, per agent, the discount accumulated over an option);
-        ``terminal``: no bootstrap from ``s_next``; ``next_explored``: agents whose next
-        action is exploratory (Watkins cuts their traces).
+        ``r`` and ``discount`` are scalars or per-agent arrays (the return and discount
+        accumulated over an option); ``terminal``: no bootstrap from ``s_next``;
+        ``next_explored``: agents whose next action is exploratory (Watkins cuts their
+        traces); ``mask``: only these agents update (the others' tables are untouched).
         """
         raise NotImplementedError
+
+    def _target(self, table, r, s_next, discount, terminal):
+        if terminal is True:
+            return np.broadcast_to(np.asarray(r, dtype=float), (self.n_agents,))
+        boot = np.asarray(discount, dtype=float) * table[self._agents, s_next].max(axis=1)
+        if terminal is not False:  # per-agent terminal flags
+            boot = np.where(terminal, 0.0, boot)
+        return r + boot
 
     def end_episode(self) -> None:
         """Forget what only lives within an episode (the traces)."""
@@ -155,12 +164,45 @@ class QLearners(IndependentLearners):
 
     kind = "q"
 
-    def update(self, s, a, r, s_next, discount, terminal, next_explored=None):
+    def rates(self, delta: np.ndarray) -> np.ndarray | float:
+        """Learning rate of each agent's update (alpha; the hysteretic learner overrides it)."""
+        return self.config.alpha
+
+    def update(self, s, a, r, s_next, discount, terminal, next_explored=None, mask=None):
         i = self._agents
-        target = r + (0.0 if terminal else discount * self.Q[i, s_next].max(axis=1))
-        delta = target - self.Q[i, s, a]
-        self.Q[i, s, a] += self.config.alpha * delta
+        delta = self._target(self.Q, r, s_next, discount, terminal) - self.Q[i, s, a]
+        step = self.rates(delta) * delta
+        if mask is not None:
+            step = np.where(mask, step, 0.0)
+        self.Q[i, s, a] += step
         return delta
+
+
+class HystereticQ(QLearners):
+    """Hysteretic Q-learning (Matignon, Laurent and Le Fort-Piat, 2007; the paper's ref. [21]).
+
+    Two learning rates: alpha when the TD error delta >= 0 (good news), beta < alpha when
+    delta < 0, so an agent is slow to blame its action for a teammate's exploration.
+    beta = alpha is Q-learning.
+    """
+
+    kind = "hysteretic"
+
+    def __init__(self, n_agents, n_states, n_actions, config=LearnerConfig(), q0=None, beta: float = 0.01):
+        super().__init__(n_agents, n_states, n_actions, config, q0)
+        if not (0 < beta <= config.alpha):
+            raise ValueError(f"beta = {beta!r}: expected a value in ]0, alpha]")
+        self.beta = beta
+
+    def rates(self, delta):
+        return np.where(delta >= 0, self.config.alpha, self.beta)
+
+    def state_dict(self) -> dict:
+        return {"Q": self.Q, "beta": np.array(self.beta)}
+
+    def load_state_dict(self, d: dict) -> None:
+        super().load_state_dict(d)
+        self.beta = float(d["beta"])
 
 
 class WatkinsQLambda(IndependentLearners):
@@ -186,10 +228,11 @@ class WatkinsQLambda(IndependentLearners):
     def end_episode(self) -> None:
         self._n = 0
 
-    def update(self, s, a, r, s_next, discount, terminal, next_explored=None):
+    def update(self, s, a, r, s_next, discount, terminal, next_explored=None, mask=None):
+        if mask is not None:
+            raise ValueError("WatkinsQLambda: per-agent masks (options) are not supported with traces")
         cfg, i = self.config, self._agents
-        target = r + (0.0 if terminal else discount * self.Q[i, s_next].max(axis=1))
-        delta = target - self.Q[i, s, a]
+        delta = self._target(self.Q, r, s_next, discount, terminal) - self.Q[i, s, a]
         if self._n == self._cap:  # cannot happen with the computed capacity; keep the newest
             self._drop(1)
         n = self._n
@@ -216,3 +259,98 @@ class WatkinsQLambda(IndependentLearners):
         for buf in (self._s, self._a, self._e):
             buf[: n - k] = buf[k:n]
         self._n = n - k
+
+
+class SOaN(IndependentLearners):
+    """SOaN, "swing between optimistic or neutral" (the paper's refs. [19, 22]; this project's reading).
+
+    The paper only sketches the algorithm: a farsighted frequency and a heuristic
+    evaluation of the action values that sway from optimistic to neutral according to
+    how noisy the environment looks.  Each agent keeps, per (observation, action):
+
+    * ``Q``: a neutral estimate, learned as Q-learning;
+    * ``Qmax``: an optimistic estimate, only ever raised: with the optimistic target
+      t = r + gamma max_b Qmax(s', b), Qmax <- max(Qmax, t) (``alpha_max`` = 1) or
+      Qmax <- Qmax + alpha_max (t - Qmax) when t > Qmax; unvisited pairs start at t;
+    * ``F``: the farsighted frequency with which the observed target reaches Qmax,
+      F <- (1 - alpha_f) F + alpha_f [t >= Qmax - tol] (before Qmax is raised).  F starts
+      at 1: until the outcomes of an action have shown noise, the agent evaluates it
+      optimistically (as distributed Q-learning would), and it sways towards the neutral
+      estimate as the misses accumulate.  Starting at 0 instead makes early exploration
+      look like noise: on the climbing game 77 % of runs instead of 97 % end optimal
+      (500 runs, alpha_f = 0.01, epsilon 0.1 -> 0.01).
+
+    The agent acts epsilon-greedily on E = F Qmax + (1 - F) Q: optimistic where the
+    outcomes of an action look deterministic (F near 1: the teammates' exploration is
+    the only thing that lowers its returns), neutral where they look noisy (F low).
+    Policy selection: among actions whose E ties the maximum (within ``tol``), an agent
+    keeps the greedy action it last chose in that observation, so that teammates settle
+    on the same one of several equivalent optimal joint actions.
+    """
+
+    kind = "soan"
+
+    def __init__(self, n_agents, n_states, n_actions, config=LearnerConfig(), q0=None, *, alpha_f: float = 0.01,
+                 alpha_max: float = 1.0, tol: float = 1e-6):
+        super().__init__(n_agents, n_states, n_actions, config, q0)
+        if not (0 < alpha_f <= 1 and 0 < alpha_max <= 1 and tol >= 0):
+            raise ValueError("SOaN: expected alpha_f and alpha_max in ]0, 1] and tol >= 0")
+        self.alpha_f, self.alpha_max, self.tol = alpha_f, alpha_max, tol
+        shape = self.Q.shape
+        self.Qmax = self.Q.copy()
+        self.visited = np.zeros(shape, dtype=bool)
+        self.F = np.ones(shape)
+        self.last_greedy = np.full((n_agents, n_states), -1, dtype=np.int64)
+
+    def values(self, s):
+        i = self._agents
+        F = self.F[i, s]
+        return F * self.Qmax[i, s] + (1 - F) * self.Q[i, s]
+
+    def _select_greedy(self, s, v):
+        i = self._agents
+        tied = v >= v.max(axis=1, keepdims=True) - self.tol
+        prev = self.last_greedy[i, s]
+        keep = (prev >= 0) & tied[i, np.maximum(prev, 0)]
+        greedy = np.where(keep, prev, np.argmax(tied, axis=1))
+        self.last_greedy[i, s] = greedy
+        return greedy, tied
+
+    def greedy(self, s):
+        return self._select_greedy(s, self.values(s))[0]
+
+    def choose(self, s, rng, epsilon=None):
+        eps = self.config.epsilon if epsilon is None else epsilon
+        greedy, tied = self._select_greedy(s, self.values(s))
+        if eps <= 0:
+            return greedy, np.zeros(self.n_agents, bool)
+        explore = rng.random(self.n_agents) < eps
+        actions = np.where(explore, rng.integers(0, self.n_actions, self.n_agents), greedy)
+        return actions, ~tied[self._agents, actions]
+
+    def update(self, s, a, r, s_next, discount, terminal, next_explored=None, mask=None):
+        i, cfg = self._agents, self.config
+        on = np.ones(self.n_agents, bool) if mask is None else np.asarray(mask, bool)
+        # neutral estimate: Q-learning
+        delta = self._target(self.Q, r, s_next, discount, terminal) - self.Q[i, s, a]
+        self.Q[i, s, a] += np.where(on, cfg.alpha * delta, 0.0)
+        # optimistic target from the optimistic estimates of the next observation
+        t = self._target(self.Qmax, r, s_next, discount, terminal)
+        qmax, seen = self.Qmax[i, s, a], self.visited[i, s, a]
+        reached = ~seen | (t >= qmax - self.tol)
+        self.F[i, s, a] += np.where(on, self.alpha_f * (reached - self.F[i, s, a]), 0.0)
+        raised = np.where(~seen, t, np.where(t > qmax, qmax + self.alpha_max * (t - qmax), qmax))
+        self.Qmax[i, s, a] = np.where(on, raised, qmax)
+        self.visited[i, s, a] |= on
+        return delta
+
+    def state_dict(self) -> dict:
+        return {"Q": self.Q, "Qmax": self.Qmax, "visited": self.visited, "F": self.F,
+                "last_greedy": self.last_greedy,
+                "soan_params": np.array([self.alpha_f, self.alpha_max, self.tol])}
+
+    def load_state_dict(self, d: dict) -> None:
+        super().load_state_dict(d)
+        for k in ("Qmax", "visited", "F", "last_greedy"):
+            getattr(self, k)[...] = d[k]
+        self.alpha_f, self.alpha_max, self.tol = (float(v) for v in d["soan_params"])

@@ -27,7 +27,7 @@ def _settle_time(t: np.ndarray, y: np.ndarray, y_g: float, band: float, t_from: 
 
 
 def stabilization_metrics(ep: Episode, y_g: float = 9.5, band: float = 0.1,
-                          perturbation_times=(), window: float = 1.0) -> dict:
+                          perturbation_times=(), window: float = 1.0, rho: float = 0.5) -> dict:
     """Metrics of a stabilization run.
 
     Returns
@@ -41,18 +41,23 @@ def stabilization_metrics(ep: Episode, y_g: float = 9.5, band: float = 0.1,
         ``final_y`` (mm); ``left_area`` (bool); ``other_equilibrium`` (bool): over the
         last window the part swings around another point, the target outside its swing
         (steady error larger than half the range and than the band).
+        ``settling_time_rho``, ``recovery_times_rho`` (s): the same with the reward's
+        margin ``rho`` (0.5 mm, eq. 12) instead of ``band``.
         Times are ``inf`` when the run never settles.
     """
     t, y = ep.t, ep.state[:, 1]
     later = sorted(p for p in perturbation_times if p > 1e-9)
     edges = [0.0, *later, t[-1] + 1e-9]
     windows = [_settle_time(t, y, y_g, band, a, b) for a, b in zip(edges[:-1], edges[1:])]
+    windows_rho = [_settle_time(t, y, y_g, rho, a, b) for a, b in zip(edges[:-1], edges[1:])]
     tail = y[t >= t[-1] - window - 1e-9]
     rng = float(tail.max() - tail.min())
     err = float(abs(tail.mean() - y_g))
     return {
         "settling_time": windows[0],
         "recovery_times": windows[1:],
+        "settling_time_rho": windows_rho[0],
+        "recovery_times_rho": windows_rho[1:],
         "oscillation_range": rng,
         "steady_error": err,
         "final_y": float(y[-1]),
