@@ -167,6 +167,19 @@ def run_train(args) -> None:
     print(f"wrote {out / 'policy.npz'}, {out / 'history.csv'}, {out / 'summary.json'}, {out / summary['figure']}")
 
 
+def run_table1(args) -> None:
+    from .table1 import table1
+
+    if args.runs < 1 or args.episodes < 1:
+        raise UsageError("--runs and --episodes: expected positive numbers")
+    if args.jobs is not None and args.jobs < 1:
+        raise UsageError(f"--jobs {args.jobs}: expected a positive number of processes")
+    out = _out_dir(args.out, ["table1.md", "table1.csv", "figure15.png", "summary.json"], args.force)
+    summary = table1(out, args.runs, args.episodes, args.jobs, args.seed, progress=not args.no_progress)
+    print((out / "table1.md").read_text())
+    print(f"total wall time {summary['wall_s']:.1f} s; wrote {out / 'table1.md'}, {out / 'figure15.png'}")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .controllers import CONTROLLERS
     from .tasks import TASKS
@@ -214,6 +227,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, default=1.5, help="simulated time, s (default 1.5)")
     p.add_argument("--vx0", type=float, default=-30.0, help="initial x-speed of the part, mm/s (default -30)")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
+    p = sub.add_parser("table1", help="the paper's table 1 and figure 15: fully decentralized conveying",
+                       description="Learn the conveying-local task from scratch with Q-learning, hysteretic "
+                                   "Q-learning and SOaN (runs x episodes each, in parallel processes) and write "
+                                   "the table of success percentages beside the paper's, and figure 15.")
+    p.add_argument("--runs", type=int, default=5, help="independent runs per algorithm (default 5)")
+    p.add_argument("--episodes", type=int, default=400, help="learning episodes per run (default 400)")
+    p.add_argument("--jobs", type=int, default=None, help="parallel processes (default: all cores)")
+    p.add_argument("--seed", type=int, default=1, help="seed of every random draw (default 1)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--force", action="store_true", help="overwrite existing outputs in --out")
     p = sub.add_parser("modelica-check", help="compare the Modelica package (rumoca) with the FMU on the examples")
     p.add_argument("--rtol", type=float, default=1e-9, help="relative tolerance of both runs (default 1e-9)")
     p.add_argument("--limit", type=float, default=1e-6, help="largest position difference accepted, m (default 1e-6)")
@@ -230,6 +254,8 @@ def main(argv: list[str] | None = None) -> int:
             run_simulate(args)
         elif args.command == "train":
             run_train(args)
+        elif args.command == "table1":
+            run_table1(args)
         elif args.command == "modelica-check":
             return modelica_check(args.rtol, args.limit)
     except (AirJetError, ValueError) as exc:

@@ -73,3 +73,26 @@ def plot_trajectories(runs: dict[str, Episode], layout: Layout, path: Path, titl
     fig.tight_layout()
     _save(fig, path)
     plt.close(fig)
+
+
+def plot_figure15(paths, task, path: Path, layout_area=(0.0, 15.0, 0.0, 15.0)) -> None:
+    """Figure 15: trajectories of one run's learning episodes, in four panels of a quarter each."""
+    plt = _plt()
+    n = len(paths)
+    quarters = [(k * n // 4, (k + 1) * n // 4) for k in range(4)]
+    fig, axes = plt.subplots(1, 4, figsize=(16, 4.4), sharey=True)
+    x0, x1, y0, y1 = layout_area
+    for ax, (a, b) in zip(axes, quarters):
+        ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, color="0.3"))
+        ax.plot([7.5 - 2.5, 7.5 + 2.5], [y1, y1], color="C2", lw=5, alpha=0.6)
+        for p in paths[a:b]:
+            ax.plot(p[:, 0], p[:, 1], lw=0.6, alpha=0.5)
+        ax.plot(task.x_start, task.y_start, "ko", ms=4)
+        ax.set(xlim=(x0 - 1, x1 + 1), ylim=(y0 - 1, y1 + 1), aspect="equal", xlabel="x (mm)",
+               title=f"episodes {a + 1}-{b}")
+    axes[0].set_ylabel("y (mm)")
+    fig.suptitle("Learning from scratch with SOaN, fully decentralized (cf. the paper's figure 15); "
+                 "green: the target window on the north border")
+    fig.tight_layout()
+    _save(fig, path)
+    plt.close(fig)

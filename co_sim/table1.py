@@ -1,0 +1,122 @@
+"""The paper's table 1 and figure 15: fully decentralized conveying, Q-learning vs hysteretic vs SOaN.
+
+Each run learns the ``conveying-local`` task from scratch (no bias) for ``episodes``
+episodes (each capped at 10 s; the cap counts as a failure); its score is the percentage
+of those learning episodes, exploration included, whose part crossed the north border
+within the middle +/- 2.5 mm, as in the paper's table.  Runs are independent processes;
+run r of every algorithm uses the seed sequence (seed, r), so the algorithms meet the same
+episode starts and failure seeds.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+import numpy as np
+
+from airjet_ctrl.learners import HystereticQ, LearnerConfig, QLearners, SOaN
+from airjet_ctrl.local import N_LOCAL_OBS, OptionsController
+
+from .master import Simulation
+from .tasks import get_task
+
+__all__ = ["ALGORITHMS", "PAPER_TABLE1", "make_local_controller", "run_one", "table1"]
+
+#: algorithm -> (label, factory(n_agents, config))
+ALGORITHMS = {
+    "q": ("Q-learning", lambda n, cfg: QLearners(n, N_LOCAL_OBS, 3, cfg)),
+    "hysteretic": ("Hysteretic Q-learning", lambda n, cfg: HystereticQ(n, N_LOCAL_OBS, 3, cfg, beta=0.01)),
+    "soan": ("SOaN", lambda n, cfg: SOaN(n, N_LOCAL_OBS, 3, cfg)),
+}
+#: the paper's table 1: mean and standard deviation of the success percentage over five runs
+PAPER_TABLE1 = {"q": (63.0, 24.0), "hysteretic": (19.0, 31.0), "soan": (81.0, 6.0)}
+CONFIG = LearnerConfig(alpha=0.1, gamma=0.9, epsilon=0.01)
+
+
+def make_local_controller(algo: str, layout, config: LearnerConfig = CONFIG) -> OptionsController:
+    """One agent per nozzle on its five detectors, learning with ``algo``."""
+    if algo not in ALGORITHMS:
+        raise ValueError(f"unknown algorithm {algo!r}: expected one of {', '.join(ALGORITHMS)}")
+    return OptionsController(ALGORITHMS[algo][1](layout.n_nozzles, config), layout, meta={"algo": algo})
+
+
+def run_one(algo: str, run: int, episodes: int, seed: int = 1, keep_trajectories: bool = False) -> dict:
+    """One learning run; returns per-episode successes (and trajectories when asked)."""
+    task = get_task("conveying-local")
+    t0 = time.perf_counter()
+    with Simulation(task) as sim:
+        ctl = make_local_controller(algo, sim.layout)
+        success, steps, paths = [], 0, []
+        for k in range(episodes):
+            ep = sim.run(ctl, rng=np.random.default_rng([seed, run, k]), learn=True)
+            success.append(bool(ep.success))
+            steps += len(ep.reward)
+            if keep_trajectories:
+                paths.append(ep.state[:, :2].astype(np.float32))
+    return {"algo": algo, "run": run, "success": success, "steps": steps, "wall": time.perf_counter() - t0,
+            "paths": paths}
+
+
+def table1(out: Path, runs: int = 5, episodes: int = 400, jobs: int | None = None, seed: int = 1,
+           progress: bool = True) -> dict:
+    """Run every algorithm ``runs`` times in parallel processes; write the table and figure 15."""
+    from .experiments import write_json
+    from .plots import plot_figure15
+
+    if runs < 1 or episodes < 1:
+        raise ValueError("table1: --runs and --episodes must be positive")
+    jobs = jobs or os.cpu_count() or 1
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    results = []
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        futures = [pool.submit(run_one, algo, r, episodes, seed, algo == "soan" and r == 0)
+                   for algo in ALGORITHMS for r in range(runs)]
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=len(futures), desc="table 1 runs", unit="run")
+        for f in as_completed(futures):
+            results.append(f.result())
+            if bar is not None:
+                bar.update(1)
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - t0
+    results.sort(key=lambda r: (list(ALGORITHMS).index(r["algo"]), r["run"]))
+    rows = []
+    for algo, (label, _) in ALGORITHMS.items():
+        pct = [100.0 * np.mean(r["success"]) for r in results if r["algo"] == algo]
+        mean, std = float(np.mean(pct)), float(np.std(pct, ddof=1)) if len(pct) > 1 else 0.0
+        pm, ps = PAPER_TABLE1[algo]
+        rows.append({"algorithm": label, "key": algo, "runs": pct, "mean": mean, "std": std,
+                     "paper_mean": pm, "paper_std": ps})
+    lines = [f"# Table 1: fully decentralized conveying ({runs} runs x {episodes} episodes, seed {seed})", "",
+             "| algorithm | ours: mean | ours: std | paper: mean | paper: std | ours - paper (mean) | runs (%) |",
+             "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['algorithm']} | {r['mean']:.1f} % | {r['std']:.1f} % | {r['paper_mean']:.0f} % "
+                     f"| {r['paper_std']:.0f} % | {r['mean'] - r['paper_mean']:+.1f} | "
+                     + ", ".join(f"{p:.1f}" for p in r["runs"]) + " |")
+    lines += ["", "Percentage of the learning episodes (exploration included) whose part crossed the north "
+              "border within the middle +/- 2.5 mm; standard deviation over the runs (n - 1).",
+              f"Wall time {wall:.1f} s on {jobs} process(es)."]
+    (out / "table1.md").write_text("\n".join(lines) + "\n")
+    with open(out / "table1.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["algorithm", "run", "episode", "success"])
+        for r in results:
+            for k, s in enumerate(r["success"]):
+                w.writerow([r["algo"], r["run"], k + 1, int(s)])
+    soan0 = next(r for r in results if r["algo"] == "soan" and r["run"] == 0)
+    plot_figure15(soan0["paths"], get_task("conveying-local"), out / "figure15.png")
+    summary = {"runs": runs, "episodes": episodes, "seed": seed, "jobs": jobs, "wall_s": wall,
+               "steps": int(sum(r["steps"] for r in results)),
+               "table": [{k: v for k, v in r.items()} for r in rows]}
+    write_json(out / "summary.json", summary)
+    return summary
