@@ -1,5 +1,5 @@
 # AirJet: set-up, build and the two commands of the README.
-# `make demo` and `make test` do all set-up on a fresh machine (virtual
+# `make compare` and `make test` do all set-up on a fresh machine (virtual
 # environment, Python packages, FMU build) before they run.
 
 PYTHON ?= python3
@@ -8,7 +8,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 FMU_INPUTS := $(wildcard fmu_build/src/*.c fmu_build/src/*.h fmu_build/layouts/*.json) fmu_build/generate.py fmu_build/build.py fmu_build/MODEL.md
 
-.PHONY: setup fmus modelica demo test bench clean
+.PHONY: setup fmus modelica compare demo test bench clean
 
 setup: $(STAMP) build/.fmus
 
@@ -27,6 +27,9 @@ fmus: build/.fmus
 modelica: $(STAMP)
 	$(PY) fmu_build/generate.py --modelica modelica/AirJet
 
+compare: setup
+	$(VENV)/bin/airjet compare --quick --out out/compare --force
+
 demo: setup
 	$(VENV)/bin/airjet demo --out out/demo --force
 
@@ -35,6 +38,7 @@ test: setup
 
 bench: setup
 	$(PY) benchmarks/bench_fmu.py
+	$(PY) benchmarks/bench_training.py
 
 clean:
 	rm -rf build out

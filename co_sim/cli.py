@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import csv
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -180,6 +181,19 @@ def run_table1(args) -> None:
     print(f"total wall time {summary['wall_s']:.1f} s; wrote {out / 'table1.md'}, {out / 'figure15.png'}")
 
 
+def run_compare(args) -> None:
+    from .compare import FULL, QUICK, compare
+
+    budget = FULL if (args.command == "reproduce" or getattr(args, "full", False)) else QUICK
+    if args.jobs is not None and args.jobs < 1:
+        raise UsageError(f"--jobs {args.jobs}: expected a positive number of processes")
+    out = _out_dir(args.out, ["REPORT.md", "tables.md", "summary.json"], args.force)
+    t0 = time.perf_counter()
+    compare(out, budget, args.jobs, args.seed)
+    print((out / "tables.md").read_text())
+    print(f"wrote {out / 'REPORT.md'} ({budget.name} budget) in {time.perf_counter() - t0:.1f} s total wall time")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .controllers import CONTROLLERS
     from .tasks import TASKS
@@ -227,6 +241,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, default=1.5, help="simulated time, s (default 1.5)")
     p.add_argument("--vx0", type=float, default=-30.0, help="initial x-speed of the part, mm/s (default -30)")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
+    for name, text in (("compare", "every controller on every task, learned vs classical, one report (the main job)"),
+                       ("reproduce", "every figure and table of the paper, with its trial counts (= compare --full)")):
+        p = sub.add_parser(name, help=text, description=text + ". Writes DIR/REPORT.md, DIR/tables.md, the figures "
+                                                               "and DIR/summary.json.")
+        if name == "compare":
+            g = p.add_mutually_exclusive_group()
+            g.add_argument("--quick", action="store_true", help="reduced trial counts, under 5 minutes (default)")
+            g.add_argument("--full", action="store_true", help="the paper's trial counts")
+        p.add_argument("--jobs", type=int, default=None, help="parallel processes (default: all cores)")
+        p.add_argument("--seed", type=int, default=1, help="seed of every random draw (default 1)")
+        p.add_argument("--out", type=Path, required=True, help="output folder")
+        p.add_argument("--force", action="store_true", help="overwrite existing outputs in --out")
     p = sub.add_parser("table1", help="the paper's table 1 and figure 15: fully decentralized conveying",
                        description="Learn the conveying-local task from scratch with Q-learning, hysteretic "
                                    "Q-learning and SOaN (runs x episodes each, in parallel processes) and write "
@@ -256,6 +282,8 @@ def main(argv: list[str] | None = None) -> int:
             run_train(args)
         elif args.command == "table1":
             run_table1(args)
+        elif args.command in ("compare", "reproduce"):
+            run_compare(args)
         elif args.command == "modelica-check":
             return modelica_check(args.rtol, args.limit)
     except (AirJetError, ValueError) as exc:

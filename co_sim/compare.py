@@ -1,0 +1,288 @@
+"""``airjet compare`` and ``airjet reproduce``: every controller on every task, one report.
+
+Stabilization: static PVF, dynamic VF, Q-learning.  Conveying: static PVF, dynamic VF,
+Q(lambda) with the transient bias.  Conveying-local: Q-learning, hysteretic Q-learning,
+SOaN.  Same seeds for all; training where needed; then ``DIR/REPORT.md`` with one table
+per task, the paper's figures 6, 8, 11, 12 and 15 redrawn from these runs, one overlay
+per task, and a "paper vs ours" table.  The metric tables are also written alone to
+``DIR/tables.md``: they hold no wall time, so two runs with the same arguments give the
+same bytes.  Wall times go to the report's timing section.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+import airjet_ctrl
+
+from .controllers import make_controller
+from .experiments import (FIG11_PUSHES, FIG12_SPEEDS, evaluate_conveying, evaluate_stabilization, write_json)
+from .master import Simulation
+from .plots import _plt, _save, plot_figure15, plot_stabilization, plot_trajectories
+from .table1 import ALGORITHMS, PAPER_TABLE1, run_one
+from .tasks import get_task
+from .training import TrainConfig, train
+
+__all__ = ["Budget", "QUICK", "FULL", "compare"]
+
+
+@dataclass(frozen=True)
+class Budget:
+    """Trial counts of a comparison."""
+
+    name: str
+    stabilization_trials: int
+    conveying_trials: int
+    local_runs: int
+    local_episodes: int
+    eval_seeds: int  #: seeds per x-speed in the conveying evaluation
+
+
+QUICK = Budget("quick", 200, 500, 3, 300, 2)
+FULL = Budget("full", 300, 1000, 5, 400, 5)  # the paper's counts
+TINY = Budget("tiny", 3, 3, 2, 3, 1)  # tests only
+
+
+def _ep_data(ep):
+    return {"t": ep.t, "state": ep.state[:, :2], "success": ep.success, "terminated": ep.terminated}
+
+
+class _Ep:  # a light episode for plotting in the parent process
+    def __init__(self, d):
+        self.t, self.success = d["t"], d["success"]
+        self.state = np.c_[d["state"], np.zeros((len(d["t"]), 4))]
+
+
+def _conveying_eval(sim, ctl, seed: int, n_seeds: int) -> dict:
+    runs = {}
+    for s in range(n_seeds):
+        for v, (ep, m) in evaluate_conveying(sim, ctl, seed + s).items():
+            runs[(v, s)] = (_ep_data(ep), m)
+    return runs
+
+
+def job_classical(task_name: str, kind: str, seed: int, n_seeds: int) -> dict:
+    task = get_task(task_name)
+    with Simulation(task) as sim:
+        ctl = make_controller(kind, sim)
+        if task_name == "stabilization":
+            ep, m = evaluate_stabilization(sim, ctl, seed)
+            out = {"fig11": (_ep_data(ep), m)}
+            if kind == "pvf":  # figure 6: 15 s, pushes at 0, 5, 10 s
+                ep6 = sim.run(ctl, rng=np.random.default_rng([seed, 6]), start={"y0": 6.0}, duration=15.0,
+                              perturbations=task.perturbations([0, 5, 10]))
+                from .metrics import stabilization_metrics
+
+                out["fig6"] = (_ep_data(ep6), stabilization_metrics(ep6, task.y_g, task.band, [0, 5, 10]))
+            return out
+        return {"conveying": _conveying_eval(sim, ctl, seed, n_seeds)}
+
+
+def job_learned(task_name: str, trials: int, seed: int, n_seeds: int, out: str) -> dict:
+    task = get_task(task_name)
+    cfg = TrainConfig.paper(task_name, trials=trials, seed=seed, checkpoint_every=max(trials, 1))
+    res = train(task, cfg, Path(out), progress=False)
+    ctl = res.controller
+    with Simulation(task) as sim:
+        if task_name == "stabilization":
+            ep, m = evaluate_stabilization(sim, ctl, seed)
+            data = {"fig11": (_ep_data(ep), m)}
+        else:
+            data = {"conveying": _conveying_eval(sim, ctl, seed, n_seeds)}
+    data.update({"wall": res.wall_seconds, "trials": trials, "steps": res.steps,
+                 "last_return": float(np.mean(res.history["return"][-50:]))})
+    return data
+
+
+def _fmt(v, digits=3, unit=""):
+    if v is None:
+        return "-"
+    if isinstance(v, float) and math.isinf(v):
+        return "never"
+    return f"{v:.{digits}f}{unit}"
+
+
+def _stab_row(name, m, trials="-"):
+    rec = m["recovery_times"]
+    rec_rho = m["recovery_times_rho"]
+    return (f"| {name} | {_fmt(m['settling_time'], 2)} | {_fmt(m['settling_time_rho'], 2)} | "
+            f"{_fmt(m['oscillation_range'])} | {_fmt(m['steady_error'])} | "
+            f"{', '.join(_fmt(r, 2) for r in rec)} | {', '.join(_fmt(r, 2) for r in rec_rho)} | "
+            f"{'yes' if m['left_area'] else 'no'} | {trials} |")
+
+
+def _conv_summary(runs: dict) -> dict:
+    ms = [m for _, m in runs.values()]
+    ok = [m for m in ms if m["success"]]
+    return {"n": len(ms), "success": len(ok),
+            "crossing_error": float(np.mean([m["crossing_error"] for m in ok])) if ok else None,
+            "duration": float(np.mean([m["duration"] for m in ok])) if ok else None}
+
+
+def compare(out: Path, budget: Budget = QUICK, jobs: int | None = None, seed: int = 1) -> dict:
+    """Run the comparison and write ``REPORT.md``, ``tables.md``, the figures and ``summary.json``."""
+    t_start = time.perf_counter()
+    jobs = jobs or os.cpu_count() or 1
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "policies").mkdir(exist_ok=True)
+    with Simulation(get_task("conveying")) as sim:
+        guid_surface, layout_surface = sim.plant.model_description.guid, sim.layout
+    with Simulation(get_task("stabilization")) as sim:
+        guid_strip = sim.plant.model_description.guid
+    submitted = {}
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        # the longest first, so that both cores stay busy
+        submitted["conv_learned"] = pool.submit(job_learned, "conveying", budget.conveying_trials, seed,
+                                                budget.eval_seeds, str(out / "policies" / "conveying"))
+        submitted["stab_learned"] = pool.submit(job_learned, "stabilization", budget.stabilization_trials, seed,
+                                                budget.eval_seeds, str(out / "policies" / "stabilization"))
+        for algo in ALGORITHMS:
+            for r in range(budget.local_runs):
+                submitted[("local", algo, r)] = pool.submit(run_one, algo, r, budget.local_episodes, seed,
+                                                            algo == "soan" and r == 0)
+        for task_name in ("stabilization", "conveying"):
+            for kind in ("pvf", "dvf"):
+                submitted[(task_name, kind)] = pool.submit(job_classical, task_name, kind, seed, budget.eval_seeds)
+        results = {k: f.result() for k, f in submitted.items()}
+    wall_runs = time.perf_counter() - t_start
+
+    # --- tables -------------------------------------------------------------------------
+    st = {"static PVF": results[("stabilization", "pvf")]["fig11"][1],
+          "dynamic VF": results[("stabilization", "dvf")]["fig11"][1],
+          "Q-learning": results["stab_learned"]["fig11"][1]}
+    lines = [f"## Stabilization (strip, y_g = 9.5 mm; from y0 = 6 mm, pushes of 20 mm/s at 0, 2, 4 s; 6 s)", "",
+             "| controller | settling +/- 0.1 mm (s) | settling +/- 0.5 mm (s) | oscillation range, last 1 s (mm) "
+             "| steady error (mm) | recovery +/- 0.1 mm (s) | recovery +/- 0.5 mm (s) | left the strip | "
+             "training episodes |", "|---|---|---|---|---|---|---|---|---|"]
+    for name, m in st.items():
+        lines.append(_stab_row(name, m, budget.stabilization_trials if name == "Q-learning" else "-"))
+    conv = {"static PVF": results[("conveying", "pvf")]["conveying"],
+            "dynamic VF": results[("conveying", "dvf")]["conveying"],
+            "Q(lambda) + bias": results["conv_learned"]["conveying"]}
+    speeds = ", ".join(f"{v:g}" for v in FIG12_SPEEDS)
+    lines += ["", f"## Conveying (surface, from (7.5, 1.5) mm at vx0 = {speeds} mm/s, {budget.eval_seeds} seed(s) each)",
+              "", "| controller | success | mean crossing error (mm) | mean duration of successes (s) | "
+              "training episodes |", "|---|---|---|---|---|"]
+    conv_summary = {}
+    for name, runs in conv.items():
+        c = conv_summary[name] = _conv_summary(runs)
+        lines.append(f"| {name} | {c['success']}/{c['n']} | {_fmt(c['crossing_error'])} | {_fmt(c['duration'], 2)} | "
+                     f"{budget.conveying_trials if 'lambda' in name else '-'} |")
+    lines += ["", f"## Conveying with local sensors (fully decentralized; {budget.local_runs} runs x "
+              f"{budget.local_episodes} learning episodes)", "",
+              "| learner | successful learning episodes: mean | std over runs | runs (%) | training episodes |",
+              "|---|---|---|---|---|"]
+    local = {}
+    for algo, (label, _) in ALGORITHMS.items():
+        pct = [100.0 * np.mean(results[("local", algo, r)]["success"]) for r in range(budget.local_runs)]
+        local[algo] = (float(np.mean(pct)), float(np.std(pct, ddof=1)) if len(pct) > 1 else 0.0, pct)
+        lines.append(f"| {label} | {local[algo][0]:.1f} % | {local[algo][1]:.1f} % | "
+                     f"{', '.join(f'{p:.1f}' for p in pct)} | {budget.local_episodes} |")
+
+    # --- paper vs ours ------------------------------------------------------------------
+    q = st["Q-learning"]
+    learned_conv = results["conv_learned"]["conveying"]
+    pv = ["", "## Paper vs ours", "", "| quantity | paper | ours | difference |", "|---|---|---|---|",
+          f"| figure 11: time to regulate (s), Q-learning, {budget.stabilization_trials} trials | about 0.2 | "
+          f"{_fmt(q['settling_time_rho'], 2)} (within +/- 0.5 mm), {_fmt(q['settling_time'], 2)} (within +/- 0.1 mm) | "
+          f"{_fmt(q['settling_time_rho'] - 0.2, 2) if math.isfinite(q['settling_time_rho']) else 'not regulated'} |",
+          f"| figure 11: oscillation range (mm) | 0.1 | {_fmt(q['oscillation_range'])} | "
+          f"{_fmt(q['oscillation_range'] - 0.1) if not q['left_area'] else 'left the strip'} |",
+          f"| figure 11: pushes at 2 and 4 s | quickly rejected | recovery within +/- 0.5 mm: "
+          f"{', '.join(_fmt(r, 2) for r in q['recovery_times_rho'])} s | - |"]
+    for v in FIG12_SPEEDS:
+        ms = [learned_conv[(v, s)][1] for s in range(budget.eval_seeds)]
+        cx = [m["crossing_x"] for m in ms]
+        ok = sum(m["success"] for m in ms)
+        shown = ", ".join(_fmt(x, 2) if x is not None else m["exit"] for x, m in zip(cx, ms))
+        pv.append(f"| figure 12: vx0 = {v:g} mm/s, Q(lambda) {budget.conveying_trials} trials | conveyed near "
+                  f"the target (7.5 mm) | {ok}/{len(ms)} conveyed; crossing x: {shown} | "
+                  f"{ok - len(ms):+d} runs |")
+    for algo, (label, _) in ALGORITHMS.items():
+        pm, ps = PAPER_TABLE1[algo]
+        m, s, _ = local[algo]
+        pv.append(f"| table 1: {label} | {pm:.0f} +/- {ps:.0f} % | {m:.1f} +/- {s:.1f} % | {m - pm:+.1f} points |")
+    tables = "\n".join(lines + pv) + "\n"
+    (out / "tables.md").write_text(tables)
+
+    # --- figures ------------------------------------------------------------------------
+    stab_task, conv_task = get_task("stabilization"), get_task("conveying")
+    e6 = _Ep(results[("stabilization", "pvf")]["fig6"][0])
+    plot_stabilization({"static PVF": e6}, 9.5, 0.1, [0, 5, 10], out / "figure6.png",
+                       "Static programmable vector field (cf. the paper's figure 6)")
+    e8 = {f"vx0 = {v:g} mm/s": _Ep(results[("conveying", "pvf")]["conveying"][(v, 0)][0]) for v in FIG12_SPEEDS}
+    plot_trajectories(e8, layout_surface, out / "figure8.png", "Static PVF, conveying (cf. the paper's figure 8)")
+    plot_stabilization({"Q-learning": _Ep(results["stab_learned"]["fig11"][0])}, 9.5, 0.1, list(FIG11_PUSHES),
+                       out / "figure11.png", f"Q-learning, {budget.stabilization_trials} trials (cf. the paper's figure 11)")
+    e12 = {f"vx0 = {v:g} mm/s": _Ep(learned_conv[(v, 0)][0]) for v in FIG12_SPEEDS}
+    plot_trajectories(e12, layout_surface, out / "figure12.png",
+                      f"Q(lambda) + bias, {budget.conveying_trials} trials (cf. the paper's figure 12)")
+    plot_figure15(results[("local", "soan", 0)]["paths"], get_task("conveying-local"), out / "figure15.png")
+    plot_stabilization({"static PVF": _Ep(results[("stabilization", "pvf")]["fig11"][0]),
+                        "dynamic VF": _Ep(results[("stabilization", "dvf")]["fig11"][0]),
+                        "Q-learning": _Ep(results["stab_learned"]["fig11"][0])}, 9.5, 0.1, list(FIG11_PUSHES),
+                       out / "overlay_stabilization.png", "Stabilization: all controllers, same start and pushes")
+    plot_trajectories({name: _Ep(runs[(-30.0, 0)][0]) for name, runs in conv.items()}, layout_surface,
+                      out / "overlay_conveying.png", "Conveying at vx0 = -30 mm/s: all controllers")
+    _plot_learning_curves({label: [results[("local", a, r)]["success"] for r in range(budget.local_runs)]
+                           for a, (label, _) in ALGORITHMS.items()}, out / "overlay_conveying_local.png")
+    del stab_task, conv_task
+
+    wall = time.perf_counter() - t_start
+    timing = ["## Timing (this machine)", "", f"- jobs: {jobs} process(es); total wall time {wall:.1f} s "
+              f"(runs {wall_runs:.1f} s)",
+              f"- stabilization Q-learning: {budget.stabilization_trials} episodes, "
+              f"{results['stab_learned']['steps']} steps, {results['stab_learned']['wall']:.1f} s",
+              f"- conveying Q(lambda): {budget.conveying_trials} episodes, {results['conv_learned']['steps']} steps, "
+              f"{results['conv_learned']['wall']:.1f} s"]
+    for algo, (label, _) in ALGORITHMS.items():
+        w = sum(results[("local", algo, r)]["wall"] for r in range(budget.local_runs))
+        timing.append(f"- {label} (local): {budget.local_runs} x {budget.local_episodes} episodes, {w:.1f} s in all")
+    report = [f"# AirJet: learned vs classical controllers ({budget.name})", "",
+              f"Budget `{budget.name}`: stabilization Q-learning {budget.stabilization_trials} trials (paper: 300), "
+              f"conveying Q(lambda) {budget.conveying_trials} trials (paper: 1000), local learners "
+              f"{budget.local_runs} runs x {budget.local_episodes} episodes (paper: 5 x 400), conveying "
+              f"evaluation {budget.eval_seeds} seed(s) per speed."
+              + (" Reduced counts: use `airjet compare --full` (or `airjet reproduce`) for the paper's." if budget is not FULL else ""),
+              "", f"Seed {seed}. FMUs: AirJetStrip {guid_strip}, AirJetSurface {guid_surface}. "
+              f"airjet {airjet_ctrl.__version__}.", "", tables, "## Figures", "",
+              "- ![figure 6](figure6.png) static PVF, stabilization (cf. the paper's figure 6)",
+              "- ![figure 8](figure8.png) static PVF, conveying (figure 8)",
+              "- ![figure 11](figure11.png) Q-learning after training (figure 11)",
+              "- ![figure 12](figure12.png) Q(lambda) with bias after training (figure 12)",
+              "- ![figure 15](figure15.png) SOaN learning from scratch, one run (figure 15)",
+              "- ![overlay](overlay_stabilization.png) stabilization, all controllers",
+              "- ![overlay](overlay_conveying.png) conveying, all controllers",
+              "- ![overlay](overlay_conveying_local.png) local learners: success during learning", "",
+              *timing, ""]
+    (out / "REPORT.md").write_text("\n".join(report))
+    summary = {"budget": budget.name, "seed": seed, "jobs": jobs, "wall_s": wall,
+               "fmu_guid": {"strip": guid_strip, "surface": guid_surface},
+               "stabilization": st, "conveying": conv_summary,
+               "conveying_local": {a: {"mean": v[0], "std": v[1], "runs": v[2]} for a, v in local.items()}}
+    write_json(out / "summary.json", summary)
+    return summary
+
+
+def _plot_learning_curves(curves: dict, path: Path, window: int = 25) -> None:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(8, 4.2))
+    for k, (label, runs) in enumerate(curves.items()):
+        s = np.mean(np.array(runs, dtype=float), axis=0)
+        w = min(window, len(s))
+        smooth = np.convolve(s, np.ones(w) / w, mode="valid")
+        ax.plot(np.arange(w, len(s) + 1), 100 * smooth, f"C{k}-", label=f"{label} (mean of {len(runs)} runs)")
+    ax.set(xlabel="learning episode", ylabel=f"successful episodes, moving mean over {window} (%)",
+           ylim=(0, 100), title="Fully decentralized conveying: success during learning")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    _save(fig, path)
+    plt.close(fig)
