@@ -8,7 +8,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 FMU_INPUTS := $(wildcard fmu_build/src/*.c fmu_build/src/*.h fmu_build/layouts/*.json) fmu_build/generate.py fmu_build/build.py fmu_build/MODEL.md
 
-.PHONY: setup fmus modelica compare demo test bench clean
+.PHONY: setup system-deps fmus release modelica compare demo test bench clean
 
 setup: $(STAMP) build/.fmus
 
@@ -24,6 +24,19 @@ build/.fmus: $(STAMP) $(FMU_INPUTS)
 
 fmus: build/.fmus
 
+# Debian's cross compilers and qemu-user for the partner-platform builds and their tests
+CROSS_TOOLS := x86_64-w64-mingw32-gcc aarch64-linux-gnu-gcc qemu-aarch64
+system-deps:
+	@missing=$$(for t in $(CROSS_TOOLS); do command -v $$t >/dev/null 2>&1 || echo $$t; done); \
+	if [ -n "$$missing" ]; then \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+	    apt-get update -qq && apt-get install -y -qq gcc-mingw-w64-x86-64 gcc-aarch64-linux-gnu libc6-dev-arm64-cross qemu-user >/dev/null; \
+	  else echo "note: $$missing missing (not root or no apt-get): the release tests will be skipped"; fi; \
+	fi
+
+release: setup system-deps
+	$(PY) fmu_build/build.py --out build --release
+
 modelica: $(STAMP)
 	$(PY) fmu_build/generate.py --modelica modelica/AirJet
 
@@ -33,7 +46,7 @@ compare: setup
 demo: setup
 	$(VENV)/bin/airjet demo --out out/demo --force
 
-test: setup
+test: setup system-deps
 	$(PY) -m pytest
 
 bench: setup

@@ -253,6 +253,8 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--seed", type=int, default=1, help="seed of every random draw (default 1)")
         p.add_argument("--out", type=Path, required=True, help="output folder")
         p.add_argument("--force", action="store_true", help="overwrite existing outputs in --out")
+    p = sub.add_parser("fmu-info", help="print an FMU's identity, platforms, parameters, inputs and outputs")
+    p.add_argument("file", type=Path, help="the .fmu file")
     p = sub.add_parser("table1", help="the paper's table 1 and figure 15: fully decentralized conveying",
                        description="Learn the conveying-local task from scratch with Q-learning, hysteretic "
                                    "Q-learning and SOaN (runs x episodes each, in parallel processes) and write "
@@ -284,6 +286,10 @@ def main(argv: list[str] | None = None) -> int:
             run_table1(args)
         elif args.command in ("compare", "reproduce"):
             run_compare(args)
+        elif args.command == "fmu-info":
+            from .fmu_info import fmu_info
+
+            print(fmu_info(args.file))
         elif args.command == "modelica-check":
             return modelica_check(args.rtol, args.limit)
     except (AirJetError, ValueError) as exc:

@@ -146,7 +146,8 @@ class Plant:
         self.tolerance = tolerance
         self.log: deque[str] = deque(maxlen=log_size)
         self.step_size = 0.01
-        self.time = 0.0
+        self.time = self._t_base = 0.0
+        self._k = 0
 
         m, d = self.layout.n_nozzles, self.layout.n_detectors
         self._valve_vr = self._vr_array([f"valve[{i + 1}]" for i in range(m)])
@@ -225,7 +226,8 @@ class Plant:
         self.call("enterInitializationMode")
         self.call("exitInitializationMode")
         self._initialized = True
-        self.time = 0.0
+        self.time = self._t_base = 0.0
+        self._k = 0
         self._read_outputs()
 
     def _set_parameters(self, params: Mapping[str, float]) -> None:
@@ -248,10 +250,16 @@ class Plant:
         ``valves`` holds one command in {-1, 0, 1} per nozzle (layout order).
         """
         self._valve_buf[:] = valves
-        h = self.step_size if h is None else h
         self._check("fmi2SetInteger", self._raw["fmi2SetInteger"](*self._args_set_valves))
-        self._check("fmi2DoStep", self._raw["fmi2DoStep"](self._comp, self.time, h, 1))
-        self.time += h
+        if h is None:
+            # periods counted, not summed: t = t_base + k T (as masters that keep integer time do)
+            self._k += 1
+            t_next = self._t_base + self._k * self.step_size
+        else:
+            t_next = self.time + h
+            self._t_base, self._k = t_next, 0
+        self._check("fmi2DoStep", self._raw["fmi2DoStep"](self._comp, self.time, t_next - self.time, 1))
+        self.time = t_next
         self._read_outputs()
 
     def _read_outputs(self) -> None:
@@ -267,7 +275,8 @@ class Plant:
     def restore_state(self, snapshot) -> None:
         """Go back to a snapshot taken by :meth:`save_state` or :meth:`deserialize_state`."""
         self.call("setFMUstate", snapshot)
-        self.time = self.call("getRealStatus", fmi2LastSuccessfulTime)
+        self.time = self._t_base = self.call("getRealStatus", fmi2LastSuccessfulTime)
+        self._k = 0
         self._read_outputs()
 
     def serialize_state(self, snapshot) -> bytes:

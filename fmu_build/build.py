@@ -23,7 +23,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 import generate  # noqa: E402
 
-CFLAGS = ["-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
+CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
           "-fvisibility=hidden", "-ffp-contract=off"]
 SANITIZE = ["-fsanitize=address,undefined", "-fno-omit-frame-pointer", "-fno-sanitize-recover=undefined"]
 
@@ -38,9 +38,9 @@ def fmi2_include() -> Path:
 
 
 def compile_library(sources: list[Path], include: list[Path], output: Path, cc: str,
-                    extra: list[str]) -> None:
+                    extra: list[str], pic: bool = True) -> None:
     output.parent.mkdir(parents=True, exist_ok=True)
-    cmd = [cc, *CFLAGS, *extra, "-shared", *[f"-I{p}" for p in include],
+    cmd = [cc, *CFLAGS, *(["-fPIC"] if pic else []), *extra, "-shared", *[f"-I{p}" for p in include],
            *map(str, sources), "-o", str(output), "-lm"]
     result = subprocess.run(cmd, capture_output=True, text=True)
     if result.returncode != 0:
@@ -57,6 +57,39 @@ def zip_folder(folder: Path, archive: Path) -> None:
                 info.external_attr = 0o644 << 16
                 z.writestr(info, path.read_bytes())
     tmp.replace(archive)  # never leave a half-written FMU behind
+
+
+#: release platforms of the FMI 2.0 FMUs: platform folder -> (compiler, library suffix, extra flags)
+RELEASE_FMI2 = {
+    "linux64": ("gcc", ".so", ["-fPIC"]),
+    "win64": ("x86_64-w64-mingw32-gcc", ".dll", ["-static-libgcc"]),
+}
+#: platforms built for the portability checks only (FMI 2.0 defines no aarch64 platform folder)
+EXTRA_PLATFORMS = {"aarch64-linux": ("aarch64-linux-gnu-gcc", ".so", ["-fPIC"])}
+
+
+def release(out: Path) -> list[Path]:
+    """Release FMUs with binaries for every platform of :data:`RELEASE_FMI2`, plus the aarch64 library.
+
+    Writes ``<out>/release/<id>.fmu`` and ``<out>/release/aarch64-linux/<id>.so``.
+    """
+    include = fmi2_include()
+    fmus = []
+    for layout_path in sorted((HERE / "layouts").glob("*.json")):
+        folder = out / "release" / "fmu" / layout_path.stem
+        ident = generate.generate(layout_path, folder, include)
+        sources = [folder / "sources" / f for f in generate.MODEL_SOURCES + ["layout.c"]]
+        for platform, (cc, suffix, flags) in RELEASE_FMI2.items():
+            compile_library(sources, [folder / "sources"], folder / "binaries" / platform / f"{ident}{suffix}",
+                            cc, flags, pic=False)
+        for platform, (cc, suffix, flags) in EXTRA_PLATFORMS.items():
+            compile_library(sources, [folder / "sources"], out / "release" / platform / f"{ident}{suffix}", cc,
+                            flags, pic=False)
+        fmu = out / "release" / f"{ident}.fmu"
+        zip_folder(folder, fmu)
+        fmus.append(fmu)
+        print(f"built {fmu} ({', '.join(RELEASE_FMI2)}) and {', '.join(EXTRA_PLATFORMS)} libraries")
+    return fmus
 
 
 def build(out: Path, cc: str = "gcc", sanitize: bool = False) -> list[Path]:
@@ -85,8 +118,12 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=HERE.parent / "build", help="output folder (default: build/)")
     parser.add_argument("--cc", default="gcc", help="C compiler (default: gcc)")
     parser.add_argument("--sanitize", action="store_true", help="build with AddressSanitizer and UBSan")
+    parser.add_argument("--release", action="store_true",
+                        help="also build release FMUs for linux64 and win64 (and the aarch64 library) into <out>/release")
     args = parser.parse_args()
     build(args.out.resolve(), args.cc, args.sanitize)
+    if args.release:
+        release(args.out.resolve())
 
 
 if __name__ == "__main__":

@@ -320,6 +320,30 @@ def model_description(layout: dict, variable_list: list[Variable], guid: str) ->
     return tree
 
 
+def layout_svg(layout: dict, scale: float = 30.0) -> str:
+    """The layout as an SVG picture: nozzles with their jet axes, detectors, the area (mm)."""
+    a = layout["area"]
+    w, h = (a["x_max"] - a["x_min"]) * scale, (a["y_max"] - a["y_min"]) * scale
+    pad = 20
+
+    def px(x, y):  # y north is up
+        return pad + (x - a["x_min"]) * scale, pad + h - (y - a["y_min"]) * scale
+
+    items = [f'<rect x="{pad}" y="{pad}" width="{w:.1f}" height="{h:.1f}" fill="none" stroke="#444"/>']
+    for j, d in enumerate(layout["detectors"]):
+        cx, cy = px(d["x"], d["y"])
+        items.append(f'<circle cx="{cx:.1f}" cy="{cy:.1f}" r="2.5" fill="#2a7"><title>sensor[{j + 1}]</title></circle>')
+    half = 0.35 * layout.get("pitch", 1.0) * scale
+    for i, n in enumerate(layout["nozzles"]):
+        cx, cy = px(n["x"], n["y"])
+        dx, dy = (half, 0) if n["axis"] == "x" else (0, half)
+        items.append(f'<line x1="{cx - dx:.1f}" y1="{cy - dy:.1f}" x2="{cx + dx:.1f}" y2="{cy + dy:.1f}" '
+                     f'stroke="#c33" stroke-width="2"><title>valve[{i + 1}], axis {n["axis"]}</title></line>')
+        items.append(f'<rect x="{cx - 4:.1f}" y="{cy - 4:.1f}" width="8" height="8" fill="none" stroke="#333"/>')
+    return (f'<svg xmlns="http://www.w3.org/2000/svg" width="{w + 2 * pad:.0f}" height="{h + 2 * pad:.0f}">'
+            + "".join(items) + "</svg>")
+
+
 def documentation_html(layout: dict, variable_list: list[Variable], guid: str) -> str:
     rows = []
     for vr, v in enumerate(variable_list):
@@ -337,6 +361,19 @@ def documentation_html(layout: dict, variable_list: list[Variable], guid: str) -
 The equations and the readings this implementation takes are in <a href="MODEL.md">MODEL.md</a>;
 the layout (nozzles, jet axes, detectors and each nozzle's five-detector view) is in
 <code>resources/layout.json</code>.</p>
+<h2>Layout</h2>
+<p>Squares: nozzles (1 mm openings); red bars: their jet axes (valve +1 blows towards +x or +y, east or
+north); green dots: detectors (true when the object covers them). Origin at the south-west corner, x east,
+y north; hover for the variable names.</p>
+{layout_svg(layout)}
+<h2>Equations</h2>
+<p>Thrust of each open nozzle on each wet face, eq. (1): f = 1/2 rho C<sub>x</sub> s v<sup>2</sup> u, with
+the relative speed of eq. (2) and the jet profile of eq. (3) (main jet 5500 exp(-d<sup>2</sup>/3.38) mm/s ahead
+of the nozzle, counter-jet -1000 exp(-d<sup>2</sup>/0.08) mm/s behind it), summed into the force and torque of
+eqs. (4)-(5); motion by eq. (7) with the viscous force -K eta v of eq. (6); elementary forces fail with
+probability failure_probability, redrawn every failure_period. Every reading is in
+<a href="MODEL.md">MODEL.md</a>.</p>
+<h2>Variables</h2>
 <table border="1" cellspacing="0" cellpadding="3">
 <tr><th>name</th><th>value reference</th><th>type</th><th>causality</th><th>start</th><th>unit</th><th>description</th></tr>
 {chr(10).join(rows)}

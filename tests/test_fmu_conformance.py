@@ -7,6 +7,7 @@ import json
 import re
 import subprocess
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -148,3 +149,52 @@ def test_shipped_sources_compile_with_plain_gcc_and_give_the_same_trajectory(tmp
     assert np.abs(rebuilt["y"] - rebuilt["y"][0]).max() > 1e-4  # the object moves
     assert np.allclose(rebuilt["x"], shipped["x"], rtol=1e-12, atol=0)
     assert np.allclose(rebuilt["y"], shipped["y"], rtol=1e-12, atol=0)
+
+
+def test_guid_follows_the_content(tmp_path):
+    """Rebuilding gives the same GUID and bytes of modelDescription.xml; changing the layout changes the GUID."""
+    import importlib.util
+    import sys
+
+    sys.path.insert(0, str(ROOT / "fmu_build"))
+    spec = importlib.util.spec_from_file_location("airjet_generate_v", ROOT / "fmu_build" / "generate.py")
+    gen = importlib.util.module_from_spec(spec)
+    sys.modules["airjet_generate_v"] = gen
+    spec.loader.exec_module(gen)
+    include = Path(__import__("fmpy").__file__).parent / "c-code"
+    layout_path = ROOT / "fmu_build" / "layouts" / "strip.json"
+    gen.generate(layout_path, tmp_path / "a", include)
+    assert (tmp_path / "a" / "modelDescription.xml").read_bytes() == \
+        (BUILD / "fmu" / "strip" / "modelDescription.xml").read_bytes()
+    md = read_model_description(str(fmu_path("strip")))
+    layout = json.loads(layout_path.read_text())
+    assert gen._fingerprint(layout, gen.variables(layout)) == md.guid
+    layout["nozzles"][0]["x"] = 0.6
+    assert gen._fingerprint(layout, gen.variables(layout)) != md.guid
+    assert md.version == gen.VERSION
+
+
+def test_documentation_has_the_layout_picture_and_the_variables(layout_name):
+    import xml.etree.ElementTree as ET
+
+    with zipfile.ZipFile(fmu_path(layout_name)) as z:
+        html = z.read("documentation/index.html").decode()
+    svg = html[html.index("<svg"): html.index("</svg>") + 6]
+    root = ET.fromstring(svg)
+    ns = "{http://www.w3.org/2000/svg}"
+    lay = json.loads((ROOT / "fmu_build" / "layouts" / f"{layout_name}.json").read_text())
+    assert len(root.findall(f"{ns}line")) == len(lay["nozzles"])      # one jet axis per nozzle
+    assert len(root.findall(f"{ns}circle")) == len(lay["detectors"])  # one dot per detector
+    for text in ("MODEL.md", "eq. (1)", "valve[1]", "sensor[1]", "failure_probability"):
+        assert text in html
+
+
+def test_fmu_info_lists_identity_platforms_and_variables(capsys):
+    from co_sim.cli import main
+
+    assert main(["fmu-info", str(fmu_path("surface"))]) == 0
+    out = capsys.readouterr().out
+    md = read_model_description(str(fmu_path("surface")))
+    assert md.guid in out and "platforms: linux64; sources included" in out
+    assert "valve[1..96]: Integer" in out and "sensor[1..100]: Boolean" in out and "m: Real = 6.6e-06 kg" in out
+    assert main(["fmu-info", "no-such.fmu"]) == 2
