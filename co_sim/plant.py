@@ -275,8 +275,12 @@ class Plant:
     def restore_state(self, snapshot) -> None:
         """Go back to a snapshot taken by :meth:`save_state` or :meth:`deserialize_state`."""
         self.call("setFMUstate", snapshot)
-        self.time = self._t_base = self.call("getRealStatus", fmi2LastSuccessfulTime)
-        self._k = 0
+        self.time = self.call("getRealStatus", fmi2LastSuccessfulTime)
+        k = round(self.time / self.step_size)
+        if k * self.step_size == self.time:  # a time on the period grid: keep counting from 0
+            self._t_base, self._k = 0.0, k
+        else:
+            self._t_base, self._k = self.time, 0
         self._read_outputs()
 
     def serialize_state(self, snapshot) -> bytes:

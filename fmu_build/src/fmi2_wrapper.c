@@ -421,15 +421,6 @@ fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size
 
 /* --- FMU states ------------------------------------------------------------ */
 
-static unsigned long long checksum(const unsigned char *p, size_t n) {
-    unsigned long long h = 0xcbf29ce484222325ULL; /* FNV-1a, 64 bits */
-    for (size_t i = 0; i < n; i++) {
-        h ^= p[i];
-        h *= 0x100000001b3ULL;
-    }
-    return h;
-}
-
 static Snapshot *snapshot_of(fmi2FMUstate state) {
     Snapshot *s = (Snapshot *)state;
     if (!s || s->magic != MAGIC) return NULL;
@@ -517,31 +508,23 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component comp, fmi2FMUstate FMUstate, fmi2
     unsigned char *p = (unsigned char *)serializedState;
     memcpy(p, &h, sizeof(h));
     memcpy(p + sizeof(h), s, sizeof(*s));
-    unsigned long long sum = checksum(p, sizeof(h) + sizeof(*s));
+    unsigned long long sum = airjet_checksum(p, sizeof(h) + sizeof(*s));
     memcpy(p + sizeof(h) + sizeof(*s), &sum, sizeof(sum));
     return fmi2OK;
 }
 
 /* Check a deserialized snapshot's contents as strictly as set calls would. */
 static int valid_snapshot(const Snapshot *s, char *msg, size_t len) {
-    const ModelData *md = &s->md;
-    if (airjet_check_values(md, msg, len)) return 0;
+    if (airjet_check_state(&s->md, msg, len)) return 0;
     const ModelState ok_states =
         Instantiated | InitializationMode | StepComplete | StepFailed | StepCanceled | Terminated;
     if (!(s->state & ok_states) || (s->state & (s->state - 1))) {
         snprintf(msg, len, "invalid state machine state %d", (int)s->state);
         return 0;
     }
-    if (!isfinite(s->start_time) || !isfinite(md->time) || !isfinite(md->h) || md->h < 0 ||
-        !(md->rtol_used > 0 && md->rtol_used < 1)) {
-        snprintf(msg, len, "invalid time, step size or tolerance");
+    if (!isfinite(s->start_time)) {
+        snprintf(msg, len, "invalid start time");
         return 0;
-    }
-    for (int i = 0; i < AIRJET_N_STATES; i++) {
-        if (!isfinite(md->s[i])) {
-            snprintf(msg, len, "state component %d is not finite", i);
-            return 0;
-        }
     }
     return 1;
 }
@@ -569,7 +552,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte serialized
     }
     unsigned long long sum;
     memcpy(&sum, p + sizeof(h) + sizeof(Snapshot), sizeof(sum));
-    if (sum != checksum(p, sizeof(h) + sizeof(Snapshot))) {
+    if (sum != airjet_checksum(p, sizeof(h) + sizeof(Snapshot))) {
         LOG_ERROR(c, "fmi2DeSerializeFMUstate: checksum mismatch, the state is corrupted.");
         return fail(c);
     }

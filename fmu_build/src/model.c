@@ -126,3 +126,27 @@ int airjet_initialize(ModelData *md, double start_time, char *msg, size_t len) {
     airjet_update_derived(md);
     return 0;
 }
+
+unsigned long long airjet_checksum(const unsigned char *p, size_t n) {
+    unsigned long long h = 0xcbf29ce484222325ULL; /* FNV-1a, 64 bits */
+    for (size_t i = 0; i < n; i++) {
+        h ^= p[i];
+        h *= 0x100000001b3ULL;
+    }
+    return h;
+}
+
+int airjet_check_state(const ModelData *md, char *msg, size_t len) {
+    if (airjet_check_values(md, msg, len)) return 1;
+    if (!isfinite(md->time) || !isfinite(md->h) || md->h < 0 || !(md->rtol_used > 0 && md->rtol_used < 1)) {
+        snprintf(msg, len, "invalid time, step size or tolerance");
+        return 1;
+    }
+    for (int i = 0; i < AIRJET_N_STATES; i++) {
+        if (!isfinite(md->s[i])) {
+            snprintf(msg, len, "state component %d is not finite", i);
+            return 1;
+        }
+    }
+    return 0;
+}

@@ -115,6 +115,11 @@ int airjet_check_value(unsigned vr, double value, char *msg, size_t len);
 double *airjet_real_ref(ModelData *md, unsigned vr);
 int *airjet_int_ref(ModelData *md, unsigned vr);
 
+/* FNV-1a checksum of serialized states. */
+unsigned long long airjet_checksum(const unsigned char *p, size_t n);
+/* 0 if a restored ModelData is sound (values in bounds, finite state and time), else 1 with a message. */
+int airjet_check_state(const ModelData *md, char *msg, size_t len);
+
 /* --- thrust.c: eqs. (1)-(5) and the detectors ------------------------------ */
 /* Thrust force and torque on the object in state s, inputs md->valve, for
  * failure time cell `cell` (ignored when failure_probability is 0). */
