@@ -68,6 +68,33 @@ RELEASE_FMI2 = {
 EXTRA_PLATFORMS = {"aarch64-linux": ("aarch64-linux-gnu-gcc", ".so", ["-fPIC"])}
 
 
+#: platforms of the FMI 3.0 FMUs: platform tuple -> (compiler, library suffix, flags)
+PLATFORMS_FMI3 = {
+    "x86_64-linux": ("gcc", ".so", ["-fPIC"]),
+    "x86_64-windows": ("x86_64-w64-mingw32-gcc", ".dll", ["-static-libgcc"]),
+    "aarch64-linux": ("aarch64-linux-gnu-gcc", ".so", ["-fPIC"]),
+}
+
+
+def build3(out: Path, platforms=("x86_64-linux",)) -> list[Path]:
+    """FMI 3.0 FMUs from the same model core: ``<out>/fmi3/<id>.fmu`` with binaries for ``platforms``."""
+    include = fmi2_include()
+    fmus = []
+    for layout_path in sorted((HERE / "layouts").glob("*.json")):
+        folder = out / "fmi3" / "fmu" / layout_path.stem
+        ident = generate.generate3(layout_path, folder, include)
+        sources = [folder / "sources" / f for f in generate.FMI3_SOURCES]
+        for platform in platforms:
+            cc, suffix, flags = PLATFORMS_FMI3[platform]
+            compile_library(sources, [folder / "sources"], folder / "binaries" / platform / f"{ident}{suffix}", cc,
+                            flags, pic=False)
+        fmu = out / "fmi3" / f"{ident}.fmu"
+        zip_folder(folder, fmu)
+        fmus.append(fmu)
+        print(f"built {fmu} (FMI 3.0: {', '.join(platforms)})")
+    return fmus
+
+
 def release(out: Path) -> list[Path]:
     """Release FMUs with binaries for every platform of :data:`RELEASE_FMI2`, plus the aarch64 library.
 
@@ -89,6 +116,8 @@ def release(out: Path) -> list[Path]:
         zip_folder(folder, fmu)
         fmus.append(fmu)
         print(f"built {fmu} ({', '.join(RELEASE_FMI2)}) and {', '.join(EXTRA_PLATFORMS)} libraries")
+    for fmu in build3(out / "release", tuple(PLATFORMS_FMI3)):
+        fmus.append(fmu)
     return fmus
 
 
@@ -122,6 +151,7 @@ def main() -> None:
                         help="also build release FMUs for linux64 and win64 (and the aarch64 library) into <out>/release")
     args = parser.parse_args()
     build(args.out.resolve(), args.cc, args.sanitize)
+    build3(args.out.resolve())
     if args.release:
         release(args.out.resolve())
 

@@ -20,6 +20,7 @@ import hashlib
 import html
 import json
 import math
+import re
 import shutil
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
@@ -486,3 +487,190 @@ if __name__ == "__main__":
                         help="the AirJet Modelica package folder (default: modelica/AirJet)")
     for path in write_modelica(parser.parse_args().modelica):
         print(f"wrote {path}")
+
+
+# --- FMI 3.0 -------------------------------------------------------------------------
+
+FMI3_HEADERS = ["fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h"]
+#: FMI 3.0 functions that fmi3_wrapper.c implements; the others are generated stubs that log and fail
+FMI3_IMPLEMENTED = {
+    "fmi3GetVersion", "fmi3SetDebugLogging", "fmi3InstantiateModelExchange", "fmi3InstantiateCoSimulation",
+    "fmi3InstantiateScheduledExecution", "fmi3FreeInstance", "fmi3EnterInitializationMode",
+    "fmi3ExitInitializationMode", "fmi3Terminate", "fmi3Reset", "fmi3GetFloat64", "fmi3GetInt8", "fmi3GetInt32",
+    "fmi3GetBoolean", "fmi3SetFloat64", "fmi3SetInt8", "fmi3SetInt32", "fmi3SetBoolean", "fmi3GetFMUState",
+    "fmi3SetFMUState", "fmi3FreeFMUState", "fmi3SerializedFMUStateSize", "fmi3SerializeFMUState",
+    "fmi3DeserializeFMUState", "fmi3DoStep",
+}
+_TYPE3 = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
+_TYPE3_C = {"Float64": "AIRJET3_FLOAT64", "Int32": "AIRJET3_INT32", "Int8": "AIRJET3_INT8", "Boolean": "AIRJET3_BOOLEAN"}
+
+
+@dataclass(frozen=True)
+class Variable3:
+    """One FMI 3.0 variable: a scalar, or an array over consecutive FMI 2.0 scalars."""
+
+    name: str
+    type: str
+    causality: str
+    description: str
+    first: int  # FMI 2.0 value reference of the (first) element; -1 for time
+    count: int  # 0: scalar
+    base: Variable | None
+
+
+def variables3(layout: dict) -> list[Variable3]:
+    """FMI 3.0 variables in value-reference order: time, the scalars, ``valve`` (Int8[M]), ``sensor`` (Boolean[D])."""
+    v2 = variables(layout)
+    out = [Variable3("time", "Float64", "independent", "Simulation time", -1, 0, None)]
+    seen_arrays = set()
+    for vr, v in enumerate(v2):
+        if "[" in v.name:
+            name = v.name.split("[")[0]
+            if name in seen_arrays:
+                continue
+            seen_arrays.add(name)
+            n = sum(1 for w in v2 if w.name.startswith(name + "["))
+            typ = "Int8" if name == "valve" else "Boolean"
+            desc = ("Valve a of each nozzle (layout order; resources/layout.json gives positions and jet axes): "
+                    "+1 blows towards +axis, -1 towards -axis, 0 closed") if name == "valve" else \
+                   "Detector readings (layout order): true when the object covers the detector"
+            out.append(Variable3(name, typ, v.causality, desc, vr, n, v))
+        else:
+            out.append(Variable3(v.name, _TYPE3[v.type], v.causality, v.description, vr, 0, v))
+    return out
+
+
+def model_description3(layout: dict, guid: str) -> ET.ElementTree:
+    ident = model_identifier(layout)
+    v3 = variables3(layout)
+    root = ET.Element("fmiModelDescription", {
+        "fmiVersion": "3.0", "modelName": ident, "instantiationToken": guid,
+        "description": f"Distributed-air-jet MEMS micromanipulator, layout '{layout['name']}' "
+                       f"({len(layout['nozzles'])} nozzles, {len(layout['detectors'])} detectors). " + layout["description"],
+        "author": "AirJet project", "version": VERSION, "generationTool": f"AirJet fmu_build/generate.py {VERSION}",
+        "variableNamingConvention": "structured",
+    })
+    ET.SubElement(root, "CoSimulation", {
+        "modelIdentifier": ident, "canHandleVariableCommunicationStepSize": "true", "canGetAndSetFMUState": "true",
+        "canSerializeFMUState": "true", "providesDirectionalDerivatives": "false",
+        "providesAdjointDerivatives": "false", "hasEventMode": "false", "providesIntermediateUpdate": "false",
+        "canReturnEarlyAfterIntermediateUpdate": "false", "needsExecutionTool": "false",
+        "canBeInstantiatedOnlyOncePerProcess": "false",
+    })
+    units = ET.SubElement(root, "UnitDefinitions")
+    for name in sorted({v.base.unit for v in v3 if v.base is not None and v.base.unit} | {"s"}):
+        u = ET.SubElement(units, "Unit", {"name": name})
+        ET.SubElement(u, "BaseUnit", {k: str(e) for k, e in BASE_UNITS[name].items()})
+        display, factor = UNITS[name]
+        if display:
+            ET.SubElement(u, "DisplayUnit", {"name": display, "factor": repr(factor)})
+    cats = ET.SubElement(root, "LogCategories")
+    for name, desc in LOG_CATEGORIES:
+        ET.SubElement(cats, "Category", {"name": name, "description": desc})
+    ET.SubElement(root, "DefaultExperiment", {"startTime": "0.0", "stopTime": "1.0", "stepSize": "0.01"})
+    mv = ET.SubElement(root, "ModelVariables")
+    for vr, v in enumerate(v3):
+        attrs = {"name": v.name, "valueReference": str(vr), "description": v.description, "causality": v.causality}
+        if v.causality == "independent":
+            attrs["variability"] = "continuous"
+            attrs["unit"] = "s"
+        else:
+            b = v.base
+            attrs["variability"] = b.variability
+            if v.causality == "parameter":
+                attrs["initial"] = "exact"
+            elif v.causality == "output":
+                attrs["initial"] = "calculated"
+            if v.type == "Float64" and b.unit:
+                attrs["unit"] = b.unit
+                if UNITS[b.unit][0]:
+                    attrs["displayUnit"] = UNITS[b.unit][0]
+            if b.min is not None and v.type != "Boolean":
+                attrs["min"] = _fmt(b.min, b.type)
+            if b.max is not None and v.type != "Boolean":
+                attrs["max"] = _fmt(b.max, b.type)
+            if b.start is not None:
+                one = _fmt(b.start, b.type)
+                attrs["start"] = " ".join([one] * v.count) if v.count else one
+        el = ET.SubElement(mv, v.type, attrs)
+        if v.count:
+            ET.SubElement(el, "Dimension", {"start": str(v.count)})
+    ms = ET.SubElement(root, "ModelStructure")
+    for tag in ("Output", "InitialUnknown"):
+        for vr, v in enumerate(v3):
+            if v.causality == "output":
+                ET.SubElement(ms, tag, {"valueReference": str(vr)})
+    tree = ET.ElementTree(root)
+    ET.indent(tree, space="  ")
+    return tree
+
+
+def build_description3(layout: dict) -> ET.ElementTree:
+    root = ET.Element("fmiBuildDescription", {"fmiVersion": "3.0"})
+    cfg = ET.SubElement(root, "BuildConfiguration", {"modelIdentifier": model_identifier(layout)})
+    files = ET.SubElement(cfg, "SourceFileSet", {"language": "C99"})
+    for name in FMI3_SOURCES:
+        ET.SubElement(files, "SourceFile", {"name": name})
+    tree = ET.ElementTree(root)
+    ET.indent(tree, space="  ")
+    return tree
+
+
+FMI3_SOURCES = ["model.c", "thrust.c", "failures.c", "dynamics.c", "layout.c", "variables3.c", "fmi3_wrapper.c",
+                "fmi3_stubs.c"]
+
+
+def variables3_c(layout: dict) -> str:
+    v3 = variables3(layout)
+    lines = [f"/* Generated by fmu_build/generate.py from layouts/{layout['name']}.json: do not edit. */",
+             '#include "fmi3_variables.h"', "",
+             "/* FMI 3.0 value reference = index: name, type, causality, first FMI 2.0 scalar, array length (0: scalar) */",
+             f"const Variable3Info AIRJET_VARIABLES3[{len(v3)}] = {{"]
+    caus = {"independent": "AIRJET_INDEPENDENT", **CAUSALITY_C}
+    for v in v3:
+        lines.append(f'    {{"{v.name}", {_TYPE3_C[v.type]}, {caus[v.causality]}, {v.first}, {v.count}}},')
+    lines += ["};", f"const unsigned AIRJET_N_VARIABLES3 = {len(v3)};", ""]
+    return "\n".join(lines)
+
+
+def fmi3_stubs_c(header: Path) -> str:
+    """Definitions of the FMI 3.0 functions the wrapper does not implement: each logs and returns an error."""
+    text = re.sub(r"/\*.*?\*/", "", header.read_text(), flags=re.S)
+    lines = ["/* Generated by fmu_build/generate.py from fmi3FunctionTypes.h: do not edit.",
+             " * The FMI 3.0 functions this co-simulation FMU does not support: each logs why and fails. */",
+             '#include "fmi3Functions.h"', "",
+             "fmi3Status airjet3_unsupported(fmi3Instance instance, const char *function);", ""]
+    for ret, name, params in re.findall(r"typedef\s+([\w*\s]+?)\s*\b(fmi3\w+)TYPE\s*\(([^;]*?)\)\s*;", text):
+        if name in FMI3_IMPLEMENTED or ret.strip() != "fmi3Status":
+            continue
+        names = [re.sub(r"\[\s*\]", "", p).replace("*", " ").split()[-1] for p in params.split(",") if p.strip()]
+        body = " ".join(f"(void){n};" for n in names[1:])
+        lines.append(f"fmi3Status {name}({' '.join(params.split())}) {{\n    {body}\n"
+                     f'    return airjet3_unsupported({names[0]}, "{name}");\n}}\n')
+    return "\n".join(lines)
+
+
+def generate3(layout_path: Path, out_dir: Path, include: Path) -> str:
+    """The FMI 3.0 FMU folder of one layout (everything but the binaries); returns the model identifier."""
+    layout = json.loads(layout_path.read_text())
+    guid = _fingerprint(layout, variables(layout))
+    guid3 = "{" + hashlib.sha256(("fmi3" + guid + (SRC / "fmi3_wrapper.c").read_text()).encode()).hexdigest()[:32] + "}"
+    if out_dir.exists():
+        shutil.rmtree(out_dir)
+    for sub in ("sources", "resources", "documentation"):
+        (out_dir / sub).mkdir(parents=True)
+    model_description3(layout, guid3).write(out_dir / "modelDescription.xml", encoding="UTF-8", xml_declaration=True)
+    build_description3(layout).write(out_dir / "sources" / "buildDescription.xml", encoding="UTF-8",
+                                     xml_declaration=True)
+    (out_dir / "sources" / "config.h").write_text(config_h(layout, variables(layout), guid3))
+    (out_dir / "sources" / "layout.c").write_text(layout_c(layout, variables(layout)))
+    (out_dir / "sources" / "variables3.c").write_text(variables3_c(layout))
+    (out_dir / "sources" / "fmi3_stubs.c").write_text(fmi3_stubs_c(include / "fmi3FunctionTypes.h"))
+    for name in ["model.c", "thrust.c", "failures.c", "dynamics.c", "fmi3_wrapper.c", "model.h", "fmi3_variables.h"]:
+        shutil.copyfile(SRC / name, out_dir / "sources" / name)
+    for name in FMI3_HEADERS:
+        shutil.copyfile(include / name, out_dir / "sources" / name)
+    shutil.copyfile(layout_path, out_dir / "resources" / "layout.json")
+    shutil.copyfile(HERE / "MODEL.md", out_dir / "documentation" / "MODEL.md")
+    (out_dir / "documentation" / "index.html").write_text(documentation_html(layout, variables(layout), guid3))
+    return model_identifier(layout)

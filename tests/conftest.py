@@ -18,7 +18,7 @@ LAYOUTS = ("surface", "strip")
 
 
 def _ensure_built() -> None:
-    if not all((BUILD / f"AirJet{n.capitalize()}.fmu").is_file() for n in LAYOUTS):
+    if not all((BUILD / sub / f"AirJet{n.capitalize()}.fmu").is_file() for n in LAYOUTS for sub in (".", "fmi3")):
         subprocess.run([sys.executable, str(ROOT / "fmu_build" / "build.py"), "--out", str(BUILD)], check=True)
 
 

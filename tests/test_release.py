@@ -94,3 +94,49 @@ def test_aarch64_library_under_qemu_gives_the_x86_64_trajectory(tmp_path):
           f"{'bit-identical' if np.array_equal(xa, xb) else f'max relative difference {np.abs(xa - xb).max() / np.abs(xa).max():.1e}'}")
     assert np.abs(xa - 0.0075).max() > 1e-4  # the part moved
     assert np.allclose(xa, xb, rtol=1e-12, atol=0)
+
+
+def fmi3_functions() -> set[str]:
+    import re
+
+    import fmpy
+
+    header = (Path(fmpy.__file__).parent / "c-code" / "fmi3Functions.h").read_text()
+    return set(re.findall(r"FMI3_Export\s+\w+TYPE\s+(fmi3\w+);", header))
+
+
+@pytest.mark.parametrize("layout", ["surface", "strip"])
+def test_fmi3_release_binaries_export_every_fmi3_function(tmp_path, layout):
+    ident = f"AirJet{layout.capitalize()}"
+    with zipfile.ZipFile(RELEASE / "fmi3" / f"{ident}.fmu") as z:
+        z.extractall(tmp_path)
+    want = fmi3_functions()
+    assert len(want) == 75
+    assert exports_elf(tmp_path / "binaries" / "x86_64-linux" / f"{ident}.so") == want
+    assert exports_elf(tmp_path / "binaries" / "aarch64-linux" / f"{ident}.so") == want
+    assert exports_dll(tmp_path / "binaries" / "x86_64-windows" / f"{ident}.dll") == want
+
+
+def test_fmi3_aarch64_binary_under_qemu_gives_the_x86_64_trajectory(tmp_path):
+    import fmpy
+
+    include = Path(fmpy.__file__).parent / "c-code"
+    src = ROOT / "benchmarks" / "fmi3_harness.c"
+    for cc, exe in (("gcc", "h_x86"), ("aarch64-linux-gnu-gcc", "h_arm")):
+        subprocess.run([cc, "-O2", "-std=c99", "-D_POSIX_C_SOURCE=200809L", f"-I{include}", str(src), "-o",
+                        str(tmp_path / exe), "-ldl"], check=True)
+    with zipfile.ZipFile(RELEASE / "fmi3" / "AirJetSurface.fmu") as z:
+        z.extractall(tmp_path / "fmu")
+    md = read_model_description(str(RELEASE / "fmi3" / "AirJetSurface.fmu"))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    args = [md.guid, *(str(vr[k]) for k in ("x0", "y0", "valve", "x", "y")), "96", "300", "0.0075", "0.0075"]
+    a = subprocess.run([str(tmp_path / "h_x86"), str(tmp_path / "fmu/binaries/x86_64-linux/AirJetSurface.so"), *args],
+                       capture_output=True, text=True, check=True).stdout.split()
+    b = subprocess.run(["qemu-aarch64", "-L", "/usr/aarch64-linux-gnu", str(tmp_path / "h_arm"),
+                        str(tmp_path / "fmu/binaries/aarch64-linux/AirJetSurface.so"), *args],
+                       capture_output=True, text=True, check=True, timeout=600).stdout.split()
+    xa, xb = np.array(a, float), np.array(b, float)
+    print(f"\nFMI 3.0 x86_64 final (x, y) = {xa}, aarch64 under qemu = {xb}: "
+          f"{'bit-identical' if np.array_equal(xa, xb) else 'differ'}")
+    assert np.abs(xa - 0.0075).max() > 1e-4
+    assert np.allclose(xa, xb, rtol=1e-12, atol=0)
