@@ -238,8 +238,10 @@ class WatkinsQLambda(IndependentLearners):
         n = self._n
         self._s[n], self._a[n], self._e[n] = s, a, 1.0
         self._n = n = n + 1
-        grid = np.broadcast_to(i, (n, self.n_agents))
-        np.add.at(self.Q, (grid, self._s[:n], self._a[:n]), cfg.alpha * delta * self._e[:n])
+        step = cfg.alpha * delta
+        Q = self.Q
+        for t in range(n):  # one pair per agent and time: no repeated index within one update
+            Q[i, self._s[t], self._a[t]] += step * self._e[t]
         if terminal:
             self._n = 0
             return delta
@@ -310,19 +312,11 @@ class SOaN(IndependentLearners):
         self.Qmax = self.Q.copy()
         self.visited = np.zeros(shape, dtype=bool)
         self.F = np.ones(shape)
+        self.E = self.F * self.Qmax + (1 - self.F) * self.Q  # kept up to date entry by entry
         self.last_greedy = np.full((n_agents, n_states), -1, dtype=np.int64)
 
     def values(self, s):
-        i = self._agents
-        F = self.F[i, s]
-        return F * self.Qmax[i, s] + (1 - F) * self.Q[i, s]
-
-    def _E_table(self, s_next):
-        """A view with E at the rows ``_target`` reads: (agent, s_next) -> E(s_next, .)."""
-        class _Rows:
-            def __getitem__(_, idx):
-                return self.values(idx[1])
-        return _Rows()
+        return self.E[self._agents, s]
 
     def _select_greedy(self, s, v, rng=None):
         i = self._agents
@@ -348,21 +342,40 @@ class SOaN(IndependentLearners):
         return actions, ~tied[self._agents, actions]
 
     def update(self, s, a, r, s_next, discount, terminal, next_explored=None, mask=None):
-        i, cfg = self._agents, self.config
-        on = np.ones(self.n_agents, bool) if mask is None else np.asarray(mask, bool)
-        # neutral estimate: Q-learning
-        delta = self._target(self.Q, r, s_next, discount, terminal) - self.Q[i, s, a]
-        self.Q[i, s, a] += np.where(on, cfg.alpha * delta, 0.0)
-        # optimistic target, bootstrapped from the next observation's swung values E
-        t = self._target(self._E_table(s_next), r, s_next, discount, terminal) if self.bootstrap_e else \
-            self._target(self.Qmax, r, s_next, discount, terminal)
+        cfg = self.config
+        # only the agents that update are touched: gather them once
+        if mask is None:
+            i = self._agents
+        else:
+            i = np.flatnonzero(mask)
+            if len(i) == 0:
+                return np.zeros(self.n_agents)
+            s, a, s_next = np.asarray(s)[i], np.asarray(a)[i], np.asarray(s_next)[i]
+            r = np.asarray(r)[i] if np.ndim(r) else r
+            discount = np.asarray(discount)[i] if np.ndim(discount) else discount
+            terminal = terminal if isinstance(terminal, bool) else np.asarray(terminal)[i]
+        boot_q = 0.0 if terminal is True else discount * self.Q[i, s_next].max(axis=1)
+        table = self.E if self.bootstrap_e else self.Qmax
+        boot_max = 0.0 if terminal is True else discount * table[i, s_next].max(axis=1)
+        if terminal is not True and terminal is not False:
+            boot_q, boot_max = np.where(terminal, 0.0, boot_q), np.where(terminal, 0.0, boot_max)
+        q = self.Q[i, s, a]
+        delta = r + boot_q - q
+        q = q + cfg.alpha * delta                        # neutral estimate: Q-learning
+        t = r + boot_max                                  # optimistic target
         qmax, seen = self.Qmax[i, s, a], self.visited[i, s, a]
         reached = ~seen | (t >= qmax - self.tol)
-        self.F[i, s, a] += np.where(on, self.alpha_f * (reached - self.F[i, s, a]), 0.0)
-        raised = np.where(~seen, t, np.where(t > qmax, qmax + self.alpha_max * (t - qmax), qmax))
-        self.Qmax[i, s, a] = np.where(on, raised, qmax)
-        self.visited[i, s, a] |= on
-        return delta
+        f = self.F[i, s, a]
+        f = f + self.alpha_f * (reached - f)
+        qmax = np.where(~seen, t, np.where(t > qmax, qmax + self.alpha_max * (t - qmax), qmax))
+        self.Q[i, s, a], self.Qmax[i, s, a], self.F[i, s, a] = q, qmax, f
+        self.visited[i, s, a] = True
+        self.E[i, s, a] = f * qmax + (1 - f) * q
+        if mask is None:
+            return delta
+        full = np.zeros(self.n_agents)
+        full[i] = delta
+        return full
 
     def state_dict(self) -> dict:
         return {"Q": self.Q, "Qmax": self.Qmax, "visited": self.visited, "F": self.F,
@@ -373,5 +386,6 @@ class SOaN(IndependentLearners):
         super().load_state_dict(d)
         for k in ("Qmax", "visited", "F", "last_greedy"):
             getattr(self, k)[...] = d[k]
+        self.E = self.F * self.Qmax + (1 - self.F) * self.Q
         self.alpha_f, self.alpha_max, self.tol, be = (float(v) for v in d["soan_params"])
         self.bootstrap_e = bool(be)

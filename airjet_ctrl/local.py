@@ -41,7 +41,7 @@ _ACTIONS = np.array([-1, 0, 1], dtype=VALVE_DTYPE)
 _WEIGHTS = 1 << np.arange(5)
 
 
-def local_observations(detectors: np.ndarray, view: np.ndarray) -> np.ndarray:
+def local_observations(detectors: np.ndarray, view: np.ndarray, padded: np.ndarray | None = None) -> np.ndarray:
     """Each agent's 5-bit observation from the detector readings.
 
     Parameters
@@ -61,9 +61,10 @@ def local_observations(detectors: np.ndarray, view: np.ndarray) -> np.ndarray:
     >>> local_observations(np.array([True, False, True]), np.array([[0, 1, 2, -1, -1], [-1, -1, -1, -1, 1]]))
     array([5, 0])
     """
-    padded = np.append(np.asarray(detectors, dtype=bool), False)  # index -1 -> the padding False
-    bits = padded[view]
-    return bits @ _WEIGHTS
+    if padded is None:
+        padded = np.zeros(len(detectors) + 1, dtype=bool)
+    padded[:-1] = detectors  # index -1 -> the padding False
+    return padded[view] @ _WEIGHTS
 
 
 class OptionsController(Controller):
@@ -97,6 +98,7 @@ class OptionsController(Controller):
         self.learning = learning
         self.meta = dict(meta or {})
         self._rng = np.random.default_rng(0)
+        self._padded = np.zeros(layout.n_detectors + 1, dtype=bool)
         m = self.n_nozzles
         self.in_option = np.zeros(m, bool)
         self.s_bar = np.zeros(m, np.int64)
@@ -116,7 +118,7 @@ class OptionsController(Controller):
         return np.where(o != 0, a, CLOSED_ACTION)  # non-controlled: the fixed policy keeps the valve closed
 
     def act(self, detectors: np.ndarray) -> np.ndarray:
-        o = local_observations(detectors, self.view)
+        o = local_observations(detectors, self.view, self._padded)
         self._o, self._a = o, self._choose(o)
         return _ACTIONS[self._a]
 
@@ -125,7 +127,7 @@ class OptionsController(Controller):
             return
         L, gamma = self.learners, self.learners.config.gamma
         o, a = self._o, self._a
-        o2 = local_observations(next_detectors, self.view)
+        o2 = local_observations(next_detectors, self.view, self._padded)
         was_c, now_c = o != 0, o2 != 0
         # eq. (16), also for the step that leaves the non-controlled set (see the module docstring)
         inside = self.in_option & ~was_c

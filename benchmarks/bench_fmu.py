@@ -70,6 +70,7 @@ def run_fmpy(plant: Plant, pats: np.ndarray, steps: int) -> tuple[float, float, 
         if k and k % EPISODE == 0:
             plant.restore_state(saved)
         plant.step(pats[k % n])
+        plant.sensors  # noqa: B018 - read the detectors too, as the C harness does
     dt = (time.perf_counter() - t0) / steps
     return dt, plant.outputs[0], plant.outputs[1]
 

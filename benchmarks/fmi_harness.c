@@ -84,15 +84,15 @@ int main(int argc, char **argv) {
 
     struct timespec t0, t1;
     clock_gettime(CLOCK_MONOTONIC, &t0);
-    double t = 0;
+    long j = 0; /* periods since the last restore: t = j T, as the Python master counts them */
     for (long k = 0; k < n_steps; k++) {
         if (k > 0 && k % episode == 0) {
             fmi2SetFMUstate(c, saved);
-            t = 0;
+            j = 0;
         }
         if (fmi2SetInteger(c, vr_valve, n, patterns + (k % n_patterns) * n) > fmi2Warning) return 1;
-        if (fmi2DoStep(c, t, 0.01, fmi2True) > fmi2Warning) return 1;
-        t += 0.01;
+        if (fmi2DoStep(c, j * 0.01, (j + 1) * 0.01 - j * 0.01, fmi2True) > fmi2Warning) return 1;
+        j++;
         fmi2GetReal(c, vr_out, n_out, out);
         fmi2GetBoolean(c, vr_sensor, n_det, sensors);
     }

@@ -165,7 +165,7 @@ class Simulation:
         k = 0
         while k < n_max:
             t = k * SAMPLE_PERIOD
-            push = next((p for p in perturbations if p.active(t)), None)
+            push = next((p for p in perturbations if p.active(t)), None) if perturbations else None
             if push is not None or disturbed:
                 plant.set_disturbance(*(push.force if push else (0.0, 0.0)))
                 disturbed = push is not None

@@ -113,7 +113,7 @@ class Plant:
     outputs : ndarray, shape (9,)
         The latest real outputs, in the order of :data:`REAL_OUTPUTS` (SI).
     sensors : ndarray of bool, shape (D,)
-        The latest detector readings.
+        The latest detector readings (read from the FMU on first access after a step).
     time : float
         The plant's time, s.
 
@@ -156,7 +156,8 @@ class Plant:
         self._valve_buf = np.zeros(m, dtype=np.int32)
         self.outputs = np.zeros(len(REAL_OUTPUTS))
         self._sensor_buf = np.zeros(d, dtype=np.int32)
-        self.sensors = np.zeros(d, dtype=bool)
+        self._sensors = np.zeros(d, dtype=bool)
+        self._sensors_fresh = False
 
         self._log_key = next(_next_key)
         _LOGS[self._log_key] = self.log
@@ -172,6 +173,8 @@ class Plant:
         self._raw = {name: self._fmu._functions[name] for name in
                      ("fmi2SetInteger", "fmi2GetReal", "fmi2GetBoolean", "fmi2DoStep")}
         self._comp = self._fmu.component
+        self._set_valves, self._do_step = self._raw["fmi2SetInteger"], self._raw["fmi2DoStep"]
+        self._get_reals = self._raw["fmi2GetReal"]
         self._initialized = False
         # ctypes views of the fixed buffers, made once: nothing is allocated per step
         uint_p, int_p = ctypes.POINTER(ctypes.c_uint), ctypes.POINTER(ctypes.c_int)
@@ -200,8 +203,13 @@ class Plant:
         if status > 1:  # fmi2Discard, fmi2Error, fmi2Fatal
             raise FMIError(function, status, list(self.log))
 
+    def _alive(self, what: str) -> None:
+        if self._fmu is None:  # the library is unloaded: a call would jump into nothing
+            raise FMIError(what, 3, [f"[Error] {self.path.name}: the plant was closed"])
+
     def call(self, function: str, *args):
         """Call an fmpy ``FMU2Slave`` method by name; a failure becomes :class:`FMIError`."""
+        self._alive(function)
         try:
             return getattr(self._fmu, function)(*args)
         except Exception as exc:  # fmpy's FMICallException or a ctypes error
@@ -245,12 +253,17 @@ class Plant:
         self.call("setReal", [self._vr["disturbance_fx"], self._vr["disturbance_fy"]], [fx, fy])
 
     def step(self, valves: np.ndarray, h: float | None = None) -> None:
-        """Write all valves, advance one period (or ``h`` seconds), read all outputs.
+        """Write all valves, advance one period (or ``h`` seconds), read all real outputs.
 
-        ``valves`` holds one command in {-1, 0, 1} per nozzle (layout order).
+        ``valves`` holds one command in {-1, 0, 1} per nozzle (layout order).  The
+        detectors are read on first access to :attr:`sensors` after the step.
         """
+        if self._fmu is None:
+            self._alive("step")
         self._valve_buf[:] = valves
-        self._check("fmi2SetInteger", self._raw["fmi2SetInteger"](*self._args_set_valves))
+        status = self._set_valves(*self._args_set_valves)
+        if status > 1:
+            self._check("fmi2SetInteger", status)
         if h is None:
             # periods counted, not summed: t = t_base + k T (as masters that keep integer time do)
             self._k += 1
@@ -258,14 +271,28 @@ class Plant:
         else:
             t_next = self.time + h
             self._t_base, self._k = t_next, 0
-        self._check("fmi2DoStep", self._raw["fmi2DoStep"](self._comp, self.time, t_next - self.time, 1))
+        status = self._do_step(self._comp, self.time, t_next - self.time, 1)
+        if status > 1:
+            self._check("fmi2DoStep", status)
         self.time = t_next
-        self._read_outputs()
+        status = self._get_reals(*self._args_get_reals)
+        if status > 1:
+            self._check("fmi2GetReal", status)
+        self._sensors_fresh = False
 
     def _read_outputs(self) -> None:
-        self._check("fmi2GetReal", self._raw["fmi2GetReal"](*self._args_get_reals))
-        self._check("fmi2GetBoolean", self._raw["fmi2GetBoolean"](*self._args_get_sensors))
-        np.not_equal(self._sensor_buf, 0, out=self.sensors)
+        self._check("fmi2GetReal", self._get_reals(*self._args_get_reals))
+        self._sensors_fresh = False
+
+    @property
+    def sensors(self) -> np.ndarray:
+        """The detector readings at the current time (bool array of shape (D,), read in one call)."""
+        if not self._sensors_fresh:
+            self._alive("sensors")
+            self._check("fmi2GetBoolean", self._raw["fmi2GetBoolean"](*self._args_get_sensors))
+            np.not_equal(self._sensor_buf, 0, out=self._sensors)
+            self._sensors_fresh = True
+        return self._sensors
 
     # -- FMU states ------------------------------------------------------------
     def save_state(self):

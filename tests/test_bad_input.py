@@ -123,3 +123,12 @@ def test_each_instance_gets_its_own_log_messages():
             b.call("setInteger", [b.vr("valve[3]")], [9])
         assert any("valve[3] = 9" in line for line in b.log)
         assert not any("valve[3]" in line for line in a.log)
+
+
+def test_a_closed_plant_raises_instead_of_crashing():
+    p = Plant("strip")
+    p.reset()
+    p.close()
+    for action in (lambda: p.step(np.zeros(38)), lambda: p.sensors, lambda: p.call("getReal", [0])):
+        with pytest.raises(FMIError, match="the plant was closed"):
+            action()

@@ -79,11 +79,12 @@ def test_fmi3_gives_the_fmi2_trajectory(layout):
         for v in schedule:
             p.step(v)
             b.append(p.outputs[:6].copy())
+        n_sensors = len(p.sensors)
     b = np.array(b)
     assert np.abs(b[-1, :2] - b[0, :2]).max() > 1e-4
     assert np.array_equal(a, b)
-    sensors = s3.fmu.getBoolean([s3.vr["sensor"]], nValues=len(p.sensors))
-    assert len(sensors) == len(p.sensors)
+    sensors = s3.fmu.getBoolean([s3.vr["sensor"]], nValues=n_sensors)
+    assert len(sensors) == n_sensors
 
 
 def test_fmi3_state_and_serialization_round_trip():

@@ -10,6 +10,11 @@
 
 #include "model.h"
 
+/* min and max of finite numbers, inlined (libm's fmin and fmax are calls: 13 % of a step's
+ * instructions under callgrind) */
+#define MIN(a, b) ((a) < (b) ? (a) : (b))
+#define MAX(a, b) ((a) > (b) ? (a) : (b))
+
 typedef struct {
     double vx[AIRJET_MAX_FACES + 1], vy[AIRJET_MAX_FACES + 1]; /* vertices, closed */
     double ox[AIRJET_MAX_FACES], oy[AIRJET_MAX_FACES];         /* outward normals */
@@ -82,8 +87,8 @@ Wrench airjet_thrust(const ModelData *md, const double s[AIRJET_N_STATES], long 
             /* lateral coordinates of the face's ends, relative to the nozzle centre */
             const double ta = (p.vx[n] - nz->x) * tx + (p.vy[n] - nz->y) * ty;
             const double tb = (p.vx[n + 1] - nz->x) * tx + (p.vy[n + 1] - nz->y) * ty;
-            const double lo = fmax(fmin(ta, tb), -half_w);
-            const double hi = fmin(fmax(ta, tb), half_w);
+            const double lo = MAX(MIN(ta, tb), -half_w);
+            const double hi = MIN(MAX(ta, tb), half_w);
             if (hi <= lo) continue; /* the opening's span misses the face */
             /* P: middle of the wet area on the face */
             const double f = (0.5 * (lo + hi) - ta) / (tb - ta);
