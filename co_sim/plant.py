@@ -74,6 +74,33 @@ def find_fmu(name: str) -> Path:
     return path
 
 
+_STEP_LIB = None
+
+
+def _master_step_args(plant: "Plant"):
+    """(function, leading args, trailing args) of build/libairjet_step.so's one-call period, or None."""
+    global _STEP_LIB
+    if _STEP_LIB is None:
+        path = Path(os.environ.get("AIRJET_FMU_DIR", Path(__file__).resolve().parent.parent / "build")) / "libairjet_step.so"
+        try:
+            lib = ctypes.CDLL(str(path))
+            fn = lib.airjet_master_step
+        except OSError:
+            _STEP_LIB = False
+            return None
+        vp, sz = ctypes.c_void_p, ctypes.c_size_t
+        fn.argtypes = [vp, vp, vp, vp, vp, sz, vp, ctypes.c_double, ctypes.c_double, vp, sz, vp, vp]
+        fn.restype = ctypes.c_int
+        _STEP_LIB = fn
+    if _STEP_LIB is False:
+        return None
+    addr = lambda f: ctypes.cast(f, ctypes.c_void_p).value  # noqa: E731
+    head = (addr(plant._raw["fmi2SetInteger"]), addr(plant._raw["fmi2DoStep"]), addr(plant._raw["fmi2GetReal"]),
+            plant._comp, plant._valve_vr.ctypes.data, len(plant._valve_vr), plant._valve_buf.ctypes.data)
+    tail = (plant._real_vr.ctypes.data, len(plant._real_vr), plant.outputs.ctypes.data, ctypes.addressof(plant._failed))
+    return _STEP_LIB, head, tail
+
+
 def _convert(name: str, type_: str, value):
     """A parameter value as the FMI type wants it, or a ValueError naming the parameter."""
     try:
@@ -175,6 +202,8 @@ class Plant:
         self._comp = self._fmu.component
         self._set_valves, self._do_step = self._raw["fmi2SetInteger"], self._raw["fmi2DoStep"]
         self._get_reals = self._raw["fmi2GetReal"]
+        self._failed = ctypes.c_int(-1)
+        self._fast = _master_step_args(self)
         self._initialized = False
         # ctypes views of the fixed buffers, made once: nothing is allocated per step
         uint_p, int_p = ctypes.POINTER(ctypes.c_uint), ctypes.POINTER(ctypes.c_int)
@@ -261,9 +290,6 @@ class Plant:
         if self._fmu is None:
             self._alive("step")
         self._valve_buf[:] = valves
-        status = self._set_valves(*self._args_set_valves)
-        if status > 1:
-            self._check("fmi2SetInteger", status)
         if h is None:
             # periods counted, not summed: t = t_base + k T (as masters that keep integer time do)
             self._k += 1
@@ -271,13 +297,22 @@ class Plant:
         else:
             t_next = self.time + h
             self._t_base, self._k = t_next, 0
-        status = self._do_step(self._comp, self.time, t_next - self.time, 1)
-        if status > 1:
-            self._check("fmi2DoStep", status)
+        if self._fast is not None:  # the same three FMI calls, made from C in one crossing
+            fn, head, tail = self._fast
+            status = fn(*head, self.time, t_next - self.time, *tail)
+            if status > 1:
+                self._check(("fmi2SetInteger", "fmi2DoStep", "fmi2GetReal")[self._failed.value], status)
+        else:
+            status = self._set_valves(*self._args_set_valves)
+            if status > 1:
+                self._check("fmi2SetInteger", status)
+            status = self._do_step(self._comp, self.time, t_next - self.time, 1)
+            if status > 1:
+                self._check("fmi2DoStep", status)
+            status = self._get_reals(*self._args_get_reals)
+            if status > 1:
+                self._check("fmi2GetReal", status)
         self.time = t_next
-        status = self._get_reals(*self._args_get_reals)
-        if status > 1:
-            self._check("fmi2GetReal", status)
         self._sensors_fresh = False
 
     def _read_outputs(self) -> None:

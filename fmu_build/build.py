@@ -139,6 +139,7 @@ def build(out: Path, cc: str = "gcc", sanitize: bool = False) -> list[Path]:
         zip_folder(folder, fmu)
         fmus.append(fmu)
         print(f"built {fmu}")
+    compile_library([generate.SRC / "master_step.c"], [include], out / "libairjet_step.so", cc, extra)
     return fmus
 
 
