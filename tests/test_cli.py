@@ -35,3 +35,23 @@ def test_bad_option_value_is_one_line_and_exit_2(tmp_path):
     assert r.returncode == 2
     assert r.stderr.strip().count("\n") == 0 and "--duration -1" in r.stderr
     assert not (tmp_path / "trajectory.csv").exists()
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["train", "--task", "stabilization", "--trials", "0", "--no-progress"], "--trials 0: expected a positive number"),
+    (["train", "--task", "conveying", "--lam", "1.5", "--no-progress"], "lam = 1.5: expected a value in [0, 1]"),
+    (["train", "--task", "stabilization", "--resume", "--no-progress"], "--resume: no checkpoint at"),
+    (["table1", "--runs", "0"], "--runs and --episodes: expected positive numbers"),
+    (["table1", "--jobs", "0"], "--jobs 0: expected a positive number of processes"),
+    (["compare", "--jobs", "-1"], "--jobs -1: expected a positive number of processes"),
+    (["simulate", "--task", "stabilization", "--controller", "learned"], "--policy FILE goes with --controller learned"),
+    (["simulate", "--task", "stabilization", "--controller", "learned", "--policy", "missing.npz"],
+     "policy file missing.npz does not exist"),
+    (["simulate", "--task", "stabilization", "--controller", "pvf", "--seed", "x"], "invalid int value: 'x'"),
+])
+def test_cli_bad_values_are_one_line_errors_with_exit_code_2(tmp_path, argv, message):
+    r = subprocess.run([sys.executable, "-m", "co_sim.cli", *argv, "--out", str(tmp_path / "o")],
+                       capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 2, (r.returncode, r.stderr)
+    assert message in r.stderr and "Traceback" not in r.stderr and r.stderr.strip().count("\n") == 0, r.stderr
+    assert not any((tmp_path / "o").glob("*.npz")) if (tmp_path / "o").exists() else True

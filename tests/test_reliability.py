@@ -1,0 +1,120 @@
+"""Reliability: instances in threads, memory (valgrind), sanitizers, and call-sequence fuzzing of the FMI 2.0 API."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from co_sim import FMIError, Plant
+from conftest import BUILD, ROOT, fmu_path
+
+
+def _run(params: dict, n: int = 150) -> np.ndarray:
+    with Plant("surface", params) as p:
+        p.reset()
+        rng = np.random.default_rng(params["seed"])
+        rows = []
+        for _ in range(n):
+            p.step(rng.integers(-1, 2, 96))
+            rows.append(p.outputs.copy())
+    return np.array(rows)
+
+
+def test_instances_in_threads_share_nothing():
+    """Four instances with their own parameters, stepped concurrently, give their single-run results."""
+    params = [{"seed": k, "x0": 5e-3 + 1e-3 * k, "y0": 7e-3, "m": 6.6e-6 * (1 + 0.1 * k)} for k in range(4)]
+    alone = [_run(p) for p in params]
+    together = [None] * 4
+
+    def work(k):
+        together[k] = _run(params[k])
+
+    threads = [threading.Thread(target=work, args=(k,)) for k in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for a, b in zip(alone, together):
+        assert np.array_equal(a, b)
+    assert not np.array_equal(alone[0], alone[1])
+
+
+VALGRIND = shutil.which("valgrind")
+
+
+@pytest.mark.skipif(VALGRIND is None, reason="valgrind is not installed")
+def test_valgrind_memcheck_1000_steps_and_200_instantiate_free_cycles(tmp_path):
+    import fmpy
+    from fmpy import read_model_description
+
+    include = Path(fmpy.__file__).parent / "c-code"
+    exe = tmp_path / "memcheck_harness"
+    subprocess.run(["gcc", "-O1", "-g", "-std=c99", "-D_POSIX_C_SOURCE=200809L", f"-I{include}",
+                    str(ROOT / "benchmarks" / "memcheck_harness.c"), "-o", str(exe), "-ldl"], check=True)
+    md = read_model_description(str(fmu_path("surface")))
+    lib = BUILD / "fmu" / "surface" / "binaries" / "linux64" / "AirJetSurface.so"
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    r = subprocess.run([VALGRIND, "--error-exitcode=99", "--leak-check=full", "--errors-for-leak-kinds=definite,indirect",
+                        str(exe), str(lib), md.guid, str(vr["valve[1]"]), str(vr["x"]), "1000", "200"],
+                       capture_output=True, text=True, timeout=600)
+    print("\n" + "\n".join(line for line in r.stderr.splitlines() if "ERROR SUMMARY" in line or "definitely" in line
+                           or "in use at exit" in line))
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "ERROR SUMMARY: 0 errors" in r.stderr
+    assert "All heap blocks were freed" in r.stderr or "definitely lost: 0 bytes" in r.stderr
+
+
+ASAN = subprocess.run(["gcc", "-print-file-name=libasan.so"], capture_output=True, text=True).stdout.strip()
+
+
+@pytest.mark.skipif(not os.path.isabs(ASAN), reason="gcc's AddressSanitizer runtime is missing")
+def test_fmu_tests_pass_under_address_and_undefined_behaviour_sanitizers(tmp_path):
+    """Build the FMUs with -fsanitize=address,undefined and run the FMU test modules against them."""
+    subprocess.run([sys.executable, str(ROOT / "fmu_build" / "build.py"), "--out", str(tmp_path), "--sanitize"],
+                   check=True, capture_output=True)
+    ubsan = subprocess.run(["gcc", "-print-file-name=libubsan.so"], capture_output=True, text=True).stdout.strip()
+    env = {**os.environ, "AIRJET_FMU_DIR": str(tmp_path), "LD_PRELOAD": f"{ASAN} {ubsan}",
+           "ASAN_OPTIONS": "detect_leaks=0", "UBSAN_OPTIONS": "halt_on_error=1:print_stacktrace=1"}
+    tests = [str(ROOT / "tests" / f) for f in ("test_bad_input.py", "test_failures_and_state.py", "test_physics.py",
+                                               "test_fmu_fuzz.py")]
+    r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *tests], env=env,
+                       capture_output=True, text=True, timeout=900, cwd=ROOT)
+    print("\n" + r.stdout.strip().splitlines()[-1])
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    assert "runtime error" not in r.stderr and "AddressSanitizer" not in r.stderr
+
+
+def test_training_killed_at_a_random_moment_resumes_to_the_same_tables(tmp_path):
+    """SIGKILL an `airjet train` process once a checkpoint exists; --resume ends with the uninterrupted tables."""
+    import signal
+    import time
+
+    from airjet_ctrl.tabular import TabularController
+
+    airjet = str(Path(sys.executable).parent / "airjet")
+    args = ["train", "--task", "stabilization", "--trials", "60", "--checkpoint-every", "5", "--seed", "4",
+            "--no-progress"]
+    subprocess.run([airjet, *args, "--out", str(tmp_path / "whole")], check=True, capture_output=True)
+    proc = subprocess.Popen([airjet, *args, "--out", str(tmp_path / "cut")], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    ckpt = tmp_path / "cut" / "checkpoint.npz"
+    deadline = time.time() + 120
+    while not ckpt.exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.01)
+    time.sleep(float(np.random.default_rng().uniform(0.0, 0.3)))  # a random moment after the first checkpoint
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    killed_at = TabularController.load(ckpt).meta["checkpoint_episode"]
+    r = subprocess.run([airjet, *args, "--out", str(tmp_path / "cut"), "--resume"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    whole = TabularController.load(tmp_path / "whole" / "policy.npz").learners.Q
+    resumed = TabularController.load(tmp_path / "cut" / "policy.npz").learners.Q
+    print(f"\nkilled after the checkpoint of episode {killed_at}; resumed to 60")
+    assert np.array_equal(whole, resumed)
