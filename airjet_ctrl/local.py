@@ -118,16 +118,22 @@ class OptionsController(Controller):
         return np.where(o != 0, a, CLOSED_ACTION)  # non-controlled: the fixed policy keeps the valve closed
 
     def act(self, detectors: np.ndarray) -> np.ndarray:
-        o = local_observations(detectors, self.view, self._padded)
+        return self.act_local(local_observations(detectors, self.view, self._padded))
+
+    def learn(self, reward: float, next_detectors: np.ndarray, terminated: bool, truncated: bool) -> None:
+        self.learn_local(reward, local_observations(next_detectors, self.view, self._padded), terminated, truncated)
+
+    def act_local(self, o: np.ndarray) -> np.ndarray:
+        """:meth:`act` from the agents' observations omega (int array of shape (M,)) directly."""
         self._o, self._a = o, self._choose(o)
         return _ACTIONS[self._a]
 
-    def learn(self, reward: float, next_detectors: np.ndarray, terminated: bool, truncated: bool) -> None:
+    def learn_local(self, reward: float, o2: np.ndarray, terminated: bool, truncated: bool) -> None:
+        """:meth:`learn` from the agents' next observations omega directly."""
         if not self.learning or self._o is None:
             return
         L, gamma = self.learners, self.learners.config.gamma
         o, a = self._o, self._a
-        o2 = local_observations(next_detectors, self.view, self._padded)
         was_c, now_c = o != 0, o2 != 0
         # eq. (16), also for the step that leaves the non-controlled set (see the module docstring)
         inside = self.in_option & ~was_c
