@@ -253,6 +253,12 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--seed", type=int, default=1, help="seed of every random draw (default 1)")
         p.add_argument("--out", type=Path, required=True, help="output folder")
         p.add_argument("--force", action="store_true", help="overwrite existing outputs in --out")
+    p = sub.add_parser("sweep", help="a grid of runs from a TOML file, on local processes or a Dask cluster")
+    p.add_argument("config", type=Path, help="the sweep file (TOML; see co_sim/sweep.py)")
+    p.add_argument("--scheduler", default=None, help="a dask.distributed scheduler address (default: local processes)")
+    p.add_argument("--jobs", type=int, default=None, help="local processes (default: all cores)")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--force", action="store_true", help="overwrite existing outputs in --out")
     p = sub.add_parser("fmu-info", help="print an FMU's identity, platforms, parameters, inputs and outputs")
     p.add_argument("file", type=Path, help="the .fmu file")
     p = sub.add_parser("table1", help="the paper's table 1 and figure 15: fully decentralized conveying",
@@ -286,6 +292,14 @@ def main(argv: list[str] | None = None) -> int:
             run_table1(args)
         elif args.command in ("compare", "reproduce"):
             run_compare(args)
+        elif args.command == "sweep":
+            from .sweep import sweep
+
+            out = _out_dir(args.out, ["results.csv"], args.force)
+            rows = sweep(args.config, out, args.scheduler, args.jobs)
+            failed = [r for r in rows if r["status"] != "ok"]
+            print(f"{len(rows)} runs, {len(failed)} failed; wrote {out / 'results.csv'} "
+                  f"({(out / 'timing.txt').read_text().strip()})")
         elif args.command == "fmu-info":
             from .fmu_info import fmu_info
 

@@ -1,0 +1,97 @@
+"""Sweeps (local pool and a real Dask cluster), and the Gymnasium and PettingZoo environments."""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+
+import pytest
+
+from conftest import ROOT
+
+SWEEP = """
+[sweep]
+task = "conveying-local"
+controller = ["q", "soan"]
+episodes = 6
+seed = [1, 2]
+"""
+
+
+def _table(path):
+    return [row for row in csv.DictReader(open(path))]
+
+
+def test_dask_local_cluster_sweep_equals_the_local_pool(tmp_path):
+    distributed = pytest.importorskip("dask.distributed")
+    from co_sim.sweep import sweep
+
+    cfg = tmp_path / "sweep.toml"
+    cfg.write_text(SWEEP)
+    local = sweep(cfg, tmp_path / "local", jobs=2)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
+        on_dask = sweep(cfg, tmp_path / "dask", scheduler=cl.scheduler_address)
+    assert len(local) == 4 and all(r["status"] == "ok" for r in local)
+    assert _table(tmp_path / "local" / "results.csv") == _table(tmp_path / "dask" / "results.csv")
+    assert on_dask == local
+    assert (tmp_path / "local" / "sweep_controller.png").exists() and (tmp_path / "local" / "sweep_seed.png").exists()
+
+
+def test_a_failing_run_is_retried_once_and_reported(tmp_path):
+    from co_sim.sweep import sweep
+
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text('[sweep]\ntask = "conveying-local"\ncontroller = "q"\nepisodes = 2\nalpha = [0.1, 2.0]\n')
+    rows = sweep(cfg, tmp_path / "out", jobs=1)
+    assert [r["status"] for r in rows][0] == "ok"
+    assert rows[1]["status"].startswith("failed twice: ValueError: alpha = 2.0") and rows[1]["attempts"] == 2
+    assert len(_table(tmp_path / "out" / "results.csv")) == 2  # the failed run is in the table, not dropped
+
+
+@pytest.mark.parametrize("text,message", [
+    ('[sweep]\ntask = "conveying-local"\ncontroller = "q"\nlambda = 3\n', "unknown key(s) lambda"),
+    ('[sweep]\ntask = "juggling"\ncontroller = "q"\n', "task 'juggling'"),
+    ('[sweep]\ntask = "conveying"\ncontroller = "soan"\n', "controller 'soan' for conveying"),
+    ("[sweep\n", "not valid TOML"),
+])
+def test_bad_sweep_files_are_refused(tmp_path, text, message):
+    from co_sim.sweep import SweepConfigError, load_sweep
+
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(text)
+    with pytest.raises(SweepConfigError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        load_sweep(cfg)
+
+
+def test_gymnasium_env_passes_the_checker():
+    from gymnasium.utils.env_checker import check_env
+
+    from co_sim.envs import AirJetEnv
+
+    env = AirJetEnv("conveying")
+    check_env(env, skip_render_check=True)
+    obs, info = env.reset(seed=3, options={"start": {"vx0": -20}})
+    assert obs.shape == (6,) and obs[3] == pytest.approx(-20)
+    obs2, r, terminated, truncated, info = env.step(env.action_space.sample())
+    assert isinstance(r, float) and not truncated
+    env.close()
+
+
+def test_pettingzoo_env_passes_the_parallel_api_test():
+    from pettingzoo.test import parallel_api_test
+
+    from co_sim.envs import AirJetLocalParallelEnv
+
+    env = AirJetLocalParallelEnv()
+    parallel_api_test(env, num_cycles=100)
+    obs, infos = env.reset(seed=0)
+    assert len(obs) == 96 and all(0 <= o < 32 for o in obs.values())
+    env.close()
+
+
+def test_training_through_pettingzoo_equals_the_native_loop():
+    r = subprocess.run([sys.executable, str(ROOT / "examples" / "pettingzoo_training.py"), "8"], capture_output=True,
+                       text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "same tables: True" in r.stdout
