@@ -246,6 +246,21 @@ def _fmt(value: float, type_: str) -> str:
     return repr(float(value))
 
 
+def _common_elements(root: ET.Element, unit_names: set[str]) -> None:
+    """UnitDefinitions, LogCategories and DefaultExperiment: the same in FMI 2.0 and 3.0."""
+    units = ET.SubElement(root, "UnitDefinitions")
+    for name in sorted(unit_names):
+        u = ET.SubElement(units, "Unit", {"name": name})
+        ET.SubElement(u, "BaseUnit", {k: str(e) for k, e in BASE_UNITS[name].items()})
+        display, factor = UNITS[name]
+        if display:
+            ET.SubElement(u, "DisplayUnit", {"name": display, "factor": repr(factor)})
+    cats = ET.SubElement(root, "LogCategories")
+    for name, desc in LOG_CATEGORIES:
+        ET.SubElement(cats, "Category", {"name": name, "description": desc})
+    ET.SubElement(root, "DefaultExperiment", {"startTime": "0.0", "stopTime": "1.0", "stepSize": "0.01"})
+
+
 def model_description(layout: dict, variable_list: list[Variable], guid: str) -> ET.ElementTree:
     ident = model_identifier(layout)
     root = ET.Element("fmiModelDescription", {
@@ -277,17 +292,7 @@ def model_description(layout: dict, variable_list: list[Variable], guid: str) ->
     files = ET.SubElement(cs, "SourceFiles")
     for name in MODEL_SOURCES + ["layout.c"]:
         ET.SubElement(files, "File", {"name": name})
-    units = ET.SubElement(root, "UnitDefinitions")
-    for name in sorted({v.unit for v in variable_list if v.unit}):
-        u = ET.SubElement(units, "Unit", {"name": name})
-        ET.SubElement(u, "BaseUnit", {k: str(e) for k, e in BASE_UNITS[name].items()})
-        display, factor = UNITS[name]
-        if display:
-            ET.SubElement(u, "DisplayUnit", {"name": display, "factor": repr(factor)})
-    cats = ET.SubElement(root, "LogCategories")
-    for name, desc in LOG_CATEGORIES:
-        ET.SubElement(cats, "Category", {"name": name, "description": desc})
-    ET.SubElement(root, "DefaultExperiment", {"startTime": "0.0", "stopTime": "1.0", "stepSize": "0.01"})
+    _common_elements(root, {v.unit for v in variable_list if v.unit})
     mv = ET.SubElement(root, "ModelVariables")
     for vr, var in enumerate(variable_list):
         attrs = {"name": var.name, "valueReference": str(vr), "description": var.description,
@@ -557,17 +562,7 @@ def model_description3(layout: dict, guid: str) -> ET.ElementTree:
         "canReturnEarlyAfterIntermediateUpdate": "false", "needsExecutionTool": "false",
         "canBeInstantiatedOnlyOncePerProcess": "false",
     })
-    units = ET.SubElement(root, "UnitDefinitions")
-    for name in sorted({v.base.unit for v in v3 if v.base is not None and v.base.unit} | {"s"}):
-        u = ET.SubElement(units, "Unit", {"name": name})
-        ET.SubElement(u, "BaseUnit", {k: str(e) for k, e in BASE_UNITS[name].items()})
-        display, factor = UNITS[name]
-        if display:
-            ET.SubElement(u, "DisplayUnit", {"name": display, "factor": repr(factor)})
-    cats = ET.SubElement(root, "LogCategories")
-    for name, desc in LOG_CATEGORIES:
-        ET.SubElement(cats, "Category", {"name": name, "description": desc})
-    ET.SubElement(root, "DefaultExperiment", {"startTime": "0.0", "stopTime": "1.0", "stepSize": "0.01"})
+    _common_elements(root, {v.base.unit for v in v3 if v.base is not None and v.base.unit} | {"s"})
     mv = ET.SubElement(root, "ModelVariables")
     for vr, v in enumerate(v3):
         attrs = {"name": v.name, "valueReference": str(vr), "description": v.description, "causality": v.causality}

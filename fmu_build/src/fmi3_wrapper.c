@@ -226,18 +226,25 @@ static size_t count_values(Instance3 *c, const char *function, const fmi3ValueRe
     return n;
 }
 
-static fmi3Status get_values(Instance3 *c, const char *function, const fmi3ValueReference vr[], size_t nvr,
-                             void *values, size_t nValues, Variable3Type type) {
+/* The arrays are there and the references address exactly nValues values of this type. */
+static int arguments_ok(Instance3 *c, const char *function, const fmi3ValueReference vr[], size_t nvr,
+                        const void *values, size_t nValues, Variable3Type type) {
     if (nvr > 0 && (!vr || !values)) {
         ERR(c, "%s: NULL arrays.", function);
-        return fail3(c);
+        return 0;
     }
     size_t n = count_values(c, function, vr, nvr, type);
-    if (n == (size_t)-1) return fail3(c);
+    if (n == (size_t)-1) return 0;
     if (n != nValues) {
         ERR(c, "%s: nValues = %zu, the value references address %zu values.", function, nValues, n);
-        return fail3(c);
+        return 0;
     }
+    return 1;
+}
+
+static fmi3Status get_values(Instance3 *c, const char *function, const fmi3ValueReference vr[], size_t nvr,
+                             void *values, size_t nValues, Variable3Type type) {
+    if (!arguments_ok(c, function, vr, nvr, values, nValues, type)) return fail3(c);
     if (!c->md.outputs_valid && (c->state & (StepMode | Terminated | Error))) airjet_update_outputs(&c->md);
     size_t k = 0;
     for (size_t i = 0; i < nvr; i++) {
@@ -271,16 +278,7 @@ static double value_at(const void *values, size_t k, Variable3Type type) {
 /* Check every value first, then store them all: a rejected call changes nothing. */
 static fmi3Status set_values(Instance3 *c, const char *function, const fmi3ValueReference vr[], size_t nvr,
                              const void *values, size_t nValues, Variable3Type type) {
-    if (nvr > 0 && (!vr || !values)) {
-        ERR(c, "%s: NULL arrays.", function);
-        return fail3(c);
-    }
-    size_t n = count_values(c, function, vr, nvr, type);
-    if (n == (size_t)-1) return fail3(c);
-    if (n != nValues) {
-        ERR(c, "%s: nValues = %zu, the value references address %zu values.", function, nValues, n);
-        return fail3(c);
-    }
+    if (!arguments_ok(c, function, vr, nvr, values, nValues, type)) return fail3(c);
     char msg[AIRJET_MSG_LEN];
     for (int pass = 0; pass < 2; pass++) {
         size_t k = 0;
