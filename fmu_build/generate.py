@@ -246,6 +246,23 @@ def _fmt(value: float, type_: str) -> str:
     return repr(float(value))
 
 
+def _value_attributes(var: Variable, count: int = 0) -> dict:
+    """unit, displayUnit, min, max and start of a variable (an array of ``count`` equal starts in FMI 3.0)."""
+    t = {}
+    if var.type == "Real" and var.unit:
+        t["unit"] = var.unit
+        if UNITS[var.unit][0]:
+            t["displayUnit"] = UNITS[var.unit][0]
+    if var.min is not None and var.type != "Boolean":
+        t["min"] = _fmt(var.min, var.type)
+    if var.max is not None and var.type != "Boolean":
+        t["max"] = _fmt(var.max, var.type)
+    if var.start is not None:
+        one = _fmt(var.start, var.type)
+        t["start"] = " ".join([one] * count) if count else one
+    return t
+
+
 def _common_elements(root: ET.Element, unit_names: set[str]) -> None:
     """UnitDefinitions, LogCategories and DefaultExperiment: the same in FMI 2.0 and 3.0."""
     units = ET.SubElement(root, "UnitDefinitions")
@@ -302,18 +319,7 @@ def model_description(layout: dict, variable_list: list[Variable], guid: str) ->
         elif var.causality == "output":
             attrs["initial"] = "calculated"
         sv = ET.SubElement(mv, "ScalarVariable", attrs)
-        t = {}
-        if var.type == "Real" and var.unit:
-            t["unit"] = var.unit
-            if UNITS[var.unit][0]:
-                t["displayUnit"] = UNITS[var.unit][0]
-        if var.min is not None and var.type != "Boolean":
-            t["min"] = _fmt(var.min, var.type)
-        if var.max is not None and var.type != "Boolean":
-            t["max"] = _fmt(var.max, var.type)
-        if var.start is not None:
-            t["start"] = _fmt(var.start, var.type)
-        ET.SubElement(sv, var.type, t)
+        ET.SubElement(sv, var.type, _value_attributes(var))
     ms = ET.SubElement(root, "ModelStructure")
     outs = ET.SubElement(ms, "Outputs")
     init = ET.SubElement(ms, "InitialUnknowns")
@@ -576,17 +582,7 @@ def model_description3(layout: dict, guid: str) -> ET.ElementTree:
                 attrs["initial"] = "exact"
             elif v.causality == "output":
                 attrs["initial"] = "calculated"
-            if v.type == "Float64" and b.unit:
-                attrs["unit"] = b.unit
-                if UNITS[b.unit][0]:
-                    attrs["displayUnit"] = UNITS[b.unit][0]
-            if b.min is not None and v.type != "Boolean":
-                attrs["min"] = _fmt(b.min, b.type)
-            if b.max is not None and v.type != "Boolean":
-                attrs["max"] = _fmt(b.max, b.type)
-            if b.start is not None:
-                one = _fmt(b.start, b.type)
-                attrs["start"] = " ".join([one] * v.count) if v.count else one
+            attrs.update(_value_attributes(b, v.count))
         el = ET.SubElement(mv, v.type, attrs)
         if v.count:
             ET.SubElement(el, "Dimension", {"start": str(v.count)})

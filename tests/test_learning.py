@@ -148,9 +148,13 @@ def test_bias_makes_the_greedy_policy_the_field_and_learning_can_overturn_it():
         assert a.tolist() == field_actions.tolist() and not explored.any()
     # punish agent 0's field action in state 3 until another action wins there
     for _ in range(40):
-        learners.update(np.full(4, 3), field_actions, -1.0, np.full(4, 3), 0.9, True)
+        learners.update(np.full(4, 3), field_actions, -1.0, np.full(4, 3), 0.9, True,
+                        mask=np.array([True, False, False, False]))
     a, _ = learners.choose(np.full(4, 3), rng, epsilon=0.0)
-    assert a[0] != 2 and a.tolist()[1:] == [0, 1, 2] or a[0] != 2
+    assert a[0] != 2                         # learning overturned agent 0's bias in state 3
+    assert a.tolist()[1:] == [0, 1, 2]       # the others still follow the field there
+    a, _ = learners.choose(np.full(4, 4), rng, epsilon=0.0)
+    assert a.tolist() == field_actions.tolist()  # and agent 0 still does in the other states
 
 
 def test_config_checks():
