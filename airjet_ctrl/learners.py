@@ -19,6 +19,17 @@ explores.  The traces are kept sparse: a short buffer of the recent (state, acti
 with their per-agent traces, pruned once every agent's trace of the oldest pair is below
 ``trace_threshold``; a step costs in proportion to the live traces, not to the table.
 With lambda = 0 it is Q-learning exactly.
+
+Batches of runs: ``n_runs`` = R independent runs of the same agents are one learner of
+R x n_agents agents (run r's agent i is flat agent r * n_agents + i); their tables are
+``Q.reshape(R, n_agents, n_states, n_actions)`` (:meth:`IndependentLearners.tables`).
+Every update is elementwise over agents, so a run's tables do not depend on the batch
+it is in; the single run is the R = 1 case of the same code.
+
+Randomness: :meth:`IndependentLearners.choose` takes the decision's uniform variates
+``u`` (n_agents x (n_actions + 2): the tie-breaks, the exploration test and the random
+action), so a learner holds no generator; the controllers draw ``u`` with
+:func:`airjet_ctrl.randomness.period_uniforms`.
 """
 
 from __future__ import annotations
@@ -60,6 +71,25 @@ class LearnerConfig:
         return asdict(self)
 
 
+def row_max(x: np.ndarray) -> np.ndarray:
+    """``x.max(axis=1)`` for a few columns (the actions): a maximum per column, much faster than the reduction."""
+    best = x[:, 0].copy()
+    for j in range(1, x.shape[1]):
+        np.maximum(best, x[:, j], out=best)
+    return best
+
+
+def row_argmax(x: np.ndarray) -> np.ndarray:
+    """``np.argmax(x, axis=1)`` (the first of equal maxima) for a few columns, as :func:`row_max`."""
+    best = x[:, 0].copy()
+    idx = np.zeros(len(x), dtype=np.int64)
+    for j in range(1, x.shape[1]):
+        better = x[:, j] > best
+        idx[better] = j
+        np.maximum(best, x[:, j], out=best)
+    return idx
+
+
 def field_bias(field_actions: np.ndarray, n_states: int, n_actions: int, bias: float = 1.0) -> np.ndarray:
     """Initial Q tables whose greedy actions reproduce a vector field: the transient bias of section 4.6.
 
@@ -85,80 +115,146 @@ class IndependentLearners:
     Parameters
     ----------
     n_agents, n_states, n_actions : int
-        Table sizes.
+        Table sizes (agents of one run).
     config : LearnerConfig
         Hyper-parameters.
     q0 : ndarray, optional
-        Initial tables (default zeros), shape (n_agents, n_states, n_actions).
+        Initial tables (default zeros), shape (n_agents, n_states, n_actions) (the same for
+        every run) or (n_runs * n_agents, n_states, n_actions).
+    n_runs : int
+        Independent runs held together (default 1).
+
+    Attributes
+    ----------
+    Q : ndarray, shape (n_runs * n_agents, n_states, n_actions)
+        The tables of every agent of every run (run-major).
     """
 
     kind = "base"
 
     def __init__(self, n_agents: int, n_states: int, n_actions: int, config: LearnerConfig = LearnerConfig(),
-                 q0: np.ndarray | None = None) -> None:
+                 q0: np.ndarray | None = None, *, n_runs: int = 1) -> None:
+        if not (isinstance(n_runs, (int, np.integer)) and n_runs >= 1):
+            raise InputError(f"n_runs = {n_runs!r}: expected a positive integer")
         self.config = config
-        self.n_agents, self.n_states, self.n_actions = n_agents, n_states, n_actions
-        shape = (n_agents, n_states, n_actions)
-        self.Q = np.zeros(shape) if q0 is None else np.array(q0, dtype=float)
+        self.n_agents, self.n_states, self.n_actions, self.n_runs = n_agents, n_states, n_actions, int(n_runs)
+        self.n_flat = self.n_runs * n_agents
+        shape = (self.n_flat, n_states, n_actions)
+        if q0 is None:
+            self.Q = np.zeros(shape)
+        else:
+            q0 = np.asarray(q0, dtype=float)
+            if q0.shape == (n_agents, n_states, n_actions) and self.n_runs > 1:
+                q0 = np.tile(q0, (self.n_runs, 1, 1))
+            self.Q = np.array(q0, dtype=float)
         if self.Q.shape != shape:
             raise InputError(f"q0: expected shape {shape}, got {self.Q.shape}")
-        self._agents = np.arange(n_agents)
+        self._agents = np.arange(self.n_flat)
+        self._base = self._agents * n_states  # row of (agent, state 0) in Q.reshape(-1, n_actions)
+
+    def _rows(self, s, agents=None) -> np.ndarray:
+        """Rows of (agent, s) in the tables seen as (n_flat * n_states, n_actions) (for ``take``, the fast gather)."""
+        return (self._base if agents is None else self._base[agents]) + s
+
+    def tables(self) -> np.ndarray:
+        """The tables as (n_runs, n_agents, n_states, n_actions) (a view)."""
+        return self.Q.reshape(self.n_runs, self.n_agents, self.n_states, self.n_actions)
+
+    def run_agents(self, runs: np.ndarray) -> np.ndarray:
+        """Flat agent indices of the given runs, shape (len(runs) * n_agents,), run-major."""
+        return (np.asarray(runs, dtype=np.int64)[:, None] * self.n_agents + np.arange(self.n_agents)).ravel()
 
     def values(self, s: np.ndarray) -> np.ndarray:
-        """Action values the policy is greedy on, shape (n_agents, n_actions)."""
-        return self.Q[self._agents, s]
+        """Action values the policy is greedy on, shape (n_flat, n_actions)."""
+        return self.Q.reshape(-1, self.n_actions).take(self._rows(s), axis=0)
 
     def greedy(self, s: np.ndarray) -> np.ndarray:
         """Greedy action of each agent in its state (the first of equal maxima)."""
-        return np.argmax(self.values(s), axis=1)
+        return row_argmax(self.values(s))
 
-    def choose(self, s: np.ndarray, rng: np.random.Generator, epsilon: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def draws(self, rng: np.random.Generator) -> np.ndarray:
+        """The variates ``u`` of one decision drawn from a generator (for callers that hold one)."""
+        return rng.random((self.n_flat, self.n_actions + 2))
+
+    def choose(self, s: np.ndarray, u, epsilon: float | None = None,
+               active: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Epsilon-greedy actions and the mask of agents that explored (took a non-greedy action).
 
-        Equal maxima are broken at random (so untrained, all-zero tables act at random
-        rather than all alike); an action is exploratory when its value is below the
-        agent's maximum.
+        Parameters
+        ----------
+        s : ndarray of int, shape (n_flat,)
+            Each agent's state.
+        u : ndarray, shape (n_flat, n_actions + 2), or a Generator
+            The decision's uniform variates in [0, 1[: columns 0 .. n_actions - 1 break
+            equal maxima at random (so untrained, all-zero tables act at random rather
+            than all alike), column n_actions is the exploration test (explore when
+            below epsilon), the last column picks the random action.  A Generator
+            draws them (:meth:`draws`).
+        epsilon : float, optional
+            Exploration probability (default the config's).
+        active : ndarray of bool, shape (n_flat,), optional
+            Agents that really decide (the others' bookkeeping is untouched).
+
+        An action is exploratory when its value is below the agent's maximum.
         """
+        if isinstance(u, np.random.Generator):
+            u = self.draws(u)
         eps = self.config.epsilon if epsilon is None else epsilon
         v = self.values(s)
-        best = v.max(axis=1, keepdims=True)
-        tied = v == best
-        greedy = np.argmax(np.where(tied, rng.random(v.shape), -1.0), axis=1)
+        nA = self.n_actions
+        greedy, tied = self._select_greedy(s, v, u[:, :nA], active)
         if eps <= 0:
-            return greedy, np.zeros(self.n_agents, bool)
-        explore = rng.random(self.n_agents) < eps
-        actions = np.where(explore, rng.integers(0, self.n_actions, self.n_agents), greedy)
+            return greedy, np.zeros(self.n_flat, bool)
+        explore = u[:, nA] < eps
+        random_action = np.minimum((u[:, nA + 1] * nA).astype(np.int64), nA - 1)
+        actions = np.where(explore, random_action, greedy)
         return actions, ~tied[self._agents, actions]
 
-    def update(self, s, a, r, s_next, discount, terminal: bool, next_explored=None, mask=None) -> np.ndarray:
+    def _select_greedy(self, s, v, u_ties, active):
+        """Greedy actions (ties broken by ``u_ties``) and the mask of tied maxima."""
+        tied = v == row_max(v)[:, None]
+        return row_argmax(np.where(tied, u_ties, -1.0)), tied
+
+    def update(self, s, a, r, s_next, discount, terminal, next_explored=None, mask=None) -> np.ndarray:
         """One transition for every agent; returns the TD errors delta_i.
 
         ``r`` and ``discount`` are scalars or per-agent arrays (the return and discount
-        accumulated over an option); ``terminal``: no bootstrap from ``s_next``;
-        ``next_explored``: agents whose next action is exploratory (Watkins cuts their
-        traces); ``mask``: only these agents update (the others' tables are untouched).
+        accumulated over an option); ``terminal``: no bootstrap from ``s_next`` (a bool,
+        or per-agent flags); ``next_explored``: agents whose next action is exploratory
+        (Watkins cuts their traces); ``mask``: only these agents update (the others'
+        tables are untouched).
         """
         raise NotImplementedError
 
     def _target(self, table, r, s_next, discount, terminal):
         if terminal is True:
-            return np.broadcast_to(np.asarray(r, dtype=float), (self.n_agents,))
-        boot = np.asarray(discount, dtype=float) * table[self._agents, s_next].max(axis=1)
+            return np.broadcast_to(np.asarray(r, dtype=float), (self.n_flat,))
+        boot = np.asarray(discount, dtype=float) * row_max(table.reshape(-1, self.n_actions).take(
+            self._rows(s_next), axis=0))
         if terminal is not False:  # per-agent terminal flags
             boot = np.where(terminal, 0.0, boot)
         return r + boot
 
-    def end_episode(self) -> None:
-        """Forget what only lives within an episode (the traces)."""
+    def end_episode(self, agents: np.ndarray | None = None) -> None:
+        """Forget what only lives within an episode (the traces), of every agent or of a bool mask of agents."""
 
-    def state_dict(self) -> dict:
-        """Arrays to save (``.npz``)."""
-        return {"Q": self.Q}
+    def state_dict(self, run: int | None = None) -> dict:
+        """Arrays to save (``.npz``): of every run, or of run ``run`` alone (its tables as a 1-run learner's)."""
+        return {"Q": self._of_run(self.Q, run)}
 
-    def load_state_dict(self, d: dict) -> None:
-        if d["Q"].shape != self.Q.shape:
-            raise InputError(f"Q: expected shape {self.Q.shape}, got {d['Q'].shape}")
-        self.Q[...] = d["Q"]
+    def _of_run(self, array: np.ndarray, run: int | None) -> np.ndarray:
+        if run is None:
+            return array
+        if not 0 <= run < self.n_runs:
+            raise InputError(f"run {run!r}: expected 0 .. {self.n_runs - 1}")
+        return array[run * self.n_agents:(run + 1) * self.n_agents]
+
+    def load_state_dict(self, d: dict, run: int | None = None) -> None:
+        """Load arrays of :meth:`state_dict` (into every run, or into run ``run``)."""
+        dest = self._of_run(self.Q, run)
+        if d["Q"].shape != dest.shape:
+            raise InputError(f"Q: expected shape {dest.shape}, got {d['Q'].shape}")
+        dest[...] = d["Q"]
 
 
 class QLearners(IndependentLearners):
@@ -171,12 +267,14 @@ class QLearners(IndependentLearners):
         return self.config.alpha
 
     def update(self, s, a, r, s_next, discount, terminal, next_explored=None, mask=None):
-        i = self._agents
-        delta = self._target(self.Q, r, s_next, discount, terminal) - self.Q[i, s, a]
+        cell = self._rows(s) * self.n_actions + a
+        flat = self.Q.reshape(-1)
+        q = flat.take(cell)
+        delta = self._target(self.Q, r, s_next, discount, terminal) - q
         step = self.rates(delta) * delta
         if mask is not None:
             step = np.where(mask, step, 0.0)
-        self.Q[i, s, a] += step
+        flat[cell] = q + step  # one cell per agent: no repeated index
         return delta
 
 
@@ -190,8 +288,9 @@ class HystereticQ(QLearners):
 
     kind = "hysteretic"
 
-    def __init__(self, n_agents, n_states, n_actions, config=LearnerConfig(), q0=None, beta: float = 0.01):
-        super().__init__(n_agents, n_states, n_actions, config, q0)
+    def __init__(self, n_agents, n_states, n_actions, config=LearnerConfig(), q0=None, beta: float = 0.01, *,
+                 n_runs: int = 1):
+        super().__init__(n_agents, n_states, n_actions, config, q0, n_runs=n_runs)
         if not (0 < beta <= config.alpha):
             raise InputError(f"beta = {beta!r}: expected a value in ]0, alpha]")
         self.beta = beta
@@ -199,70 +298,72 @@ class HystereticQ(QLearners):
     def rates(self, delta):
         return np.where(delta >= 0, self.config.alpha, self.beta)
 
-    def state_dict(self) -> dict:
-        return {"Q": self.Q, "beta": np.array(self.beta)}
+    def state_dict(self, run=None) -> dict:
+        return {**super().state_dict(run), "beta": np.array(self.beta)}
 
-    def load_state_dict(self, d: dict) -> None:
-        super().load_state_dict(d)
+    def load_state_dict(self, d: dict, run=None) -> None:
+        super().load_state_dict(d, run)
         self.beta = float(d["beta"])
 
 
 class WatkinsQLambda(IndependentLearners):
-    """Watkins's Q(lambda), eq. (11), with sparse accumulating traces cut on exploratory actions."""
+    """Watkins's Q(lambda), eq. (11), with sparse accumulating traces cut on exploratory actions.
+
+    The traces are a buffer of the last ``cap`` (state, action) pairs of every agent with
+    their traces, newest last; a trace below ``trace_threshold`` is set to 0 (it no longer
+    counts), and ``cap`` is the age after which every trace is below the threshold, so the
+    oldest pair leaves the buffer with a zero trace.  All of an agent's pairs are updated,
+    oldest first, in one vectorized call (``np.add.at`` adds in index order, so a pair
+    visited twice within the window gets its two updates in the order of the loop of the
+    textbook algorithm).  A mask marks agents that do not step this period (finished runs
+    of a batch): they neither update nor gain a trace.
+    """
 
     kind = "qlambda"
 
-    def __init__(self, n_agents, n_states, n_actions, config=LearnerConfig(lam=0.7), q0=None):
-        super().__init__(n_agents, n_states, n_actions, config, q0)
+    def __init__(self, n_agents, n_states, n_actions, config=LearnerConfig(lam=0.7), q0=None, *, n_runs: int = 1):
+        super().__init__(n_agents, n_states, n_actions, config, q0, n_runs=n_runs)
         decay = config.gamma * config.lam
         live = 1 if decay <= 0 else math.ceil(math.log(config.trace_threshold) / math.log(decay)) + 1
         self._cap = max(2, live + 1)
-        self._s = np.zeros((self._cap, n_agents), dtype=np.int64)
-        self._a = np.zeros((self._cap, n_agents), dtype=np.int64)
-        self._e = np.zeros((self._cap, n_agents))
-        self._n = 0
+        self._s = np.zeros((self._cap, self.n_flat), dtype=np.int64)
+        self._a = np.zeros((self._cap, self.n_flat), dtype=np.int64)
+        self._e = np.zeros((self._cap, self.n_flat))
+        self._trace_agents = np.broadcast_to(self._agents, (self._cap, self.n_flat))
 
     @property
     def live_traces(self) -> int:
-        """Number of (state, action) pairs currently in the trace buffer."""
-        return self._n
+        """Number of (state, action) pairs of the buffer with a trace above the threshold for some agent."""
+        return int((self._e != 0).any(axis=1).sum())
 
-    def end_episode(self) -> None:
-        self._n = 0
+    def end_episode(self, agents=None) -> None:
+        if agents is None:
+            self._e[...] = 0.0
+        else:
+            self._e[:, agents] = 0.0
 
     def update(self, s, a, r, s_next, discount, terminal, next_explored=None, mask=None):
-        if mask is not None:
-            raise InputError("WatkinsQLambda: per-agent masks (options) are not supported with traces")
-        cfg, i = self.config, self._agents
-        delta = self._target(self.Q, r, s_next, discount, terminal) - self.Q[i, s, a]
-        if self._n == self._cap:  # cannot happen with the computed capacity; keep the newest
-            self._drop(1)
-        n = self._n
-        self._s[n], self._a[n], self._e[n] = s, a, 1.0
-        self._n = n = n + 1
+        cfg = self.config
+        delta = self._target(self.Q, r, s_next, discount, terminal) - self.Q.reshape(-1).take(
+            self._rows(s) * self.n_actions + a)
         step = cfg.alpha * delta
-        Q = self.Q
-        for t in range(n):  # one pair per agent and time: no repeated index within one update
-            Q[i, self._s[t], self._a[t]] += step * self._e[t]
-        if terminal:
-            self._n = 0
+        if mask is not None:
+            step = np.where(mask, step, 0.0)
+        for buf in (self._s, self._a, self._e):  # the oldest pair leaves (its trace is 0)
+            buf[:-1] = buf[1:]
+        self._s[-1], self._a[-1] = s, a
+        self._e[-1] = 1.0 if mask is None else mask
+        np.add.at(self.Q, (self._trace_agents, self._s, self._a), step * self._e)
+        if terminal is True:
+            self._e[...] = 0.0
             return delta
-        self._e[:n] *= discount * cfg.lam
-        if next_explored is not None and np.any(next_explored):
-            self._e[:n, next_explored] = 0.0
-        # prune the oldest pairs once every agent's trace of them is negligible
-        dead = 0
-        while dead < n and self._e[dead].max() < cfg.trace_threshold:
-            dead += 1
-        if dead:
-            self._drop(dead)
+        self._e *= np.asarray(discount, dtype=float) * cfg.lam
+        if terminal is not False:
+            self._e[:, np.asarray(terminal, dtype=bool)] = 0.0
+        if next_explored is not None:
+            self._e[:, np.asarray(next_explored, dtype=bool)] = 0.0
+        self._e[self._e < cfg.trace_threshold] = 0.0
         return delta
-
-    def _drop(self, k: int) -> None:
-        n = self._n
-        for buf in (self._s, self._a, self._e):
-            buf[: n - k] = buf[k:n]
-        self._n = n - k
 
 
 class SOaN(IndependentLearners):
@@ -304,8 +405,8 @@ class SOaN(IndependentLearners):
     kind = "soan"
 
     def __init__(self, n_agents, n_states, n_actions, config=LearnerConfig(), q0=None, *, alpha_f: float = 0.05,
-                 alpha_max: float = 1.0, tol: float = 1e-6, bootstrap_e: bool = True):
-        super().__init__(n_agents, n_states, n_actions, config, q0)
+                 alpha_max: float = 1.0, tol: float = 1e-6, bootstrap_e: bool = True, n_runs: int = 1):
+        super().__init__(n_agents, n_states, n_actions, config, q0, n_runs=n_runs)
         if not (0 < alpha_f <= 1 and 0 < alpha_max <= 1 and tol >= 0):
             raise InputError("SOaN: expected alpha_f and alpha_max in ]0, 1] and tol >= 0")
         self.alpha_f, self.alpha_max, self.tol = alpha_f, alpha_max, tol
@@ -315,33 +416,28 @@ class SOaN(IndependentLearners):
         self.visited = np.zeros(shape, dtype=bool)
         self.F = np.ones(shape)
         self.E = self.F * self.Qmax + (1 - self.F) * self.Q  # kept up to date entry by entry
-        self.last_greedy = np.full((n_agents, n_states), -1, dtype=np.int64)
+        self.last_greedy = np.full((self.n_flat, n_states), -1, dtype=np.int64)
 
     def values(self, s):
-        return self.E[self._agents, s]
+        return self.E.reshape(-1, self.n_actions).take(self._rows(s), axis=0)
 
-    def _select_greedy(self, s, v, rng=None):
-        i = self._agents
-        tied = v >= v.max(axis=1, keepdims=True) - self.tol
-        prev = self.last_greedy[i, s]
-        keep = (prev >= 0) & tied[i, np.maximum(prev, 0)]
-        # a new choice among equal maxima is random (first of them without a Generator)
-        fresh = np.argmax(tied if rng is None else np.where(tied, rng.random(v.shape), -1.0), axis=1)
+    def _select_greedy(self, s, v, u_ties=None, active=None):
+        tied = v >= row_max(v)[:, None] - self.tol
+        rows = self._rows(s)
+        last = self.last_greedy.reshape(-1)
+        prev = last.take(rows)
+        keep = (prev >= 0) & tied.reshape(-1).take(self._agents * self.n_actions + np.maximum(prev, 0))
+        # a new choice among equal maxima is random (first of them without variates)
+        fresh = row_argmax(tied if u_ties is None else np.where(tied, u_ties, -1.0))
         greedy = np.where(keep, prev, fresh)
-        self.last_greedy[i, s] = greedy
+        if active is None:
+            last[rows] = greedy
+        else:
+            last[rows[active]] = greedy[active]
         return greedy, tied
 
     def greedy(self, s):
         return self._select_greedy(s, self.values(s))[0]
-
-    def choose(self, s, rng, epsilon=None):
-        eps = self.config.epsilon if epsilon is None else epsilon
-        greedy, tied = self._select_greedy(s, self.values(s), rng)
-        if eps <= 0:
-            return greedy, np.zeros(self.n_agents, bool)
-        explore = rng.random(self.n_agents) < eps
-        actions = np.where(explore, rng.integers(0, self.n_actions, self.n_agents), greedy)
-        return actions, ~tied[self._agents, actions]
 
     def update(self, s, a, r, s_next, discount, terminal, next_explored=None, mask=None):
         cfg = self.config
@@ -351,43 +447,47 @@ class SOaN(IndependentLearners):
         else:
             i = np.flatnonzero(mask)
             if len(i) == 0:
-                return np.zeros(self.n_agents)
+                return np.zeros(self.n_flat)
             s, a, s_next = np.asarray(s)[i], np.asarray(a)[i], np.asarray(s_next)[i]
             r = np.asarray(r)[i] if np.ndim(r) else r
             discount = np.asarray(discount)[i] if np.ndim(discount) else discount
             terminal = terminal if isinstance(terminal, bool) else np.asarray(terminal)[i]
-        boot_q = 0.0 if terminal is True else discount * self.Q[i, s_next].max(axis=1)
+        nA = self.n_actions
+        rows_next = self._base[i] + s_next
+        cell = (self._base[i] + s) * nA + a
+        boot_q = 0.0 if terminal is True else discount * row_max(self.Q.reshape(-1, nA).take(rows_next, 0))
         table = self.E if self.bootstrap_e else self.Qmax
-        boot_max = 0.0 if terminal is True else discount * table[i, s_next].max(axis=1)
+        boot_max = 0.0 if terminal is True else discount * row_max(table.reshape(-1, nA).take(rows_next, 0))
         if terminal is not True and terminal is not False:
             boot_q, boot_max = np.where(terminal, 0.0, boot_q), np.where(terminal, 0.0, boot_max)
-        q = self.Q[i, s, a]
+        Qf, Mf, Ff, Vf = (x.reshape(-1) for x in (self.Q, self.Qmax, self.F, self.visited))
+        q = Qf.take(cell)
         delta = r + boot_q - q
         q = q + cfg.alpha * delta                        # neutral estimate: Q-learning
         t = r + boot_max                                  # optimistic target
-        qmax, seen = self.Qmax[i, s, a], self.visited[i, s, a]
+        qmax, seen = Mf.take(cell), Vf.take(cell)
         reached = ~seen | (t >= qmax - self.tol)
-        f = self.F[i, s, a]
+        f = Ff.take(cell)
         f = f + self.alpha_f * (reached - f)
         qmax = np.where(~seen, t, np.where(t > qmax, qmax + self.alpha_max * (t - qmax), qmax))
-        self.Q[i, s, a], self.Qmax[i, s, a], self.F[i, s, a] = q, qmax, f
-        self.visited[i, s, a] = True
-        self.E[i, s, a] = f * qmax + (1 - f) * q
+        Qf[cell], Mf[cell], Ff[cell] = q, qmax, f
+        Vf[cell] = True
+        self.E.reshape(-1)[cell] = f * qmax + (1 - f) * q
         if mask is None:
             return delta
-        full = np.zeros(self.n_agents)
+        full = np.zeros(self.n_flat)
         full[i] = delta
         return full
 
-    def state_dict(self) -> dict:
-        return {"Q": self.Q, "Qmax": self.Qmax, "visited": self.visited, "F": self.F,
-                "last_greedy": self.last_greedy,
+    def state_dict(self, run=None) -> dict:
+        return {**super().state_dict(run), **{k: self._of_run(getattr(self, k), run)
+                                              for k in ("Qmax", "visited", "F", "last_greedy")},
                 "soan_params": np.array([self.alpha_f, self.alpha_max, self.tol, float(self.bootstrap_e)])}
 
-    def load_state_dict(self, d: dict) -> None:
-        super().load_state_dict(d)
+    def load_state_dict(self, d: dict, run=None) -> None:
+        super().load_state_dict(d, run)
         for k in ("Qmax", "visited", "F", "last_greedy"):
-            getattr(self, k)[...] = d[k]
+            self._of_run(getattr(self, k), run)[...] = d[k]
         self.E = self.F * self.Qmax + (1 - self.F) * self.Q
         self.alpha_f, self.alpha_max, self.tol, be = (float(v) for v in d["soan_params"])
         self.bootstrap_e = bool(be)

@@ -32,26 +32,41 @@ from .controller import CLOSED_ACTION, N_ACTIONS, VALVE_COMMANDS, Controller
 from .errors import InputError
 from .layout import Layout
 from .learners import IndependentLearners
+from .randomness import key_of, period_uniforms
 
-__all__ = ["local_observations", "OptionsController", "N_LOCAL_OBS", "CLOSED_ACTION"]
+__all__ = ["local_observations", "observation_matrix", "OptionsController", "N_LOCAL_OBS", "CLOSED_ACTION"]
 
 N_LOCAL_OBS = 32
 _WEIGHTS = 1 << np.arange(5)
 
 
-def local_observations(detectors: np.ndarray, view: np.ndarray, padded: np.ndarray | None = None) -> np.ndarray:
+def observation_matrix(view: np.ndarray, n_detectors: int) -> np.ndarray:
+    """The (D, M) matrix W with omega = detectors @ W: W[view[i, k], i] = 2^k (missing detectors left out).
+
+    float32 holds the sums 0 .. 31 exactly; a product is one BLAS call for any number of runs.
+    """
+    view = np.asarray(view)
+    w = np.zeros((n_detectors + 1, view.shape[0]), dtype=np.float32)
+    for k in range(view.shape[1]):
+        np.add.at(w, (view[:, k], np.arange(view.shape[0])), float(_WEIGHTS[k]))
+    return w[:n_detectors]  # row -1 (the padding) dropped
+
+
+def local_observations(detectors: np.ndarray, view: np.ndarray, matrix: np.ndarray | None = None) -> np.ndarray:
     """Each agent's 5-bit observation from the detector readings.
 
     Parameters
     ----------
-    detectors : ndarray of bool, shape (D,)
-        The FMU's ``sensor`` outputs.
+    detectors : ndarray of bool, shape (D,) or (R, D)
+        The FMU's ``sensor`` outputs (of one run, or of R runs).
     view : ndarray of int, shape (M, 5)
         Detector index of each agent's view, -1 where there is none.
+    matrix : ndarray, optional
+        :func:`observation_matrix` of ``view`` (computed when not given).
 
     Returns
     -------
-    ndarray of int, shape (M,)
+    ndarray of int, shape (M,) or (R, M)
         omega_i in 0 .. 31.
 
     Examples
@@ -59,10 +74,10 @@ def local_observations(detectors: np.ndarray, view: np.ndarray, padded: np.ndarr
     >>> local_observations(np.array([True, False, True]), np.array([[0, 1, 2, -1, -1], [-1, -1, -1, -1, 1]]))
     array([5, 0])
     """
-    if padded is None:
-        padded = np.zeros(len(detectors) + 1, dtype=bool)
-    padded[:-1] = detectors  # index -1 -> the padding False
-    return padded[view] @ _WEIGHTS
+    detectors = np.asarray(detectors)
+    if matrix is None:
+        matrix = observation_matrix(view, detectors.shape[-1])
+    return (detectors.astype(np.float32) @ matrix).astype(np.int64)
 
 
 class OptionsController(Controller):
@@ -72,7 +87,8 @@ class OptionsController(Controller):
     ----------
     learners : IndependentLearners
         One agent per nozzle, ``N_LOCAL_OBS`` states, 3 actions (Q-learning, hysteretic,
-        SOaN: any learner whose ``update`` takes per-agent returns, discounts and a mask).
+        SOaN: any learner whose ``update`` takes per-agent returns, discounts and a mask);
+        its ``n_runs`` is the batch size R.
     layout : Layout
         Its ``view`` gives each agent's detectors.
     learning : bool
@@ -80,8 +96,16 @@ class OptionsController(Controller):
 
     Attributes
     ----------
-    in_option, s_bar, a_bar, r_bar, g_bar : ndarray, shape (M,)
-        The option bookkeeping of eqs. (15)-(16), per agent.
+    in_option, s_bar, a_bar, r_bar, g_bar : ndarray, shape (R * M,)
+        The option bookkeeping of eqs. (15)-(16), per agent of every run.
+
+    Notes
+    -----
+    One run uses :meth:`act` / :meth:`learn`; a batch :meth:`reset_runs`,
+    :meth:`act_batch` and :meth:`learn_batch` on (R, ...) arrays.  Every agent makes at
+    most one update per period (a plain transition or an option's), so a period is one
+    vectorized update over every agent of every run.  Run r's decision at period k of
+    its episode draws its variates from (episode key, k) only.
     """
 
     observation = "detectors"
@@ -93,75 +117,116 @@ class OptionsController(Controller):
                              f"{N_ACTIONS} actions")
         self.learners = learners
         self.view = layout.view
+        self._matrix = observation_matrix(layout.view, layout.n_detectors)
         self.n_nozzles = layout.n_nozzles
         self.learning = learning
         self.meta = dict(meta or {})
-        self._rng = np.random.default_rng(0)
-        self._padded = np.zeros(layout.n_detectors + 1, dtype=bool)
-        m = self.n_nozzles
-        self.in_option = np.zeros(m, bool)
-        self.s_bar = np.zeros(m, np.int64)
-        self.a_bar = np.zeros(m, np.int64)
-        self.r_bar = np.zeros(m)
-        self.g_bar = np.zeros(m)
+        self.n_runs = R = learners.n_runs
+        n = learners.n_flat
+        self._keys = np.zeros(R, dtype=np.uint64)
+        self._k = np.zeros(R, dtype=np.int64)
+        self._started = np.zeros(R, bool)
+        self._o = np.zeros(n, np.int64)
+        self._a = np.zeros(n, np.int64)
+        self.in_option = np.zeros(n, bool)
+        self.s_bar = np.zeros(n, np.int64)
+        self.a_bar = np.zeros(n, np.int64)
+        self.r_bar = np.zeros(n)
+        self.g_bar = np.zeros(n)
         self.reset()
 
-    def reset(self, rng: np.random.Generator | None = None) -> None:
-        if rng is not None:
-            self._rng = rng
-        self._o = self._a = None
-        self.in_option[:] = False
-
-    def _choose(self, o: np.ndarray) -> np.ndarray:
-        a, _ = self.learners.choose(o, self._rng, None if self.learning else 0.0)
-        return np.where(o != 0, a, CLOSED_ACTION)  # non-controlled: the fixed policy keeps the valve closed
+    # -- one run ----------------------------------------------------------------
+    def reset(self, rng=None) -> None:
+        """Start an episode of every run; ``rng`` (a :class:`~airjet_ctrl.randomness.CounterStream`) gives its key."""
+        self.reset_runs(np.arange(self.n_runs), key_of(rng))
 
     def act(self, detectors: np.ndarray) -> np.ndarray:
-        return self.act_local(local_observations(detectors, self.view, self._padded))
+        return self.act_batch(np.asarray(detectors)[None])[0]
 
     def learn(self, reward: float, next_detectors: np.ndarray, terminated: bool, truncated: bool) -> None:
-        self.learn_local(reward, local_observations(next_detectors, self.view, self._padded), terminated, truncated)
+        self.learn_batch(np.array([reward], dtype=float), np.asarray(next_detectors)[None], np.array([terminated]),
+                         np.array([truncated]))
 
     def act_local(self, o: np.ndarray) -> np.ndarray:
         """:meth:`act` from the agents' observations omega (int array of shape (M,)) directly."""
-        self._o, self._a = o, self._choose(o)
-        return VALVE_COMMANDS[self._a]
+        return self.act_local_batch(np.asarray(o)[None])[0]
 
     def learn_local(self, reward: float, o2: np.ndarray, terminated: bool, truncated: bool) -> None:
         """:meth:`learn` from the agents' next observations omega directly."""
-        if not self.learning or self._o is None:
+        self.learn_local_batch(np.array([reward], dtype=float), np.asarray(o2)[None], np.array([terminated]),
+                               np.array([truncated]))
+
+    # -- a batch of runs ------------------------------------------------------------
+    def reset_runs(self, runs, keys) -> None:
+        """Start a new episode of the given runs (indices), with their episode keys (uint64)."""
+        runs = np.atleast_1d(np.asarray(runs, dtype=np.int64))
+        self._keys[runs] = keys
+        self._k[runs] = 0
+        self._started[runs] = False
+        self.in_option[self.learners.run_agents(runs)] = False
+
+    def act_batch(self, detectors: np.ndarray, active: np.ndarray | None = None) -> np.ndarray:
+        """Valve commands (R, M) from the detectors (R, D); ``active`` (R,) bool: runs that step (default all)."""
+        return self.act_local_batch(local_observations(detectors, self.view, self._matrix), active)
+
+    def learn_batch(self, rewards, next_detectors, terminated, truncated, active=None) -> None:
+        """Learn the transition of every (active) run: rewards (R,), next detectors (R, D), flags (R,)."""
+        self.learn_local_batch(rewards, local_observations(next_detectors, self.view, self._matrix), terminated,
+                               truncated, active)
+
+    def act_local_batch(self, o: np.ndarray, active: np.ndarray | None = None) -> np.ndarray:
+        """:meth:`act_batch` from the observations omega (R, M) directly."""
+        L = self.learners
+        o = np.asarray(o, dtype=np.int64).ravel()
+        u = period_uniforms(self._keys, self._k, L.n_agents * (L.n_actions + 2)).reshape(L.n_flat, L.n_actions + 2)
+        moving = np.ones(self.n_runs, bool) if active is None else np.asarray(active, dtype=bool)
+        flat_active = None if active is None else np.repeat(moving, L.n_agents)
+        a, _ = L.choose(o, u, None if self.learning else 0.0, flat_active)
+        a = np.where(o != 0, a, CLOSED_ACTION)  # non-controlled: the fixed policy keeps the valve closed
+        if active is None:
+            self._o, self._a = o, a
+        else:
+            self._o, self._a = np.where(flat_active, o, self._o), np.where(flat_active, a, self._a)
+        self._started |= moving
+        self._k += moving
+        return VALVE_COMMANDS[a].reshape(self.n_runs, self.n_nozzles)
+
+    def learn_local_batch(self, rewards, o2, terminated, truncated, active=None) -> None:
+        """:meth:`learn_batch` from the next observations omega (R, M) directly."""
+        if not self.learning:
             return
-        L, gamma = self.learners, self.learners.config.gamma
+        L, gamma, n = self.learners, self.learners.config.gamma, self.learners.n_agents
+        stepped = self._started if active is None else self._started & np.asarray(active, dtype=bool)
+        if not stepped.any():
+            return
+        o2 = np.asarray(o2, dtype=np.int64).ravel()
+        live = np.repeat(stepped, n)
+        reward = np.repeat(np.asarray(rewards, dtype=float), n)
+        term = np.repeat(np.asarray(terminated, dtype=bool), n)
+        trunc = np.repeat(np.asarray(truncated, dtype=bool), n)
         o, a = self._o, self._a
-        was_c, now_c = o != 0, o2 != 0
+        was_c, now_c = (o != 0) & live, o2 != 0
         # eq. (16), also for the step that leaves the non-controlled set (see the module docstring)
-        inside = self.in_option & ~was_c
+        inside = self.in_option & ~(o != 0) & live
         self.r_bar = np.where(inside, self.r_bar + self.g_bar * reward, self.r_bar)
         self.g_bar = np.where(inside, self.g_bar * gamma, self.g_bar)
-        if terminated:
-            # controlled agents: the plain transition; agents inside an option: its return
-            plain = was_c
-            if plain.any():
-                L.update(o, a, reward, o2, gamma, True, mask=plain)
-            if inside.any():
-                L.update(self.s_bar, self.a_bar, self.r_bar, o2, gamma, True, mask=inside)
-            self.reset()
-            return
-        # eq. (14): controlled -> controlled
-        cc = was_c & now_c
-        if cc.any():
-            L.update(o, a, reward, o2, gamma, False, mask=cc)
-        # eq. (17): leaving the non-controlled set, one update with the option's return and discount
-        nc = inside & now_c
-        if nc.any():
-            L.update(self.s_bar, self.a_bar, self.r_bar, o2, self.g_bar, False, mask=nc)
-            self.in_option &= ~nc
+        # one update per agent: eq. (14) controlled -> controlled (and a terminal plain transition), or
+        # eq. (17) leaving the non-controlled set with the option's return and discount (or delivering
+        # it at a terminal state)
+        updates = (was_c | inside) & (term | now_c)
+        if updates.any():
+            L.update(np.where(was_c, o, self.s_bar), np.where(was_c, a, self.a_bar),
+                     np.where(was_c, reward, self.r_bar), o2, np.where(was_c, gamma, self.g_bar),
+                     term if term.any() else False, mask=updates)
+        self.in_option &= ~(inside & now_c)
         # eq. (15): controlled -> non-controlled opens an option
-        cn = was_c & ~now_c
+        cn = was_c & ~now_c & ~term
         self.s_bar = np.where(cn, o, self.s_bar)
         self.a_bar = np.where(cn, a, self.a_bar)
         self.r_bar = np.where(cn, reward, self.r_bar)
         self.g_bar = np.where(cn, gamma, self.g_bar)
         self.in_option |= cn
-        if truncated:
-            self.reset()  # options still open are dropped: their value is unknown
+        # an episode's end: options still open at a time limit are dropped (their value is unknown)
+        self.in_option &= ~((term | trunc) & live)
+        ended = stepped & (np.asarray(terminated, dtype=bool) | np.asarray(truncated, dtype=bool))
+        self._started &= ~ended

@@ -27,6 +27,7 @@ from .controller import N_ACTIONS, OBS_X, OBS_Y, VALVE_COMMANDS, VALVE_DTYPE, Co
 from .errors import FileFormatError, InputError
 from .layout import AXIS_Y, Layout
 from .learners import IndependentLearners, LearnerConfig, QLearners, WatkinsQLambda
+from .randomness import key_of, period_uniforms
 from .tiles import TileCoding
 
 __all__ = ["TabularController", "PolicyFileError", "column_agents", "nozzle_agents", "LEARNERS"]
@@ -60,12 +61,12 @@ def nozzle_agents(layout: Layout) -> np.ndarray:
 
 
 class TabularController(Controller):
-    """Independent tabular learners behind the controller interface.
+    """Independent tabular learners behind the controller interface, for one run or a batch of runs.
 
     Parameters
     ----------
     learners : IndependentLearners
-        The agents' tables and update rule.
+        The agents' tables and update rule; its ``n_runs`` is the batch size R.
     tiling : TileCoding
         Coding of (position, displacement) into states.
     agent_of_nozzle : array_like of int, shape (M,)
@@ -74,6 +75,14 @@ class TabularController(Controller):
         Which position(s) the state codes: y only (the strip) or x and y (the surface).
     learning : bool
         Explore and learn (True) or follow the greedy policy (False).
+
+    Notes
+    -----
+    One run (R = 1) uses :meth:`act` and :meth:`learn`; a batch uses :meth:`reset_runs`,
+    :meth:`act_batch` and :meth:`learn_batch` on (R, ...) arrays, with no loop over runs or
+    agents.  Run r's decision at period k of its episode draws its variates from
+    (episode key, k) only (:func:`airjet_ctrl.randomness.period_uniforms`), so a run's
+    actions and tables do not depend on the batch.
     """
 
     def __init__(self, learners: IndependentLearners, tiling: TileCoding, agent_of_nozzle, features: str,
@@ -85,70 +94,144 @@ class TabularController(Controller):
         if features not in _FEATURES:
             raise InputError(f"features: expected 'y' or 'xy', got {features!r}")
         self.features = features
-        self._pos = _FEATURES[features]
+        self._pos = list(_FEATURES[features])
         if len(self._pos) * 2 != len(tiling.sizes):
             raise InputError(f"tiling has {len(tiling.sizes)} axes; features {features!r} need {2 * len(self._pos)}")
         if self.agent_of_nozzle.max() + 1 != learners.n_agents:
             raise InputError("agent_of_nozzle: its agents must be 0 .. n_agents - 1")
-        self._driven = self.agent_of_nozzle >= 0
+        self._driven = np.flatnonzero(self.agent_of_nozzle >= 0)
         self.learning = learning
         self.meta = dict(meta or {})
-        self._rng = np.random.default_rng(0)
+        R, A = learners.n_runs, learners.n_agents
+        self.n_runs = R
+        self._keys = np.zeros(R, dtype=np.uint64)
+        self._k = np.zeros(R, dtype=np.int64)        # period of each run's next decision
+        self._prev = np.zeros((R, len(self._pos)))
+        self._has_prev = np.zeros(R, bool)
+        self._s = np.zeros(R * A, dtype=np.int64)
+        self._a = np.zeros(R * A, dtype=np.int64)
+        self._pending = np.zeros(R, bool)            # the action of the next period is already chosen
+        self._started = np.zeros(R, bool)            # a decision was made in the current episode
+        # nozzle -> flat agent of each run
+        self._nozzle_agent = (np.arange(R)[:, None] * A + self.agent_of_nozzle[self._driven]).astype(np.int64)
         self.reset()
 
-    # -- the controller interface ---------------------------------------------------
-    def reset(self, rng: np.random.Generator | None = None) -> None:
-        if rng is not None:
-            self._rng = rng
-        self._prev = None
-        self._s = self._a = self._pending = self._pending_s = None
-        self.learners.end_episode()
+    # -- one run ----------------------------------------------------------------
+    def reset(self, rng=None) -> None:
+        """Start an episode of every run; ``rng`` (a :class:`~airjet_ctrl.randomness.CounterStream`) gives its key."""
+        self.reset_runs(np.arange(self.n_runs), key_of(rng))
 
     def state_index(self, obs: np.ndarray, prev: np.ndarray | None) -> int:
         """Tile-coded state of an observation, given the previous position (or None)."""
-        p = obs[list(self._pos)]
+        p = np.asarray(obs, dtype=float)[self._pos]
         d = np.zeros_like(p) if prev is None else p - prev
         return self.tiling.index(np.r_[p, d])
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        if self._pending is not None:  # chosen by learn() for this very observation
-            s, a = self._pending_s, self._pending
-        else:
-            s = np.full(self.learners.n_agents, self.state_index(obs, self._prev))
-            a, _ = self.learners.choose(s, self._rng, None if self.learning else 0.0)
-        self._s, self._a, self._pending = s, a, None
-        self._prev = obs[list(self._pos)].copy()
-        valves = np.zeros(self.n_nozzles, dtype=VALVE_DTYPE)
-        valves[self._driven] = VALVE_COMMANDS[a[self.agent_of_nozzle[self._driven]]]
-        return valves
+        return self.act_batch(np.asarray(obs)[None])[0]
 
     def learn(self, reward: float, next_obs: np.ndarray, terminated: bool, truncated: bool) -> None:
-        if not self.learning or self._s is None:
+        self.learn_batch(np.array([reward], dtype=float), np.asarray(next_obs)[None], np.array([terminated]),
+                         np.array([truncated]))
+
+    # -- a batch of runs ------------------------------------------------------------
+    def reset_runs(self, runs, keys) -> None:
+        """Start a new episode of the given runs (indices), with their episode keys (uint64)."""
+        runs = np.atleast_1d(np.asarray(runs, dtype=np.int64))
+        self._keys[runs] = keys
+        self._k[runs] = 0
+        self._has_prev[runs] = False
+        self._pending[runs] = False
+        self._started[runs] = False
+        mask = np.zeros(self.learners.n_flat, bool)
+        mask[self.learners.run_agents(runs)] = True
+        self.learners.end_episode(mask)
+
+    def _states(self, obs: np.ndarray) -> np.ndarray:
+        """Tile-coded state of each run (R,), from positions and displacements since the previous observation."""
+        p = obs[:, self._pos].astype(float)
+        d = np.where(self._has_prev[:, None], p - self._prev, 0.0)
+        return self.tiling.index_batch(np.concatenate([p, d], axis=1))
+
+    def _choose(self, s_run: np.ndarray, epsilon, active_runs: np.ndarray | None):
+        L = self.learners
+        u = period_uniforms(self._keys, self._k, L.n_agents * (L.n_actions + 2)).reshape(L.n_flat, L.n_actions + 2)
+        active = None if active_runs is None else np.repeat(active_runs, L.n_agents)
+        return L.choose(np.repeat(s_run, L.n_agents), u, epsilon, active)
+
+    def act_batch(self, obs: np.ndarray, active: np.ndarray | None = None) -> np.ndarray:
+        """Valve commands (R, M) for observations (R, 6); ``active`` (R,) bool: runs that step (default all)."""
+        L = self.learners
+        s_run = self._states(obs)
+        moving = np.ones(self.n_runs, bool) if active is None else np.asarray(active, dtype=bool)
+        fresh = ~self._pending & moving
+        if fresh.any():
+            a, _ = self._choose(s_run, None if self.learning else 0.0, fresh)
+            flat = np.repeat(fresh, L.n_agents)
+            self._s = np.where(flat, np.repeat(s_run, L.n_agents), self._s)
+            self._a = np.where(flat, a, self._a)
+        self._pending &= ~moving
+        self._started |= moving
+        self._prev = np.where(moving[:, None], obs[:, self._pos], self._prev)
+        self._has_prev |= moving
+        self._k += moving
+        valves = np.zeros((self.n_runs, self.n_nozzles), dtype=VALVE_DTYPE)
+        valves[:, self._driven] = VALVE_COMMANDS[self._a[self._nozzle_agent]]
+        return valves
+
+    def learn_batch(self, rewards, next_obs, terminated, truncated, active: np.ndarray | None = None) -> None:
+        """Learn the transition of every (active) run: rewards (R,), next observations (R, 6), flags (R,)."""
+        if not self.learning:
             return
         L = self.learners
-        s_next = np.full(L.n_agents, self.state_index(next_obs, self._prev))
-        gamma = L.config.gamma
-        if terminated:
-            L.update(self._s, self._a, reward, s_next, gamma, True)
-            self.reset()
+        terminated = np.asarray(terminated, dtype=bool)
+        truncated = np.asarray(truncated, dtype=bool)
+        stepped = self._started if active is None else self._started & active
+        if not stepped.any():
             return
-        a_next, explored = L.choose(s_next, self._rng)
-        L.update(self._s, self._a, reward, s_next, gamma, False, explored)
-        self._pending, self._pending_s = (None, None) if truncated else (a_next, s_next)
-        if truncated:
-            L.end_episode()
+        s_run = self._states(next_obs)
+        go_on = stepped & ~terminated                 # these runs choose their next action now
+        a_next, explored = self._choose(s_run, None, go_on)
+        n = L.n_agents
+        term = np.repeat(terminated, n)
+        mask = None if stepped.all() else np.repeat(stepped, n)
+        L.update(self._s, self._a, np.repeat(np.asarray(rewards, dtype=float), n), np.repeat(s_run, n),
+                 L.config.gamma, term if terminated.any() else False, explored & ~term, mask)
+        keep = go_on & ~truncated
+        flat = np.repeat(keep, n)
+        self._s = np.where(flat, np.repeat(s_run, n), self._s)
+        self._a = np.where(flat, a_next, self._a)
+        self._pending = keep
+        ended = stepped & (terminated | truncated)
+        if ended.any():
+            L.end_episode(np.repeat(ended, n))
+            self._started &= ~ended
+
+    def run_controller(self, run: int, *, learning: bool | None = None) -> TabularController:
+        """Run ``run`` of a batch as a one-run controller (a copy of its tables; greedy unless ``learning``)."""
+        L = self.learners
+        kw = {"beta": L.beta} if hasattr(L, "beta") else {}
+        one = type(L)(L.n_agents, L.n_states, L.n_actions, L.config, **kw)
+        one.load_state_dict({k: np.array(v) for k, v in L.state_dict(run).items()})
+        return TabularController(one, self.tiling, self.agent_of_nozzle, self.features,
+                                 learning=self.learning if learning is None else learning, meta=self.meta)
 
     # -- policies on disk -----------------------------------------------------------
-    def save(self, path: str | Path, **history) -> None:
-        """Write the policy as ``.npz`` (atomically: a temporary file, then a rename)."""
+    def save(self, path: str | Path, *, run: int | None = None, **history) -> None:
+        """Write the policy as ``.npz`` (atomically: a temporary file, then a rename).
+
+        A batch of runs writes one run's policy (``run``), readable as a one-run controller.
+        """
         path = Path(path)
+        if run is None and self.n_runs > 1:
+            raise InputError(f"save: a batch of {self.n_runs} runs: say which run's policy to write (run=...)")
         meta = {
             "format": POLICY_FORMAT, "learner": self.learners.kind, "config": self.learners.config.to_dict(),
             "tiling": self.tiling.to_dict(), "features": self.features,
             "n_agents": self.learners.n_agents, "n_actions": self.learners.n_actions,
             "actions": VALVE_COMMANDS.tolist(), **self.meta, **history,
         }
-        arrays = {k: np.ascontiguousarray(v) for k, v in self.learners.state_dict().items()}
+        arrays = {k: np.ascontiguousarray(v) for k, v in self.learners.state_dict(run).items()}
         arrays["agent_of_nozzle"] = self.agent_of_nozzle
         meta["checksum"] = _checksum(arrays)
         tmp = path.with_name(path.name + ".part")
@@ -224,3 +307,4 @@ def _checksum(arrays: dict) -> str:
         h.update(str(a.dtype).encode() + str(a.shape).encode())
         h.update(a.tobytes())
     return h.hexdigest()
+

@@ -67,15 +67,26 @@ class TileCoding:
 
     def cells(self, features) -> tuple[int, ...]:
         """Cell of each axis for one feature vector."""
-        out = []
-        for f, lo, sc, n in zip(features, self.low, self._scale, self.sizes):
-            c = math.floor((float(f) - lo) * sc) if math.isfinite(f) else (0 if f < 0 else n - 1)
-            out.append(0 if c < 0 else n - 1 if c >= n else c)
-        return tuple(out)
+        return tuple(int(c) for c in self.cells_batch(np.asarray(features, dtype=float)[None])[0])
+
+    def cells_batch(self, features: np.ndarray) -> np.ndarray:
+        """Cells of each row of ``features`` (shape (R, n_axes)), int64 of the same shape.
+
+        A value below an axis's range falls in its first cell, above in its last (NaN too).
+        """
+        f = np.asarray(features, dtype=float)
+        with np.errstate(invalid="ignore"):
+            c = np.floor((f - np.asarray(self.low)) * np.asarray(self._scale))
+        c = np.where(np.isnan(c), np.where(f < 0, 0, np.asarray(self.sizes) - 1), c)
+        return np.clip(c, 0, np.asarray(self.sizes) - 1).astype(np.int64)
 
     def index(self, features) -> int:
         """Flat state index in [0, n_states) (C order: the last axis varies fastest)."""
-        return sum(c * s for c, s in zip(self.cells(features), self._stride))
+        return int(self.index_batch(np.asarray(features, dtype=float)[None])[0])
+
+    def index_batch(self, features: np.ndarray) -> np.ndarray:
+        """Flat state index of each row of ``features`` (shape (R, n_axes)), int64 of shape (R,)."""
+        return self.cells_batch(features) @ np.asarray(self._stride, dtype=np.int64)
 
     def __eq__(self, other) -> bool:
         return isinstance(other, TileCoding) and self.to_dict() == other.to_dict()

@@ -228,10 +228,17 @@ def run_train(args) -> None:
             raise UsageError(f"--no-bias: only the conveying task starts from a bias (the {args.task} task "
                              "learns from scratch already)")
         extra["bias"] = 0.0
-    cfg = TrainConfig.paper(args.task, args.algo, args.trials, args.seed, checkpoint_every=args.checkpoint_every,
-                            **extra)
-    cfg.check()
+    seeds = args.seeds or [args.seed]
+    if len(set(seeds)) != len(seeds):
+        raise UsageError(f"--seeds {' '.join(map(str, seeds))}: each seed once")
+    cfgs = [TrainConfig.paper(args.task, args.algo, args.trials, s, checkpoint_every=args.checkpoint_every, **extra)
+            for s in seeds]
+    for cfg in cfgs:
+        cfg.check()
+    cfg = cfgs[0]
     outputs = ["policy.npz", "history.csv", "summary.json", "checkpoint.npz"]
+    if args.seeds and len(seeds) > 1:
+        outputs = ["summary.json"] + [f"seed-{s}" for s in seeds]
     if args.resume:
         if not args.out.is_dir():
             raise UsageError(f"--resume: --out {args.out} is not the folder of an earlier run "
@@ -239,6 +246,17 @@ def run_train(args) -> None:
         out = args.out
     else:
         out = _out_dir(args.out, outputs, args.force)
+    if len(cfgs) > 1:
+        from .experiments import train_and_evaluate_seeds
+
+        summary = train_and_evaluate_seeds(get_task(args.task), cfgs, out, resume=args.resume,
+                                           progress=not args.no_progress)
+        print(f"trained {len(cfgs)} seeds x {cfg.trials} episodes in one batch in {summary['train_wall_s']:.1f} s "
+              f"({summary['train_steps_per_s']:.0f} steps/s)")
+        for s, v in summary["per_seed"].items():
+            print(f"seed {s}: {v['evaluation_brief']}")
+        print(f"wrote {out / 'summary.json'} and {', '.join(str(out / f'seed-{s}') for s in seeds)}")
+        return
     summary = train_and_evaluate(get_task(args.task), cfg, out, resume=args.resume, progress=not args.no_progress)
     print(f"trained {cfg.trials} episodes in {summary['train_wall_s']:.1f} s "
           f"({summary['train_steps_per_s']:.0f} steps/s); evaluation: {summary['evaluation_brief']}")
@@ -312,7 +330,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lam", type=_finite, default=None, help="lambda of Q(lambda), in [0, 1] (default 0.7); "
                                                              "only with --algo qlambda")
     p.add_argument("--no-bias", action="store_true", help="conveying: learn from scratch, without the transient bias")
-    p.add_argument("--seed", type=_SEED, default=1, help="seed of every random draw (default 1)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--seed", type=_SEED, default=1, help="seed of every random draw (default 1)")
+    g.add_argument("--seeds", type=_SEED, nargs="+", default=None,
+                   help="several seeds, trained together in one batch: DIR/seed-<s>/ each, and DIR/summary.json "
+                        "with the distribution of the evaluation over the seeds")
     p.add_argument("--checkpoint-every", type=_TRIALS, default=50, help="episodes between checkpoints (default 50)")
     p.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.npz")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -20,6 +20,8 @@ import numpy as np
 
 import airjet_ctrl
 
+from airjet_ctrl.randomness import CounterStream, episode_key
+
 from .aggregate import (
     conveying_summary,
     learning_curve,
@@ -32,7 +34,7 @@ from .controllers import make_controller
 from .experiments import FIG11_PUSHES, FIG12_SPEEDS, evaluate_conveying, evaluate_stabilization, write_json
 from .master import Simulation
 from .plots import _plt, _save, plot_figure15, plot_stabilization, plot_trajectories
-from .table1 import ALGORITHMS, PAPER_TABLE1, _pct, run_one
+from .table1 import ALGORITHMS, PAPER_TABLE1, _pct, batches, run_batch
 from .tasks import get_task
 from .training import TrainConfig, train
 
@@ -82,7 +84,7 @@ def job_classical(task_name: str, kind: str, seed: int, n_seeds: int) -> dict:
             ep, m = evaluate_stabilization(sim, ctl, seed)
             out = {"fig11": (_ep_data(ep), m)}
             if kind == "pvf":  # figure 6: 15 s, pushes at 0, 5, 10 s
-                ep6 = sim.run(ctl, rng=np.random.default_rng([seed, 6]), start={"y0": 6.0}, duration=15.0,
+                ep6 = sim.run(ctl, rng=CounterStream(episode_key(seed, 6)), start={"y0": 6.0}, duration=15.0,
                               perturbations=sim.perturbations([0, 5, 10]))
                 from .metrics import stabilization_metrics
 
@@ -234,15 +236,21 @@ def _compare(out: Path, budget: Budget, jobs: int | None, seed: int) -> dict:
                                            str(out / "policies" / "conveying"))),
             ("stab_learned", job_learned, ("stabilization", budget.stabilization_trials, seed, budget.eval_seeds,
                                            str(out / "policies" / "stabilization")))]
-    work += [(("local", algo, r), run_one, (algo, r, budget.local_episodes, seed, algo == "soan" and r == 0))
-             for algo in ALGORITHMS for r in range(budget.local_runs)]
+    jobs = worker_count(jobs, len(work) + 3 * budget.local_runs + 4)
+    # each algorithm's runs in lockstep batches (as table 1), one per worker
+    work += [(("local", algo, tuple(rs)), run_batch, (algo, rs, budget.local_episodes, seed,
+                                                     (0,) if algo == "soan" else ()))
+             for algo, rs in batches(budget.local_runs, jobs)]
     work += [((task_name, kind), job_classical, (task_name, kind, seed, budget.eval_seeds))
              for task_name in ("stabilization", "conveying") for kind in ("pvf", "dvf")]
-    jobs = worker_count(jobs, len(work))
     results = {}
-    with WorkerPool(jobs) as pool:
+    with WorkerPool(min(jobs, len(work))) as pool:
         for key, f in pool.run(iter(work)):
-            results[key] = f.result()
+            if key[0] == "local":
+                for run in f.result():
+                    results[("local", run["algo"], run["run"])] = run
+            else:
+                results[key] = f.result()
     wall_runs = time.perf_counter() - t_start
 
     agg = aggregate_results(results, budget)

@@ -11,6 +11,8 @@ import numpy as np
 
 import airjet_ctrl
 
+from airjet_ctrl.randomness import CounterStream, episode_key
+
 from .aggregate import per_speed_outcome, recent_mean
 from .controllers import make_controller
 from .master import Episode, Simulation
@@ -18,7 +20,8 @@ from .metrics import conveying_metrics, stabilization_metrics
 from .plots import plot_stabilization, plot_trajectories
 from .tasks import Task
 
-__all__ = ["simulate", "write_trajectories", "write_json"]
+__all__ = ["simulate", "write_trajectories", "write_json", "train_and_evaluate", "train_and_evaluate_seeds",
+           "seed_distribution"]
 
 
 def write_json(path: Path, data) -> None:
@@ -78,14 +81,14 @@ def _simulate(task, controller, out, *, seed, duration, vx0, y0, perturb, parame
         if task.name == "stabilization":
             start = {} if y0 is None else {"y0": y0}
             pushes = sim.perturbations(perturb)
-            ep = sim.run(ctl, rng=np.random.default_rng(seed), start=start, duration=duration, perturbations=pushes)
+            ep = sim.run(ctl, rng=CounterStream(episode_key(seed)), start=start, duration=duration, perturbations=pushes)
             label = f"{controller}, y0 = {ep.start['y0'] * 1e3:.2f} mm"
             runs[label] = ep
             metrics[label] = stabilization_metrics(ep, task.y_g, task.band, perturb)
         else:
             for k, v in enumerate(vx0 or [None]):
                 start = {} if v is None else {"vx0": v}
-                ep = sim.run(ctl, rng=np.random.default_rng([seed, k]), start=start, duration=duration)
+                ep = sim.run(ctl, rng=CounterStream(episode_key(seed, k)), start=start, duration=duration)
                 label = f"{controller}, vx0 = {ep.start['vx0'] * 1e3:g} mm/s"
                 runs[label] = ep
                 metrics[label] = conveying_metrics(ep, task.x_target(sim.layout))
@@ -117,7 +120,7 @@ FIG12_SPEEDS = (-10.0, -20.0, -30.0, -40.0, -50.0)
 def evaluate_stabilization(sim: Simulation, ctl, seed: int, y0: float = 6.0, duration: float = 6.0) -> tuple:
     """Figure 11's run: the greedy policy from y0 with pushes at 0, 2 and 4 s; (episode, metrics)."""
     task = sim.task
-    ep = sim.run(ctl, rng=np.random.default_rng([seed, 11]), start={"y0": y0}, duration=duration,
+    ep = sim.run(ctl, rng=CounterStream(episode_key(seed, 11)), start={"y0": y0}, duration=duration,
                  perturbations=sim.perturbations(FIG11_PUSHES))
     return ep, stabilization_metrics(ep, task.y_g, task.band, FIG11_PUSHES)
 
@@ -126,7 +129,7 @@ def evaluate_conveying(sim: Simulation, ctl, seed: int, speeds=FIG12_SPEEDS) -> 
     """Figure 12's runs: the greedy policy for each x-speed; {vx0: (episode, metrics)}."""
     out = {}
     for k, v in enumerate(speeds):
-        ep = sim.run(ctl, rng=np.random.default_rng([seed, 12, k]), start={"vx0": v})
+        ep = sim.run(ctl, rng=CounterStream(episode_key(seed, 12, k)), start={"vx0": v})
         out[v] = (ep, conveying_metrics(ep, sim.task.x_target(sim.layout)))
     return out
 
@@ -145,7 +148,64 @@ def _train_and_evaluate(task: Task, cfg, out: Path, stage: Path, *, resume: bool
     from .training import train
 
     result = train(task, cfg, out, resume=resume, progress=progress, final=stage)
-    out = stage
+    return _evaluate_trained(task, cfg, result, stage)
+
+
+def train_and_evaluate_seeds(task: Task, cfgs: list, out: Path, *, resume: bool = False,
+                             progress: bool = True) -> dict:
+    """``airjet train --seeds``: one setting, several seeds trained in one batch, each evaluated.
+
+    Seed s goes to ``out/seed-<s>/`` (its policy, checkpoint, history, summary and figure,
+    as ``airjet train`` writes them for one seed); ``out/summary.json`` gives the
+    distribution over the seeds of the evaluation's numbers (median, min, max).
+    """
+    from .lifecycle import OutputFolder, graceful_stop
+    from .training import train_batch
+
+    with graceful_stop(), OutputFolder(out, "train") as folder:
+        outs = [out / f"seed-{c.seed}" for c in cfgs]
+        finals = [folder.stage / f"seed-{c.seed}" for c in cfgs]
+        for f in finals:
+            f.mkdir(parents=True, exist_ok=True)
+        results = train_batch(task, cfgs, outs, resume=resume, progress=progress, finals=finals)
+        per_seed = {c.seed: _evaluate_trained(task, c, res, final) for c, res, final in zip(cfgs, results, finals)}
+        for o, f in zip(outs, finals):  # the checkpoint stays with its seed's outputs
+            ckpt = o / "checkpoint.npz"
+            if ckpt.exists():
+                (f / "checkpoint.npz").write_bytes(ckpt.read_bytes())
+        summary = {"task": task.name, "seeds": [c.seed for c in cfgs], "config": asdict(cfgs[0]) | {"seed": None},
+                   "airjet_version": airjet_ctrl.__version__,
+                   "train_wall_s": results[0].wall_seconds, "train_steps": sum(r.steps for r in results),
+                   "train_steps_per_s": sum(r.steps for r in results) / max(results[0].wall_seconds, 1e-9),
+                   "distribution": seed_distribution(task.name, per_seed),
+                   "per_seed": {str(s): {"folder": f"seed-{s}", "evaluation_brief": v["evaluation_brief"]}
+                                for s, v in per_seed.items()}}
+        write_json(folder.stage / "summary.json", summary)
+        folder.commit()
+    return summary
+
+
+def seed_distribution(task_name: str, per_seed: dict) -> dict:
+    """Median, min and max over seeds of the evaluation's numbers (a learning result is a distribution)."""
+    def spread(values):
+        v = [x for x in values if x is not None and np.isfinite(x)]
+        never = len(values) - len(v)
+        if not v:
+            return {"median": None, "min": None, "max": None, "n": len(values), "never_or_undefined": never}
+        return {"median": float(np.median(v)), "min": float(min(v)), "max": float(max(v)), "n": len(values),
+                "never_or_undefined": never}
+
+    evals = [s["evaluation"] for s in per_seed.values()]
+    if task_name == "stabilization":
+        f11 = [e["figure11"] for e in evals]
+        return {k: spread([m[k] for m in f11]) for k in ("settling_time", "oscillation_range", "steady_error")} | {
+            "left_area": sum(bool(m["left_area"]) for m in f11)}
+    conveyed = [sum(bool(m["success"]) for m in e["figure12"].values()) for e in evals]
+    return {"speeds_conveyed": spread([float(c) for c in conveyed]), "of_speeds": len(FIG12_SPEEDS)}
+
+
+def _evaluate_trained(task: Task, cfg, result, out: Path) -> dict:
+    """The greedy policy of a training on figure 11 or 12; writes summary.json and the figure into ``out``."""
     ctl = result.controller
     with Simulation(task) as sim:
         if task.name == "stabilization":

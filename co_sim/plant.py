@@ -314,14 +314,22 @@ class Plant:
 
     def __init__(self, fmu: str | Path, parameters: Mapping[str, float] | None = None, *,
                  tolerance: float | None = None, instance_name: str = "plant",
-                 log_size: int = 50) -> None:
+                 log_size: int = 50, extracted: str | None = None) -> None:
         self.path = find_fmu(str(fmu))
         try:
             self.model_description = read_model_description(str(self.path), validate=False)
         except Exception as exc:  # fmpy raises plain exceptions for bad archives
             raise FMUFileError(f"{self.path}: not a readable FMU ({exc})") from exc
-        self._dir = tempfile.mkdtemp(prefix="airjet-fmu-")
-        extract(str(self.path), self._dir)
+        # ``extracted``: a folder where this FMU is already extracted (co_sim.batch shares one among
+        # its instances, so they share one loaded library); it is then not removed at close
+        self._owns_dir = extracted is None
+        self._dir = tempfile.mkdtemp(prefix="airjet-fmu-") if extracted is None else str(extracted)
+        if extracted is None:
+            try:
+                extract(str(self.path), self._dir)
+            except BaseException:
+                shutil.rmtree(self._dir, ignore_errors=True)
+                raise
         self.layout = Layout.from_json(Path(self._dir) / "resources" / "layout.json")
         self._vars = {v.name: v for v in self.model_description.modelVariables}
         self._vr = {name: v.valueReference for name, v in self._vars.items()}
@@ -640,14 +648,16 @@ class Plant:
         return Snapshot(handle, self, None)
 
     def close(self) -> None:
-        """Free the instance and remove the extracted FMU."""
+        """Free the instance and remove the extracted FMU (also of a plant whose construction failed)."""
         if getattr(self, "_fmu", None) is not None:
             try:
                 self._fmu.freeInstance()
             finally:
                 self._fmu = None
                 _LOGS.pop(self._log_key, None)
-                shutil.rmtree(self._dir, ignore_errors=True)
+        if getattr(self, "_owns_dir", False) and getattr(self, "_dir", None):
+            shutil.rmtree(self._dir, ignore_errors=True)
+            self._dir = None
 
     def __enter__(self) -> Plant:
         return self

@@ -36,6 +36,8 @@ except ModuleNotFoundError:  # Python 3.10: the same parser, from PyPI
 from airjet_ctrl.errors import FileFormatError, InputError
 from airjet_ctrl.learners import LearnerConfig
 
+from airjet_ctrl.randomness import episode_key
+
 from .aggregate import mean_or_none, success_percent, sweep_key_means
 
 __all__ = ["load_sweep", "run_setting", "sweep"]
@@ -166,8 +168,19 @@ def load_sweep(path: Path) -> tuple[list[dict], list[str]]:
 
 def run_setting(setting: dict) -> dict:
     """One run: its metrics (success %, mean return, steps)."""
+    return run_settings([setting])[0]
+
+
+def batch_key(setting: dict) -> tuple:
+    """What runs of one batch share: every key but the seed (task, controller, hyper-parameters, episodes)."""
+    return tuple(sorted((k, v) for k, v in setting.items() if k != "seed"))
+
+
+def run_settings(settings: list[dict]) -> list[dict]:
+    """Runs that differ in their seed only, trained in one batch; each run's metrics, as :func:`run_setting`'s."""
     from airjet_ctrl.learners import LearnerConfig
 
+    from .batch import BatchSimulation
     from .controllers import make_controller
     from .experiments import evaluate_conveying, evaluate_stabilization
     from .master import Simulation
@@ -175,36 +188,64 @@ def run_setting(setting: dict) -> dict:
     from .tasks import get_task
     from .training import TrainConfig, make_learning_controller
 
-    task = get_task(setting["task"])
-    hyper = {k: setting[k] for k in ("alpha", "gamma", "epsilon") if k in setting}
-    seed, episodes, kind = int(setting["seed"]), int(setting["episodes"]), setting["controller"]
-    returns, successes, steps = [], [], 0
-    with Simulation(task) as sim:
-        if task.name == "conveying-local":
-            from airjet_ctrl.local import OptionsController
+    if len({batch_key(s) for s in settings}) != 1:
+        raise InputError("run_settings: the settings of one batch may differ in their seed only")
+    first = settings[0]
+    task = get_task(first["task"])
+    hyper = {k: first[k] for k in ("alpha", "gamma", "epsilon") if k in first}
+    seeds = [int(s["seed"]) for s in settings]
+    episodes, kind = int(first["episodes"]), first["controller"]
+    R = len(settings)
+    if kind in ("pvf", "dvf"):
+        histories, steps, controllers = [[] for _ in settings], [0] * R, None
+    else:
+        with BatchSimulation(task, R) as bsim:
+            if task.name == "conveying-local":
+                from airjet_ctrl.local import OptionsController
 
-            ctl = OptionsController(ALGORITHMS[kind][1](sim.layout.n_nozzles, LearnerConfig(**hyper)), sim.layout)
-        elif kind in ("pvf", "dvf"):
-            ctl = make_controller(kind, sim)
-            episodes = 0
-        else:
-            ctl = make_learning_controller(TrainConfig.paper(task.name, kind, episodes, seed, **hyper), sim)
-        for k in range(episodes):
-            ep = sim.run(ctl, rng=np.random.default_rng([seed, k]), learn=True)
-            returns.append(ep.total_reward)
-            successes.append(bool(ep.success))
-            steps += len(ep.reward)
-        if task.name != "conveying-local":  # the greedy (or fixed) controller on the paper's evaluation
-            if hasattr(ctl, "learning"):
-                ctl.learning = False
-            if task.name == "stabilization":
-                ep, m = evaluate_stabilization(sim, ctl, seed)
-                returns, successes = [ep.total_reward], [not m["left_area"]]
+                ctl = OptionsController(ALGORITHMS[kind][1](bsim.layout.n_nozzles, LearnerConfig(**hyper), R),
+                                        bsim.layout)
             else:
-                runs = evaluate_conveying(sim, ctl, seed)
-                returns = [ep.total_reward for ep, _ in runs.values()]
-                successes = [m["success"] for _, m in runs.values()]
-    return {"success_pct": success_percent(successes), "mean_return": mean_or_none(returns), "steps": steps}
+                ctl = make_learning_controller(TrainConfig.paper(task.name, kind, episodes, seeds[0], **hyper), bsim, R)
+            keys = [[episode_key(seed, k) for k in range(episodes)] for seed in seeds]
+            histories = bsim.run(ctl, keys, learn=True)
+        steps = [sum(e.steps for e in h) for h in histories]
+        controllers = None if task.name == "conveying-local" else [ctl.run_controller(r) for r in range(R)]
+    out = []
+    for r, seed in enumerate(seeds):
+        returns = [e.total_reward for e in histories[r]]
+        successes = [bool(e.success) for e in histories[r]]
+        if task.name != "conveying-local":  # the greedy (or fixed) controller on the paper's evaluation
+            with Simulation(task) as sim:
+                ctl = make_controller(kind, sim) if controllers is None else controllers[r]
+                if task.name == "stabilization":
+                    ep, m = evaluate_stabilization(sim, ctl, seed)
+                    returns, successes = [ep.total_reward], [not m["left_area"]]
+                else:
+                    runs = evaluate_conveying(sim, ctl, seed)
+                    returns = [ep.total_reward for ep, _ in runs.values()]
+                    successes = [m["success"] for _, m in runs.values()]
+        out.append({"success_pct": success_percent(successes), "mean_return": mean_or_none(returns),
+                    "steps": steps[r]})
+    return out
+
+
+#: the most runs of one sweep batch
+BATCH_MAX = 32
+
+
+def sweep_batches(runs: list[dict], workers: int) -> list[tuple[int, ...]]:
+    """The sweep's work items: runs that differ in their seed only, in batches of at most :data:`BATCH_MAX`,
+    split further so that there are at least ``workers`` items when the runs allow it."""
+    groups: dict[tuple, list[int]] = {}
+    for i, s in enumerate(runs):
+        groups.setdefault(batch_key(s), []).append(i)
+    per_group = max(1, -(-workers // max(1, len(groups))))
+    out = []
+    for g in groups.values():
+        parts = min(len(g), max(per_group, -(-len(g) // BATCH_MAX)))
+        out += [tuple(int(i) for i in c) for c in np.array_split(np.array(g), parts)]
+    return out
 
 
 def _connect(scheduler: str, timeout: float):
@@ -250,7 +291,8 @@ def sweep(config: Path, out: Path, scheduler: str | None = None, jobs: int | Non
                 def wait_any(futures):
                     return dask_wait(futures, return_when="FIRST_COMPLETED").done
 
-                size = window or 2 * max(1, sum(client.nthreads().values()))
+                workers = max(1, sum(client.nthreads().values()))
+                size = window or 2 * workers
             else:
                 pool = WorkerPool(worker_count(jobs, len(runs)))
                 submit = lambda fn, args: pool.submit(fn, *args)  # noqa: E731
@@ -260,22 +302,28 @@ def sweep(config: Path, out: Path, scheduler: str | None = None, jobs: int | Non
 
                     return wait(futures, return_when=FIRST_COMPLETED)[0]
 
-                size = window or 2 * pool.workers
+                workers = pool.workers
+                size = window or 2 * workers
             attempts = [0] * len(runs)
-            queue = [(i, run_setting, (s,)) for i, s in enumerate(runs)]  # read live: a failed run comes back
-            for i, fut in bounded(queue, submit, size, wait_any):
-                attempts[i] += 1
-                row = {k: runs[i].get(k) for k in sorted(KEYS)}
+            work = sweep_batches(runs, workers)
+            queue = [(g, run_settings, ([runs[i] for i in g],)) for g in work]  # read live: a failed batch comes back
+            for g, fut in bounded(queue, submit, size, wait_any):
+                for i in g:
+                    attempts[i] += 1
                 try:
-                    row.update(fut.result(), status="ok")
-                except Exception as exc:  # a crashed or lost run: once more, then report it
-                    if attempts[i] < 2:
-                        queue.insert(0, (i, run_setting, (runs[i],)))
+                    results = fut.result()
+                except Exception as exc:  # a crashed or lost batch: once more, then report it
+                    if attempts[g[0]] < 2:
+                        queue.insert(0, (g, run_settings, ([runs[i] for i in g],)))
                         continue
-                    row.update({m: math.nan for m in METRICS})
-                    row["status"] = f"failed twice: {exc.__class__.__name__}: {exc}"[:200]
-                row["attempts"] = attempts[i]
-                rows[i] = row
+                    results = [{**{m: math.nan for m in METRICS},
+                                "status": f"failed twice: {exc.__class__.__name__}: {exc}"[:200]} for _ in g]
+                for i, res in zip(g, results):
+                    row = {k: runs[i].get(k) for k in sorted(KEYS)}
+                    row.update(res)
+                    row.setdefault("status", "ok")
+                    row["attempts"] = attempts[i]
+                    rows[i] = row
         except Interrupted as exc:
             done = sum(r is not None for r in rows)
             _kill(pool, client)

@@ -3,9 +3,11 @@
 Each run learns the ``conveying-local`` task from scratch (no bias) for ``episodes``
 episodes (each capped at 10 s; the cap counts as a failure); its score is the percentage
 of those learning episodes, exploration included, whose part crossed the north border
-within the middle +/- 2.5 mm, as in the paper's table.  Runs are independent processes;
-run r of every algorithm uses the seed sequence (seed, r), so the algorithms meet the same
-episode starts and failure seeds.
+within the middle +/- 2.5 mm, as in the paper's table.  Episode k of run r of every
+algorithm draws from the episode key (seed, r, k), so the algorithms meet the same episode
+starts and failure seeds.  An algorithm's runs are trained together in lockstep
+(:class:`~co_sim.batch.BatchSimulation`), split into as many batches as there are worker
+processes; a run's result does not depend on its batch.
 """
 
 from __future__ import annotations
@@ -20,46 +22,75 @@ from airjet_ctrl.controller import N_ACTIONS
 from airjet_ctrl.learners import HystereticQ, LearnerConfig, QLearners, SOaN
 from airjet_ctrl.local import N_LOCAL_OBS, OptionsController
 
+from airjet_ctrl.randomness import episode_key
+
 from .aggregate import table1_rows
 from .errors import InputError
-from .master import Simulation
+from .batch import BatchSimulation
 from .tasks import get_task
 
-__all__ = ["ALGORITHMS", "PAPER_TABLE1", "make_local_controller", "render_table1", "check_size", "run_one", "table1"]
+__all__ = ["ALGORITHMS", "PAPER_TABLE1", "make_local_controller", "render_table1", "check_size", "run_one", "run_batch",
+           "table1"]
 
-#: algorithm -> (label, factory(n_agents, config))
+#: algorithm -> (label, factory(n_agents, config, n_runs=1))
 ALGORITHMS = {
-    "q": ("Q-learning", lambda n, cfg: QLearners(n, N_LOCAL_OBS, N_ACTIONS, cfg)),
-    "hysteretic": ("Hysteretic Q-learning", lambda n, cfg: HystereticQ(n, N_LOCAL_OBS, N_ACTIONS, cfg, beta=0.01)),
-    "soan": ("SOaN", lambda n, cfg: SOaN(n, N_LOCAL_OBS, N_ACTIONS, cfg)),
+    "q": ("Q-learning", lambda n, cfg, n_runs=1: QLearners(n, N_LOCAL_OBS, N_ACTIONS, cfg, n_runs=n_runs)),
+    "hysteretic": ("Hysteretic Q-learning",
+                   lambda n, cfg, n_runs=1: HystereticQ(n, N_LOCAL_OBS, N_ACTIONS, cfg, beta=0.01, n_runs=n_runs)),
+    "soan": ("SOaN", lambda n, cfg, n_runs=1: SOaN(n, N_LOCAL_OBS, N_ACTIONS, cfg, n_runs=n_runs)),
 }
 #: the paper's table 1: mean and standard deviation of the success percentage over five runs
 PAPER_TABLE1 = {"q": (63.0, 24.0), "hysteretic": (19.0, 31.0), "soan": (81.0, 6.0)}
 CONFIG = LearnerConfig(alpha=0.1, gamma=0.9, epsilon=0.01)
 
 
-def make_local_controller(algo: str, layout, config: LearnerConfig = CONFIG) -> OptionsController:
-    """One agent per nozzle on its five detectors, learning with ``algo``."""
+def make_local_controller(algo: str, layout, config: LearnerConfig = CONFIG, n_runs: int = 1) -> OptionsController:
+    """One agent per nozzle on its five detectors, learning with ``algo`` (``n_runs`` runs in a batch)."""
     if algo not in ALGORITHMS:
         raise InputError(f"unknown algorithm {algo!r}: expected one of {', '.join(ALGORITHMS)}")
-    return OptionsController(ALGORITHMS[algo][1](layout.n_nozzles, config), layout, meta={"algo": algo})
+    return OptionsController(ALGORITHMS[algo][1](layout.n_nozzles, config, n_runs), layout, meta={"algo": algo})
+
+
+def run_batch(algo: str, runs: list[int], episodes: int, seed: int = 1, keep_trajectories: tuple = ()) -> list[dict]:
+    """Learning runs of one algorithm in one batch; per run its per-episode successes (and trajectories when asked).
+
+    ``keep_trajectories``: the runs whose episode paths are kept (figure 15).
+    """
+    task = get_task("conveying-local")
+    t0 = time.perf_counter()
+    keep = set(keep_trajectories)
+    with BatchSimulation(task, len(runs)) as sim:
+        ctl = make_local_controller(algo, sim.layout, n_runs=len(runs))
+        paths: list[list] = [[] for _ in runs]
+
+        def on_episode(slot: int, k: int, ep) -> None:
+            paths[slot].append(ep.state[:, :2].astype(np.float32))
+
+        keys = [[episode_key(seed, run, k) for k in range(episodes)] for run in runs]
+        results = sim.run(ctl, keys, learn=True, keep="episode" if keep else "summary",
+                          on_episode=on_episode if keep else None)
+    wall = time.perf_counter() - t0
+    out = []
+    for slot, run in enumerate(runs):
+        eps = results[slot]
+        out.append({"algo": algo, "run": run, "success": [bool(e.success) for e in eps],
+                    "steps": int(sum(len(e.reward) if hasattr(e, "reward") else e.steps for e in eps)),
+                    "wall": wall, "paths": paths[slot] if run in keep else []})
+    return out
 
 
 def run_one(algo: str, run: int, episodes: int, seed: int = 1, keep_trajectories: bool = False) -> dict:
-    """One learning run; returns per-episode successes (and trajectories when asked)."""
-    task = get_task("conveying-local")
-    t0 = time.perf_counter()
-    with Simulation(task) as sim:
-        ctl = make_local_controller(algo, sim.layout)
-        success, steps, paths = [], 0, []
-        for k in range(episodes):
-            ep = sim.run(ctl, rng=np.random.default_rng([seed, run, k]), learn=True)
-            success.append(bool(ep.success))
-            steps += len(ep.reward)
-            if keep_trajectories:
-                paths.append(ep.state[:, :2].astype(np.float32))
-    return {"algo": algo, "run": run, "success": success, "steps": steps, "wall": time.perf_counter() - t0,
-            "paths": paths}
+    """One learning run (a batch of one); returns per-episode successes (and trajectories when asked)."""
+    return run_batch(algo, [run], episodes, seed, (run,) if keep_trajectories else ())[0]
+
+
+def batches(runs: int, jobs: int) -> list[tuple[str, list[int]]]:
+    """The work of table 1: each algorithm's runs split into ``jobs`` batches of nearly equal size."""
+    out = []
+    for algo in ALGORITHMS:
+        chunks = np.array_split(np.arange(runs), min(jobs, runs))
+        out += [(algo, [int(r) for r in c]) for c in chunks if len(c)]
+    return out
 
 
 def _pct(v) -> str:
@@ -111,26 +142,27 @@ def table1(out: Path, runs: int = 5, episodes: int = 400, jobs: int | None = Non
     from .lifecycle import Interrupted, OutputFolder, WorkerPool, graceful_stop, worker_count
 
     check_size(runs, episodes)
-    work = [(algo, r) for algo in ALGORITHMS for r in range(runs)]
     with graceful_stop(), OutputFolder(out, "table1") as folder:
-        jobs = worker_count(jobs, len(work))
+        jobs = worker_count(jobs, 3 * runs)
+        work = batches(runs, jobs)
         t0 = time.perf_counter()
         results = []
         bar = None
         try:
-            with WorkerPool(jobs) as pool:
+            with WorkerPool(min(jobs, len(work))) as pool:
                 if progress:
                     from tqdm import tqdm
 
-                    bar = tqdm(total=len(work), desc="table 1 runs", unit="run")
-                tasks = (((algo, r), run_one, (algo, r, episodes, seed, algo == "soan" and r == 0))
-                         for algo, r in work)
+                    bar = tqdm(total=3 * runs, desc="table 1 runs", unit="run")
+                tasks = (((algo, tuple(rs)), run_batch, (algo, rs, episodes, seed, (0,) if algo == "soan" else ()))
+                         for algo, rs in work)
                 for _, f in pool.run(tasks):
-                    results.append(f.result())
+                    done = f.result()
+                    results.extend(done)
                     if bar is not None:
-                        bar.update(1)
+                        bar.update(len(done))
         except Interrupted as exc:
-            exc.detail = (f"{len(results)} of {len(work)} runs had finished; nothing written (table 1 needs every "
+            exc.detail = (f"{len(results)} of {3 * runs} runs had finished; nothing written (table 1 needs every "
                           f"run), the earlier files in {out} are unchanged; run the same command again")
             raise
         finally:

@@ -72,20 +72,25 @@ class Task:
         """FMU start parameters (SI) of an episode: ``given`` values (mm, mm/s) or the task's draw."""
         raise NotImplementedError
 
-    def reward(self, s: np.ndarray, s_prev: np.ndarray, layout: Layout) -> float:
-        """Reward of the transition to state ``s`` (mm) from ``s_prev``."""
+    def reward(self, s: np.ndarray, s_prev: np.ndarray, layout: Layout):
+        """Reward of the transition to state ``s`` (mm) from ``s_prev``.
+
+        ``s`` and ``s_prev`` are one state (shape (6,): a float is returned) or the states
+        of R runs (shape (R, 6): an array of R rewards), as every method of a task takes them.
+        """
         raise NotImplementedError
 
-    def terminated(self, s: np.ndarray, layout: Layout) -> bool:
+    def terminated(self, s: np.ndarray, layout: Layout):
         """True when the centre has left the task's area (the episode ends)."""
         x0, x1, y0, y1 = self.bounds(layout)
-        return not (x0 <= s[0] <= x1 and y0 <= s[1] <= y1)
+        x, y = s[..., 0], s[..., 1]
+        return _like(s, ~((x0 <= x) & (x <= x1) & (y0 <= y) & (y <= y1)), bool)
 
     def bounds(self, layout: Layout) -> tuple[float, float, float, float]:
         """(x_min, x_max, y_min, y_max) of the area the centre must stay in, mm."""
         return layout.area
 
-    def success(self, s: np.ndarray, s_prev: np.ndarray, layout: Layout) -> bool | None:
+    def success(self, s: np.ndarray, s_prev: np.ndarray, layout: Layout):
         """Whether an episode that ends on this transition succeeded (None: no notion of success)."""
         return None
 
@@ -117,10 +122,10 @@ class Stabilization(Task):
         return out
 
     def reward(self, s, s_prev, layout):
-        if self.terminated(s, layout):
-            return -1.0
         lo, hi = self.y_g - self.rho, self.y_g + self.rho
-        return 1.0 if (lo <= s[1] <= hi and lo <= s_prev[1] <= hi) else 0.0
+        y, y_prev = s[..., 1], s_prev[..., 1]
+        held = (lo <= y) & (y <= hi) & (lo <= y_prev) & (y_prev <= hi)
+        return _like(s, np.where(self.terminated(s, layout), -1.0, np.where(held, 1.0, 0.0)), float)
 
     def perturbations(self, times, *, mass: float, period: float, kick: float = 20.0,
                       periods: int = 2) -> list[Perturbation]:
@@ -168,23 +173,28 @@ class Conveying(Task):
 
     def reward(self, s, s_prev, layout):
         x0, x1, y0, y1 = layout.area
-        if s[1] >= y1:
-            return 10.0 * np.exp(-((s[0] - self.x_target(layout)) ** 2) / 2.0)
-        if s[0] < x0 or s[0] > x1 or s[1] < y0:
-            return -3.0
-        return 0.0
+        x, y = s[..., 0], s[..., 1]
+        north = 10.0 * np.exp(-((x - self.x_target(layout)) ** 2) / 2.0)
+        return _like(s, np.where(y >= y1, north, np.where((x < x0) | (x > x1) | (y < y0), -3.0, 0.0)), float)
+
+    def crossing_points(self, s, s_prev, layout) -> np.ndarray:
+        """x (mm) where each segment s_prev -> s crosses the north border, NaN where it does not (shape (R,))."""
+        y1 = layout.area[3]
+        x, y, xp, yp = s[..., 0], s[..., 1], s_prev[..., 0], s_prev[..., 1]
+        crosses = (y >= y1) & (yp < y1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            f = (y1 - yp) / (y - yp)
+            return np.where(crosses, xp + f * (x - xp), np.nan)
 
     def crossing_point(self, s, s_prev, layout) -> float | None:
         """x (mm) where the segment s_prev -> s crosses the north border, or None."""
-        y1 = layout.area[3]
-        if s[1] < y1 or s_prev[1] >= y1:
-            return None
-        f = (y1 - s_prev[1]) / (s[1] - s_prev[1])
-        return float(s_prev[0] + f * (s[0] - s_prev[0]))
+        x = float(self.crossing_points(s, s_prev, layout))
+        return None if np.isnan(x) else x
 
     def success(self, s, s_prev, layout):
-        x = self.crossing_point(s, s_prev, layout)
-        return x is not None and abs(x - self.x_target(layout)) <= self.window
+        x = self.crossing_points(s, s_prev, layout)
+        with np.errstate(invalid="ignore"):
+            return _like(s, np.abs(x - self.x_target(layout)) <= self.window, bool)
 
 
 @dataclass(frozen=True)
@@ -199,6 +209,11 @@ class ConveyingLocal(Conveying):
     x_start: float = 7.5
     y_start: float = 7.5
     vx0_range: tuple[float, float] = (-1.0, -1.0)
+
+
+def _like(s: np.ndarray, value, kind):
+    """A task function's result for one state (a Python float or bool) or for a batch (the array)."""
+    return kind(value) if np.ndim(s) == 1 else value
 
 
 def _no_more(given: dict, task: str) -> None:

@@ -1,16 +1,21 @@
 """Training of the semi-decentralized learners through the co-simulation master.
 
-``train`` runs the paper's learning experiments (sections 4.5 and 4.6): episode k uses the
-Generator ``default_rng([seed, k])`` for its start, its failure seed and every exploratory
-draw, and the only state carried from one episode to the next is the agents' tables.  A
-checkpoint (the tables, the history and the settings, with a checksum) is written
-atomically every ``checkpoint_every`` episodes; resuming from it therefore ends with the
-same tables as an uninterrupted run.
+``train`` runs the paper's learning experiments (sections 4.5 and 4.6): episode k draws its
+start, its failure seed and every exploratory choice from the episode key
+``episode_key(seed, k)`` alone (:mod:`airjet_ctrl.randomness`), and the only state carried
+from one episode to the next is the agents' tables.  A checkpoint (the tables, the history
+and the settings, with a checksum) is written atomically every ``checkpoint_every``
+episodes; resuming from it therefore ends with the same tables as an uninterrupted run.
+
+``train_batch`` trains several seeds of one setting together, in lockstep on R plant
+instances (:class:`~co_sim.batch.BatchSimulation`); each seed's tables, history and
+checkpoints are exactly those of its training alone (``train`` is the batch of one).
 """
 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -20,14 +25,15 @@ import numpy as np
 from airjet_ctrl import N_ACTIONS, actions_of_valves, conveying_field
 from airjet_ctrl.errors import InputError
 from airjet_ctrl.learners import LearnerConfig, field_bias
+from airjet_ctrl.randomness import episode_key
 from airjet_ctrl.tabular import LEARNERS, PolicyFileError, TabularController, column_agents, nozzle_agents
 from airjet_ctrl.tiles import conveying_tiling, stabilization_tiling
 
 from .aggregate import recent_mean, success_percent
-from .master import Simulation
+from .batch import BatchSimulation
 from .tasks import Task
 
-__all__ = ["TrainConfig", "make_learning_controller", "train", "TrainResult"]
+__all__ = ["TrainConfig", "make_learning_controller", "train", "train_batch", "TrainResult"]
 
 
 #: the most learning episodes of one training: the history is kept in memory and a checkpoint
@@ -91,8 +97,12 @@ class TrainConfig:
         self.learner_config()  # checks the hyper-parameters
 
 
-def make_learning_controller(cfg: TrainConfig, sim: Simulation) -> TabularController:
-    """The agents of the task: the strip's 10 columns (state y) or the surface's 96 nozzles (state x, y)."""
+def make_learning_controller(cfg: TrainConfig, sim, n_runs: int = 1) -> TabularController:
+    """The agents of the task: the strip's 10 columns (state y) or the surface's 96 nozzles (state x, y).
+
+    ``sim``: anything with the task's ``layout`` (a Simulation or a BatchSimulation);
+    ``n_runs``: the batch size (every run starts from the same tables).
+    """
     lay = sim.layout
     if cfg.task == "stabilization":
         tiling, agents, features = stabilization_tiling(lay.area[2:]), column_agents(lay), "y"
@@ -104,7 +114,7 @@ def make_learning_controller(cfg: TrainConfig, sim: Simulation) -> TabularContro
             field_actions = actions_of_valves(conveying_field(lay))
             q0 = field_bias(field_actions, tiling.n_states, N_ACTIONS, cfg.bias)
     n_agents = int(agents.max()) + 1
-    learners = LEARNERS[cfg.algo](n_agents, tiling.n_states, N_ACTIONS, cfg.learner_config(), q0)
+    learners = LEARNERS[cfg.algo](n_agents, tiling.n_states, N_ACTIONS, cfg.learner_config(), q0, n_runs=n_runs)
     return TabularController(learners, tiling, agents, features,
                              meta={"task": cfg.task, "layout": lay.name, "train_config": asdict(cfg)})
 
@@ -117,31 +127,33 @@ class TrainResult:
     steps: int
 
 
-def _write_checkpoint(path: Path, ctl: TabularController, cfg: TrainConfig, episode: int, history: dict) -> None:
+def _write_checkpoint(path: Path, ctl: TabularController, cfg: TrainConfig, episode: int, history: dict,
+                      run: int = 0) -> None:
     """Atomically, through a temporary name unique to this process (two trainings never share one)."""
-    _save_atomic(ctl, path, checkpoint_episode=episode, history={k: list(map(float, v)) for k, v in history.items()})
+    _save_atomic(ctl, path, run=run, train_config=asdict(cfg), checkpoint_episode=episode,
+                 history={k: list(map(float, v)) for k, v in history.items()})
 
 
-def _save_atomic(ctl: TabularController, path: Path, **meta) -> None:
+def _save_atomic(ctl: TabularController, path: Path, run: int = 0, **meta) -> None:
     from .lifecycle import unique_temp
 
     tmp = unique_temp(path)
     try:
-        ctl.save(tmp, **meta)
+        ctl.save(tmp, run=run, **meta)
         tmp.replace(path)
     finally:
         for left in (tmp, tmp.with_name(tmp.name + ".part")):
             left.unlink(missing_ok=True)
 
 
-def _load_checkpoint(path: Path, cfg: TrainConfig, ctl: TabularController) -> tuple[int, dict]:
+def _load_checkpoint(path: Path, cfg: TrainConfig, ctl: TabularController, run: int = 0) -> tuple[int, dict]:
     saved = TabularController.load(path, learning=True)
     if saved.meta.get("train_config") != asdict(cfg):
         theirs = saved.meta.get("train_config") or {}
         diff = sorted(k for k in set(theirs) | set(asdict(cfg)) if theirs.get(k) != asdict(cfg).get(k))
         raise PolicyFileError(f"{path}: checkpoint of other settings ({', '.join(diff)} differ); "
                               "run without --resume or with the same settings")
-    ctl.learners.load_state_dict(saved.learners.state_dict())
+    ctl.learners.load_state_dict(saved.learners.state_dict(), run=run)
     history = {k: list(v) for k, v in saved.meta.get("history", {}).items()}
     return int(saved.meta["checkpoint_episode"]), history
 
@@ -154,83 +166,116 @@ def train(task: Task, cfg: TrainConfig, out: Path, *, resume: bool = False, prog
     ``airjet train`` passes its staging folder).  On SIGINT / SIGTERM the
     :class:`~co_sim.lifecycle.Interrupted` raised says which episode the checkpoint holds.
     """
-    from .lifecycle import Interrupted
+    return train_batch(task, [cfg], [out], resume=resume, progress=progress, parameters=parameters,
+                       finals=None if final is None else [final])[0]
 
-    cfg.check()
-    out.mkdir(parents=True, exist_ok=True)
-    final = out if final is None else final
-    ckpt = out / "checkpoint.npz"
-    history: dict = {"return": [], "steps": [], "success": []}
-    with Simulation(task, parameters) as sim:
-        ctl = make_learning_controller(cfg, sim)
-        first = 0
+
+def train_batch(task: Task, cfgs: list[TrainConfig], outs: list[Path], *, resume: bool = False,
+                progress: bool = True, parameters: dict | None = None,
+                finals: list[Path] | None = None) -> list[TrainResult]:
+    """Train several seeds of one setting in one batch; as :func:`train` for each (``outs[r]``, ``finals[r]``).
+
+    The configurations may differ in their seed only.  Each run's result (tables, history,
+    checkpoints, policy) is exactly its result alone.
+    """
+    from .lifecycle import Interrupted, unique_temp
+
+    if not cfgs or len(cfgs) != len(outs) or (finals is not None and len(finals) != len(cfgs)):
+        raise InputError("train_batch: expected one output folder (and final folder) per configuration")
+    for cfg in cfgs:
+        cfg.check()
+        if dataclasses.replace(cfg, seed=0) != dataclasses.replace(cfgs[0], seed=0):
+            raise InputError("train_batch: the configurations of one batch may differ in their seed only")
+    R = len(cfgs)
+    finals = list(outs) if finals is None else list(finals)
+    ckpts = [Path(o) / "checkpoint.npz" for o in outs]
+    for o in outs:
+        Path(o).mkdir(parents=True, exist_ok=True)
+    histories: list[dict] = [{"return": [], "steps": [], "success": []} for _ in range(R)]
+    first = [0] * R
+    saved_at: list[int | None] = [None] * R
+    with BatchSimulation(task, R, parameters) as sim:
+        ctl = make_learning_controller(cfgs[0], sim, n_runs=R)
         if resume:
-            if not ckpt.exists():
-                raise PolicyFileError(f"--resume: no checkpoint at {ckpt}")
-            first, history = _load_checkpoint(ckpt, cfg, ctl)
+            for r in range(R):
+                if not ckpts[r].exists():
+                    raise PolicyFileError(f"--resume: no checkpoint at {ckpts[r]}")
+                first[r], histories[r] = _load_checkpoint(ckpts[r], cfgs[r], ctl, r)
+                saved_at[r] = first[r]
         bar = None
+        total = sum(c.trials for c in cfgs)
         if progress:
             from tqdm import tqdm
 
-            bar = tqdm(total=cfg.trials, initial=first, desc=f"{cfg.task} {cfg.algo}", unit="ep")
-        t0, steps = time.perf_counter(), 0
-        mark = {"saved_at": first if resume else None}
-        k = first
+            label = f"{cfgs[0].task} {cfgs[0].algo}" + (f" x {R} seeds" if R > 1 else "")
+            bar = tqdm(total=total, initial=sum(first), desc=label, unit="ep")
+        t0 = time.perf_counter()
+        steps = [0]
+        recent: list[float] = []
+
+        def on_episode(r: int, index: int, ep) -> None:
+            k = first[r] + index
+            h = histories[r]
+            steps[0] += ep.steps
+            h["return"].append(ep.total_reward)
+            h["steps"].append(ep.steps)
+            h["success"].append(float(bool(ep.success)) if ep.success is not None else float("nan"))
+            if (k + 1) % cfgs[r].checkpoint_every == 0 or k + 1 == cfgs[r].trials:
+                from .lifecycle import signals_held
+
+                with signals_held():  # a signal now would leave a checkpoint the stop message does not name
+                    _write_checkpoint(ckpts[r], ctl, cfgs[r], k + 1, h, r)
+                    saved_at[r] = k + 1
+            if bar is not None:
+                recent.append(h["success"][-1])
+                del recent[:-50]
+                post = {"return": f"{recent_mean(h['return'], 50):.1f}",
+                        "steps/s": f"{steps[0] / max(time.perf_counter() - t0, 1e-9):.0f}"}
+                pct = success_percent(recent)
+                if pct is not None:
+                    post["success"] = f"{pct:.0f}%"
+                bar.set_postfix(post, refresh=False)
+                bar.update(1)
+
+        keys = [[episode_key(c.seed, k) for k in range(first[r], c.trials)] for r, c in enumerate(cfgs)]
         try:
-            for k in range(first, cfg.trials):
-                steps += _train_episode(sim, ctl, cfg, k, history, ckpt, bar, t0, steps, mark)
+            sim.run(ctl, keys, learn=True, on_episode=on_episode)
         except Interrupted as exc:
             if bar is not None:
                 bar.close()
-            if mark["saved_at"]:
-                exc.detail = (f"training stopped in episode {k + 1} of {cfg.trials}; {ckpt} holds episodes 1 to "
-                              f"{mark['saved_at']}: run the same command with --resume to go on")
-            else:
-                exc.detail = (f"training stopped in episode {k + 1} of {cfg.trials}, before the first checkpoint "
-                              f"(episode {min(cfg.checkpoint_every, cfg.trials)}); nothing saved")
+            done = [len(h["return"]) for h in histories]  # episodes finished, checkpointed or not
+            parts = []
+            for r, c in enumerate(cfgs):
+                where = f"seed {c.seed}: " if R > 1 else ""
+                if saved_at[r]:
+                    parts.append(f"{where}training stopped in episode {done[r] + 1} of {c.trials}; {ckpts[r]} holds "
+                                 f"episodes 1 to {saved_at[r]}")
+                else:
+                    parts.append(f"{where}training stopped in episode {done[r] + 1} of {c.trials}, before the first "
+                                 f"checkpoint (episode {min(c.checkpoint_every, c.trials)}); nothing saved")
+            resumable = any(saved_at)
+            exc.detail = "; ".join(parts) + ("; run the same command with --resume to go on" if resumable else "")
             raise
         if bar is not None:
             bar.close()
         wall = time.perf_counter() - t0
     ctl.learning = False
-    from .lifecycle import unique_temp
-
-    _save_atomic(ctl, final / "policy.npz", episodes=cfg.trials,
-                 history={k: list(map(float, v)) for k, v in history.items()})
-    tmp = unique_temp(final / "history.csv")
-    try:
-        with open(tmp, "w", newline="") as f:
-            w = csv.writer(f)
-            w.writerow(["episode", "return", "steps", "success"])
-            for k, (r, n, s) in enumerate(zip(history["return"], history["steps"], history["success"])):
-                w.writerow([k + 1, f"{r:.6g}", int(n), "" if np.isnan(s) else int(s)])
-        tmp.replace(final / "history.csv")
-    finally:
-        tmp.unlink(missing_ok=True)
-    return TrainResult(ctl, history, wall, steps)
-
-
-def _train_episode(sim, ctl, cfg: TrainConfig, k: int, history: dict, ckpt: Path, bar, t0: float, steps: int,
-                   mark: dict) -> int:
-    """Episode k; the checkpoint when one is due; the progress bar.  Returns the episode's steps."""
-    ep = sim.run(ctl, rng=np.random.default_rng([cfg.seed, k]), learn=True)
-    n = len(ep.reward)
-    steps += n
-    history["return"].append(ep.total_reward)
-    history["steps"].append(len(ep.reward))
-    history["success"].append(float(bool(ep.success)) if ep.success is not None else float("nan"))
-    if (k + 1) % cfg.checkpoint_every == 0 or k + 1 == cfg.trials:
-        from .lifecycle import signals_held
-
-        with signals_held():  # a signal now would leave a checkpoint the stop message does not name
-            _write_checkpoint(ckpt, ctl, cfg, k + 1, history)
-            mark["saved_at"] = k + 1
-    if bar is not None:
-        recent = success_percent(history["success"][-50:])  # None: no episode with a success notion
-        post = {"return": f"{recent_mean(history['return'], 50):.1f}",
-                "steps/s": f"{steps / max(time.perf_counter() - t0, 1e-9):.0f}"}
-        if recent is not None:
-            post["success"] = f"{recent:.0f}%"
-        bar.set_postfix(post, refresh=False)
-        bar.update(1)
-    return n
+    results = []
+    for r, cfg in enumerate(cfgs):
+        h = histories[r]
+        _save_atomic(ctl, Path(finals[r]) / "policy.npz", run=r, train_config=asdict(cfg), episodes=cfg.trials,
+                     history={k: list(map(float, v)) for k, v in h.items()})
+        path = Path(finals[r]) / "history.csv"
+        tmp = unique_temp(path)
+        try:
+            with open(tmp, "w", newline="") as f:
+                w = csv.writer(f)
+                w.writerow(["episode", "return", "steps", "success"])
+                for k, (ret, n, s) in enumerate(zip(h["return"], h["steps"], h["success"])):
+                    w.writerow([k + 1, f"{ret:.6g}", int(n), "" if np.isnan(s) else int(s)])
+            tmp.replace(path)
+        finally:
+            tmp.unlink(missing_ok=True)
+        run_steps = int(sum(h["steps"][first[r]:]))  # the steps of this session
+        results.append(TrainResult(ctl.run_controller(r), h, wall, run_steps))
+    return results

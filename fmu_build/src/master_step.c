@@ -111,3 +111,40 @@ __attribute__((visibility("default"))) int airjet_master_period(AirJetPeriod *p,
     return airjet_master_step(p->set_integer, p->do_step, p->get_real, p->c, p->vr_valve, n, p->valves, t, h,
                               p->vr_real, p->n_real, p->reals, &p->failed);
 }
+
+/*
+ * One period of R plants of one FMU in one foreign call: for each plant r, the period of
+ * airjet_master_period with its int8 commands (p[r]->cmd_int8, a row of the caller's (R, M)
+ * array), from t[r] to t[r] + h[r]; then, when get_boolean is given, its n_sensor detectors
+ * into sensors + r * n_sensor.  Each plant's own structure points its reals at its row of
+ * the caller's (R, n_real) outputs.  On the first failure it returns the status (or
+ * AIRJET_BAD_COMMAND) with the plant in *failed_plant and the call in p[r]->failed (3: the
+ * detectors' fmi2GetBoolean); the plants before it have done their period, the ones after
+ * it have not.
+ */
+__attribute__((visibility("default"))) int airjet_master_batch(AirJetPeriod *const *p, size_t n_plants,
+                                                              const double *t, const double *h,
+                                                              fmi2GetBooleanTYPE *get_boolean,
+                                                              const fmi2ValueReference *vr_sensor, size_t n_sensor,
+                                                              fmi2Boolean *sensors, size_t *failed_plant) {
+    int worst = 0;
+    size_t r;
+    for (r = 0; r < n_plants; r++) {
+        int s = airjet_master_period(p[r], 1, t[r], h[r]);
+        if (s > fmi2Warning) {
+            *failed_plant = r;
+            return s;
+        }
+        if (get_boolean != NULL) {
+            fmi2Status b = get_boolean(p[r]->c, vr_sensor, n_sensor, sensors + r * n_sensor);
+            if (b > fmi2Warning) {
+                p[r]->failed = 3;
+                *failed_plant = r;
+                return (int)b;
+            }
+            if ((int)b > s) s = (int)b;
+        }
+        if (s > worst) worst = s;
+    }
+    return worst;
+}

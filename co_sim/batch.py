@@ -1,0 +1,477 @@
+"""Many runs in lockstep: R plant instances of one FMU and one batched controller, stepped together.
+
+:class:`BatchPlant` holds R instances of one AirJet FMU (one extracted copy, one loaded
+library) and advances every active instance one sample period in a single crossing from
+Python into C (``airjet_master_batch`` of ``libairjet_step.so``): each instance's valves are
+set, its ``fmi2DoStep`` done, its real outputs (and, when asked, its detectors) read into
+preallocated (R, ...) arrays.
+
+:class:`BatchSimulation` runs R *runs* of one task, each a list of episodes, on those
+instances: run r lives in slot r (its plant instance, its tables in the controller); when
+its episode ends it restarts at once with its next episode (from the saved start state,
+as :class:`~co_sim.master.Simulation` does), so the batch stays full until every run has
+done its episodes.  Episode e of a run draws its start, its failure seed and every
+decision from its episode key alone (:mod:`airjet_ctrl.randomness`), so a run gives the
+same tables and trajectories whatever batch, slot or process it ran in, and the same as
+:meth:`Simulation.run <co_sim.master.Simulation.run>` one episode at a time (the tests
+check it bit for bit).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import shutil
+import tempfile
+from collections import OrderedDict
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from fmpy import extract
+
+from airjet_ctrl.controller import Controller
+from airjet_ctrl.randomness import CounterStream
+
+from .errors import FMIError, InputError
+from .master import TO_OBSERVATION, Episode
+from .plant import Plant, _Period, fmu_home, find_fmu
+from .tasks import Perturbation, Task
+
+__all__ = ["BatchPlant", "BatchSimulation", "EpisodeSummary", "PerRunControllers"]
+
+_BATCH_FN = None
+_CALLS = ("fmi2SetInteger", "fmi2DoStep", "fmi2GetReal", "fmi2GetBoolean")
+
+
+def _batch_function():
+    """``airjet_master_batch`` of build/libairjet_step.so (None when the library lacks it)."""
+    global _BATCH_FN
+    if _BATCH_FN is None:
+        try:
+            lib = ctypes.CDLL(str(fmu_home()[0] / "libairjet_step.so"))
+            fn = lib.airjet_master_batch
+        except (OSError, AttributeError):
+            _BATCH_FN = False
+            return None
+        vp, sz = ctypes.c_void_p, ctypes.c_size_t
+        fn.argtypes = [vp, sz, vp, vp, vp, vp, sz, vp, vp]
+        fn.restype = ctypes.c_int
+        _BATCH_FN = fn
+    return _BATCH_FN or None
+
+
+class BatchPlant:
+    """R instances of one AirJet FMU, stepped together one period at a time.
+
+    Parameters
+    ----------
+    fmu : str or Path
+        ``"surface"``, ``"strip"`` or an AirJet FMU's path.
+    n : int
+        Number of instances R.
+    parameters : mapping, optional
+        FMU parameters (SI) of every instance, as :class:`~co_sim.plant.Plant` takes them.
+    tolerance : float, optional
+        As :class:`~co_sim.plant.Plant`.
+
+    Attributes
+    ----------
+    plants : list of Plant
+        The instances (for per-instance operations: reset, states, parameters).
+    outputs : ndarray, shape (R, 9)
+        Real outputs of every instance after the last step (SI, :data:`co_sim.plant.REAL_OUTPUTS`).
+    sensors : ndarray of bool, shape (R, D)
+        Detectors after the last step that read them.
+    """
+
+    def __init__(self, fmu: str | Path, n: int, parameters: Mapping[str, float] | None = None, *,
+                 tolerance: float | None = None) -> None:
+        if not (isinstance(n, (int, np.integer)) and not isinstance(n, bool) and n >= 1):
+            raise InputError(f"BatchPlant: n = {n!r}: expected a positive number of instances")
+        path = find_fmu(str(fmu))
+        self._dir = tempfile.mkdtemp(prefix="airjet-batch-")
+        self.plants: list[Plant] = []
+        try:
+            extract(str(path), self._dir)
+            for r in range(n):
+                self.plants.append(Plant(path, parameters, tolerance=tolerance, instance_name=f"plant{r}",
+                                         extracted=self._dir))
+        except BaseException:
+            self.close()
+            raise
+        first = self.plants[0]
+        self.n = n
+        self.layout = first.layout
+        self.period = first.period
+        m, d = self.layout.n_nozzles, self.layout.n_detectors
+        self.outputs = np.zeros((n, len(first.outputs)))
+        self.sensors = np.zeros((n, d), dtype=bool)
+        self._sensor_raw = np.zeros((n, d), dtype=np.int32)
+        self._cmd = np.zeros((n, m), dtype=np.int8)
+        self.time = np.zeros(n)
+        self._t_base = np.zeros(n)
+        self._k = np.zeros(n, dtype=np.int64)
+        self._t_next = np.zeros(n)
+        self._h = np.zeros(n)
+        self._fn = _batch_function()
+        self._periods = []
+        if self._fn is not None and all(p._fast is not None for p in self.plants):
+            for r, p in enumerate(self.plants):
+                base = p._fast[2][0]
+                s = _Period()
+                ctypes.pointer(s)[0] = base  # a copy of the plant's own structure ...
+                s.reals = self.outputs[r].ctypes.data  # ... writing into row r of the batch arrays
+                s.cmd_int8 = self._cmd[r].ctypes.data
+                self._periods.append(s)
+        else:
+            self._fn = None
+        self._pointers: dict[bytes, tuple] = {}
+        self._sensor_vr = first._sensor_vr
+        self._get_boolean = ctypes.cast(first._get_booleans, ctypes.c_void_p).value
+        self._failed = ctypes.c_size_t(0)
+        for r in range(n):
+            self._pull(r)
+
+    # -- per-instance operations ---------------------------------------------------
+    def _pull(self, r: int) -> None:
+        """Copy instance r's clock and outputs into the batch arrays (after a per-instance operation)."""
+        p = self.plants[r]
+        self.time[r], self._t_base[r], self._k[r] = p.time, p._t_base, p._k
+        self.outputs[r] = p.outputs
+
+    def _push(self, r: int) -> None:
+        """Give instance r the batch's clock (before a per-instance operation)."""
+        p = self.plants[r]
+        p.time, p._t_base, p._k = float(self.time[r]), float(self._t_base[r]), int(self._k[r])
+        p.outputs[:] = self.outputs[r]
+
+    def reset(self, r: int, **parameters) -> None:
+        """Instance r's :meth:`Plant.reset <co_sim.plant.Plant.reset>`."""
+        self.plants[r].reset(**parameters)
+        self._pull(r)
+
+    def save_state(self, r: int):
+        self._push(r)
+        return self.plants[r].save_state()
+
+    def restore_state(self, r: int, snapshot) -> None:
+        self.plants[r].restore_state(snapshot)
+        self._pull(r)
+
+    def free_state(self, r: int, snapshot) -> None:
+        self.plants[r].free_state(snapshot)
+
+    def set_disturbance(self, r: int, fx: float, fy: float) -> None:
+        self.plants[r].set_disturbance(fx, fy)
+
+    def read_sensors(self, r: int) -> np.ndarray:
+        """Instance r's detectors now (one call), also stored in row r of :attr:`sensors`."""
+        self.sensors[r] = self.plants[r].sensors
+        return self.sensors[r]
+
+    # -- the period ----------------------------------------------------------------
+    def step(self, valves: np.ndarray, active: np.ndarray | None = None, *, sensors: bool = False) -> None:
+        """Advance every instance (or the ``active`` ones, a bool mask of shape (R,)) one period.
+
+        ``valves``: the commands, shape (R, M), integers in {-1, 0, 1} (int8 is copied as it
+        is; any other dtype is checked first).  ``sensors``: also read the detectors.
+        """
+        if valves.shape != self._cmd.shape:
+            raise InputError(f"BatchPlant.step: valves of shape {np.shape(valves)}: expected {self._cmd.shape}")
+        if valves.dtype == np.int8:
+            self._cmd[...] = valves
+        else:
+            bad = ~np.isin(valves, (-1, 0, 1))
+            if bad.any():
+                r, i = (int(v) for v in np.argwhere(bad)[0])
+                raise InputError(f"BatchPlant.step: valves[{r}, {i}] = {valves[r, i]!r}: expected integers in "
+                                 "{-1, 0, 1}")
+            self._cmd[...] = valves
+        if active is None:
+            idx = slice(None)
+        else:
+            idx = np.flatnonzero(active)
+            if len(idx) == 0:
+                return
+        np.add(self._t_base, (self._k + 1) * self.period, out=self._t_next)
+        np.subtract(self._t_next, self.time, out=self._h)
+        if self._fn is not None:
+            key = b"" if active is None else np.asarray(active, dtype=bool).tobytes()
+            ptrs = self._pointers.get(key)
+            if ptrs is None:
+                rows = range(self.n) if active is None else idx
+                arr = (ctypes.c_void_p * len(rows))(*(ctypes.addressof(self._periods[r]) for r in rows))
+                ptrs = (arr, np.array(list(rows), dtype=np.int64), len(rows))
+                if len(self._pointers) > 256:
+                    self._pointers.clear()
+                self._pointers[key] = ptrs
+            arr, rows, n_rows = ptrs
+            if active is None:
+                t, h = self.time, self._h
+            else:
+                t, h = np.ascontiguousarray(self.time[rows]), np.ascontiguousarray(self._h[rows])
+            status = self._fn(arr, n_rows, t.ctypes.data, h.ctypes.data,
+                              self._get_boolean if sensors else None, self._sensor_vr.ctypes.data,
+                              len(self._sensor_vr), self._sensor_raw.ctypes.data if sensors else None,
+                              ctypes.byref(self._failed))
+            if status > 1:
+                r = int(rows[self._failed.value])
+                self._fail(r, status, self._periods[r].failed)
+            if sensors:
+                rows_sel = slice(None) if active is None else rows
+                if active is None:
+                    np.not_equal(self._sensor_raw, 0, out=self.sensors)
+                else:
+                    self.sensors[rows_sel] = self._sensor_raw[: n_rows] != 0  # packed: the active rows first
+        else:  # no batch library: the instances one by one
+            rows = range(self.n) if active is None else idx
+            for r in rows:
+                p = self.plants[r]
+                self._push(r)
+                p.step(self._cmd[r])
+                self.outputs[r] = p.outputs
+                if sensors:
+                    self.sensors[r] = p.sensors
+        self.time[idx] = self._t_next[idx]
+        self._k[idx] += 1
+
+    def _fail(self, r: int, status: int, call: int) -> None:
+        if status == 100:  # AIRJET_BAD_COMMAND: cannot happen after the check above
+            raise InputError(f"BatchPlant.step: plant {r}: valves refused")  # pragma: no cover
+        name = _CALLS[call] if 0 <= call < len(_CALLS) else "airjet_master_batch"
+        raise FMIError(name, status, [f"[batch] plant {r} of {self.n}", *self.plants[r].log])
+
+    def close(self) -> None:
+        """Free every instance and remove the extracted FMU."""
+        for p in self.plants:
+            p.close()
+        self.plants = []
+        shutil.rmtree(self._dir, ignore_errors=True)
+
+    def __enter__(self) -> BatchPlant:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+@dataclass
+class EpisodeSummary:
+    """What a batch keeps of an episode when it does not keep the trajectory."""
+
+    total_reward: float
+    steps: int
+    terminated: bool
+    truncated: bool
+    success: bool | None
+    crossing_x: float | None
+    start: dict
+
+
+class PerRunControllers:
+    """R ordinary controllers behind the batch interface (a Python loop over runs: for fixed controllers).
+
+    Each run's controller is reset with its episode's :class:`~airjet_ctrl.randomness.CounterStream`.
+    """
+
+    def __init__(self, controllers: Sequence[Controller]) -> None:
+        self.controllers = list(controllers)
+        self.n_runs = len(self.controllers)
+        self.n_nozzles = self.controllers[0].n_nozzles
+        self.observation = self.controllers[0].observation
+
+    def reset_runs(self, runs, keys) -> None:
+        for r, key in zip(np.atleast_1d(runs), np.atleast_1d(keys)):
+            self.controllers[int(r)].reset(CounterStream(int(key)))
+
+    def act_batch(self, obs, active=None) -> np.ndarray:
+        out = np.zeros((self.n_runs, self.n_nozzles), dtype=np.int8)
+        for r, c in enumerate(self.controllers):
+            if active is None or active[r]:
+                out[r] = c.act(obs[r])
+        return out
+
+    def learn_batch(self, rewards, next_obs, terminated, truncated, active=None) -> None:
+        for r, c in enumerate(self.controllers):
+            if active is None or active[r]:
+                c.learn(float(rewards[r]), next_obs[r], bool(terminated[r]), bool(truncated[r]))
+
+
+class BatchSimulation:
+    """A task's R plant instances, running R runs of episodes in lockstep.
+
+    Parameters
+    ----------
+    task : Task
+        The task (it names the FMU and the parameters it fixes).
+    n : int
+        Number of slots R (runs run together).
+    parameters : dict, optional
+        More FMU parameters (SI).
+    fmu : str, optional
+        Another FMU file for the task's layout.
+    """
+
+    def __init__(self, task: Task, n: int, parameters: dict | None = None, *, fmu: str | None = None,
+                 cache_size: int = 32) -> None:
+        self.task = task
+        self.plant = BatchPlant(fmu or task.fmu, n, {**task.fixed, **(parameters or {})})
+        self.n = n
+        self.layout = self.plant.layout
+        self.period = self.plant.period
+        self._snapshots = [OrderedDict() for _ in range(n)]
+        self._cache_size = cache_size
+
+    def close(self) -> None:
+        self.plant.close()
+
+    def __enter__(self) -> BatchSimulation:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def _start(self, slot: int, stream: CounterStream, start: dict | None, seed_failures: bool) -> dict:
+        """Draw episode's start (as Simulation.run does, in the same order) and put slot's plant there."""
+        fmu_start = self.task.start(self.layout, stream, **(start or {}))
+        if seed_failures:
+            fmu_start["seed"] = int(stream.integers(0, 2**31 - 1))
+        key = tuple(sorted(fmu_start.items()))
+        cache = self._snapshots[slot]
+        snap = cache.get(key)
+        if snap is not None:
+            cache.move_to_end(key)
+            self.plant.restore_state(slot, snap)
+        else:
+            self.plant.reset(slot, **fmu_start)
+            cache[key] = self.plant.save_state(slot)
+            if len(cache) > self._cache_size:
+                _, old = cache.popitem(last=False)
+                self.plant.free_state(slot, old)
+        return fmu_start
+
+    def run(self, controller, episode_keys: Sequence[Sequence[int]], *, learn: bool = False,
+            start: dict | None = None, duration: float | None = None, perturbations: Sequence[Perturbation] = (),
+            seed_failures: bool = True, keep: str = "summary",
+            on_episode: Callable[[int, int, object], None] | None = None) -> list[list]:
+        """Run every run's episodes; run r (slot r) plays the episodes of keys ``episode_keys[r]`` in order.
+
+        Parameters
+        ----------
+        controller
+            A batch controller of R runs (``reset_runs``, ``act_batch``, ``learn_batch``:
+            :class:`~airjet_ctrl.tabular.TabularController`,
+            :class:`~airjet_ctrl.local.OptionsController`, :class:`PerRunControllers`).
+        episode_keys : sequence of R sequences of int
+            Each run's episode keys (:func:`airjet_ctrl.randomness.episode_key`).
+        learn : bool
+            Call the controller's ``learn_batch`` every period.
+        start, duration, perturbations, seed_failures
+            As :meth:`co_sim.master.Simulation.run`, for every episode.
+        keep : {"summary", "episode"}
+            What is returned of each episode: an :class:`EpisodeSummary`, or the full
+            :class:`~co_sim.master.Episode` (its trajectory and valves).
+        on_episode : callable, optional
+            Called as ``on_episode(run, index, result)`` when an episode ends (in the order
+            they end).
+
+        Returns
+        -------
+        list of R lists
+            Each run's episode results, in its episode order.
+        """
+        R = self.n
+        if len(episode_keys) != R or getattr(controller, "n_runs", None) != R:
+            raise InputError(f"BatchSimulation.run: expected {R} runs of episodes and a controller of {R} runs, "
+                             f"got {len(episode_keys)} and {getattr(controller, 'n_runs', None)}")
+        if keep not in ("summary", "episode"):
+            raise InputError(f"keep = {keep!r}: expected 'summary' or 'episode'")
+        task, layout, plant, period = self.task, self.layout, self.plant, self.period
+        duration = task.max_duration if duration is None else duration
+        n_max = int(round(duration / period))
+        m = self.layout.n_nozzles
+        uses_detectors = controller.observation == "detectors"
+        conveying = hasattr(task, "crossing_points")
+        states = np.empty((R, n_max + 1, 6))
+        valves = np.empty((R, n_max, m), dtype=np.int8) if keep == "episode" else None
+        rewards = np.zeros((R, n_max))
+        k = np.zeros(R, dtype=np.int64)
+        rows = np.arange(R)
+        results: list[list] = [[] for _ in range(R)]
+        next_ep = np.zeros(R, dtype=np.int64)
+        starts: list[dict] = [{} for _ in range(R)]
+        active = np.zeros(R, bool)
+        disturbed = np.zeros(R, bool)
+
+        def begin(r: int) -> None:
+            e = int(next_ep[r])
+            if e >= len(episode_keys[r]):
+                active[r] = False
+                return
+            key = int(episode_keys[r][e])
+            starts[r] = self._start(r, CounterStream(key), start, seed_failures)
+            controller.reset_runs(np.array([r]), np.array([key], dtype=np.uint64))
+            np.multiply(plant.outputs[r, :6], TO_OBSERVATION, out=states[r, 0])
+            if uses_detectors:
+                plant.read_sensors(r)
+            k[r] = 0
+            active[r] = True
+
+        for r in range(R):
+            begin(r)
+        while active.any():
+            mask = None if active.all() else active.copy()
+            if perturbations:
+                self._disturb(perturbations, k, active, disturbed)
+            obs = plant.sensors if uses_detectors else states[rows, k]
+            a = controller.act_batch(obs, mask)
+            if valves is not None:
+                valves[rows, np.minimum(k, n_max - 1)] = a
+            plant.step(a, mask, sensors=uses_detectors)
+            s_prev = states[rows, k]
+            k1 = np.where(active, k + 1, k)
+            s = plant.outputs[:, :6] * TO_OBSERVATION
+            states[rows, k1] = np.where(active[:, None], s, states[rows, k1])
+            r_now = task.reward(s, s_prev, layout)
+            term = task.terminated(s, layout) & active
+            trunc = active & ~term & (k1 == n_max)
+            rewards[rows, np.minimum(k, n_max - 1)] = np.where(active, r_now, rewards[rows, np.minimum(k, n_max - 1)])
+            if learn:
+                controller.learn_batch(r_now, plant.sensors if uses_detectors else s, term, trunc, mask)
+            k = k1
+            ended = np.flatnonzero(term | trunc)
+            for r in ended:
+                n = int(k[r])
+                success = crossing = None
+                if term[r]:
+                    success = task.success(s[r], s_prev[r], layout)
+                    if conveying:
+                        crossing = task.crossing_point(s[r], s_prev[r], layout)
+                elif conveying:
+                    success = False  # the time limit counts as a failure
+                if keep == "episode":
+                    res = Episode(np.arange(n + 1) * period, states[r, : n + 1].copy(), valves[r, :n].copy(),
+                                  rewards[r, :n].copy(), bool(term[r]), bool(trunc[r]), success, crossing,
+                                  starts[r])
+                else:
+                    res = EpisodeSummary(float(rewards[r, :n].sum()), n, bool(term[r]), bool(trunc[r]), success,
+                                         crossing, starts[r])
+                results[r].append(res)
+                if on_episode is not None:
+                    on_episode(int(r), int(next_ep[r]), res)
+                if disturbed[r]:
+                    plant.set_disturbance(r, 0.0, 0.0)
+                    disturbed[r] = False
+                next_ep[r] += 1
+                begin(r)
+        return results
+
+    def _disturb(self, perturbations, k, active, disturbed) -> None:
+        """Each active run's push at its own time k T (as Simulation.run applies them)."""
+        for r in np.flatnonzero(active):
+            t = k[r] * self.period
+            push = next((p for p in perturbations if p.active(t)), None)
+            if push is not None or disturbed[r]:
+                self.plant.set_disturbance(r, *(push.force if push else (0.0, 0.0)))
+                disturbed[r] = push is not None
