@@ -71,6 +71,13 @@ class LearnerConfig:
         return asdict(self)
 
 
+def _flat(table: np.ndarray) -> np.ndarray:
+    """A table as a flat view (its cells written in place by index), never a copy."""
+    if not table.flags.c_contiguous:
+        raise InputError("learner tables must be C-contiguous arrays (assign them with [...] = , not a view)")
+    return table.reshape(-1)
+
+
 def row_max(x: np.ndarray) -> np.ndarray:
     """``x.max(axis=1)`` for a few columns (the actions): a maximum per column, much faster than the reduction."""
     best = x[:, 0].copy()
@@ -164,27 +171,27 @@ class IndependentLearners:
         """Flat agent indices of the given runs, shape (len(runs) * n_agents,), run-major."""
         return (np.asarray(runs, dtype=np.int64)[:, None] * self.n_agents + np.arange(self.n_agents)).ravel()
 
-    def values(self, s: np.ndarray) -> np.ndarray:
-        """Action values the policy is greedy on, shape (n_flat, n_actions)."""
-        return self.Q.reshape(-1, self.n_actions).take(self._rows(s), axis=0)
+    def values(self, s: np.ndarray, agents: np.ndarray | None = None) -> np.ndarray:
+        """Action values the policy is greedy on, shape (n_flat, n_actions) (or of ``agents``)."""
+        return self.Q.reshape(-1, self.n_actions).take(self._rows(s, agents), axis=0)
 
     def greedy(self, s: np.ndarray) -> np.ndarray:
         """Greedy action of each agent in its state (the first of equal maxima)."""
         return row_argmax(self.values(s))
 
-    def draws(self, rng: np.random.Generator) -> np.ndarray:
-        """The variates ``u`` of one decision drawn from a generator (for callers that hold one)."""
-        return rng.random((self.n_flat, self.n_actions + 2))
+    def draws(self, rng: np.random.Generator, n: int | None = None) -> np.ndarray:
+        """The variates ``u`` of one decision of ``n`` agents (default all) drawn from a generator."""
+        return rng.random((self.n_flat if n is None else n, self.n_actions + 2))
 
     def choose(self, s: np.ndarray, u, epsilon: float | None = None,
-               active: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+               agents: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Epsilon-greedy actions and the mask of agents that explored (took a non-greedy action).
 
         Parameters
         ----------
-        s : ndarray of int, shape (n_flat,)
-            Each agent's state.
-        u : ndarray, shape (n_flat, n_actions + 2), or a Generator
+        s : ndarray of int, shape (n,)
+            Each deciding agent's state.
+        u : ndarray, shape (n, n_actions + 2), or a Generator
             The decision's uniform variates in [0, 1[: columns 0 .. n_actions - 1 break
             equal maxima at random (so untrained, all-zero tables act at random rather
             than all alike), column n_actions is the exploration test (explore when
@@ -192,45 +199,49 @@ class IndependentLearners:
             draws them (:meth:`draws`).
         epsilon : float, optional
             Exploration probability (default the config's).
-        active : ndarray of bool, shape (n_flat,), optional
-            Agents that really decide (the others' bookkeeping is untouched).
+        agents : ndarray of int, optional
+            The flat indices of the deciding agents (default all n_flat, in order); the
+            others are not touched.
 
         An action is exploratory when its value is below the agent's maximum.
         """
+        n = self.n_flat if agents is None else len(agents)
         if isinstance(u, np.random.Generator):
-            u = self.draws(u)
+            u = self.draws(u, n)
         eps = self.config.epsilon if epsilon is None else epsilon
-        v = self.values(s)
+        v = self.values(s, agents)
         nA = self.n_actions
-        greedy, tied = self._select_greedy(s, v, u[:, :nA], active)
+        greedy, tied = self._select_greedy(s, v, u[:, :nA], agents)
         if eps <= 0:
-            return greedy, np.zeros(self.n_flat, bool)
+            return greedy, np.zeros(n, bool)
         explore = u[:, nA] < eps
         random_action = np.minimum((u[:, nA + 1] * nA).astype(np.int64), nA - 1)
         actions = np.where(explore, random_action, greedy)
-        return actions, ~tied[self._agents, actions]
+        return actions, ~tied.reshape(-1).take(np.arange(n) * nA + actions)
 
-    def _select_greedy(self, s, v, u_ties, active):
+    def _select_greedy(self, s, v, u_ties, agents):
         """Greedy actions (ties broken by ``u_ties``) and the mask of tied maxima."""
         tied = v == row_max(v)[:, None]
         return row_argmax(np.where(tied, u_ties, -1.0)), tied
 
-    def update(self, s, a, r, s_next, discount, terminal, next_explored=None, mask=None) -> np.ndarray:
+    def update(self, s, a, r, s_next, discount, terminal, next_explored=None, mask=None,
+               agents=None) -> np.ndarray:
         """One transition for every agent; returns the TD errors delta_i.
 
         ``r`` and ``discount`` are scalars or per-agent arrays (the return and discount
         accumulated over an option); ``terminal``: no bootstrap from ``s_next`` (a bool,
         or per-agent flags); ``next_explored``: agents whose next action is exploratory
         (Watkins cuts their traces); ``mask``: only these agents update (the others'
-        tables are untouched).
+        tables are untouched); ``agents``: instead of a mask, the flat indices of the
+        agents that update, every other argument then being theirs (in that order).
         """
         raise NotImplementedError
 
-    def _target(self, table, r, s_next, discount, terminal):
+    def _target(self, table, r, s_next, discount, terminal, agents=None):
         if terminal is True:
-            return np.broadcast_to(np.asarray(r, dtype=float), (self.n_flat,))
+            return np.broadcast_to(np.asarray(r, dtype=float), (self.n_flat if agents is None else len(agents),))
         boot = np.asarray(discount, dtype=float) * row_max(table.reshape(-1, self.n_actions).take(
-            self._rows(s_next), axis=0))
+            self._rows(s_next, agents), axis=0))
         if terminal is not False:  # per-agent terminal flags
             boot = np.where(terminal, 0.0, boot)
         return r + boot
@@ -266,11 +277,11 @@ class QLearners(IndependentLearners):
         """Learning rate of each agent's update (alpha; the hysteretic learner overrides it)."""
         return self.config.alpha
 
-    def update(self, s, a, r, s_next, discount, terminal, next_explored=None, mask=None):
-        cell = self._rows(s) * self.n_actions + a
-        flat = self.Q.reshape(-1)
+    def update(self, s, a, r, s_next, discount, terminal, next_explored=None, mask=None, agents=None):
+        cell = self._rows(s, agents) * self.n_actions + a
+        flat = _flat(self.Q)
         q = flat.take(cell)
-        delta = self._target(self.Q, r, s_next, discount, terminal) - q
+        delta = self._target(self.Q, r, s_next, discount, terminal, agents) - q
         step = self.rates(delta) * delta
         if mask is not None:
             step = np.where(mask, step, 0.0)
@@ -326,10 +337,9 @@ class WatkinsQLambda(IndependentLearners):
         decay = config.gamma * config.lam
         live = 1 if decay <= 0 else math.ceil(math.log(config.trace_threshold) / math.log(decay)) + 1
         self._cap = max(2, live + 1)
-        self._s = np.zeros((self._cap, self.n_flat), dtype=np.int64)
-        self._a = np.zeros((self._cap, self.n_flat), dtype=np.int64)
+        # each pair as its cell in Q.reshape(-1): ((agent * n_states) + s) * n_actions + a
+        self._cell = np.zeros((self._cap, self.n_flat), dtype=np.int64)
         self._e = np.zeros((self._cap, self.n_flat))
-        self._trace_agents = np.broadcast_to(self._agents, (self._cap, self.n_flat))
 
     @property
     def live_traces(self) -> int:
@@ -342,18 +352,21 @@ class WatkinsQLambda(IndependentLearners):
         else:
             self._e[:, agents] = 0.0
 
-    def update(self, s, a, r, s_next, discount, terminal, next_explored=None, mask=None):
+    def update(self, s, a, r, s_next, discount, terminal, next_explored=None, mask=None, agents=None):
+        if agents is not None:
+            raise InputError("WatkinsQLambda: the traces need every agent's transition (a mask, not agents)")
         cfg = self.config
-        delta = self._target(self.Q, r, s_next, discount, terminal) - self.Q.reshape(-1).take(
-            self._rows(s) * self.n_actions + a)
+        cell = self._rows(s) * self.n_actions + a
+        flat = _flat(self.Q)
+        delta = self._target(self.Q, r, s_next, discount, terminal) - flat.take(cell)
         step = cfg.alpha * delta
         if mask is not None:
             step = np.where(mask, step, 0.0)
-        for buf in (self._s, self._a, self._e):  # the oldest pair leaves (its trace is 0)
+        for buf in (self._cell, self._e):  # the oldest pair leaves (its trace is 0)
             buf[:-1] = buf[1:]
-        self._s[-1], self._a[-1] = s, a
+        self._cell[-1] = cell
         self._e[-1] = 1.0 if mask is None else mask
-        np.add.at(self.Q, (self._trace_agents, self._s, self._a), step * self._e)
+        np.add.at(flat, self._cell.reshape(-1), (step * self._e).reshape(-1))  # oldest first, in index order
         if terminal is True:
             self._e[...] = 0.0
             return delta
@@ -418,31 +431,30 @@ class SOaN(IndependentLearners):
         self.E = self.F * self.Qmax + (1 - self.F) * self.Q  # kept up to date entry by entry
         self.last_greedy = np.full((self.n_flat, n_states), -1, dtype=np.int64)
 
-    def values(self, s):
-        return self.E.reshape(-1, self.n_actions).take(self._rows(s), axis=0)
+    def values(self, s, agents=None):
+        return self.E.reshape(-1, self.n_actions).take(self._rows(s, agents), axis=0)
 
-    def _select_greedy(self, s, v, u_ties=None, active=None):
+    def _select_greedy(self, s, v, u_ties=None, agents=None):
         tied = v >= row_max(v)[:, None] - self.tol
-        rows = self._rows(s)
-        last = self.last_greedy.reshape(-1)
+        rows = self._rows(s, agents)
+        last = _flat(self.last_greedy)
         prev = last.take(rows)
-        keep = (prev >= 0) & tied.reshape(-1).take(self._agents * self.n_actions + np.maximum(prev, 0))
+        keep = (prev >= 0) & tied.reshape(-1).take(np.arange(len(v)) * self.n_actions + np.maximum(prev, 0))
         # a new choice among equal maxima is random (first of them without variates)
         fresh = row_argmax(tied if u_ties is None else np.where(tied, u_ties, -1.0))
         greedy = np.where(keep, prev, fresh)
-        if active is None:
-            last[rows] = greedy
-        else:
-            last[rows[active]] = greedy[active]
+        last[rows] = greedy
         return greedy, tied
 
     def greedy(self, s):
         return self._select_greedy(s, self.values(s))[0]
 
-    def update(self, s, a, r, s_next, discount, terminal, next_explored=None, mask=None):
+    def update(self, s, a, r, s_next, discount, terminal, next_explored=None, mask=None, agents=None):
         cfg = self.config
         # only the agents that update are touched: gather them once
-        if mask is None:
+        if agents is not None:
+            i = np.asarray(agents, dtype=np.int64)
+        elif mask is None:
             i = self._agents
         else:
             i = np.flatnonzero(mask)
@@ -460,7 +472,7 @@ class SOaN(IndependentLearners):
         boot_max = 0.0 if terminal is True else discount * row_max(table.reshape(-1, nA).take(rows_next, 0))
         if terminal is not True and terminal is not False:
             boot_q, boot_max = np.where(terminal, 0.0, boot_q), np.where(terminal, 0.0, boot_max)
-        Qf, Mf, Ff, Vf = (x.reshape(-1) for x in (self.Q, self.Qmax, self.F, self.visited))
+        Qf, Mf, Ff, Vf = (_flat(x) for x in (self.Q, self.Qmax, self.F, self.visited))
         q = Qf.take(cell)
         delta = r + boot_q - q
         q = q + cfg.alpha * delta                        # neutral estimate: Q-learning
@@ -472,9 +484,9 @@ class SOaN(IndependentLearners):
         qmax = np.where(~seen, t, np.where(t > qmax, qmax + self.alpha_max * (t - qmax), qmax))
         Qf[cell], Mf[cell], Ff[cell] = q, qmax, f
         Vf[cell] = True
-        self.E.reshape(-1)[cell] = f * qmax + (1 - f) * q
+        _flat(self.E)[cell] = f * qmax + (1 - f) * q
         if mask is None:
-            return delta
+            return delta  # every agent's, or those of ``agents``
         full = np.zeros(self.n_flat)
         full[i] = delta
         return full

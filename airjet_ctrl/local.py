@@ -32,7 +32,7 @@ from .controller import CLOSED_ACTION, N_ACTIONS, VALVE_COMMANDS, Controller
 from .errors import InputError
 from .layout import Layout
 from .learners import IndependentLearners
-from .randomness import key_of, period_uniforms
+from .randomness import agent_uniforms, key_of
 
 __all__ = ["local_observations", "observation_matrix", "OptionsController", "N_LOCAL_OBS", "CLOSED_ACTION"]
 
@@ -178,14 +178,18 @@ class OptionsController(Controller):
         """:meth:`act_batch` from the observations omega (R, M) directly."""
         L = self.learners
         o = np.asarray(o, dtype=np.int64).ravel()
-        u = period_uniforms(self._keys, self._k, L.n_agents * (L.n_actions + 2)).reshape(L.n_flat, L.n_actions + 2)
         moving = np.ones(self.n_runs, bool) if active is None else np.asarray(active, dtype=bool)
-        flat_active = None if active is None else np.repeat(moving, L.n_agents)
-        a, _ = L.choose(o, u, None if self.learning else 0.0, flat_active)
-        a = np.where(o != 0, a, CLOSED_ACTION)  # non-controlled: the fixed policy keeps the valve closed
+        deciding = o != 0 if active is None else (o != 0) & np.repeat(moving, L.n_agents)
+        # only the agents of controlled observations decide: the others keep the valve closed (section 5.2)
+        agents = np.flatnonzero(deciding)
+        a = np.full(L.n_flat, CLOSED_ACTION, dtype=np.int64)
+        if len(agents):
+            u = agent_uniforms(self._keys, self._k, agents, L.n_agents, L.n_actions + 2)
+            a[agents] = L.choose(o[agents], u, None if self.learning else 0.0, agents)[0]
         if active is None:
             self._o, self._a = o, a
         else:
+            flat_active = np.repeat(moving, L.n_agents)
             self._o, self._a = np.where(flat_active, o, self._o), np.where(flat_active, a, self._a)
         self._started |= moving
         self._k += moving
@@ -200,33 +204,40 @@ class OptionsController(Controller):
         if not stepped.any():
             return
         o2 = np.asarray(o2, dtype=np.int64).ravel()
+        terminated = np.asarray(terminated, dtype=bool)
+        truncated = np.asarray(truncated, dtype=bool)
+        rewards = np.asarray(rewards, dtype=float)
         live = np.repeat(stepped, n)
-        reward = np.repeat(np.asarray(rewards, dtype=float), n)
-        term = np.repeat(np.asarray(terminated, dtype=bool), n)
-        trunc = np.repeat(np.asarray(truncated, dtype=bool), n)
-        o, a = self._o, self._a
-        was_c, now_c = (o != 0) & live, o2 != 0
-        # eq. (16), also for the step that leaves the non-controlled set (see the module docstring)
-        inside = self.in_option & ~(o != 0) & live
-        self.r_bar = np.where(inside, self.r_bar + self.g_bar * reward, self.r_bar)
-        self.g_bar = np.where(inside, self.g_bar * gamma, self.g_bar)
-        # one update per agent: eq. (14) controlled -> controlled (and a terminal plain transition), or
-        # eq. (17) leaving the non-controlled set with the option's return and discount (or delivering
-        # it at a terminal state)
-        updates = (was_c | inside) & (term | now_c)
-        if updates.any():
-            L.update(np.where(was_c, o, self.s_bar), np.where(was_c, a, self.a_bar),
-                     np.where(was_c, reward, self.r_bar), o2, np.where(was_c, gamma, self.g_bar),
-                     term if term.any() else False, mask=updates)
-        self.in_option &= ~(inside & now_c)
-        # eq. (15): controlled -> non-controlled opens an option
-        cn = was_c & ~now_c & ~term
-        self.s_bar = np.where(cn, o, self.s_bar)
-        self.a_bar = np.where(cn, a, self.a_bar)
-        self.r_bar = np.where(cn, reward, self.r_bar)
-        self.g_bar = np.where(cn, gamma, self.g_bar)
-        self.in_option |= cn
-        # an episode's end: options still open at a time limit are dropped (their value is unknown)
-        self.in_option &= ~((term | trunc) & live)
-        ended = stepped & (np.asarray(terminated, dtype=bool) | np.asarray(truncated, dtype=bool))
-        self._started &= ~ended
+        # only agents in a controlled observation or inside an option have anything to do
+        touch = np.flatnonzero(live & ((self._o != 0) | self.in_option))
+        if len(touch):
+            run = touch // n
+            o, a, o2t = self._o[touch], self._a[touch], o2[touch]
+            reward, term = rewards[run], terminated[run]
+            was_c, now_c = o != 0, o2t != 0
+            # eq. (16), also for the step that leaves the non-controlled set (see the module docstring)
+            inside = self.in_option[touch] & ~was_c
+            r_bar, g_bar = self.r_bar[touch], self.g_bar[touch]
+            r_bar = np.where(inside, r_bar + g_bar * reward, r_bar)
+            g_bar = np.where(inside, g_bar * gamma, g_bar)
+            # one update per agent: eq. (14) controlled -> controlled (and a terminal plain transition), or
+            # eq. (17) leaving the non-controlled set with the option's return and discount (or delivering
+            # it at a terminal state)
+            upd = (was_c | inside) & (term | now_c)
+            if upd.any():
+                L.update(np.where(was_c, o, self.s_bar[touch])[upd], np.where(was_c, a, self.a_bar[touch])[upd],
+                         np.where(was_c, reward, r_bar)[upd], o2t[upd], np.where(was_c, gamma, g_bar)[upd],
+                         term[upd] if term.any() else False, agents=touch[upd])
+            in_option = self.in_option[touch] & ~(inside & now_c)
+            # eq. (15): controlled -> non-controlled opens an option
+            cn = was_c & ~now_c & ~term
+            self.s_bar[touch] = np.where(cn, o, self.s_bar[touch])
+            self.a_bar[touch] = np.where(cn, a, self.a_bar[touch])
+            self.r_bar[touch] = np.where(cn, reward, r_bar)
+            self.g_bar[touch] = np.where(cn, gamma, g_bar)
+            self.in_option[touch] = in_option | cn
+        ended = stepped & (terminated | truncated)
+        if ended.any():
+            # an episode's end: options still open at a time limit are dropped (their value is unknown)
+            self.in_option[np.repeat(ended, n)] = False
+            self._started &= ~ended

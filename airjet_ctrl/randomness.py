@@ -26,7 +26,7 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["episode_key", "mix64", "period_uniforms", "CounterStream", "key_of"]
+__all__ = ["episode_key", "mix64", "period_uniforms", "agent_uniforms", "CounterStream", "key_of"]
 
 _M64 = (1 << 64) - 1
 _GOLDEN = 0x9E3779B97F4A7C15
@@ -44,12 +44,19 @@ def _mix_int(z: int) -> int:
     return z ^ (z >> 31)
 
 
+_U = {k: np.uint64(v) for k, v in (("g", _GOLDEN), ("c1", _C1), ("c2", _C2), (30, 30), (27, 27), (31, 31),
+                                   (11, 11))}
+
+
 def mix64(z: np.ndarray) -> np.ndarray:
     """SplitMix64's finalizer, elementwise on a uint64 array (wrapping arithmetic)."""
-    z = z + np.uint64(_GOLDEN)
-    z = (z ^ (z >> np.uint64(30))) * np.uint64(_C1)
-    z = (z ^ (z >> np.uint64(27))) * np.uint64(_C2)
-    return z ^ (z >> np.uint64(31))
+    z = z + _U["g"]
+    z ^= z >> _U[30]
+    z *= _U["c1"]
+    z ^= z >> _U[27]
+    z *= _U["c2"]
+    z ^= z >> _U[31]
+    return z
 
 
 def episode_key(*words: int) -> int:
@@ -85,12 +92,63 @@ def period_uniforms(keys: np.ndarray, periods: np.ndarray, n: int) -> np.ndarray
     ndarray of float64, shape (R, n)
         Row r depends on (keys[r], periods[r]) only.
     """
+    return _variates(_heads(keys, periods)[:, None], np.arange(n, dtype=np.uint64))
+
+
+def agent_uniforms(keys: np.ndarray, periods: np.ndarray, agents: np.ndarray | None, n_agents: int,
+                   width: int) -> np.ndarray:
+    """The ``width`` variates of some agents of a batch: rows ``agents`` of
+    ``period_uniforms(keys, periods, n_agents * width).reshape(-1, width)``, computed for those rows only.
+
+    ``agents`` are flat indices run * n_agents + agent (None: every agent of every run).
+    """
+    heads = _heads(keys, periods)
+    if agents is None:
+        return _variates(heads[:, None], np.arange(n_agents * width, dtype=np.uint64)).reshape(-1, width)
+    agents = np.asarray(agents, dtype=np.int64)
+    run, agent = np.divmod(agents, n_agents)
+    # (index + 1) * golden of variate j of agent i, i * width + j: agent * (width golden) + (j + 1) golden
+    with np.errstate(over="ignore"):
+        offset = agent.astype(np.uint64) * np.uint64((width * _GOLDEN) & _M64)
+        z = (heads[run] + offset)[:, None] + _column_offsets(width)
+    return _finish(z)
+
+
+_OFFSETS: dict[int, np.ndarray] = {}
+
+
+def _column_offsets(width: int) -> np.ndarray:
+    if width not in _OFFSETS:
+        with np.errstate(over="ignore"):
+            _OFFSETS[width] = np.arange(1, width + 1, dtype=np.uint64) * np.uint64(_GOLDEN)
+    return _OFFSETS[width]
+
+
+def _finish(z: np.ndarray) -> np.ndarray:
+    """Variates in [0, 1[ from the counters' sums z = head + (index + 1) golden (in place on z)."""
+    with np.errstate(over="ignore"):
+        z = mix64(z)
+    z >>= _U[11]
+    u = z.astype(np.float64)
+    u *= _TO_UNIT
+    return u
+
+
+def _heads(keys, periods) -> np.ndarray:
+    """mix64(key ^ mix64(period ^ domain)) of each run (in Python integers for a few runs: the same bits, faster)."""
+    if len(keys) <= 4:
+        return np.array([_mix_int(int(k) ^ _mix_int(int(p) ^ _DOMAIN_PERIOD)) for k, p in zip(keys, periods)],
+                        dtype=np.uint64)
     keys = np.asarray(keys, dtype=np.uint64)
     periods = np.asarray(periods).astype(np.uint64)
     with np.errstate(over="ignore"):
-        head = mix64(keys ^ mix64(periods ^ np.uint64(_DOMAIN_PERIOD)))
-        z = mix64(head[:, None] + np.arange(1, n + 1, dtype=np.uint64) * np.uint64(_GOLDEN))
-    return (z >> np.uint64(11)).astype(np.float64) * _TO_UNIT
+        return mix64(keys ^ mix64(periods ^ np.uint64(_DOMAIN_PERIOD)))
+
+
+def _variates(heads: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """Variate ``index`` (0-based) of each head, broadcast: top 53 bits of mix64(head + (index + 1) golden) / 2^53."""
+    with np.errstate(over="ignore"):
+        return _finish(heads + (index + np.uint64(1)) * np.uint64(_GOLDEN))
 
 
 class CounterStream:

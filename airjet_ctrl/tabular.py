@@ -27,7 +27,7 @@ from .controller import N_ACTIONS, OBS_X, OBS_Y, VALVE_COMMANDS, VALVE_DTYPE, Co
 from .errors import FileFormatError, InputError
 from .layout import AXIS_Y, Layout
 from .learners import IndependentLearners, LearnerConfig, QLearners, WatkinsQLambda
-from .randomness import key_of, period_uniforms
+from .randomness import agent_uniforms, key_of
 from .tiles import TileCoding
 
 __all__ = ["TabularController", "PolicyFileError", "column_agents", "nozzle_agents", "LEARNERS"]
@@ -112,6 +112,7 @@ class TabularController(Controller):
         self._a = np.zeros(R * A, dtype=np.int64)
         self._pending = np.zeros(R, bool)            # the action of the next period is already chosen
         self._started = np.zeros(R, bool)            # a decision was made in the current episode
+        self._all = np.ones(R, bool)
         # nozzle -> flat agent of each run
         self._nozzle_agent = (np.arange(R)[:, None] * A + self.agent_of_nozzle[self._driven]).astype(np.int64)
         self.reset()
@@ -150,30 +151,48 @@ class TabularController(Controller):
     def _states(self, obs: np.ndarray) -> np.ndarray:
         """Tile-coded state of each run (R,), from positions and displacements since the previous observation."""
         p = obs[:, self._pos].astype(float)
-        d = np.where(self._has_prev[:, None], p - self._prev, 0.0)
+        d = p - self._prev if self._has_prev.all() else np.where(self._has_prev[:, None], p - self._prev, 0.0)
         return self.tiling.index_batch(np.concatenate([p, d], axis=1))
 
-    def _choose(self, s_run: np.ndarray, epsilon, active_runs: np.ndarray | None):
+    def _choose(self, s_run: np.ndarray, epsilon, runs: np.ndarray):
+        """Actions (and explored flags) of every agent, chosen for the agents of the ``runs`` mask only."""
         L = self.learners
-        u = period_uniforms(self._keys, self._k, L.n_agents * (L.n_actions + 2)).reshape(L.n_flat, L.n_actions + 2)
-        active = None if active_runs is None else np.repeat(active_runs, L.n_agents)
-        return L.choose(np.repeat(s_run, L.n_agents), u, epsilon, active)
+        if runs.all():
+            agents = None
+            s = np.repeat(s_run, L.n_agents)
+        else:
+            agents = L.run_agents(np.flatnonzero(runs))
+            s = np.repeat(s_run[runs], L.n_agents)
+        u = agent_uniforms(self._keys, self._k, agents, L.n_agents, L.n_actions + 2)
+        a, explored = L.choose(s, u, epsilon, agents)
+        if agents is None:
+            return a, explored
+        full_a, full_x = self._a.copy(), np.zeros(L.n_flat, bool)
+        full_a[agents], full_x[agents] = a, explored
+        return full_a, full_x
 
     def act_batch(self, obs: np.ndarray, active: np.ndarray | None = None) -> np.ndarray:
         """Valve commands (R, M) for observations (R, 6); ``active`` (R,) bool: runs that step (default all)."""
         L = self.learners
         s_run = self._states(obs)
-        moving = np.ones(self.n_runs, bool) if active is None else np.asarray(active, dtype=bool)
+        moving = self._all if active is None else np.asarray(active, dtype=bool)
         fresh = ~self._pending & moving
-        if fresh.any():
+        if fresh.all():
+            self._a, _ = self._choose(s_run, None if self.learning else 0.0, fresh)
+            self._s = np.repeat(s_run, L.n_agents)
+        elif fresh.any():
             a, _ = self._choose(s_run, None if self.learning else 0.0, fresh)
             flat = np.repeat(fresh, L.n_agents)
             self._s = np.where(flat, np.repeat(s_run, L.n_agents), self._s)
             self._a = np.where(flat, a, self._a)
         self._pending &= ~moving
         self._started |= moving
-        self._prev = np.where(moving[:, None], obs[:, self._pos], self._prev)
-        self._has_prev |= moving
+        if active is None:
+            self._prev = obs[:, self._pos].astype(float)
+            self._has_prev[:] = True
+        else:
+            self._prev = np.where(moving[:, None], obs[:, self._pos], self._prev)
+            self._has_prev |= moving
         self._k += moving
         valves = np.zeros((self.n_runs, self.n_nozzles), dtype=VALVE_DTYPE)
         valves[:, self._driven] = VALVE_COMMANDS[self._a[self._nozzle_agent]]
@@ -193,14 +212,21 @@ class TabularController(Controller):
         go_on = stepped & ~terminated                 # these runs choose their next action now
         a_next, explored = self._choose(s_run, None, go_on)
         n = L.n_agents
-        term = np.repeat(terminated, n)
+        s_next = np.repeat(s_run, n)
+        r = np.repeat(np.asarray(rewards, dtype=float), n)
         mask = None if stepped.all() else np.repeat(stepped, n)
-        L.update(self._s, self._a, np.repeat(np.asarray(rewards, dtype=float), n), np.repeat(s_run, n),
-                 L.config.gamma, term if terminated.any() else False, explored & ~term, mask)
+        if terminated.any():
+            term = np.repeat(terminated, n)
+            L.update(self._s, self._a, r, s_next, L.config.gamma, term, explored & ~term, mask)
+        else:
+            L.update(self._s, self._a, r, s_next, L.config.gamma, False, explored, mask)
         keep = go_on & ~truncated
-        flat = np.repeat(keep, n)
-        self._s = np.where(flat, np.repeat(s_run, n), self._s)
-        self._a = np.where(flat, a_next, self._a)
+        if keep.all():
+            self._s, self._a = s_next, a_next
+        else:
+            flat = np.repeat(keep, n)
+            self._s = np.where(flat, s_next, self._s)
+            self._a = np.where(flat, a_next, self._a)
         self._pending = keep
         ended = stepped & (terminated | truncated)
         if ended.any():

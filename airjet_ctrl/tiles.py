@@ -46,6 +46,7 @@ class TileCoding:
 
     _scale: tuple = field(init=False, repr=False, compare=False)
     _stride: tuple = field(init=False, repr=False, compare=False)
+    _arrays: tuple = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         n = len(self.sizes)
@@ -59,6 +60,9 @@ class TileCoding:
         for k in range(n - 2, -1, -1):
             stride[k] = stride[k + 1] * self.sizes[k + 1]
         object.__setattr__(self, "_stride", tuple(stride))
+        # low, scale, last cell and stride of every axis as arrays, made once for cells_batch
+        object.__setattr__(self, "_arrays", (np.array(self.low, dtype=float), np.array(self._scale),
+                                             np.array(self.sizes, dtype=float) - 1, np.array(stride, dtype=np.int64)))
 
     @property
     def n_states(self) -> int:
@@ -74,11 +78,12 @@ class TileCoding:
 
         A value below an axis's range falls in its first cell, above in its last (NaN too).
         """
-        f = np.asarray(features, dtype=float)
-        with np.errstate(invalid="ignore"):
-            c = np.floor((f - np.asarray(self.low)) * np.asarray(self._scale))
-        c = np.where(np.isnan(c), np.where(f < 0, 0, np.asarray(self.sizes) - 1), c)
-        return np.clip(c, 0, np.asarray(self.sizes) - 1).astype(np.int64)
+        low, scale, last, _ = self._arrays
+        c = np.floor((np.asarray(features, dtype=float) - low) * scale)
+        nan = np.isnan(c)
+        if nan.any():
+            c[nan] = np.broadcast_to(last, c.shape)[nan]
+        return np.clip(c, 0, last).astype(np.int64)
 
     def index(self, features) -> int:
         """Flat state index in [0, n_states) (C order: the last axis varies fastest)."""
@@ -86,7 +91,7 @@ class TileCoding:
 
     def index_batch(self, features: np.ndarray) -> np.ndarray:
         """Flat state index of each row of ``features`` (shape (R, n_axes)), int64 of shape (R,)."""
-        return self.cells_batch(features) @ np.asarray(self._stride, dtype=np.int64)
+        return self.cells_batch(features) @ self._arrays[3]
 
     def __eq__(self, other) -> bool:
         return isinstance(other, TileCoding) and self.to_dict() == other.to_dict()

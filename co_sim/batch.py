@@ -35,7 +35,7 @@ from airjet_ctrl.randomness import CounterStream
 
 from .errors import FMIError, InputError
 from .master import TO_OBSERVATION, Episode
-from .plant import Plant, _Period, fmu_home, find_fmu
+from .plant import Plant, _Period, _show, fmu_home, find_fmu
 from .tasks import Perturbation, Task
 
 __all__ = ["BatchPlant", "BatchSimulation", "EpisodeSummary", "PerRunControllers"]
@@ -177,16 +177,17 @@ class BatchPlant:
         ``valves``: the commands, shape (R, M), integers in {-1, 0, 1} (int8 is copied as it
         is; any other dtype is checked first).  ``sensors``: also read the detectors.
         """
-        if valves.shape != self._cmd.shape:
-            raise InputError(f"BatchPlant.step: valves of shape {np.shape(valves)}: expected {self._cmd.shape}")
+        if not isinstance(valves, np.ndarray) or valves.shape != self._cmd.shape:
+            raise InputError(f"BatchPlant.step: valves of shape {np.shape(valves)}: expected an array of shape "
+                             f"{self._cmd.shape} (instances x nozzles)")
         if valves.dtype == np.int8:
             self._cmd[...] = valves
         else:
             bad = ~np.isin(valves, (-1, 0, 1))
             if bad.any():
                 r, i = (int(v) for v in np.argwhere(bad)[0])
-                raise InputError(f"BatchPlant.step: valves[{r}, {i}] = {valves[r, i]!r}: expected integers in "
-                                 "{-1, 0, 1}")
+                raise InputError(f"BatchPlant.step: valves[{r}, {i}] = {_show(valves[r, i])}: expected integers in "
+                                 "{-1, 0, 1}, one per nozzle and instance")
             self._cmd[...] = valves
         if active is None:
             idx = slice(None)

@@ -313,6 +313,9 @@ def sweep(config: Path, out: Path, scheduler: str | None = None, jobs: int | Non
                 try:
                     results = fut.result()
                 except Exception as exc:  # a crashed or lost batch: once more, then report it
+                    if len(g) > 1:  # one bad run must not sink its batch-mates: each alone, once more
+                        queue[:0] = [((i,), run_settings, ([runs[i]],)) for i in g]
+                        continue
                     if attempts[g[0]] < 2:
                         queue.insert(0, (g, run_settings, ([runs[i] for i in g],)))
                         continue

@@ -83,8 +83,8 @@ class Task:
     def terminated(self, s: np.ndarray, layout: Layout):
         """True when the centre has left the task's area (the episode ends)."""
         x0, x1, y0, y1 = self.bounds(layout)
-        x, y = s[..., 0], s[..., 1]
-        return _like(s, ~((x0 <= x) & (x <= x1) & (y0 <= y) & (y <= y1)), bool)
+        x, y = _column(s, 0), _column(s, 1)
+        return _not((x0 <= x) & (x <= x1) & (y0 <= y) & (y <= y1))
 
     def bounds(self, layout: Layout) -> tuple[float, float, float, float]:
         """(x_min, x_max, y_min, y_max) of the area the centre must stay in, mm."""
@@ -123,9 +123,9 @@ class Stabilization(Task):
 
     def reward(self, s, s_prev, layout):
         lo, hi = self.y_g - self.rho, self.y_g + self.rho
-        y, y_prev = s[..., 1], s_prev[..., 1]
+        y, y_prev = _column(s, 1), _column(s_prev, 1)
         held = (lo <= y) & (y <= hi) & (lo <= y_prev) & (y_prev <= hi)
-        return _like(s, np.where(self.terminated(s, layout), -1.0, np.where(held, 1.0, 0.0)), float)
+        return _pick(self.terminated(s, layout), -1.0, _pick(held, 1.0, 0.0))
 
     def perturbations(self, times, *, mass: float, period: float, kick: float = 20.0,
                       periods: int = 2) -> list[Perturbation]:
@@ -173,15 +173,17 @@ class Conveying(Task):
 
     def reward(self, s, s_prev, layout):
         x0, x1, y0, y1 = layout.area
-        x, y = s[..., 0], s[..., 1]
+        x, y = _column(s, 0), _column(s, 1)
         north = 10.0 * np.exp(-((x - self.x_target(layout)) ** 2) / 2.0)
-        return _like(s, np.where(y >= y1, north, np.where((x < x0) | (x > x1) | (y < y0), -3.0, 0.0)), float)
+        return _pick(y >= y1, north, _pick((x < x0) | (x > x1) | (y < y0), -3.0, 0.0))
 
     def crossing_points(self, s, s_prev, layout) -> np.ndarray:
         """x (mm) where each segment s_prev -> s crosses the north border, NaN where it does not (shape (R,))."""
         y1 = layout.area[3]
-        x, y, xp, yp = s[..., 0], s[..., 1], s_prev[..., 0], s_prev[..., 1]
+        x, y, xp, yp = _column(s, 0), _column(s, 1), _column(s_prev, 0), _column(s_prev, 1)
         crosses = (y >= y1) & (yp < y1)
+        if not isinstance(crosses, np.ndarray):
+            return xp + (y1 - yp) / (y - yp) * (x - xp) if crosses else np.nan
         with np.errstate(invalid="ignore", divide="ignore"):
             f = (y1 - yp) / (y - yp)
             return np.where(crosses, xp + f * (x - xp), np.nan)
@@ -194,7 +196,7 @@ class Conveying(Task):
     def success(self, s, s_prev, layout):
         x = self.crossing_points(s, s_prev, layout)
         with np.errstate(invalid="ignore"):
-            return _like(s, np.abs(x - self.x_target(layout)) <= self.window, bool)
+            return abs(x - self.x_target(layout)) <= self.window
 
 
 @dataclass(frozen=True)
@@ -211,9 +213,18 @@ class ConveyingLocal(Conveying):
     vx0_range: tuple[float, float] = (-1.0, -1.0)
 
 
-def _like(s: np.ndarray, value, kind):
-    """A task function's result for one state (a Python float or bool) or for a batch (the array)."""
-    return kind(value) if np.ndim(s) == 1 else value
+def _column(s: np.ndarray, j: int):
+    """Field j of one state (a Python float: the scalar path costs no numpy call) or of a batch (an array)."""
+    return float(s[j]) if np.ndim(s) == 1 else s[:, j]
+
+
+def _pick(cond, a, b):
+    """``a`` where ``cond`` else ``b``: np.where for a batch, a conditional for one state."""
+    return np.where(cond, a, b) if isinstance(cond, np.ndarray) else (a if cond else b)
+
+
+def _not(cond):
+    return ~cond if isinstance(cond, np.ndarray) else not cond
 
 
 def _no_more(given: dict, task: str) -> None:

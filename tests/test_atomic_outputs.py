@@ -162,13 +162,16 @@ def test_jobs_far_above_the_cores_is_capped_with_a_note(tmp_path):
 
 
 def test_a_large_sweep_is_submitted_in_a_bounded_window(tmp_path, monkeypatch):
-    """A 300-run sweep on 2 workers never has more than 4 runs queued at once (futures made as runs finish, not all first)."""
+    """A 300-run sweep on 2 workers never has more than 4 runs queued at once (futures made as runs finish, not all first).
+
+    The runs differ in alpha, so none shares a batch: 300 work items.
+    """
     import concurrent.futures.process as cfp
 
     import co_sim.sweep
 
-    monkeypatch.setattr(co_sim.sweep, "run_setting", _fake_run)
-    _fake_run.__module__ = __name__
+    monkeypatch.setattr(co_sim.sweep, "run_settings", _fake_runs)
+    _fake_runs.__module__ = __name__
     live, most = set(), [0]
     real_submit = cfp.ProcessPoolExecutor.submit
 
@@ -181,12 +184,12 @@ def test_a_large_sweep_is_submitted_in_a_bounded_window(tmp_path, monkeypatch):
 
     monkeypatch.setattr(cfp.ProcessPoolExecutor, "submit", counting_submit)
     cfg = tmp_path / "big.toml"
-    cfg.write_text('[sweep]\ntask = "conveying-local"\ncontroller = "q"\nepisodes = 1\nseed = ['
-                   + ", ".join(map(str, range(300))) + "]\n")
+    cfg.write_text('[sweep]\ntask = "conveying-local"\ncontroller = "q"\nepisodes = 1\nalpha = ['
+                   + ", ".join(f"{0.001 * (k + 1):.3f}" for k in range(300)) + "]\n")
     rows = co_sim.sweep.sweep(cfg, tmp_path / "o", jobs=2)
     assert len(rows) == 300 and all(r["status"] == "ok" for r in rows)
     assert most[0] <= 4, most[0]
 
 
-def _fake_run(setting):
-    return {"success_pct": 100.0, "mean_return": float(setting["seed"]), "steps": 1}
+def _fake_runs(settings):
+    return [{"success_pct": 100.0, "mean_return": float(s["alpha"]), "steps": 1} for s in settings]

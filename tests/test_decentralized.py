@@ -34,11 +34,13 @@ class Recording(QLearners):
         super().__init__(*a, **kw)
         self.calls = []
 
-    def update(self, s, a, r, s_next, discount, terminal, next_explored=None, mask=None):
-        m = np.ones(self.n_agents, bool) if mask is None else mask
-        self.calls.append([(int(s[k]), int(a[k]), float(np.broadcast_to(r, m.shape)[k]), int(s_next[k]),
-                            float(np.broadcast_to(discount, m.shape)[k]), bool(terminal)) for k in np.flatnonzero(m)])
-        return super().update(s, a, r, s_next, discount, terminal, next_explored, mask)
+    def update(self, s, a, r, s_next, discount, terminal, next_explored=None, mask=None, agents=None):
+        n = len(s)
+        rows = np.flatnonzero(np.ones(n, bool) if mask is None else mask)
+        self.calls.append([(int(s[k]), int(a[k]), float(np.broadcast_to(r, (n,))[k]), int(s_next[k]),
+                            float(np.broadcast_to(discount, (n,))[k]), bool(np.broadcast_to(terminal, (n,))[k]))
+                           for k in rows])
+        return super().update(s, a, r, s_next, discount, terminal, next_explored, mask, agents)
 
 
 def one_nozzle():

@@ -38,21 +38,24 @@ def test_dask_local_cluster_sweep_equals_the_local_pool(tmp_path):
     assert (tmp_path / "local" / "sweep_controller.png").exists() and (tmp_path / "local" / "sweep_seed.png").exists()
 
 
-def _run_setting_failing_for_seed_2(setting):  # picked up by the forked workers (see the test below)
+def _run_settings_failing_for_seed_2(settings):  # picked up by the forked workers (see the test below)
     from co_sim.errors import InputError
 
-    if setting["seed"] == 2:
+    if any(s["seed"] == 2 for s in settings):
         raise InputError("seed 2 fails on purpose")
-    return {"success_pct": 0.0, "mean_return": 0.0, "steps": 1}
+    return [{"success_pct": 0.0, "mean_return": 0.0, "steps": 1} for _ in settings]
 
 
 def test_a_failing_run_is_retried_once_and_reported(tmp_path, monkeypatch):
-    """A run that raises in its worker is tried once more, then its row says "failed twice" (it is not dropped)."""
+    """A run that raises in its worker is tried once more, then its row says "failed twice" (it is not dropped).
+
+    Seeds 1 and 2 go in one batch; when it fails, each runs alone once more, so seed 1 is not lost with seed 2.
+    """
     import co_sim.sweep
     from co_sim.sweep import sweep
 
-    monkeypatch.setattr(co_sim.sweep, "run_setting", _run_setting_failing_for_seed_2)
-    _run_setting_failing_for_seed_2.__module__ = __name__
+    monkeypatch.setattr(co_sim.sweep, "run_settings", _run_settings_failing_for_seed_2)
+    _run_settings_failing_for_seed_2.__module__ = __name__
     cfg = tmp_path / "bad.toml"
     cfg.write_text('[sweep]\ntask = "conveying-local"\ncontroller = "q"\nepisodes = 2\nseed = [1, 2]\n')
     rows = sweep(cfg, tmp_path / "out", jobs=1)
