@@ -3,7 +3,7 @@
 A controller is stepped once per sample period T (the FMU's default step, 0.01 s) by a master (``co_sim`` in
 simulation, a hardware loop on a real device)::
 
-    controller.reset(rng)                      # start of an episode
+    controller.reset(rng)                      # start of an episode (rng: a CounterStream)
     valves = controller.act(obs)               # -> one command in {-1, 0, 1} per nozzle
     ...                                        # the plant advances one period
     controller.learn(reward, next_obs, terminated, truncated)   # learning controllers only
@@ -86,8 +86,13 @@ class Controller(abc.ABC):
     n_nozzles: int
     observation: str = "state"
 
-    def reset(self, rng: np.random.Generator | None = None) -> None:
-        """Start an episode.  ``rng`` is the only source of randomness a controller may use."""
+    def reset(self, rng=None) -> None:
+        """Start an episode.  ``rng`` is the only source of randomness a controller may use.
+
+        The master passes a :class:`~airjet_ctrl.randomness.CounterStream` (``random``,
+        ``uniform``, ``integers`` as a numpy Generator; its ``key`` names the episode), or a
+        numpy Generator.
+        """
 
     @abc.abstractmethod
     def act(self, obs: np.ndarray) -> np.ndarray:

@@ -15,7 +15,6 @@ beyond an axis's range fall in its first or last cell.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np

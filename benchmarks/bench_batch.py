@@ -17,6 +17,11 @@ Usage::
     and fewer runs are left.
 (c) With ``--experiments``: wall time of ``airjet table1`` (the paper's settings, 3
     algorithms x 5 runs x 400 episodes) and ``airjet reproduce`` on all cores.
+(d) With ``--baseline REV``: the single-run loops of (b) of the code at git revision REV
+    (checked out and built in a temporary worktree, its ``benchmarks/bench_loop.py``),
+    interleaved with this tree's, each repetition in a fresh process.  The two trees draw
+    their episodes differently (REV may predate the counter-based draws), so they run
+    different episodes of the same task; many episodes make the comparison fair.
 
 Medians over ``--repeat`` interleaved repetitions, with min .. max.  Prints a Markdown
 table (``--out FILE`` writes it).
@@ -126,6 +131,44 @@ def loop_batch(kind: str, episodes: int, R: int) -> float:
         return sum(e.steps for run in res for e in run) / (time.perf_counter() - t0)
 
 
+_OLD_LOOP = """
+import sys
+sys.path[:0] = [sys.argv[3], sys.argv[3] + "/benchmarks"]
+from bench_loop import loop_rate
+print(loop_rate(sys.argv[1], int(sys.argv[2]))[0])
+"""
+_NEW_LOOP = """
+import sys
+sys.path[:0] = [sys.argv[3], sys.argv[3] + "/benchmarks"]
+from bench_batch import loop_single
+print(loop_single(sys.argv[1], int(sys.argv[2])))
+"""
+
+
+def _against_baseline(rev: str, kind: str, episodes: int, repeat: int) -> tuple[list, list]:
+    """Single-run steps/s of revision ``rev`` and of this tree, interleaved, each in a fresh process."""
+    import os
+
+    with tempfile.TemporaryDirectory() as tmp:
+        tree = Path(tmp) / "baseline"
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(tree), rev], check=True,
+                       capture_output=True)
+        try:
+            subprocess.run([sys.executable, str(tree / "fmu_build" / "build.py"), "--out", str(tree / "build")],
+                           cwd=tree, check=True, capture_output=True)
+            old, new = [], []
+            for _ in range(repeat):
+                for code, where, build, out in ((_OLD_LOOP, tree, tree / "build", old),
+                                                (_NEW_LOOP, ROOT, ROOT / "build", new)):
+                    env = {**os.environ, "AIRJET_FMU_DIR": str(build)}
+                    r = subprocess.run([sys.executable, "-c", code, kind, str(episodes), str(where)], env=env,
+                                       check=True, capture_output=True, text=True)
+                    out.append(float(r.stdout.split()[-1]))
+            return old, new
+        finally:
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tree)], capture_output=True)
+
+
 def spread(values):
     return statistics.median(values), min(values), max(values)
 
@@ -137,6 +180,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=20000, help="plant steps of (a) per repetition")
     parser.add_argument("--episodes", type=int, default=30, help="episodes per run of (b)")
     parser.add_argument("--experiments", action="store_true", help="also time table1 and reproduce")
+    parser.add_argument("--baseline", default=None, help="a git revision to compare the single-run loops with")
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
     R = args.batch
@@ -167,6 +211,13 @@ def main() -> None:
         rows[f"(b) {label}: batch of 1 (steps/s)"] = spread(one)
         rows[f"(b) {label}: batch of {R} (steps/s)"] = spread(many)
         ratios[f"(b) {label}: batch of {R} / Simulation.run"] = statistics.median(m / s for m, s in zip(many, single))
+    if args.baseline:
+        for kind, label in (("soan", "SOaN + options"), ("qlambda", "Q(lambda) + bias")):
+            old, new = _against_baseline(args.baseline, kind, max(args.episodes, 60), args.repeat)
+            rows[f"(d) single run, {label}: {args.baseline} (steps/s)"] = spread(old)
+            rows[f"(d) single run, {label}: this tree (steps/s)"] = spread(new)
+            ratios[f"(d) single run, {label}: this tree / {args.baseline}"] = statistics.median(
+                n / o for n, o in zip(new, old))
     experiments = {}
     if args.experiments:
         airjet = str(Path(sys.executable).parent / "airjet")

@@ -35,7 +35,7 @@ from airjet_ctrl.randomness import CounterStream
 
 from .errors import FMIError, InputError
 from .master import TO_OBSERVATION, Episode
-from .plant import Plant, _Period, _show, fmu_home, find_fmu
+from .plant import Plant, _Period, _show, find_fmu, fmu_home
 from .tasks import Perturbation, Task
 
 __all__ = ["BatchPlant", "BatchSimulation", "EpisodeSummary", "PerRunControllers"]

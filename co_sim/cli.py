@@ -76,6 +76,8 @@ def _whole(low: int, high: int, what: str):
 _SEED = _whole(0, 2**63 - 1, "a seed")
 #: at most 10^6 training episodes: up to 10^9 periods, about 40 hours at this machine's rate
 _TRIALS = _whole(1, 10**6, "episodes")
+#: runs stepped together: a batch of 1000 surfaces holds 1000 FMU instances and their tables
+_BATCH = _whole(1, 1000, "runs per batch")
 
 
 def _out_dir(path: Path, files: list[str], force: bool) -> Path:
@@ -228,7 +230,7 @@ def run_train(args) -> None:
             raise UsageError(f"--no-bias: only the conveying task starts from a bias (the {args.task} task "
                              "learns from scratch already)")
         extra["bias"] = 0.0
-    seeds = args.seeds or [args.seed]
+    seeds = args.seeds or [1 if args.seed is None else args.seed]
     if len(set(seeds)) != len(seeds):
         raise UsageError(f"--seeds {' '.join(map(str, seeds))}: each seed once")
     cfgs = [TrainConfig.paper(args.task, args.algo, args.trials, s, checkpoint_every=args.checkpoint_every, **extra)
@@ -274,7 +276,8 @@ def run_table1(args) -> None:
 
     check_size(args.runs, args.episodes)
     out = _out_dir(args.out, ["table1.md", "table1.csv", "figure15.png", "summary.json"], args.force)
-    summary = table1(out, args.runs, args.episodes, args.jobs, args.seed, progress=not args.no_progress)
+    summary = table1(out, args.runs, args.episodes, args.jobs, args.seed, progress=not args.no_progress,
+                     batch=args.batch)
     print((out / "table1.md").read_text())
     print(f"total wall time {summary['wall_s']:.1f} s; wrote {out / 'table1.md'}, {out / 'figure15.png'}")
 
@@ -331,7 +334,7 @@ def build_parser() -> argparse.ArgumentParser:
                                                              "only with --algo qlambda")
     p.add_argument("--no-bias", action="store_true", help="conveying: learn from scratch, without the transient bias")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--seed", type=_SEED, default=1, help="seed of every random draw (default 1)")
+    g.add_argument("--seed", type=_SEED, default=None, help="seed of every random draw (default 1)")
     g.add_argument("--seeds", type=_SEED, nargs="+", default=None,
                    help="several seeds, trained together in one batch: DIR/seed-<s>/ each, and DIR/summary.json "
                         "with the distribution of the evaluation over the seeds")
@@ -363,6 +366,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--connect-timeout", type=_finite, default=10.0,
                    help="seconds to wait for --scheduler to answer (default 10)")
     p.add_argument("--jobs", type=int, default=None, help="local processes (default: all cores)")
+    p.add_argument("--batch", type=_BATCH, default=None,
+                   help="at most this many runs (differing in their seed only) stepped together (default 32); "
+                        "the results do not depend on it")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs in --out")
     p = sub.add_parser("fmu-info", help="print an FMU's identity, platforms, parameters, inputs and outputs")
@@ -378,6 +384,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--runs", type=int, default=5, help="independent runs per algorithm (default 5)")
     p.add_argument("--episodes", type=int, default=400, help="learning episodes per run (default 400)")
     p.add_argument("--jobs", type=int, default=None, help="parallel processes (default: all cores)")
+    p.add_argument("--batch", type=_BATCH, default=None,
+                   help="runs stepped together in one process (default: each algorithm's runs split over the "
+                        "processes); the results do not depend on it")
     p.add_argument("--seed", type=_SEED, default=1, help="seed of every random draw (default 1)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--out", type=Path, required=True, help="output folder")
@@ -411,7 +420,8 @@ def main(argv: list[str] | None = None) -> int:
             if not 0 < args.connect_timeout <= 600:
                 raise UsageError(f"--connect-timeout {args.connect_timeout:g}: expected seconds in (0, 600]")
             out = _out_dir(args.out, ["results.csv"], args.force)
-            rows = sweep(args.config, out, args.scheduler, args.jobs, connect_timeout=args.connect_timeout)
+            rows = sweep(args.config, out, args.scheduler, args.jobs, connect_timeout=args.connect_timeout,
+                         batch=args.batch)
             failed = [r for r in rows if r["status"] != "ok"]
             print(f"{len(rows)} runs, {len(failed)} failed; wrote {out / 'results.csv'} "
                   f"({(out / 'timing.txt').read_text().strip()})")

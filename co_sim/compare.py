@@ -19,7 +19,6 @@ from pathlib import Path
 import numpy as np
 
 import airjet_ctrl
-
 from airjet_ctrl.randomness import CounterStream, episode_key
 
 from .aggregate import (

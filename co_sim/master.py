@@ -137,8 +137,11 @@ class Simulation:
         ----------
         controller : Controller
             Acts every period; its :meth:`~Controller.learn` is called when ``learn``.
-        rng : numpy.random.Generator
+        rng : airjet_ctrl.randomness.CounterStream or numpy.random.Generator
             The episode's randomness: the task's start draw, the failure seed, the controller.
+            With ``CounterStream(episode_key(...))`` (what every command uses) each draw is a
+            pure function of the episode's key, and the run equals the same run in a batch
+            (:class:`co_sim.batch.BatchSimulation`) bit for bit.
         start : dict, optional
             Start values in mm and mm/s (``{"y0": 5}``, ``{"vx0": -30}``); missing ones are
             drawn by the task.

@@ -35,7 +35,6 @@ except ModuleNotFoundError:  # Python 3.10: the same parser, from PyPI
 
 from airjet_ctrl.errors import FileFormatError, InputError
 from airjet_ctrl.learners import LearnerConfig
-
 from airjet_ctrl.randomness import episode_key
 
 from .aggregate import mean_or_none, success_percent, sweep_key_means
@@ -234,16 +233,18 @@ def run_settings(settings: list[dict]) -> list[dict]:
 BATCH_MAX = 32
 
 
-def sweep_batches(runs: list[dict], workers: int) -> list[tuple[int, ...]]:
-    """The sweep's work items: runs that differ in their seed only, in batches of at most :data:`BATCH_MAX`,
-    split further so that there are at least ``workers`` items when the runs allow it."""
+def sweep_batches(runs: list[dict], workers: int, batch: int | None = None) -> list[tuple[int, ...]]:
+    """The sweep's work items: runs that differ in their seed only, in batches of at most ``batch``
+    (default :data:`BATCH_MAX`), split further so that there are at least ``workers`` items when the runs
+    allow it."""
+    most = BATCH_MAX if batch is None else batch
     groups: dict[tuple, list[int]] = {}
     for i, s in enumerate(runs):
         groups.setdefault(batch_key(s), []).append(i)
     per_group = max(1, -(-workers // max(1, len(groups))))
     out = []
     for g in groups.values():
-        parts = min(len(g), max(per_group, -(-len(g) // BATCH_MAX)))
+        parts = min(len(g), max(per_group, -(-len(g) // most)))
         out += [tuple(int(i) for i in c) for c in np.array_split(np.array(g), parts)]
     return out
 
@@ -264,7 +265,7 @@ def _connect(scheduler: str, timeout: float):
 
 
 def sweep(config: Path, out: Path, scheduler: str | None = None, jobs: int | None = None, *,
-          connect_timeout: float = 10.0, window: int | None = None) -> list[dict]:
+          connect_timeout: float = 10.0, window: int | None = None, batch: int | None = None) -> list[dict]:
     """Run every setting of the sweep file; write ``results.csv`` and one plot per swept key.
 
     The file is checked whole before any run starts.  At most ``window`` runs (default twice
@@ -305,7 +306,7 @@ def sweep(config: Path, out: Path, scheduler: str | None = None, jobs: int | Non
                 workers = pool.workers
                 size = window or 2 * workers
             attempts = [0] * len(runs)
-            work = sweep_batches(runs, workers)
+            work = sweep_batches(runs, workers, batch)
             queue = [(g, run_settings, ([runs[i] for i in g],)) for g in work]  # read live: a failed batch comes back
             for g, fut in bounded(queue, submit, size, wait_any):
                 for i in g:

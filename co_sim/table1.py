@@ -21,12 +21,11 @@ import numpy as np
 from airjet_ctrl.controller import N_ACTIONS
 from airjet_ctrl.learners import HystereticQ, LearnerConfig, QLearners, SOaN
 from airjet_ctrl.local import N_LOCAL_OBS, OptionsController
-
 from airjet_ctrl.randomness import episode_key
 
 from .aggregate import table1_rows
-from .errors import InputError
 from .batch import BatchSimulation
+from .errors import InputError
 from .tasks import get_task
 
 __all__ = ["ALGORITHMS", "PAPER_TABLE1", "make_local_controller", "render_table1", "check_size", "run_one", "run_batch",
@@ -84,11 +83,13 @@ def run_one(algo: str, run: int, episodes: int, seed: int = 1, keep_trajectories
     return run_batch(algo, [run], episodes, seed, (run,) if keep_trajectories else ())[0]
 
 
-def batches(runs: int, jobs: int) -> list[tuple[str, list[int]]]:
-    """The work of table 1: each algorithm's runs split into ``jobs`` batches of nearly equal size."""
+def batches(runs: int, jobs: int, batch: int | None = None) -> list[tuple[str, list[int]]]:
+    """The work of table 1: each algorithm's runs split into ``jobs`` batches of nearly equal size
+    (or into batches of at most ``batch`` runs)."""
     out = []
+    parts = min(jobs, runs) if batch is None else -(-runs // batch)
     for algo in ALGORITHMS:
-        chunks = np.array_split(np.arange(runs), min(jobs, runs))
+        chunks = np.array_split(np.arange(runs), parts)
         out += [(algo, [int(r) for r in c]) for c in chunks if len(c)]
     return out
 
@@ -133,7 +134,7 @@ def check_size(runs: int, episodes: int) -> None:
 
 
 def table1(out: Path, runs: int = 5, episodes: int = 400, jobs: int | None = None, seed: int = 1,
-           progress: bool = True) -> dict:
+           progress: bool = True, batch: int | None = None) -> dict:
     """Run every algorithm ``runs`` times in parallel processes; write the table and figure 15.
 
     The files appear together when every run has finished (:class:`~co_sim.lifecycle.OutputFolder`);
@@ -144,7 +145,7 @@ def table1(out: Path, runs: int = 5, episodes: int = 400, jobs: int | None = Non
     check_size(runs, episodes)
     with graceful_stop(), OutputFolder(out, "table1") as folder:
         jobs = worker_count(jobs, 3 * runs)
-        work = batches(runs, jobs)
+        work = batches(runs, jobs, batch)
         t0 = time.perf_counter()
         results = []
         bar = None

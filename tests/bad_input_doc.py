@@ -62,7 +62,7 @@ SECTIONS = [
      ["test_cli.py", "test_sweep_validation.py", "test_atomic_outputs.py", "test_signals.py"]),
     ("The environments (Gymnasium, PettingZoo)",
      "Actions are checked against the action spaces; calls out of the APIs' order are refused.",
-     ["test_envs_strict.py"]),
+     ["test_envs_strict.py", "test_envs_vector.py"]),
     ("Policy, checkpoint and layout files",
      "A damaged or foreign file is refused whole with a `FileFormatError` naming the file and the "
      "field; nothing is half-loaded.",

@@ -86,10 +86,14 @@ def test_a_batch_gives_exactly_the_runs_one_at_a_time(task_name, algo):
     _assert_same(single, _batched(task, make, runs, 3), range(len(runs)))
 
 
-def test_batch_sizes_1_and_16_give_the_same_runs():
-    """SOaN on conveying-local: run r alone (R = 1 batch) and in a batch of 16 give the same tables."""
-    task = get_task("conveying-local")
-    make = lambda sim, R: _local("soan", sim.layout, R)  # noqa: E731
+@pytest.mark.parametrize("task_name,algo", [("conveying-local", "soan"), ("stabilization", "qlambda")])
+def test_batch_sizes_1_and_16_give_the_same_runs(task_name, algo):
+    """Run r alone (a batch of 1) and in a batch of 16 give the same returns and tables."""
+    task = get_task(task_name)
+
+    def make(sim, R):
+        return _local(algo, sim.layout, R) if task_name == "conveying-local" else _tabular(task_name, algo, sim, R)
+
     runs = list(range(16))
     res16, l16 = _batched(task, make, runs, 2)
     for slot in (0, 9, 15):
@@ -263,3 +267,39 @@ def test_traces_of_one_run_do_not_see_another_runs_episode_end():
     mask = np.array([True, True, False, False])
     L.end_episode(mask)
     assert (L._e[:, :2] == 0).all() and np.array_equal(L._e[:, 2:], before) and before.any()
+
+
+# -- the commands' batching ---------------------------------------------------------------
+def test_a_sweep_batch_gives_each_runs_own_row():
+    """Runs that differ in their seed only: one batch gives exactly the rows of one run at a time."""
+    from co_sim.sweep import run_setting, run_settings
+
+    for base in ({"task": "conveying-local", "controller": "soan", "episodes": 3, "alpha": 0.2},
+                 {"task": "stabilization", "controller": "q", "episodes": 2}):
+        settings = [{**base, "seed": s} for s in (4, 1, 9)]
+        assert run_settings(settings) == [run_setting(s) for s in settings]
+    with pytest.raises(InputError, match="differ in their seed only"):
+        run_settings([{**base, "seed": 1}, {**base, "seed": 2, "episodes": 3}])
+
+
+def test_sweep_work_items_group_seeds_and_fill_the_workers():
+    from co_sim.sweep import BATCH_MAX, sweep_batches
+
+    runs = [{"task": "conveying-local", "controller": c, "episodes": 2, "seed": s} for c in ("q", "soan")
+            for s in range(5)]
+    items = sweep_batches(runs, workers=1)
+    assert sorted(map(sorted, items)) == [[0, 1, 2, 3, 4], [5, 6, 7, 8, 9]]
+    assert sorted(i for item in sweep_batches(runs, workers=4) for i in item) == list(range(10))
+    assert len(sweep_batches(runs, workers=4)) == 4  # each group split in two to use the workers
+    many = [{"task": "conveying-local", "controller": "q", "episodes": 1, "seed": s} for s in range(70)]
+    assert max(map(len, sweep_batches(many, 1))) <= BATCH_MAX
+
+
+def test_table1_batches_give_the_runs_one_at_a_time():
+    from co_sim.table1 import batches, run_batch, run_one
+
+    together = run_batch("hysteretic", [2, 0, 1], 3, seed=5)
+    for res in together:
+        alone = run_one("hysteretic", res["run"], 3, seed=5)
+        assert (alone["success"], alone["steps"]) == (res["success"], res["steps"])
+    assert batches(5, 2) == [(a, rs) for a in ("q", "hysteretic", "soan") for rs in ([0, 1, 2], [3, 4])]

@@ -62,6 +62,11 @@ def test_bad_option_value_is_one_line_and_exit_2(tmp_path):
     (["simulate", "--task", "stabilization", "--controller", "learned", "--policy", "missing.npz"],
      "policy file missing.npz does not exist"),
     (["simulate", "--task", "stabilization", "--controller", "pvf", "--seed", "x"], "--seed: 'x': expected a whole number"),
+    (["train", "--task", "stabilization", "--seeds", "1", "2", "1"], "--seeds 1 2 1: each seed once"),
+    (["train", "--task", "stabilization", "--seeds", "1", "-2"], "--seeds: '-2': expected a whole number"),
+    (["train", "--task", "stabilization", "--seed", "1", "--seeds", "2", "3"], "not allowed with argument --seed"),
+    (["table1", "--batch", "0"], "--batch: '0': expected a whole number in [1, 1000] (runs per batch)"),
+    (["sweep", "examples/sweep.toml", "--batch", "2.5"], "--batch: '2.5': expected a whole number in [1, 1000]"),
 ])
 def test_cli_bad_values_are_one_line_errors_with_exit_code_2(tmp_path, argv, message):
     r = subprocess.run([sys.executable, "-m", "co_sim.cli", *argv, "--out", str(tmp_path / "o")],

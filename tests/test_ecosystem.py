@@ -24,16 +24,19 @@ def _table(path):
 
 
 def test_dask_local_cluster_sweep_equals_the_local_pool(tmp_path):
+    """The same rows from two processes (seeds batched), one process with every run alone, and Dask."""
     distributed = pytest.importorskip("dask.distributed")
     from co_sim.sweep import sweep
 
     cfg = tmp_path / "sweep.toml"
     cfg.write_text(SWEEP)
     local = sweep(cfg, tmp_path / "local", jobs=2)
+    one = sweep(cfg, tmp_path / "one", jobs=1, batch=1)  # one process, every run alone: no batch at all
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
         on_dask = sweep(cfg, tmp_path / "dask", scheduler=cl.scheduler_address)
     assert len(local) == 4 and all(r["status"] == "ok" for r in local)
     assert _table(tmp_path / "local" / "results.csv") == _table(tmp_path / "dask" / "results.csv")
+    assert _table(tmp_path / "local" / "results.csv") == _table(tmp_path / "one" / "results.csv")
     assert on_dask == local
     assert (tmp_path / "local" / "sweep_controller.png").exists() and (tmp_path / "local" / "sweep_seed.png").exists()
 

@@ -8,13 +8,12 @@ import numpy as np
 import pytest
 
 from airjet_ctrl.learners import LearnerConfig, QLearners, WatkinsQLambda, field_bias
-from airjet_ctrl.tabular import PolicyFileError, TabularController, column_agents
+from airjet_ctrl.randomness import CounterStream, episode_key
+from airjet_ctrl.tabular import PolicyFileError, TabularController
 from airjet_ctrl.tiles import TileCoding, conveying_tiling, stabilization_tiling
 from co_sim.master import Simulation
 from co_sim.tasks import get_task
-from airjet_ctrl.randomness import CounterStream, episode_key
-from co_sim.training import train_batch, TrainConfig, make_learning_controller, train
-
+from co_sim.training import TrainConfig, make_learning_controller, train, train_batch
 
 # --- tile coding -----------------------------------------------------------------------
 
