@@ -38,7 +38,7 @@ from .master import TO_OBSERVATION, Episode
 from .plant import Plant, _Period, _show, find_fmu, fmu_home
 from .tasks import Perturbation, Task
 
-__all__ = ["BatchPlant", "BatchSimulation", "EpisodeSummary", "PerRunControllers"]
+__all__ = ["BatchPlant", "BatchSimulation", "ControllerGroup", "EpisodeSummary", "PerRunControllers"]
 
 _BATCH_FN = None
 _CALLS = ("fmi2SetInteger", "fmi2DoStep", "fmi2GetReal", "fmi2GetBoolean")
@@ -297,6 +297,43 @@ class PerRunControllers:
         for r, c in enumerate(self.controllers):
             if active is None or active[r]:
                 c.learn(float(rewards[r]), next_obs[r], bool(terminated[r]), bool(truncated[r]))
+
+
+class ControllerGroup:
+    """Several batch controllers side by side in one batch: slots 0 .. n_0 - 1 are the first's runs, then the next's.
+
+    So runs of different learners (table 1's three algorithms) share one set of plant instances
+    and one crossing into C per period; each controller sees only its own rows.
+    """
+
+    def __init__(self, controllers: Sequence) -> None:
+        self.controllers = list(controllers)
+        kinds = {c.observation for c in self.controllers}
+        if len(kinds) != 1 or len({c.n_nozzles for c in self.controllers}) != 1:
+            raise InputError("ControllerGroup: the controllers must take the same observation and drive the same "
+                             "nozzles")
+        self.observation = kinds.pop()
+        self.n_nozzles = self.controllers[0].n_nozzles
+        bounds = np.cumsum([0] + [c.n_runs for c in self.controllers])
+        self._slices = [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+        self.n_runs = int(bounds[-1])
+
+    def reset_runs(self, runs, keys) -> None:
+        runs, keys = np.atleast_1d(runs), np.atleast_1d(keys)
+        for c, s in zip(self.controllers, self._slices):
+            mine = (runs >= s.start) & (runs < s.stop)
+            if mine.any():
+                c.reset_runs(runs[mine] - s.start, keys[mine])
+
+    def act_batch(self, obs, active=None) -> np.ndarray:
+        return np.concatenate([c.act_batch(obs[s], None if active is None else active[s])
+                               for c, s in zip(self.controllers, self._slices)])
+
+    def learn_batch(self, rewards, next_obs, terminated, truncated, active=None) -> None:
+        for c, s in zip(self.controllers, self._slices):
+            if active is None or active[s].any():
+                c.learn_batch(rewards[s], next_obs[s], terminated[s], truncated[s],
+                              None if active is None else active[s])
 
 
 class BatchSimulation:

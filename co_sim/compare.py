@@ -33,7 +33,7 @@ from .controllers import make_controller
 from .experiments import FIG11_PUSHES, FIG12_SPEEDS, evaluate_conveying, evaluate_stabilization, write_json
 from .master import Simulation
 from .plots import _plt, _save, plot_figure15, plot_stabilization, plot_trajectories
-from .table1 import ALGORITHMS, PAPER_TABLE1, _pct, batches, run_batch
+from .table1 import ALGORITHMS, PAPER_TABLE1, _pct, batches, run_group
 from .tasks import get_task
 from .training import TrainConfig, train
 
@@ -236,10 +236,9 @@ def _compare(out: Path, budget: Budget, jobs: int | None, seed: int) -> dict:
             ("stab_learned", job_learned, ("stabilization", budget.stabilization_trials, seed, budget.eval_seeds,
                                            str(out / "policies" / "stabilization")))]
     jobs = worker_count(jobs, len(work) + 3 * budget.local_runs + 4)
-    # each algorithm's runs in lockstep batches (as table 1), one per worker
-    work += [(("local", algo, tuple(rs)), run_batch, (algo, rs, budget.local_episodes, seed,
-                                                     (0,) if algo == "soan" else ()))
-             for algo, rs in batches(budget.local_runs, jobs)]
+    # the local runs in lockstep batches (as table 1), one per worker
+    work += [(("local", tuple(group)), run_group, (group, budget.local_episodes, seed, [("soan", 0)]))
+             for group in batches(budget.local_runs, jobs)]
     work += [((task_name, kind), job_classical, (task_name, kind, seed, budget.eval_seeds))
              for task_name in ("stabilization", "conveying") for kind in ("pvf", "dvf")]
     results = {}

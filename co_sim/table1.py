@@ -5,9 +5,10 @@ episodes (each capped at 10 s; the cap counts as a failure); its score is the pe
 of those learning episodes, exploration included, whose part crossed the north border
 within the middle +/- 2.5 mm, as in the paper's table.  Episode k of run r of every
 algorithm draws from the episode key (seed, r, k), so the algorithms meet the same episode
-starts and failure seeds.  An algorithm's runs are trained together in lockstep
-(:class:`~co_sim.batch.BatchSimulation`), split into as many batches as there are worker
-processes; a run's result does not depend on its batch.
+starts and failure seeds.  The 3 x runs runs are trained in lockstep batches
+(:class:`~co_sim.batch.BatchSimulation`, one controller per algorithm side by side in a
+:class:`~co_sim.batch.ControllerGroup`), as many batches as there are worker processes; a
+run's result does not depend on its batch.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from .errors import InputError
 from .tasks import get_task
 
 __all__ = ["ALGORITHMS", "PAPER_TABLE1", "make_local_controller", "render_table1", "check_size", "run_one", "run_batch",
-           "table1"]
+           "run_group", "batches", "table1"]
 
 #: algorithm -> (label, factory(n_agents, config, n_runs=1))
 ALGORITHMS = {
@@ -55,26 +56,38 @@ def run_batch(algo: str, runs: list[int], episodes: int, seed: int = 1, keep_tra
 
     ``keep_trajectories``: the runs whose episode paths are kept (figure 15).
     """
+    return run_group([(algo, r) for r in runs], episodes, seed, [(algo, r) for r in keep_trajectories])
+
+
+def run_group(work: list[tuple[str, int]], episodes: int, seed: int = 1, keep_trajectories=()) -> list[dict]:
+    """Learning runs of any algorithms, (algo, run) pairs, in one batch (one controller per algorithm side by
+    side); per run its per-episode successes (and trajectories for the pairs in ``keep_trajectories``)."""
+    from .batch import ControllerGroup
+
     task = get_task("conveying-local")
     t0 = time.perf_counter()
-    keep = set(keep_trajectories)
-    with BatchSimulation(task, len(runs)) as sim:
-        ctl = make_local_controller(algo, sim.layout, n_runs=len(runs))
-        paths: list[list] = [[] for _ in runs]
+    keep = {tuple(k) for k in keep_trajectories}
+    order = sorted(work, key=lambda ar: list(ALGORITHMS).index(ar[0]))  # each algorithm's runs side by side
+    with BatchSimulation(task, len(order)) as sim:
+        algos = list(dict.fromkeys(a for a, _ in order))
+        ctl = ControllerGroup([make_local_controller(a, sim.layout, n_runs=sum(x == a for x, _ in order))
+                               for a in algos])
+        paths: list[list] = [[] for _ in order]
 
         def on_episode(slot: int, k: int, ep) -> None:
-            paths[slot].append(ep.state[:, :2].astype(np.float32))
+            if order[slot] in keep:
+                paths[slot].append(ep.state[:, :2].astype(np.float32))
 
-        keys = [[episode_key(seed, run, k) for k in range(episodes)] for run in runs]
+        keys = [[episode_key(seed, run, k) for k in range(episodes)] for _, run in order]
         results = sim.run(ctl, keys, learn=True, keep="episode" if keep else "summary",
                           on_episode=on_episode if keep else None)
     wall = time.perf_counter() - t0
     out = []
-    for slot, run in enumerate(runs):
+    for slot, (algo, run) in enumerate(order):
         eps = results[slot]
         out.append({"algo": algo, "run": run, "success": [bool(e.success) for e in eps],
                     "steps": int(sum(len(e.reward) if hasattr(e, "reward") else e.steps for e in eps)),
-                    "wall": wall, "paths": paths[slot] if run in keep else []})
+                    "wall": wall, "paths": paths[slot]})
     return out
 
 
@@ -83,15 +96,12 @@ def run_one(algo: str, run: int, episodes: int, seed: int = 1, keep_trajectories
     return run_batch(algo, [run], episodes, seed, (run,) if keep_trajectories else ())[0]
 
 
-def batches(runs: int, jobs: int, batch: int | None = None) -> list[tuple[str, list[int]]]:
-    """The work of table 1: each algorithm's runs split into ``jobs`` batches of nearly equal size
-    (or into batches of at most ``batch`` runs)."""
-    out = []
-    parts = min(jobs, runs) if batch is None else -(-runs // batch)
-    for algo in ALGORITHMS:
-        chunks = np.array_split(np.arange(runs), parts)
-        out += [(algo, [int(r) for r in c]) for c in chunks if len(c)]
-    return out
+def batches(runs: int, jobs: int, batch: int | None = None) -> list[list[tuple[str, int]]]:
+    """The work of table 1: the 3 x ``runs`` (algorithm, run) pairs in ``jobs`` batches of nearly equal size (or
+    in batches of at most ``batch`` runs); a batch may hold several algorithms."""
+    pairs = [(algo, r) for algo in ALGORITHMS for r in range(runs)]
+    parts = min(jobs, len(pairs)) if batch is None else -(-len(pairs) // batch)
+    return [[pairs[i] for i in chunk] for chunk in np.array_split(np.arange(len(pairs)), parts) if len(chunk)]
 
 
 def _pct(v) -> str:
@@ -155,8 +165,7 @@ def table1(out: Path, runs: int = 5, episodes: int = 400, jobs: int | None = Non
                     from tqdm import tqdm
 
                     bar = tqdm(total=3 * runs, desc="table 1 runs", unit="run")
-                tasks = (((algo, tuple(rs)), run_batch, (algo, rs, episodes, seed, (0,) if algo == "soan" else ()))
-                         for algo, rs in work)
+                tasks = ((tuple(group), run_group, (group, episodes, seed, [("soan", 0)])) for group in work)
                 for _, f in pool.run(tasks):
                     done = f.result()
                     results.extend(done)

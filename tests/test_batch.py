@@ -296,10 +296,16 @@ def test_sweep_work_items_group_seeds_and_fill_the_workers():
 
 
 def test_table1_batches_give_the_runs_one_at_a_time():
-    from co_sim.table1 import batches, run_batch, run_one
+    from co_sim.table1 import batches, run_batch, run_group, run_one
 
     together = run_batch("hysteretic", [2, 0, 1], 3, seed=5)
     for res in together:
         alone = run_one("hysteretic", res["run"], 3, seed=5)
         assert (alone["success"], alone["steps"]) == (res["success"], res["steps"])
-    assert batches(5, 2) == [(a, rs) for a in ("q", "hysteretic", "soan") for rs in ([0, 1, 2], [3, 4])]
+    groups = batches(5, 2)
+    assert [len(g) for g in groups] == [8, 7] and sorted(sum(groups, [])) == sorted(
+        (a, r) for a in ("q", "hysteretic", "soan") for r in range(5))
+    mixed = run_group([("soan", 1), ("q", 0), ("hysteretic", 2)], 3, seed=5)
+    for res in mixed:
+        alone = run_one(res["algo"], res["run"], 3, seed=5)
+        assert (alone["success"], alone["steps"]) == (res["success"], res["steps"]), res["algo"]
