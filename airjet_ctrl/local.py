@@ -207,35 +207,37 @@ class OptionsController(Controller):
         terminated = np.asarray(terminated, dtype=bool)
         truncated = np.asarray(truncated, dtype=bool)
         rewards = np.asarray(rewards, dtype=float)
-        live = np.repeat(stepped, n)
         # only agents in a controlled observation or inside an option have anything to do
-        touch = np.flatnonzero(live & ((self._o != 0) | self.in_option))
+        busy = (self._o != 0) | self.in_option
+        touch = np.flatnonzero(busy if stepped.all() else busy & np.repeat(stepped, n))
         if len(touch):
             run = touch // n
-            o, a, o2t = self._o[touch], self._a[touch], o2[touch]
+            o, o2t = self._o[touch], o2[touch]
             reward, term = rewards[run], terminated[run]
             was_c, now_c = o != 0, o2t != 0
+            inside = ~was_c  # a busy agent that was not controlled is inside an option
             # eq. (16), also for the step that leaves the non-controlled set (see the module docstring)
-            inside = self.in_option[touch] & ~was_c
-            r_bar, g_bar = self.r_bar[touch], self.g_bar[touch]
-            r_bar = np.where(inside, r_bar + g_bar * reward, r_bar)
-            g_bar = np.where(inside, g_bar * gamma, g_bar)
+            ins = touch[inside]
+            if len(ins):
+                self.r_bar[ins] += self.g_bar[ins] * reward[inside]
+                self.g_bar[ins] *= gamma
             # one update per agent: eq. (14) controlled -> controlled (and a terminal plain transition), or
             # eq. (17) leaving the non-controlled set with the option's return and discount (or delivering
             # it at a terminal state)
-            upd = (was_c | inside) & (term | now_c)
+            upd = term | now_c
             if upd.any():
-                L.update(np.where(was_c, o, self.s_bar[touch])[upd], np.where(was_c, a, self.a_bar[touch])[upd],
-                         np.where(was_c, reward, r_bar)[upd], o2t[upd], np.where(was_c, gamma, g_bar)[upd],
-                         term[upd] if term.any() else False, agents=touch[upd])
-            in_option = self.in_option[touch] & ~(inside & now_c)
+                sel, wc = touch[upd], was_c[upd]
+                L.update(np.where(wc, o[upd], self.s_bar[sel]), np.where(wc, self._a[sel], self.a_bar[sel]),
+                         np.where(wc, reward[upd], self.r_bar[sel]), o2t[upd],
+                         np.where(wc, gamma, self.g_bar[sel]), term[upd] if term.any() else False, agents=sel)
+            self.in_option[touch[inside & now_c]] = False
             # eq. (15): controlled -> non-controlled opens an option
             cn = was_c & ~now_c & ~term
-            self.s_bar[touch] = np.where(cn, o, self.s_bar[touch])
-            self.a_bar[touch] = np.where(cn, a, self.a_bar[touch])
-            self.r_bar[touch] = np.where(cn, reward, r_bar)
-            self.g_bar[touch] = np.where(cn, gamma, g_bar)
-            self.in_option[touch] = in_option | cn
+            opened = touch[cn]
+            if len(opened):
+                self.s_bar[opened], self.a_bar[opened] = o[cn], self._a[opened]
+                self.r_bar[opened], self.g_bar[opened] = reward[cn], gamma
+                self.in_option[opened] = True
         ended = stepped & (terminated | truncated)
         if ended.any():
             # an episode's end: options still open at a time limit are dropped (their value is unknown)

@@ -108,10 +108,9 @@ def agent_uniforms(keys: np.ndarray, periods: np.ndarray, agents: np.ndarray | N
     agents = np.asarray(agents, dtype=np.int64)
     run, agent = np.divmod(agents, n_agents)
     # (index + 1) * golden of variate j of agent i, i * width + j: agent * (width golden) + (j + 1) golden
-    with np.errstate(over="ignore"):
-        offset = agent.astype(np.uint64) * np.uint64((width * _GOLDEN) & _M64)
-        z = (heads[run] + offset)[:, None] + _column_offsets(width)
-    return _finish(z)
+    # (uint64 array arithmetic wraps silently: no errstate needed, unlike numpy scalars)
+    offset = agent.astype(np.uint64) * np.uint64((width * _GOLDEN) & _M64)
+    return _finish((heads[run] + offset)[:, None] + _column_offsets(width))
 
 
 _OFFSETS: dict[int, np.ndarray] = {}
@@ -125,9 +124,8 @@ def _column_offsets(width: int) -> np.ndarray:
 
 
 def _finish(z: np.ndarray) -> np.ndarray:
-    """Variates in [0, 1[ from the counters' sums z = head + (index + 1) golden (in place on z)."""
-    with np.errstate(over="ignore"):
-        z = mix64(z)
+    """Variates in [0, 1[ from the counters' sums z = head + (index + 1) golden (an array: wrapping, no warning)."""
+    z = mix64(z)
     z >>= _U[11]
     u = z.astype(np.float64)
     u *= _TO_UNIT
