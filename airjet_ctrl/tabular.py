@@ -174,9 +174,9 @@ class TabularController(Controller):
     def act_batch(self, obs: np.ndarray, active: np.ndarray | None = None) -> np.ndarray:
         """Valve commands (R, M) for observations (R, 6); ``active`` (R,) bool: runs that step (default all)."""
         L = self.learners
-        s_run = self._states(obs)
         moving = self._all if active is None else np.asarray(active, dtype=bool)
         fresh = ~self._pending & moving
+        s_run = self._states(obs) if fresh.any() else None  # pending runs chose in learn(), from this very state
         if fresh.all():
             self._a, _ = self._choose(s_run, None if self.learning else 0.0, fresh)
             self._s = np.repeat(s_run, L.n_agents)
