@@ -5,19 +5,31 @@
  * seed paper uses between samples).
  *
  * The failure pattern is piecewise constant on a time grid of period
- * failure_period, so the integration restarts at each cell edge: the
- * right-hand side is smooth inside a cell but for the thrust switching on and
- * off as faces cross nozzle edges, which the step-size control absorbs.
+ * failure_period, so the integration restarts at each cell edge.  Inside a
+ * cell the thrust still jumps where a switch of eqs. (3)-(4) flips (a nozzle's
+ * centre becomes covered or uncovered, a wet face's point P crosses d = 0 or
+ * the reach), and its slope jumps where a face's end crosses an edge of a
+ * nozzle's opening.  By default the step-size control absorbs them, as it
+ * always has.  With md->event_location (experimental, test entry points only)
+ * the integrator locates them: each trial step is taken with the switches
+ * frozen as they are at its start (ThrustPattern, thrust.c), so the
+ * right-hand side is smooth within the step and the error estimate sound; the
+ * switches are checked at the step's end; the flips whose jump matters at the
+ * tolerance are located on the step's dense output (regula falsi, Illinois),
+ * and the step is taken again from its start to just after the earliest one,
+ * where the integration restarts with the new switches; the others are stepped
+ * over, their jump taken into the next right-hand side.
  */
 #include <float.h>
 #include <math.h>
 #include <stdio.h>
+#include <string.h>
 
 #include "model.h"
 
-void airjet_rhs(const ModelData *md, const double s[AIRJET_N_STATES], long cell,
-                double ds[AIRJET_N_STATES]) {
-    Wrench w = airjet_thrust(md, s, cell);
+static void rhs_mode(const ModelData *md, const double s[AIRJET_N_STATES], long cell,
+                     const ThrustPattern *mode, ThrustPattern *seen, double ds[AIRJET_N_STATES]) {
+    Wrench w = airjet_thrust_mode(md, s, cell, mode, seen, -1);
     const double c = md->K * md->eta; /* eq. (6) */
     ds[0] = md->lock_x ? 0.0 : s[3];
     ds[1] = md->lock_y ? 0.0 : s[4];
@@ -25,6 +37,11 @@ void airjet_rhs(const ModelData *md, const double s[AIRJET_N_STATES], long cell,
     ds[3] = md->lock_x ? 0.0 : (w.Fx + md->disturbance_fx - c * s[3]) / md->m;
     ds[4] = md->lock_y ? 0.0 : (w.Fy + md->disturbance_fy - c * s[4]) / md->m;
     ds[5] = md->lock_theta ? 0.0 : w.Mz / md->J;
+}
+
+void airjet_rhs(const ModelData *md, const double s[AIRJET_N_STATES], long cell,
+                double ds[AIRJET_N_STATES]) {
+    rhs_mode(md, s, cell, NULL, NULL, ds);
 }
 
 /* Dormand and Prince (1980), coefficients as in Hairer, Norsett and Wanner. */
@@ -43,6 +60,158 @@ static const double E1 = 71.0 / 57600, E3 = -71.0 / 16695, E4 = 71.0 / 1920,
 
 #define NS AIRJET_N_STATES
 
+/* Dense output of order 4 (the interpolant of ode45 and of scipy's RK45):
+ * y(t + th h) = y + h sum_j th^(j+1) sum_i k_i P[i][j]. */
+static const double P[7][4] = {
+    {1.0, -8048581381.0 / 2820520608, 8663915743.0 / 2820520608, -12715105075.0 / 11282082432},
+    {0, 0, 0, 0},
+    {0, 131558114200.0 / 32700410799, -68118460800.0 / 10900136933, 87487479700.0 / 32700410799},
+    {0, -1754552775.0 / 470086768, 14199869525.0 / 1410260304, -10690763975.0 / 1880347072},
+    {0, 127303824393.0 / 49829197408, -318862633887.0 / 49829197408, 701980252875.0 / 199316789632},
+    {0, -282668133.0 / 205662961, 2019193451.0 / 616988883, -1453857185.0 / 822651844},
+    {0, 40617522.0 / 29380423, -110615467.0 / 29380423, 69997945.0 / 29380423}};
+
+typedef struct {
+    const double *y; /* the state at the step's start */
+    double q[4][NS], h;
+} Dense;
+
+static void dense_make(Dense *D, const double *y, double h, const double *k[7]) {
+    D->y = y;
+    D->h = h;
+    for (int j = 0; j < 4; j++)
+        for (int i = 0; i < NS; i++) {
+            double q = 0;
+            for (int r = 0; r < 7; r++) q += k[r][i] * P[r][j];
+            D->q[j][i] = q;
+        }
+}
+
+static void dense_eval(const Dense *D, double th, double out[NS]) {
+    for (int i = 0; i < NS; i++)
+        out[i] = D->y[i] + D->h * th * (D->q[0][i] + th * (D->q[1][i] + th * (D->q[2][i] + th * D->q[3][i])));
+}
+
+/* 1 if a switch of nozzle i frozen in `mode` has another value in `seen`. */
+static int nozzle_changed(const ThrustPattern *mode, const ThrustPattern *seen, int i) {
+    if (mode->active[i] != seen->active[i]) return 1;
+    if (!mode->active[i]) return 0;
+    if (mode->covered[i] != seen->covered[i]) return 1;
+    if (mode->covered[i]) return 0;
+    if (mode->below[i] != seen->below[i] || mode->above[i] != seen->above[i] || mode->order[i] != seen->order[i])
+        return 1;
+    const uint64_t wet = mode->wet[i] & seen->wet[i];
+    return (wet & ((mode->main[i] ^ seen->main[i]) | (mode->in_reach[i] ^ seen->in_reach[i]) |
+                   (mode->push[i] ^ seen->push[i]))) != 0;
+}
+
+/* Event location: the located instant (fraction of the step) is at most a step's 1e-10 after the
+ * switch's (the end of the final bracket, where the switch has its new value). */
+#define EVENT_TOL 1e-10
+
+/* Narrow the first flip of switch (kind, i, n), frozen at `old`, over the step, down to
+ * [0, *best]: *best becomes its located instant if it flips before *best. */
+static void locate_one(const ModelData *md, const Dense *D, const double yn[NS], int kind, int i, int n,
+                       int old, double *best) {
+    double ys[NS], glo, ghi, g;
+    double lo = 0, hi = 1;
+    int v = airjet_switch_value(md, yn, kind, i, n, &ghi);
+    if (v < 0 || v == old) return; /* not flipped at the end after all */
+    if (airjet_switch_value(md, D->y, kind, i, n, &glo) != old) return; /* not frozen as the state has it */
+    if (*best <= 1) { /* only a flip before the earliest one found so far matters */
+        dense_eval(D, *best, ys);
+        v = airjet_switch_value(md, ys, kind, i, n, &g);
+        if (v < 0 || v == old) return;
+        hi = *best, ghi = g;
+    }
+    int side = 0;
+    for (int it = 0; it < 200 && hi - lo > EVENT_TOL; it++) {
+        double th = lo + (hi - lo) * glo / (glo - ghi); /* regula falsi on g */
+        if (it >= 100 || !(th > lo && th < hi)) th = 0.5 * (lo + hi);
+        dense_eval(D, th, ys);
+        v = airjet_switch_value(md, ys, kind, i, n, &g);
+        if (v < 0 || v == old) {
+            lo = th, glo = g;
+            if (side < 0) ghi *= 0.5; /* Illinois: the end kept twice weighs half */
+            side = -1;
+        } else {
+            hi = th, ghi = g;
+            if (side > 0) glo *= 0.5;
+            side = 1;
+        }
+    }
+    *best = hi;
+}
+
+/* The earliest flip in the step of a frozen switch of nozzle i, narrowed into *best. */
+static void locate_nozzle(const ModelData *md, const Dense *D, const double yn[NS], const ThrustPattern *mode,
+                          const ThrustPattern *seen, int i, double *best) {
+    if (mode->active[i] != seen->active[i] || mode->covered[i] != seen->covered[i]) {
+        /* the nozzle came into or left the reach band, or its centre got covered or uncovered:
+         * the state does not record the rest of its switches, so try each frozen one */
+        locate_one(md, D, yn, AIRJET_SWITCH_ACTIVE, i, 0, mode->active[i], best);
+        if (!mode->active[i]) return;
+        locate_one(md, D, yn, AIRJET_SWITCH_COVERED, i, 0, mode->covered[i], best);
+        if (mode->covered[i]) return;
+        const int nf = md->N < 3 ? 3 : md->N > AIRJET_MAX_FACES ? AIRJET_MAX_FACES : md->N;
+        for (int n = 0; n < nf; n++) {
+            const uint64_t bit = (uint64_t)1 << n;
+            locate_one(md, D, yn, AIRJET_SWITCH_BELOW, i, n, (mode->below[i] & bit) != 0, best);
+            locate_one(md, D, yn, AIRJET_SWITCH_ABOVE, i, n, (mode->above[i] & bit) != 0, best);
+            locate_one(md, D, yn, AIRJET_SWITCH_ORDER, i, n, (mode->order[i] & bit) != 0, best);
+            if (!(mode->wet[i] & bit)) continue;
+            locate_one(md, D, yn, AIRJET_SWITCH_MAIN, i, n, (mode->main[i] & bit) != 0, best);
+            locate_one(md, D, yn, AIRJET_SWITCH_REACH, i, n, (mode->in_reach[i] & bit) != 0, best);
+            locate_one(md, D, yn, AIRJET_SWITCH_PUSH, i, n, (mode->push[i] & bit) != 0, best);
+        }
+        return;
+    }
+    const uint64_t wet = mode->wet[i] & seen->wet[i];
+    const uint64_t db = mode->below[i] ^ seen->below[i], da = mode->above[i] ^ seen->above[i];
+    const uint64_t dor = mode->order[i] ^ seen->order[i];
+    const uint64_t dm = wet & (mode->main[i] ^ seen->main[i]), dr = wet & (mode->in_reach[i] ^ seen->in_reach[i]);
+    const uint64_t dp = wet & (mode->push[i] ^ seen->push[i]);
+    const struct {
+        uint64_t diff, frozen;
+        int kind;
+    } sw[] = {{db, mode->below[i], AIRJET_SWITCH_BELOW},   {da, mode->above[i], AIRJET_SWITCH_ABOVE},
+              {dor, mode->order[i], AIRJET_SWITCH_ORDER},  {dm, mode->main[i], AIRJET_SWITCH_MAIN},
+              {dr, mode->in_reach[i], AIRJET_SWITCH_REACH}, {dp, mode->push[i], AIRJET_SWITCH_PUSH}};
+    for (size_t k = 0; k < sizeof(sw) / sizeof(sw[0]); k++)
+        for (int n = 0; n < AIRJET_MAX_FACES; n++)
+            if (sw[k].diff >> n & 1) locate_one(md, D, yn, sw[k].kind, i, n, (int)(sw[k].frozen >> n & 1), best);
+}
+
+/*
+ * Which switches to locate.  Stepping over a flip at fraction th of a step of size h leaves the
+ * error of having used the frozen switches over the rest of the step: in the velocity the
+ * integral of the jump da of the acceleration over the (1 - th) h after the flip, in the
+ * position its double integral.  With da+ just after the flip and da1 at the step's end (da1
+ * alone and th = 0 for the first, cheap bound), in units of the error tolerance:
+ *     max(span (|da+| + |da1|) / 2 / tol_v, span^2 / 2 max(|da+|, |da1|) / tol_x),  span = (1 - th) h.
+ * A switch is located when the sum over the nozzles whose switches flipped exceeds EVENT_TAU;
+ * the others are stepped over, their jump taken into the next right-hand side.
+ */
+#define EVENT_TAU 0.5
+
+/* The jump of the acceleration (x, y, theta) from a jump of the thrust. */
+static void accel_jump(const ModelData *md, Wrench frozen, Wrench state, double da[3]) {
+    da[0] = md->lock_x ? 0.0 : (state.Fx - frozen.Fx) / md->m;
+    da[1] = md->lock_y ? 0.0 : (state.Fy - frozen.Fy) / md->m;
+    da[2] = md->lock_theta ? 0.0 : (state.Mz - frozen.Mz) / md->J;
+}
+
+static double jump_measure(const double da_flip[3], const double da_end[3], const double yn[NS], double span,
+                           double rtol, double atol) {
+    double est = 0;
+    for (int k = 0; k < 3; k++) {
+        const double sv = fmax(atol, rtol * fabs(yn[k + 3])), sp = fmax(atol, rtol * fabs(yn[k]));
+        const double a = fabs(da_flip[k]), b = fabs(da_end[k]);
+        est = fmax(est, fmax(span * 0.5 * (a + b) / sv, 0.5 * span * span * fmax(a, b) / sp));
+    }
+    return est;
+}
+
 /* Integrate inside one failure cell from md->time to t_end (no cell edge inside). */
 static int integrate_cell(ModelData *md, double t_end, long cell, int *steps, char *msg,
                           size_t len) {
@@ -54,8 +223,14 @@ static int integrate_cell(ModelData *md, double t_end, long cell, int *steps, ch
     double h_prop = md->h > 0 ? md->h : fmin(span, 1e-3);
     const double rtol = md->rtol_used, atol = md->atol;
     int last_rejected = 0;
+    int event_step = 0;   /* 1: the step being tried ends just after an event */
+    double h_resume = 0;  /* the step proposal before that event */
+    /* event location: the switches frozen over a step (mode) and those seen at its end */
+    const int events = md->event_location;
+    ThrustPattern patterns[2];
+    ThrustPattern *mode = events ? &patterns[0] : NULL, *seen = events ? &patterns[1] : NULL;
 
-    airjet_rhs(md, y, cell, k1);
+    rhs_mode(md, y, cell, NULL, mode, k1);
     md->n_rhs += 1;
     while (t < t_end) {
         if (++*steps > md->max_steps) {
@@ -75,21 +250,21 @@ static int integrate_cell(ModelData *md, double t_end, long cell, int *steps, ch
             return 1;
         }
         for (int i = 0; i < NS; i++) yt[i] = y[i] + h * A21 * k1[i];
-        airjet_rhs(md, yt, cell, k2);
+        rhs_mode(md, yt, cell, mode, NULL, k2);
         for (int i = 0; i < NS; i++) yt[i] = y[i] + h * (A31 * k1[i] + A32 * k2[i]);
-        airjet_rhs(md, yt, cell, k3);
+        rhs_mode(md, yt, cell, mode, NULL, k3);
         for (int i = 0; i < NS; i++) yt[i] = y[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]);
-        airjet_rhs(md, yt, cell, k4);
+        rhs_mode(md, yt, cell, mode, NULL, k4);
         for (int i = 0; i < NS; i++)
             yt[i] = y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]);
-        airjet_rhs(md, yt, cell, k5);
+        rhs_mode(md, yt, cell, mode, NULL, k5);
         for (int i = 0; i < NS; i++)
             yt[i] = y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] +
                                 A65 * k5[i]);
-        airjet_rhs(md, yt, cell, k6);
+        rhs_mode(md, yt, cell, mode, NULL, k6);
         for (int i = 0; i < NS; i++)
             yn[i] = y[i] + h * (B1 * k1[i] + B3 * k3[i] + B4 * k4[i] + B5 * k5[i] + B6 * k6[i]);
-        airjet_rhs(md, yn, cell, k7);
+        rhs_mode(md, yn, cell, mode, seen, k7);
         md->n_rhs += 6;
 
         /* error norm of ode45: max_i |e_i| / max(atol, rtol max(|y_i|, |yn_i|)) */
@@ -114,18 +289,90 @@ static int integrate_cell(ModelData *md, double t_end, long cell, int *steps, ch
             return 1;
         }
         if (err <= 1.0) {
-            t = last ? t_end : t + h;
-            for (int i = 0; i < NS; i++) {
-                y[i] = yn[i];
-                k1[i] = k7[i]; /* first same as last */
-            }
-            md->n_accepted += 1;
             double fac = err > 0 ? 0.9 * pow(err, -0.2) : 5.0;
             fac = fmin(5.0, fmax(0.2, fac));
             if (last_rejected) fac = fmin(1.0, fac);
+            last_rejected = 0;
+            /* frozen switches that flipped within the step: step over those whose jump does not
+             * matter (their jump goes into the next right-hand side), else take the step again,
+             * from its start, to just after the earliest flip that matters */
+            int changed = 0, restart = event_step;
+            double dk[3] = {0, 0, 0};
+            if (events) {
+                double est[AIRJET_N_NOZZLES], total = 0;
+                int n_changed = 0;
+                for (int i = 0; i < AIRJET_N_NOZZLES; i++) {
+                    est[i] = 0;
+                    if (!nozzle_changed(mode, seen, i)) continue;
+                    double da[3];
+                    accel_jump(md, seen->w[i], airjet_thrust_mode(md, yn, cell, NULL, NULL, i), da);
+                    est[i] = jump_measure(da, da, yn, h, rtol, atol); /* the bound with th = 0 */
+                    for (int k = 0; k < 3; k++) dk[k] += da[k];
+                    total += est[i];
+                    n_changed++;
+                }
+                changed = n_changed > 0;
+                double th_event = 2;
+                if (total > EVENT_TAU) { /* sharpen: where each flipped, and the jump there */
+                    const double *k[7] = {k1, k2, k3, k4, k5, k6, k7};
+                    double th[AIRJET_N_NOZZLES];
+                    Dense D;
+                    dense_make(&D, y, h, k);
+                    total = 0;
+                    for (int i = 0; i < AIRJET_N_NOZZLES; i++) {
+                        th[i] = 2;
+                        if (est[i] <= EVENT_TAU / n_changed) {
+                            total += est[i];
+                            continue;
+                        }
+                        locate_nozzle(md, &D, yn, mode, seen, i, &th[i]);
+                        if (th[i] > 1) { /* nothing flipped after all */
+                            est[i] = 0;
+                            continue;
+                        }
+                        double ys[NS], da_flip[3], da_end[3];
+                        dense_eval(&D, th[i], ys);
+                        accel_jump(md, airjet_thrust_mode(md, ys, cell, mode, NULL, i),
+                                   airjet_thrust_mode(md, ys, cell, NULL, NULL, i), da_flip);
+                        accel_jump(md, seen->w[i], airjet_thrust_mode(md, yn, cell, NULL, NULL, i), da_end);
+                        est[i] = jump_measure(da_flip, da_end, yn, (1 - th[i]) * h, rtol, atol);
+                        total += est[i];
+                    }
+                    if (total > EVENT_TAU)
+                        for (int i = 0; i < AIRJET_N_NOZZLES; i++)
+                            if (th[i] <= 1 && est[i] > EVENT_TAU / n_changed) th_event = fmin(th_event, th[i]);
+                }
+                if (th_event <= 1 && (1 - th_event) * h > 2 * EVENT_TOL * h) {
+                    /* again from t, to just after the flip, with the switches still frozen */
+                    md->n_events += 1;
+                    if (!event_step) h_resume = h_prop;
+                    h_prop = (th_event + EVENT_TOL) * h;
+                    event_step = 1;
+                    continue;
+                }
+                if (th_event <= 1) restart = 1; /* the flip that matters is at the step's end */
+            }
+            md->n_accepted += 1;
+            t = last ? t_end : t + h;
+            memcpy(y, yn, sizeof(yn));
             /* a step shortened to land on t_end says nothing against h_prop */
             h_prop = (last && fac >= 1.0) ? fmax(h_prop, h * fac) : h * fac;
-            last_rejected = 0;
+            if (event_step) { /* a step cut at an event says nothing against the step before it */
+                h_prop = fmax(h_prop, h_resume);
+                event_step = 0;
+            }
+            if (restart) { /* just after an event: start again with the switches of the state */
+                rhs_mode(md, y, cell, NULL, mode, k1);
+                md->n_rhs += 1;
+                continue;
+            }
+            memcpy(k1, k7, sizeof(k7)); /* first same as last */
+            if (changed) /* with the jumps of the switches stepped over */
+                for (int k = 0; k < 3; k++) k1[k + 3] += dk[k];
+            if (events) { /* the switches of the new state decide from here on */
+                ThrustPattern *tmp = mode;
+                mode = seen, seen = tmp;
+            }
         } else {
             md->n_rejected += 1;
             h_prop = h * fmax(0.2, 0.9 * pow(err, -0.2));

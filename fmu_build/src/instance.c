@@ -185,7 +185,7 @@ AjStatus aj_reset(Instance *c) {
  * statistics, the outputs' validity): saved before a step to go back to after a failed one,
  * instead of a copy of the whole ModelData (kilobytes) every period. */
 typedef struct {
-    double time, s[AIRJET_N_STATES], h, n_accepted, n_rejected, n_rhs;
+    double time, s[AIRJET_N_STATES], h, n_accepted, n_rejected, n_rhs, n_events;
     int outputs_valid;
 } StepStart;
 
@@ -194,7 +194,7 @@ static StepStart step_start(const ModelData *md) {
     b.time = md->time;
     memcpy(b.s, md->s, sizeof(b.s));
     b.h = md->h;
-    b.n_accepted = md->n_accepted, b.n_rejected = md->n_rejected, b.n_rhs = md->n_rhs;
+    b.n_accepted = md->n_accepted, b.n_rejected = md->n_rejected, b.n_rhs = md->n_rhs, b.n_events = md->n_events;
     b.outputs_valid = md->outputs_valid;
     return b;
 }
@@ -203,7 +203,7 @@ static void back_to(ModelData *md, const StepStart *b) {
     md->time = b->time;
     memcpy(md->s, b->s, sizeof(b->s));
     md->h = b->h;
-    md->n_accepted = b->n_accepted, md->n_rejected = b->n_rejected, md->n_rhs = b->n_rhs;
+    md->n_accepted = b->n_accepted, md->n_rejected = b->n_rejected, md->n_rhs = b->n_rhs, md->n_events = b->n_events;
     md->outputs_valid = b->outputs_valid;
 }
 
@@ -231,7 +231,7 @@ AjStatus aj_do_step(Instance *c, const char *function, double t, double h) {
         t_end = now;
     }
     char msg[AIRJET_MSG_LEN];
-    const double n0 = c->md.n_accepted, r0 = c->md.n_rejected;
+    const double n0 = c->md.n_accepted, r0 = c->md.n_rejected, e0 = c->md.n_events;
     const StepStart before = step_start(&c->md);
     if (airjet_advance(&c->md, t_end, msg, sizeof(msg))) {
         /* "fmi2Error - the communication step could not be carried out at all": the FMU stays at
@@ -240,8 +240,8 @@ AjStatus aj_do_step(Instance *c, const char *function, double t, double h) {
         AJ_LOG_ERROR(c, "%s: %s; the FMU stays at t = %.17g s.", function, msg, now);
         return aj_fail(c);
     }
-    aj_log(c, AJ_OK, LOG_INTEGRATOR, "step to t = %.9g s: %.0f accepted, %.0f rejected steps", c->md.time,
-           c->md.n_accepted - n0, c->md.n_rejected - r0);
+    aj_log(c, AJ_OK, LOG_INTEGRATOR, "step to t = %.9g s: %.0f accepted, %.0f rejected steps, %.0f events located",
+           c->md.time, c->md.n_accepted - n0, c->md.n_rejected - r0, c->md.n_events - e0);
     return AJ_OK;
 }
 

@@ -122,7 +122,7 @@ int airjet_initialize(ModelData *md, double start_time, char *msg, size_t len) {
     airjet_set_initial_state(md);
     md->h = 0;
     md->rtol_used = md->rtol; /* the FMI layer may override it with the experiment's tolerance */
-    md->n_accepted = md->n_rejected = md->n_rhs = 0;
+    md->n_accepted = md->n_rejected = md->n_rhs = md->n_events = 0;
     airjet_update_derived(md);
     return 0;
 }

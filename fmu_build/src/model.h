@@ -14,6 +14,7 @@
 #define AIRJET_MODEL_H
 
 #include <stddef.h>
+#include <stdint.h>
 
 #include "config.h"
 
@@ -70,6 +71,9 @@ typedef struct {
      * that a restored run continues bit-identically */
     double h;
     double rtol_used;
+    /* 1: the integrator locates the thrust's switches (dynamics.c; experimental, off by
+     * default, set only through the test entry points); 0: it steps over them */
+    int event_location;
 
     /* derived at initialization from the parameters */
     double gain[AIRJET_N_NOZZLES];
@@ -82,12 +86,41 @@ typedef struct {
     int outputs_valid;
 
     /* integrator statistics since initialization */
-    double n_accepted, n_rejected, n_rhs;
+    double n_accepted, n_rejected, n_rhs, n_events;
 } ModelData;
 
 typedef struct {
     double Fx, Fy, Mz;
 } Wrench;
+
+/*
+ * The discrete part of the thrust at a state: the switches of eqs. (1)-(4) where the thrust
+ * or its slope jumps.  Per nozzle (bit k: vertex k or face k of the polygon): whether the
+ * object is within the nozzle's reach band at all (`active`), whether its centre is under the
+ * object, which vertices lie beyond either edge of the opening's lateral span, the order of
+ * each face's ends along the lateral axis, which faces are wet (their lateral extent meets the
+ * opening), and for the wet faces whether P is on the main jet's side (d >= 0), within the
+ * reach, and pushed (v > 0).  Recorded by airjet_thrust_mode at a state; given back to it as a
+ * frozen mode, it decides those switches, so that the thrust is a smooth function of the state
+ * over an integrator step.  `w`: each nozzle's thrust at the state (with the switches used).
+ */
+typedef struct {
+    unsigned char active[AIRJET_N_NOZZLES], covered[AIRJET_N_NOZZLES];
+    uint64_t below[AIRJET_N_NOZZLES], above[AIRJET_N_NOZZLES], order[AIRJET_N_NOZZLES];
+    uint64_t wet[AIRJET_N_NOZZLES], main[AIRJET_N_NOZZLES], in_reach[AIRJET_N_NOZZLES], push[AIRJET_N_NOZZLES];
+    Wrench w[AIRJET_N_NOZZLES];
+} ThrustPattern;
+
+enum {
+    AIRJET_SWITCH_ACTIVE,  /* nozzle i: the object within its reach band */
+    AIRJET_SWITCH_COVERED, /* nozzle i: its centre under the object */
+    AIRJET_SWITCH_BELOW,   /* vertex n: lateral coordinate below the opening's span */
+    AIRJET_SWITCH_ABOVE,   /* vertex n: above it */
+    AIRJET_SWITCH_ORDER,   /* face n: its end n+1 after its end n along the lateral axis */
+    AIRJET_SWITCH_MAIN,    /* wet face n: P on the main jet's side, d >= 0 */
+    AIRJET_SWITCH_REACH,   /* wet face n: |d| <= reach */
+    AIRJET_SWITCH_PUSH     /* wet face n, reached and facing the jet: v > 0 */
+};
 
 /* Variable table, generated from the same list as modelDescription.xml. */
 typedef enum { AIRJET_REAL, AIRJET_INTEGER, AIRJET_BOOLEAN } VariableType;
@@ -129,6 +162,15 @@ int airjet_check_state(const ModelData *md, char *msg, size_t len);
  * failure time cell `cell` (ignored when failure_probability is 0). */
 AIRJET_TEST_EXPORT Wrench airjet_thrust(const ModelData *md, const double s[AIRJET_N_STATES],
                                         long cell);
+/* The same with the switches of `mode` (NULL: of the state s), and, if `seen` is not NULL,
+ * the switches of the state s recorded there; `only` >= 0: the thrust of nozzle `only` alone. */
+Wrench airjet_thrust_mode(const ModelData *md, const double s[AIRJET_N_STATES], long cell,
+                          const ThrustPattern *mode, ThrustPattern *seen, int only);
+/* One switch of nozzle i (kind AIRJET_SWITCH_*, n: its vertex or face) at state s: returns its
+ * value as airjet_thrust_mode decides it (0 or 1; -1: undefined there) and sets *g to a
+ * continuous function of the state that is >= 0 where the value is 1 (up to round-off). */
+int airjet_switch_value(const ModelData *md, const double s[AIRJET_N_STATES], int kind, int i, int n,
+                        double *g);
 /* 1 if the point (px, py) (m) lies inside the object's polygon in state s. */
 AIRJET_TEST_EXPORT int airjet_covers(const ModelData *md, const double s[AIRJET_N_STATES],
                                      double px, double py);
