@@ -9,9 +9,8 @@ Two scenarios on the surface (failures off): "conveying" (the part fed at (7.5, 
 (a fixed random valve pattern around a part starting at (6, 7) mm with some speed, 1 s).
 For each (rtol, atol = 1e-3 rtol): the largest position error against rtol 1e-11 / atol
 1e-14, and the integrator's accepted and rejected steps, right-hand-side evaluations and
-located switches (events) per 0.01 s period.  ``--events off`` runs the integrator with
-event location switched off (the test entry point ``airjet_test_set_event_location``; a
-build without it has none, and is reported as such).
+located switches (events) per 0.01 s period, with the FMU's parameter ``event_location``
+on and off (``--events``; a build without the parameter is reported as such).
 
 Then the importer's tolerance sensitivity: the strip FMU (through co_sim.Plant, i.e. fmpy and
 fmi2SetupExperiment as an importer calls it) in the stabilization set-up (lock_x,
@@ -55,27 +54,26 @@ class Core:
         lib.airjet_test_free.argtypes = [vp]
         lib.airjet_test_stats.argtypes = [vp, dp, dp, dp]
         lib.airjet_initialize.argtypes = [vp, d, ctypes.c_char_p, ctypes.c_size_t]
-        self.has_events = hasattr(lib, "airjet_test_set_event_location")
-        if self.has_events:
-            lib.airjet_test_set_event_location.argtypes = [vp, ctypes.c_int]
-            lib.airjet_test_events.argtypes = [vp]
-            lib.airjet_test_events.restype = d
         fmu = build / f"AirJet{layout.capitalize()}.fmu"
         self.vr = {v.name: v.valueReference for v in read_model_description(str(fmu), validate=False).modelVariables}
+        self.has_events = "event_location" in self.vr
+        if self.has_events:
+            lib.airjet_test_events.argtypes = [vp]
+            lib.airjet_test_events.restype = d
         self.layout = json.loads((ROOT / "fmu_build" / "layouts" / f"{layout}.json").read_text())
 
     def run(self, params: dict, valves, duration: float, events: bool | None = None):
         """Positions at every 0.01 s and (accepted, rejected, RHS, events) per period."""
         lib = self.lib
         md = lib.airjet_test_new()
+        if events is not None:
+            params = {**params, "event_location": int(events)}
         for name, value in params.items():
             assert lib.airjet_test_set(md, self.vr[name], value) == 0, name
         for i, a in enumerate(valves):
             lib.airjet_test_set(md, self.vr[f"valve[{i + 1}]"], a)
         msg = ctypes.create_string_buffer(512)
         assert lib.airjet_initialize(md, 0.0, msg, 512) == 0, msg.value
-        if events is not None:
-            lib.airjet_test_set_event_location(md, int(events))
         n = round(duration / 0.01)
         out = []
         for k in range(1, n + 1):
@@ -134,29 +132,32 @@ def importer_table(build: Path) -> None:
 
     core = Core(build, "strip")
     params, valves = strip_setup(core.layout)
-    rtol_default = None
-    runs = {}
-    for tol in IMPORTER_TOLERANCES:
-        with Plant("strip", params, tolerance=tol) as plant:
-            rtol_default = float(plant.parameter("rtol"))
-            plant.reset()
-            ys = []
-            for _ in range(100):
-                plant.step(np.array(valves, dtype=np.int32))
-                ys.append(plant.outputs[:2].copy())
-            runs[tol] = np.array(ys)
     atol = float(read_default(build, "atol"))
-    print(f"\nImporter tolerance sensitivity: strip, lock_x and lock_theta, y0 = 6 mm, static field, failures as "
-          f"shipped, 1 s; FMU default rtol = {rtol_default:g}, atol = {atol:g}")
-    print("| tolerance passed to fmi2SetupExperiment | max position difference vs none (um) | final y (mm) "
-          "| RHS evaluations / period at that rtol (core) |")
-    print("|---|---|---|---|")
-    for tol, ys in runs.items():
-        diff = np.abs(ys - runs[None]).max() * 1e6
-        rtol = rtol_used(build, tol, rtol_default)
-        cost = core.run({**params, "rtol": rtol, "atol": atol}, valves, 1.0)[3]
-        print(f"| {'none' if tol is None else f'{tol:g}'} | {diff:.3g} | {ys[-1, 1] * 1e3:.6f} "
-              f"| {cost:.1f} (rtol {rtol:g}) |")
+    for events in ([False, True] if core.has_events else [None]):
+        extra = {} if events is None else {"event_location": events}
+        rtol_default = None
+        runs = {}
+        for tol in IMPORTER_TOLERANCES:
+            with Plant("strip", {**params, **extra}, tolerance=tol) as plant:
+                rtol_default = float(plant.parameter("rtol"))
+                plant.reset()
+                ys = []
+                for _ in range(100):
+                    plant.step(np.array(valves, dtype=np.int32))
+                    ys.append(plant.outputs[:2].copy())
+                runs[tol] = np.array(ys)
+        label = "" if events is None else f", event_location {'on' if events else 'off'}"
+        print(f"\nImporter tolerance sensitivity{label}: strip, lock_x and lock_theta, y0 = 6 mm, static field, "
+              f"failures as shipped, 1 s; FMU default rtol = {rtol_default:g}, atol = {atol:g}")
+        print("| tolerance passed to fmi2SetupExperiment | max position difference vs none (um) | final y (mm) "
+              "| RHS evaluations / period at that rtol (core) |")
+        print("|---|---|---|---|")
+        for tol, ys in runs.items():
+            diff = np.abs(ys - runs[None]).max() * 1e6
+            rtol = rtol_used(build, tol, rtol_default)
+            cost = core.run({**params, "rtol": rtol, "atol": atol}, valves, 1.0, events)[3]
+            print(f"| {'none' if tol is None else f'{tol:g}'} | {diff:.3g} | {ys[-1, 1] * 1e3:.6f} "
+                  f"| {cost:.1f} (rtol {rtol:g}) |")
 
 
 def read_default(build: Path, name: str) -> float:

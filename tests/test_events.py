@@ -2,7 +2,7 @@
 
 The thrust jumps where a nozzle's centre gets covered or uncovered and where a wet face's point
 P crosses d = 0 or the reach, and its slope jumps where a face's end crosses an edge of an
-opening.  With event location on (test entry point ``airjet_test_set_event_location``) each
+opening.  With event location on (the parameter ``event_location``) each
 trial step freezes those switches, so the right-hand side is smooth within the step; a flip
 whose jump matters is located and the step taken again to just after it.
 """
@@ -27,7 +27,6 @@ FIELD = [int(np.sign(7.5 - n["x"])) if n["axis"] == "x" else 1 for n in SURFACE[
 @pytest.fixture(scope="module")
 def core(surface_core):
     lib = surface_core.lib
-    lib.airjet_test_set_event_location.argtypes = [ctypes.c_void_p, ctypes.c_int]
     lib.airjet_test_events.argtypes = [ctypes.c_void_p]
     lib.airjet_test_events.restype = ctypes.c_double
     lib.airjet_test_stats.argtypes = [ctypes.c_void_p] + [ctypes.POINTER(ctypes.c_double)] * 3
@@ -36,10 +35,9 @@ def core(surface_core):
 
 def conveying(core, events: bool, periods: int, rtol: float, atol: float):
     """Positions every 0.01 s, and (accepted, rejected, RHS evaluations, events)."""
-    md = core.new(**CONVEYING, rtol=rtol, atol=atol)
+    md = core.new(**CONVEYING, rtol=rtol, atol=atol, event_location=int(events))
     for i, a in enumerate(FIELD):
         core.set(md, f"valve[{i + 1}]", a)
-    core.lib.airjet_test_set_event_location(md, int(events))
     out = []
     for k in range(1, periods + 1):
         assert core.lib.airjet_test_advance(md, k * 0.01) == 0
@@ -52,6 +50,8 @@ def conveying(core, events: bool, periods: int, rtol: float, atol: float):
 
 
 def test_event_location_is_off_by_default(core):
+    start = next(v.start for v in core.md.modelVariables if v.name == "event_location")
+    assert str(start).lower() in ("false", "0")
     md = core.new(**CONVEYING)
     for i, a in enumerate(FIELD):
         core.set(md, f"valve[{i + 1}]", a)
@@ -90,3 +90,29 @@ def test_events_do_not_lose_accuracy_at_loose_tolerances(core):
         on, _ = conveying(core, True, 50, rtol, rtol * 1e-3)
         off, _ = conveying(core, False, 50, rtol, rtol * 1e-3)
         assert np.abs(on - ref).max() <= np.abs(off - ref).max()
+
+
+def test_event_location_through_the_fmu_with_failures_and_a_restored_state():
+    """The strip in the stabilization set-up, failures on: event location locates switches in
+    every failure cell, and a restored FMU state continues bit-identically."""
+    from co_sim import Plant
+
+    params = {"lock_x": True, "lock_theta": True, "x0": 1e-3, "y0": 6e-3, "event_location": True}
+    with Plant("strip", params) as plant:
+        lay = plant.layout  # y-jets towards y = 9.5 mm, x-jets towards +x (mm)
+        valves = np.where(lay.nozzle_axis == 1, np.sign(9.5 - lay.nozzle_xy[:, 1]), 1).astype(np.int32)
+        plant.reset()
+        for _ in range(30):
+            plant.step(valves)
+        saved = plant.save_state()
+        first = []
+        for _ in range(20):
+            plant.step(valves)
+            first.append(plant.outputs[:2].copy())
+        plant.restore_state(saved)
+        again = []
+        for _ in range(20):
+            plant.step(valves)
+            again.append(plant.outputs[:2].copy())
+        assert np.array_equal(np.array(first), np.array(again))
+        assert 1e-3 < plant.outputs[1] < 18e-3

@@ -125,6 +125,7 @@ def variables(layout: dict) -> list[Variable]:
         Variable("rtol", "Real", P, "Relative tolerance of the integrator (fmi2SetupExperiment's tolerance overrides it)", "rtol", 1e-3, None, min=1e-14, max=0.5),
         Variable("atol", "Real", P, "Absolute tolerance of the integrator, on every state in SI units", "atol", 1e-6, None, min=1e-16, max=1.0),
         Variable("max_steps", "Integer", P, "Most integrator steps one fmi2DoStep may take before it fails", "max_steps", 100000, None, min=1, max=100000000),
+        Variable("event_location", "Boolean", P, "Locate the thrust's switches (nozzle covered, main/counter-jet, reach, wet-area kinks) in the integrator instead of stepping over them: far more accurate per tolerance, 2-8x the work at rtol 1e-3 (experimental, MODEL.md)", "event_location", 0),
     ]
     for i, nz in enumerate(layout["nozzles"]):
         axis = nz["axis"]

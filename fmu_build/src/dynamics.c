@@ -10,8 +10,8 @@
  * centre becomes covered or uncovered, a wet face's point P crosses d = 0 or
  * the reach), and its slope jumps where a face's end crosses an edge of a
  * nozzle's opening.  By default the step-size control absorbs them, as it
- * always has.  With md->event_location (experimental, test entry points only)
- * the integrator locates them: each trial step is taken with the switches
+ * always has.  With the parameter event_location (experimental) the
+ * integrator locates them: each trial step is taken with the switches
  * frozen as they are at its start (ThrustPattern, thrust.c), so the
  * right-hand side is smooth within the step and the error estimate sound; the
  * switches are checked at the step's end; the flips whose jump matters at the
@@ -108,6 +108,9 @@ static int nozzle_changed(const ThrustPattern *mode, const ThrustPattern *seen, 
 /* Event location: the located instant (fraction of the step) is at most a step's 1e-10 after the
  * switch's (the end of the final bracket, where the switch has its new value). */
 #define EVENT_TOL 1e-10
+/* A step planned to end just after a flip seen in an earlier step ends this fraction later
+ * (the flip moves a little with the switches flipped before it). */
+#define EVENT_MARGIN 0.01
 
 /* Narrow the first flip of switch (kind, i, n), frozen at `old`, over the step, down to
  * [0, *best]: *best becomes its located instant if it flips before *best. */
@@ -185,12 +188,12 @@ static void locate_nozzle(const ModelData *md, const Dense *D, const double yn[N
 /*
  * Which switches to locate.  Stepping over a flip at fraction th of a step of size h leaves the
  * error of having used the frozen switches over the rest of the step: in the velocity the
- * integral of the jump da of the acceleration over the (1 - th) h after the flip, in the
- * position its double integral.  With da+ just after the flip and da1 at the step's end (da1
- * alone and th = 0 for the first, cheap bound), in units of the error tolerance:
- *     max(span (|da+| + |da1|) / 2 / tol_v, span^2 / 2 max(|da+|, |da1|) / tol_x),  span = (1 - th) h.
- * A switch is located when the sum over the nozzles whose switches flipped exceeds EVENT_TAU;
- * the others are stepped over, their jump taken into the next right-hand side.
+ * integral of the jump da of the acceleration over span = (1 - th) h, in the position its
+ * double integral.  From da just after the flip, halfway to the step's end and at the end
+ * (Simpson's rule for the first, the largest for the second), in units of the tolerance:
+ *     max(span (|da+| + 4 |da_mid| + |da1|) / 6 / tol_v, span^2 / 2 max|da| / tol_x).
+ * The earliest flip is located when the sum over the nozzles whose switches flipped exceeds
+ * EVENT_TAU; the others are stepped over, their jump taken into the next right-hand side.
  */
 #define EVENT_TAU 0.5
 
@@ -201,13 +204,13 @@ static void accel_jump(const ModelData *md, Wrench frozen, Wrench state, double 
     da[2] = md->lock_theta ? 0.0 : (state.Mz - frozen.Mz) / md->J;
 }
 
-static double jump_measure(const double da_flip[3], const double da_end[3], const double yn[NS], double span,
-                           double rtol, double atol) {
+static double jump_measure(const double da_flip[3], const double da_mid[3], const double da_end[3],
+                           const double yn[NS], double span, double rtol, double atol) {
     double est = 0;
     for (int k = 0; k < 3; k++) {
         const double sv = fmax(atol, rtol * fabs(yn[k + 3])), sp = fmax(atol, rtol * fabs(yn[k]));
-        const double a = fabs(da_flip[k]), b = fabs(da_end[k]);
-        est = fmax(est, fmax(span * 0.5 * (a + b) / sv, 0.5 * span * span * fmax(a, b) / sp));
+        const double a = fabs(da_flip[k]), m = fabs(da_mid[k]), b = fabs(da_end[k]);
+        est = fmax(est, fmax(span * (a + 4 * m + b) / 6 / sv, 0.5 * span * span * fmax(a, fmax(m, b)) / sp));
     }
     return est;
 }
@@ -225,6 +228,8 @@ static int integrate_cell(ModelData *md, double t_end, long cell, int *steps, ch
     int last_rejected = 0;
     int event_step = 0;   /* 1: the step being tried ends just after an event */
     double h_resume = 0;  /* the step proposal before that event */
+    double planned[AIRJET_N_NOZZLES]; /* instants of the flips still ahead that the last cut step saw */
+    int n_planned = 0;
     /* event location: the switches frozen over a step (mode) and those seen at its end */
     const int events = md->event_location;
     ThrustPattern patterns[2];
@@ -299,48 +304,49 @@ static int integrate_cell(ModelData *md, double t_end, long cell, int *steps, ch
             int changed = 0, restart = event_step;
             double dk[3] = {0, 0, 0};
             if (events) {
-                double est[AIRJET_N_NOZZLES], total = 0;
+                double est[AIRJET_N_NOZZLES], th[AIRJET_N_NOZZLES], total = 0;
                 int n_changed = 0;
+                Dense D;
+                int dense_made = 0;
                 for (int i = 0; i < AIRJET_N_NOZZLES; i++) {
-                    est[i] = 0;
+                    est[i] = 0, th[i] = 2;
                     if (!nozzle_changed(mode, seen, i)) continue;
-                    double da[3];
-                    accel_jump(md, seen->w[i], airjet_thrust_mode(md, yn, cell, NULL, NULL, i), da);
-                    est[i] = jump_measure(da, da, yn, h, rtol, atol); /* the bound with th = 0 */
-                    for (int k = 0; k < 3; k++) dk[k] += da[k];
-                    total += est[i];
+                    double da_end[3];
+                    accel_jump(md, seen->w[i], airjet_thrust_mode(md, yn, cell, NULL, NULL, i), da_end);
+                    for (int k = 0; k < 3; k++) dk[k] += da_end[k];
                     n_changed++;
+                    /* where the earliest switch of the nozzle flipped, and the jump there and
+                     * halfway to the step's end (a jump may have come and gone by then) */
+                    if (!dense_made) {
+                        const double *k[7] = {k1, k2, k3, k4, k5, k6, k7};
+                        dense_make(&D, y, h, k);
+                        dense_made = 1;
+                    }
+                    locate_nozzle(md, &D, yn, mode, seen, i, &th[i]);
+                    if (th[i] > 1) continue; /* nothing flipped after all */
+                    double ys[NS], da_flip[3], da_mid[3];
+                    dense_eval(&D, th[i], ys);
+                    accel_jump(md, airjet_thrust_mode(md, ys, cell, mode, NULL, i),
+                               airjet_thrust_mode(md, ys, cell, NULL, NULL, i), da_flip);
+                    dense_eval(&D, 0.5 * (th[i] + 1), ys);
+                    accel_jump(md, airjet_thrust_mode(md, ys, cell, mode, NULL, i),
+                               airjet_thrust_mode(md, ys, cell, NULL, NULL, i), da_mid);
+                    est[i] = jump_measure(da_flip, da_mid, da_end, yn, (1 - th[i]) * h, rtol, atol);
+                    total += est[i];
                 }
                 changed = n_changed > 0;
                 double th_event = 2;
-                if (total > EVENT_TAU) { /* sharpen: where each flipped, and the jump there */
-                    const double *k[7] = {k1, k2, k3, k4, k5, k6, k7};
-                    double th[AIRJET_N_NOZZLES];
-                    Dense D;
-                    dense_make(&D, y, h, k);
-                    total = 0;
-                    for (int i = 0; i < AIRJET_N_NOZZLES; i++) {
-                        th[i] = 2;
-                        if (est[i] <= EVENT_TAU / n_changed) {
-                            total += est[i];
-                            continue;
+                if (total > EVENT_TAU) {
+                    /* the flips that matter, in time order: the first is the event; the next
+                     * ones plan the steps after it */
+                    n_planned = 0;
+                    for (int i = 0; i < AIRJET_N_NOZZLES; i++)
+                        if (th[i] <= 1 && est[i] > EVENT_TAU / n_changed) {
+                            int j = n_planned++;
+                            for (; j > 0 && planned[j - 1] > t + th[i] * h; j--) planned[j] = planned[j - 1];
+                            planned[j] = t + th[i] * h;
+                            th_event = fmin(th_event, th[i]);
                         }
-                        locate_nozzle(md, &D, yn, mode, seen, i, &th[i]);
-                        if (th[i] > 1) { /* nothing flipped after all */
-                            est[i] = 0;
-                            continue;
-                        }
-                        double ys[NS], da_flip[3], da_end[3];
-                        dense_eval(&D, th[i], ys);
-                        accel_jump(md, airjet_thrust_mode(md, ys, cell, mode, NULL, i),
-                                   airjet_thrust_mode(md, ys, cell, NULL, NULL, i), da_flip);
-                        accel_jump(md, seen->w[i], airjet_thrust_mode(md, yn, cell, NULL, NULL, i), da_end);
-                        est[i] = jump_measure(da_flip, da_end, yn, (1 - th[i]) * h, rtol, atol);
-                        total += est[i];
-                    }
-                    if (total > EVENT_TAU)
-                        for (int i = 0; i < AIRJET_N_NOZZLES; i++)
-                            if (th[i] <= 1 && est[i] > EVENT_TAU / n_changed) th_event = fmin(th_event, th[i]);
                 }
                 if (th_event <= 1 && (1 - th_event) * h > 2 * EVENT_TOL * h) {
                     /* again from t, to just after the flip, with the switches still frozen */
@@ -364,6 +370,20 @@ static int integrate_cell(ModelData *md, double t_end, long cell, int *steps, ch
             if (restart) { /* just after an event: start again with the switches of the state */
                 rhs_mode(md, y, cell, NULL, mode, k1);
                 md->n_rhs += 1;
+                /* the next flip the last cut step saw: end the next step just after it */
+                int next = 0;
+                while (next < n_planned && planned[next] <= t + EVENT_TOL * h) next++;
+                if (next < n_planned) {
+                    const double dt = planned[next] - t;
+                    if (dt < h_prop) {
+                        h_resume = h_prop;
+                        h_prop = dt * (1 + EVENT_MARGIN) + EVENT_TOL * h;
+                        event_step = 1;
+                    }
+                    next++;
+                }
+                memmove(planned, planned + next, (size_t)(n_planned - next) * sizeof(planned[0]));
+                n_planned -= next;
                 continue;
             }
             memcpy(k1, k7, sizeof(k7)); /* first same as last */

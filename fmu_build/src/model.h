@@ -58,6 +58,7 @@ typedef struct {
     int lock_x, lock_y, lock_theta;
     double rtol, atol;
     int max_steps;
+    int event_location; /* 1: the integrator locates the thrust's switches (dynamics.c) */
 
     /* inputs */
     int valve[AIRJET_N_NOZZLES];
@@ -71,9 +72,7 @@ typedef struct {
      * that a restored run continues bit-identically */
     double h;
     double rtol_used;
-    /* 1: the integrator locates the thrust's switches (dynamics.c; experimental, off by
-     * default, set only through the test entry points); 0: it steps over them */
-    int event_location;
+
 
     /* derived at initialization from the parameters */
     double gain[AIRJET_N_NOZZLES];

@@ -68,6 +68,3 @@ EXPORT void airjet_test_stats(const ModelData *md, double *accepted, double *rej
 }
 
 EXPORT double airjet_test_events(const ModelData *md) { return md->n_events; }
-
-/* Event location on (1) or off (0, the default: the integrator steps over the switches). */
-EXPORT void airjet_test_set_event_location(ModelData *md, int on) { md->event_location = on != 0; }

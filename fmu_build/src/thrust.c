@@ -16,6 +16,13 @@
 #define MIN(a, b) ((a) < (b) ? (a) : (b))
 #define MAX(a, b) ((a) > (b) ? (a) : (b))
 
+/* the face loop's helpers are inlined into it (a call per face costs a third of a step) */
+#if defined(__GNUC__)
+#define HOT_INLINE static inline __attribute__((always_inline))
+#else
+#define HOT_INLINE static inline
+#endif
+
 typedef struct {
     double vx[AIRJET_MAX_FACES + 1], vy[AIRJET_MAX_FACES + 1]; /* vertices, closed */
     double ox[AIRJET_MAX_FACES], oy[AIRJET_MAX_FACES];         /* outward normals */
@@ -81,7 +88,7 @@ static inline int culled(const ModelData *md, const Jet *J, double gx, double gy
 }
 
 /* Lateral coordinate of vertex k relative to the nozzle's centre. */
-static inline double vertex_lateral(const Polygon *p, int k, const Jet *J) {
+HOT_INLINE double vertex_lateral(const Polygon *p, int k, const Jet *J) {
     return (p->vx[k] - J->nz->x) * J->tx + (p->vy[k] - J->nz->y) * J->ty;
 }
 
@@ -97,11 +104,11 @@ typedef struct {
  * relative speed v and, if w is not NULL, the elementary force and its torque added to w and wi.
  * `front`: the face faces the oncoming main jet (o.j < 0), `back`: the counter-jet (o.j > 0).
  */
-static inline void face_thrust(const ModelData *md, const Polygon *p, const Jet *J, int i, int n, double ta,
-                               double tb, double lo, double hi, int front, int back, const double s[AIRJET_N_STATES],
-                               long cell, FaceSwitches *fs, Wrench *w, Wrench *wi) {
-    /* P: middle of the wet area on the face */
-    const double f = tb != ta ? (0.5 * (lo + hi) - ta) / (tb - ta) : 0.5; /* tb = ta: no wet area */
+HOT_INLINE void face_thrust(const ModelData *md, const Polygon *p, const Jet *J, int i, int n, double ta,
+                            double tb, double lo, double hi, int front, int back, const double s[AIRJET_N_STATES],
+                            long cell, FaceSwitches *fs, Wrench *w, Wrench *wi) {
+    /* P: middle of the wet area on the face (tb = ta: an edge-on face, no wet area) */
+    const double f = (0.5 * (lo + hi) - ta) / (tb != ta ? tb - ta : 1.0);
     const double px = p->vx[n] + f * (p->vx[n + 1] - p->vx[n]);
     const double py = p->vy[n] + f * (p->vy[n + 1] - p->vy[n]);
     const double d = (px - J->nz->x) * J->jx + (py - J->nz->y) * J->jy;
@@ -125,16 +132,15 @@ static inline void face_thrust(const ModelData *md, const Polygon *p, const Jet 
     if (fs->push < 0) fs->push = v > 0;
     if (!fs->push || !w) return; /* air does not pull */
     if (md->failure_probability > 0 && airjet_failed(md, cell, i, n)) return;
-    const double k_force = 0.5 * md->rho * md->Cx * md->l; /* eq. (1) without s v^2 */
-    const double mag = k_force * (hi - lo) * v * v;         /* eq. (1), s = (hi-lo) l */
+    const double mag = 0.5 * md->rho * md->Cx * md->l * (hi - lo) * v * v; /* eq. (1), s = (hi-lo) l */
     const double fx = mag * ux, fy = mag * uy;
     const double mz = (px - s[0]) * fy - (py - s[1]) * fx; /* eq. (5) */
     w->Fx += fx, w->Fy += fy, w->Mz += mz;
-    wi->Fx += fx, wi->Fy += fy, wi->Mz += mz;
+    if (wi) wi->Fx += fx, wi->Fy += fy, wi->Mz += mz;
 }
 
 /* Record face n's switches decided by the state (face wet in the state). */
-static inline void record_face(ThrustPattern *seen, int i, uint64_t bit, const FaceSwitches *fs) {
+HOT_INLINE void record_face(ThrustPattern *seen, int i, uint64_t bit, const FaceSwitches *fs) {
     seen->wet[i] |= bit;
     if (fs->main_jet) seen->main[i] |= bit;
     if (fs->reached) seen->in_reach[i] |= bit;
@@ -145,8 +151,43 @@ Wrench airjet_thrust(const ModelData *md, const double s[AIRJET_N_STATES], long 
     return airjet_thrust_mode(md, s, cell, NULL, NULL, -1);
 }
 
+/* The thrust with the state's own switches (of nozzle `only` alone if only >= 0). */
+static Wrench thrust_of_state(const ModelData *md, const double s[AIRJET_N_STATES], long cell, int only) {
+    Wrench w = {0, 0, 0};
+    Polygon p;
+    int polygon_made = 0;
+    const double half_w = 0.5 * md->nozzle_opening;
+    const int i0 = only >= 0 ? only : 0, i1 = only >= 0 ? only + 1 : AIRJET_N_NOZZLES;
+    for (int i = i0; i < i1; i++) {
+        if (md->valve[i] == 0) continue;
+        const Jet J = jet_of(md, i);
+        if (culled(md, &J, s[0], s[1], NULL)) continue;
+        if (!polygon_made) {
+            make_polygon(md, s, &p);
+            polygon_made = 1;
+        }
+        if (inside(&p, s[0], s[1], md->R, J.nz->x, J.nz->y)) continue; /* nozzle under the object */
+        /* lateral coordinates of the vertices (the polygon is closed: vertex n = vertex 0) */
+        double tv[AIRJET_MAX_FACES + 1];
+        for (int k = 0; k <= p.n; k++) tv[k] = vertex_lateral(&p, k, &J);
+        for (int n = 0; n < p.n; n++) {
+            const double oj = p.ox[n] * J.jx + p.oy[n] * J.jy;
+            if (oj == 0) continue; /* face parallel to the jet */
+            /* lateral coordinates of the face's ends, relative to the nozzle centre, and the wet
+             * span: their overlap with the opening */
+            const double ta = tv[n], tb = tv[n + 1];
+            const double lo = MAX(MIN(ta, tb), -half_w), hi = MIN(MAX(ta, tb), half_w);
+            if (hi <= lo) continue; /* the opening's span misses the face */
+            FaceSwitches fs = {-1, -1, -1, 0, 0};
+            face_thrust(md, &p, &J, i, n, ta, tb, lo, hi, oj < 0, oj > 0, s, cell, &fs, &w, NULL);
+        }
+    }
+    return w;
+}
+
 Wrench airjet_thrust_mode(const ModelData *md, const double s[AIRJET_N_STATES], long cell,
                           const ThrustPattern *mode, ThrustPattern *seen, int only) {
+    if (!mode && !seen) return thrust_of_state(md, s, cell, only);
     Wrench w = {0, 0, 0};
     Polygon p;
     int polygon_made = 0;
@@ -186,15 +227,15 @@ Wrench airjet_thrust_mode(const ModelData *md, const double s[AIRJET_N_STATES], 
             rec->w[i] = wi; /* w: the thrust with the frozen switches */
             rec = NULL;
         }
-        /* lateral coordinates of the vertices, and which lie beyond the opening's span */
+        /* lateral coordinates of the vertices (the polygon is closed: vertex n = vertex 0) */
         double tv[AIRJET_MAX_FACES + 1];
+        for (int k = 0; k <= p.n; k++) tv[k] = vertex_lateral(&p, k, &J);
+        /* which vertices lie beyond the opening's span */
         uint64_t below = 0, above = 0;
         for (int k = 0; k < p.n; k++) {
-            tv[k] = vertex_lateral(&p, k, &J);
             if (tv[k] <= -half_w) below |= (uint64_t)1 << k;
             if (tv[k] >= half_w) above |= (uint64_t)1 << k;
         }
-        tv[p.n] = vertex_lateral(&p, p.n, &J); /* the polygon is closed: vertex n = vertex 0 */
         if (rec) {
             rec->covered[i] = (unsigned char)covered;
             rec->below[i] = below, rec->above[i] = above;
