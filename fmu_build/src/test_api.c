@@ -66,3 +66,5 @@ EXPORT void airjet_test_stats(const ModelData *md, double *accepted, double *rej
     *rejected = md->n_rejected;
     *rhs = md->n_rhs;
 }
+
+EXPORT double airjet_test_events(const ModelData *md) { return md->n_events; }
