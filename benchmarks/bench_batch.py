@@ -145,28 +145,47 @@ print(loop_single(sys.argv[1], int(sys.argv[2])))
 """
 
 
-def _against_baseline(rev: str, kind: str, episodes: int, repeat: int) -> tuple[list, list]:
-    """Single-run steps/s of revision ``rev`` and of this tree, interleaved, each in a fresh process."""
+class Baseline:
+    """Revision ``rev`` checked out and built in a temporary worktree, for side-by-side measurements."""
+
+    def __init__(self, rev: str) -> None:
+        self.rev = rev
+        self._tmp = tempfile.TemporaryDirectory()
+        self.tree = Path(self._tmp.name) / "baseline"
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(self.tree), rev], check=True,
+                       capture_output=True)
+        subprocess.run([sys.executable, str(self.tree / "fmu_build" / "build.py"), "--out", str(self.tree / "build")],
+                       cwd=self.tree, check=True, capture_output=True)
+
+    def close(self) -> None:
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(self.tree)], capture_output=True)
+        self._tmp.cleanup()
+
+
+def _env(build: Path) -> dict:
     import os
 
+    return {**os.environ, "AIRJET_FMU_DIR": str(build)}
+
+
+def loops_against(base: Baseline, kind: str, episodes: int, repeat: int) -> tuple[list, list]:
+    """Single-run steps/s of the baseline and of this tree, interleaved, each in a fresh process."""
+    old, new = [], []
+    for _ in range(repeat):
+        for code, where, out in ((_OLD_LOOP, base.tree, old), (_NEW_LOOP, ROOT, new)):
+            r = subprocess.run([sys.executable, "-c", code, kind, str(episodes), str(where)], env=_env(where / "build"),
+                               check=True, capture_output=True, text=True)
+            out.append(float(r.stdout.split()[-1]))
+    return old, new
+
+
+def time_command(tree: Path, args: list[str]) -> float:
+    """Wall time of ``python -m co_sim.cli ARGS --out TMP --force`` run in ``tree`` (its own FMUs)."""
     with tempfile.TemporaryDirectory() as tmp:
-        tree = Path(tmp) / "baseline"
-        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(tree), rev], check=True,
-                       capture_output=True)
-        try:
-            subprocess.run([sys.executable, str(tree / "fmu_build" / "build.py"), "--out", str(tree / "build")],
-                           cwd=tree, check=True, capture_output=True)
-            old, new = [], []
-            for _ in range(repeat):
-                for code, where, build, out in ((_OLD_LOOP, tree, tree / "build", old),
-                                                (_NEW_LOOP, ROOT, ROOT / "build", new)):
-                    env = {**os.environ, "AIRJET_FMU_DIR": str(build)}
-                    r = subprocess.run([sys.executable, "-c", code, kind, str(episodes), str(where)], env=env,
-                                       check=True, capture_output=True, text=True)
-                    out.append(float(r.stdout.split()[-1]))
-            return old, new
-        finally:
-            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tree)], capture_output=True)
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "co_sim.cli", *args, "--out", tmp, "--force"], cwd=tree,
+                       env=_env(tree / "build"), check=True, capture_output=True)
+        return time.perf_counter() - t0
 
 
 def spread(values):
@@ -211,24 +230,28 @@ def main() -> None:
         rows[f"(b) {label}: batch of 1 (steps/s)"] = spread(one)
         rows[f"(b) {label}: batch of {R} (steps/s)"] = spread(many)
         ratios[f"(b) {label}: batch of {R} / Simulation.run"] = statistics.median(m / s for m, s in zip(many, single))
-    if args.baseline:
-        for kind, label in (("soan", "SOaN + options"), ("qlambda", "Q(lambda) + bias")):
-            old, new = _against_baseline(args.baseline, kind, max(args.episodes, 60), args.repeat)
-            rows[f"(d) single run, {label}: {args.baseline} (steps/s)"] = spread(old)
-            rows[f"(d) single run, {label}: this tree (steps/s)"] = spread(new)
-            ratios[f"(d) single run, {label}: this tree / {args.baseline}"] = statistics.median(
-                n / o for n, o in zip(new, old))
     experiments = {}
-    if args.experiments:
-        airjet = str(Path(sys.executable).parent / "airjet")
-        for name, cmd in (("airjet table1 (3 x 5 runs x 400 episodes)", ["table1", "--no-progress"]),
-                          ("airjet reproduce", ["reproduce"])):
-            with tempfile.TemporaryDirectory() as tmp:
-                t0 = time.perf_counter()
-                subprocess.run([airjet, *cmd, "--out", tmp, "--force"], check=True, capture_output=True)
-                experiments[name] = time.perf_counter() - t0
+    base = Baseline(args.baseline) if args.baseline else None
+    try:
+        if base is not None:
+            for kind, label in (("soan", "SOaN + options"), ("qlambda", "Q(lambda) + bias")):
+                old, new = loops_against(base, kind, max(args.episodes, 60), args.repeat)
+                rows[f"(d) single run, {label}: {args.baseline} (steps/s)"] = spread(old)
+                rows[f"(d) single run, {label}: this tree (steps/s)"] = spread(new)
+                ratios[f"(d) single run, {label}: this tree / {args.baseline}"] = statistics.median(
+                    n / o for n, o in zip(new, old))
+        if args.experiments:
+            for name, cmd in (("airjet table1 (3 x 5 runs x 400 episodes)", ["table1", "--no-progress"]),
+                              ("airjet reproduce", ["reproduce"])):
+                if base is not None:
+                    experiments[f"{name}, {args.baseline}"] = time_command(base.tree, cmd)
+                experiments[f"{name}, this tree"] = time_command(ROOT, cmd)
+    finally:
+        if base is not None:
+            base.close()
     lines = [f"Command: `python benchmarks/bench_batch.py --batch {R} --repeat {args.repeat}"
-             f"{' --experiments' if args.experiments else ''}`", "",
+             f"{' --experiments' if args.experiments else ''}{f' --baseline {args.baseline}' if args.baseline else ''}`",
+             "",
              f"Machine: {platform.machine()}, Python {platform.python_version()}; one core per loop; median of "
              f"{args.repeat} interleaved repetitions (min .. max).", "",
              "| measure | median | min .. max |", "|---|---|---|"]
