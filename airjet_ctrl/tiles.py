@@ -78,7 +78,8 @@ class TileCoding:
         A value below an axis's range falls in its first cell, above in its last (NaN too).
         """
         low, scale, last, _ = self._arrays
-        c = np.floor((np.asarray(features, dtype=float) - low) * scale)
+        with np.errstate(over="ignore"):  # a huge feature becomes inf: the last cell, as intended
+            c = np.floor((np.asarray(features, dtype=float) - low) * scale)
         nan = np.isnan(c)
         if nan.any():
             c[nan] = np.broadcast_to(last, c.shape)[nan]

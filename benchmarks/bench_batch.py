@@ -111,14 +111,16 @@ def _task(kind: str):
     return get_task("conveying-local" if kind == "soan" else "conveying")
 
 
-def loop_single(kind: str, episodes: int) -> float:
-    """Steps per second of the single-run master (Simulation.run, one episode after the other)."""
+def loop_single(kind: str, episodes: int, *, with_steps: bool = False):
+    """Steps per second of the single-run master (Simulation.run, one episode after the other), on the episodes
+    of run 0 of :func:`loop_batch` (so a batch of one plays the same episodes)."""
     with Simulation(_task(kind)) as sim:
         ctl = _controller(kind, sim, 1)
         steps, t0 = 0, time.perf_counter()
         for k in range(episodes):
-            steps += len(sim.run(ctl, rng=CounterStream(episode_key(1, k)), learn=True).reward)
-        return steps / (time.perf_counter() - t0)
+            steps += len(sim.run(ctl, rng=CounterStream(episode_key(1, 0, k)), learn=True).reward)
+        rate = steps / (time.perf_counter() - t0)
+        return (rate, steps) if with_steps else rate
 
 
 def loop_batch(kind: str, episodes: int, R: int) -> float:
@@ -131,17 +133,31 @@ def loop_batch(kind: str, episodes: int, R: int) -> float:
         return sum(e.steps for run in res for e in run) / (time.perf_counter() - t0)
 
 
-_OLD_LOOP = """
-import sys
+#: both trees' single-run loops, with the time inside Plant.step summed apart: steps/s, and the master's and
+#: controller's own microseconds per period (the plant excluded: the two trees draw different episodes, and an
+#: episode's plant cost depends on how many jets it opens, 6 to 70 us per period)
+_TIMED = """
+import sys, time
 sys.path[:0] = [sys.argv[3], sys.argv[3] + "/benchmarks"]
-from bench_loop import loop_rate
-print(loop_rate(sys.argv[1], int(sys.argv[2]))[0])
+import co_sim.plant
+inside = [0.0]
+step = co_sim.plant.Plant.step
+def timed(self, *a, **k):
+    t0 = time.perf_counter()
+    step(self, *a, **k)
+    inside[0] += time.perf_counter() - t0
+co_sim.plant.Plant.step = timed
+t0 = time.perf_counter()
 """
-_NEW_LOOP = """
-import sys
-sys.path[:0] = [sys.argv[3], sys.argv[3] + "/benchmarks"]
+_OLD_LOOP = _TIMED + """
+from bench_loop import loop_rate
+rate, steps = loop_rate(sys.argv[1], int(sys.argv[2]))
+print(rate, (steps / rate - inside[0]) / steps * 1e6)
+"""
+_NEW_LOOP = _TIMED + """
 from bench_batch import loop_single
-print(loop_single(sys.argv[1], int(sys.argv[2])))
+rate, steps = loop_single(sys.argv[1], int(sys.argv[2]), with_steps=True)
+print(rate, (steps / rate - inside[0]) / steps * 1e6)
 """
 
 
@@ -169,13 +185,15 @@ def _env(build: Path) -> dict:
 
 
 def loops_against(base: Baseline, kind: str, episodes: int, repeat: int) -> tuple[list, list]:
-    """Single-run steps/s of the baseline and of this tree, interleaved, each in a fresh process."""
+    """Single-run (steps/s, us per period outside the plant) of the baseline and of this tree, interleaved, each
+    in a fresh process."""
     old, new = [], []
     for _ in range(repeat):
         for code, where, out in ((_OLD_LOOP, base.tree, old), (_NEW_LOOP, ROOT, new)):
             r = subprocess.run([sys.executable, "-c", code, kind, str(episodes), str(where)], env=_env(where / "build"),
                                check=True, capture_output=True, text=True)
-            out.append(float(r.stdout.split()[-1]))
+            rate, outside = r.stdout.split()[-2:]
+            out.append((float(rate), float(outside)))
     return old, new
 
 
@@ -236,10 +254,14 @@ def main() -> None:
         if base is not None:
             for kind, label in (("soan", "SOaN + options"), ("qlambda", "Q(lambda) + bias")):
                 old, new = loops_against(base, kind, max(args.episodes, 60), args.repeat)
-                rows[f"(d) single run, {label}: {args.baseline} (steps/s)"] = spread(old)
-                rows[f"(d) single run, {label}: this tree (steps/s)"] = spread(new)
-                ratios[f"(d) single run, {label}: this tree / {args.baseline}"] = statistics.median(
-                    n / o for n, o in zip(new, old))
+                rows[f"(d) single run, {label}: {args.baseline} (steps/s)"] = spread([r for r, _ in old])
+                rows[f"(d) single run, {label}: this tree (steps/s)"] = spread([r for r, _ in new])
+                rows[f"(d) single run, {label}: {args.baseline}, us per period outside the plant"] = spread(
+                    [u for _, u in old])
+                rows[f"(d) single run, {label}: this tree, us per period outside the plant"] = spread(
+                    [u for _, u in new])
+                ratios[f"(d) single run, {label}: time outside the plant, this tree / {args.baseline}"] = \
+                    statistics.median(n[1] / o[1] for n, o in zip(new, old))
         if args.experiments:
             for name, cmd in (("airjet table1 (3 x 5 runs x 400 episodes)", ["table1", "--no-progress"]),
                               ("airjet reproduce", ["reproduce"])):

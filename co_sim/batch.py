@@ -360,6 +360,7 @@ class BatchSimulation:
         self.period = self.plant.period
         self._snapshots = [OrderedDict() for _ in range(n)]
         self._cache_size = cache_size
+        self._single = None  # the single-run master a batch of one uses
 
     def close(self) -> None:
         self.plant.close()
@@ -425,6 +426,10 @@ class BatchSimulation:
                              f"got {len(episode_keys)} and {getattr(controller, 'n_runs', None)}")
         if keep not in ("summary", "episode"):
             raise InputError(f"keep = {keep!r}: expected 'summary' or 'episode'")
+        if R == 1:  # one run: the single-run master on this instance (the same episodes bit for bit, faster)
+            return [self._run_one(controller, episode_keys[0], learn=learn, start=start, duration=duration,
+                                  perturbations=perturbations, seed_failures=seed_failures, keep=keep,
+                                  on_episode=on_episode)]
         task, layout, plant, period = self.task, self.layout, self.plant, self.period
         duration = task.max_duration if duration is None else duration
         n_max = int(round(duration / period))
@@ -468,13 +473,25 @@ class BatchSimulation:
                 valves[rows, np.minimum(k, n_max - 1)] = a
             plant.step(a, mask, sensors=uses_detectors)
             s_prev = states[rows, k]
-            k1 = np.where(active, k + 1, k)
             s = plant.outputs[:, :6] * TO_OBSERVATION
-            states[rows, k1] = np.where(active[:, None], s, states[rows, k1])
-            r_now = task.reward(s, s_prev, layout)
-            term = task.terminated(s, layout) & active
+            if mask is None:  # every run stepped (the common case: no masking)
+                k1 = k + 1
+                states[rows, k1] = s
+            else:
+                k1 = np.where(active, k + 1, k)
+                states[rows, k1] = np.where(active[:, None], s, states[rows, k1])
+            if R == 1:  # one run: the task's scalar path (the same numbers, fewer numpy calls)
+                r_now = np.array([task.reward(s[0], s_prev[0], layout)])
+                term = np.array([task.terminated(s[0], layout)]) & active
+            else:
+                r_now = task.reward(s, s_prev, layout)
+                term = task.terminated(s, layout) & active
             trunc = active & ~term & (k1 == n_max)
-            rewards[rows, np.minimum(k, n_max - 1)] = np.where(active, r_now, rewards[rows, np.minimum(k, n_max - 1)])
+            if mask is None:
+                rewards[rows, k] = r_now
+            else:
+                rewards[rows, np.minimum(k, n_max - 1)] = np.where(active, r_now,
+                                                                   rewards[rows, np.minimum(k, n_max - 1)])
             if learn:
                 controller.learn_batch(r_now, plant.sensors if uses_detectors else s, term, trunc, mask)
             k = k1
@@ -504,6 +521,27 @@ class BatchSimulation:
                 next_ep[r] += 1
                 begin(r)
         return results
+
+    def _run_one(self, controller, keys, *, learn, start, duration, perturbations, seed_failures, keep,
+                 on_episode) -> list:
+        """A batch of one through :meth:`co_sim.master.Simulation.run` on slot 0's instance."""
+        from .master import Simulation
+
+        one = controller
+        while not hasattr(one, "act"):  # a group or a per-run wrapper of one controller
+            one = one.controllers[0]
+        if self._single is None:
+            self._single = Simulation(self.task, plant=self.plant.plants[0], cache_size=self._cache_size)
+        out = []
+        for e, key in enumerate(keys):
+            ep = self._single.run(one, rng=CounterStream(int(key)), start=start, duration=duration,
+                                  perturbations=list(perturbations), learn=learn, seed_failures=seed_failures)
+            res = ep if keep == "episode" else EpisodeSummary(ep.total_reward, len(ep.reward), ep.terminated,
+                                                              ep.truncated, ep.success, ep.crossing_x, ep.start)
+            out.append(res)
+            if on_episode is not None:
+                on_episode(0, e, res)
+        return out
 
     def _disturb(self, perturbations, k, active, disturbed) -> None:
         """Each active run's push at its own time k T (as Simulation.run applies them)."""

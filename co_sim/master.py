@@ -88,9 +88,10 @@ class Simulation:
     """
 
     def __init__(self, task: Task, parameters: dict | None = None, *, fmu: str | None = None,
-                 cache_size: int = 32) -> None:
+                 cache_size: int = 32, plant: Plant | None = None) -> None:
         self.task = task
-        self.plant = Plant(fmu or task.fmu, {**task.fixed, **(parameters or {})})
+        #: ``plant``: an existing plant of the task's FMU and parameters (co_sim.batch lends its instance)
+        self.plant = Plant(fmu or task.fmu, {**task.fixed, **(parameters or {})}) if plant is None else plant
         self.layout = self.plant.layout
         #: the sample period T, s (the FMU's default experiment step)
         self.period = self.plant.period

@@ -243,7 +243,9 @@ def test_batched_tile_index_equals_the_scalar_index(rows):
             elif v == -np.inf:
                 c = 0
             else:
-                c = min(max(int(np.floor((v - lo) * (n / (hi - lo)))), 0), n - 1)
+                with np.errstate(over="ignore"):  # +-inf for a huge v: compared before int()
+                    f = np.floor((v - lo) * (n / (hi - lo)))
+                c = 0 if f < 0 else n - 1 if f >= n else int(f)
             cells.append(c)
         assert i == cells[0] * 41 + cells[1]
 

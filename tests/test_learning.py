@@ -235,9 +235,7 @@ def test_resume_after_a_kill_ends_with_the_same_tables(tmp_path, monkeypatch):
     cfg = short(trials=12)
     whole = train(task, cfg, tmp_path / "whole", progress=False).controller.learners.Q
 
-    from co_sim.batch import BatchSimulation
-
-    real_start = BatchSimulation._start
+    real_start = Simulation.start_episode  # a training of one seed runs the single-run master
     calls = {"n": 0}
 
     def dying_start(self, *args, **kw):
@@ -246,10 +244,10 @@ def test_resume_after_a_kill_ends_with_the_same_tables(tmp_path, monkeypatch):
             raise KeyboardInterrupt
         return real_start(self, *args, **kw)
 
-    monkeypatch.setattr(BatchSimulation, "_start", dying_start)
+    monkeypatch.setattr(Simulation, "start_episode", dying_start)
     with pytest.raises(KeyboardInterrupt):
         train(task, cfg, tmp_path / "cut", progress=False)
-    monkeypatch.setattr(BatchSimulation, "_start", real_start)
+    monkeypatch.setattr(Simulation, "start_episode", real_start)
     saved = TabularController.load(tmp_path / "cut" / "checkpoint.npz")
     assert saved.meta["checkpoint_episode"] == 8
     resumed = train(task, cfg, tmp_path / "cut", resume=True, progress=False).controller.learners.Q
