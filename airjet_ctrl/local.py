@@ -126,6 +126,7 @@ class OptionsController(Controller):
         self._keys = np.zeros(R, dtype=np.uint64)
         self._k = np.zeros(R, dtype=np.int64)
         self._started = np.zeros(R, bool)
+        self._all = np.ones(R, bool)
         self._o = np.zeros(n, np.int64)
         self._a = np.zeros(n, np.int64)
         self.in_option = np.zeros(n, bool)
@@ -178,7 +179,7 @@ class OptionsController(Controller):
         """:meth:`act_batch` from the observations omega (R, M) directly."""
         L = self.learners
         o = np.asarray(o, dtype=np.int64).ravel()
-        moving = np.ones(self.n_runs, bool) if active is None else np.asarray(active, dtype=bool)
+        moving = self._all if active is None else np.asarray(active, dtype=bool)
         deciding = o != 0 if active is None else (o != 0) & np.repeat(moving, L.n_agents)
         # only the agents of controlled observations decide: the others keep the valve closed (section 5.2)
         agents = np.flatnonzero(deciding)

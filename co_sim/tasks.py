@@ -215,7 +215,7 @@ class ConveyingLocal(Conveying):
 
 def _column(s: np.ndarray, j: int):
     """Field j of one state (a Python float: the scalar path costs no numpy call) or of a batch (an array)."""
-    return float(s[j]) if np.ndim(s) == 1 else s[:, j]
+    return float(s[j]) if s.ndim == 1 else s[:, j]
 
 
 def _pick(cond, a, b):
