@@ -31,8 +31,9 @@ import abc
 import numpy as np
 
 from .errors import InputError
+from .randomness import key_of
 
-__all__ = ["Controller", "OBS_X", "OBS_Y", "OBS_THETA", "OBS_VX", "OBS_VY", "OBS_OMEGA", "OBS_FIELDS",
+__all__ = ["Controller", "BatchController", "OBS_X", "OBS_Y", "OBS_THETA", "OBS_VX", "OBS_VY", "OBS_OMEGA", "OBS_FIELDS",
            "VALVE_DTYPE", "VALVE_COMMANDS", "N_ACTIONS", "CLOSED_ACTION", "valves_of_actions",
            "actions_of_valves"]
 
@@ -104,3 +105,36 @@ class Controller(abc.ABC):
         ``terminated``: the episode reached a terminal state of the task (no bootstrapping);
         ``truncated``: it was cut by the time limit (bootstrapping from ``next_obs`` is right).
         """
+
+
+class BatchController(Controller):
+    """A controller of R runs at once (``n_runs``): the learners of a batch, stepped on (R, ...) arrays.
+
+    Subclasses implement :meth:`reset_runs`, :meth:`act_batch` and :meth:`learn_batch`; the
+    one-run interface (:meth:`reset`, :meth:`act`, :meth:`learn`) is their R = 1 case, here.
+    """
+
+    n_runs: int = 1
+
+    def reset(self, rng=None) -> None:
+        """Start an episode of every run; ``rng`` (a :class:`~airjet_ctrl.randomness.CounterStream`) gives its key."""
+        self.reset_runs(np.arange(self.n_runs), key_of(rng))
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        return self.act_batch(np.asarray(obs)[None])[0]
+
+    def learn(self, reward: float, next_obs: np.ndarray, terminated: bool, truncated: bool) -> None:
+        self.learn_batch(np.array([reward], dtype=float), np.asarray(next_obs)[None], np.array([terminated]),
+                         np.array([truncated]))
+
+    @abc.abstractmethod
+    def reset_runs(self, runs: np.ndarray, keys: np.ndarray) -> None:
+        """Start a new episode of the given runs (indices), with their episode keys (uint64)."""
+
+    @abc.abstractmethod
+    def act_batch(self, obs: np.ndarray, active: np.ndarray | None = None) -> np.ndarray:
+        """Valve commands (R, M) from the runs' observations (R, ...); ``active`` (R,) bool: the runs that step."""
+
+    @abc.abstractmethod
+    def learn_batch(self, rewards, next_obs, terminated, truncated, active: np.ndarray | None = None) -> None:
+        """Learn every (active) run's transition: rewards (R,), next observations (R, ...), flags (R,)."""

@@ -28,11 +28,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .controller import CLOSED_ACTION, N_ACTIONS, VALVE_COMMANDS, Controller
+from .controller import CLOSED_ACTION, N_ACTIONS, VALVE_COMMANDS, BatchController
 from .errors import InputError
 from .layout import Layout
 from .learners import IndependentLearners
-from .randomness import agent_uniforms, key_of
+from .randomness import agent_uniforms
 
 __all__ = ["local_observations", "observation_matrix", "OptionsController", "N_LOCAL_OBS", "CLOSED_ACTION"]
 
@@ -80,7 +80,7 @@ def local_observations(detectors: np.ndarray, view: np.ndarray, matrix: np.ndarr
     return (detectors.astype(np.float32) @ matrix).astype(np.int64)
 
 
-class OptionsController(Controller):
+class OptionsController(BatchController):
     """Independent learners on local observations, within the controlled / non-controlled framework.
 
     Parameters
@@ -136,18 +136,7 @@ class OptionsController(Controller):
         self.g_bar = np.zeros(n)
         self.reset()
 
-    # -- one run ----------------------------------------------------------------
-    def reset(self, rng=None) -> None:
-        """Start an episode of every run; ``rng`` (a :class:`~airjet_ctrl.randomness.CounterStream`) gives its key."""
-        self.reset_runs(np.arange(self.n_runs), key_of(rng))
-
-    def act(self, detectors: np.ndarray) -> np.ndarray:
-        return self.act_batch(np.asarray(detectors)[None])[0]
-
-    def learn(self, reward: float, next_detectors: np.ndarray, terminated: bool, truncated: bool) -> None:
-        self.learn_batch(np.array([reward], dtype=float), np.asarray(next_detectors)[None], np.array([terminated]),
-                         np.array([truncated]))
-
+    # -- one run (reset, act, learn: the R = 1 case, from BatchController) ----------
     def act_local(self, o: np.ndarray) -> np.ndarray:
         """:meth:`act` from the agents' observations omega (int array of shape (M,)) directly."""
         return self.act_local_batch(np.asarray(o)[None])[0]

@@ -23,11 +23,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .controller import N_ACTIONS, OBS_X, OBS_Y, VALVE_COMMANDS, VALVE_DTYPE, Controller
+from .controller import N_ACTIONS, OBS_X, OBS_Y, VALVE_COMMANDS, VALVE_DTYPE, BatchController
 from .errors import FileFormatError, InputError
 from .layout import AXIS_Y, Layout
 from .learners import IndependentLearners, LearnerConfig, QLearners, WatkinsQLambda
-from .randomness import agent_uniforms, key_of
+from .randomness import agent_uniforms
 from .tiles import TileCoding
 
 __all__ = ["TabularController", "PolicyFileError", "column_agents", "nozzle_agents", "LEARNERS"]
@@ -60,7 +60,7 @@ def nozzle_agents(layout: Layout) -> np.ndarray:
     return np.arange(layout.n_nozzles, dtype=np.int64)
 
 
-class TabularController(Controller):
+class TabularController(BatchController):
     """Independent tabular learners behind the controller interface, for one run or a batch of runs.
 
     Parameters
@@ -117,23 +117,12 @@ class TabularController(Controller):
         self._nozzle_agent = (np.arange(R)[:, None] * A + self.agent_of_nozzle[self._driven]).astype(np.int64)
         self.reset()
 
-    # -- one run ----------------------------------------------------------------
-    def reset(self, rng=None) -> None:
-        """Start an episode of every run; ``rng`` (a :class:`~airjet_ctrl.randomness.CounterStream`) gives its key."""
-        self.reset_runs(np.arange(self.n_runs), key_of(rng))
-
+    # -- one run (reset, act, learn: the R = 1 case, from BatchController) ----------
     def state_index(self, obs: np.ndarray, prev: np.ndarray | None) -> int:
         """Tile-coded state of an observation, given the previous position (or None)."""
         p = np.asarray(obs, dtype=float)[self._pos]
         d = np.zeros_like(p) if prev is None else p - prev
         return self.tiling.index(np.r_[p, d])
-
-    def act(self, obs: np.ndarray) -> np.ndarray:
-        return self.act_batch(np.asarray(obs)[None])[0]
-
-    def learn(self, reward: float, next_obs: np.ndarray, terminated: bool, truncated: bool) -> None:
-        self.learn_batch(np.array([reward], dtype=float), np.asarray(next_obs)[None], np.array([terminated]),
-                         np.array([truncated]))
 
     # -- a batch of runs ------------------------------------------------------------
     def reset_runs(self, runs, keys) -> None:
