@@ -204,9 +204,10 @@ def run_simulate(args) -> None:
         trained_for = TabularController.load(args.policy, learning=False).meta.get("task")
         if trained_for != task.name:
             raise PolicyFileError(f"{args.policy}: a policy for task {trained_for!r}, not for {task.name!r}")
+    params, rec = _reading(args, [task.fmu])
     out = _out_dir(args.out, ["trajectory.csv", "summary.json", f"{task.name}_{args.controller}.png"], args.force)
     summary = simulate(task, args.controller, out, seed=args.seed, duration=args.duration, vx0=args.vx0,
-                       y0=args.y0, perturb=args.perturb or [], policy=args.policy)
+                       y0=args.y0, perturb=args.perturb or [], policy=args.policy, parameters=params, reading=rec)
     for label, run in summary["runs"].items():
         shown = {k: (round(v, 4) if isinstance(v, float) else v) for k, v in run["metrics"].items()}
         print(f"{label}: {shown}")
@@ -241,6 +242,7 @@ def run_train(args) -> None:
     outputs = ["policy.npz", "history.csv", "summary.json", "checkpoint.npz"]
     if args.seeds and len(seeds) > 1:
         outputs = ["summary.json"] + [f"seed-{s}" for s in seeds]
+    params, rec = _reading(args, [get_task(args.task).fmu])
     if args.resume:
         if not args.out.is_dir():
             raise UsageError(f"--resume: --out {args.out} is not the folder of an earlier run "
@@ -252,14 +254,15 @@ def run_train(args) -> None:
         from .experiments import train_and_evaluate_seeds
 
         summary = train_and_evaluate_seeds(get_task(args.task), cfgs, out, resume=args.resume,
-                                           progress=not args.no_progress)
+                                           progress=not args.no_progress, parameters=params, reading=rec)
         print(f"trained {len(cfgs)} seeds x {cfg.trials} episodes in one batch in {summary['train_wall_s']:.1f} s "
               f"({summary['train_steps_per_s']:.0f} steps/s)")
         for s, v in summary["per_seed"].items():
             print(f"seed {s}: {v['evaluation_brief']}")
         print(f"wrote {out / 'summary.json'} and {', '.join(str(out / f'seed-{s}') for s in seeds)}")
         return
-    summary = train_and_evaluate(get_task(args.task), cfg, out, resume=args.resume, progress=not args.no_progress)
+    summary = train_and_evaluate(get_task(args.task), cfg, out, resume=args.resume, progress=not args.no_progress,
+                                 parameters=params, reading=rec)
     print(f"trained {cfg.trials} episodes in {summary['train_wall_s']:.1f} s "
           f"({summary['train_steps_per_s']:.0f} steps/s); evaluation: {summary['evaluation_brief']}")
     print(f"wrote {out / 'policy.npz'}, {out / 'history.csv'}, {out / 'summary.json'}, {out / summary['figure']}")
@@ -275,9 +278,10 @@ def run_table1(args) -> None:
     from .table1 import check_size
 
     check_size(args.runs, args.episodes)
+    params, rec = _reading(args, ["surface"])
     out = _out_dir(args.out, ["table1.md", "table1.csv", "figure15.png", "summary.json"], args.force)
     summary = table1(out, args.runs, args.episodes, args.jobs, args.seed, progress=not args.no_progress,
-                     batch=args.batch)
+                     batch=args.batch, parameters=params, reading=rec)
     print((out / "table1.md").read_text())
     print(f"total wall time {summary['wall_s']:.1f} s; wrote {out / 'table1.md'}, {out / 'figure15.png'}")
 
@@ -288,11 +292,33 @@ def run_compare(args) -> None:
     budget = FULL if (args.command == "reproduce" or getattr(args, "full", False)) else QUICK
     if args.jobs is not None and args.jobs < 1:
         raise UsageError(f"--jobs {args.jobs}: expected a positive number of processes")
+    params, rec = _reading(args, ["strip", "surface"])
     out = _out_dir(args.out, ["REPORT.md", "tables.md", "summary.json"], args.force)
     t0 = time.perf_counter()
-    compare(out, budget, args.jobs, args.seed)
+    compare(out, budget, args.jobs, args.seed, parameters=params, reading=rec)
     print((out / "tables.md").read_text())
     print(f"wrote {out / 'REPORT.md'} ({budget.name} budget) in {time.perf_counter() - t0:.1f} s total wall time")
+
+
+def _add_reading(p) -> None:
+    """``--reading`` and ``--param`` (co_sim.readings): the paper's open choices, named and recorded."""
+    from .readings import DEFAULT_READING, READINGS
+
+    p.add_argument("--reading", choices=list(READINGS), default=DEFAULT_READING,
+                   help="the reading of the paper's open choices (default %(default)s: " +
+                        "; ".join(f"{r.name}: {r.summary}" for r in READINGS.values()) + "); recorded in the outputs")
+    p.add_argument("--param", action="append", default=None, metavar="NAME=VALUE",
+                   help="set an FMU parameter (SI units) on top of the reading, e.g. --param K=0.275; repeatable; "
+                        "recorded in the outputs")
+
+
+def _reading(args, fmus: list[str]) -> tuple[dict, dict]:
+    """The FMU parameters in force and their record, checked against the FMUs before anything is made."""
+    from .readings import check_against_fmus, record, resolve
+
+    reading, params = resolve(args.reading, args.param)
+    check_against_fmus(params, fmus)
+    return params, record(reading, params)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -316,6 +342,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--perturb", type=_floats, nargs="+", default=None,
                    help="stabilization: times of short pushes, s (--perturb 0,5,10 or --perturb 0 5 10)")
     p.add_argument("--policy", type=Path, default=None, help="policy file (.npz) of --controller learned")
+    _add_reading(p)
     p.add_argument("--seed", type=_SEED, default=1, help="seed of every random draw (default 1)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs in --out")
@@ -338,6 +365,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--seeds", type=_SEED, nargs="+", default=None,
                    help="several seeds, trained together in one batch: DIR/seed-<s>/ each, and DIR/summary.json "
                         "with the distribution of the evaluation over the seeds")
+    _add_reading(p)
     p.add_argument("--checkpoint-every", type=_TRIALS, default=50, help="episodes between checkpoints (default 50)")
     p.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.npz")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -358,6 +386,7 @@ def build_parser() -> argparse.ArgumentParser:
             g.add_argument("--full", action="store_true", help="the paper's trial counts")
         p.add_argument("--jobs", type=int, default=None, help="parallel processes (default: all cores)")
         p.add_argument("--seed", type=_SEED, default=1, help="seed of every random draw (default 1)")
+        _add_reading(p)
         p.add_argument("--out", type=Path, required=True, help="output folder")
         p.add_argument("--force", action="store_true", help="overwrite existing outputs in --out")
     p = sub.add_parser("sweep", help="a grid of runs from a TOML file, on local processes or a Dask cluster")
@@ -385,8 +414,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=int, default=400, help="learning episodes per run (default 400)")
     p.add_argument("--jobs", type=int, default=None, help="parallel processes (default: all cores)")
     p.add_argument("--batch", type=_BATCH, default=None,
-                   help="runs stepped together in one process (default: each algorithm's runs split over the "
+                   help="runs stepped together in one process (default: the runs split over the "
                         "processes); the results do not depend on it")
+    _add_reading(p)
     p.add_argument("--seed", type=_SEED, default=1, help="seed of every random draw (default 1)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--out", type=Path, required=True, help="output folder")

@@ -75,9 +75,9 @@ def _conveying_eval(sim, ctl, seed: int, n_seeds: int) -> dict:
     return runs
 
 
-def job_classical(task_name: str, kind: str, seed: int, n_seeds: int) -> dict:
+def job_classical(task_name: str, kind: str, seed: int, n_seeds: int, parameters: dict | None = None) -> dict:
     task = get_task(task_name)
-    with Simulation(task) as sim:
+    with Simulation(task, parameters) as sim:
         ctl = make_controller(kind, sim)
         if task_name == "stabilization":
             ep, m = evaluate_stabilization(sim, ctl, seed)
@@ -92,12 +92,13 @@ def job_classical(task_name: str, kind: str, seed: int, n_seeds: int) -> dict:
         return {"conveying": _conveying_eval(sim, ctl, seed, n_seeds)}
 
 
-def job_learned(task_name: str, trials: int, seed: int, n_seeds: int, out: str) -> dict:
+def job_learned(task_name: str, trials: int, seed: int, n_seeds: int, out: str,
+                parameters: dict | None = None) -> dict:
     task = get_task(task_name)
     cfg = TrainConfig.paper(task_name, trials=trials, seed=seed, checkpoint_every=max(trials, 1))
-    res = train(task, cfg, Path(out), progress=False)
+    res = train(task, cfg, Path(out), progress=False, parameters=parameters)
     ctl = res.controller
-    with Simulation(task) as sim:
+    with Simulation(task, parameters) as sim:
         if task_name == "stabilization":
             ep, m = evaluate_stabilization(sim, ctl, seed)
             data = {"fig11": (_ep_data(ep), m)}
@@ -202,7 +203,8 @@ def render_tables(agg: dict, budget: Budget) -> str:
     return "\n".join(lines + pv) + "\n"
 
 
-def compare(out: Path, budget: Budget = QUICK, jobs: int | None = None, seed: int = 1) -> dict:
+def compare(out: Path, budget: Budget = QUICK, jobs: int | None = None, seed: int = 1,
+            parameters: dict | None = None, reading: dict | None = None) -> dict:
     """Run the comparison and write ``REPORT.md``, ``tables.md``, the figures and ``summary.json``.
 
     The files appear together when everything has run (:class:`~co_sim.lifecycle.OutputFolder`);
@@ -212,7 +214,7 @@ def compare(out: Path, budget: Budget = QUICK, jobs: int | None = None, seed: in
 
     with graceful_stop(), OutputFolder(out, "compare") as folder:
         try:
-            summary = _compare(folder.stage, budget, jobs, seed)
+            summary = _compare(folder.stage, budget, jobs, seed, parameters, reading)
         except Interrupted as exc:
             exc.detail = (f"nothing written (the report needs every run), the earlier files in {out} are "
                           "unchanged; run the same command again")
@@ -221,7 +223,10 @@ def compare(out: Path, budget: Budget = QUICK, jobs: int | None = None, seed: in
     return summary
 
 
-def _compare(out: Path, budget: Budget, jobs: int | None, seed: int) -> dict:
+def _compare(out: Path, budget: Budget, jobs: int | None, seed: int, parameters: dict | None = None,
+             reading: dict | None = None) -> dict:
+    from .experiments import _reading_record
+
     from .lifecycle import WorkerPool, worker_count
 
     t_start = time.perf_counter()
@@ -232,14 +237,14 @@ def _compare(out: Path, budget: Budget, jobs: int | None, seed: int) -> dict:
         guid_strip = sim.plant.model_description.guid
     # the longest first, so that every core stays busy
     work = [("conv_learned", job_learned, ("conveying", budget.conveying_trials, seed, budget.eval_seeds,
-                                           str(out / "policies" / "conveying"))),
+                                           str(out / "policies" / "conveying"), parameters)),
             ("stab_learned", job_learned, ("stabilization", budget.stabilization_trials, seed, budget.eval_seeds,
-                                           str(out / "policies" / "stabilization")))]
+                                           str(out / "policies" / "stabilization"), parameters))]
     jobs = worker_count(jobs, len(work) + 3 * budget.local_runs + 4)
     # the local runs in lockstep batches (as table 1), one per worker
-    work += [(("local", tuple(group)), run_group, (group, budget.local_episodes, seed, [("soan", 0)]))
+    work += [(("local", tuple(group)), run_group, (group, budget.local_episodes, seed, [("soan", 0)], parameters))
              for group in batches(budget.local_runs, jobs)]
-    work += [((task_name, kind), job_classical, (task_name, kind, seed, budget.eval_seeds))
+    work += [((task_name, kind), job_classical, (task_name, kind, seed, budget.eval_seeds, parameters))
              for task_name in ("stabilization", "conveying") for kind in ("pvf", "dvf")]
     results = {}
     with WorkerPool(min(jobs, len(work))) as pool:
@@ -288,6 +293,7 @@ def _compare(out: Path, budget: Budget, jobs: int | None, seed: int) -> dict:
     for algo, (label, _) in ALGORITHMS.items():
         w = sum(results[("local", algo, r)]["wall"] for r in range(budget.local_runs))
         timing.append(f"- {label} (local): {budget.local_runs} x {budget.local_episodes} episodes, {w:.1f} s in all")
+    rec = _reading_record(reading, parameters)
     report = [f"# AirJet: learned vs classical controllers ({budget.name})", "",
               f"Budget `{budget.name}`: stabilization Q-learning {budget.stabilization_trials} trials (paper: 300), "
               f"conveying Q(lambda) {budget.conveying_trials} trials (paper: 1000), local learners "
@@ -295,7 +301,10 @@ def _compare(out: Path, budget: Budget, jobs: int | None, seed: int) -> dict:
               f"evaluation {budget.eval_seeds} seed(s) per speed."
               + (" Reduced counts: use `airjet compare --full` (or `airjet reproduce`) for the paper's." if budget is not FULL else ""),
               "", f"Seed {seed}. FMUs: AirJetStrip {guid_strip}, AirJetSurface {guid_surface}. "
-              f"airjet {airjet_ctrl.__version__}.", "", tables, "## Figures", "",
+              f"airjet {airjet_ctrl.__version__}.", "",
+              f"Reading `{rec['reading']}` (`--reading`; the paper's open choices): FMU parameters "
+              + ", ".join(f"{k} = {v:g}" for k, v in sorted(rec["fmu_parameters"].items())) + ".", "",
+              tables, "## Figures", "",
               "- ![figure 6](figure6.png) static PVF, stabilization (cf. the paper's figure 6)",
               "- ![figure 8](figure8.png) static PVF, conveying (figure 8)",
               "- ![figure 11](figure11.png) Q-learning after training (figure 11)",
@@ -306,7 +315,7 @@ def _compare(out: Path, budget: Budget, jobs: int | None, seed: int) -> dict:
               "- ![overlay](overlay_conveying_local.png) local learners: success during learning", "",
               *timing, ""]
     (out / "REPORT.md").write_text("\n".join(report))
-    summary = {"budget": budget.name, "seed": seed, "jobs": jobs, "wall_s": wall,
+    summary = {"budget": budget.name, "seed": seed, "jobs": jobs, "wall_s": wall, "reading": rec,
                "fmu_guid": {"strip": guid_strip, "surface": guid_surface},
                "stabilization": agg["stabilization"], "conveying": agg["conveying"],
                "conveying_local": {r["key"]: {"mean": r["mean"], "std": r["std"], "runs": r["runs"]}

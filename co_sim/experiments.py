@@ -55,7 +55,7 @@ def write_trajectories(path: Path, runs: dict[str, Episode]) -> None:
 
 def simulate(task: Task, controller: str, out: Path, *, seed: int = 1, duration: float | None = None,
              vx0: list[float] | None = None, y0: float | None = None, perturb: list[float] = (),
-             parameters: dict | None = None, policy: str | None = None) -> dict:
+             parameters: dict | None = None, policy: str | None = None, reading: dict | None = None) -> dict:
     """Run one controller on one task and write ``trajectory.csv``, ``summary.json`` and a PNG.
 
     For the conveying tasks, one run per x-speed of ``vx0`` (mm/s); for stabilization one
@@ -67,12 +67,12 @@ def simulate(task: Task, controller: str, out: Path, *, seed: int = 1, duration:
 
     with graceful_stop(), OutputFolder(out, "simulate") as folder:
         summary = _simulate(task, controller, folder.stage, seed=seed, duration=duration, vx0=vx0, y0=y0,
-                            perturb=perturb, parameters=parameters, policy=policy)
+                            perturb=perturb, parameters=parameters, policy=policy, reading=reading)
         folder.commit()
     return summary
 
 
-def _simulate(task, controller, out, *, seed, duration, vx0, y0, perturb, parameters, policy) -> dict:
+def _simulate(task, controller, out, *, seed, duration, vx0, y0, perturb, parameters, policy, reading=None) -> dict:
     with Simulation(task, parameters) as sim:
         ctl = make_controller(controller, sim, policy)
         runs: dict[str, Episode] = {}
@@ -105,6 +105,7 @@ def _simulate(task, controller, out, *, seed, duration, vx0, y0, perturb, parame
     summary = {
         "task": task.name, "controller": controller, "seed": seed, "fmu_guid": guid,
         "airjet_version": airjet_ctrl.__version__, "perturbations_s": list(perturb),
+        "reading": _reading_record(reading, parameters),
         "runs": {label: {"start_SI": ep.start, "metrics": metrics[label]} for label, ep in runs.items()},
         "figure": png.name,
     }
@@ -133,25 +134,33 @@ def evaluate_conveying(sim: Simulation, ctl, seed: int, speeds=FIG12_SPEEDS) -> 
     return out
 
 
-def train_and_evaluate(task: Task, cfg, out: Path, *, resume: bool = False, progress: bool = True) -> dict:
-    """``airjet train``: train, save, run the greedy policy as in figure 11 or 12, write summary.json and the figure."""
+def train_and_evaluate(task: Task, cfg, out: Path, *, resume: bool = False, progress: bool = True,
+                       parameters: dict | None = None, reading: dict | None = None) -> dict:
+    """``airjet train``: train, save, run the greedy policy as in figure 11 or 12, write summary.json and the figure.
+
+    ``parameters``: FMU parameters (SI) of the training and the evaluation (the reading in force);
+    ``reading``: its record for summary.json (:func:`co_sim.readings.record`).
+    """
     from .lifecycle import OutputFolder, graceful_stop
 
     with graceful_stop(), OutputFolder(out, "train") as folder:
-        summary = _train_and_evaluate(task, cfg, out, folder.stage, resume=resume, progress=progress)
+        summary = _train_and_evaluate(task, cfg, out, folder.stage, resume=resume, progress=progress,
+                                      parameters=parameters, reading=reading)
         folder.commit()
     return summary
 
 
-def _train_and_evaluate(task: Task, cfg, out: Path, stage: Path, *, resume: bool, progress: bool) -> dict:
+def _train_and_evaluate(task: Task, cfg, out: Path, stage: Path, *, resume: bool, progress: bool,
+                        parameters: dict | None = None, reading: dict | None = None) -> dict:
     from .training import train
 
-    result = train(task, cfg, out, resume=resume, progress=progress, final=stage)
-    return _evaluate_trained(task, cfg, result, stage)
+    result = train(task, cfg, out, resume=resume, progress=progress, final=stage, parameters=parameters)
+    return _evaluate_trained(task, cfg, result, stage, parameters, reading)
 
 
 def train_and_evaluate_seeds(task: Task, cfgs: list, out: Path, *, resume: bool = False,
-                             progress: bool = True) -> dict:
+                             progress: bool = True, parameters: dict | None = None,
+                             reading: dict | None = None) -> dict:
     """``airjet train --seeds``: one setting, several seeds trained in one batch, each evaluated.
 
     Seed s goes to ``out/seed-<s>/`` (its policy, checkpoint, history, summary and figure,
@@ -166,14 +175,16 @@ def train_and_evaluate_seeds(task: Task, cfgs: list, out: Path, *, resume: bool 
         finals = [folder.stage / f"seed-{c.seed}" for c in cfgs]
         for f in finals:
             f.mkdir(parents=True, exist_ok=True)
-        results = train_batch(task, cfgs, outs, resume=resume, progress=progress, finals=finals)
-        per_seed = {c.seed: _evaluate_trained(task, c, res, final) for c, res, final in zip(cfgs, results, finals)}
+        results = train_batch(task, cfgs, outs, resume=resume, progress=progress, finals=finals,
+                              parameters=parameters)
+        per_seed = {c.seed: _evaluate_trained(task, c, res, final, parameters, reading)
+                    for c, res, final in zip(cfgs, results, finals)}
         for o, f in zip(outs, finals):  # the checkpoint stays with its seed's outputs
             ckpt = o / "checkpoint.npz"
             if ckpt.exists():
                 (f / "checkpoint.npz").write_bytes(ckpt.read_bytes())
         summary = {"task": task.name, "seeds": [c.seed for c in cfgs], "config": asdict(cfgs[0]) | {"seed": None},
-                   "airjet_version": airjet_ctrl.__version__,
+                   "airjet_version": airjet_ctrl.__version__, "reading": _reading_record(reading, parameters),
                    "train_wall_s": results[0].wall_seconds, "train_steps": sum(r.steps for r in results),
                    "train_steps_per_s": sum(r.steps for r in results) / max(results[0].wall_seconds, 1e-9),
                    "distribution": seed_distribution(task.name, per_seed),
@@ -203,10 +214,21 @@ def seed_distribution(task_name: str, per_seed: dict) -> dict:
     return {"speeds_conveyed": spread([float(c) for c in conveyed]), "of_speeds": len(FIG12_SPEEDS)}
 
 
-def _evaluate_trained(task: Task, cfg, result, out: Path) -> dict:
+def _reading_record(reading: dict | None, parameters: dict | None) -> dict:
+    """The reading of a run for its summary.json (the default reading when the caller named none)."""
+    if reading is not None:
+        return reading
+    from .readings import READINGS, DEFAULT_READING, record
+
+    r = READINGS[DEFAULT_READING]
+    return record(r, {**r.parameters, **(parameters or {})})
+
+
+def _evaluate_trained(task: Task, cfg, result, out: Path, parameters: dict | None = None,
+                      reading: dict | None = None) -> dict:
     """The greedy policy of a training on figure 11 or 12; writes summary.json and the figure into ``out``."""
     ctl = result.controller
-    with Simulation(task) as sim:
+    with Simulation(task, parameters) as sim:
         if task.name == "stabilization":
             ep, m = evaluate_stabilization(sim, ctl, cfg.seed)
             png = out / "figure11.png"
@@ -231,7 +253,7 @@ def _evaluate_trained(task: Task, cfg, result, out: Path) -> dict:
     h = result.history
     summary = {
         "task": task.name, "config": asdict(cfg), "fmu_guid": guid, "airjet_version": airjet_ctrl.__version__,
-        "train_wall_s": result.wall_seconds, "train_steps": result.steps,
+        "reading": _reading_record(reading, parameters), "train_wall_s": result.wall_seconds, "train_steps": result.steps,
         "train_steps_per_s": result.steps / max(result.wall_seconds, 1e-9),
         "mean_return_last_50": recent_mean(h["return"], 50),
         "evaluation": evaluation, "evaluation_brief": brief, "figure": png.name,

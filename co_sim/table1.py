@@ -51,24 +51,27 @@ def make_local_controller(algo: str, layout, config: LearnerConfig = CONFIG, n_r
     return OptionsController(ALGORITHMS[algo][1](layout.n_nozzles, config, n_runs), layout, meta={"algo": algo})
 
 
-def run_batch(algo: str, runs: list[int], episodes: int, seed: int = 1, keep_trajectories: tuple = ()) -> list[dict]:
+def run_batch(algo: str, runs: list[int], episodes: int, seed: int = 1, keep_trajectories: tuple = (),
+              parameters: dict | None = None) -> list[dict]:
     """Learning runs of one algorithm in one batch; per run its per-episode successes (and trajectories when asked).
 
     ``keep_trajectories``: the runs whose episode paths are kept (figure 15).
     """
-    return run_group([(algo, r) for r in runs], episodes, seed, [(algo, r) for r in keep_trajectories])
+    return run_group([(algo, r) for r in runs], episodes, seed, [(algo, r) for r in keep_trajectories], parameters)
 
 
-def run_group(work: list[tuple[str, int]], episodes: int, seed: int = 1, keep_trajectories=()) -> list[dict]:
+def run_group(work: list[tuple[str, int]], episodes: int, seed: int = 1, keep_trajectories=(),
+              parameters: dict | None = None) -> list[dict]:
     """Learning runs of any algorithms, (algo, run) pairs, in one batch (one controller per algorithm side by
-    side); per run its per-episode successes (and trajectories for the pairs in ``keep_trajectories``)."""
+    side); per run its per-episode successes (and trajectories for the pairs in ``keep_trajectories``).
+    ``parameters``: FMU parameters (SI), the reading in force."""
     from .batch import ControllerGroup
 
     task = get_task("conveying-local")
     t0 = time.perf_counter()
     keep = {tuple(k) for k in keep_trajectories}
     order = sorted(work, key=lambda ar: list(ALGORITHMS).index(ar[0]))  # each algorithm's runs side by side
-    with BatchSimulation(task, len(order)) as sim:
+    with BatchSimulation(task, len(order), parameters) as sim:
         algos = list(dict.fromkeys(a for a, _ in order))
         ctl = ControllerGroup([make_local_controller(a, sim.layout, n_runs=sum(x == a for x, _ in order))
                                for a in algos])
@@ -91,9 +94,10 @@ def run_group(work: list[tuple[str, int]], episodes: int, seed: int = 1, keep_tr
     return out
 
 
-def run_one(algo: str, run: int, episodes: int, seed: int = 1, keep_trajectories: bool = False) -> dict:
+def run_one(algo: str, run: int, episodes: int, seed: int = 1, keep_trajectories: bool = False,
+            parameters: dict | None = None) -> dict:
     """One learning run (a batch of one); returns per-episode successes (and trajectories when asked)."""
-    return run_batch(algo, [run], episodes, seed, (run,) if keep_trajectories else ())[0]
+    return run_batch(algo, [run], episodes, seed, (run,) if keep_trajectories else (), parameters)[0]
 
 
 def batches(runs: int, jobs: int, batch: int | None = None) -> list[list[tuple[str, int]]]:
@@ -144,7 +148,8 @@ def check_size(runs: int, episodes: int) -> None:
 
 
 def table1(out: Path, runs: int = 5, episodes: int = 400, jobs: int | None = None, seed: int = 1,
-           progress: bool = True, batch: int | None = None) -> dict:
+           progress: bool = True, batch: int | None = None, parameters: dict | None = None,
+           reading: dict | None = None) -> dict:
     """Run every algorithm ``runs`` times in parallel processes; write the table and figure 15.
 
     The files appear together when every run has finished (:class:`~co_sim.lifecycle.OutputFolder`);
@@ -165,7 +170,8 @@ def table1(out: Path, runs: int = 5, episodes: int = 400, jobs: int | None = Non
                     from tqdm import tqdm
 
                     bar = tqdm(total=3 * runs, desc="table 1 runs", unit="run")
-                tasks = ((tuple(group), run_group, (group, episodes, seed, [("soan", 0)])) for group in work)
+                tasks = ((tuple(group), run_group, (group, episodes, seed, [("soan", 0)], parameters))
+                         for group in work)
                 for _, f in pool.run(tasks):
                     done = f.result()
                     results.extend(done)
@@ -178,12 +184,20 @@ def table1(out: Path, runs: int = 5, episodes: int = 400, jobs: int | None = Non
         finally:
             if bar is not None:
                 bar.close()
-        summary = _write_table1(folder.stage, results, runs, episodes, seed, jobs, time.perf_counter() - t0)
+        summary = _write_table1(folder.stage, results, runs, episodes, seed, jobs, time.perf_counter() - t0,
+                                _reading_record(reading, parameters))
         folder.commit()
     return summary
 
 
-def _write_table1(out: Path, results: list, runs: int, episodes: int, seed: int, jobs: int, wall: float) -> dict:
+def _reading_record(reading, parameters):
+    from .experiments import _reading_record as rec
+
+    return rec(reading, parameters)
+
+
+def _write_table1(out: Path, results: list, runs: int, episodes: int, seed: int, jobs: int, wall: float,
+                  reading: dict | None = None) -> dict:
     from .experiments import write_json
     from .plots import plot_figure15
 
@@ -200,7 +214,7 @@ def _write_table1(out: Path, results: list, runs: int, episodes: int, seed: int,
                 w.writerow([r["algo"], r["run"], k + 1, int(s)])
     soan0 = next(r for r in results if r["algo"] == "soan" and r["run"] == 0)
     plot_figure15(soan0["paths"], get_task("conveying-local"), out / "figure15.png")
-    summary = {"runs": runs, "episodes": episodes, "seed": seed, "jobs": jobs, "wall_s": wall,
+    summary = {"runs": runs, "episodes": episodes, "seed": seed, "jobs": jobs, "wall_s": wall, "reading": reading,
                "steps": int(sum(r["steps"] for r in results)),
                "table": [{k: v for k, v in r.items() if k != "difference"} for r in rows]}
     write_json(out / "summary.json", summary)

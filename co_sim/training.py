@@ -128,10 +128,10 @@ class TrainResult:
 
 
 def _write_checkpoint(path: Path, ctl: TabularController, cfg: TrainConfig, episode: int, history: dict,
-                      run: int = 0) -> None:
+                      run: int = 0, parameters: dict | None = None) -> None:
     """Atomically, through a temporary name unique to this process (two trainings never share one)."""
     _save_atomic(ctl, path, run=run, train_config=asdict(cfg), checkpoint_episode=episode,
-                 history={k: list(map(float, v)) for k, v in history.items()})
+                 fmu_parameters=dict(parameters or {}), history={k: list(map(float, v)) for k, v in history.items()})
 
 
 def _save_atomic(ctl: TabularController, path: Path, run: int = 0, **meta) -> None:
@@ -146,8 +146,13 @@ def _save_atomic(ctl: TabularController, path: Path, run: int = 0, **meta) -> No
             left.unlink(missing_ok=True)
 
 
-def _load_checkpoint(path: Path, cfg: TrainConfig, ctl: TabularController, run: int = 0) -> tuple[int, dict]:
+def _load_checkpoint(path: Path, cfg: TrainConfig, ctl: TabularController, run: int = 0,
+                     parameters: dict | None = None) -> tuple[int, dict]:
     saved = TabularController.load(path, learning=True)
+    theirs_p = saved.meta.get("fmu_parameters", {})
+    if theirs_p != dict(parameters or {}):
+        raise PolicyFileError(f"{path}: checkpoint of other FMU parameters ({theirs_p} vs {dict(parameters or {})}); "
+                              "resume with the same --reading and --param")
     if saved.meta.get("train_config") != asdict(cfg):
         theirs = saved.meta.get("train_config") or {}
         diff = sorted(k for k in set(theirs) | set(asdict(cfg)) if theirs.get(k) != asdict(cfg).get(k))
@@ -200,7 +205,7 @@ def train_batch(task: Task, cfgs: list[TrainConfig], outs: list[Path], *, resume
             for r in range(R):
                 if not ckpts[r].exists():
                     raise PolicyFileError(f"--resume: no checkpoint at {ckpts[r]}")
-                first[r], histories[r] = _load_checkpoint(ckpts[r], cfgs[r], ctl, r)
+                first[r], histories[r] = _load_checkpoint(ckpts[r], cfgs[r], ctl, r, parameters)
                 saved_at[r] = first[r]
         bar = None
         total = sum(c.trials for c in cfgs)
@@ -224,7 +229,7 @@ def train_batch(task: Task, cfgs: list[TrainConfig], outs: list[Path], *, resume
                 from .lifecycle import signals_held
 
                 with signals_held():  # a signal now would leave a checkpoint the stop message does not name
-                    _write_checkpoint(ckpts[r], ctl, cfgs[r], k + 1, h, r)
+                    _write_checkpoint(ckpts[r], ctl, cfgs[r], k + 1, h, r, parameters)
                     saved_at[r] = k + 1
             if bar is not None:
                 recent.append(h["success"][-1])
@@ -264,6 +269,7 @@ def train_batch(task: Task, cfgs: list[TrainConfig], outs: list[Path], *, resume
     for r, cfg in enumerate(cfgs):
         h = histories[r]
         _save_atomic(ctl, Path(finals[r]) / "policy.npz", run=r, train_config=asdict(cfg), episodes=cfg.trials,
+                     fmu_parameters=dict(parameters or {}),
                      history={k: list(map(float, v)) for k, v in h.items()})
         path = Path(finals[r]) / "history.csv"
         tmp = unique_temp(path)

@@ -66,6 +66,13 @@ def test_bad_option_value_is_one_line_and_exit_2(tmp_path):
     (["train", "--task", "stabilization", "--seeds", "1", "-2"], "--seeds: '-2': expected a whole number"),
     (["train", "--task", "stabilization", "--seed", "1", "--seeds", "2", "3"], "not allowed with argument --seed"),
     (["table1", "--batch", "0"], "--batch: '0': expected a whole number in [1, 1000] (runs per batch)"),
+    (["simulate", "--task", "stabilization", "--controller", "pvf", "--param", "Q=1"],
+     "unknown parameter 'Q' of AirJetStrip.fmu; known: Cx, J, K"),
+    (["simulate", "--task", "stabilization", "--controller", "pvf", "--param", "K=-1"],
+     "parameter K = -1: expected a finite Real >= 0"),
+    (["train", "--task", "stabilization", "--param", "K"], "--param 'K': expected NAME=VALUE"),
+    (["compare", "--param", "K=x"], "--param K=x: value 'x' is not a number"),
+    (["table1", "--reading", "K-in-km"], "argument --reading: invalid choice: 'K-in-km'"),
     (["sweep", "examples/sweep.toml", "--batch", "2.5"], "--batch: '2.5': expected a whole number in [1, 1000]"),
 ])
 def test_cli_bad_values_are_one_line_errors_with_exit_code_2(tmp_path, argv, message):

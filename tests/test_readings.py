@@ -1,0 +1,82 @@
+"""The paper's open choices as named readings, and --param: applied to the FMU, recorded, refused when wrong."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from co_sim.errors import InputError
+from co_sim.master import Simulation
+from co_sim.readings import DEFAULT_READING, READINGS, parse_params, record, resolve
+from co_sim.tasks import get_task
+from conftest import ROOT
+
+
+@pytest.mark.parametrize("name", list(READINGS))
+def test_each_reading_reaches_both_fmus(name):
+    """The preset's values are the FMU's parameters in force, read back through fmi2GetReal."""
+    reading, params = resolve(name)
+    for task in ("stabilization", "conveying"):
+        with Simulation(get_task(task), params) as sim:
+            sim.plant.reset()
+            for k, v in reading.parameters.items():
+                assert sim.plant.parameter(k) == pytest.approx(v, rel=0, abs=0)
+
+
+def test_params_go_on_top_of_the_reading_and_reach_the_fmu():
+    reading, params = resolve("strong-damping", ["K=0.275", "m=1e-5", "lock_y=true"])
+    assert params == {"K": 0.275, "m": 1e-5, "lock_y": True}
+    with Simulation(get_task("conveying"), params) as sim:
+        sim.plant.reset()
+        assert sim.plant.parameter("K") == 0.275 and sim.plant.parameter("m") == 1e-5
+        assert sim.plant.parameter("lock_y") is True or sim.plant.parameter("lock_y") == 1
+    rec = record(reading, params)
+    assert rec["reading"] == "strong-damping" and rec["overrides"] == {"K": 0.275, "m": 1e-5, "lock_y": True}
+
+
+def test_the_default_reading_is_the_fmus_own_start_value():
+    """weak-damping is what the FMU does with no parameter given: nothing hidden in a second default."""
+    with Simulation(get_task("stabilization")) as sim:
+        sim.plant.reset()
+        assert sim.plant.parameter("K") == READINGS[DEFAULT_READING].parameters["K"]
+
+
+@pytest.mark.parametrize("items,message", [
+    (["K"], "expected NAME=VALUE"),
+    (["=3"], "expected NAME=VALUE"),
+    (["K=abc"], "value 'abc' is not a number"),
+    (["K=nan"], "expected a finite number"),
+    (["K=1", "K=2"], "--param K: given twice"),
+])
+def test_malformed_params_are_refused(items, message):
+    with pytest.raises(InputError, match=message):
+        parse_params(items)
+
+
+def test_an_unknown_reading_is_refused():
+    with pytest.raises(InputError, match="--reading 'K-in-km': expected one of weak-damping, strong-damping"):
+        resolve("K-in-km")
+
+
+def test_simulate_records_the_reading_in_summary_json(tmp_path):
+    out = tmp_path / "o"
+    subprocess.run([sys.executable, "-m", "co_sim.cli", "simulate", "--task", "stabilization", "--controller", "pvf",
+                    "--y0", "6", "--duration", "0.2", "--reading", "strong-damping", "--param", "m=7e-6",
+                    "--out", str(out)], cwd=ROOT, check=True, capture_output=True)
+    rec = json.loads((out / "summary.json").read_text())["reading"]
+    assert rec == {"reading": "strong-damping", "reading_values": {"K": 2.75},
+                   "fmu_parameters": {"K": 2.75, "m": 7e-6}, "overrides": {"m": 7e-6}}
+
+
+def test_a_checkpoint_of_other_fmu_parameters_is_refused_on_resume(tmp_path):
+    from airjet_ctrl.tabular import PolicyFileError
+    from co_sim.training import TrainConfig, train
+
+    task = get_task("stabilization")
+    cfg = TrainConfig.paper("stabilization", trials=2, checkpoint_every=1)
+    train(task, cfg, tmp_path, progress=False, parameters={"K": 2.75})
+    with pytest.raises(PolicyFileError, match="checkpoint of other FMU parameters"):
+        train(task, cfg, tmp_path, resume=True, progress=False, parameters={"K": 2.75e-3})
