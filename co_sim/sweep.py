@@ -11,6 +11,10 @@ adds explicit runs (each merged over ``[sweep]``'s scalars).  Keys:
 ``episodes``                       learning episodes (ignored by pvf and dvf)
 ``seed``                           seed of every draw of the run
 ``alpha``, ``gamma``, ``epsilon``  learner hyper-parameters (defaults: the paper's)
+``reading``                        a reading of the paper's open choices (:mod:`co_sim.readings`;
+                                   default ``weak-damping``)
+``fmu.NAME``                       FMU parameter NAME (SI) on top of the reading, e.g. ``fmu.K``
+                                   (TOML: ``fmu.K = [2.75e-3, 0.275]``); checked against the FMU
 =================================  ===============================================================
 
 Every run is a pure function of its settings, so the table is the same whichever executor
@@ -68,6 +72,16 @@ def _check_value(path, where: str, key: str, v) -> None:
     def bad(expected):
         raise SweepConfigError(f"{path}: {where}{key} = {v!r}: expected {expected}")
 
+    if key.startswith("fmu."):
+        if isinstance(v, (str, list, dict)) or not (isinstance(v, bool) or _is_int(v) or isinstance(v, float)):
+            bad("a number (or true/false): an FMU parameter's value in SI units")
+        return  # its name and range are checked against the FMU of the run's task, in load_sweep
+    if key == "reading":
+        from .readings import READINGS
+
+        if v not in READINGS:
+            bad(f"one of {', '.join(READINGS)}")
+        return
     if key not in KEYS:
         raise SweepConfigError(f"{path}: {where}unknown key {key!r} (= {v!r}); known: {', '.join(sorted(KEYS))}")
     if key == "task":
@@ -132,6 +146,8 @@ def load_sweep(path: Path) -> tuple[list[dict], list[str]]:
         raise SweepConfigError(f"{path}: expected a [sweep] table (and optionally [[run]] tables)")
     if not isinstance(extras, list):
         raise SweepConfigError(f"{path}: run = {extras!r}: expected [[run]] tables")
+    base = _flatten_fmu(path, "[sweep] ", base)
+    extras = [_flatten_fmu(path, f"[[run]] {i}: ", e) if isinstance(e, dict) else e for i, e in enumerate(extras, 1)]
     _check_table(path, "[sweep] ", base, allow_lists=True)
     for i, extra in enumerate(extras, 1):
         _check_table(path, f"[[run]] {i}: ", extra, allow_lists=False)
@@ -162,7 +178,55 @@ def load_sweep(path: Path) -> tuple[list[dict], list[str]]:
             raise SweepConfigError(f"{path}: {exc}") from None
         r.setdefault("seed", 1)
         r.setdefault("episodes", 50)
+        r.setdefault("reading", "weak-damping")
+    _check_fmu_parameters(path, runs)
     return runs, swept
+
+
+def _flatten_fmu(path, where: str, table):
+    """``fmu = {K = ...}`` (TOML's ``fmu.K = ...``) as the key ``"fmu.K"``."""
+    if not isinstance(table, dict) or "fmu" not in table:
+        return table
+    inner = table["fmu"]
+    if not isinstance(inner, dict) or not inner:
+        raise SweepConfigError(f"{path}: {where}fmu = {inner!r}: expected FMU parameters as fmu.NAME = value")
+    return {**{k: v for k, v in table.items() if k != "fmu"}, **{f"fmu.{k}": v for k, v in inner.items()}}
+
+
+def run_parameters(setting: dict) -> dict:
+    """The FMU parameters (SI) of a run: its reading's values with its ``fmu.NAME`` keys on top."""
+    from .readings import READINGS
+
+    reading = READINGS[setting.get("reading", "weak-damping")]
+    return {**reading.parameters, **{k[4:]: v for k, v in setting.items() if k.startswith("fmu.")}}
+
+
+def _check_fmu_parameters(path, runs: list[dict]) -> None:
+    """Every fmu.NAME of every run: a parameter of its task's FMU, its value in the declared range."""
+    from fmpy import read_model_description
+
+    from .plant import _convert, find_fmu
+    from .tasks import get_task
+
+    described: dict[str, dict] = {}
+    seen = set()
+    for r in runs:
+        fmu = get_task(r["task"]).fmu
+        if fmu not in described:
+            md = read_model_description(str(find_fmu(fmu)), validate=False)
+            described[fmu] = {v.name: v for v in md.modelVariables if v.causality == "parameter"}
+        for name, value in run_parameters(r).items():
+            if (fmu, name, value) in seen:
+                continue
+            seen.add((fmu, name, value))
+            var = described[fmu].get(name)
+            if var is None:
+                raise SweepConfigError(f"{path}: fmu.{name}: not a parameter of the {fmu} FMU; known: "
+                                       f"{', '.join(sorted(described[fmu]))}")
+            try:
+                _convert(name, var, value)
+            except InputError as exc:
+                raise SweepConfigError(f"{path}: fmu.{name}: {exc}") from None
 
 
 def run_setting(setting: dict) -> dict:
@@ -191,6 +255,7 @@ def run_settings(settings: list[dict]) -> list[dict]:
         raise InputError("run_settings: the settings of one batch may differ in their seed only")
     first = settings[0]
     task = get_task(first["task"])
+    parameters = run_parameters(first)
     hyper = {k: first[k] for k in ("alpha", "gamma", "epsilon") if k in first}
     seeds = [int(s["seed"]) for s in settings]
     episodes, kind = int(first["episodes"]), first["controller"]
@@ -198,7 +263,7 @@ def run_settings(settings: list[dict]) -> list[dict]:
     if kind in ("pvf", "dvf"):
         histories, steps, controllers = [[] for _ in settings], [0] * R, None
     else:
-        with BatchSimulation(task, R) as bsim:
+        with BatchSimulation(task, R, parameters) as bsim:
             if task.name == "conveying-local":
                 from airjet_ctrl.local import OptionsController
 
@@ -215,7 +280,7 @@ def run_settings(settings: list[dict]) -> list[dict]:
         returns = [e.total_reward for e in histories[r]]
         successes = [bool(e.success) for e in histories[r]]
         if task.name != "conveying-local":  # the greedy (or fixed) controller on the paper's evaluation
-            with Simulation(task) as sim:
+            with Simulation(task, parameters) as sim:
                 ctl = make_controller(kind, sim) if controllers is None else controllers[r]
                 if task.name == "stabilization":
                     ep, m = evaluate_stabilization(sim, ctl, seed)
@@ -278,7 +343,9 @@ def sweep(config: Path, out: Path, scheduler: str | None = None, jobs: int | Non
     runs, swept = load_sweep(config)
     client = pool = None
     rows: list[dict | None] = [None] * len(runs)
-    columns = sorted(KEYS) + METRICS + ["status", "attempts"]
+    fmu_keys = sorted({k for r in runs for k in r if k.startswith("fmu.")})
+    keys = sorted(KEYS | {"reading"}) + fmu_keys
+    columns = keys + METRICS + ["status", "attempts"]
     t0 = time.perf_counter()
     with graceful_stop(), OutputFolder(out, "sweep") as folder:
         try:
@@ -323,7 +390,7 @@ def sweep(config: Path, out: Path, scheduler: str | None = None, jobs: int | Non
                     results = [{**{m: math.nan for m in METRICS},
                                 "status": f"failed twice: {exc.__class__.__name__}: {exc}"[:200]} for _ in g]
                 for i, res in zip(g, results):
-                    row = {k: runs[i].get(k) for k in sorted(KEYS)}
+                    row = {k: runs[i].get(k) for k in keys}
                     row.update(res)
                     row.setdefault("status", "ok")
                     row["attempts"] = attempts[i]
@@ -334,7 +401,7 @@ def sweep(config: Path, out: Path, scheduler: str | None = None, jobs: int | Non
             pool = client = None
             for i, r in enumerate(rows):
                 if r is None:
-                    rows[i] = {**{k: runs[i].get(k) for k in sorted(KEYS)}, **{m: math.nan for m in METRICS},
+                    rows[i] = {**{k: runs[i].get(k) for k in keys}, **{m: math.nan for m in METRICS},
                                "status": "not run", "attempts": 0}
             _write_rows(folder.stage / "results.csv", rows, columns)
             folder.commit()

@@ -80,3 +80,23 @@ def test_a_checkpoint_of_other_fmu_parameters_is_refused_on_resume(tmp_path):
     train(task, cfg, tmp_path, progress=False, parameters={"K": 2.75})
     with pytest.raises(PolicyFileError, match="checkpoint of other FMU parameters"):
         train(task, cfg, tmp_path, resume=True, progress=False, parameters={"K": 2.75e-3})
+
+
+def test_a_sweep_over_readings_and_fmu_parameters_records_them_and_applies_them(tmp_path):
+    """Each row names its reading and fmu.* values, and equals the run with those FMU parameters."""
+    import csv
+
+    from co_sim.sweep import load_sweep, run_parameters, run_setting, sweep
+
+    cfg = tmp_path / "s.toml"
+    cfg.write_text('[sweep]\ntask = "stabilization"\ncontroller = "q"\nepisodes = 2\n'
+                   'reading = ["weak-damping", "strong-damping"]\nfmu.m = [6.6e-6, 9e-6]\n')
+    runs, swept = load_sweep(cfg)
+    assert swept == ["reading", "fmu.m"] and len(runs) == 4
+    assert run_parameters(runs[1]) == {"K": 2.75e-3, "m": 9e-6}
+    assert run_parameters(runs[2]) == {"K": 2.75, "m": 6.6e-6}
+    rows = sweep(cfg, tmp_path / "o", jobs=1)
+    table = list(csv.DictReader(open(tmp_path / "o" / "results.csv")))
+    assert [(t["reading"], float(t["fmu.m"])) for t in table] == [(r["reading"], r["fmu.m"]) for r in runs]
+    assert [r["mean_return"] for r in rows] == [run_setting(r)["mean_return"] for r in runs]
+    assert len({r["steps"] for r in rows}) > 1  # the readings and masses change the runs
