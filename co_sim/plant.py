@@ -34,7 +34,7 @@ from airjet_ctrl.layout import Layout
 
 from .errors import FMIError, FMUFileError, InputError, PlantClosedError
 
-__all__ = ["Plant", "REAL_OUTPUTS", "Snapshot", "find_fmu"]
+__all__ = ["Plant", "REAL_OUTPUTS", "Snapshot", "find_fmu", "check_parameters"]
 
 #: The real outputs read every period, in this order.
 REAL_OUTPUTS = ("x", "y", "theta", "vx", "vy", "omega", "F_Tx", "F_Ty", "M_T")
@@ -184,6 +184,25 @@ def _master_step_args(plant: "Plant"):
 _BAD_COMMAND = 100
 _INT32 = (-2**31, 2**31 - 1)
 _INT32_DTYPE = np.dtype(np.int32)
+
+
+_PARAMETERS: dict[Path, dict] = {}
+
+
+def check_parameters(fmu: str | Path, parameters: Mapping[str, float]) -> None:
+    """Refuse a name that is not a parameter of the FMU, or a value outside its declared range (InputError).
+
+    The same checks as :class:`Plant`'s, from the model description alone (read once per FMU).
+    """
+    path = find_fmu(str(fmu))
+    if path not in _PARAMETERS:
+        md = read_model_description(str(path), validate=False)
+        _PARAMETERS[path] = {v.name: v for v in md.modelVariables if v.causality == "parameter"}
+    known = _PARAMETERS[path]
+    for name, value in parameters.items():
+        if name not in known:
+            raise InputError(f"unknown parameter {name!r} of {path.name}; known: {', '.join(sorted(known))}")
+        _convert(name, known[name], value)
 
 
 def _show(value) -> str:

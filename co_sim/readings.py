@@ -118,10 +118,10 @@ def check_against_fmus(parameters: dict, fmus: list[str]) -> None:
 
     The message names the parameter and the range the FMU declares (from :class:`co_sim.plant.Plant`).
     """
-    from .plant import Plant
+    from .plant import check_parameters
 
     for fmu in fmus:
-        Plant(fmu, parameters).close()
+        check_parameters(fmu, parameters)
 
 
 def record(reading: Reading, parameters: dict) -> dict:

@@ -203,30 +203,20 @@ def run_parameters(setting: dict) -> dict:
 
 def _check_fmu_parameters(path, runs: list[dict]) -> None:
     """Every fmu.NAME of every run: a parameter of its task's FMU, its value in the declared range."""
-    from fmpy import read_model_description
-
-    from .plant import _convert, find_fmu
+    from .plant import check_parameters
     from .tasks import get_task
 
-    described: dict[str, dict] = {}
     seen = set()
     for r in runs:
         fmu = get_task(r["task"]).fmu
-        if fmu not in described:
-            md = read_model_description(str(find_fmu(fmu)), validate=False)
-            described[fmu] = {v.name: v for v in md.modelVariables if v.causality == "parameter"}
         for name, value in run_parameters(r).items():
             if (fmu, name, value) in seen:
                 continue
             seen.add((fmu, name, value))
-            var = described[fmu].get(name)
-            if var is None:
-                raise SweepConfigError(f"{path}: fmu.{name}: not a parameter of the {fmu} FMU; known: "
-                                       f"{', '.join(sorted(described[fmu]))}")
             try:
-                _convert(name, var, value)
+                check_parameters(fmu, {name: value})
             except InputError as exc:
-                raise SweepConfigError(f"{path}: fmu.{name}: {exc}") from None
+                raise SweepConfigError(f"{path}: fmu.{name}: {exc} ({fmu} FMU)") from None
 
 
 def run_setting(setting: dict) -> dict:

@@ -17,7 +17,7 @@ HEAD = '[sweep]\ntask = "conveying-local"\ncontroller = "q"\n'
 @pytest.mark.parametrize("text,message", [
     (HEAD + 'episodes = "ten"\n', "episodes = 'ten': expected a whole number of episodes in [1, 100000]"),
     (HEAD + 'reading = "K-in-km"\n', "reading = 'K-in-km': expected one of weak-damping, strong-damping"),
-    (HEAD + "fmu.Q = [1.0]\n", "fmu.Q: not a parameter of the surface FMU; known: Cx, J, K"),
+    (HEAD + "fmu.Q = [1.0]\n", "fmu.Q: unknown parameter 'Q' of AirJetSurface.fmu; known: Cx, J, K"),
     (HEAD + "fmu.K = [2.75e-3, -1.0]\n", "fmu.K: parameter K = -1.0: expected a finite Real >= 0"),
     (HEAD + 'fmu.K = "big"\n', "fmu.K = 'big': expected a number (or true/false)"),
     (HEAD + "fmu = 3\n", "fmu = 3: expected FMU parameters as fmu.NAME = value"),
