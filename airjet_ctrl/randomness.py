@@ -102,9 +102,9 @@ def agent_uniforms(keys: np.ndarray, periods: np.ndarray, agents: np.ndarray | N
 
     ``agents`` are flat indices run * n_agents + agent (None: every agent of every run).
     """
-    heads = _heads(keys, periods)
     if agents is None:
-        return _variates(heads[:, None], np.arange(n_agents * width, dtype=np.uint64)).reshape(-1, width)
+        return period_uniforms(keys, periods, n_agents * width).reshape(-1, width)
+    heads = _heads(keys, periods)
     agents = np.asarray(agents, dtype=np.int64)
     run, agent = np.divmod(agents, n_agents)
     # (index + 1) * golden of variate j of agent i, i * width + j: agent * (width golden) + (j + 1) golden

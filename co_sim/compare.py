@@ -33,6 +33,7 @@ from .controllers import make_controller
 from .experiments import FIG11_PUSHES, FIG12_SPEEDS, evaluate_conveying, evaluate_stabilization, write_json
 from .master import Simulation
 from .plots import _plt, _save, plot_figure15, plot_stabilization, plot_trajectories
+from .readings import record_or_default
 from .table1 import ALGORITHMS, PAPER_TABLE1, _pct, batches, run_group
 from .tasks import get_task
 from .training import TrainConfig, train
@@ -225,7 +226,6 @@ def compare(out: Path, budget: Budget = QUICK, jobs: int | None = None, seed: in
 
 def _compare(out: Path, budget: Budget, jobs: int | None, seed: int, parameters: dict | None = None,
              reading: dict | None = None) -> dict:
-    from .experiments import _reading_record
 
     from .lifecycle import WorkerPool, worker_count
 
@@ -293,7 +293,7 @@ def _compare(out: Path, budget: Budget, jobs: int | None, seed: int, parameters:
     for algo, (label, _) in ALGORITHMS.items():
         w = sum(results[("local", algo, r)]["wall"] for r in range(budget.local_runs))
         timing.append(f"- {label} (local): {budget.local_runs} x {budget.local_episodes} episodes, {w:.1f} s in all")
-    rec = _reading_record(reading, parameters)
+    rec = record_or_default(reading, parameters)
     report = [f"# AirJet: learned vs classical controllers ({budget.name})", "",
               f"Budget `{budget.name}`: stabilization Q-learning {budget.stabilization_trials} trials (paper: 300), "
               f"conveying Q(lambda) {budget.conveying_trials} trials (paper: 1000), local learners "

@@ -17,6 +17,7 @@ from .controllers import make_controller
 from .master import Episode, Simulation
 from .metrics import conveying_metrics, stabilization_metrics
 from .plots import plot_stabilization, plot_trajectories
+from .readings import record_or_default
 from .tasks import Task
 
 __all__ = ["simulate", "write_trajectories", "write_json", "train_and_evaluate", "train_and_evaluate_seeds",
@@ -105,7 +106,7 @@ def _simulate(task, controller, out, *, seed, duration, vx0, y0, perturb, parame
     summary = {
         "task": task.name, "controller": controller, "seed": seed, "fmu_guid": guid,
         "airjet_version": airjet_ctrl.__version__, "perturbations_s": list(perturb),
-        "reading": _reading_record(reading, parameters),
+        "reading": record_or_default(reading, parameters),
         "runs": {label: {"start_SI": ep.start, "metrics": metrics[label]} for label, ep in runs.items()},
         "figure": png.name,
     }
@@ -184,7 +185,7 @@ def train_and_evaluate_seeds(task: Task, cfgs: list, out: Path, *, resume: bool 
             if ckpt.exists():
                 (f / "checkpoint.npz").write_bytes(ckpt.read_bytes())
         summary = {"task": task.name, "seeds": [c.seed for c in cfgs], "config": asdict(cfgs[0]) | {"seed": None},
-                   "airjet_version": airjet_ctrl.__version__, "reading": _reading_record(reading, parameters),
+                   "airjet_version": airjet_ctrl.__version__, "reading": record_or_default(reading, parameters),
                    "train_wall_s": results[0].wall_seconds, "train_steps": sum(r.steps for r in results),
                    "train_steps_per_s": sum(r.steps for r in results) / max(results[0].wall_seconds, 1e-9),
                    "distribution": seed_distribution(task.name, per_seed),
@@ -212,16 +213,6 @@ def seed_distribution(task_name: str, per_seed: dict) -> dict:
             "left_area": sum(bool(m["left_area"]) for m in f11)}
     conveyed = [sum(bool(m["success"]) for m in e["figure12"].values()) for e in evals]
     return {"speeds_conveyed": spread([float(c) for c in conveyed]), "of_speeds": len(FIG12_SPEEDS)}
-
-
-def _reading_record(reading: dict | None, parameters: dict | None) -> dict:
-    """The reading of a run for its summary.json (the default reading when the caller named none)."""
-    if reading is not None:
-        return reading
-    from .readings import READINGS, DEFAULT_READING, record
-
-    r = READINGS[DEFAULT_READING]
-    return record(r, {**r.parameters, **(parameters or {})})
 
 
 def _evaluate_trained(task: Task, cfg, result, out: Path, parameters: dict | None = None,
@@ -253,7 +244,8 @@ def _evaluate_trained(task: Task, cfg, result, out: Path, parameters: dict | Non
     h = result.history
     summary = {
         "task": task.name, "config": asdict(cfg), "fmu_guid": guid, "airjet_version": airjet_ctrl.__version__,
-        "reading": _reading_record(reading, parameters), "train_wall_s": result.wall_seconds, "train_steps": result.steps,
+        "reading": record_or_default(reading, parameters), "train_wall_s": result.wall_seconds,
+        "train_steps": result.steps,
         "train_steps_per_s": result.steps / max(result.wall_seconds, 1e-9),
         "mean_return_last_50": recent_mean(h["return"], 50),
         "evaluation": evaluation, "evaluation_brief": brief, "figure": png.name,

@@ -28,7 +28,8 @@ from dataclasses import dataclass, field
 
 from airjet_ctrl.errors import InputError
 
-__all__ = ["Reading", "READINGS", "DEFAULT_READING", "parse_params", "resolve", "check_against_fmus", "record"]
+__all__ = ["Reading", "READINGS", "DEFAULT_READING", "parse_params", "resolve", "check_against_fmus", "record",
+           "record_or_default"]
 
 
 @dataclass(frozen=True)
@@ -129,3 +130,12 @@ def record(reading: Reading, parameters: dict) -> dict:
     return {"reading": reading.name, "reading_values": dict(reading.parameters),
             "fmu_parameters": dict(parameters),
             "overrides": {k: v for k, v in parameters.items() if reading.parameters.get(k, object()) != v}}
+
+
+def record_or_default(rec: dict | None, parameters: dict | None) -> dict:
+    """``rec`` as it is, or (a caller of the Python API that named no reading) the default reading's record with
+    ``parameters`` on top: what every summary.json stores."""
+    if rec is not None:
+        return rec
+    r = READINGS[DEFAULT_READING]
+    return record(r, {**r.parameters, **(parameters or {})})

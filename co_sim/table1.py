@@ -27,6 +27,7 @@ from airjet_ctrl.randomness import episode_key
 from .aggregate import table1_rows
 from .batch import BatchSimulation
 from .errors import InputError
+from .readings import record_or_default
 from .tasks import get_task
 
 __all__ = ["ALGORITHMS", "PAPER_TABLE1", "make_local_controller", "render_table1", "check_size", "run_one", "run_batch",
@@ -185,15 +186,9 @@ def table1(out: Path, runs: int = 5, episodes: int = 400, jobs: int | None = Non
             if bar is not None:
                 bar.close()
         summary = _write_table1(folder.stage, results, runs, episodes, seed, jobs, time.perf_counter() - t0,
-                                _reading_record(reading, parameters))
+                                record_or_default(reading, parameters))
         folder.commit()
     return summary
-
-
-def _reading_record(reading, parameters):
-    from .experiments import _reading_record as rec
-
-    return rec(reading, parameters)
 
 
 def _write_table1(out: Path, results: list, runs: int, episodes: int, seed: int, jobs: int, wall: float,

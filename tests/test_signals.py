@@ -194,3 +194,33 @@ def test_signal_on_train_leaves_the_checkpoint_and_resume_equals_an_uninterrupte
     b = TabularController.load(cut / "policy.npz").learners.Q
     assert np.array_equal(a, b)
     assert (cut / "history.csv").read_text() == (tmp_path / "whole" / "history.csv").read_text()
+
+
+def test_sigint_on_train_with_seeds_keeps_every_seeds_checkpoint_and_resume_equals_the_uninterrupted_run(tmp_path):
+    """`airjet train --seeds 4 5` stopped by SIGINT after the checkpoints: exit 130, one line naming each seed's checkpoint and --resume; --resume ends with each seed's uninterrupted tables."""
+    from airjet_ctrl.tabular import TabularController
+
+    trials, every = 60, 5
+    args = ["train", "--task", "stabilization", "--trials", str(trials), "--checkpoint-every", str(every),
+            "--seeds", "4", "5", "--no-progress"]
+    whole = subprocess.run([sys.executable, "-m", "co_sim.cli", *args, "--out", str(tmp_path / "whole")], cwd=ROOT,
+                           capture_output=True, text=True)
+    assert whole.returncode == 0, whole.stderr
+    wall = json.loads((tmp_path / "whole" / "summary.json").read_text())["train_wall_s"]
+    cut = tmp_path / "cut"
+    proc = _start([*args, "--out", str(cut)])
+    _wait_until(lambda: all((cut / f"seed-{s}" / "checkpoint.npz").exists() for s in (4, 5)), proc)
+    time.sleep(0.2 * wall * (1 - every / trials))
+    took, _, err = _stop(proc, signal.SIGINT, _children(proc))
+    assert proc.returncode == 130, err
+    line = _one_line(err)
+    assert "seed 4: " in line and "seed 5: " in line and "--resume" in line, line
+    assert took < STOP_WITHIN_S, took
+    assert not (cut / "summary.json").exists() and _staging(cut) == []
+    r = subprocess.run([sys.executable, "-m", "co_sim.cli", *args, "--out", str(cut), "--resume"], cwd=ROOT,
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    for s in (4, 5):
+        a = TabularController.load(tmp_path / "whole" / f"seed-{s}" / "policy.npz").learners.Q
+        b = TabularController.load(cut / f"seed-{s}" / "policy.npz").learners.Q
+        assert np.array_equal(a, b), s
