@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import math
 import sys
 import time
@@ -243,6 +244,11 @@ def run_train(args) -> None:
     if args.seeds and len(seeds) > 1:
         outputs = ["summary.json"] + [f"seed-{s}" for s in seeds]
     params, rec = _reading(args, [get_task(args.task).fmu])
+    from .readings import choices_of
+
+    step = choices_of(rec)["stabilization_dy_mm" if args.task == "stabilization" else "conveying_step_mm"]
+    cfgs = [dataclasses.replace(c, tiling_step_mm=step) for c in cfgs]
+    cfg = cfgs[0]
     if args.resume:
         if not args.out.is_dir():
             raise UsageError(f"--resume: --out {args.out} is not the folder of an earlier run "
@@ -300,6 +306,24 @@ def run_compare(args) -> None:
     print(f"wrote {out / 'REPORT.md'} ({budget.name} budget) in {time.perf_counter() - t0:.1f} s total wall time")
 
 
+def run_readings(args) -> None:
+    from .study import K_GRID, STUDY_FULL, STUDY_QUICK, study, study_rows
+
+    if args.jobs is not None and args.jobs < 1:
+        raise UsageError(f"--jobs {args.jobs}: expected a positive number of processes")
+    grid = tuple(float(f"{k:.4g}") for k in np.geomspace(2.75e-3, 2.75, args.k_grid)) if args.k_grid != 8 else K_GRID
+    if args.k_grid == 1:
+        grid = (2.75e-3,)
+    study_rows(args.readings, grid)  # names checked before --out is made
+    out = _out_dir(args.out, ["claims.md", "claims.csv", "per_seed.csv", "summary.json"], args.force)
+    t0 = time.perf_counter()
+    study(out, seeds=args.seeds, budget=STUDY_QUICK if args.quick else STUDY_FULL, readings=args.readings,
+          k_grid=grid, jobs=args.jobs, scheduler=args.scheduler, progress=not args.no_progress)
+    print((out / "claims.md").read_text().split("\n## Medians")[0])
+    print(f"wrote {out / 'claims.md'}, claims.csv, per_seed.csv, claims_vs_K.png, summary.json in "
+          f"{time.perf_counter() - t0:.1f} s")
+
+
 def _add_reading(p) -> None:
     """``--reading`` and ``--param`` (co_sim.readings): the paper's open choices, named and recorded."""
     from .readings import DEFAULT_READING, READINGS
@@ -310,13 +334,18 @@ def _add_reading(p) -> None:
     p.add_argument("--param", action="append", default=None, metavar="NAME=VALUE",
                    help="set an FMU parameter (SI units) on top of the reading, e.g. --param K=0.275; repeatable; "
                         "recorded in the outputs")
+    from .readings import CHOICES
+
+    p.add_argument("--choice", action="append", default=None, metavar="NAME=VALUE",
+                   help="set an open choice outside the FMU on top of the reading (" + ", ".join(CHOICES) +
+                        "), e.g. --choice kick_mm_s=10; repeatable; recorded in the outputs")
 
 
 def _reading(args, fmus: list[str]) -> tuple[dict, dict]:
     """The FMU parameters in force and their record, checked against the FMUs before anything is made."""
     from .readings import check_against_fmus, record, resolve
 
-    reading, params = resolve(args.reading, args.param)
+    reading, params = resolve(args.reading, args.param, getattr(args, "choice", None))
     check_against_fmus(params, fmus)
     return params, record(reading, params)
 
@@ -421,6 +450,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs in --out")
+    p = sub.add_parser("readings", help="the readings study: every claim of the paper under each reading and K",
+                       description="For each reading (--readings) and each K of a log grid from 2.75e-3 to 2.75 m, "
+                                   "over several training seeds, run the paper's experiments with its trial counts "
+                                   "and check every claim against a stated criterion (co_sim/study.py). Writes "
+                                   "claims.md, claims.csv, per_seed.csv, claims_vs_K.png and summary.json.")
+    p.add_argument("--seeds", type=_whole(1, 100, "--seeds"), default=5, help="training seeds per reading (default 5)")
+    p.add_argument("--quick", action="store_true",
+                   help="reduced trial counts (100, 300, table 1 3 x 150) instead of the paper's")
+    p.add_argument("--readings", nargs="+", default=None, metavar="NAME",
+                   help="the readings studied (default: all presets)")
+    p.add_argument("--k-grid", type=_whole(0, 64, "--k-grid"), default=8,
+                   help="values of the log grid of K from 2.75e-3 to 2.75 m (default 8; 0: none)")
+    p.add_argument("--jobs", type=int, default=None, help="local processes (default: all cores)")
+    p.add_argument("--scheduler", default=None, help="a dask.distributed scheduler address (default: local processes)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--force", action="store_true", help="overwrite existing outputs in --out")
     p = sub.add_parser("modelica-check", help="compare the Modelica package (rumoca) with the FMU on the examples")
     p.add_argument("--rtol", type=_finite, default=1e-9, help="relative tolerance of both runs (default 1e-9)")
     p.add_argument("--limit", type=_finite, default=None,
@@ -455,6 +501,8 @@ def main(argv: list[str] | None = None) -> int:
             failed = [r for r in rows if r["status"] != "ok"]
             print(f"{len(rows)} runs, {len(failed)} failed; wrote {out / 'results.csv'} "
                   f"({(out / 'timing.txt').read_text().strip()})")
+        elif args.command == "readings":
+            run_readings(args)
         elif args.command == "fmu-info":
             from .fmu_info import fmu_info, fmu_where
 

@@ -33,7 +33,7 @@ from .controllers import make_controller
 from .experiments import FIG11_PUSHES, FIG12_SPEEDS, evaluate_conveying, evaluate_stabilization, write_json
 from .master import Simulation
 from .plots import _plt, _save, plot_figure15, plot_stabilization, plot_trajectories
-from .readings import record_or_default
+from .readings import choices_of, record_or_default
 from .table1 import ALGORITHMS, PAPER_TABLE1, _pct, batches, run_group
 from .tasks import get_task
 from .training import TrainConfig, train
@@ -76,16 +76,18 @@ def _conveying_eval(sim, ctl, seed: int, n_seeds: int) -> dict:
     return runs
 
 
-def job_classical(task_name: str, kind: str, seed: int, n_seeds: int, parameters: dict | None = None) -> dict:
+def job_classical(task_name: str, kind: str, seed: int, n_seeds: int, parameters: dict | None = None,
+                  choices: dict | None = None) -> dict:
     task = get_task(task_name)
+    kick = choices_of({"choices": choices})["kick_mm_s"]
     with Simulation(task, parameters) as sim:
         ctl = make_controller(kind, sim)
         if task_name == "stabilization":
-            ep, m = evaluate_stabilization(sim, ctl, seed)
+            ep, m = evaluate_stabilization(sim, ctl, seed, kick=kick)
             out = {"fig11": (_ep_data(ep), m)}
             if kind == "pvf":  # figure 6: 15 s, pushes at 0, 5, 10 s
                 ep6 = sim.run(ctl, rng=CounterStream(episode_key(seed, 6)), start={"y0": 6.0}, duration=15.0,
-                              perturbations=sim.perturbations([0, 5, 10]))
+                              perturbations=sim.perturbations([0, 5, 10], kick=kick))
                 from .metrics import stabilization_metrics
 
                 out["fig6"] = (_ep_data(ep6), stabilization_metrics(ep6, task.y_g, task.band, [0, 5, 10]))
@@ -94,14 +96,16 @@ def job_classical(task_name: str, kind: str, seed: int, n_seeds: int, parameters
 
 
 def job_learned(task_name: str, trials: int, seed: int, n_seeds: int, out: str,
-                parameters: dict | None = None) -> dict:
+                parameters: dict | None = None, choices: dict | None = None) -> dict:
     task = get_task(task_name)
-    cfg = TrainConfig.paper(task_name, trials=trials, seed=seed, checkpoint_every=max(trials, 1))
+    ch = choices_of({"choices": choices})
+    step = ch["stabilization_dy_mm" if task_name == "stabilization" else "conveying_step_mm"]
+    cfg = TrainConfig.paper(task_name, trials=trials, seed=seed, checkpoint_every=max(trials, 1), tiling_step_mm=step)
     res = train(task, cfg, Path(out), progress=False, parameters=parameters)
     ctl = res.controller
     with Simulation(task, parameters) as sim:
         if task_name == "stabilization":
-            ep, m = evaluate_stabilization(sim, ctl, seed)
+            ep, m = evaluate_stabilization(sim, ctl, seed, kick=ch["kick_mm_s"])
             data = {"fig11": (_ep_data(ep), m)}
         else:
             data = {"conveying": _conveying_eval(sim, ctl, seed, n_seeds)}
@@ -230,6 +234,7 @@ def _compare(out: Path, budget: Budget, jobs: int | None, seed: int, parameters:
     from .lifecycle import WorkerPool, worker_count
 
     t_start = time.perf_counter()
+    choices = choices_of(reading)
     (out / "policies").mkdir(exist_ok=True)
     with Simulation(get_task("conveying")) as sim:
         guid_surface, layout_surface = sim.plant.model_description.guid, sim.layout
@@ -237,14 +242,15 @@ def _compare(out: Path, budget: Budget, jobs: int | None, seed: int, parameters:
         guid_strip = sim.plant.model_description.guid
     # the longest first, so that every core stays busy
     work = [("conv_learned", job_learned, ("conveying", budget.conveying_trials, seed, budget.eval_seeds,
-                                           str(out / "policies" / "conveying"), parameters)),
+                                           str(out / "policies" / "conveying"), parameters, choices)),
             ("stab_learned", job_learned, ("stabilization", budget.stabilization_trials, seed, budget.eval_seeds,
-                                           str(out / "policies" / "stabilization"), parameters))]
+                                           str(out / "policies" / "stabilization"), parameters, choices))]
     jobs = worker_count(jobs, len(work) + 3 * budget.local_runs + 4)
     # the local runs in lockstep batches (as table 1), one per worker
-    work += [(("local", tuple(group)), run_group, (group, budget.local_episodes, seed, [("soan", 0)], parameters))
+    work += [(("local", tuple(group)), run_group, (group, budget.local_episodes, seed, [("soan", 0)], parameters,
+                                                   choices))
              for group in batches(budget.local_runs, jobs)]
-    work += [((task_name, kind), job_classical, (task_name, kind, seed, budget.eval_seeds, parameters))
+    work += [((task_name, kind), job_classical, (task_name, kind, seed, budget.eval_seeds, parameters, choices))
              for task_name in ("stabilization", "conveying") for kind in ("pvf", "dvf")]
     results = {}
     with WorkerPool(min(jobs, len(work))) as pool:

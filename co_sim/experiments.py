@@ -17,7 +17,7 @@ from .controllers import make_controller
 from .master import Episode, Simulation
 from .metrics import conveying_metrics, stabilization_metrics
 from .plots import plot_stabilization, plot_trajectories
-from .readings import record_or_default
+from .readings import choices_of, record_or_default
 from .tasks import Task
 
 __all__ = ["simulate", "write_trajectories", "write_json", "train_and_evaluate", "train_and_evaluate_seeds",
@@ -80,7 +80,7 @@ def _simulate(task, controller, out, *, seed, duration, vx0, y0, perturb, parame
         metrics: dict[str, dict] = {}
         if task.name == "stabilization":
             start = {} if y0 is None else {"y0": y0}
-            pushes = sim.perturbations(perturb)
+            pushes = sim.perturbations(perturb, kick=choices_of(reading)["kick_mm_s"])
             ep = sim.run(ctl, rng=CounterStream(episode_key(seed)), start=start, duration=duration, perturbations=pushes)
             label = f"{controller}, y0 = {ep.start['y0'] * 1e3:.2f} mm"
             runs[label] = ep
@@ -118,11 +118,13 @@ FIG11_PUSHES = (0.0, 2.0, 4.0)
 FIG12_SPEEDS = (-10.0, -20.0, -30.0, -40.0, -50.0)
 
 
-def evaluate_stabilization(sim: Simulation, ctl, seed: int, y0: float = 6.0, duration: float = 6.0) -> tuple:
-    """Figure 11's run: the greedy policy from y0 with pushes at 0, 2 and 4 s; (episode, metrics)."""
+def evaluate_stabilization(sim: Simulation, ctl, seed: int, y0: float = 6.0, duration: float = 6.0,
+                           kick: float = 20.0) -> tuple:
+    """Figure 11's run: the greedy policy from y0 (mm) with pushes of ``kick`` mm/s at 0, 2 and 4 s; (episode,
+    metrics)."""
     task = sim.task
     ep = sim.run(ctl, rng=CounterStream(episode_key(seed, 11)), start={"y0": y0}, duration=duration,
-                 perturbations=sim.perturbations(FIG11_PUSHES))
+                 perturbations=sim.perturbations(FIG11_PUSHES, kick=kick))
     return ep, stabilization_metrics(ep, task.y_g, task.band, FIG11_PUSHES)
 
 
@@ -221,7 +223,7 @@ def _evaluate_trained(task: Task, cfg, result, out: Path, parameters: dict | Non
     ctl = result.controller
     with Simulation(task, parameters) as sim:
         if task.name == "stabilization":
-            ep, m = evaluate_stabilization(sim, ctl, cfg.seed)
+            ep, m = evaluate_stabilization(sim, ctl, cfg.seed, kick=choices_of(reading)["kick_mm_s"])
             png = out / "figure11.png"
             plot_stabilization({f"learned ({cfg.algo}, {cfg.trials} trials)": ep}, task.y_g, task.band,
                                list(FIG11_PUSHES), png, "Greedy policy after learning (cf. the paper's figure 11)")

@@ -1,24 +1,30 @@
-"""The paper's ambiguous readings as named presets, and ``--param NAME=VALUE``.
+"""The paper's ambiguous readings as named presets, ``--param NAME=VALUE`` and ``--choice NAME=VALUE``.
 
 Where the paper is silent or ambiguous, the choice is a named *reading*, recorded with every
 result and switchable by the user (``--reading NAME``), never a hidden default.  A reading
-here is a set of FMU parameter values (SI), each with the sentence of the paper it reads.
-``--param NAME=VALUE`` sets any FMU parameter on top of the reading (repeatable).
+holds two kinds of fields, each with the sentence of the paper it reads:
 
-=================  =================================================================
-reading            values
-=================  =================================================================
-weak-damping       K = 2.75e-3 m: appendix A's "2.75" read in mm (the default)
-strong-damping     K = 2.75 m: the same number read in m
-=================  =================================================================
+* ``parameters``: FMU parameters (SI), applied to every plant of a command; ``--param
+  NAME=VALUE`` sets any FMU parameter on top (repeatable);
+* ``choices``: the open choices outside the plant's equations (:data:`CHOICES`: the tilings'
+  ranges, the size of the evaluation's pushes, the SOaN variant, the layouts and their
+  detectors); ``--choice NAME=VALUE`` sets one on top.
+
+=======================  ==========================================================================
+reading                  values
+=======================  ==========================================================================
+weak-damping             K = 2.75e-3 m: appendix A's "2.75" read in mm (the default)
+strong-damping           K = 2.75 m: the same number read in m
+weak-damping-wide        weak-damping, the stabilization tiling's displacement axis +/- 1 mm
+strong-damping-wide      strong-damping, the same wider displacement axis
+=======================  ==========================================================================
 
 Appendix A gives "K viscosity coefficient 2.75" with no unit; eq. (6), F_V = -K eta v, needs
 K to be a length.  Read in mm, the damping time m / (K eta) is about 133 s and the static
 field oscillates for seconds ("very oscillatory and non-harmonic", figure 6); read in m it is
 about 0.13 s and the static field settles within 0.5 s, which contradicts figure 6 and the
-introduction ("the damping of the motion is very weak").  Issue 17 measures the claims of the
-paper under each reading; the other open choices (layouts, tilings, perturbation size, the
-SOaN variant) are not yet fields of a reading.
+introduction ("the damping of the motion is very weak").  ``airjet readings``
+(:mod:`co_sim.study`) measures every claim of the paper under each reading and over a grid of K.
 """
 
 from __future__ import annotations
@@ -28,13 +34,80 @@ from dataclasses import dataclass, field
 
 from airjet_ctrl.errors import InputError
 
-__all__ = ["Reading", "READINGS", "DEFAULT_READING", "parse_params", "resolve", "check_against_fmus", "record",
-           "record_or_default"]
+__all__ = ["Reading", "Choice", "CHOICES", "READINGS", "DEFAULT_READING", "parse_params", "parse_choices", "resolve",
+           "check_against_fmus", "record", "record_or_default", "choices_of"]
+
+
+@dataclass(frozen=True)
+class Choice:
+    """An open choice outside the plant's equations: its default, its admissible values and the paper's sentence.
+
+    Attributes
+    ----------
+    name : str
+        As ``--choice`` and the records spell it.
+    default : float or str
+        This project's reading when no preset or ``--choice`` says otherwise.
+    unit : str
+        Unit of a number ("" for a name).
+    low, high : float or None
+        Admissible range of a number (inclusive).
+    options : tuple of str
+        Admissible values of a name.
+    source : str
+        The sentence of the paper the choice reads, and why it is open.
+    """
+
+    name: str
+    default: float | str
+    unit: str
+    source: str
+    low: float | None = None
+    high: float | None = None
+    options: tuple[str, ...] = ()
+
+    def check(self, value, where: str):
+        """``value`` as the choice's type, or an InputError naming ``where``, the choice and what it takes."""
+        if self.options:
+            if value not in self.options:
+                raise InputError(f"{where} {self.name}={value!r}: expected one of {', '.join(self.options)}")
+            return value
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise InputError(f"{where} {self.name}={value!r}: expected a number in [{self.low:g}, {self.high:g}] "
+                             f"{self.unit}")
+        if not self.low <= value <= self.high:
+            raise InputError(f"{where} {self.name}={value:g}: outside [{self.low:g}, {self.high:g}] {self.unit}")
+        return float(value)
+
+
+#: every open choice outside the FMU's parameters, with this project's default reading
+CHOICES: dict[str, Choice] = {c.name: c for c in (
+    Choice("stabilization_dy_mm", 0.6, "mm", "section 4.5: 'a 41 x 41 spatial tile-coding' of (y_k, y_{k-1}), "
+           "ranges not given; coded as y_k over the strip and y_k - y_{k-1} over +/- this value (a displacement "
+           "per 0.01 s period: 0.6 mm is 60 mm/s)", low=0.05, high=5.0),
+    Choice("conveying_step_mm", 0.6, "mm", "section 4.6: a '13 x 13 x 9 x 9' tile-coding of (x_k, y_k, x_{k-1}, "
+           "y_{k-1}), ranges not given; the displacement axes over +/- this value", low=0.05, high=5.0),
+    Choice("kick_mm_s", 20.0, "mm/s", "figures 6 and 11: 'short perturbations' at 0, 5, 10 s (0, 2, 4 s), size not "
+           "given; a speed kick over two periods", low=0.0, high=200.0),
+    Choice("soan_alpha_f", 0.05, "", "section 5.3 and refs. [19, 22]: SOaN's 'farsighted frequency', its rate not "
+           "given", low=1e-4, high=1.0),
+    Choice("soan_bootstrap", "swung", "", "section 5.3: SOaN 'sways from optimistic to neutral evaluation'; the "
+           "optimistic estimate bootstraps from the swung values ('swung', this project's reading) or from the "
+           "optimistic ones ('optimistic')", options=("swung", "optimistic")),
+    Choice("surface_layout", "surface", "", "figure 3 (not in the text): pitch, size, which nozzles blow along "
+           "which axis, the corners; a layout file of fmu_build/layouts (the FMU must be built from it)",
+           options=("surface",)),
+    Choice("strip_layout", "strip", "", "section 3.3: the strip of the stabilization task, its layout file",
+           options=("strip",)),
+    Choice("detectors", "cell-centre", "", "figure 13 (not in the text): one detector per cell at its centre, "
+           "each nozzle seeing the five along its jet axis (fmu_build/MODEL.md, 'Layouts and detectors')",
+           options=("cell-centre",)),
+)}
 
 
 @dataclass(frozen=True)
 class Reading:
-    """A named set of FMU parameter values (SI) for the paper's open choices.
+    """A named set of values for the paper's open choices.
 
     Attributes
     ----------
@@ -46,20 +119,28 @@ class Reading:
         FMU parameters, SI units.
     sources : dict
         For each parameter, the sentence of the paper it reads and how.
+    choices : dict
+        The values of :data:`CHOICES` this reading sets (the others keep their default).
     """
 
     name: str
     summary: str
     parameters: dict = field(default_factory=dict)
     sources: dict = field(default_factory=dict)
+    choices: dict = field(default_factory=dict)
+
+    def all_choices(self) -> dict:
+        """Every choice of :data:`CHOICES` with this reading's values on the defaults."""
+        return {name: self.choices.get(name, c.default) for name, c in CHOICES.items()}
 
     def to_dict(self) -> dict:
         return {"name": self.name, "summary": self.summary, "parameters": dict(self.parameters),
-                "sources": dict(self.sources)}
+                "sources": dict(self.sources), "choices": self.all_choices()}
 
 
 _K_SOURCE = ("appendix A: 'K viscosity coefficient 2.75', no unit; eq. (6) F_V = -K eta v needs K to be a "
              "length")
+_WIDE = {"stabilization_dy_mm": 1.0}
 READINGS: dict[str, Reading] = {r.name: r for r in (
     Reading("weak-damping", "K = 2.75 mm (damping time m/(K eta) about 133 s: the weakly damped plant of "
                             "figure 6 and the introduction)",
@@ -67,11 +148,17 @@ READINGS: dict[str, Reading] = {r.name: r for r in (
     Reading("strong-damping", "K = 2.75 m (damping time about 0.13 s: the static field settles, against "
                               "figure 6)",
             {"K": 2.75}, {"K": _K_SOURCE + "; read in m"}),
+    Reading("weak-damping-wide", "weak-damping with the stabilization tiling's displacement axis over +/- 1 mm "
+                                 "per period (100 mm/s)",
+            {"K": 2.75e-3}, {"K": _K_SOURCE + "; read in mm"}, _WIDE),
+    Reading("strong-damping-wide", "strong-damping with the stabilization tiling's displacement axis over +/- 1 mm "
+                                   "per period",
+            {"K": 2.75}, {"K": _K_SOURCE + "; read in m"}, _WIDE),
 )}
 DEFAULT_READING = "weak-damping"
 
 
-def _value(text: str, item: str):
+def _value(text: str, item: str, flag: str = "--param"):
     low = text.strip().lower()
     if low in ("true", "false"):
         return low == "true"
@@ -83,9 +170,9 @@ def _value(text: str, item: str):
     try:
         v = float(low)
     except ValueError:
-        raise InputError(f"--param {item}: value {text!r} is not a number (or true/false)") from None
+        raise InputError(f"{flag} {item}: value {text!r} is not a number (or true/false)") from None
     if not math.isfinite(v):
-        raise InputError(f"--param {item}: value {text!r}: expected a finite number")
+        raise InputError(f"{flag} {item}: value {text!r}: expected a finite number")
     return v
 
 
@@ -104,13 +191,37 @@ def parse_params(items: list[str] | None) -> dict:
     return out
 
 
-def resolve(reading: str | None, params: list[str] | None = None) -> tuple[Reading, dict]:
+def parse_choices(items: list[str] | None) -> dict:
+    """``["kick_mm_s=10", "soan_bootstrap=optimistic"]`` as a dict of checked :data:`CHOICES` values."""
+    out: dict = {}
+    for item in items or []:
+        name, sep, text = item.partition("=")
+        name = name.strip()
+        if not sep or not name or not text.strip():
+            raise InputError(f"--choice {item!r}: expected NAME=VALUE, NAME one of {', '.join(CHOICES)}")
+        if name not in CHOICES:
+            raise InputError(f"--choice {name}: unknown; expected one of {', '.join(CHOICES)}")
+        if name in out:
+            raise InputError(f"--choice {name}: given twice")
+        c = CHOICES[name]
+        out[name] = c.check(text.strip() if c.options else _value(text, item, "--choice"), "--choice")
+    return out
+
+
+def resolve(reading: str | None, params: list[str] | None = None,
+            choices: list[str] | None = None) -> tuple[Reading, dict]:
     """The reading of that name (default :data:`DEFAULT_READING`) and the FMU parameters in force: the
-    reading's values with ``--param`` items on top."""
+    reading's values with ``--param`` items on top.  ``choices`` (``--choice`` items) are checked
+    and become the returned reading's (a reading of the same name with those choices)."""
     name = DEFAULT_READING if reading is None else reading
     if name not in READINGS:
         raise InputError(f"--reading {name!r}: expected one of {', '.join(READINGS)}")
     r = READINGS[name]
+    extra = parse_choices(choices)
+    if extra:
+        from dataclasses import replace
+
+        r = replace(r, choices={**r.choices, **extra})
     return r, {**r.parameters, **parse_params(params)}
 
 
@@ -126,10 +237,16 @@ def check_against_fmus(parameters: dict, fmus: list[str]) -> None:
 
 
 def record(reading: Reading, parameters: dict) -> dict:
-    """What every output records of the reading in force: its name, its values, and the parameters used."""
+    """What every output records of the reading in force: its name, its values, the parameters used and
+    every open choice's value (``choices``; those set by ``--choice`` also under ``choice_overrides``)."""
+    preset = READINGS.get(reading.name)
+    preset_choices = preset.all_choices() if preset is not None else {}
+    chosen = reading.all_choices()
     return {"reading": reading.name, "reading_values": dict(reading.parameters),
             "fmu_parameters": dict(parameters),
-            "overrides": {k: v for k, v in parameters.items() if reading.parameters.get(k, object()) != v}}
+            "overrides": {k: v for k, v in parameters.items() if reading.parameters.get(k, object()) != v},
+            "choices": chosen,
+            "choice_overrides": {k: v for k, v in chosen.items() if preset_choices.get(k) != v}}
 
 
 def record_or_default(rec: dict | None, parameters: dict | None) -> dict:
@@ -139,3 +256,8 @@ def record_or_default(rec: dict | None, parameters: dict | None) -> dict:
         return rec
     r = READINGS[DEFAULT_READING]
     return record(r, {**r.parameters, **(parameters or {})})
+
+
+def choices_of(rec: dict | None) -> dict:
+    """Every open choice's value of a record (:func:`record`), the defaults for None or an older record."""
+    return {name: c.default for name, c in CHOICES.items()} | dict((rec or {}).get("choices") or {})

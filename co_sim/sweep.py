@@ -237,7 +237,7 @@ def run_settings(settings: list[dict]) -> list[dict]:
     from .controllers import make_controller
     from .experiments import evaluate_conveying, evaluate_stabilization
     from .master import Simulation
-    from .table1 import ALGORITHMS
+    from .table1 import make_local_controller
     from .tasks import get_task
     from .training import TrainConfig, make_learning_controller
 
@@ -250,17 +250,19 @@ def run_settings(settings: list[dict]) -> list[dict]:
     seeds = [int(s["seed"]) for s in settings]
     episodes, kind = int(first["episodes"]), first["controller"]
     R = len(settings)
+    from .readings import READINGS
+
+    choices = READINGS[first.get("reading", "weak-damping")].all_choices()
+    step = choices["stabilization_dy_mm" if task.name == "stabilization" else "conveying_step_mm"]
     if kind in ("pvf", "dvf"):
         histories, steps, controllers = [[] for _ in settings], [0] * R, None
     else:
         with BatchSimulation(task, R, parameters) as bsim:
             if task.name == "conveying-local":
-                from airjet_ctrl.local import OptionsController
-
-                ctl = OptionsController(ALGORITHMS[kind][1](bsim.layout.n_nozzles, LearnerConfig(**hyper), R),
-                                        bsim.layout)
+                ctl = make_local_controller(kind, bsim.layout, LearnerConfig(**hyper), R, choices)
             else:
-                ctl = make_learning_controller(TrainConfig.paper(task.name, kind, episodes, seeds[0], **hyper), bsim, R)
+                ctl = make_learning_controller(TrainConfig.paper(task.name, kind, episodes, seeds[0],
+                                                                 tiling_step_mm=step, **hyper), bsim, R)
             keys = [[episode_key(seed, k) for k in range(episodes)] for seed in seeds]
             histories = bsim.run(ctl, keys, learn=True)
         steps = [sum(e.steps for e in h) for h in histories]
@@ -273,7 +275,7 @@ def run_settings(settings: list[dict]) -> list[dict]:
             with Simulation(task, parameters) as sim:
                 ctl = make_controller(kind, sim) if controllers is None else controllers[r]
                 if task.name == "stabilization":
-                    ep, m = evaluate_stabilization(sim, ctl, seed)
+                    ep, m = evaluate_stabilization(sim, ctl, seed, kick=choices["kick_mm_s"])
                     returns, successes = [ep.total_reward], [not m["left_area"]]
                 else:
                     runs = evaluate_conveying(sim, ctl, seed)

@@ -38,18 +38,32 @@ ALGORITHMS = {
     "q": ("Q-learning", lambda n, cfg, n_runs=1: QLearners(n, N_LOCAL_OBS, N_ACTIONS, cfg, n_runs=n_runs)),
     "hysteretic": ("Hysteretic Q-learning",
                    lambda n, cfg, n_runs=1: HystereticQ(n, N_LOCAL_OBS, N_ACTIONS, cfg, beta=0.01, n_runs=n_runs)),
-    "soan": ("SOaN", lambda n, cfg, n_runs=1: SOaN(n, N_LOCAL_OBS, N_ACTIONS, cfg, n_runs=n_runs)),
+    "soan": ("SOaN", lambda n, cfg, n_runs=1, alpha_f=0.05, bootstrap_e=True:
+             SOaN(n, N_LOCAL_OBS, N_ACTIONS, cfg, n_runs=n_runs, alpha_f=alpha_f, bootstrap_e=bootstrap_e)),
 }
 #: the paper's table 1: mean and standard deviation of the success percentage over five runs
 PAPER_TABLE1 = {"q": (63.0, 24.0), "hysteretic": (19.0, 31.0), "soan": (81.0, 6.0)}
 CONFIG = LearnerConfig(alpha=0.1, gamma=0.9, epsilon=0.01)
 
 
-def make_local_controller(algo: str, layout, config: LearnerConfig = CONFIG, n_runs: int = 1) -> OptionsController:
-    """One agent per nozzle on its five detectors, learning with ``algo`` (``n_runs`` runs in a batch)."""
+def soan_options(choices: dict | None) -> dict:
+    """SOaN's keyword arguments from a reading's choices (``soan_alpha_f``, ``soan_bootstrap``; defaults for None)."""
+    from .readings import choices_of
+
+    ch = choices_of({"choices": choices})
+    return {"alpha_f": float(ch["soan_alpha_f"]), "bootstrap_e": ch["soan_bootstrap"] == "swung"}
+
+
+def make_local_controller(algo: str, layout, config: LearnerConfig = CONFIG, n_runs: int = 1,
+                          choices: dict | None = None) -> OptionsController:
+    """One agent per nozzle on its five detectors, learning with ``algo`` (``n_runs`` runs in a batch).
+
+    ``choices``: the reading's open choices (SOaN's variant, :func:`soan_options`)."""
     if algo not in ALGORITHMS:
         raise InputError(f"unknown algorithm {algo!r}: expected one of {', '.join(ALGORITHMS)}")
-    return OptionsController(ALGORITHMS[algo][1](layout.n_nozzles, config, n_runs), layout, meta={"algo": algo})
+    kw = soan_options(choices) if algo == "soan" else {}
+    return OptionsController(ALGORITHMS[algo][1](layout.n_nozzles, config, n_runs, **kw), layout,
+                             meta={"algo": algo, **({"soan": kw} if kw else {})})
 
 
 def run_batch(algo: str, runs: list[int], episodes: int, seed: int = 1, keep_trajectories: tuple = (),
@@ -62,10 +76,10 @@ def run_batch(algo: str, runs: list[int], episodes: int, seed: int = 1, keep_tra
 
 
 def run_group(work: list[tuple[str, int]], episodes: int, seed: int = 1, keep_trajectories=(),
-              parameters: dict | None = None) -> list[dict]:
+              parameters: dict | None = None, choices: dict | None = None) -> list[dict]:
     """Learning runs of any algorithms, (algo, run) pairs, in one batch (one controller per algorithm side by
     side); per run its per-episode successes (and trajectories for the pairs in ``keep_trajectories``).
-    ``parameters``: FMU parameters (SI), the reading in force."""
+    ``parameters``: FMU parameters (SI), the reading in force; ``choices``: its open choices."""
     from .batch import ControllerGroup
 
     task = get_task("conveying-local")
@@ -74,8 +88,8 @@ def run_group(work: list[tuple[str, int]], episodes: int, seed: int = 1, keep_tr
     order = sorted(work, key=lambda ar: list(ALGORITHMS).index(ar[0]))  # each algorithm's runs side by side
     with BatchSimulation(task, len(order), parameters) as sim:
         algos = list(dict.fromkeys(a for a, _ in order))
-        ctl = ControllerGroup([make_local_controller(a, sim.layout, n_runs=sum(x == a for x, _ in order))
-                               for a in algos])
+        ctl = ControllerGroup([make_local_controller(a, sim.layout, n_runs=sum(x == a for x, _ in order),
+                                                     choices=choices) for a in algos])
         paths: list[list] = [[] for _ in order]
 
         def on_episode(slot: int, k: int, ep) -> None:
@@ -171,7 +185,8 @@ def table1(out: Path, runs: int = 5, episodes: int = 400, jobs: int | None = Non
                     from tqdm import tqdm
 
                     bar = tqdm(total=3 * runs, desc="table 1 runs", unit="run")
-                tasks = ((tuple(group), run_group, (group, episodes, seed, [("soan", 0)], parameters))
+                choices = (reading or {}).get("choices")
+                tasks = ((tuple(group), run_group, (group, episodes, seed, [("soan", 0)], parameters, choices))
                          for group in work)
                 for _, f in pool.run(tasks):
                     done = f.result()

@@ -59,6 +59,9 @@ class TrainConfig:
     lam: float = 0.0
     bias: float = 0.0
     """Transient bias (initial Q of the vector field's action); 0: learn from scratch."""
+    tiling_step_mm: float = 0.6
+    """Half range of the tiling's displacement axes, mm per period (the reading's ``stabilization_dy_mm`` or
+    ``conveying_step_mm``, :data:`co_sim.readings.CHOICES`)."""
     checkpoint_every: int = 50
     """Episodes between checkpoints."""
 
@@ -94,6 +97,9 @@ class TrainConfig:
             raise InputError(f"--trials {self.trials}: at most {MAX_TRIALS} episodes (the paper trains 300 or 1000)")
         if self.checkpoint_every < 1:
             raise InputError(f"--checkpoint-every {self.checkpoint_every}: expected a positive number")
+        if not 0.0 < self.tiling_step_mm < float("inf"):
+            raise InputError(f"tiling_step_mm {self.tiling_step_mm}: expected a positive number of mm (the "
+                             "displacement axes' half range)")
         self.learner_config()  # checks the hyper-parameters
 
 
@@ -105,10 +111,10 @@ def make_learning_controller(cfg: TrainConfig, sim, n_runs: int = 1) -> TabularC
     """
     lay = sim.layout
     if cfg.task == "stabilization":
-        tiling, agents, features = stabilization_tiling(lay.area[2:]), column_agents(lay), "y"
+        tiling, agents, features = stabilization_tiling(lay.area[2:], cfg.tiling_step_mm), column_agents(lay), "y"
         q0 = None
     else:
-        tiling, agents, features = conveying_tiling(lay.area), nozzle_agents(lay), "xy"
+        tiling, agents, features = conveying_tiling(lay.area, cfg.tiling_step_mm), nozzle_agents(lay), "xy"
         q0 = None
         if cfg.bias > 0:
             field_actions = actions_of_valves(conveying_field(lay))

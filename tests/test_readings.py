@@ -68,7 +68,8 @@ def test_simulate_records_the_reading_in_summary_json(tmp_path):
                     "--out", str(out)], cwd=ROOT, check=True, capture_output=True)
     rec = json.loads((out / "summary.json").read_text())["reading"]
     assert rec == {"reading": "strong-damping", "reading_values": {"K": 2.75},
-                   "fmu_parameters": {"K": 2.75, "m": 7e-6}, "overrides": {"m": 7e-6}}
+                   "fmu_parameters": {"K": 2.75, "m": 7e-6}, "overrides": {"m": 7e-6},
+                   "choices": READINGS["strong-damping"].all_choices(), "choice_overrides": {}}
 
 
 def test_a_checkpoint_of_other_fmu_parameters_is_refused_on_resume(tmp_path):

@@ -1,0 +1,460 @@
+"""``airjet readings``: every claim of the paper measured under each reading and over a grid of K.
+
+For each reading of :data:`co_sim.readings.READINGS` and each value of a log grid of the
+viscosity coefficient K (the weak-damping reading with ``K`` set, 2.75e-3 .. 2.75 m), and for
+each of N training seeds, the study runs the paper's experiments with the paper's trial
+counts and checks each claim against a stated criterion (:data:`CLAIMS`):
+
+=============  ===========================================================================
+claim          criterion (per training seed)
+=============  ===========================================================================
+figure 6       static field, 15 s from y0 = 6 mm, pushes at 0, 5, 10 s: oscillation range
+               over the last second > 0.5 mm; two oscillating phases (in some 5 s phase the
+               swing over its first 2 s is at least twice that over its last 2 s, which
+               still exceeds 0.2 mm); after a push, the part holds at another position
+               (over the last second of the phase after 5 or 10 s, |mean y - y_g| >
+               max(range / 2, 0.1 mm))
+figure 8       static field, five speeds: at least one not conveyed
+figure 11      Q-learning, 300 trials: within +/- 0.1 mm in <= 0.5 s, range over the last
+               second <= 0.15 mm, each later push recovered (+/- 0.1 mm) in <= 0.5 s
+figure 12      Q(lambda) with bias, 1000 trials: all five speeds conveyed
+table 1        5 runs x 400 episodes: SOaN mean >= 81 %, std <= 6 %, ahead of Q-learning and
+               hysteretic Q-learning
+figure 15      SOaN, run 0: >= 90 of the last 100 learning episodes successful
+dynamic VF     (this project's target) all five speeds conveyed and settling <= 0.4 s
+=============  ===========================================================================
+
+Every run draws from its episode keys, so the study's tables are a pure function of its
+arguments, whichever process (or Dask worker) ran which part.  Outputs in ``--out``:
+``claims.md`` and ``claims.csv`` (claims x readings: seeds passing / seeds), ``per_seed.csv``
+(every number of every seed), ``claims_vs_K.png`` and ``summary.json``.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+import airjet_ctrl
+from airjet_ctrl.errors import InputError
+from airjet_ctrl.randomness import CounterStream, episode_key
+
+from .readings import CHOICES, READINGS, record
+
+__all__ = ["StudyBudget", "STUDY_FULL", "STUDY_QUICK", "STUDY_TINY", "K_GRID", "StudyRow", "study_rows", "CLAIMS",
+           "fig6_criteria", "fig11_criteria", "seed_claims", "claims_table", "study"]
+
+
+@dataclass(frozen=True)
+class StudyBudget:
+    """Trial counts of a study (:data:`STUDY_FULL` is the paper's)."""
+
+    name: str
+    stabilization_trials: int
+    conveying_trials: int
+    local_runs: int
+    local_episodes: int
+
+
+STUDY_FULL = StudyBudget("full", 300, 1000, 5, 400)
+STUDY_QUICK = StudyBudget("quick", 100, 300, 3, 150)
+STUDY_TINY = StudyBudget("tiny", 3, 3, 2, 3)  # tests only
+#: the log grid of K, m: appendix A's 2.75 read from mm to m in 8 steps
+K_GRID = tuple(float(f"{k:.4g}") for k in np.geomspace(2.75e-3, 2.75, 8))
+
+#: claim -> one line of its criterion (for the tables)
+CLAIMS = {
+    "figure 6": "static field: oscillatory (range > 0.5 mm), two phases, holds at another position after a push",
+    "figure 8": "static field: fails some of the five speeds",
+    "figure 11": "Q-learning: +/- 0.1 mm within 0.5 s, range <= 0.15 mm, pushes recovered within 0.5 s",
+    "figure 12": "Q(lambda) + bias: all five speeds conveyed",
+    "table 1": "SOaN >= 81 % mean, <= 6 % std, ahead of Q and hysteretic",
+    "figure 15": "SOaN: >= 90 of the last 100 learning episodes successful",
+    "dynamic VF": "(target) all five speeds conveyed, settling <= 0.4 s",
+}
+
+
+@dataclass(frozen=True)
+class StudyRow:
+    """One column of the claims table: a reading, or the weak-damping reading at one K of the grid."""
+
+    label: str
+    reading: str
+    parameters: dict = field(default_factory=dict)
+    choices: dict = field(default_factory=dict)
+    K: float = math.nan
+
+    def key(self) -> tuple:
+        """What the runs depend on: two rows of the same key share their runs."""
+        return (tuple(sorted(self.parameters.items())), tuple(sorted(self.choices.items())))
+
+
+def study_rows(readings: list[str] | None = None, k_grid=K_GRID) -> list[StudyRow]:
+    """The readings (default all) and the K grid (weak-damping's choices, K set) as rows."""
+    names = list(READINGS) if readings is None else list(readings)
+    for n in names:
+        if n not in READINGS:
+            raise InputError(f"--readings {n!r}: expected names among {', '.join(READINGS)}")
+    rows = [StudyRow(n, n, dict(READINGS[n].parameters), READINGS[n].all_choices(),
+                     float(READINGS[n].parameters.get("K", math.nan))) for n in names]
+    base = READINGS["weak-damping"]
+    for k in k_grid:
+        if not (isinstance(k, (int, float)) and math.isfinite(k) and k > 0):
+            raise InputError(f"K grid value {k!r}: expected a positive number of m")
+        rows.append(StudyRow(f"K = {k:.4g} m", "weak-damping", {**base.parameters, "K": float(k)},
+                             base.all_choices(), float(k)))
+    return rows
+
+
+# --- criteria: pure functions of the recorded numbers ---------------------------------------
+
+def _window(t, y, a, b):
+    sel = (t >= a - 1e-9) & (t < b - 1e-9)
+    return y[sel]
+
+
+def fig6_criteria(t: np.ndarray, y: np.ndarray, y_g: float = 9.5, phases=(0.0, 5.0, 10.0, 15.0)) -> dict:
+    """Figure 6's three observations on a static-field run (t in s, y in mm): see the module's table."""
+    last = _window(t, y, phases[-1] - 1.0, phases[-1] + 1e-6)
+    rng = float(np.ptp(last)) if len(last) else math.nan
+    two, other = False, False
+    swings = []
+    for a, b in zip(phases[:-1], phases[1:]):
+        early, late, tail = _window(t, y, a, a + 2.0), _window(t, y, b - 2.0, b), _window(t, y, b - 1.0, b)
+        if len(early) and len(late):
+            e, l_ = float(np.ptp(early)), float(np.ptp(late))
+            swings.append((e, l_))
+            two = two or (e >= 2.0 * l_ and l_ > 0.2)
+        if a > 0 and len(tail):
+            other = other or abs(float(tail.mean()) - y_g) > max(float(np.ptp(tail)) / 2.0, 0.1)
+    return {"range_last_s": rng, "oscillatory": bool(rng > 0.5), "two_phases": bool(two),
+            "other_position": bool(other), "swings": swings,
+            "pass": bool(rng > 0.5 and two and other)}
+
+
+def fig11_criteria(m: dict, settle: float = 0.5, max_range: float = 0.15, recover: float = 0.5) -> dict:
+    """Figure 11's criteria on :func:`co_sim.metrics.stabilization_metrics`' numbers."""
+    rec = list(m["recovery_times"])
+    ok = (not m["left_area"] and m["settling_time"] <= settle and m["oscillation_range"] <= max_range
+          and all(r <= recover for r in rec))
+    return {"settling_time": m["settling_time"], "settling_time_rho": m["settling_time_rho"],
+            "recovery_max": max(rec) if rec else 0.0, "recovery_max_rho": max(m["recovery_times_rho"] or [0.0]),
+            "oscillation_range": m["oscillation_range"], "offset": m["steady_error"],
+            "left_area": bool(m["left_area"]), "pass": bool(ok)}
+
+
+def table1_criteria(success: dict, last: int = 100) -> dict:
+    """Table 1's and figure 15's criteria from each algorithm's per-run episode successes."""
+    pct = {a: [100.0 * float(np.mean(s)) for s in runs] for a, runs in success.items()}
+    mean = {a: float(np.mean(v)) for a, v in pct.items()}
+    std = {a: float(np.std(v, ddof=1)) if len(v) > 1 else math.nan for a, v in pct.items()}
+    soan = mean["soan"]
+    ok = soan >= 81.0 and (std["soan"] <= 6.0) and soan > mean["q"] and soan > mean["hysteretic"]
+    run0 = success["soan"][0]
+    tail = run0[-min(last, len(run0)):]
+    tail_pct = 100.0 * float(np.mean(tail))
+    return {"mean": mean, "std": std, "table1_pass": bool(ok), "fig15_last_pct": tail_pct,
+            "fig15_pass": bool(tail_pct >= 90.0)}
+
+
+def seed_claims(numbers: dict) -> dict:
+    """claim -> pass (bool) of one seed from its numbers (the keys :func:`_seed_numbers` gives)."""
+    return {"figure 6": numbers["fig6"]["pass"],
+            "figure 8": numbers["fig8_conveyed"] < 5,
+            "figure 11": numbers["fig11"]["pass"],
+            "figure 12": numbers["fig12_conveyed"] == 5,
+            "table 1": numbers["table1"]["table1_pass"],
+            "figure 15": numbers["table1"]["fig15_pass"],
+            "dynamic VF": numbers["dvf_conveyed"] == 5 and numbers["dvf_settling"] <= 0.4}
+
+
+def claims_table(rows: list[StudyRow], per_row: dict) -> list[dict]:
+    """One line per claim: for each row label, (seeds passing, seeds)."""
+    out = []
+    for claim in CLAIMS:
+        line = {"claim": claim}
+        for r in rows:
+            passes = [seed_claims(n)[claim] for n in per_row[r.label].values()]
+            line[r.label] = (sum(passes), len(passes))
+        out.append(line)
+    return out
+
+
+# --- the jobs (each a pure function of its arguments, run in a worker) ----------------------
+
+def job_classical(parameters: dict, choices: dict, seed: int) -> dict:
+    """Figures 6 and 8 (static field) and the dynamic field on both tasks, for one seed."""
+    from .controllers import make_controller
+    from .experiments import evaluate_conveying, evaluate_stabilization
+    from .master import Simulation
+    from .tasks import get_task
+
+    out = {}
+    with Simulation(get_task("stabilization"), parameters) as sim:
+        pvf = make_controller("pvf", sim)
+        ep = sim.run(pvf, rng=CounterStream(episode_key(seed, 6)), start={"y0": 6.0}, duration=15.0,
+                     perturbations=sim.perturbations([0, 5, 10], kick=choices["kick_mm_s"]))
+        out["fig6"] = fig6_criteria(ep.t, ep.state[:, 1], sim.task.y_g)
+        _, m = evaluate_stabilization(sim, make_controller("dvf", sim), seed, kick=choices["kick_mm_s"])
+        out["dvf_settling"] = m["settling_time"]
+    with Simulation(get_task("conveying"), parameters) as sim:
+        out["fig8_conveyed"] = sum(m["success"] for _, m in evaluate_conveying(sim, make_controller("pvf", sim),
+                                                                              seed).values())
+        out["dvf_conveyed"] = sum(m["success"] for _, m in evaluate_conveying(sim, make_controller("dvf", sim),
+                                                                             seed).values())
+    return out
+
+
+def job_learned(task_name: str, parameters: dict, choices: dict, seeds: list[int], trials: int) -> dict:
+    """Train the seeds of one task in one batch, evaluate each greedy policy: {seed: numbers}."""
+    from .experiments import evaluate_conveying, evaluate_stabilization
+    from .master import Simulation
+    from .tasks import get_task
+    from .training import TrainConfig, train_batch
+
+    step = choices["stabilization_dy_mm" if task_name == "stabilization" else "conveying_step_mm"]
+    cfgs = [TrainConfig.paper(task_name, trials=trials, seed=s, checkpoint_every=trials, tiling_step_mm=step)
+            for s in seeds]
+    task = get_task(task_name)
+    with tempfile.TemporaryDirectory(prefix="airjet-study-") as tmp:
+        outs = [Path(tmp) / f"seed-{s}" for s in seeds]
+        results = train_batch(task, cfgs, outs, progress=False, parameters=parameters)
+    out = {}
+    with Simulation(task, parameters) as sim:
+        for s, res in zip(seeds, results):
+            if task_name == "stabilization":
+                _, m = evaluate_stabilization(sim, res.controller, s, kick=choices["kick_mm_s"])
+                out[s] = {"fig11": fig11_criteria(m)}
+            else:
+                runs = evaluate_conveying(sim, res.controller, s)
+                out[s] = {"fig12_conveyed": int(sum(m["success"] for _, m in runs.values()))}
+    return out
+
+
+def job_table1(parameters: dict, choices: dict, seed: int, runs: int, episodes: int) -> dict:
+    """Table 1 and figure 15 for one seed: every algorithm's runs in one batch."""
+    from .table1 import ALGORITHMS, run_group
+
+    done = run_group([(a, r) for a in ALGORITHMS for r in range(runs)], episodes, seed, (), parameters, choices)
+    success = {a: [next(d["success"] for d in done if d["algo"] == a and d["run"] == r) for r in range(runs)]
+               for a in ALGORITHMS}
+    return {"table1": table1_criteria(success)}
+
+
+def _work(rows: list[StudyRow], seeds: list[int], budget: StudyBudget) -> list[tuple]:
+    """(key, fn, args) of every job, the longest first; rows of one key share their jobs."""
+    work = []
+    for key, row in {r.key(): r for r in rows}.items():
+        p, c = row.parameters, row.choices
+        work.append(((key, "fig12"), job_learned, ("conveying", p, c, seeds, budget.conveying_trials)))
+        work += [((key, "table1", s), job_table1, (p, c, s, budget.local_runs, budget.local_episodes)) for s in seeds]
+        work.append(((key, "fig11"), job_learned, ("stabilization", p, c, seeds, budget.stabilization_trials)))
+        work += [((key, "classical", s), job_classical, (p, c, s)) for s in seeds]
+    return work
+
+
+def _run(work: list[tuple], jobs: int | None, scheduler: str | None, progress: bool) -> dict:
+    from .lifecycle import WorkerPool, bounded, worker_count
+
+    results = {}
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(work), desc="readings study jobs", unit="job")
+    try:
+        if scheduler:
+            from dask.distributed import wait as dask_wait
+
+            from .sweep import _connect
+
+            client = _connect(scheduler, 10.0)
+            try:
+                workers = max(1, sum(client.nthreads().values()))
+                for key, fut in bounded(list(work), lambda fn, args: client.submit(fn, *args, pure=False),
+                                        2 * workers,
+                                        lambda fs: dask_wait(fs, return_when="FIRST_COMPLETED").done):
+                    results[key] = fut.result()
+                    if bar is not None:
+                        bar.update()
+            finally:
+                client.close()
+        else:
+            with WorkerPool(worker_count(jobs, len(work))) as pool:
+                for key, fut in pool.run(iter(work)):
+                    results[key] = fut.result()
+                    if bar is not None:
+                        bar.update()
+    finally:
+        if bar is not None:
+            bar.close()
+    return results
+
+
+def _per_seed(rows, seeds, results) -> dict:
+    """row label -> seed -> every number of that seed (the jobs' results joined)."""
+    out = {}
+    for r in rows:
+        k = r.key()
+        out[r.label] = {s: {**results[(k, "classical", s)], **results[(k, "table1", s)],
+                            **results[(k, "fig11")][s], **results[(k, "fig12")][s]} for s in seeds}
+    return out
+
+
+PER_SEED_COLUMNS = ["row", "reading", "K_m", "seed", "fig6_range_mm", "fig6_two_phases", "fig6_other_position",
+                    "fig8_conveyed", "fig11_settling_s", "fig11_settling_rho_s", "fig11_recovery_max_s",
+                    "fig11_recovery_max_rho_s", "fig11_range_mm", "fig11_offset_mm", "fig11_left",
+                    "fig12_conveyed", "table1_q_pct", "table1_hysteretic_pct", "table1_soan_pct",
+                    "table1_soan_std", "fig15_last100_pct", "dvf_conveyed", "dvf_settling_s"]
+
+
+def _flat(row: StudyRow, seed: int, n: dict) -> list:
+    f6, f11, t1 = n["fig6"], n["fig11"], n["table1"]
+    return [row.label, row.reading, row.K, seed, f6["range_last_s"], f6["two_phases"], f6["other_position"],
+            n["fig8_conveyed"], f11["settling_time"], f11["settling_time_rho"], f11["recovery_max"],
+            f11["recovery_max_rho"], f11["oscillation_range"], f11["offset"], f11["left_area"], n["fig12_conveyed"],
+            t1["mean"]["q"], t1["mean"]["hysteretic"], t1["mean"]["soan"], t1["std"]["soan"], t1["fig15_last_pct"],
+            n["dvf_conveyed"], n["dvf_settling"]]
+
+
+def _cell(v) -> str:
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return "never" if math.isinf(v) else f"{v:.4g}"
+    return str(v)
+
+
+def render_claims(rows: list[StudyRow], table: list[dict], per_row: dict, budget: StudyBudget, seeds) -> str:
+    """``claims.md``: the claims x rows table of passing seeds, then the medians behind each claim."""
+    labels = [r.label for r in rows]
+    lines = [f"# The paper's claims under each reading ({budget.name} budget: stabilization {budget.stabilization_trials}"
+             f" trials, conveying {budget.conveying_trials}, table 1 {budget.local_runs} x {budget.local_episodes}; "
+             f"seeds {', '.join(map(str, seeds))})", "",
+             "Each cell: training seeds meeting the claim's criterion / seeds.", "",
+             "| claim | criterion | " + " | ".join(labels) + " |", "|---|---|" + "---|" * len(labels)]
+    for line in table:
+        lines.append(f"| {line['claim']} | {CLAIMS[line['claim']]} | "
+                     + " | ".join(f"{line[l][0]}/{line[l][1]}" for l in labels) + " |")
+
+    def med(label, get):
+        v = [get(n) for n in per_row[label].values()]
+        v = [x for x in v if x is not None and not (isinstance(x, float) and math.isnan(x))]
+        return _cell(float(np.median(v))) if v else "-"
+
+    quantities = [
+        ("figure 6: range over the last second (mm)", lambda n: n["fig6"]["range_last_s"]),
+        ("figure 8: speeds conveyed (of 5)", lambda n: float(n["fig8_conveyed"])),
+        ("figure 11: settling +/- 0.1 mm (s)", lambda n: n["fig11"]["settling_time"]),
+        ("figure 11: settling +/- rho (s)", lambda n: n["fig11"]["settling_time_rho"]),
+        ("figure 11: slowest recovery +/- 0.1 mm (s)", lambda n: n["fig11"]["recovery_max"]),
+        ("figure 11: slowest recovery +/- rho (s)", lambda n: n["fig11"]["recovery_max_rho"]),
+        ("figure 11: range over the last second (mm)", lambda n: n["fig11"]["oscillation_range"]),
+        ("figure 11: hold offset, mean y - y_g in absolute value (mm)", lambda n: n["fig11"]["offset"]),
+        ("figure 12: speeds conveyed (of 5)", lambda n: float(n["fig12_conveyed"])),
+        ("table 1: SOaN mean (%)", lambda n: n["table1"]["mean"]["soan"]),
+        ("table 1: SOaN std over runs (%)", lambda n: n["table1"]["std"]["soan"]),
+        ("table 1: Q-learning mean (%)", lambda n: n["table1"]["mean"]["q"]),
+        ("table 1: hysteretic mean (%)", lambda n: n["table1"]["mean"]["hysteretic"]),
+        ("figure 15: SOaN run 0, last 100 episodes (%)", lambda n: n["table1"]["fig15_last_pct"]),
+        ("dynamic VF: speeds conveyed (of 5)", lambda n: float(n["dvf_conveyed"])),
+        ("dynamic VF: settling +/- 0.1 mm (s)", lambda n: n["dvf_settling"]),
+    ]
+    lines += ["", "## Medians over the seeds", "", "| quantity | " + " | ".join(labels) + " |",
+              "|---|" + "---|" * len(labels)]
+    for name, get in quantities:
+        lines.append(f"| {name} | " + " | ".join(med(lab, get) for lab in labels) + " |")
+    lines += ["", "## Readings", ""]
+    for r in rows:
+        changed = {k: v for k, v in r.choices.items() if v != CHOICES[k].default}
+        lines.append(f"- `{r.label}`: reading `{r.reading}`, FMU parameters "
+                     + ", ".join(f"{k} = {v:g}" for k, v in sorted(r.parameters.items()))
+                     + (("; choices " + ", ".join(f"{k} = {v}" for k, v in sorted(changed.items()))) if changed else
+                        "; choices at their defaults"))
+    return "\n".join(lines) + "\n"
+
+
+def _plot(rows: list[StudyRow], table: list[dict], path: Path) -> None:
+    from .plots import _plt, _save
+
+    grid = [r for r in rows if r.label.startswith("K = ")]
+    if not grid:
+        return
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    ks = [r.K for r in grid]
+    for j, line in enumerate(table):
+        frac = [line[r.label][0] / max(line[r.label][1], 1) for r in grid]
+        ax.plot(ks, np.asarray(frac) + 0.012 * (j - 3), "o-", label=line["claim"])
+    ax.set_xscale("log")
+    ax.set(xlabel="viscosity coefficient K (m); appendix A's 2.75 read in mm at the left, in m at the right",
+           ylabel="fraction of training seeds meeting the claim", ylim=(-0.08, 1.08),
+           title="The paper's claims against K (weak-damping's other choices)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.0, 0.5))
+    fig.tight_layout()
+    _save(fig, path)
+    plt.close(fig)
+
+
+def study(out: Path, *, seeds: int = 5, budget: StudyBudget = STUDY_FULL, readings: list[str] | None = None,
+          k_grid=K_GRID, jobs: int | None = None, scheduler: str | None = None, progress: bool = True,
+          first_seed: int = 1) -> dict:
+    """Run the study and write its tables, figure and summary into ``out`` (all together, at the end).
+
+    Parameters
+    ----------
+    seeds : int
+        Training seeds per row (``first_seed`` .. ``first_seed + seeds - 1``).
+    budget : StudyBudget
+        Trial counts (:data:`STUDY_FULL`: the paper's).
+    readings : list of str, optional
+        Readings as columns (default all of :data:`co_sim.readings.READINGS`).
+    k_grid : sequence of float
+        K values (m) of the grid (default :data:`K_GRID`, 8 values); empty for none.
+    jobs, scheduler
+        Worker processes, or a Dask scheduler's address (as ``airjet sweep``).
+    """
+    from .experiments import write_json
+    from .lifecycle import OutputFolder, graceful_stop
+
+    if not (isinstance(seeds, int) and 1 <= seeds <= 100):
+        raise InputError(f"--seeds {seeds}: expected 1 to 100 training seeds")
+    rows = study_rows(readings, k_grid)
+    seed_list = list(range(first_seed, first_seed + seeds))
+    t0 = time.perf_counter()
+    with graceful_stop(), OutputFolder(out, "readings") as folder:
+        results = _run(_work(rows, seed_list, budget), jobs, scheduler, progress)
+        per_row = _per_seed(rows, seed_list, results)
+        table = claims_table(rows, per_row)
+        stage = folder.stage
+        (stage / "claims.md").write_text(render_claims(rows, table, per_row, budget, seed_list))
+        with open(stage / "claims.csv", "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["claim", "criterion", *(r.label for r in rows)])
+            for line in table:
+                w.writerow([line["claim"], CLAIMS[line["claim"]],
+                            *(f"{line[r.label][0]}/{line[r.label][1]}" for r in rows)])
+        with open(stage / "per_seed.csv", "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(PER_SEED_COLUMNS)
+            for r in rows:
+                for s in seed_list:
+                    w.writerow([_cell(v) if isinstance(v, bool) else v for v in _flat(r, s, per_row[r.label][s])])
+        _plot(rows, table, stage / "claims_vs_K.png")
+        summary = {"budget": budget.__dict__, "seeds": seed_list, "airjet_version": airjet_ctrl.__version__,
+                   "wall_s": time.perf_counter() - t0,
+                   "rows": [{"label": r.label, "reading": record(READINGS[r.reading], r.parameters) | {
+                       "choices": dict(r.choices)}, "K": r.K} for r in rows],
+                   "claims": {line["claim"]: {r.label: list(line[r.label]) for r in rows} for line in table},
+                   "per_seed": {r.label: {str(s): {k: v for k, v in n.items()} for s, n in per_row[r.label].items()}
+                                for r in rows}}
+        write_json(stage / "summary.json", summary)
+        folder.commit()
+    return summary
