@@ -299,9 +299,18 @@ def run_compare(args) -> None:
     if args.jobs is not None and args.jobs < 1:
         raise UsageError(f"--jobs {args.jobs}: expected a positive number of processes")
     params, rec = _reading(args, ["strip", "surface"])
-    out = _out_dir(args.out, ["REPORT.md", "tables.md", "summary.json"], args.force)
+    from .readings import READINGS, SIDE_BY_SIDE, record
+
+    names = args.also_reading
+    if names is None:  # the paper's counts: the damping presets side by side
+        names = [n for n in SIDE_BY_SIDE if n != args.reading] if budget is FULL else []
+    for n in names:
+        if n not in READINGS:
+            raise UsageError(f"--also-reading {n!r}: expected names among {', '.join(READINGS)}")
+    also = [(dict(READINGS[n].parameters), record(READINGS[n], dict(READINGS[n].parameters))) for n in names]
+    out = _out_dir(args.out, ["REPORT.md", "tables.md", "summary.json", "paper_vs_ours.md", "readings"], args.force)
     t0 = time.perf_counter()
-    compare(out, budget, args.jobs, args.seed, parameters=params, reading=rec)
+    compare(out, budget, args.jobs, args.seed, parameters=params, reading=rec, also=also)
     print((out / "tables.md").read_text())
     print(f"wrote {out / 'REPORT.md'} ({budget.name} budget) in {time.perf_counter() - t0:.1f} s total wall time")
 
@@ -416,6 +425,10 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--jobs", type=int, default=None, help="parallel processes (default: all cores)")
         p.add_argument("--seed", type=_SEED, default=1, help="seed of every random draw (default 1)")
         _add_reading(p)
+        p.add_argument("--also-reading", nargs="*", default=None, metavar="NAME",
+                       help="other readings compared the same way, their 'paper vs ours' tables side by side in the "
+                            "report (default with the paper's counts: the other damping preset; none otherwise; "
+                            "give the flag with no name for one reading only)")
         p.add_argument("--out", type=Path, required=True, help="output folder")
         p.add_argument("--force", action="store_true", help="overwrite existing outputs in --out")
     p = sub.add_parser("sweep", help="a grid of runs from a TOML file, on local processes or a Dask cluster")

@@ -186,31 +186,65 @@ def render_tables(agg: dict, budget: Budget) -> str:
         lines.append(f"| {row['algorithm']} | {_pct(row['mean'])} | {_pct(row['std'])} | "
                      f"{', '.join(f'{p:.1f}' for p in row['runs'])} | {budget.local_episodes} |")
 
-    q, d = agg["stabilization"]["Q-learning"], agg["stabilization_vs_paper"]
-    pv = ["", "## Paper vs ours", "", "| quantity | paper | ours | difference |", "|---|---|---|---|",
-          f"| figure 11: time to regulate (s), Q-learning, {budget.stabilization_trials} trials | about 0.2 | "
-          f"{_fmt(q['settling_time_rho'], 2)} (within +/- 0.5 mm), {_fmt(q['settling_time'], 2)} (within +/- 0.1 mm) | "
-          f"{_fmt(d['settling_difference'], 2) if d['settling_difference'] is not None else 'not regulated'} |",
-          f"| figure 11: oscillation range (mm) | 0.1 | {_fmt(q['oscillation_range'])} | "
-          f"{_fmt(d['range_difference']) if d['range_difference'] is not None else 'left the strip'} |",
-          f"| figure 11: pushes at 2 and 4 s | quickly rejected | recovery within +/- 0.5 mm: "
-          f"{', '.join(_fmt(r, 2) for r in q['recovery_times_rho'])} s | - |"]
-    for o in agg["per_speed"]:
-        shown = ", ".join(_fmt(x, 2) if not isinstance(x, str) else x for x in o["outcomes"])
-        pv.append(f"| figure 12: vx0 = {o['vx0']:g} mm/s, Q(lambda) {budget.conveying_trials} trials | conveyed near "
-                  f"the target (7.5 mm) | {o['conveyed']}/{o['n']} conveyed; crossing x: {shown} | "
-                  f"{o['difference']:+d} runs |")
-    for row in agg["table1"]:
-        ours = (f"{row['mean']:.1f} +/- {row['std']:.1f} %" if row["std"] is not None
-                else f"{row['mean']:.1f} % (one run: no std)")
-        pv.append(f"| table 1: {row['algorithm']} | {row['paper_mean']:.0f} +/- {row['paper_std']:.0f} % | {ours} | "
-                  f"{row['difference']:+.1f} points |")
+    pv = ["", "## Paper vs ours", "", "| quantity | paper | ours | difference |", "|---|---|---|---|"]
+    pv += [f"| {q} | {paper} | {ours} | {diff} |" for q, paper, ours, diff in paper_vs_ours(agg, budget)]
     return "\n".join(lines + pv) + "\n"
 
 
+def paper_vs_ours(agg: dict, budget: Budget) -> list[tuple[str, str, str, str]]:
+    """The "paper vs ours" rows, (quantity, paper, ours, difference), from :func:`aggregate_results`' numbers.
+
+    Figure 11's times are given within the paper's band (+/- 0.1 mm) and within the reward's
+    margin (+/- rho = 0.5 mm), with the hold's offset |mean y - y_g| over the last second.
+    """
+    q, d = agg["stabilization"]["Q-learning"], agg["stabilization_vs_paper"]
+    trials = budget.stabilization_trials
+    rows = [
+        (f"figure 11: time to regulate (s), Q-learning, {trials} trials", "about 0.2",
+         f"{_fmt(q['settling_time_rho'], 2)} (within +/- 0.5 mm), {_fmt(q['settling_time'], 2)} (within +/- 0.1 mm)",
+         _fmt(d["settling_difference"], 2) if d["settling_difference"] is not None else "not regulated"),
+        ("figure 11: oscillation range (mm)", "0.1", _fmt(q["oscillation_range"]),
+         _fmt(d["range_difference"]) if d["range_difference"] is not None else "left the strip"),
+        ("figure 11: hold offset, mean y - y_g in absolute value (mm)", "0 (held at 9.5 mm)", _fmt(q["steady_error"]),
+         "-"),
+        ("figure 11: pushes at 2 and 4 s", "quickly rejected",
+         f"recovery within +/- 0.5 mm: {', '.join(_fmt(r, 2) for r in q['recovery_times_rho'])} s; within "
+         f"+/- 0.1 mm: {', '.join(_fmt(r, 2) for r in q['recovery_times'])} s", "-")]
+    for o in agg["per_speed"]:
+        shown = ", ".join(_fmt(x, 2) if not isinstance(x, str) else x for x in o["outcomes"])
+        rows.append((f"figure 12: vx0 = {o['vx0']:g} mm/s, Q(lambda) {budget.conveying_trials} trials",
+                     "conveyed near the target (7.5 mm)", f"{o['conveyed']}/{o['n']} conveyed; crossing x: {shown}",
+                     f"{o['difference']:+d} runs"))
+    for row in agg["table1"]:
+        ours = (f"{row['mean']:.1f} +/- {row['std']:.1f} %" if row["std"] is not None
+                else f"{row['mean']:.1f} % (one run: no std)")
+        rows.append((f"table 1: {row['algorithm']}", f"{row['paper_mean']:.0f} +/- {row['paper_std']:.0f} %", ours,
+                     f"{row['difference']:+.1f} points"))
+    return rows
+
+
+def render_side_by_side(columns: dict[str, list[tuple]]) -> str:
+    """One "paper vs ours" table with a column per reading: ``columns`` maps a reading's name to
+    :func:`paper_vs_ours`' rows (the same quantities in the same order for each)."""
+    names = list(columns)
+    first = columns[names[0]]
+    for n in names[1:]:
+        if [r[0] for r in columns[n]] != [r[0] for r in first]:
+            raise ValueError("render_side_by_side: the readings' rows differ")
+    lines = ["| quantity | paper | " + " | ".join(f"ours, `{n}`" for n in names) + " |",
+             "|---|---|" + "---|" * len(names)]
+    for k, (quantity, paper, _, _) in enumerate(first):
+        lines.append(f"| {quantity} | {paper} | " + " | ".join(columns[n][k][2] for n in names) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def compare(out: Path, budget: Budget = QUICK, jobs: int | None = None, seed: int = 1,
-            parameters: dict | None = None, reading: dict | None = None) -> dict:
+            parameters: dict | None = None, reading: dict | None = None, also: list[tuple[dict, dict]] = ()) -> dict:
     """Run the comparison and write ``REPORT.md``, ``tables.md``, the figures and ``summary.json``.
+
+    ``also``: other readings, ``(parameters, record)`` pairs (:func:`co_sim.readings.record`), each
+    compared in full into ``out/readings/<name>/``; the report then shows the "paper vs ours"
+    table of every reading side by side (also ``out/paper_vs_ours.md``).
 
     The files appear together when everything has run (:class:`~co_sim.lifecycle.OutputFolder`);
     on SIGINT / SIGTERM the workers are killed and ``out`` keeps its earlier files.
@@ -220,11 +254,39 @@ def compare(out: Path, budget: Budget = QUICK, jobs: int | None = None, seed: in
     with graceful_stop(), OutputFolder(out, "compare") as folder:
         try:
             summary = _compare(folder.stage, budget, jobs, seed, parameters, reading)
+            if also:
+                summary = _side_by_side(folder.stage, summary, budget, jobs, seed, also)
         except Interrupted as exc:
             exc.detail = (f"nothing written (the report needs every run), the earlier files in {out} are "
                           "unchanged; run the same command again")
             raise
         folder.commit()
+    return summary
+
+
+def _side_by_side(out: Path, summary: dict, budget: Budget, jobs, seed: int, also) -> dict:
+    """Compare the other readings into ``out/readings/<name>/`` and put every "paper vs ours" side by side."""
+    columns = {summary["reading"]["reading"]: summary["paper_vs_ours"]}
+    folders = {}
+    for params, rec in also:
+        name = rec["reading"]
+        while name in columns:
+            name += "'"
+        sub = out / "readings" / name
+        sub.mkdir(parents=True)
+        columns[name] = _compare(sub, budget, jobs, seed, params, rec)["paper_vs_ours"]
+        folders[name] = f"readings/{name}/REPORT.md"
+    table = render_side_by_side(columns)
+    (out / "paper_vs_ours.md").write_text(f"# Paper vs ours under each reading ({budget.name} budget, seed {seed})\n\n"
+                                          + table)
+    text = (out / "REPORT.md").read_text()
+    section = ["## Paper vs ours under each reading", "",
+               "The same runs (seeds, starts, pushes) under each reading; the other readings' full reports: "
+               + ", ".join(f"[{n}]({f})" for n, f in folders.items()) + ".", "", table]
+    head, sep, rest = text.partition("## Figures")
+    (out / "REPORT.md").write_text(head + "\n".join(section) + "\n" + sep + rest)
+    summary = {**summary, "side_by_side": {n: [list(r) for r in rows] for n, rows in columns.items()}}
+    write_json(out / "summary.json", summary)
     return summary
 
 
@@ -322,6 +384,7 @@ def _compare(out: Path, budget: Budget, jobs: int | None, seed: int, parameters:
               *timing, ""]
     (out / "REPORT.md").write_text("\n".join(report))
     summary = {"budget": budget.name, "seed": seed, "jobs": jobs, "wall_s": wall, "reading": rec,
+               "paper_vs_ours": [list(r) for r in paper_vs_ours(agg, budget)],
                "fmu_guid": {"strip": guid_strip, "surface": guid_surface},
                "stabilization": agg["stabilization"], "conveying": agg["conveying"],
                "conveying_local": {r["key"]: {"mean": r["mean"], "std": r["std"], "runs": r["runs"]}

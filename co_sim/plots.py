@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-
 from airjet_ctrl import AXIS_X, Layout
 
 from .master import Episode

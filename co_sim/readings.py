@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 from airjet_ctrl.errors import InputError
 
 __all__ = ["Reading", "Choice", "CHOICES", "READINGS", "DEFAULT_READING", "parse_params", "parse_choices", "resolve",
-           "check_against_fmus", "record", "record_or_default", "choices_of"]
+           "check_against_fmus", "record", "record_or_default", "choices_of", "SIDE_BY_SIDE"]
 
 
 @dataclass(frozen=True)
@@ -156,6 +156,8 @@ READINGS: dict[str, Reading] = {r.name: r for r in (
             {"K": 2.75}, {"K": _K_SOURCE + "; read in m"}, _WIDE),
 )}
 DEFAULT_READING = "weak-damping"
+#: the readings whose "paper vs ours" tables ``airjet reproduce`` shows side by side
+SIDE_BY_SIDE = ("weak-damping", "strong-damping")
 
 
 def _value(text: str, item: str, flag: str = "--param"):

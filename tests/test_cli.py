@@ -73,6 +73,12 @@ def test_bad_option_value_is_one_line_and_exit_2(tmp_path):
     (["train", "--task", "stabilization", "--param", "K"], "--param 'K': expected NAME=VALUE"),
     (["compare", "--param", "K=x"], "--param K=x: value 'x' is not a number"),
     (["table1", "--reading", "K-in-km"], "argument --reading: invalid choice: 'K-in-km'"),
+    (["train", "--task", "stabilization", "--choice", "kick_mm_s=-3"], "--choice kick_mm_s=-3: outside [0, 200] mm/s"),
+    (["table1", "--choice", "soan_bootstrap=maybe"],
+     "--choice soan_bootstrap='maybe': expected one of swung, optimistic"),
+    (["compare", "--also-reading", "K-in-km"], "--also-reading 'K-in-km': expected names among weak-damping"),
+    (["readings", "--seeds", "0"], "--seeds: '0': expected a whole number in [1, 100]"),
+    (["readings", "--jobs", "0"], "--jobs 0: expected a positive number of processes"),
     (["sweep", "examples/sweep.toml", "--batch", "2.5"], "--batch: '2.5': expected a whole number in [1, 1000]"),
 ])
 def test_cli_bad_values_are_one_line_errors_with_exit_code_2(tmp_path, argv, message):

@@ -37,6 +37,26 @@ def test_tiny_compare_writes_the_report_and_is_reproducible(tmp_path):
     assert summary["budget"] == "tiny" and set(summary["conveying_local"]) == {"q", "hysteretic", "soan"}
 
 
+def test_compare_shows_the_paper_vs_ours_of_two_readings_side_by_side(tmp_path):
+    from co_sim.readings import READINGS, record
+
+    strong = READINGS["strong-damping"]
+    summary = compare(tmp_path, TINY, jobs=2, seed=3, also=[(dict(strong.parameters),
+                                                             record(strong, dict(strong.parameters)))])
+    report = (tmp_path / "REPORT.md").read_text()
+    assert "## Paper vs ours under each reading" in report and "(readings/strong-damping/REPORT.md)" in report
+    assert report.index("## Paper vs ours under each reading") < report.index("## Figures")
+    table = (tmp_path / "paper_vs_ours.md").read_text()
+    assert "| quantity | paper | ours, `weak-damping` | ours, `strong-damping` |" in table
+    sub = json.loads((tmp_path / "readings" / "strong-damping" / "summary.json").read_text())
+    assert sub["reading"]["fmu_parameters"] == {"K": 2.75}
+    # each column is that reading's own "paper vs ours": the offset row of each reading's figure 11
+    side = summary["side_by_side"]
+    assert side["strong-damping"] == sub["paper_vs_ours"] and side["weak-damping"] == summary["paper_vs_ours"]
+    assert [r[0] for r in side["weak-damping"]] == [r[0] for r in side["strong-damping"]]
+    assert any(r[0].startswith("figure 11: hold offset") for r in side["weak-damping"])
+
+
 def test_cli_compare_refuses_to_overwrite(tmp_path, capsys):
     from co_sim.cli import main
 
@@ -138,7 +158,9 @@ def test_rendered_tables_show_the_aggregated_numbers():
         "| figure 11: time to regulate (s), Q-learning, 7 trials | about 0.2 | 0.45 (within +/- 0.5 mm), "
         "0.75 (within +/- 0.1 mm) | 0.25 |",
         "| figure 11: oscillation range (mm) | 0.1 | 0.125 | 0.025 |",
-        "| figure 11: pushes at 2 and 4 s | quickly rejected | recovery within +/- 0.5 mm: 0.30, 0.35 s | - |",
+        "| figure 11: hold offset, mean y - y_g in absolute value (mm) | 0 (held at 9.5 mm) | 0.030 | - |",
+        "| figure 11: pushes at 2 and 4 s | quickly rejected | recovery within +/- 0.5 mm: 0.30, 0.35 s; within "
+        "+/- 0.1 mm: 0.60, 0.70 s | - |",
         "| figure 12: vx0 = -10 mm/s, Q(lambda) 9 trials | conveyed near the target (7.5 mm) | 2/2 conveyed; "
         "crossing x: 8.50, 8.50 | +0 runs |",
         "| figure 12: vx0 = -50 mm/s, Q(lambda) 9 trials | conveyed near the target (7.5 mm) | 1/2 conveyed; "

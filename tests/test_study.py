@@ -1,0 +1,204 @@
+"""``airjet readings`` (co_sim.study) and the readings' open choices: criteria by hand, a tiny study, the choices
+reaching the controllers."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from co_sim.errors import InputError
+from co_sim.master import Episode
+from co_sim.metrics import stabilization_metrics
+from co_sim.readings import CHOICES, READINGS, parse_choices, record, resolve
+from co_sim.study import (
+    CLAIMS,
+    K_GRID,
+    STUDY_TINY,
+    claims_table,
+    fig6_criteria,
+    fig11_criteria,
+    seed_claims,
+    study,
+    study_rows,
+    table1_criteria,
+)
+from conftest import ROOT
+
+T = np.round(np.arange(0, 6.0 + 1e-9, 0.01), 2)
+
+
+def _episode(y, terminated=False) -> Episode:
+    state = np.zeros((len(T), 6))
+    state[:, 1] = y
+    return Episode(T, state, np.zeros((len(T) - 1, 1), np.int8), np.zeros(len(T) - 1), terminated, False, None, None)
+
+
+# --- the new metrics and the criteria on hand-made trajectories ----------------------------
+
+def test_a_hold_offset_from_the_target_never_settles_in_the_band_but_does_in_rho():
+    """Held at 9.8 mm (0.3 mm off y_g): outside +/- 0.1 mm for ever, inside +/- 0.5 mm from 0.3 s on."""
+    y = np.where(T < 0.3, 6.0, 9.8)
+    m = stabilization_metrics(_episode(y), 9.5, 0.1, (0.0, 2.0, 4.0))
+    assert math.isinf(m["settling_time"]) and m["settling_time_rho"] == pytest.approx(0.3)
+    assert m["steady_error"] == pytest.approx(0.3) and m["oscillation_range"] == 0.0
+    c = fig11_criteria(m)
+    assert c["offset"] == pytest.approx(0.3) and c["pass"] is False
+
+
+def test_a_hold_inside_the_band_with_quick_recoveries_meets_figure_11():
+    y = np.full(len(T), 9.55)
+    y[T < 0.2] = 6.0
+    for push in (2.0, 4.0):  # 0.3 s away, back at push + 0.3 s
+        y[(T >= push) & (T < push + 0.3)] = 10.0
+    m = stabilization_metrics(_episode(y), 9.5, 0.1, (0.0, 2.0, 4.0))
+    assert m["settling_time"] == pytest.approx(0.2) and m["recovery_times"] == pytest.approx([0.3, 0.3])
+    c = fig11_criteria(m)
+    assert c["pass"] is True and c["recovery_max"] == pytest.approx(0.3) and c["offset"] == pytest.approx(0.05)
+
+
+def test_a_late_recovery_fails_figure_11():
+    """Back within the band 0.8 s after the push at 4 s (within rho after 0.3 s): over 0.5 s, so the claim fails."""
+    y = np.full(len(T), 9.5)
+    y[T < 0.2] = 6.0
+    y[(T >= 4.0) & (T < 4.3)] = 10.4
+    y[(T >= 4.3) & (T < 4.8)] = 9.8
+    m = stabilization_metrics(_episode(y), 9.5, 0.1, (0.0, 2.0, 4.0))
+    assert m["recovery_times"] == pytest.approx([0.0, 0.8]) and m["recovery_times_rho"] == pytest.approx([0.0, 0.3])
+    c = fig11_criteria(m)
+    assert c["pass"] is False and c["recovery_max"] == pytest.approx(0.8)
+
+
+def test_figure_6_criteria_on_hand_made_swings():
+    t = np.round(np.arange(0, 15.0 + 1e-9, 0.01), 2)
+    # phase 1: a swing of 3 mm then one of 0.6 mm around 9.5; phases 2 and 3: 0.6 mm around 10.5 (another position)
+    y = np.where(t % 5.0 < 2.0, 9.5 + 1.5 * np.sin(8 * t), 9.5 + 0.3 * np.sin(8 * t))
+    y = np.where(t >= 5.0, 10.5 + 0.3 * np.sin(8 * t), y)
+    c = fig6_criteria(t, y)
+    assert c["oscillatory"] and c["two_phases"] and c["other_position"] and c["pass"]
+    assert c["range_last_s"] == pytest.approx(0.6, abs=0.01)
+    settled = np.where(t < 0.5, 6.0, 9.5)
+    c = fig6_criteria(t, settled)
+    assert not (c["oscillatory"] or c["two_phases"] or c["other_position"] or c["pass"])
+
+
+def test_table_1_and_figure_15_criteria_by_hand():
+    runs = 5
+    ok = [True] * 100
+    success = {"soan": [ok[:82] + [False] * 18] * 4 + [[False] * 18 + ok[:82]],  # 82 % each run, std 0
+               "q": [[True] * 60 + [False] * 40] * runs, "hysteretic": [[False] * 100] * runs}
+    c = table1_criteria(success)
+    assert c["mean"]["soan"] == pytest.approx(82.0) and c["std"]["soan"] == pytest.approx(0.0)
+    assert c["table1_pass"] is True
+    assert c["fig15_last_pct"] == pytest.approx(82.0) and c["fig15_pass"] is False  # run 0's last 100: 82 %
+    success["q"] = [[True] * 90 + [False] * 10] * runs  # Q ahead of SOaN: the claim fails
+    assert table1_criteria(success)["table1_pass"] is False
+
+
+def test_seed_claims_and_the_table_count_passing_seeds():
+    def numbers(fig12):
+        return {"fig6": {"pass": True}, "fig8_conveyed": 3, "fig11": {"pass": False}, "fig12_conveyed": fig12,
+                "table1": {"table1_pass": False, "fig15_pass": True}, "dvf_conveyed": 5, "dvf_settling": 0.5}
+    assert seed_claims(numbers(5)) == {"figure 6": True, "figure 8": True, "figure 11": False, "figure 12": True,
+                                       "table 1": False, "figure 15": True, "dynamic VF": False}
+    rows = study_rows(["weak-damping"], ())
+    table = claims_table(rows, {"weak-damping": {1: numbers(5), 2: numbers(4), 3: numbers(5)}})
+    assert {line["claim"]: line["weak-damping"] for line in table}["figure 12"] == (2, 3)
+    assert [line["claim"] for line in table] == list(CLAIMS)
+
+
+def test_the_k_grid_spans_the_two_readings_of_appendix_a_in_8_log_steps():
+    assert len(K_GRID) == 8 and K_GRID[0] == 2.75e-3 and K_GRID[-1] == 2.75
+    assert np.allclose(np.diff(np.log(K_GRID)), np.log(1000) / 7, rtol=1e-3)
+    rows = study_rows(None)
+    assert [r.label for r in rows][:len(READINGS)] == list(READINGS)
+    # the grid's ends are the two presets: they share their runs (one key)
+    keys = {r.key() for r in rows}
+    assert len(keys) == len(rows) - 2
+
+
+# --- the choices: checked, recorded, reaching the controllers -----------------------------
+
+@pytest.mark.parametrize("items,message", [
+    (["kick_mm_s"], "expected NAME=VALUE"),
+    (["colour=red"], "--choice colour: unknown"),
+    (["kick_mm_s=-1"], r"--choice kick_mm_s=-1: outside \[0, 200\] mm/s"),
+    (["soan_bootstrap=pessimistic"], "expected one of swung, optimistic"),
+    (["surface_layout=hexagonal"], "expected one of surface"),
+    (["stabilization_dy_mm=abc"], "is not a number"),
+    (["kick_mm_s=1", "kick_mm_s=2"], "given twice"),
+])
+def test_bad_choices_are_refused_with_their_name_and_range(items, message):
+    with pytest.raises(InputError, match=message):
+        parse_choices(items)
+
+
+def test_a_choice_goes_on_top_of_the_reading_and_is_recorded():
+    reading, params = resolve("strong-damping-wide", None, ["kick_mm_s=10", "soan_bootstrap=optimistic"])
+    rec = record(reading, params)
+    assert rec["choices"]["stabilization_dy_mm"] == 1.0 and rec["choices"]["kick_mm_s"] == 10.0
+    assert rec["choice_overrides"] == {"kick_mm_s": 10.0, "soan_bootstrap": "optimistic"}
+    assert set(rec["choices"]) == set(CHOICES)
+
+
+def test_the_soan_variant_reaches_the_learners():
+    from airjet_ctrl import Layout  # noqa: F401  (the layout comes from the FMU below)
+    from co_sim.master import Simulation
+    from co_sim.table1 import make_local_controller
+    from co_sim.tasks import get_task
+
+    with Simulation(get_task("conveying-local")) as sim:
+        ctl = make_local_controller("soan", sim.layout, choices={"soan_alpha_f": 0.2, "soan_bootstrap": "optimistic"})
+    assert ctl.learners.alpha_f == 0.2 and ctl.learners.bootstrap_e is False
+
+
+def test_train_with_a_wider_displacement_axis_saves_that_tiling(tmp_path):
+    out = tmp_path / "t"
+    subprocess.run([sys.executable, "-m", "co_sim.cli", "train", "--task", "stabilization", "--trials", "2",
+                    "--reading", "weak-damping-wide", "--choice", "kick_mm_s=5", "--no-progress", "--out", str(out)],
+                   cwd=ROOT, check=True, capture_output=True)
+    from airjet_ctrl.tabular import TabularController
+
+    ctl = TabularController.load(out / "policy.npz")
+    assert ctl.tiling.low[1] == -1.0 and ctl.tiling.high[1] == 1.0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["config"]["tiling_step_mm"] == 1.0 and summary["reading"]["choices"]["kick_mm_s"] == 5.0
+
+
+# --- the study itself ---------------------------------------------------------------------
+
+def test_a_tiny_study_has_every_row_and_column_finite_and_the_same_tables_for_the_same_seed(tmp_path):
+    kw = dict(seeds=2, budget=STUDY_TINY, readings=["weak-damping", "strong-damping-wide"], k_grid=(0.05,),
+              progress=False)
+    a = study(tmp_path / "a", jobs=2, **kw)
+    b = study(tmp_path / "b", jobs=1, **kw)
+    for name in ("claims.md", "claims.csv", "per_seed.csv"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
+    assert a["claims"] == b["claims"] and (tmp_path / "a" / "claims_vs_K.png").stat().st_size > 0
+    labels = ["weak-damping", "strong-damping-wide", "K = 0.05 m"]
+    assert list(a["claims"]) == list(CLAIMS)
+    for claim in CLAIMS:
+        assert list(a["claims"][claim]) == labels and all(a["claims"][claim][lab][1] == 2 for lab in labels)
+    import csv
+
+    rows = list(csv.DictReader(open(tmp_path / "a" / "per_seed.csv")))
+    assert len(rows) == 3 * 2
+    for r in rows:
+        for k in ("fig6_range_mm", "fig11_range_mm", "fig11_offset_mm", "table1_soan_pct", "fig15_last100_pct"):
+            assert math.isfinite(float(r[k])), (r["row"], k)
+    # every row records its reading's full values
+    recs = {r["label"]: r["reading"] for r in a["rows"]}
+    assert recs["strong-damping-wide"]["choices"]["stabilization_dy_mm"] == 1.0
+    assert recs["K = 0.05 m"]["fmu_parameters"]["K"] == 0.05 and recs["K = 0.05 m"]["overrides"] == {"K": 0.05}
+
+
+def test_readings_cli_refuses_an_unknown_reading_before_making_the_folder(tmp_path):
+    out = tmp_path / "never"
+    p = subprocess.run([sys.executable, "-m", "co_sim.cli", "readings", "--readings", "K-in-km", "--out", str(out)],
+                       cwd=ROOT, capture_output=True, text=True)
+    assert p.returncode == 2 and "--readings 'K-in-km': expected names among weak-damping" in p.stderr
+    assert not out.exists()
