@@ -316,18 +316,23 @@ def run_compare(args) -> None:
 
 
 def run_readings(args) -> None:
-    from .study import K_GRID, STUDY_FULL, STUDY_QUICK, study, study_rows
+    from .study import CLAIMS, K_GRID, STUDY_FULL, STUDY_QUICK, parse_vary, study, study_rows
 
     if args.jobs is not None and args.jobs < 1:
         raise UsageError(f"--jobs {args.jobs}: expected a positive number of processes")
     grid = tuple(float(f"{k:.4g}") for k in np.geomspace(2.75e-3, 2.75, args.k_grid)) if args.k_grid != 8 else K_GRID
     if args.k_grid == 1:
         grid = (2.75e-3,)
-    study_rows(args.readings, grid)  # names checked before --out is made
+    vary = parse_vary(args.vary)
+    study_rows(args.readings, grid, vary)  # names and values checked before --out is made
+    for c in args.claims or []:
+        if c not in CLAIMS:
+            raise UsageError(f"--claims {c!r}: expected names among {', '.join(repr(k) for k in CLAIMS)}")
     out = _out_dir(args.out, ["claims.md", "claims.csv", "per_seed.csv", "summary.json"], args.force)
     t0 = time.perf_counter()
     study(out, seeds=args.seeds, budget=STUDY_QUICK if args.quick else STUDY_FULL, readings=args.readings,
-          k_grid=grid, jobs=args.jobs, scheduler=args.scheduler, progress=not args.no_progress)
+          k_grid=grid, jobs=args.jobs, scheduler=args.scheduler, progress=not args.no_progress, vary=vary,
+          claims=args.claims)
     print((out / "claims.md").read_text().split("\n## Medians")[0])
     print(f"wrote {out / 'claims.md'}, claims.csv, per_seed.csv, claims_vs_K.png, summary.json in "
           f"{time.perf_counter() - t0:.1f} s")
@@ -473,6 +478,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="reduced trial counts (100, 300, table 1 3 x 150) instead of the paper's")
     p.add_argument("--readings", nargs="+", default=None, metavar="NAME",
                    help="the readings studied (default: all presets)")
+    p.add_argument("--vary", action="append", default=None, metavar="CHOICE=V1,V2,...",
+                   help="each reading also with each of these values of an open choice, e.g. --vary "
+                        "soan_alpha_f=0.01,0.2 (repeatable; one choice changed at a time)")
+    p.add_argument("--claims", nargs="+", default=None, metavar="CLAIM",
+                   help="only these claims and the runs they need ('figure 6', 'figure 8', 'figure 11', "
+                        "'figure 12', 'table 1', 'figure 15', 'dynamic VF'; default all)")
     p.add_argument("--k-grid", type=_whole(0, 64, "--k-grid"), default=8,
                    help="values of the log grid of K from 2.75e-3 to 2.75 m (default 8; 0: none)")
     p.add_argument("--jobs", type=int, default=None, help="local processes (default: all cores)")

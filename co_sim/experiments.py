@@ -157,7 +157,8 @@ def _train_and_evaluate(task: Task, cfg, out: Path, stage: Path, *, resume: bool
                         parameters: dict | None = None, reading: dict | None = None) -> dict:
     from .training import train
 
-    result = train(task, cfg, out, resume=resume, progress=progress, final=stage, parameters=parameters)
+    result = train(task, cfg, out, resume=resume, progress=progress, final=stage, parameters=parameters,
+                   reading=reading)
     return _evaluate_trained(task, cfg, result, stage, parameters, reading)
 
 
@@ -179,7 +180,7 @@ def train_and_evaluate_seeds(task: Task, cfgs: list, out: Path, *, resume: bool 
         for f in finals:
             f.mkdir(parents=True, exist_ok=True)
         results = train_batch(task, cfgs, outs, resume=resume, progress=progress, finals=finals,
-                              parameters=parameters)
+                              parameters=parameters, reading=reading)
         per_seed = {c.seed: _evaluate_trained(task, c, res, final, parameters, reading)
                     for c, res, final in zip(cfgs, results, finals)}
         for o, f in zip(outs, finals):  # the checkpoint stays with its seed's outputs

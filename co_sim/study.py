@@ -47,7 +47,7 @@ from airjet_ctrl.randomness import CounterStream, episode_key
 
 from .readings import CHOICES, READINGS, record
 
-__all__ = ["StudyBudget", "STUDY_FULL", "STUDY_QUICK", "STUDY_TINY", "K_GRID", "StudyRow", "study_rows", "CLAIMS",
+__all__ = ["parse_vary", "JOB_OF_CLAIM", "StudyBudget", "STUDY_FULL", "STUDY_QUICK", "STUDY_TINY", "K_GRID", "StudyRow", "study_rows", "CLAIMS",
            "fig6_criteria", "fig11_criteria", "seed_claims", "claims_table", "study"]
 
 
@@ -68,6 +68,9 @@ STUDY_TINY = StudyBudget("tiny", 3, 3, 2, 3)  # tests only
 #: the log grid of K, m: appendix A's 2.75 read from mm to m in 8 steps
 K_GRID = tuple(float(f"{k:.4g}") for k in np.geomspace(2.75e-3, 2.75, 8))
 
+#: the jobs behind each claim
+JOB_OF_CLAIM = {"figure 6": "classical", "figure 8": "classical", "figure 11": "fig11", "figure 12": "fig12",
+                "table 1": "table1", "figure 15": "table1", "dynamic VF": "classical"}
 #: claim -> one line of its criterion (for the tables)
 CLAIMS = {
     "figure 6": "static field: oscillatory (range > 0.5 mm), two phases, holds at another position after a push",
@@ -95,14 +98,46 @@ class StudyRow:
         return (tuple(sorted(self.parameters.items())), tuple(sorted(self.choices.items())))
 
 
-def study_rows(readings: list[str] | None = None, k_grid=K_GRID) -> list[StudyRow]:
-    """The readings (default all) and the K grid (weak-damping's choices, K set) as rows."""
+def parse_vary(items: list[str] | None) -> dict[str, list]:
+    """``["soan_alpha_f=0.01,0.2"]`` as {choice: [values]}, each value checked (:data:`co_sim.readings.CHOICES`)."""
+    out: dict[str, list] = {}
+    for item in items or []:
+        name, sep, text = item.partition("=")
+        name = name.strip()
+        if not sep or name not in CHOICES or not text.strip():
+            raise InputError(f"--vary {item!r}: expected CHOICE=V1,V2,... with CHOICE one of {', '.join(CHOICES)}")
+        if name in out:
+            raise InputError(f"--vary {name}: given twice")
+        c = CHOICES[name]
+        values = []
+        for v in text.split(","):
+            v = v.strip()
+            if not c.options:
+                try:
+                    v = float(v)
+                except ValueError:
+                    raise InputError(f"--vary {name}: value {v!r} is not a number") from None
+            values.append(c.check(v, "--vary"))
+        out[name] = values
+    return out
+
+
+def study_rows(readings: list[str] | None = None, k_grid=K_GRID, vary: dict | None = None) -> list[StudyRow]:
+    """The readings (default all), each also with every value of ``vary`` ({choice: [values]}, one
+    choice changed at a time), and the K grid (weak-damping's choices, K set) as rows."""
     names = list(READINGS) if readings is None else list(readings)
     for n in names:
         if n not in READINGS:
             raise InputError(f"--readings {n!r}: expected names among {', '.join(READINGS)}")
-    rows = [StudyRow(n, n, dict(READINGS[n].parameters), READINGS[n].all_choices(),
-                     float(READINGS[n].parameters.get("K", math.nan))) for n in names]
+    rows = []
+    for n in names:
+        r = READINGS[n]
+        rows.append(StudyRow(n, n, dict(r.parameters), r.all_choices(), float(r.parameters.get("K", math.nan))))
+        for choice, values in (vary or {}).items():
+            for v in values:
+                rows.append(StudyRow(f"{n}, {choice} = {v:g}" if isinstance(v, float) else f"{n}, {choice} = {v}",
+                                     n, dict(r.parameters), {**r.all_choices(), choice: v},
+                                     float(r.parameters.get("K", math.nan))))
     base = READINGS["weak-damping"]
     for k in k_grid:
         if not (isinstance(k, (int, float)) and math.isfinite(k) and k > 0):
@@ -164,20 +199,28 @@ def table1_criteria(success: dict, last: int = 100) -> dict:
 
 
 def seed_claims(numbers: dict) -> dict:
-    """claim -> pass (bool) of one seed from its numbers (the keys :func:`_seed_numbers` gives)."""
-    return {"figure 6": numbers["fig6"]["pass"],
-            "figure 8": numbers["fig8_conveyed"] < 5,
-            "figure 11": numbers["fig11"]["pass"],
-            "figure 12": numbers["fig12_conveyed"] == 5,
-            "table 1": numbers["table1"]["table1_pass"],
-            "figure 15": numbers["table1"]["fig15_pass"],
-            "dynamic VF": numbers["dvf_conveyed"] == 5 and numbers["dvf_settling"] <= 0.4}
+    """claim -> pass (bool) of one seed from its numbers (the jobs' results joined); a claim whose job did
+    not run (``--claims``) is absent."""
+    checks = {"figure 6": lambda n: n["fig6"]["pass"],
+              "figure 8": lambda n: n["fig8_conveyed"] < 5,
+              "figure 11": lambda n: n["fig11"]["pass"],
+              "figure 12": lambda n: n["fig12_conveyed"] == 5,
+              "table 1": lambda n: n["table1"]["table1_pass"],
+              "figure 15": lambda n: n["table1"]["fig15_pass"],
+              "dynamic VF": lambda n: n["dvf_conveyed"] == 5 and n["dvf_settling"] <= 0.4}
+    out = {}
+    for claim, check in checks.items():
+        try:
+            out[claim] = bool(check(numbers))
+        except KeyError:
+            pass
+    return out
 
 
-def claims_table(rows: list[StudyRow], per_row: dict) -> list[dict]:
-    """One line per claim: for each row label, (seeds passing, seeds)."""
+def claims_table(rows: list[StudyRow], per_row: dict, claims=tuple(CLAIMS)) -> list[dict]:
+    """One line per claim of ``claims``: for each row label, (seeds passing, seeds)."""
     out = []
-    for claim in CLAIMS:
+    for claim in claims:
         line = {"claim": claim}
         for r in rows:
             passes = [seed_claims(n)[claim] for n in per_row[r.label].values()]
@@ -247,15 +290,21 @@ def job_table1(parameters: dict, choices: dict, seed: int, runs: int, episodes: 
     return {"table1": table1_criteria(success)}
 
 
-def _work(rows: list[StudyRow], seeds: list[int], budget: StudyBudget) -> list[tuple]:
-    """(key, fn, args) of every job, the longest first; rows of one key share their jobs."""
+def _work(rows: list[StudyRow], seeds: list[int], budget: StudyBudget, claims=tuple(CLAIMS)) -> list[tuple]:
+    """(key, fn, args) of every job the ``claims`` need, the longest first; rows of one key share their jobs."""
+    kinds = {JOB_OF_CLAIM[c] for c in claims}
     work = []
     for key, row in {r.key(): r for r in rows}.items():
         p, c = row.parameters, row.choices
-        work.append(((key, "fig12"), job_learned, ("conveying", p, c, seeds, budget.conveying_trials)))
-        work += [((key, "table1", s), job_table1, (p, c, s, budget.local_runs, budget.local_episodes)) for s in seeds]
-        work.append(((key, "fig11"), job_learned, ("stabilization", p, c, seeds, budget.stabilization_trials)))
-        work += [((key, "classical", s), job_classical, (p, c, s)) for s in seeds]
+        if "fig12" in kinds:
+            work.append(((key, "fig12"), job_learned, ("conveying", p, c, seeds, budget.conveying_trials)))
+        if "table1" in kinds:
+            work += [((key, "table1", s), job_table1, (p, c, s, budget.local_runs, budget.local_episodes))
+                     for s in seeds]
+        if "fig11" in kinds:
+            work.append(((key, "fig11"), job_learned, ("stabilization", p, c, seeds, budget.stabilization_trials)))
+        if "classical" in kinds:
+            work += [((key, "classical", s), job_classical, (p, c, s)) for s in seeds]
     return work
 
 
@@ -302,8 +351,9 @@ def _per_seed(rows, seeds, results) -> dict:
     out = {}
     for r in rows:
         k = r.key()
-        out[r.label] = {s: {**results[(k, "classical", s)], **results[(k, "table1", s)],
-                            **results[(k, "fig11")][s], **results[(k, "fig12")][s]} for s in seeds}
+        out[r.label] = {s: {**results.get((k, "classical", s), {}), **results.get((k, "table1", s), {}),
+                            **results.get((k, "fig11"), {}).get(s, {}), **results.get((k, "fig12"), {}).get(s, {})}
+                        for s in seeds}
     return out
 
 
@@ -315,12 +365,14 @@ PER_SEED_COLUMNS = ["row", "reading", "K_m", "seed", "fig6_range_mm", "fig6_two_
 
 
 def _flat(row: StudyRow, seed: int, n: dict) -> list:
-    f6, f11, t1 = n["fig6"], n["fig11"], n["table1"]
-    return [row.label, row.reading, row.K, seed, f6["range_last_s"], f6["two_phases"], f6["other_position"],
-            n["fig8_conveyed"], f11["settling_time"], f11["settling_time_rho"], f11["recovery_max"],
-            f11["recovery_max_rho"], f11["oscillation_range"], f11["offset"], f11["left_area"], n["fig12_conveyed"],
-            t1["mean"]["q"], t1["mean"]["hysteretic"], t1["mean"]["soan"], t1["std"]["soan"], t1["fig15_last_pct"],
-            n["dvf_conveyed"], n["dvf_settling"]]
+    """The per_seed.csv line of one seed (empty cells for the jobs ``--claims`` left out)."""
+    f6, f11, t1 = n.get("fig6", {}), n.get("fig11", {}), n.get("table1", {"mean": {}, "std": {}})
+    return [row.label, row.reading, row.K, seed, f6.get("range_last_s"), f6.get("two_phases"),
+            f6.get("other_position"), n.get("fig8_conveyed"), f11.get("settling_time"), f11.get("settling_time_rho"),
+            f11.get("recovery_max"), f11.get("recovery_max_rho"), f11.get("oscillation_range"), f11.get("offset"),
+            f11.get("left_area"), n.get("fig12_conveyed"), t1["mean"].get("q"), t1["mean"].get("hysteretic"),
+            t1["mean"].get("soan"), t1["std"].get("soan"), t1.get("fig15_last_pct"), n.get("dvf_conveyed"),
+            n.get("dvf_settling")]
 
 
 def _cell(v) -> str:
@@ -344,7 +396,12 @@ def render_claims(rows: list[StudyRow], table: list[dict], per_row: dict, budget
                      + " | ".join(f"{line[l][0]}/{line[l][1]}" for l in labels) + " |")
 
     def med(label, get):
-        v = [get(n) for n in per_row[label].values()]
+        v = []
+        for n in per_row[label].values():
+            try:
+                v.append(get(n))
+            except KeyError:  # a job --claims left out
+                pass
         v = [x for x in v if x is not None and not (isinstance(x, float) and math.isnan(x))]
         return _cell(float(np.median(v))) if v else "-"
 
@@ -369,7 +426,9 @@ def render_claims(rows: list[StudyRow], table: list[dict], per_row: dict, budget
     lines += ["", "## Medians over the seeds", "", "| quantity | " + " | ".join(labels) + " |",
               "|---|" + "---|" * len(labels)]
     for name, get in quantities:
-        lines.append(f"| {name} | " + " | ".join(med(lab, get) for lab in labels) + " |")
+        cells = [med(lab, get) for lab in labels]
+        if any(c != "-" for c in cells):
+            lines.append(f"| {name} | " + " | ".join(cells) + " |")
     lines += ["", "## Readings", ""]
     for r in rows:
         changed = {k: v for k, v in r.choices.items() if v != CHOICES[k].default}
@@ -405,7 +464,7 @@ def _plot(rows: list[StudyRow], table: list[dict], path: Path) -> None:
 
 def study(out: Path, *, seeds: int = 5, budget: StudyBudget = STUDY_FULL, readings: list[str] | None = None,
           k_grid=K_GRID, jobs: int | None = None, scheduler: str | None = None, progress: bool = True,
-          first_seed: int = 1) -> dict:
+          first_seed: int = 1, vary: dict | None = None, claims=None) -> dict:
     """Run the study and write its tables, figure and summary into ``out`` (all together, at the end).
 
     Parameters
@@ -420,19 +479,27 @@ def study(out: Path, *, seeds: int = 5, budget: StudyBudget = STUDY_FULL, readin
         K values (m) of the grid (default :data:`K_GRID`, 8 values); empty for none.
     jobs, scheduler
         Worker processes, or a Dask scheduler's address (as ``airjet sweep``).
+    vary : dict, optional
+        {choice: [values]}: each reading also with each value (:func:`parse_vary`).
+    claims : list of str, optional
+        Only these claims (and only the runs they need); default all of :data:`CLAIMS`.
     """
     from .experiments import write_json
     from .lifecycle import OutputFolder, graceful_stop
 
     if not (isinstance(seeds, int) and 1 <= seeds <= 100):
         raise InputError(f"--seeds {seeds}: expected 1 to 100 training seeds")
-    rows = study_rows(readings, k_grid)
+    rows = study_rows(readings, k_grid, vary)
+    claims = list(CLAIMS) if claims is None else list(claims)
+    for c in claims:
+        if c not in CLAIMS:
+            raise InputError(f"--claims {c!r}: expected names among {', '.join(CLAIMS)}")
     seed_list = list(range(first_seed, first_seed + seeds))
     t0 = time.perf_counter()
     with graceful_stop(), OutputFolder(out, "readings") as folder:
-        results = _run(_work(rows, seed_list, budget), jobs, scheduler, progress)
+        results = _run(_work(rows, seed_list, budget, claims), jobs, scheduler, progress)
         per_row = _per_seed(rows, seed_list, results)
-        table = claims_table(rows, per_row)
+        table = claims_table(rows, per_row, claims)
         stage = folder.stage
         (stage / "claims.md").write_text(render_claims(rows, table, per_row, budget, seed_list))
         with open(stage / "claims.csv", "w", newline="") as f:

@@ -201,6 +201,16 @@ def run_parameters(setting: dict) -> dict:
     return {**reading.parameters, **{k[4:]: v for k, v in setting.items() if k.startswith("fmu.")}}
 
 
+def _reading_values(setting: dict) -> str:
+    """The run's reading in full, as JSON for its row: FMU parameters in force and every open choice."""
+    import json
+
+    from .readings import READINGS
+
+    return json.dumps({"parameters": run_parameters(setting),
+                       "choices": READINGS[setting.get("reading", "weak-damping")].all_choices()}, sort_keys=True)
+
+
 def _check_fmu_parameters(path, runs: list[dict]) -> None:
     """Every fmu.NAME of every run: a parameter of its task's FMU, its value in the declared range."""
     from .plant import check_parameters
@@ -337,7 +347,7 @@ def sweep(config: Path, out: Path, scheduler: str | None = None, jobs: int | Non
     rows: list[dict | None] = [None] * len(runs)
     fmu_keys = sorted({k for r in runs for k in r if k.startswith("fmu.")})
     keys = sorted(KEYS | {"reading"}) + fmu_keys
-    columns = keys + METRICS + ["status", "attempts"]
+    columns = keys + ["reading_values"] + METRICS + ["status", "attempts"]
     t0 = time.perf_counter()
     with graceful_stop(), OutputFolder(out, "sweep") as folder:
         try:
@@ -383,6 +393,7 @@ def sweep(config: Path, out: Path, scheduler: str | None = None, jobs: int | Non
                                 "status": f"failed twice: {exc.__class__.__name__}: {exc}"[:200]} for _ in g]
                 for i, res in zip(g, results):
                     row = {k: runs[i].get(k) for k in keys}
+                    row["reading_values"] = _reading_values(runs[i])
                     row.update(res)
                     row.setdefault("status", "ok")
                     row["attempts"] = attempts[i]
@@ -393,7 +404,8 @@ def sweep(config: Path, out: Path, scheduler: str | None = None, jobs: int | Non
             pool = client = None
             for i, r in enumerate(rows):
                 if r is None:
-                    rows[i] = {**{k: runs[i].get(k) for k in keys}, **{m: math.nan for m in METRICS},
+                    rows[i] = {**{k: runs[i].get(k) for k in keys}, "reading_values": _reading_values(runs[i]),
+                               **{m: math.nan for m in METRICS},
                                "status": "not run", "attempts": 0}
             _write_rows(folder.stage / "results.csv", rows, columns)
             folder.commit()

@@ -170,7 +170,7 @@ def _load_checkpoint(path: Path, cfg: TrainConfig, ctl: TabularController, run: 
 
 
 def train(task: Task, cfg: TrainConfig, out: Path, *, resume: bool = False, progress: bool = True,
-          parameters: dict | None = None, final: Path | None = None) -> TrainResult:
+          parameters: dict | None = None, final: Path | None = None, reading: dict | None = None) -> TrainResult:
     """Train the task's agents for ``cfg.trials`` episodes; write the policy, the checkpoint and the history.
 
     The checkpoint goes to ``out``; the policy and the history to ``final`` (default ``out``;
@@ -178,13 +178,16 @@ def train(task: Task, cfg: TrainConfig, out: Path, *, resume: bool = False, prog
     :class:`~co_sim.lifecycle.Interrupted` raised says which episode the checkpoint holds.
     """
     return train_batch(task, [cfg], [out], resume=resume, progress=progress, parameters=parameters,
-                       finals=None if final is None else [final])[0]
+                       finals=None if final is None else [final], reading=reading)[0]
 
 
 def train_batch(task: Task, cfgs: list[TrainConfig], outs: list[Path], *, resume: bool = False,
                 progress: bool = True, parameters: dict | None = None,
-                finals: list[Path] | None = None) -> list[TrainResult]:
+                finals: list[Path] | None = None, reading: dict | None = None) -> list[TrainResult]:
     """Train several seeds of one setting in one batch; as :func:`train` for each (``outs[r]``, ``finals[r]``).
+
+    ``reading``: the record of the reading in force (:func:`co_sim.readings.record`), kept in each
+    policy file with its FMU parameters (the default reading's when None).
 
     The configurations may differ in their seed only.  Each run's result (tables, history,
     checkpoints, policy) is exactly its result alone.
@@ -272,10 +275,13 @@ def train_batch(task: Task, cfgs: list[TrainConfig], outs: list[Path], *, resume
         wall = time.perf_counter() - t0
     ctl.learning = False
     results = []
+    from .readings import record_or_default
+
+    reading_rec = record_or_default(reading, parameters)
     for r, cfg in enumerate(cfgs):
         h = histories[r]
         _save_atomic(ctl, Path(finals[r]) / "policy.npz", run=r, train_config=asdict(cfg), episodes=cfg.trials,
-                     fmu_parameters=dict(parameters or {}),
+                     fmu_parameters=dict(parameters or {}), reading=reading_rec,
                      history={k: list(map(float, v)) for k, v in h.items()})
         path = Path(finals[r]) / "history.csv"
         tmp = unique_temp(path)

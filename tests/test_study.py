@@ -165,6 +165,7 @@ def test_train_with_a_wider_displacement_axis_saves_that_tiling(tmp_path):
 
     ctl = TabularController.load(out / "policy.npz")
     assert ctl.tiling.low[1] == -1.0 and ctl.tiling.high[1] == 1.0
+    assert ctl.meta["reading"]["reading"] == "weak-damping-wide" and ctl.meta["reading"]["choices"]["kick_mm_s"] == 5.0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["config"]["tiling_step_mm"] == 1.0 and summary["reading"]["choices"]["kick_mm_s"] == 5.0
 
@@ -202,3 +203,32 @@ def test_readings_cli_refuses_an_unknown_reading_before_making_the_folder(tmp_pa
                        cwd=ROOT, capture_output=True, text=True)
     assert p.returncode == 2 and "--readings 'K-in-km': expected names among weak-damping" in p.stderr
     assert not out.exists()
+
+
+def test_vary_adds_one_row_per_value_and_claims_select_the_jobs():
+    from co_sim.study import STUDY_FULL, _work, parse_vary
+
+    vary = parse_vary(["soan_alpha_f=0.01,0.2", "soan_bootstrap=optimistic"])
+    assert vary == {"soan_alpha_f": [0.01, 0.2], "soan_bootstrap": ["optimistic"]}
+    rows = study_rows(["weak-damping"], (), vary)
+    assert [r.label for r in rows] == ["weak-damping", "weak-damping, soan_alpha_f = 0.01",
+                                       "weak-damping, soan_alpha_f = 0.2", "weak-damping, soan_bootstrap = optimistic"]
+    assert rows[2].choices["soan_alpha_f"] == 0.2 and rows[2].parameters == {"K": 2.75e-3}
+    only = _work(rows, [1, 2, 3], STUDY_FULL, ["table 1"])
+    assert len(only) == 4 * 3 and {key[1] for key, _, _ in only} == {"table1"}
+    every = _work(rows, [1, 2, 3], STUDY_FULL)
+    assert len(every) == 4 * (1 + 3 + 1 + 3)  # per row: fig12 batch, 3 table-1 seeds, fig11 batch, 3 classical
+
+
+@pytest.mark.parametrize("items,message", [
+    (["soan_alpha_f"], "expected CHOICE=V1,V2"),
+    (["colour=1,2"], "expected CHOICE=V1,V2"),
+    (["soan_alpha_f=0.1,x"], "--vary soan_alpha_f: value 'x' is not a number"),
+    (["soan_alpha_f=0.1,2"], r"--vary soan_alpha_f=2: outside \[0.0001, 1\]"),
+    (["kick_mm_s=1", "kick_mm_s=2"], "--vary kick_mm_s: given twice"),
+])
+def test_bad_vary_items_are_refused(items, message):
+    from co_sim.study import parse_vary
+
+    with pytest.raises(InputError, match=message):
+        parse_vary(items)
