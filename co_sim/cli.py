@@ -244,7 +244,7 @@ def run_train(args) -> None:
     if args.seeds and len(seeds) > 1:
         outputs = ["summary.json"] + [f"seed-{s}" for s in seeds]
     params, rec = _reading(args, [get_task(args.task).fmu])
-    from .readings import choices_of
+    from .readings import choices_of, task_for
 
     step = choices_of(rec)["stabilization_dy_mm" if args.task == "stabilization" else "conveying_step_mm"]
     cfgs = [dataclasses.replace(c, tiling_step_mm=step) for c in cfgs]
@@ -259,7 +259,7 @@ def run_train(args) -> None:
     if len(cfgs) > 1:
         from .experiments import train_and_evaluate_seeds
 
-        summary = train_and_evaluate_seeds(get_task(args.task), cfgs, out, resume=args.resume,
+        summary = train_and_evaluate_seeds(task_for(args.task, rec["choices"]), cfgs, out, resume=args.resume,
                                            progress=not args.no_progress, parameters=params, reading=rec)
         print(f"trained {len(cfgs)} seeds x {cfg.trials} episodes in one batch in {summary['train_wall_s']:.1f} s "
               f"({summary['train_steps_per_s']:.0f} steps/s)")
@@ -267,7 +267,8 @@ def run_train(args) -> None:
             print(f"seed {s}: {v['evaluation_brief']}")
         print(f"wrote {out / 'summary.json'} and {', '.join(str(out / f'seed-{s}') for s in seeds)}")
         return
-    summary = train_and_evaluate(get_task(args.task), cfg, out, resume=args.resume, progress=not args.no_progress,
+    summary = train_and_evaluate(task_for(args.task, rec["choices"]), cfg, out, resume=args.resume,
+                                 progress=not args.no_progress,
                                  parameters=params, reading=rec)
     print(f"trained {cfg.trials} episodes in {summary['train_wall_s']:.1f} s "
           f"({summary['train_steps_per_s']:.0f} steps/s); evaluation: {summary['evaluation_brief']}")

@@ -33,7 +33,7 @@ from .controllers import make_controller
 from .experiments import FIG11_PUSHES, FIG12_SPEEDS, evaluate_conveying, evaluate_stabilization, write_json
 from .master import Simulation
 from .plots import _plt, _save, plot_figure15, plot_stabilization, plot_trajectories
-from .readings import choices_of, record_or_default
+from .readings import choices_of, record_or_default, task_for
 from .table1 import ALGORITHMS, PAPER_TABLE1, _pct, batches, run_group
 from .tasks import get_task
 from .training import TrainConfig, train
@@ -97,7 +97,7 @@ def job_classical(task_name: str, kind: str, seed: int, n_seeds: int, parameters
 
 def job_learned(task_name: str, trials: int, seed: int, n_seeds: int, out: str,
                 parameters: dict | None = None, choices: dict | None = None) -> dict:
-    task = get_task(task_name)
+    task = task_for(task_name, choices)
     ch = choices_of({"choices": choices})
     step = ch["stabilization_dy_mm" if task_name == "stabilization" else "conveying_step_mm"]
     cfg = TrainConfig.paper(task_name, trials=trials, seed=seed, checkpoint_every=max(trials, 1), tiling_step_mm=step)

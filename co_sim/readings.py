@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 from airjet_ctrl.errors import InputError
 
 __all__ = ["Reading", "Choice", "CHOICES", "READINGS", "DEFAULT_READING", "parse_params", "parse_choices", "resolve",
-           "check_against_fmus", "record", "record_or_default", "choices_of", "SIDE_BY_SIDE"]
+           "check_against_fmus", "record", "record_or_default", "choices_of", "SIDE_BY_SIDE", "task_for"]
 
 
 @dataclass(frozen=True)
@@ -85,6 +85,9 @@ CHOICES: dict[str, Choice] = {c.name: c for c in (
     Choice("stabilization_dy_mm", 0.6, "mm", "section 4.5: 'a 41 x 41 spatial tile-coding' of (y_k, y_{k-1}), "
            "ranges not given; coded as y_k over the strip and y_k - y_{k-1} over +/- this value (a displacement "
            "per 0.01 s period: 0.6 mm is 60 mm/s)", low=0.05, high=5.0),
+    Choice("stabilization_vy0_mm_s", 0.0, "mm/s", "section 4.5: 'each trial starts with the object in a random "
+           "initial state (y_0 in [3, 15] mm)': the speed is not named; a training start's y-speed is drawn "
+           "uniform in +/- this value (0: at rest)", low=0.0, high=200.0),
     Choice("conveying_step_mm", 0.6, "mm", "section 4.6: a '13 x 13 x 9 x 9' tile-coding of (x_k, y_k, x_{k-1}, "
            "y_{k-1}), ranges not given; the displacement axes over +/- this value", low=0.05, high=5.0),
     Choice("kick_mm_s", 20.0, "mm/s", "figures 6 and 11: 'short perturbations' at 0, 5, 10 s (0, 2, 4 s), size not "
@@ -263,3 +266,16 @@ def record_or_default(rec: dict | None, parameters: dict | None) -> dict:
 def choices_of(rec: dict | None) -> dict:
     """Every open choice's value of a record (:func:`record`), the defaults for None or an older record."""
     return {name: c.default for name, c in CHOICES.items()} | dict((rec or {}).get("choices") or {})
+
+
+def task_for(name: str, choices: dict | None = None):
+    """The task of that name as the reading's choices shape it (the stabilization's training start speeds)."""
+    from dataclasses import replace
+
+    from .tasks import get_task
+
+    task = get_task(name)
+    v = float(choices_of({"choices": choices})["stabilization_vy0_mm_s"])
+    if task.name == "stabilization" and v > 0:
+        task = replace(task, vy0_range=(-v, v))
+    return task

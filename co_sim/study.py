@@ -258,13 +258,13 @@ def job_learned(task_name: str, parameters: dict, choices: dict, seeds: list[int
     """Train the seeds of one task in one batch, evaluate each greedy policy: {seed: numbers}."""
     from .experiments import evaluate_conveying, evaluate_stabilization
     from .master import Simulation
-    from .tasks import get_task
+    from .readings import task_for
     from .training import TrainConfig, train_batch
 
     step = choices["stabilization_dy_mm" if task_name == "stabilization" else "conveying_step_mm"]
     cfgs = [TrainConfig.paper(task_name, trials=trials, seed=s, checkpoint_every=trials, tiling_step_mm=step)
             for s in seeds]
-    task = get_task(task_name)
+    task = task_for(task_name, choices)
     with tempfile.TemporaryDirectory(prefix="airjet-study-") as tmp:
         outs = [Path(tmp) / f"seed-{s}" for s in seeds]
         results = train_batch(task, cfgs, outs, progress=False, parameters=parameters)

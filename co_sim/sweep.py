@@ -263,6 +263,9 @@ def run_settings(settings: list[dict]) -> list[dict]:
     from .readings import READINGS
 
     choices = READINGS[first.get("reading", "weak-damping")].all_choices()
+    from .readings import task_for
+
+    task = task_for(task.name, choices)
     step = choices["stabilization_dy_mm" if task.name == "stabilization" else "conveying_step_mm"]
     if kind in ("pvf", "dvf"):
         histories, steps, controllers = [[] for _ in settings], [0] * R, None

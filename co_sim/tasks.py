@@ -101,7 +101,7 @@ class Stabilization(Task):
 
     Reward, eq. (12): 1 when both y_k and y_{k-1} lie within rho of y_g; -1 when y_k
     leaves [y_min, y_max] (the strip, 0 .. 19 mm); 0 otherwise.  Start: y0 uniform in
-    [3, 15] mm at rest, unless given.
+    [3, 15] mm, at rest or with a y-speed uniform in ``vy0_range``, unless given.
     """
 
     name: str = "stabilization"
@@ -111,13 +111,19 @@ class Stabilization(Task):
     rho: float = 0.5
     band: float = 0.1  #: the +/- band of the paper's figure 11, mm
     y0_range: tuple[float, float] = (3.0, 15.0)
+    vy0_range: tuple[float, float] = (0.0, 0.0)
+    """Range of the initial y-speed of a drawn start, mm/s ((0, 0): at rest; the reading's
+    ``stabilization_vy0_mm_s``): section 4.5's "random initial state" names y0 only."""
 
     def start(self, layout, rng, **given):
         y0 = given.pop("y0", None)
+        vy0 = given.pop("vy0", None)
         if y0 is None:
             y0 = rng.uniform(*self.y0_range)
+            if vy0 is None and self.vy0_range != (0.0, 0.0):  # drawn after y0: at rest, the draws are today's
+                vy0 = rng.uniform(*self.vy0_range)
         x_mid = 0.5 * (layout.area[0] + layout.area[1])
-        out = {"x0": x_mid * 1e-3, "y0": y0 * 1e-3, "vy0": given.pop("vy0", 0.0) * 1e-3}
+        out = {"x0": x_mid * 1e-3, "y0": y0 * 1e-3, "vy0": (0.0 if vy0 is None else vy0) * 1e-3}
         _no_more(given, self.name)
         return out
 

@@ -232,3 +232,23 @@ def test_bad_vary_items_are_refused(items, message):
 
     with pytest.raises(InputError, match=message):
         parse_vary(items)
+
+
+def test_training_start_speeds_are_a_choice_and_at_rest_the_draws_are_unchanged():
+    from airjet_ctrl.randomness import CounterStream, episode_key
+    from co_sim.readings import task_for
+    from co_sim.tasks import get_task
+
+    class _Lay:
+        area = (0.0, 1.5, 0.0, 19.0)
+
+    plain, moving = get_task("stabilization"), task_for("stabilization", {"stabilization_vy0_mm_s": 20.0})
+    assert task_for("stabilization", None) == plain and moving.vy0_range == (-20.0, 20.0)
+    starts = [moving.start(_Lay(), CounterStream(episode_key(7, k))) for k in range(200)]
+    vy = np.array([s["vy0"] for s in starts]) * 1e3
+    assert np.all(np.abs(vy) <= 20.0) and vy.min() < -15 and vy.max() > 15
+    for k in range(20):  # y0 is the first draw either way: the same starts, at rest or not
+        a = plain.start(_Lay(), CounterStream(episode_key(7, k)))
+        assert a["y0"] == starts[k]["y0"] and a["vy0"] == 0.0
+    # a given start (the evaluation's y0 = 6 mm) stays at rest
+    assert moving.start(_Lay(), CounterStream(episode_key(7, 0)), y0=6.0)["vy0"] == 0.0
