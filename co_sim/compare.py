@@ -195,7 +195,7 @@ def paper_vs_ours(agg: dict, budget: Budget) -> list[tuple[str, str, str, str]]:
     """The "paper vs ours" rows, (quantity, paper, ours, difference), from :func:`aggregate_results`' numbers.
 
     Figure 11's times are given within the paper's band (+/- 0.1 mm) and within the reward's
-    margin (+/- rho = 0.5 mm), with the hold's offset |mean y - y_g| over the last second.
+    margin (+/- rho = 0.5 mm), with the hold's offset (the distance of the mean y from y_g) over the last second.
     """
     q, d = agg["stabilization"]["Q-learning"], agg["stabilization_vs_paper"]
     trials = budget.stabilization_trials

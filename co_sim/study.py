@@ -12,8 +12,8 @@ figure 6       static field, 15 s from y0 = 6 mm, pushes at 0, 5, 10 s: oscillat
                over the last second > 0.5 mm; two oscillating phases (in some 5 s phase the
                swing over its first 2 s is at least twice that over its last 2 s, which
                still exceeds 0.2 mm); after a push, the part holds at another position
-               (over the last second of the phase after 5 or 10 s, |mean y - y_g| >
-               max(range / 2, 0.1 mm))
+               (over the last second of the phase after 5 or 10 s, the mean of y lies
+               further than max(range / 2, 0.1 mm) from y_g)
 figure 8       static field, five speeds: at least one not conveyed
 figure 11      Q-learning, 300 trials: within +/- 0.1 mm in <= 0.5 s, range over the last
                second <= 0.15 mm, each later push recovered (+/- 0.1 mm) in <= 0.5 s
