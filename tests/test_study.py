@@ -252,3 +252,14 @@ def test_training_start_speeds_are_a_choice_and_at_rest_the_draws_are_unchanged(
         assert a["y0"] == starts[k]["y0"] and a["vy0"] == 0.0
     # a given start (the evaluation's y0 = 6 mm) stays at rest
     assert moving.start(_Lay(), CounterStream(episode_key(7, 0)), y0=6.0)["vy0"] == 0.0
+
+
+def test_a_study_on_a_dask_cluster_equals_the_local_one(tmp_path):
+    distributed = pytest.importorskip("dask.distributed")
+    kw = dict(seeds=2, budget=STUDY_TINY, readings=["strong-damping"], k_grid=(), progress=False,
+              claims=["figure 11", "table 1"])
+    study(tmp_path / "local", jobs=1, **kw)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
+        study(tmp_path / "dask", scheduler=cl.scheduler_address, **kw)
+    for name in ("claims.md", "claims.csv", "per_seed.csv"):
+        assert (tmp_path / "local" / name).read_bytes() == (tmp_path / "dask" / name).read_bytes(), name
