@@ -17,6 +17,8 @@ weak-damping             K = 2.75e-3 m: appendix A's "2.75" read in mm (the defa
 strong-damping           K = 2.75 m: the same number read in m
 weak-damping-wide        weak-damping, the stabilization tiling's displacement axis +/- 1 mm
 strong-damping-wide      strong-damping, the same wider displacement axis
+weak-damping-2mm-v20     weak-damping, displacement axis +/- 2 mm, training starts moving (+/- 20 mm/s)
+strong-damping-2mm-v20   strong-damping, the same
 =======================  ==========================================================================
 
 Appendix A gives "K viscosity coefficient 2.75" with no unit; eq. (6), F_V = -K eta v, needs
@@ -144,6 +146,7 @@ class Reading:
 _K_SOURCE = ("appendix A: 'K viscosity coefficient 2.75', no unit; eq. (6) F_V = -K eta v needs K to be a "
              "length")
 _WIDE = {"stabilization_dy_mm": 1.0}
+_MOVING = {"stabilization_dy_mm": 2.0, "stabilization_vy0_mm_s": 20.0}
 READINGS: dict[str, Reading] = {r.name: r for r in (
     Reading("weak-damping", "K = 2.75 mm (damping time m/(K eta) about 133 s: the weakly damped plant of "
                             "figure 6 and the introduction)",
@@ -157,6 +160,12 @@ READINGS: dict[str, Reading] = {r.name: r for r in (
     Reading("strong-damping-wide", "strong-damping with the stabilization tiling's displacement axis over +/- 1 mm "
                                    "per period",
             {"K": 2.75}, {"K": _K_SOURCE + "; read in m"}, _WIDE),
+    Reading("weak-damping-2mm-v20", "weak-damping; stabilization tiling over +/- 2 mm per period, training starts "
+                                    "with a y-speed uniform in +/- 20 mm/s",
+            {"K": 2.75e-3}, {"K": _K_SOURCE + "; read in mm"}, _MOVING),
+    Reading("strong-damping-2mm-v20", "strong-damping; stabilization tiling over +/- 2 mm per period, training "
+                                      "starts with a y-speed uniform in +/- 20 mm/s",
+            {"K": 2.75}, {"K": _K_SOURCE + "; read in m"}, _MOVING),
 )}
 DEFAULT_READING = "weak-damping"
 #: the readings whose "paper vs ours" tables ``airjet reproduce`` shows side by side

@@ -290,21 +290,39 @@ def job_table1(parameters: dict, choices: dict, seed: int, runs: int, episodes: 
     return {"table1": table1_criteria(success)}
 
 
+#: the choices each job depends on: rows that agree on them (and on the FMU parameters) share the job
+CHOICES_OF_JOB = {"classical": ("kick_mm_s",), "fig11": ("stabilization_dy_mm", "stabilization_vy0_mm_s", "kick_mm_s"),
+                  "fig12": ("conveying_step_mm",), "table1": ("soan_alpha_f", "soan_bootstrap")}
+
+
+def _job_key(row: StudyRow, kind: str) -> tuple:
+    return (kind, tuple(sorted(row.parameters.items())),
+            tuple((c, row.choices[c]) for c in CHOICES_OF_JOB[kind]))
+
+
 def _work(rows: list[StudyRow], seeds: list[int], budget: StudyBudget, claims=tuple(CLAIMS)) -> list[tuple]:
-    """(key, fn, args) of every job the ``claims`` need, the longest first; rows of one key share their jobs."""
+    """(key, fn, args) of every job the ``claims`` need, the longest first; rows that agree on what a job
+    depends on (:data:`CHOICES_OF_JOB`) share it."""
     kinds = {JOB_OF_CLAIM[c] for c in claims}
-    work = []
-    for key, row in {r.key(): r for r in rows}.items():
+    work, seen = [], set()
+
+    def add(row, kind, items):
+        key = _job_key(row, kind)
+        if key not in seen:
+            seen.add(key)
+            work.extend(items(key))
+
+    for row in rows:
         p, c = row.parameters, row.choices
         if "fig12" in kinds:
-            work.append(((key, "fig12"), job_learned, ("conveying", p, c, seeds, budget.conveying_trials)))
+            add(row, "fig12", lambda k: [(k, job_learned, ("conveying", p, c, seeds, budget.conveying_trials))])
         if "table1" in kinds:
-            work += [((key, "table1", s), job_table1, (p, c, s, budget.local_runs, budget.local_episodes))
-                     for s in seeds]
+            add(row, "table1", lambda k: [((k, s), job_table1, (p, c, s, budget.local_runs, budget.local_episodes))
+                                          for s in seeds])
         if "fig11" in kinds:
-            work.append(((key, "fig11"), job_learned, ("stabilization", p, c, seeds, budget.stabilization_trials)))
+            add(row, "fig11", lambda k: [(k, job_learned, ("stabilization", p, c, seeds, budget.stabilization_trials))])
         if "classical" in kinds:
-            work += [((key, "classical", s), job_classical, (p, c, s)) for s in seeds]
+            add(row, "classical", lambda k: [((k, s), job_classical, (p, c, s)) for s in seeds])
     return work
 
 
@@ -350,10 +368,11 @@ def _per_seed(rows, seeds, results) -> dict:
     """row label -> seed -> every number of that seed (the jobs' results joined)."""
     out = {}
     for r in rows:
-        k = r.key()
-        out[r.label] = {s: {**results.get((k, "classical", s), {}), **results.get((k, "table1", s), {}),
-                            **results.get((k, "fig11"), {}).get(s, {}), **results.get((k, "fig12"), {}).get(s, {})}
-                        for s in seeds}
+        def got(kind, s=None):
+            k = _job_key(r, kind)
+            return results.get((k, s), {}) if s is not None else results.get(k, {})
+        out[r.label] = {s: {**got("classical", s), **got("table1", s), **got("fig11").get(s, {}),
+                            **got("fig12").get(s, {})} for s in seeds}
     return out
 
 

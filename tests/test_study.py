@@ -119,6 +119,12 @@ def test_the_k_grid_spans_the_two_readings_of_appendix_a_in_8_log_steps():
     # the grid's ends are the two presets: they share their runs (one key)
     keys = {r.key() for r in rows}
     assert len(keys) == len(rows) - 2
+    # and the -wide presets differ from theirs in the stabilization tiling only: only figure 11 is run again
+    from co_sim.study import STUDY_FULL, _work
+
+    two = study_rows(["weak-damping", "weak-damping-wide"], ())
+    assert sorted(key[0][0] if isinstance(key[0], tuple) else key[0] for key, _, _ in _work(two, [1], STUDY_FULL)) \
+        == ["classical", "fig11", "fig11", "fig12", "table1"]
 
 
 # --- the choices: checked, recorded, reaching the controllers -----------------------------
@@ -215,9 +221,10 @@ def test_vary_adds_one_row_per_value_and_claims_select_the_jobs():
                                        "weak-damping, soan_alpha_f = 0.2", "weak-damping, soan_bootstrap = optimistic"]
     assert rows[2].choices["soan_alpha_f"] == 0.2 and rows[2].parameters == {"K": 2.75e-3}
     only = _work(rows, [1, 2, 3], STUDY_FULL, ["table 1"])
-    assert len(only) == 4 * 3 and {key[1] for key, _, _ in only} == {"table1"}
+    assert len(only) == 4 * 3 and {key[0][0] for key, _, _ in only} == {"table1"}
+    # the SOaN variants change table 1's runs only: the other jobs are shared by the four rows
     every = _work(rows, [1, 2, 3], STUDY_FULL)
-    assert len(every) == 4 * (1 + 3 + 1 + 3)  # per row: fig12 batch, 3 table-1 seeds, fig11 batch, 3 classical
+    assert len(every) == 1 + 4 * 3 + 1 + 3  # one fig12 batch, 3 table-1 seeds per row, one fig11 batch, 3 classical
 
 
 @pytest.mark.parametrize("items,message", [
