@@ -371,7 +371,8 @@ def _compare(out: Path, budget: Budget, jobs: int | None, seed: int, parameters:
               "", f"Seed {seed}. FMUs: AirJetStrip {guid_strip}, AirJetSurface {guid_surface}. "
               f"airjet {airjet_ctrl.__version__}.", "",
               f"Reading `{rec['reading']}` (`--reading`; the paper's open choices): FMU parameters "
-              + ", ".join(f"{k} = {v:g}" for k, v in sorted(rec["fmu_parameters"].items())) + ".", "",
+              + ", ".join(f"{k} = {v:g}" for k, v in sorted(rec["fmu_parameters"].items())) + "; open choices "
+              + ", ".join(f"{k} = {v}" for k, v in sorted(choices_of(rec).items())) + ".", "",
               tables, "## Figures", "",
               "- ![figure 6](figure6.png) static PVF, stabilization (cf. the paper's figure 6)",
               "- ![figure 8](figure8.png) static PVF, conveying (figure 8)",

@@ -27,6 +27,7 @@ def test_tiny_compare_writes_the_report_and_is_reproducible(tmp_path):
         assert (a / f"{png}.png").stat().st_size > 15_000, png
         assert f"({png}.png)" in report
     assert "FMUs: AirJetStrip {" in report and "Seed 3." in report
+    assert "open choices conveying_step_mm = 0.6, detectors = cell-centre, kick_mm_s = 20.0" in report
     # every number in the tables is finite ("never" stands for an infinite time)
     tables = (a / "tables.md").read_text()
     numbers = [float(x) for x in re.findall(r"(?<![\w.])[-+]?\d+\.\d+", tables)]
