@@ -145,28 +145,21 @@ class Reading:
 
 _K_SOURCE = ("appendix A: 'K viscosity coefficient 2.75', no unit; eq. (6) F_V = -K eta v needs K to be a "
              "length")
-_WIDE = {"stabilization_dy_mm": 1.0}
-_MOVING = {"stabilization_dy_mm": 2.0, "stabilization_vy0_mm_s": 20.0}
-READINGS: dict[str, Reading] = {r.name: r for r in (
-    Reading("weak-damping", "K = 2.75 mm (damping time m/(K eta) about 133 s: the weakly damped plant of "
-                            "figure 6 and the introduction)",
-            {"K": 2.75e-3}, {"K": _K_SOURCE + "; read in mm"}),
-    Reading("strong-damping", "K = 2.75 m (damping time about 0.13 s: the static field settles, against "
-                              "figure 6)",
-            {"K": 2.75}, {"K": _K_SOURCE + "; read in m"}),
-    Reading("weak-damping-wide", "weak-damping with the stabilization tiling's displacement axis over +/- 1 mm "
-                                 "per period (100 mm/s)",
-            {"K": 2.75e-3}, {"K": _K_SOURCE + "; read in mm"}, _WIDE),
-    Reading("strong-damping-wide", "strong-damping with the stabilization tiling's displacement axis over +/- 1 mm "
-                                   "per period",
-            {"K": 2.75}, {"K": _K_SOURCE + "; read in m"}, _WIDE),
-    Reading("weak-damping-2mm-v20", "weak-damping; stabilization tiling over +/- 2 mm per period, training starts "
-                                    "with a y-speed uniform in +/- 20 mm/s",
-            {"K": 2.75e-3}, {"K": _K_SOURCE + "; read in mm"}, _MOVING),
-    Reading("strong-damping-2mm-v20", "strong-damping; stabilization tiling over +/- 2 mm per period, training "
-                                      "starts with a y-speed uniform in +/- 20 mm/s",
-            {"K": 2.75}, {"K": _K_SOURCE + "; read in m"}, _MOVING),
-)}
+#: the two readings of K: name, value (m), unit read, what follows
+_DAMPINGS = (("weak-damping", 2.75e-3, "mm", "damping time m/(K eta) about 133 s: the weakly damped plant of figure 6 "
+                                             "and the introduction"),
+             ("strong-damping", 2.75, "m", "damping time about 0.13 s: the static field settles, against figure 6"))
+#: variants of the stabilization's open choices: suffix, choices, summary
+_VARIANTS = (("", {}, ""),
+             ("-wide", {"stabilization_dy_mm": 1.0}, "; the stabilization tiling's displacement axis over +/- 1 mm "
+                                                     "per period (100 mm/s)"),
+             ("-2mm-v20", {"stabilization_dy_mm": 2.0, "stabilization_vy0_mm_s": 20.0},
+              "; the stabilization tiling over +/- 2 mm per period, training starts with a y-speed uniform in "
+              "+/- 20 mm/s"))
+READINGS: dict[str, Reading] = {
+    name + suffix: Reading(name + suffix, f"K = 2.75 {unit} ({what}){extra}", {"K": k},
+                           {"K": f"{_K_SOURCE}; read in {unit}"}, dict(choices))
+    for suffix, choices, extra in _VARIANTS for name, k, unit, what in _DAMPINGS}
 DEFAULT_READING = "weak-damping"
 #: the readings whose "paper vs ours" tables ``airjet reproduce`` shows side by side
 SIDE_BY_SIDE = ("weak-damping", "strong-damping")
@@ -190,33 +183,32 @@ def _value(text: str, item: str, flag: str = "--param"):
     return v
 
 
-def parse_params(items: list[str] | None) -> dict:
-    """``["K=2.75", "m=1e-5"]`` as a dict of FMU parameter values; a malformed item raises InputError."""
-    out: dict = {}
+def _pairs(items: list[str] | None, flag: str, expected: str):
+    """``(name, text, item)`` of each ``NAME=VALUE`` item; a malformed or repeated name raises InputError."""
+    seen = set()
     for item in items or []:
         name, sep, text = item.partition("=")
         name = name.strip()
         if not sep or not name or not text.strip():
-            raise InputError(f"--param {item!r}: expected NAME=VALUE (an FMU parameter and its value in SI "
-                             "units, e.g. --param K=2.75)")
-        if name in out:
-            raise InputError(f"--param {name}: given twice")
-        out[name] = _value(text, item)
-    return out
+            raise InputError(f"{flag} {item!r}: expected NAME=VALUE ({expected})")
+        if name in seen:
+            raise InputError(f"{flag} {name}: given twice")
+        seen.add(name)
+        yield name, text, item
+
+
+def parse_params(items: list[str] | None) -> dict:
+    """``["K=2.75", "m=1e-5"]`` as a dict of FMU parameter values; a malformed item raises InputError."""
+    return {name: _value(text, item) for name, text, item in _pairs(
+        items, "--param", "an FMU parameter and its value in SI units, e.g. --param K=2.75")}
 
 
 def parse_choices(items: list[str] | None) -> dict:
     """``["kick_mm_s=10", "soan_bootstrap=optimistic"]`` as a dict of checked :data:`CHOICES` values."""
     out: dict = {}
-    for item in items or []:
-        name, sep, text = item.partition("=")
-        name = name.strip()
-        if not sep or not name or not text.strip():
-            raise InputError(f"--choice {item!r}: expected NAME=VALUE, NAME one of {', '.join(CHOICES)}")
+    for name, text, item in _pairs(items, "--choice", f"NAME one of {', '.join(CHOICES)}"):
         if name not in CHOICES:
             raise InputError(f"--choice {name}: unknown; expected one of {', '.join(CHOICES)}")
-        if name in out:
-            raise InputError(f"--choice {name}: given twice")
         c = CHOICES[name]
         out[name] = c.check(text.strip() if c.options else _value(text, item, "--choice"), "--choice")
     return out
