@@ -135,6 +135,8 @@ def study_rows(readings: list[str] | None = None, k_grid=K_GRID, vary: dict | No
         rows.append(StudyRow(n, n, dict(r.parameters), r.all_choices(), float(r.parameters.get("K", math.nan))))
         for choice, values in (vary or {}).items():
             for v in values:
+                if v == r.all_choices()[choice]:  # the reading's own value: its row is there already
+                    continue
                 rows.append(StudyRow(f"{n}, {choice} = {v:g}" if isinstance(v, float) else f"{n}, {choice} = {v}",
                                      n, dict(r.parameters), {**r.all_choices(), choice: v},
                                      float(r.parameters.get("K", math.nan))))
