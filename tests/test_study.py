@@ -178,14 +178,12 @@ def test_train_with_a_wider_displacement_axis_saves_that_tiling(tmp_path):
 
 # --- the study itself ---------------------------------------------------------------------
 
-def test_a_tiny_study_has_every_row_and_column_finite_and_the_same_tables_for_the_same_seed(tmp_path):
+def test_a_tiny_study_has_every_row_and_column_with_finite_numbers(tmp_path):
+    """(Identical tables for the same seed, whichever processes ran which job: the Dask test below.)"""
     kw = dict(seeds=2, budget=STUDY_TINY, readings=["weak-damping", "strong-damping-wide"], k_grid=(0.05,),
               progress=False)
     a = study(tmp_path / "a", jobs=2, **kw)
-    b = study(tmp_path / "b", jobs=1, **kw)
-    for name in ("claims.md", "claims.csv", "per_seed.csv"):
-        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
-    assert a["claims"] == b["claims"] and (tmp_path / "a" / "claims_vs_K.png").stat().st_size > 0
+    assert (tmp_path / "a" / "claims_vs_K.png").stat().st_size > 0
     labels = ["weak-damping", "strong-damping-wide", "K = 0.05 m"]
     assert list(a["claims"]) == list(CLAIMS)
     for claim in CLAIMS:
@@ -262,6 +260,7 @@ def test_training_start_speeds_are_a_choice_and_at_rest_the_draws_are_unchanged(
 
 
 def test_a_study_on_a_dask_cluster_equals_the_local_one(tmp_path):
+    """The same seed gives byte-identical tables from one local process and from two Dask workers."""
     distributed = pytest.importorskip("dask.distributed")
     kw = dict(seeds=2, budget=STUDY_TINY, readings=["strong-damping"], k_grid=(), progress=False,
               claims=["figure 11", "table 1"])
