@@ -317,13 +317,11 @@ def run_compare(args) -> None:
 
 
 def run_readings(args) -> None:
-    from .study import CLAIMS, K_GRID, STUDY_FULL, STUDY_QUICK, parse_vary, study, study_rows
+    from .study import CLAIMS, STUDY_FULL, STUDY_QUICK, k_grid, parse_vary, study, study_rows
 
     if args.jobs is not None and args.jobs < 1:
         raise UsageError(f"--jobs {args.jobs}: expected a positive number of processes")
-    grid = tuple(float(f"{k:.4g}") for k in np.geomspace(2.75e-3, 2.75, args.k_grid)) if args.k_grid != 8 else K_GRID
-    if args.k_grid == 1:
-        grid = (2.75e-3,)
+    grid = k_grid(args.k_grid)
     vary = parse_vary(args.vary)
     study_rows(args.readings, grid, vary)  # names and values checked before --out is made
     for c in args.claims or []:

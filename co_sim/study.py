@@ -47,7 +47,7 @@ from airjet_ctrl.randomness import CounterStream, episode_key
 
 from .readings import CHOICES, READINGS, record
 
-__all__ = ["parse_vary", "JOB_OF_CLAIM", "StudyBudget", "STUDY_FULL", "STUDY_QUICK", "STUDY_TINY", "K_GRID", "StudyRow", "study_rows", "CLAIMS",
+__all__ = ["k_grid", "parse_vary", "JOB_OF_CLAIM", "StudyBudget", "STUDY_FULL", "STUDY_QUICK", "STUDY_TINY", "K_GRID", "StudyRow", "study_rows", "CLAIMS",
            "fig6_criteria", "fig11_criteria", "seed_claims", "claims_table", "study"]
 
 
@@ -66,7 +66,12 @@ STUDY_FULL = StudyBudget("full", 300, 1000, 5, 400)
 STUDY_QUICK = StudyBudget("quick", 100, 300, 3, 150)
 STUDY_TINY = StudyBudget("tiny", 3, 3, 2, 3)  # tests only
 #: the log grid of K, m: appendix A's 2.75 read from mm to m in 8 steps
-K_GRID = tuple(float(f"{k:.4g}") for k in np.geomspace(2.75e-3, 2.75, 8))
+def k_grid(n: int) -> tuple[float, ...]:
+    """``n`` values of K (m) on a log grid from 2.75e-3 to 2.75 (4 significant digits; n = 1: 2.75e-3)."""
+    return tuple(float(f"{k:.4g}") for k in np.geomspace(2.75e-3, 2.75, n))
+
+
+K_GRID = k_grid(8)
 
 #: the jobs behind each claim
 JOB_OF_CLAIM = {"figure 6": "classical", "figure 8": "classical", "figure 11": "fig11", "figure 12": "fig12",
@@ -541,7 +546,7 @@ def study(out: Path, *, seeds: int = 5, budget: StudyBudget = STUDY_FULL, readin
                    "rows": [{"label": r.label, "reading": record(READINGS[r.reading], r.parameters) | {
                        "choices": dict(r.choices)}, "K": r.K} for r in rows],
                    "claims": {line["claim"]: {r.label: list(line[r.label]) for r in rows} for line in table},
-                   "per_seed": {r.label: {str(s): {k: v for k, v in n.items()} for s, n in per_row[r.label].items()}
+                   "per_seed": {r.label: {str(s): dict(n) for s, n in per_row[r.label].items()}
                                 for r in rows}}
         write_json(stage / "summary.json", summary)
         folder.commit()

@@ -97,6 +97,10 @@ def test_table_1_and_figure_15_criteria_by_hand():
     assert c["fig15_last_pct"] == pytest.approx(82.0) and c["fig15_pass"] is False  # run 0's last 100: 82 %
     success["q"] = [[True] * 90 + [False] * 10] * runs  # Q ahead of SOaN: the claim fails
     assert table1_criteria(success)["table1_pass"] is False
+    spread = dict(success, q=[[True] * 60 + [False] * 40] * runs,  # SOaN 100, 100, 100, 55, 55: mean 82, std 24.6
+                  soan=[ok] * 3 + [ok[:55] + [False] * 45] * 2)
+    c = table1_criteria(spread)
+    assert c["mean"]["soan"] == pytest.approx(82.0) and c["std"]["soan"] > 6.0 and c["table1_pass"] is False
 
 
 def test_seed_claims_and_the_table_count_passing_seeds():
