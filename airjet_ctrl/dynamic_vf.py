@@ -13,7 +13,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import control
 import numpy as np
 
 from .controller import CLOSED_ACTION, N_ACTIONS, OBS_VX, OBS_VY, OBS_X, OBS_Y, VALVE_COMMANDS, VALVE_DTYPE, Controller
@@ -196,6 +195,8 @@ def design_axis_gain(m: float, c: float, T: float, q_position: float, q_velocity
     >>> bool(np.all(np.abs(poles) < 1)) and bool(np.all(K > 0))
     True
     """
+    import control  # python-control (and scipy.signal) load in 2 s: only when a gain is designed
+
     A = np.array([[0.0, 1.0], [0.0, -c / m]])
     B = np.array([[0.0], [1.0 / m]])
     sysd = control.c2d(control.ss(A, B, np.eye(2), np.zeros((2, 1))), T, method="zoh")

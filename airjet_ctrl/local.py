@@ -31,10 +31,15 @@ import numpy as np
 from .controller import CLOSED_ACTION, N_ACTIONS, VALVE_COMMANDS, BatchController
 from .errors import InputError
 from .layout import Layout
-from .learners import IndependentLearners
+from .learners import HystereticQ, IndependentLearners, LearnerConfig, QLearners, SOaN
+from .policy_files import PolicyFileError, controller_kind, read_policy, reject_non_finite, write_policy
 from .randomness import agent_uniforms
 
-__all__ = ["local_observations", "observation_matrix", "OptionsController", "N_LOCAL_OBS", "CLOSED_ACTION"]
+__all__ = ["local_observations", "observation_matrix", "view_fingerprint", "OptionsController", "N_LOCAL_OBS",
+           "CLOSED_ACTION", "LOCAL_LEARNERS"]
+
+#: the learners a fully decentralized policy file may hold (their extra parameters are in their tables)
+LOCAL_LEARNERS = {"q": QLearners, "hysteretic": HystereticQ, "soan": SOaN}
 
 N_LOCAL_OBS = 32
 _WEIGHTS = 1 << np.arange(5)
@@ -50,6 +55,14 @@ def observation_matrix(view: np.ndarray, n_detectors: int) -> np.ndarray:
     for k in range(view.shape[1]):
         np.add.at(w, (view[:, k], np.arange(view.shape[0])), float(_WEIGHTS[k]))
     return w[:n_detectors]  # row -1 (the padding) dropped
+
+
+def view_fingerprint(view: np.ndarray, n_detectors: int) -> str:
+    """A short SHA-256 of the local views and the detector count: a policy fits a layout only if they agree."""
+    import hashlib
+
+    v = np.ascontiguousarray(np.asarray(view, dtype=np.int64))
+    return hashlib.sha256(v.tobytes() + str((v.shape, int(n_detectors))).encode()).hexdigest()[:16]
 
 
 def local_observations(detectors: np.ndarray, view: np.ndarray, matrix: np.ndarray | None = None) -> np.ndarray:
@@ -116,7 +129,10 @@ class OptionsController(BatchController):
             raise InputError(f"learners: expected {layout.n_nozzles} agents, {N_LOCAL_OBS} states and "
                              f"{N_ACTIONS} actions")
         self.learners = learners
+        self.layout = layout
         self.view = layout.view
+        self.layout_name = layout.name
+        self.n_detectors = layout.n_detectors
         self._matrix = observation_matrix(layout.view, layout.n_detectors)
         self.n_nozzles = layout.n_nozzles
         self.learning = learning
@@ -233,3 +249,64 @@ class OptionsController(BatchController):
             # an episode's end: options still open at a time limit are dropped (their value is unknown)
             self.in_option[np.repeat(ended, n)] = False
             self._started &= ~ended
+
+    # -- policies on disk -----------------------------------------------------------
+    def policy(self, run: int | None = None, **history) -> tuple[dict, dict]:
+        """The record and tables of run ``run``'s policy, as :meth:`save` writes them (``controller: local``)."""
+        if run is None and self.n_runs > 1:
+            raise InputError(f"save: a batch of {self.n_runs} runs: say which run's policy to write (run=...)")
+        L = self.learners
+        meta = {"controller": "local", "learner": L.kind, "config": L.config.to_dict(), "n_agents": L.n_agents,
+                "n_states": L.n_states, "n_actions": L.n_actions, "layout": self.layout_name,
+                "view_fingerprint": view_fingerprint(self.view, self.n_detectors), **self.meta, **history}
+        return meta, {k: np.array(v) for k, v in L.state_dict(run).items()}
+
+    def save(self, path, *, run: int | None = None, **history) -> None:
+        """Write run ``run``'s tables as a policy file (:mod:`airjet_ctrl.policy_files`, ``controller: local``).
+
+        The record names the layout and a fingerprint of its local views, so the policy is
+        refused by a layout whose detectors are not the ones it learned on.
+        """
+        write_policy(path, *self.policy(run, **history))
+
+    @classmethod
+    def load(cls, path, layout: Layout, *, learning: bool = False) -> OptionsController:
+        """Read a policy written by :meth:`save` for ``layout``; a damaged, foreign or misfit file raises
+        :class:`~airjet_ctrl.policy_files.PolicyFileError`."""
+        import dataclasses
+
+        meta, data = read_policy(path)
+        if controller_kind(meta) != "local":
+            raise PolicyFileError(f"{path}: a {controller_kind(meta)} controller's policy, not a fully decentralized "
+                                  "(local) one: load it with airjet_ctrl.tabular.TabularController.load")
+        if meta.get("learner") not in LOCAL_LEARNERS:
+            raise PolicyFileError(f"{path}: unknown learner {meta.get('learner')!r}, expected one of "
+                                  f"{', '.join(LOCAL_LEARNERS)}")
+        if meta.get("layout") != layout.name or meta.get("view_fingerprint") != view_fingerprint(layout.view,
+                                                                                                 layout.n_detectors):
+            raise PolicyFileError(f"{path}: learned on layout {meta.get('layout')!r} (views "
+                                  f"{meta.get('view_fingerprint')}), not on this FMU's {layout.name!r} (views "
+                                  f"{view_fingerprint(layout.view, layout.n_detectors)})")
+        try:
+            known = {f.name for f in dataclasses.fields(LearnerConfig)}
+            unknown = sorted(set(meta["config"]) - known)
+            if unknown:
+                raise PolicyFileError(f"{path}: config field(s) {', '.join(unknown)} unknown to this AirJet")
+            config = LearnerConfig(**meta["config"])
+            if (meta["n_agents"], meta["n_states"], meta["n_actions"]) != (layout.n_nozzles, N_LOCAL_OBS, N_ACTIONS):
+                raise PolicyFileError(f"{path}: {meta['n_agents']} agents x {meta['n_states']} observations x "
+                                      f"{meta['n_actions']} actions; expected {layout.n_nozzles} x {N_LOCAL_OBS} x "
+                                      f"{N_ACTIONS}")
+            learners = LOCAL_LEARNERS[meta["learner"]](layout.n_nozzles, N_LOCAL_OBS, N_ACTIONS, config)
+            learners.load_state_dict(data)
+        except PolicyFileError:
+            raise
+        except KeyError as exc:
+            raise PolicyFileError(f"{path}: the policy record or tables have no field {exc.args[0]!r}") from None
+        except (TypeError, ValueError, AttributeError) as exc:
+            raise PolicyFileError(f"{path}: tables or record do not fit the recorded sizes and types ({exc})") from None
+        reject_non_finite(path, data)
+        extra = {k: v for k, v in meta.items() if k not in ("format", "controller", "learner", "config", "n_agents",
+                                                             "n_states", "n_actions", "actions", "checksum",
+                                                             "layout", "view_fingerprint")}
+        return cls(learners, layout, learning=learning, meta=extra)

@@ -17,16 +17,16 @@ the hyper-parameters, the agent-to-nozzle map and the training history.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import json
 from pathlib import Path
 
 import numpy as np
 
 from .controller import N_ACTIONS, OBS_X, OBS_Y, VALVE_COMMANDS, VALVE_DTYPE, BatchController
-from .errors import FileFormatError, InputError
+from .errors import InputError
 from .layout import AXIS_Y, Layout
 from .learners import IndependentLearners, LearnerConfig, QLearners, WatkinsQLambda
+from .policy_files import (POLICY_FORMAT, PolicyFileError, checksum, controller_kind, read_policy, reject_non_finite,
+                           write_policy)
 from .randomness import agent_uniforms
 from .tiles import TileCoding
 
@@ -34,11 +34,7 @@ __all__ = ["TabularController", "PolicyFileError", "column_agents", "nozzle_agen
 
 LEARNERS = {"q": QLearners, "qlambda": WatkinsQLambda}
 _FEATURES = {"y": (OBS_Y,), "xy": (OBS_X, OBS_Y)}
-POLICY_FORMAT = "airjet-policy/1"
-
-
-class PolicyFileError(FileFormatError):
-    """A policy or checkpoint file is unreadable, corrupt or does not fit; the message says which."""
+__all__ += ["POLICY_FORMAT"]
 
 
 def column_agents(layout: Layout, axis: int = AXIS_Y) -> np.ndarray:
@@ -237,48 +233,27 @@ class TabularController(BatchController):
 
         A batch of runs writes one run's policy (``run``), readable as a one-run controller.
         """
-        path = Path(path)
         if run is None and self.n_runs > 1:
             raise InputError(f"save: a batch of {self.n_runs} runs: say which run's policy to write (run=...)")
         meta = {
-            "format": POLICY_FORMAT, "learner": self.learners.kind, "config": self.learners.config.to_dict(),
+            "controller": "tabular", "learner": self.learners.kind, "config": self.learners.config.to_dict(),
             "tiling": self.tiling.to_dict(), "features": self.features,
-            "n_agents": self.learners.n_agents, "n_actions": self.learners.n_actions,
-            "actions": VALVE_COMMANDS.tolist(), **self.meta, **history,
+            "n_agents": self.learners.n_agents, "n_actions": self.learners.n_actions, **self.meta, **history,
         }
         arrays = {k: np.ascontiguousarray(v) for k, v in self.learners.state_dict(run).items()}
         arrays["agent_of_nozzle"] = self.agent_of_nozzle
-        meta["checksum"] = _checksum(arrays)
-        tmp = path.with_name(path.name + ".part")
-        with open(tmp, "wb") as f:
-            np.savez(f, meta=np.array(json.dumps(meta, sort_keys=True)), **arrays)
-        tmp.replace(path)
+        write_policy(path, meta, arrays)
 
     @classmethod
     def load(cls, path: str | Path, *, learning: bool = False) -> TabularController:
         """Read a policy written by :meth:`save`; a damaged or foreign file raises :class:`PolicyFileError`."""
         path = Path(path)
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                data = {k: z[k] for k in z.files}
-        except FileNotFoundError:
-            raise PolicyFileError(f"policy file {path} does not exist") from None
-        except Exception as exc:
-            raise PolicyFileError(f"{path}: not a readable .npz policy file ({exc.__class__.__name__})") from exc
-        try:
-            meta = json.loads(str(data.pop("meta")))
-        except (KeyError, ValueError):
-            raise PolicyFileError(f"{path}: no policy record ('meta') in the file") from None
-        if not isinstance(meta, dict):
-            raise PolicyFileError(f"{path}: the policy record is a {type(meta).__name__}, expected a JSON object")
-        if meta.get("format") != POLICY_FORMAT:
-            raise PolicyFileError(f"{path}: format {meta.get('format')!r}, expected {POLICY_FORMAT!r}")
-        if meta.get("checksum") != _checksum(data):
-            raise PolicyFileError(f"{path}: checksum mismatch, the file is corrupted")
+        meta, data = read_policy(path)
+        if controller_kind(meta) != "tabular":
+            raise PolicyFileError(f"{path}: a {controller_kind(meta)} controller's policy, not a semi-decentralized "
+                                  "(tabular) one: load it with airjet_ctrl.local.OptionsController.load")
         if meta.get("learner") not in LEARNERS:
             raise PolicyFileError(f"{path}: unknown learner {meta.get('learner')!r}")
-        if meta.get("actions") != VALVE_COMMANDS.tolist():
-            raise PolicyFileError(f"{path}: action coding {meta.get('actions')!r}, expected {VALVE_COMMANDS.tolist()}")
         try:  # every field of the record, in the form save() writes it
             tiling = TileCoding.from_dict(meta["tiling"])
             known = {f.name for f in dataclasses.fields(LearnerConfig)}
@@ -304,22 +279,11 @@ class TabularController(BatchController):
             raise PolicyFileError(f"{path}: the policy record has no field {exc.args[0]!r}") from None
         except (TypeError, ValueError, AttributeError) as exc:
             raise PolicyFileError(f"{path}: tables or record do not fit the recorded sizes and types ({exc})") from None
-        bad = {k: int(np.size(v) - np.isfinite(v).sum()) for k, v in data.items()
-               if np.asarray(v).dtype.kind == "f" and not np.isfinite(v).all()}
-        if bad:
-            k, n = next(iter(bad.items()))
-            raise PolicyFileError(f"{path}: table {k} holds {n} non-finite value(s) (nan or inf): not a usable policy")
-        extra = {k: v for k, v in meta.items() if k not in ("format", "learner", "config", "tiling", "features",
+        reject_non_finite(path, data)
+        extra = {k: v for k, v in meta.items() if k not in ("format", "controller", "learner", "config", "tiling", "features",
                                                              "n_agents", "n_actions", "actions", "checksum")}
         return cls(learners, tiling, data["agent_of_nozzle"], meta["features"], learning=learning, meta=extra)
 
 
-def _checksum(arrays: dict) -> str:
-    h = hashlib.sha256()
-    for k in sorted(arrays):
-        a = np.ascontiguousarray(arrays[k])
-        h.update(k.encode())
-        h.update(str(a.dtype).encode() + str(a.shape).encode())
-        h.update(a.tobytes())
-    return h.hexdigest()
-
+#: the tables' checksum (kept under its old name for callers)
+_checksum = checksum

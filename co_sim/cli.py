@@ -293,6 +293,23 @@ def run_table1(args) -> None:
     print(f"total wall time {summary['wall_s']:.1f} s; wrote {out / 'table1.md'}, {out / 'figure15.png'}")
 
 
+def run_partner(args) -> None:
+    """``airjet export`` and ``airjet bundle`` (co_sim.partner): every check before --out is touched."""
+    from .partner import bundle, export, exportable
+
+    source = args.source if args.command == "export" else args.policy
+    exportable(source, args.task)  # a refused source writes nothing, not even the folder
+    names = {"c": ["c"], "fmu": ["AirJetController.fmu"], "ssp": ["AirJetController.fmu", "AirJetClosedLoop.ssp"]}
+    wanted = names[args.as_] if args.command == "export" else ["README.md", "c", "AirJetController.fmu"]
+    out = _out_dir(args.out, wanted, args.force)
+    if args.command == "export":
+        files = export(source, args.as_, out, task=args.task, seed=args.seed)
+    else:
+        files = bundle(source, out, task=args.task, seed=args.seed)
+    print(f"wrote {len(files)} files in {out}: " + ", ".join(sorted({str(f.relative_to(out)).split('/')[0]
+                                                                      for f in files})))
+
+
 def run_compare(args) -> None:
     from .compare import FULL, QUICK, compare
 
@@ -490,6 +507,33 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs in --out")
+    from .partner import BUILTIN, FORMATS
+
+    p = sub.add_parser("export", help="a trained policy or a classical controller as C, a controller FMU or an SSP "
+                                      "closed loop", description="Export a controller for hardware and FMI tools: "
+                       "--as c (freestanding C99: per-period and per-cell calls, const tables, provenance), --as fmu "
+                       "(FMI 2.0 co-simulation controller FMU, inputs named after the plant's outputs, outputs "
+                       "valve[i]) or --as ssp (SSP 1.0: plant FMU + controller FMU + connections + the 0.01 s step, "
+                       "with AirJet's own trajectory of the same loop). A learned policy is frozen first "
+                       "(airjet_ctrl.frozen).")
+    p.add_argument("source", help="a policy file (.npz of airjet train or airjet table1's policies/) or a built-in "
+                                  "controller: " + "; ".join(f"{k}: {v}" for k, v in BUILTIN.items()))
+    p.add_argument("--as", dest="as_", required=True, choices=list(FORMATS), help="what to write")
+    p.add_argument("--task", default=None, choices=list(TASKS),
+                   help="the task of a built-in controller (a policy file names its own)")
+    p.add_argument("--seed", type=_SEED, default=1, help="--as ssp: seed of the episode's start (default 1)")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--force", action="store_true", help="overwrite existing outputs in --out")
+    p = sub.add_parser("bundle", help="everything a hardware partner needs for one policy: plant FMUs, controller "
+                                      "FMU, SSP closed loop, C sources, README",
+                       description="Write a partner bundle for a trained policy (or a built-in controller with "
+                                   "--task): the plant FMUs (FMI 2.0 and 3.0), the controller FMU, the closed loop "
+                                   "as SSP with AirJet's own trajectory of it, the freestanding C and a README.")
+    p.add_argument("--policy", required=True, help="a policy file, or a built-in controller: " + ", ".join(BUILTIN))
+    p.add_argument("--task", default=None, choices=list(TASKS), help="the task of a built-in controller")
+    p.add_argument("--seed", type=_SEED, default=1, help="seed of the closed loop's episode start (default 1)")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--force", action="store_true", help="overwrite existing outputs in --out")
     p = sub.add_parser("modelica-check", help="compare the Modelica package (rumoca) with the FMU on the examples")
     p.add_argument("--rtol", type=_finite, default=1e-9, help="relative tolerance of both runs (default 1e-9)")
     p.add_argument("--limit", type=_finite, default=None,
@@ -526,6 +570,8 @@ def main(argv: list[str] | None = None) -> int:
                   f"({(out / 'timing.txt').read_text().strip()})")
         elif args.command == "readings":
             run_readings(args)
+        elif args.command in ("export", "bundle"):
+            run_partner(args)
         elif args.command == "fmu-info":
             from .fmu_info import fmu_info, fmu_where
 

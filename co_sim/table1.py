@@ -103,9 +103,11 @@ def run_group(work: list[tuple[str, int]], episodes: int, seed: int = 1, keep_tr
     out = []
     for slot, (algo, run) in enumerate(order):
         eps = results[slot]
+        member = ctl.controllers[algos.index(algo)]
+        within = sum(1 for a, _ in order[:slot] if a == algo)  # the run's index in its algorithm's controller
         out.append({"algo": algo, "run": run, "success": [bool(e.success) for e in eps],
                     "steps": int(sum(len(e.reward) if hasattr(e, "reward") else e.steps for e in eps)),
-                    "wall": wall, "paths": paths[slot]})
+                    "wall": wall, "paths": paths[slot], "policy": member.policy(within)})
     return out
 
 
@@ -222,6 +224,14 @@ def _write_table1(out: Path, results: list, runs: int, episodes: int, seed: int,
         for r in results:
             for k, s in enumerate(r["success"]):
                 w.writerow([r["algo"], r["run"], k + 1, int(s)])
+    from airjet_ctrl.policy_files import write_policy
+
+    (out / "policies").mkdir()
+    for r in results:  # every run's learned tables, for `airjet export` / `airjet bundle`
+        meta, arrays = r["policy"]
+        write_policy(out / "policies" / f"{r['algo']}_run{r['run']}.npz", {
+            **meta, "task": "conveying-local", "run": r["run"], "episodes": episodes, "seed": seed,
+            "reading": reading, "success_percent": 100.0 * float(np.mean(r["success"]))}, arrays)
     soan0 = next(r for r in results if r["algo"] == "soan" and r["run"] == 0)
     plot_figure15(soan0["paths"], get_task("conveying-local"), out / "figure15.png")
     summary = {"runs": runs, "episodes": episodes, "seed": seed, "jobs": jobs, "wall_s": wall, "reading": reading,

@@ -1,0 +1,108 @@
+"""Policy files on disk: one format for every learning controller, read and written in one place.
+
+A policy is an ``.npz`` (no pickle) holding the learner's tables and a JSON record
+(``meta``): the format tag, the learner, its configuration, the sizes, the action coding,
+what the controller is (``"controller"``: ``"tabular"`` for the semi-decentralized
+controllers of :mod:`airjet_ctrl.tabular`, ``"local"`` for the fully decentralized ones of
+:mod:`airjet_ctrl.local`; files written before the field existed are tabular) and a
+SHA-256 checksum of the tables.  Writing is atomic (a temporary file, then a rename), so a
+reader never meets a half-written policy.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .controller import VALVE_COMMANDS
+from .errors import FileFormatError
+
+__all__ = ["POLICY_FORMAT", "PolicyFileError", "checksum", "write_policy", "read_policy", "controller_kind",
+           "file_checksum"]
+
+POLICY_FORMAT = "airjet-policy/1"
+#: the kinds of controller a policy file can hold
+KINDS = ("tabular", "local")
+
+
+class PolicyFileError(FileFormatError):
+    """A policy or checkpoint file is unreadable, corrupt or does not fit; the message says which."""
+
+
+def checksum(arrays: dict) -> str:
+    """SHA-256 over the tables (names, dtypes, shapes and bytes, in name order)."""
+    h = hashlib.sha256()
+    for k in sorted(arrays):
+        a = np.ascontiguousarray(arrays[k])
+        h.update(k.encode())
+        h.update(str(a.dtype).encode() + str(a.shape).encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def file_checksum(path: str | Path) -> str:
+    """SHA-256 of a file's bytes (the provenance an exported controller carries)."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def write_policy(path: str | Path, meta: dict, arrays: dict) -> None:
+    """Write ``meta`` (completed with the format tag, the action coding and the checksum) and ``arrays``."""
+    path = Path(path)
+    arrays = {k: np.ascontiguousarray(v) for k, v in arrays.items()}
+    meta = {"format": POLICY_FORMAT, "actions": VALVE_COMMANDS.tolist(), **meta, "checksum": checksum(arrays)}
+    tmp = path.with_name(path.name + ".part")
+    with open(tmp, "wb") as f:
+        np.savez(f, meta=np.array(json.dumps(meta, sort_keys=True)), **arrays)
+    tmp.replace(path)
+
+
+def read_policy(path: str | Path) -> tuple[dict, dict]:
+    """The record and the tables of a policy file, checked for format, checksum and action coding.
+
+    Raises
+    ------
+    PolicyFileError
+        The file is missing, not an ``.npz``, has no record, another format, tables that do not
+        match the checksum, or another action coding.
+    """
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+    except FileNotFoundError:
+        raise PolicyFileError(f"policy file {path} does not exist") from None
+    except Exception as exc:
+        raise PolicyFileError(f"{path}: not a readable .npz policy file ({exc.__class__.__name__})") from exc
+    try:
+        meta = json.loads(str(data.pop("meta")))
+    except (KeyError, ValueError):
+        raise PolicyFileError(f"{path}: no policy record ('meta') in the file") from None
+    if not isinstance(meta, dict):
+        raise PolicyFileError(f"{path}: the policy record is a {type(meta).__name__}, expected a JSON object")
+    if meta.get("format") != POLICY_FORMAT:
+        raise PolicyFileError(f"{path}: format {meta.get('format')!r}, expected {POLICY_FORMAT!r}")
+    if meta.get("checksum") != checksum(data):
+        raise PolicyFileError(f"{path}: checksum mismatch, the file is corrupted")
+    if meta.get("actions") != VALVE_COMMANDS.tolist():
+        raise PolicyFileError(f"{path}: action coding {meta.get('actions')!r}, expected {VALVE_COMMANDS.tolist()}")
+    kind = meta.get("controller", "tabular")
+    if kind not in KINDS:
+        raise PolicyFileError(f"{path}: controller {kind!r}, expected one of {', '.join(KINDS)}")
+    return meta, data
+
+
+def controller_kind(meta: dict) -> str:
+    """``"tabular"`` or ``"local"``: what a checked record (:func:`read_policy`) holds."""
+    return meta.get("controller", "tabular")
+
+
+def reject_non_finite(path, data: dict) -> None:
+    """Refuse tables holding NaN or inf, naming the first such table."""
+    bad = {k: int(np.size(v) - np.isfinite(v).sum()) for k, v in data.items()
+           if np.asarray(v).dtype.kind == "f" and not np.isfinite(v).all()}
+    if bad:
+        k, n = next(iter(bad.items()))
+        raise PolicyFileError(f"{path}: table {k} holds {n} non-finite value(s) (nan or inf): not a usable policy")

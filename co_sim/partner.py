@@ -1,0 +1,450 @@
+"""Controllers for hardware partners: ``airjet export`` and ``airjet bundle`` (issue 19).
+
+A trained policy (of ``airjet train`` or ``airjet table1``) or a built-in classical
+controller (``pvf``, ``dvf``) of a task becomes:
+
+* freestanding C (``--as c``): the logic of ``fmu_build/controllers/src`` and the tables
+  of this controller, with a replay tool and a README;
+* a controller FMU (``--as fmu``): FMI 2.0 co-simulation, inputs named after the plant's
+  outputs, outputs ``valve[i]``;
+* a closed loop (``--as ssp``): an SSP 1.0 archive holding the plant FMU, the controller
+  FMU, their connections and the 0.01 s step, that fmpy's SSP runner and libcosim run.
+
+``airjet bundle`` writes all of them and the plant FMUs for a partner.  The C generator
+(``fmu_build/controllers/generate.py``) is called from here only.
+
+Timing in an FMI master.  A master that exchanges values between steps (Jacobi: fmpy's
+SSP runner, libcosim) gives the controller FMU the plant's outputs at t_k and the plant the
+controller's outputs of the previous step: the command applied over period k is the one
+computed from the sample at t_(k-1) (one period of computation delay, as on a real cell).
+The controller FMU ignores its first step's inputs (masters differ on what they pass
+before their first exchange), so its valves stay closed over the first two periods.
+:class:`SampledController` is that timing in the native master: the native closed loop of
+a ``SampledController`` is the trajectory the SSP loop must give.
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib.util
+import json
+import shutil
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from airjet_ctrl.controller import VALVE_DTYPE, Controller
+from airjet_ctrl.policy_files import PolicyFileError, controller_kind, file_checksum, read_policy
+
+from .errors import AirJetError, InputError
+
+__all__ = ["ExportError", "SampledController", "Exportable", "exportable", "export", "bundle", "generator",
+           "native_closed_loop", "run_ssp_fmpy", "run_ssp_libcosim", "BUILTIN", "FORMATS"]
+
+#: the classical controllers ``airjet export`` builds for a task
+BUILTIN = {"pvf": "static programmable vector field", "dvf": "closed-loop dynamic vector field"}
+FORMATS = ("c", "fmu", "ssp")
+
+
+class ExportError(AirJetError, ValueError):
+    """A controller cannot be exported (or its export does not compile); the message says why."""
+
+
+@functools.lru_cache(maxsize=1)
+def generator():
+    """The controller exporter, ``fmu_build/controllers/generate.py`` (the checkout's, or the wheel's copy)."""
+    from .plant import package_data
+
+    checkout = Path(__file__).resolve().parents[1] / "fmu_build" / "controllers" / "generate.py"
+    path = checkout if checkout.is_file() else package_data("controllers", "generate.py")
+    spec = importlib.util.spec_from_file_location("airjet_controller_export", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up there
+    spec.loader.exec_module(module)
+    return module
+
+
+class SampledController(Controller):
+    """A controller as a Jacobi FMI master runs its controller FMU: one period late, blind at the first step.
+
+    Over period k the plant gets the command computed from the observation at t_(k-1) for
+    k >= 2, and closed valves over periods 0 and 1 (the observation at t_0 is not sampled).
+    """
+
+    def __init__(self, inner: Controller) -> None:
+        self.inner = inner
+        self.n_nozzles = inner.n_nozzles
+        self.observation = inner.observation
+        self._k = 0
+        self._pending = np.zeros(self.n_nozzles, dtype=VALVE_DTYPE)
+
+    def reset(self, rng=None) -> None:
+        self.inner.reset(rng)
+        self._k = 0
+        self._pending = np.zeros(self.n_nozzles, dtype=VALVE_DTYPE)
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        out = self._pending
+        if self._k >= 1:
+            self._pending = np.array(self.inner.act(obs), dtype=VALVE_DTYPE)
+        self._k += 1
+        return out
+
+
+@dataclass
+class Exportable:
+    """A controller ready to export, with the task and plant it was made for and where it comes from."""
+
+    controller: Controller
+    task: object
+    parameters: dict
+    plant_fmu: Path
+    provenance: dict = field(default_factory=dict)
+    source_file: Path | None = None
+
+
+def _policy_task(meta: dict, path: Path):
+    from .tasks import TASKS, get_task
+
+    name = meta.get("task") or (meta.get("train_config") or {}).get("task")
+    if name is None and controller_kind(meta) == "local":
+        name = "conveying-local"
+    if name not in TASKS:
+        raise PolicyFileError(f"{path}: the policy names no known task ({name!r})")
+    return get_task(name)
+
+
+def exportable(source: str, task_name: str | None = None, parameters: dict | None = None) -> Exportable:
+    """A policy file (frozen: :mod:`airjet_ctrl.frozen`) or a built-in controller (``pvf``, ``dvf``) of a task.
+
+    Raises
+    ------
+    PolicyFileError
+        A corrupted or foreign policy file (:func:`airjet_ctrl.policy_files.read_policy`).
+    InputError
+        ``source`` is neither a file nor a built-in name, or a built-in without ``task_name``.
+    """
+    from airjet_ctrl.frozen import freeze
+    from airjet_ctrl.local import OptionsController
+    from airjet_ctrl.tabular import TabularController
+
+    from .controllers import make_controller
+    from .master import Simulation
+    from .tasks import get_task
+
+    if source in BUILTIN:
+        if task_name is None:
+            raise InputError(f"{source}: a built-in controller needs --task (stabilization, conveying, ...)")
+        task = get_task(task_name)
+        with Simulation(task, parameters) as sim:
+            ctl = make_controller(source, sim)
+            plant = Path(sim.plant.path)
+            params = dict(parameters or {})
+        prov = {"source": f"built-in {source} ({BUILTIN[source]}) of task {task.name}",
+                "fmu_parameters": json.dumps(params, sort_keys=True) if params else "the FMU's defaults"}
+        return Exportable(ctl, task, params, plant, prov)
+    path = Path(source)
+    if not path.is_file():
+        raise InputError(f"{source}: expected a policy file (.npz of airjet train or airjet table1) or one of "
+                         f"{', '.join(BUILTIN)}")
+    meta, _ = read_policy(path)
+    task = _policy_task(meta, path)
+    if task_name is not None and task_name != task.name:
+        raise PolicyFileError(f"{path}: a policy for task {task.name!r}, not for --task {task_name!r}")
+    reading = meta.get("reading") or {}
+    params = dict(reading.get("fmu_parameters") or meta.get("fmu_parameters") or {})
+    if parameters:
+        params.update(parameters)
+    with Simulation(task, params) as sim:
+        layout, plant = sim.layout, Path(sim.plant.path)
+    if controller_kind(meta) == "local":
+        learned = OptionsController.load(path, layout)
+    else:
+        learned = TabularController.load(path)
+        if learned.n_nozzles != layout.n_nozzles:
+            raise PolicyFileError(f"{path}: a policy of {learned.n_nozzles} nozzles, the {task.name} plant has "
+                                  f"{layout.n_nozzles}")
+    training = {k: meta[k] for k in ("algo", "learner", "run", "episodes", "seed", "train_config", "config")
+                if k in meta}
+    prov = {"source": path.name, "source_sha256": file_checksum(path), "task": task.name,
+            "learner": meta.get("learner"), "reading": reading.get("reading", "(not recorded)"),
+            "choices": json.dumps(reading.get("choices", {}), sort_keys=True),
+            "fmu_parameters": json.dumps(params, sort_keys=True) if params else "the FMU's defaults",
+            "training": json.dumps(training, sort_keys=True),
+            "freezing": "greedy; ties: SOaN's last choice, else closed, else first (airjet_ctrl.frozen)"}
+    return Exportable(freeze(learned), task, params, plant, prov, path)
+
+
+def _fmi2_include() -> Path:
+    spec = importlib.util.find_spec("fmpy")
+    return Path(spec.origin).parent / "c-code"
+
+
+README_C = """# {title}
+
+Freestanding C99 of an AirJet controller, exported by `airjet export` (no heap, no global
+mutable state, const tables).  Provenance (also in `airjet_policy.h`):
+
+{provenance}
+
+## Files
+- `airjet_controller.h`, `airjet_controller.c`: the per-period API (`airjet_controller_step`:
+  observation in, one command per nozzle out) for every kind of controller; the units are in the header.
+- `airjet_cell.h`, `airjet_cell.c`: the per-cell call of a fully decentralized controller
+  (`airjet_cell_command`: one nozzle's five detector bits in, its command out).
+- `airjet_policy.h`, `airjet_policy.c`: this controller's tables ({kind}, {n_nozzles} nozzles, {table_bytes} bytes).
+- `replay.c`: replays recorded observations through the controller (the check of the commands).
+
+## Build
+    gcc -std=c99 -O2 -Wall -Wextra -Werror -ffp-contract=off -c airjet_controller.c airjet_cell.c airjet_policy.c
+    gcc -std=c99 -O2 -ffp-contract=off airjet_controller.c airjet_cell.c airjet_policy.c replay.c -o replay -lm
+
+`-ffp-contract=off` keeps the arithmetic of the dynamic vector field and of the tiling
+identical to the Python controllers' on every target (no fused multiply-add).
+
+## Use
+    airjet_controller_state state;
+    airjet_controller_reset(&state);            /* start of an episode */
+    for (;;) {{                                  /* every 0.01 s */
+        /* obs: x, y (mm), theta (rad), vx, vy (mm/s), omega (rad/s); detectors: one byte each */
+        airjet_controller_step(&AIRJET_POLICY, &state, obs, detectors, valves);
+    }}
+"""
+
+
+def _readme_c(ex: Exportable, tables) -> str:
+    prov = "\n".join(f"- {k}: {v}" for k, v in ex.provenance.items())
+    return README_C.format(title=f"AirJet controller for task {ex.task.name}", provenance=prov, kind=tables.kind,
+                           n_nozzles=tables.n_nozzles, table_bytes=tables.table_bytes)
+
+
+def _write_c(ex: Exportable, out: Path, cc: str = "gcc") -> list[Path]:
+    gen = generator()
+    try:
+        files = gen.write_c(ex.controller, out, ex.provenance)
+        tables = gen.tables_of(ex.controller)
+        scratch = out / ".compile-check"
+        scratch.mkdir()
+        try:
+            gen.compile_c(out, scratch / "replay", cc)
+        finally:
+            shutil.rmtree(scratch, ignore_errors=True)
+    except gen.ExportError as exc:
+        raise ExportError(str(exc)) from None
+    (out / "README.md").write_text(_readme_c(ex, tables))
+    return [*files, out / "README.md"]
+
+
+def _build_fmu(ex: Exportable, out: Path, work: Path) -> Path:
+    gen = generator()
+    try:
+        return gen.build_fmu(ex.controller, out, ex.provenance, _fmi2_include(), work=work)
+    except gen.ExportError as exc:
+        raise ExportError(str(exc)) from None
+
+
+def native_closed_loop(ex: Exportable, seed: int = 1, episode: int = 0, duration: float | None = None):
+    """The native master's episode of the controller under the Jacobi timing (:class:`SampledController`).
+
+    Returns the :class:`~co_sim.master.Episode` and the plant's parameters of that episode
+    (the task's, the reading's, and the episode's start and failure seed), SI.
+    """
+    from airjet_ctrl.randomness import CounterStream, episode_key
+
+    from .master import Simulation
+
+    with Simulation(ex.task, ex.parameters) as sim:
+        ep = sim.run(SampledController(ex.controller), rng=CounterStream(episode_key(seed, 0, episode)),
+                     duration=duration)
+    return ep, {**ex.task.fixed, **ex.parameters, **ep.start}
+
+
+def _write_ssp(ex: Exportable, out: Path, controller_fmu: Path, stop_time: float, plant_parameters: dict) -> Path:
+    gen = generator()
+    tables = gen.tables_of(ex.controller)
+    return gen.write_ssp(out, ex.plant_fmu, controller_fmu, n_nozzles=tables.n_nozzles, reads=tables.reads,
+                         n_detectors=tables.n_detectors, plant_parameters=plant_parameters, stop_time=stop_time)
+
+
+def export(source: str, as_: str, out: Path, *, task: str | None = None, parameters: dict | None = None,
+           seed: int = 1) -> list[Path]:
+    """``airjet export``: the controller ``source`` as C, an FMU or an SSP closed loop, into ``out``.
+
+    The files appear together when all are written (:class:`~co_sim.lifecycle.OutputFolder`);
+    a refused source writes nothing.
+    """
+    from .lifecycle import OutputFolder
+
+    if as_ not in FORMATS:
+        raise InputError(f"--as {as_!r}: expected one of {', '.join(FORMATS)}")
+    ex = exportable(source, task, parameters)  # every check before the folder is touched
+    with OutputFolder(out, "export") as folder:
+        stage = folder.stage
+        written = _export_into(ex, as_, stage, seed)
+        folder.commit()
+    return [out / p.relative_to(stage) for p in written]
+
+
+def _export_into(ex: Exportable, as_: str, stage: Path, seed: int) -> list[Path]:
+    if as_ == "c":
+        return _write_c(ex, stage / "c")
+    work = stage / ".fmu-work"
+    fmu = _build_fmu(ex, stage / "AirJetController.fmu", work)
+    shutil.rmtree(work, ignore_errors=True)
+    if as_ == "fmu":
+        return [fmu]
+    ep, params = native_closed_loop(ex, seed)
+    ssp = _write_ssp(ex, stage / "AirJetClosedLoop.ssp", fmu, ep.duration, params)
+    np.savez(stage / "native_trajectory.npz", t=ep.t, state=ep.state, valves=ep.valves)
+    return [fmu, ssp, stage / "native_trajectory.npz"]
+
+
+def run_ssp_fmpy(ssp: Path, n_steps: int) -> dict:
+    """The closed loop in fmpy's SSP runner: the plant's (x, y, theta, vx, vy, omega) after each step (SI)."""
+    from fmpy.ssp.simulation import simulate_ssp
+    from fmpy.ssp.ssd import Parameter, ParameterSet
+
+    params = _ssp_parameters(ssp)
+    pset = ParameterSet(name="start", parameters=[Parameter(name=f"plant.{k}", value=v) for k, v in params.items()])
+    result = simulate_ssp(str(ssp), stop_time=(n_steps - 0.5) * 0.01, step_size=0.01, parameter_set=pset)
+    names = ("x", "y", "theta", "vx", "vy", "omega")
+    state = np.column_stack([result[f"plant.{n}"] for n in names])[:n_steps]
+    valves = np.column_stack([result[k] for k in result.dtype.names if k.startswith("controller.valve[")])
+    return {"state": state, "valves": valves[:n_steps].astype(np.int8)}
+
+
+def _ssp_parameters(ssp: Path) -> dict:
+    import xml.etree.ElementTree as ET
+    import zipfile
+
+    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+          "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
+    with zipfile.ZipFile(ssp) as z:
+        root = ET.fromstring(z.read("SystemStructure.ssd"))
+    out = {}
+    for p in root.iterfind(".//ssd:Component[@name='plant']//ssv:Parameter", ns):
+        typed = next(iter(p))
+        kind, value = typed.tag.split("}")[1], typed.get("value")
+        out[p.get("name")] = {"Real": float, "Integer": int}.get(kind, lambda v: v == "true")(value)
+    return out
+
+
+def run_ssp_libcosim(ssp: Path, n_steps: int) -> dict:
+    """The closed loop in libcosim (``CosimExecution.from_ssp_file``): plant outputs and valve commands per step."""
+    import tempfile
+    import zipfile
+
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    log_output_level(CosimLogLevel.WARNING)
+    with tempfile.TemporaryDirectory(prefix="airjet-ssp-") as tmp:
+        with zipfile.ZipFile(ssp) as z:
+            z.extractall(tmp)
+        ex = CosimExecution.from_ssp_file(str(Path(tmp)))
+        observer = CosimObserver.create_last_value()
+        ex.add_observer(observer)
+        plant = ex.slave_index_from_instance_name("plant")
+        ctrl = ex.slave_index_from_instance_name("controller")
+        pv = {v.name.decode(): v.reference for v in ex.slave_variables(plant)}
+        cv = {v.name.decode(): v.reference for v in ex.slave_variables(ctrl)}
+        out_vr = [pv[n] for n in ("x", "y", "theta", "vx", "vy", "omega")]
+        valve_vr = [cv[f"valve[{i + 1}]"] for i in range(sum(1 for n in cv if n.startswith("valve[")))]
+        states, valves = [], []
+        for _ in range(n_steps):
+            if not ex.step():
+                raise ExportError("libcosim: a step of the closed loop failed")
+            states.append(observer.last_real_values(plant, out_vr))
+            valves.append(observer.last_integer_values(ctrl, valve_vr))
+        del ex
+    return {"state": np.array(states), "valves": np.array(valves, dtype=np.int8)}
+
+
+BUNDLE_README = """# AirJet partner bundle: {task}
+
+What each file is:
+
+| file | what it is |
+|---|---|
+{rows}
+
+## The controller
+{provenance}
+
+## Units
+The plant FMUs work in SI (m, m/s, rad, rad/s, kg, N); their `valve[i]` inputs take -1 (blow
+towards -axis), 0 (closed), +1 (towards +axis); `sensor[j]` outputs are true when the part
+covers detector j.  Nozzle and detector positions are in each FMU's `resources/layout.json`.
+The controller FMU's inputs are named after the plant outputs it reads and its outputs are
+`valve[1]` ... `valve[{n_nozzles}]`.  The C works in mm, rad, mm/s, rad/s (`c/airjet_controller.h`).
+
+## Timing
+Every 0.01 s.  In a master that exchanges values between steps (fmpy's SSP runner, libcosim)
+the plant applies over period k the command computed from the sample at t_(k-1) (one period
+of computation delay); the controller FMU ignores its first step's inputs, so the valves stay
+closed over the first two periods.  `native_trajectory.npz` is AirJet's own master under that
+timing: `t` (s), `state` (x, y in mm, theta in rad, vx, vy in mm/s, omega in rad/s, one row per
+instant) and `valves` (one row per period).
+
+## Run the closed loop
+libcosim (`pip install libcosimpy`), from the unzipped SSP folder:
+
+    from libcosimpy.CosimExecution import CosimExecution
+    ex = CosimExecution.from_ssp_file("AirJetClosedLoop")   # the folder AirJetClosedLoop.ssp unzips into
+    ex.simulate_until(int({stop_time} * 1e9))                # ns
+
+fmpy (`pip install fmpy`):
+
+    from fmpy.ssp.simulation import simulate_ssp
+    from fmpy.ssp.ssd import Parameter, ParameterSet
+    # the plant's start parameters are in SystemStructure.ssd (ParameterBindings); fmpy needs them passed:
+    result = simulate_ssp("AirJetClosedLoop.ssp", stop_time={stop_time}, step_size=0.01,
+                          parameter_set=ParameterSet(parameters=[Parameter(name="plant.x0", value=...), ...]))
+
+## Compile the C
+See `c/README.md`: `gcc -std=c99 -O2 -Wall -Wextra -Werror -ffp-contract=off -c c/*.c`
+(`replay.c` is a host tool); a cell of a smart surface needs only `airjet_cell.c` and its
+row of `cell_commands` (32 bytes).
+"""
+
+
+def bundle(policy: str, out: Path, *, task: str | None = None, parameters: dict | None = None,
+           seed: int = 1) -> list[Path]:
+    """``airjet bundle``: plant FMUs, controller FMU, SSP, C sources and a README for a partner, into ``out``."""
+    from .lifecycle import OutputFolder
+    from .plant import fmu_home
+
+    ex = exportable(policy, task, parameters)
+    with OutputFolder(out, "bundle") as folder:
+        stage = folder.stage
+        files = _write_c(ex, stage / "c")
+        work = stage / ".fmu-work"
+        fmu = _build_fmu(ex, stage / "AirJetController.fmu", work)
+        shutil.rmtree(work, ignore_errors=True)
+        ep, params = native_closed_loop(ex, seed)
+        ssp = _write_ssp(ex, stage / "AirJetClosedLoop.ssp", fmu, ep.duration, params)
+        np.savez(stage / "native_trajectory.npz", t=ep.t, state=ep.state, valves=ep.valves)
+        plants = [stage / ex.plant_fmu.name]
+        shutil.copy2(ex.plant_fmu, plants[0])
+        fmi3 = fmu_home()[0] / "fmi3" / ex.plant_fmu.name
+        if fmi3.is_file():
+            (stage / "fmi3").mkdir()
+            shutil.copy2(fmi3, stage / "fmi3" / fmi3.name)
+            plants.append(stage / "fmi3" / fmi3.name)
+        rows = [(f"`{p.relative_to(stage)}`", f"the plant, FMI {'3.0' if 'fmi3' in str(p) else '2.0'} "
+                 "co-simulation") for p in plants]
+        rows += [("`AirJetController.fmu`", "the controller, FMI 2.0 co-simulation (linux64 binary and its C sources)"),
+                 ("`AirJetClosedLoop.ssp`", f"the closed loop, SSP 1.0: both FMUs, their connections, the 0.01 s step, "
+                  f"the plant's start (one episode of {ep.duration:g} s)"),
+                 ("`native_trajectory.npz`", "AirJet's own master on the same loop (the trajectory to expect)"),
+                 ("`c/`", "the controller as freestanding C99 (`c/README.md`)")]
+        text = BUNDLE_README.format(task=ex.task.name, rows="\n".join(f"| {a} | {b} |" for a, b in rows),
+                                    provenance="\n".join(f"- {k}: {v}" for k, v in ex.provenance.items()),
+                                    n_nozzles=ex.controller.n_nozzles, stop_time=f"{ep.duration:g}")
+        (stage / "README.md").write_text(text)
+        written = [*files, fmu, ssp, *plants, stage / "native_trajectory.npz", stage / "README.md"]
+        folder.commit()
+    return [out / p.relative_to(stage) for p in written]

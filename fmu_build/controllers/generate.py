@@ -1,0 +1,454 @@
+"""Export AirJet controllers: freestanding C, FMI 2.0 controller FMUs, and SSP closed loops.
+
+The controller's logic is C written once (``src/airjet_controller.c``, ``src/airjet_cell.c``);
+what changes from one controller to the next is its tables, written here into
+``airjet_policy.c`` / ``airjet_policy.h`` from the very objects ``airjet_ctrl`` runs (the
+frozen policy's command tables, its tile coding, the layout's local views, the dynamic
+field's gains and thrust map), so no fact of the Python side is typed a second time.
+
+This module needs numpy and ``airjet_ctrl`` only; ``co_sim.partner`` calls it from the
+command line (``airjet export``, ``airjet bundle``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import shutil
+import subprocess
+import uuid
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+SRC = HERE / "src"
+#: the controller's logic, the same for every policy
+LOGIC = ["airjet_controller.h", "airjet_controller.c", "airjet_cell.h", "airjet_cell.c"]
+#: the flags every target is compiled with (the exported C is also checked with them)
+CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off"]
+MODEL_IDENTIFIER = "AirJetController"
+#: the plant outputs a broadcast controller reads, in order (SI units), and their units
+STATE_INPUTS = (("x", "m"), ("y", "m"), ("theta", "rad"), ("vx", "m/s"), ("vy", "m/s"), ("omega", "rad/s"))
+PERIOD = 0.01
+
+__all__ = ["Tables", "tables_of", "c_sources", "write_c", "compile_c", "build_fmu", "write_ssp", "LOGIC", "CFLAGS",
+           "MODEL_IDENTIFIER", "STATE_INPUTS"]
+
+
+class ExportError(ValueError):
+    """The controller cannot be exported (a kind this exporter does not know, or tables out of range)."""
+
+
+@dataclass
+class Tables:
+    """A controller as the C sees it: its kind, sizes, what it reads, and the C text of its tables."""
+
+    kind: str                 # static, local, tabular, dynamic
+    n_nozzles: int
+    n_detectors: int
+    reads: str                # "state", "detectors" or "nothing"
+    definitions: str          # C definitions (static const arrays) before the spec
+    spec: str                 # the initializer of the airjet_controller struct
+    table_bytes: int          # bytes of the const tables
+    cells: np.ndarray | None = None  # local: the (M, 32) per-cell command tables
+
+
+def _c_double(v: float) -> str:
+    v = float(v)
+    if not np.isfinite(v):
+        raise ExportError(f"a table value is {v}: only finite numbers can be exported")
+    return v.hex()
+
+
+def _array(ctype: str, name: str, values, per_line: int = 24) -> str:
+    flat = np.asarray(values).ravel()
+    if ctype == "double":
+        items = [_c_double(v) for v in flat]
+    else:
+        items = [str(int(v)) for v in flat]
+    if not items:
+        items = ["0"]
+    lines = [", ".join(items[i:i + per_line]) for i in range(0, len(items), per_line)]
+    return f"static const {ctype} {name}[{len(items)}] = {{\n    " + ",\n    ".join(lines) + "\n};\n"
+
+
+def _check_commands(name: str, values: np.ndarray) -> None:
+    if not np.isin(values, (-1, 0, 1)).all():
+        raise ExportError(f"{name}: commands must be -1, 0 or +1")
+
+
+def tables_of(controller) -> Tables:
+    """The C tables of a frozen learned policy, a static vector field or a dynamic vector field."""
+    from airjet_ctrl.dynamic_vf import DynamicVectorField
+    from airjet_ctrl.frozen import FEATURE_COLUMNS, FrozenLocalPolicy, FrozenTabularPolicy
+    from airjet_ctrl.vector_fields import StaticVectorField
+
+    M = int(controller.n_nozzles)
+    if isinstance(controller, StaticVectorField):
+        _check_commands("valves", controller.valves)
+        return Tables("static", M, 0, "nothing", _array("int8_t", "valves", controller.valves),
+                      "AIRJET_CTRL_STATIC, %d, 0, valves, NULL, NULL, NULL, 0, 0, NULL, NULL, NULL" % M, M)
+    if isinstance(controller, FrozenLocalPolicy):
+        lay = controller.layout
+        cells = np.asarray(controller.commands, dtype=np.int8)
+        _check_commands("commands", cells)
+        view = np.asarray(lay.view, dtype=np.int64)
+        defs = _array("int8_t", "cell_commands", cells, 32) + _array("int16_t", "view", view, 20)
+        return Tables("local", M, int(lay.n_detectors), "detectors", defs,
+                      f"AIRJET_CTRL_LOCAL, {M}, {lay.n_detectors}, NULL, cell_commands, view, NULL, 0, 0, NULL, NULL, "
+                      "NULL", cells.size + 2 * view.size, cells)
+    if isinstance(controller, FrozenTabularPolicy):
+        t = controller.tiling
+        pos = list(FEATURE_COLUMNS[controller.features])
+        n_axes = len(t.sizes)
+        pad = lambda xs, fill: list(xs) + [fill] * (4 - len(xs))  # noqa: E731
+        tiling = ("static const airjet_tiling tiling = {%d, %d, {%s}, {%s}, {%s}, {%s}, {%s}};\n" % (
+            n_axes, len(pos), ", ".join(map(str, pad(pos, 0)[:2])),
+            ", ".join(_c_double(v) for v in pad(t.low, 0.0)), ", ".join(_c_double(v) for v in pad(t._scale, 0.0)),
+            ", ".join(str(s - 1) for s in pad(t.sizes, 1)), ", ".join(str(s) for s in pad(t._stride, 0))))
+        commands = np.asarray(controller.commands, dtype=np.int8)
+        _check_commands("commands", commands)
+        A, S = commands.shape
+        defs = tiling + _array("int8_t", "agent_commands", commands, 40) + _array(
+            "int16_t", "agent_of_nozzle", controller.agent_of_nozzle)
+        return Tables("tabular", M, 0, "state", defs,
+                      f"AIRJET_CTRL_TABULAR, {M}, 0, NULL, NULL, NULL, &tiling, {A}, {S}, agent_commands, "
+                      "agent_of_nozzle, NULL", commands.size + 2 * M + 96)
+    if isinstance(controller, DynamicVectorField):
+        if len(controller._idx) > 256:
+            raise ExportError(f"dynamic vector field: {len(controller._idx)} controllable nozzles, the C allows 256")
+        laws = [controller.law_x, controller.law_y]
+        has = [int(law is not None) for law in laws]
+        get = lambda attr: ", ".join(_c_double(getattr(law, attr) if law is not None else 0.0)  # noqa: E731
+                                     for law in laws)
+        tm = controller.thrust_map
+        defs = (_array("int16_t", "dvf_nozzle", controller._idx) + _array("double", "dvf_e", controller._e, 8)
+                + _array("double", "dvf_t", controller._t, 8) + _array("double", "dvf_xy", controller._xy, 8)
+                + _array("double", "dvf_along", tm.along, 8) + _array("double", "dvf_lateral", tm.lateral, 8)
+                + _array("double", "dvf_force", tm.force, 8))
+        defs += ("static const airjet_dvf dvf = {{%d, %d}, {%s}, {%s}, {%s}, {%s}, %s, {%s}, %d, %d, dvf_nozzle, "
+                 "dvf_e, dvf_t, dvf_xy, %d, %d, dvf_along, dvf_lateral, dvf_force};\n" % (
+                     has[0], has[1], get("k_p"), get("k_v"), get("p_ref"), get("v_ref"), _c_double(controller.c),
+                     ", ".join(_c_double(w) for w in controller._weight), controller.sweeps, len(controller._idx),
+                     len(tm.along), len(tm.lateral)))
+        n_bytes = 2 * len(controller._idx) + 8 * (6 * len(controller._idx) + tm.along.size + tm.lateral.size
+                                                  + tm.force.size)
+        return Tables("dynamic", M, 0, "state", defs,
+                      f"AIRJET_CTRL_DYNAMIC, {M}, 0, NULL, NULL, NULL, NULL, 0, 0, NULL, NULL, &dvf", n_bytes)
+    raise ExportError(f"cannot export a {type(controller).__name__}: expected a frozen learned policy "
+                      "(airjet_ctrl.frozen), a StaticVectorField or a DynamicVectorField")
+
+
+def _comment(provenance: dict) -> str:
+    lines = []
+    for key, value in provenance.items():
+        text = str(value).replace("*/", "* /")
+        lines.append(f" *   {key}: {text}")
+    return "\n".join(lines)
+
+
+def c_sources(controller, provenance: dict) -> dict[str, str]:
+    """``airjet_policy.h`` and ``airjet_policy.c`` of a controller (its tables and provenance)."""
+    tb = tables_of(controller)
+    body = ('#include "airjet_controller.h"\n#include "airjet_policy.h"\n\n#include <stddef.h>\n\n'
+            + tb.definitions + f"\nconst airjet_controller AIRJET_POLICY = {{{tb.spec}}};\n")
+    digest = hashlib.sha256(body.encode()).hexdigest()
+    guid = "{" + str(uuid.UUID(digest[:32])) + "}"
+    n_real = len(STATE_INPUTS) if tb.reads == "state" else 0
+    n_bool = tb.n_detectors if tb.reads == "detectors" else 0
+    header = f"""/*
+ * An exported AirJet controller: its tables (airjet_policy.c) and where they come from.
+ * Generated by fmu_build/controllers/generate.py; do not edit.
+ *
+ *   kind: {tb.kind} (reads {tb.reads}); {tb.n_nozzles} nozzles, {tb.n_detectors} detectors
+ *   const tables: {tb.table_bytes} bytes
+{_comment(provenance)}
+ *
+ * One period (T = {PERIOD} s): airjet_controller_step(&AIRJET_POLICY, &state, obs, detectors, valves),
+ * units in airjet_controller.h.
+ */
+#ifndef AIRJET_POLICY_H
+#define AIRJET_POLICY_H
+
+#include "airjet_controller.h"
+
+#define AIRJET_POLICY_KIND "{tb.kind}"
+#define AIRJET_POLICY_N_NOZZLES {tb.n_nozzles}
+#define AIRJET_POLICY_N_DETECTORS {tb.n_detectors}
+#define AIRJET_POLICY_N_REAL_INPUTS {n_real}
+#define AIRJET_POLICY_N_BOOLEAN_INPUTS {n_bool}
+#define AIRJET_POLICY_TABLES_SHA256 "{digest}"
+#define AIRJET_POLICY_GUID "{guid}"
+#define AIRJET_POLICY_SOURCE_SHA256 "{provenance.get('source_sha256', '')}"
+
+extern const airjet_controller AIRJET_POLICY;
+
+#endif
+"""
+    return {"airjet_policy.h": header, "airjet_policy.c": body}
+
+
+def write_c(controller, out: Path, provenance: dict) -> list[Path]:
+    """The freestanding C of a controller in ``out``: the logic, its tables, the replay tool."""
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for name in LOGIC + ["replay.c"]:
+        shutil.copy2(SRC / name, out / name)
+        written.append(out / name)
+    for name, text in c_sources(controller, provenance).items():
+        (out / name).write_text(text)
+        written.append(out / name)
+    return written
+
+
+def compile_c(folder: Path, output: Path, cc: str = "gcc", *, extra: list[str] = (), sources=None,
+              link: bool = True) -> subprocess.CompletedProcess:
+    """Compile exported C (the replay tool by default) with :data:`CFLAGS`; raises ExportError on failure."""
+    names = sources or ["airjet_controller.c", "airjet_cell.c", "airjet_policy.c", "replay.c"]
+    cmd = [cc, *CFLAGS, *extra, *(str(folder / n) for n in names), "-o", str(output)]
+    if link:
+        cmd.append("-lm")
+    else:
+        cmd.insert(1, "-c")
+    result = subprocess.run(cmd, capture_output=True, text=True)
+    if result.returncode != 0:
+        raise ExportError(f"compilation failed:\n{' '.join(cmd)}\n{result.stderr}")
+    return result
+
+
+def model_description(controller, guid: str, provenance: dict) -> str:
+    """The controller FMU's FMI 2.0 ``modelDescription.xml``."""
+    tb = tables_of(controller)
+    rows = []
+    vr = 0
+    if tb.reads == "state":
+        for name, unit in STATE_INPUTS:
+            rows.append(f'    <ScalarVariable name="{name}" valueReference="{vr}" causality="input" '
+                        f'variability="continuous" description="The plant output {name}, {unit}">\n'
+                        f'      <Real unit="{unit}" start="0.0"/>\n    </ScalarVariable>')
+            vr += 1
+    elif tb.reads == "detectors":
+        for j in range(tb.n_detectors):
+            rows.append(f'    <ScalarVariable name="sensor[{j + 1}]" valueReference="{vr}" causality="input" '
+                        f'variability="discrete" description="The plant output sensor[{j + 1}]: detector {j + 1} '
+                        f'covered">\n      <Boolean start="false"/>\n    </ScalarVariable>')
+            vr += 1
+    first_out = vr
+    for i in range(tb.n_nozzles):
+        rows.append(f'    <ScalarVariable name="valve[{i + 1}]" valueReference="{vr}" causality="output" '
+                    f'variability="discrete" initial="exact" description="Command of the plant input valve[{i + 1}]: '
+                    f'-1, 0 (closed), +1">\n      <Integer min="-1" max="1" start="0"/>\n    </ScalarVariable>')
+        vr += 1
+    outputs = "\n".join(f'      <Unknown index="{first_out + i + 1}" dependencies=""/>' for i in range(tb.n_nozzles))
+    desc = quoteattr(f"AirJet {tb.kind} controller ({tb.n_nozzles} nozzles): "
+                     + "; ".join(f"{k} {v}" for k, v in provenance.items()))
+    units = {u for _, u in STATE_INPUTS} if tb.reads == "state" else set()
+    base = {"m": 'm="1"', "rad": 'rad="1"', "m/s": 'm="1" s="-1"', "rad/s": 'rad="1" s="-1"'}
+    unit_defs = "".join(f'    <Unit name="{u}"><BaseUnit {base[u]}/></Unit>\n' for u in sorted(units))
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="{MODEL_IDENTIFIER}" guid="{guid}" description={desc}
+  author="AirJet project" generationTool="AirJet fmu_build/controllers/generate.py" variableNamingConvention="structured"
+  numberOfEventIndicators="0">
+  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" needsExecutionTool="false"
+    canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0"
+    canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="false"
+    canGetAndSetFMUstate="false" canSerializeFMUstate="false" providesDirectionalDerivative="false">
+    <SourceFiles>
+      <File name="airjet_controller.c"/>
+      <File name="airjet_cell.c"/>
+      <File name="airjet_policy.c"/>
+      <File name="fmi2_controller.c"/>
+    </SourceFiles>
+  </CoSimulation>
+{"  <UnitDefinitions>" + chr(10) + unit_defs + "  </UnitDefinitions>" if unit_defs else ""}
+  <LogCategories>
+    <Category name="logStatusError" description="Errors: bad arguments, calls in the wrong state"/>
+  </LogCategories>
+  <DefaultExperiment startTime="0.0" stepSize="{PERIOD}"/>
+  <ModelVariables>
+{chr(10).join(rows)}
+  </ModelVariables>
+  <ModelStructure>
+    <Outputs>
+{outputs}
+    </Outputs>
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+
+def _zip(folder: Path, archive: Path) -> None:
+    tmp = archive.with_name(archive.name + ".part")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+        for path in sorted(folder.rglob("*")):
+            if path.is_file():
+                info = zipfile.ZipInfo(str(path.relative_to(folder)), date_time=(2020, 1, 1, 0, 0, 0))
+                info.compress_type = zipfile.ZIP_DEFLATED
+                info.external_attr = 0o644 << 16
+                z.writestr(info, path.read_bytes())
+    tmp.replace(archive)
+
+
+def build_fmu(controller, out: Path, provenance: dict, include: Path, *, work: Path, cc: str = "gcc") -> Path:
+    """The controller FMU (FMI 2.0 co-simulation, linux64 binary and sources) at ``out`` (a ``.fmu`` path).
+
+    ``include``: the FMI 2.0 headers; ``work``: an empty folder to stage the FMU in.
+    """
+    srcs = work / "sources"
+    write_c(controller, srcs, provenance)
+    (srcs / "replay.c").unlink()
+    shutil.copy2(SRC / "fmi2_controller.c", srcs / "fmi2_controller.c")
+    guid = c_sources(controller, provenance)["airjet_policy.h"].split('AIRJET_POLICY_GUID "')[1].split('"')[0]
+    (work / "modelDescription.xml").write_text(model_description(controller, guid, provenance))
+    binary = work / "binaries" / "linux64" / f"{MODEL_IDENTIFIER}.so"
+    binary.parent.mkdir(parents=True, exist_ok=True)
+    cmd = [cc, *CFLAGS, "-fPIC", "-shared", "-fvisibility=default", f"-I{include}", f"-I{srcs}",
+           *(str(srcs / n) for n in ("airjet_controller.c", "airjet_cell.c", "airjet_policy.c", "fmi2_controller.c")),
+           "-o", str(binary), "-lm"]
+    result = subprocess.run(cmd, capture_output=True, text=True)
+    if result.returncode != 0:
+        raise ExportError(f"compilation of the controller FMU failed:\n{' '.join(cmd)}\n{result.stderr}")
+    _zip(work, out)
+    return out
+
+
+def _connector(name: str, kind: str, type_: str) -> str:
+    return f'          <ssd:Connector name="{name}" kind="{kind}"><ssc:{type_}/></ssd:Connector>'
+
+
+def _parameter(name: str, value) -> str:
+    if isinstance(value, bool):
+        typed = f'<ssv:Boolean value="{str(value).lower()}"/>'
+    elif isinstance(value, (int, np.integer)):
+        typed = f'<ssv:Integer value="{int(value)}"/>'
+    else:
+        typed = f'<ssv:Real value="{float(value)!r}"/>'
+    return f'                <ssv:Parameter name="{name}">{typed}</ssv:Parameter>'
+
+
+def system_structure(plant_fmu: str, controller_fmu: str, *, n_nozzles: int, reads: str, n_detectors: int,
+                     plant_parameters: dict, stop_time: float, name: str = "AirJetClosedLoop") -> str:
+    """The ``SystemStructure.ssd`` of the closed loop: the plant and the controller, connected name to name."""
+    watched = [("x", "Real"), ("y", "Real"), ("theta", "Real"), ("vx", "Real"), ("vy", "Real"), ("omega", "Real")]
+    plant = [_connector(f"valve[{i + 1}]", "input", "Integer") for i in range(n_nozzles)]
+    plant += [_connector(n, "output", t) for n, t in watched]
+    ctrl = [_connector(f"valve[{i + 1}]", "output", "Integer") for i in range(n_nozzles)]
+    links = [("controller", f"valve[{i + 1}]", "plant", f"valve[{i + 1}]") for i in range(n_nozzles)]
+    if reads == "state":
+        ctrl += [_connector(n, "input", t) for n, t in watched]
+        links += [("plant", n, "controller", n) for n, _ in watched]
+    elif reads == "detectors":
+        plant += [_connector(f"sensor[{j + 1}]", "output", "Boolean") for j in range(n_detectors)]
+        ctrl += [_connector(f"sensor[{j + 1}]", "input", "Boolean") for j in range(n_detectors)]
+        links += [("plant", f"sensor[{j + 1}]", "controller", f"sensor[{j + 1}]") for j in range(n_detectors)]
+    params = "\n".join(_parameter(k, v) for k, v in sorted(plant_parameters.items()))
+    connections = "\n".join(f'      <ssd:Connection startElement="{a}" startConnector="{b}" endElement="{c}" '
+                            f'endConnector="{d}"/>' for a, b, c, d in links)
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
+  xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"
+  xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+  xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations" version="1.0" name="{name}"
+  generationTool="AirJet fmu_build/controllers/generate.py">
+  <ssd:System name="{name}" description="An AirJet plant and its controller, stepped every {PERIOD} s">
+    <ssd:Elements>
+      <ssd:Component name="plant" source="resources/{plant_fmu}" type="application/x-fmu-sharedlibrary">
+        <ssd:Connectors>
+{chr(10).join(plant)}
+        </ssd:Connectors>
+        <ssd:ParameterBindings>
+          <ssd:ParameterBinding>
+            <ssd:ParameterValues>
+              <ssv:ParameterSet version="1.0" name="start">
+                <ssv:Parameters>
+{params}
+                </ssv:Parameters>
+              </ssv:ParameterSet>
+            </ssd:ParameterValues>
+          </ssd:ParameterBinding>
+        </ssd:ParameterBindings>
+      </ssd:Component>
+      <ssd:Component name="controller" source="resources/{controller_fmu}" type="application/x-fmu-sharedlibrary">
+        <ssd:Connectors>
+{chr(10).join(ctrl)}
+        </ssd:Connectors>
+      </ssd:Component>
+    </ssd:Elements>
+    <ssd:Connections>
+{connections}
+    </ssd:Connections>
+  </ssd:System>
+  <ssd:DefaultExperiment startTime="0.0" stopTime="{float(stop_time)!r}">
+    <ssd:Annotations>
+      <ssc:Annotation type="com.opensimulationplatform">
+        <osp:Algorithm>
+          <osp:FixedStepAlgorithm baseStepSize="{PERIOD}"/>
+        </osp:Algorithm>
+      </ssc:Annotation>
+    </ssd:Annotations>
+  </ssd:DefaultExperiment>
+</ssd:SystemStructureDescription>
+"""
+
+
+def write_ssp(out: Path, plant_fmu: Path, controller_fmu: Path, *, n_nozzles: int, reads: str, n_detectors: int,
+              plant_parameters: dict, stop_time: float) -> Path:
+    """The closed loop as an SSP 1.0 archive at ``out``: SystemStructure.ssd and the two FMUs in resources/."""
+    ssd = system_structure(plant_fmu.name, controller_fmu.name, n_nozzles=n_nozzles, reads=reads,
+                           n_detectors=n_detectors, plant_parameters=plant_parameters, stop_time=stop_time)
+    tmp = out.with_name(out.name + ".part")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+        for arcname, data in (("SystemStructure.ssd", ssd.encode()),
+                              (f"resources/{plant_fmu.name}", plant_fmu.read_bytes()),
+                              (f"resources/{controller_fmu.name}", controller_fmu.read_bytes())):
+            info = zipfile.ZipInfo(arcname, date_time=(2020, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            z.writestr(info, data)
+    tmp.replace(out)
+    return out
+
+
+def object_sizes(objects: list[Path], cc: str) -> dict[str, dict[str, int]]:
+    """``size`` (text, data, bss bytes) of compiled objects, with the binutils of the compiler ``cc``."""
+    tool = cc[: -len("gcc")] + "size" if cc.endswith("gcc") else "size"
+    result = subprocess.run([tool, *map(str, objects)], capture_output=True, text=True, check=True)
+    out = {}
+    for line in result.stdout.splitlines()[1:]:
+        text, data, bss, _dec, _hex, name = line.split(maxsplit=5)
+        out[Path(name).name] = {"text": int(text), "data": int(data), "bss": int(bss)}
+    return out
+
+
+#: the per-cell firmware's target: the smallest Cortex-M (Thumb), freestanding, optimized for size
+CORTEX_M = ("arm-none-eabi-gcc", ["-Os", "-mcpu=cortex-m0plus", "-mthumb", "-ffreestanding"])
+
+
+def cell_firmware(controller, out: Path, cell: int = 0, cc: str = CORTEX_M[0], flags=CORTEX_M[1]) -> dict:
+    """Compile one cell's controller (``airjet_cell.c`` and that cell's 32-entry table) for a microcontroller.
+
+    Returns the code and table sizes (bytes) ``size`` reports for the two objects.
+    """
+    tables = tables_of(controller)
+    if tables.cells is None:
+        raise ExportError(f"a {tables.kind} controller has no per-cell table (only fully decentralized ones do)")
+    out.mkdir(parents=True, exist_ok=True)
+    for name in ("airjet_cell.h", "airjet_cell.c"):
+        shutil.copy2(SRC / name, out / name)
+    row = ", ".join(str(int(v)) for v in tables.cells[cell])
+    (out / "cell_table.c").write_text(f'#include "airjet_cell.h"\n\n/* cell {cell}: command by local observation '
+                                      f'omega = 0 .. 31 */\nconst int8_t airjet_cell_table[32] = {{{row}}};\n')
+    objects = []
+    for name in ("airjet_cell.c", "cell_table.c"):
+        obj = out / name.replace(".c", ".o")
+        cmd = [cc, *[f for f in CFLAGS if f != "-O2"], *flags, f"-I{out}", "-c", str(out / name), "-o", str(obj)]
+        result = subprocess.run(cmd, capture_output=True, text=True)
+        if result.returncode != 0:
+            raise ExportError(f"compilation failed:\n{' '.join(cmd)}\n{result.stderr}")
+        objects.append(obj)
+    sizes = object_sizes(objects, cc)
+    return {"code_bytes": sizes["airjet_cell.o"]["text"], "table_bytes": sizes["cell_table.o"]["text"]
+            + sizes["cell_table.o"]["data"], "target": " ".join([cc, *flags])}

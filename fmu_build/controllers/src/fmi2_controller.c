@@ -1,0 +1,397 @@
+/*
+ * The FMI 2.0 co-simulation wrapper of an exported AirJet controller.
+ *
+ * Inputs are named after the plant FMU's outputs (x, y, theta, vx, vy, omega in SI, or
+ * sensor[j]), outputs are valve[i], so the two FMUs connect name to name.  Each
+ * fmi2DoStep(t, h) samples the inputs set before it and holds the command it computes as
+ * the output for the next period: in a master that exchanges values between steps (Jacobi,
+ * as fmpy's SSP runner and libcosim do), the plant applies over period k the command of
+ * the sample taken at t_(k-1), one period of computation delay.  The first step's inputs
+ * are not a sample (masters differ on what they pass before the first exchange: zeros,
+ * start values), so the first step keeps the valves closed and samples nothing.
+ *
+ * Every call checks its instance and its arguments; a bad call gets fmi2Error (or
+ * fmi2Fatal where nothing can be trusted) and a log message, never a crash.
+ */
+#include "fmi2Functions.h"
+
+#include "airjet_controller.h"
+#include "airjet_policy.h"
+
+#include <stddef.h>
+#include <string.h>
+
+#define N_REAL AIRJET_POLICY_N_REAL_INPUTS
+#define N_BOOL AIRJET_POLICY_N_BOOLEAN_INPUTS
+#define N_VALVES AIRJET_POLICY_N_NOZZLES
+#define VR_VALVE0 ((fmi2ValueReference)(N_REAL + N_BOOL))
+
+typedef enum { S_INSTANTIATED, S_INITIALIZATION, S_STEPPING, S_TERMINATED, S_ERROR } ModelState;
+
+static const char *state_name(ModelState s)
+{
+    switch (s) {
+    case S_INSTANTIATED: return "Instantiated";
+    case S_INITIALIZATION: return "Initialization mode";
+    case S_STEPPING: return "Step mode";
+    case S_TERMINATED: return "Terminated";
+    default: return "Error";
+    }
+}
+
+#define MAGIC 0x41434f4eu /* "ACON" */
+
+typedef struct {
+    unsigned magic;
+    fmi2CallbackFunctions cb;
+    char name[64];
+    int logging;
+    ModelState state;
+    long steps;
+    double real_in[N_REAL > 0 ? N_REAL : 1];
+    uint8_t bool_in[N_BOOL > 0 ? N_BOOL : 1];
+    int8_t valves[N_VALVES];
+    airjet_controller_state memory;
+} Instance;
+
+static void logf_(Instance *c, fmi2Status status, const char *category, const char *message)
+{
+    if (c != NULL && c->cb.logger != NULL && (c->logging || status >= fmi2Warning)) {
+        c->cb.logger(c->cb.componentEnvironment, c->name, status, category, "%s", message);
+    }
+}
+
+static Instance *checked(fmi2Component comp, const char *fn, unsigned allowed)
+{
+    Instance *c = (Instance *)comp;
+    if (c == NULL || c->magic != MAGIC) {
+        return NULL;
+    }
+    if (!(allowed & (1u << c->state))) {
+        char msg[160];
+        strcpy(msg, fn);
+        strcat(msg, ": not allowed in state ");
+        strcat(msg, state_name(c->state));
+        logf_(c, fmi2Error, "logStatusError", msg);
+        return NULL;
+    }
+    return c;
+}
+
+#define ANY ((1u << S_INSTANTIATED) | (1u << S_INITIALIZATION) | (1u << S_STEPPING) | (1u << S_TERMINATED) | (1u << S_ERROR))
+#define BEFORE_INIT (1u << S_INSTANTIATED)
+#define SETTABLE ((1u << S_INSTANTIATED) | (1u << S_INITIALIZATION) | (1u << S_STEPPING))
+#define GETTABLE ((1u << S_INITIALIZATION) | (1u << S_STEPPING) | (1u << S_TERMINATED) | (1u << S_ERROR) | (1u << S_INSTANTIATED))
+
+static void clear(Instance *c)
+{
+    memset(c->real_in, 0, sizeof c->real_in);
+    memset(c->bool_in, 0, sizeof c->bool_in);
+    memset(c->valves, 0, sizeof c->valves);
+    c->steps = 0;
+    airjet_controller_reset(&c->memory);
+}
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
+                              fmi2Boolean visible, fmi2Boolean loggingOn)
+{
+    Instance *c;
+    (void)fmuResourceLocation;
+    (void)visible;
+    if (functions == NULL || functions->allocateMemory == NULL || functions->freeMemory == NULL) {
+        return NULL;
+    }
+    if (fmuType != fmi2CoSimulation || fmuGUID == NULL || strcmp(fmuGUID, AIRJET_POLICY_GUID) != 0) {
+        if (functions->logger != NULL) {
+            functions->logger(functions->componentEnvironment, instanceName ? instanceName : "?", fmi2Error,
+                              "logStatusError", "fmi2Instantiate: expected fmi2CoSimulation and GUID %s",
+                              AIRJET_POLICY_GUID);
+        }
+        return NULL;
+    }
+    c = (Instance *)functions->allocateMemory(1, sizeof(Instance));
+    if (c == NULL) {
+        return NULL;
+    }
+    memset(c, 0, sizeof *c);
+    c->magic = MAGIC;
+    c->cb = *functions;
+    if (instanceName != NULL) {
+        strncpy(c->name, instanceName, sizeof c->name - 1);
+    }
+    c->logging = loggingOn ? 1 : 0;
+    c->state = S_INSTANTIATED;
+    clear(c);
+    return c;
+}
+
+void fmi2FreeInstance(fmi2Component comp)
+{
+    Instance *c = checked(comp, "fmi2FreeInstance", ANY);
+    if (c != NULL) {
+        fmi2CallbackFreeMemory release = c->cb.freeMemory;
+        c->magic = 0;
+        release(c);
+    }
+}
+
+fmi2Status fmi2SetDebugLogging(fmi2Component comp, fmi2Boolean loggingOn, size_t nCategories,
+                               const fmi2String categories[])
+{
+    Instance *c = checked(comp, "fmi2SetDebugLogging", ANY);
+    (void)categories;
+    if (c == NULL || (nCategories > 0 && categories == NULL)) {
+        return fmi2Error;
+    }
+    c->logging = loggingOn ? 1 : 0;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toleranceDefined, fmi2Real tolerance,
+                               fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
+{
+    (void)toleranceDefined;
+    (void)tolerance;
+    (void)startTime;
+    (void)stopTimeDefined;
+    (void)stopTime;
+    return checked(comp, "fmi2SetupExperiment", BEFORE_INIT) ? fmi2OK : fmi2Error;
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component comp)
+{
+    Instance *c = checked(comp, "fmi2EnterInitializationMode", BEFORE_INIT);
+    if (c == NULL) return fmi2Error;
+    c->state = S_INITIALIZATION;
+    return fmi2OK;
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component comp)
+{
+    Instance *c = checked(comp, "fmi2ExitInitializationMode", 1u << S_INITIALIZATION);
+    if (c == NULL) return fmi2Error;
+    c->state = S_STEPPING;
+    return fmi2OK;
+}
+
+fmi2Status fmi2Terminate(fmi2Component comp)
+{
+    Instance *c = checked(comp, "fmi2Terminate", (1u << S_STEPPING) | (1u << S_ERROR));
+    if (c == NULL) return fmi2Error;
+    c->state = S_TERMINATED;
+    return fmi2OK;
+}
+
+fmi2Status fmi2Reset(fmi2Component comp)
+{
+    Instance *c = checked(comp, "fmi2Reset", ANY);
+    if (c == NULL) return fmi2Error;
+    clear(c);
+    c->state = S_INSTANTIATED;
+    return fmi2OK;
+}
+
+static int bad_refs(Instance *c, const char *fn, const fmi2ValueReference vr[], size_t nvr, const void *values)
+{
+    if (nvr > 0 && (vr == NULL || values == NULL)) {
+        char msg[128];
+        strcpy(msg, fn);
+        strcat(msg, ": NULL value references or values");
+        logf_(c, fmi2Error, "logStatusError", msg);
+        return 1;
+    }
+    return 0;
+}
+
+/* vr in [first, first + count) (a function: the bounds may be 0 for some controllers) */
+static int in_range(fmi2ValueReference vr, unsigned first, unsigned count)
+{
+    return vr >= first && vr - first < count;
+}
+
+static void bad_vr(Instance *c, const char *fn)
+{
+    char msg[128];
+    strcpy(msg, fn);
+    strcat(msg, ": a value reference that is not a variable of this type");
+    logf_(c, fmi2Error, "logStatusError", msg);
+}
+
+fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
+{
+    Instance *c = checked(comp, "fmi2GetReal", GETTABLE);
+    size_t i;
+    if (c == NULL || bad_refs(c, "fmi2GetReal", vr, nvr, value)) return fmi2Error;
+    for (i = 0; i < nvr; ++i) {
+        if (!in_range(vr[i], 0u, N_REAL)) { bad_vr(c, "fmi2GetReal"); return fmi2Error; }
+        value[i] = c->real_in[vr[i]];
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
+{
+    Instance *c = checked(comp, "fmi2GetInteger", GETTABLE);
+    size_t i;
+    if (c == NULL || bad_refs(c, "fmi2GetInteger", vr, nvr, value)) return fmi2Error;
+    for (i = 0; i < nvr; ++i) {
+        if (!in_range(vr[i], VR_VALVE0, N_VALVES)) {
+            bad_vr(c, "fmi2GetInteger");
+            return fmi2Error;
+        }
+        value[i] = c->valves[vr[i] - VR_VALVE0];
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
+{
+    Instance *c = checked(comp, "fmi2GetBoolean", GETTABLE);
+    size_t i;
+    if (c == NULL || bad_refs(c, "fmi2GetBoolean", vr, nvr, value)) return fmi2Error;
+    for (i = 0; i < nvr; ++i) {
+        if (!in_range(vr[i], N_REAL, N_BOOL)) {
+            bad_vr(c, "fmi2GetBoolean");
+            return fmi2Error;
+        }
+        value[i] = c->bool_in[vr[i] - N_REAL] ? fmi2True : fmi2False;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
+{
+    Instance *c = checked(comp, "fmi2GetString", GETTABLE);
+    if (c == NULL || bad_refs(c, "fmi2GetString", vr, nvr, value)) return fmi2Error;
+    if (nvr > 0) { bad_vr(c, "fmi2GetString"); return fmi2Error; }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
+{
+    Instance *c = checked(comp, "fmi2SetReal", SETTABLE);
+    size_t i;
+    if (c == NULL || bad_refs(c, "fmi2SetReal", vr, nvr, value)) return fmi2Error;
+    for (i = 0; i < nvr; ++i) {
+        if (!in_range(vr[i], 0u, N_REAL)) { bad_vr(c, "fmi2SetReal"); return fmi2Error; }
+    }
+    for (i = 0; i < nvr; ++i) {
+        c->real_in[vr[i]] = value[i];
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[])
+{
+    Instance *c = checked(comp, "fmi2SetInteger", SETTABLE);
+    if (c == NULL || bad_refs(c, "fmi2SetInteger", vr, nvr, value)) return fmi2Error;
+    if (nvr > 0) { bad_vr(c, "fmi2SetInteger (the valves are outputs)"); return fmi2Error; }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[])
+{
+    Instance *c = checked(comp, "fmi2SetBoolean", SETTABLE);
+    size_t i;
+    if (c == NULL || bad_refs(c, "fmi2SetBoolean", vr, nvr, value)) return fmi2Error;
+    for (i = 0; i < nvr; ++i) {
+        if (!in_range(vr[i], N_REAL, N_BOOL)) {
+            bad_vr(c, "fmi2SetBoolean");
+            return fmi2Error;
+        }
+    }
+    for (i = 0; i < nvr; ++i) {
+        c->bool_in[vr[i] - N_REAL] = value[i] ? 1u : 0u;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
+{
+    Instance *c = checked(comp, "fmi2SetString", SETTABLE);
+    if (c == NULL || bad_refs(c, "fmi2SetString", vr, nvr, value)) return fmi2Error;
+    if (nvr > 0) { bad_vr(c, "fmi2SetString"); return fmi2Error; }
+    return fmi2OK;
+}
+
+static fmi2Status unsupported(fmi2Component comp, const char *fn)
+{
+    Instance *c = checked(comp, fn, ANY);
+    if (c != NULL) {
+        char msg[128];
+        strcpy(msg, fn);
+        strcat(msg, ": not supported by this FMU");
+        logf_(c, fmi2Error, "logStatusError", msg);
+    }
+    return fmi2Error;
+}
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s) { (void)s; return unsupported(c, "fmi2GetFMUstate"); }
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) { (void)s; return unsupported(c, "fmi2SetFMUstate"); }
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s) { (void)s; return unsupported(c, "fmi2FreeFMUstate"); }
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *n)
+{ (void)s; (void)n; return unsupported(c, "fmi2SerializedFMUstateSize"); }
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n)
+{ (void)s; (void)b; (void)n; return unsupported(c, "fmi2SerializeFMUstate"); }
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s)
+{ (void)s; (void)b; (void)n; return unsupported(c, "fmi2DeSerializeFMUstate"); }
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
+                                        const fmi2ValueReference z[], size_t nz, const fmi2Real dv[], fmi2Real dz[])
+{ (void)u; (void)nu; (void)z; (void)nz; (void)dv; (void)dz; return unsupported(c, "fmi2GetDirectionalDerivative"); }
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                       const fmi2Integer order[], const fmi2Real value[])
+{ (void)vr; (void)nvr; (void)order; (void)value; return unsupported(c, "fmi2SetRealInputDerivatives"); }
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                        const fmi2Integer order[], fmi2Real value[])
+{ (void)vr; (void)nvr; (void)order; (void)value; return unsupported(c, "fmi2GetRealOutputDerivatives"); }
+
+fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
+                      fmi2Boolean noSetFMUStatePriorToCurrentPoint)
+{
+    Instance *c = checked(comp, "fmi2DoStep", 1u << S_STEPPING);
+    (void)currentCommunicationPoint;
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (c == NULL) return fmi2Error;
+    if (!(communicationStepSize > 0.0)) {
+        logf_(c, fmi2Error, "logStatusError", "fmi2DoStep: communicationStepSize must be > 0");
+        return fmi2Error;
+    }
+    if (c->steps > 0) {
+        /* the plant's outputs in the controller's units: mm, rad, mm/s, rad/s */
+        static const double to_obs[6] = {1e3, 1e3, 1.0, 1e3, 1e3, 1.0};
+        double obs[AIRJET_OBS_FIELDS];
+        int k;
+        for (k = 0; k < AIRJET_OBS_FIELDS; ++k) {
+            obs[k] = k < N_REAL ? c->real_in[k] * to_obs[k] : 0.0;
+        }
+        if (airjet_controller_step(&AIRJET_POLICY, &c->memory, obs, c->bool_in, c->valves) != 0) {
+            logf_(c, fmi2Error, "logStatusError", "fmi2DoStep: the controller refused its inputs");
+            c->state = S_ERROR;
+            return fmi2Error;
+        }
+    }
+    c->steps += 1;
+    return fmi2OK;
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c) { return unsupported(c, "fmi2CancelStep"); }
+
+static fmi2Status no_status(fmi2Component comp, const char *fn)
+{
+    return unsupported(comp, fn);
+}
+
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *v)
+{ (void)s; (void)v; return no_status(c, "fmi2GetStatus"); }
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *v)
+{ (void)s; (void)v; return no_status(c, "fmi2GetRealStatus"); }
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *v)
+{ (void)s; (void)v; return no_status(c, "fmi2GetIntegerStatus"); }
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *v)
+{ (void)s; (void)v; return no_status(c, "fmi2GetBooleanStatus"); }
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *v)
+{ (void)s; (void)v; return no_status(c, "fmi2GetStringStatus"); }

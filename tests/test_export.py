@@ -1,0 +1,328 @@
+"""Controllers exported for partners (issue 19): freestanding C, controller FMUs, SSP closed loops, bundles.
+
+* The C gives the Python controller's commands bit for bit on >= 10,000 recorded
+  observations of each kind (fully decentralized SOaN, semi-decentralized tabular, static
+  field, dynamic field of both tasks), compiled for x86_64 and for aarch64 (run under qemu).
+* The closed loop of the SSP in libcosim and in fmpy's SSP runner gives the native master's
+  trajectory (under the Jacobi timing, co_sim.partner.SampledController): the same
+  commands every period and positions within 1e-12 relative, over a full episode, for a
+  trained SOaN policy and for the static field.
+* The controller FMUs pass fmpy's validation and FMU Manipulation Toolbox's check, and
+  survive bad calls; bad policy files are refused by ``airjet export`` before anything is
+  written; the per-cell controller compiles for a Cortex-M.
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from airjet_ctrl.controller import Controller
+from airjet_ctrl.frozen import FrozenLocalPolicy, FrozenTabularPolicy, freeze, greedy_actions
+from airjet_ctrl.learners import LearnerConfig, QLearners, SOaN
+from airjet_ctrl.local import OptionsController
+from airjet_ctrl.policy_files import PolicyFileError
+from airjet_ctrl.randomness import CounterStream, episode_key
+from airjet_ctrl.tabular import TabularController, nozzle_agents
+from airjet_ctrl.tiles import conveying_tiling
+from co_sim import partner
+from co_sim.master import Simulation
+from co_sim.tasks import get_task
+from conftest import ROOT
+
+N_RECORDS = 10_000
+QEMU = ("aarch64-linux-gnu-gcc", "qemu-aarch64")
+need_cross = pytest.mark.skipif(any(shutil.which(t) is None for t in QEMU),
+                                reason="aarch64 cross compiler or qemu-user missing (make system-deps)")
+
+
+class Recorder(Controller):
+    """Records what a controller is given and what it answers."""
+
+    def __init__(self, inner):
+        self.inner, self.n_nozzles, self.observation = inner, inner.n_nozzles, inner.observation
+        self.records: list = []
+
+    def reset(self, rng=None):
+        self.inner.reset(rng)
+        self._first = True
+
+    def act(self, obs):
+        a = np.array(self.inner.act(obs))
+        self.records.append((self._first, np.array(obs, dtype=float), a))
+        self._first = False
+        return a
+
+
+def record(controller, task: str, n: int = N_RECORDS, seed: int = 3):
+    """At least ``n`` (reset flag, observation, command) records of the controller driving the plant."""
+    rec = Recorder(controller)
+    with Simulation(get_task(task)) as sim:
+        k = 0
+        while len(rec.records) < n:
+            sim.run(rec, rng=CounterStream(episode_key(seed, 0, k)))
+            k += 1
+    return rec.records
+
+
+def replay_input(records, n_detectors: int) -> bytes:
+    rows = []
+    for first, obs, _ in records:
+        state = np.zeros(6) if n_detectors else obs
+        det = obs.astype(np.uint8) if n_detectors else np.zeros(0, np.uint8)
+        rows.append(bytes([int(first)]) + state.astype("<f8").tobytes() + det.tobytes())
+    return b"".join(rows)
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    """A trained SOaN policy file, written by `airjet table1` (one run of 30 episodes)."""
+    out = tmp_path_factory.mktemp("table1")
+    r = subprocess.run([sys.executable, "-m", "co_sim.cli", "table1", "--runs", "1", "--episodes", "30", "--jobs", "1",
+                        "--no-progress", "--out", str(out / "t")], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    return out / "t" / "policies"
+
+
+def _random_tabular():
+    rng = np.random.default_rng(5)
+    with Simulation(get_task("conveying")) as sim:
+        layout = sim.layout
+    tiling = conveying_tiling()
+    learners = QLearners(layout.n_nozzles, tiling.n_states, 3, LearnerConfig())
+    learners.Q[...] = rng.normal(size=learners.Q.shape)
+    return freeze(TabularController(learners, tiling, nozzle_agents(layout), "xy", learning=False))
+
+
+def _kind(name, trained_dir):
+    """(controller, task) of each exported kind."""
+    if name == "local-soan":
+        return partner.exportable(str(trained_dir / "soan_run0.npz")).controller, "conveying-local"
+    if name == "tabular":
+        return _random_tabular(), "conveying"
+    src, task = {"static-field": ("pvf", "stabilization"), "dynamic-conveying": ("dvf", "conveying"),
+                 "dynamic-stabilization": ("dvf", "stabilization")}[name]
+    return partner.exportable(src, task).controller, task
+
+
+KINDS = ["local-soan", "tabular", "static-field", "dynamic-conveying", "dynamic-stabilization"]
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_exported_c_gives_the_python_commands_on_recorded_observations(kind, trained, tmp_path):
+    controller, task = _kind(kind, trained)
+    records = record(controller, task)
+    gen = partner.generator()
+    gen.write_c(controller, tmp_path / "c", {"source": kind})
+    n_det = gen.tables_of(controller).n_detectors
+    (tmp_path / "in.bin").write_bytes(replay_input(records, n_det))
+    want = np.array([a for _, _, a in records], dtype=np.int8)
+    assert len(records) >= N_RECORDS and (want != 0).any()
+    targets = [("gcc", [])]
+    if all(shutil.which(t) for t in QEMU):
+        targets.append(("aarch64-linux-gnu-gcc", ["qemu-aarch64", "-L", "/usr/aarch64-linux-gnu"]))
+    for cc, runner in targets:
+        exe = tmp_path / f"replay-{cc}"
+        gen.compile_c(tmp_path / "c", exe, cc)
+        subprocess.run([*runner, str(exe), str(tmp_path / "in.bin"), str(tmp_path / "out.bin")], check=True)
+        got = np.fromfile(tmp_path / "out.bin", dtype=np.int8).reshape(len(records), -1)
+        mismatches = np.flatnonzero((got != want).any(axis=1))
+        print(f"\n{kind} on {cc}: {len(records)} observations, {int((want != 0).sum())} open commands, "
+              f"{len(mismatches)} mismatching periods")
+        assert len(mismatches) == 0, f"{cc}: first mismatch at record {mismatches[0]}"
+
+
+def test_the_replay_tool_detects_a_changed_table(trained, tmp_path):
+    """The comparison above can fail: one command of one cell changed in the C gives a mismatch."""
+    controller, task = _kind("local-soan", trained)
+    records = record(controller, task, n=2000)
+    obs = [o for _, o, _ in records]
+    i, omega = next((i, int(o[i])) for o in [controller.observations(x) for x in obs]
+                    for i in range(len(o)) if o[i] != 0)
+    changed = controller.commands.copy()
+    changed[i, omega] = 1 if changed[i, omega] != 1 else -1
+    gen = partner.generator()
+    gen.write_c(FrozenLocalPolicy(changed, controller.layout), tmp_path / "c", {"source": "changed"})
+    (tmp_path / "in.bin").write_bytes(replay_input(records, controller.layout.n_detectors))
+    gen.compile_c(tmp_path / "c", tmp_path / "replay")
+    subprocess.run([str(tmp_path / "replay"), str(tmp_path / "in.bin"), str(tmp_path / "out.bin")], check=True)
+    got = np.fromfile(tmp_path / "out.bin", dtype=np.int8).reshape(len(records), -1)
+    want = np.array([a for _, _, a in records], dtype=np.int8)
+    assert (got != want).any()
+
+
+def test_frozen_ties_follow_the_documented_rule():
+    """Hand-made values: a unique maximum; ties with closed; ties without closed; all equal; SOaN's memory."""
+    q = QLearners(1, 5, 3, LearnerConfig())
+    q.Q[0] = [[0, 1, 3], [1, 1, 0], [2, 0, 2], [0, 0, 0], [5, 4, 5 - 1e-9]]
+    assert greedy_actions(q).tolist() == [[2, 1, 0, 1, 0]]
+    s = SOaN(1, 3, 3, LearnerConfig())
+    s.E[0] = [[1, 0, 1], [1, 0, 1], [0, 2, 2 - 1e-7]]
+    s.last_greedy[0] = [2, -1, 2]
+    # row 0: -1 and +1 tie, +1 was SOaN's last choice; row 1: no memory, first of the tie; row 2: +1 within tol
+    assert greedy_actions(s).tolist() == [[2, 0, 2]]
+
+
+def test_local_policy_files_round_trip_and_are_refused_on_another_layout(trained, tmp_path):
+    with Simulation(get_task("conveying-local")) as sim:
+        surface = sim.layout
+    ctl = OptionsController.load(trained / "soan_run0.npz", surface)
+    assert ctl.learners.kind == "soan" and ctl.meta["task"] == "conveying-local"
+    ctl.save(tmp_path / "again.npz")
+    again = OptionsController.load(tmp_path / "again.npz", surface)
+    assert np.array_equal(freeze(again).commands, freeze(ctl).commands)
+    with Simulation(get_task("stabilization")) as sim:
+        strip = sim.layout
+    with pytest.raises(PolicyFileError, match="learned on layout 'surface'"):
+        OptionsController.load(trained / "soan_run0.npz", strip)
+    with pytest.raises(PolicyFileError, match="not a semi-decentralized"):
+        TabularController.load(trained / "soan_run0.npz")
+
+
+def _close(a, b):
+    return np.abs(a - b) / np.maximum(np.abs(b), 1e-12)
+
+
+@pytest.mark.parametrize("source", ["soan", "static-field"])
+def test_the_ssp_closed_loop_gives_the_native_trajectory_in_libcosim_and_fmpy(source, trained, tmp_path):
+    pytest.importorskip("libcosimpy")
+    args = [str(trained / "soan_run0.npz")] if source == "soan" else ["pvf", "--task", "stabilization"]
+    r = subprocess.run([sys.executable, "-m", "co_sim.cli", "export", *args, "--as", "ssp", "--out",
+                        str(tmp_path / "x")], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    ssp = tmp_path / "x" / "AirJetClosedLoop.ssp"
+    native = np.load(tmp_path / "x" / "native_trajectory.npz")
+    n = len(native["valves"])
+    state = native["state"][1:] / np.array([1e3, 1e3, 1, 1e3, 1e3, 1])  # after each period, SI
+    assert (native["valves"] != 0).any() and np.abs(state[-1, :2] - state[0, :2]).max() > 1e-4
+    for name, run in (("libcosim", partner.run_ssp_libcosim), ("fmpy", partner.run_ssp_fmpy)):
+        got = run(ssp, n)
+        # the controller's output after step k is the plant's command over period k + 1
+        assert np.array_equal(got["valves"][:-1], native["valves"][1:]), name
+        rel = _close(got["state"][:, :2], state[:, :2])
+        print(f"\n{source} in {name}: {n} periods, same commands, max relative position difference {rel.max():.1e}")
+        assert rel.max() <= 1e-12, name
+
+
+def test_the_sampled_controller_is_one_period_late_and_blind_at_the_first_step():
+    class Echo(Controller):
+        n_nozzles = 1
+
+        def act(self, obs):
+            return np.array([obs[0]], dtype=np.int8)
+
+    s = partner.SampledController(Echo())
+    s.reset()
+    assert [int(s.act(np.array([v]))[0]) for v in (1, -1, 1, 0, -1)] == [0, 0, -1, 1, 0]
+
+
+@pytest.mark.parametrize("kind", ["local-soan", "tabular", "static-field", "dynamic-conveying"])
+def test_controller_fmus_pass_fmpy_validation_and_the_fmu_toolbox_check(kind, trained, tmp_path):
+    from fmpy.validation import validate_fmu
+
+    controller, _ = _kind(kind, trained)
+    fmu = partner.generator().build_fmu(controller, tmp_path / "c.fmu", {"source": kind}, partner._fmi2_include(),
+                                        work=tmp_path / "work")
+    assert validate_fmu(str(fmu)) == []
+    tool = shutil.which("fmutool") or str(ROOT / ".venv" / "bin" / "fmutool")
+    r = subprocess.run([tool, "-input", str(fmu), "-check"], capture_output=True, text=True)
+    assert "compliant with FMI-2.0" in r.stdout + r.stderr and "No semantic error" in r.stdout + r.stderr
+
+
+def test_the_controller_fmu_refuses_bad_calls_without_crashing(trained, tmp_path):
+    import ctypes
+
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    controller, _ = _kind("local-soan", trained)
+    fmu = partner.generator().build_fmu(controller, tmp_path / "c.fmu", {"source": "t"}, partner._fmi2_include(),
+                                        work=tmp_path / "work")
+    md = read_model_description(str(fmu))
+    d = extract(str(fmu))
+    lib = ctypes.CDLL(f"{d}/binaries/linux64/AirJetController.so")
+    lib.fmi2DoStep.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int]
+    assert lib.fmi2DoStep(None, 0.0, 0.01, 1) == 3  # NULL instance: fmi2Error
+    s = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier="AirJetController", instanceName="c")
+    s.instantiate()
+    with pytest.raises(Exception):
+        s.doStep(0.0, 0.01)  # before initialization
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    with pytest.raises(Exception):
+        s.setBoolean([10_000], [True])  # not a variable
+    with pytest.raises(Exception):
+        s.setInteger([md.modelVariables[-1].valueReference], [1])  # the valves are outputs
+    with pytest.raises(Exception):
+        s.doStep(0.0, -1.0)
+    sensors = [v.valueReference for v in md.modelVariables if v.name.startswith("sensor[")]
+    valves = [v.valueReference for v in md.modelVariables if v.name.startswith("valve[")]
+    s.setBoolean(sensors, [True] * len(sensors))
+    s.doStep(0.0, 0.01)
+    assert s.getInteger(valves) == [0] * len(valves)  # the first step samples nothing
+    s.doStep(0.01, 0.01)
+    every = np.ones(controller.layout.n_detectors, bool)
+    assert s.getInteger(valves) == controller.act(every).tolist()
+    s.terminate()
+    s.freeInstance()
+
+
+def _flip_byte(src, dst):
+    data = bytearray(src.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    dst.write_bytes(bytes(data))
+    return dst
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda t, d: _flip_byte(t / "soan_run0.npz", d / "bad.npz"), "(checksum mismatch|not a readable)"),
+    (lambda t, d: (np.savez(d / "foreign.npz", Q=np.zeros(3)), d / "foreign.npz")[1], "no policy record"),
+    (lambda t, d: (d / "text.npz").write_text("hello") and d / "text.npz", "not a readable .npz"),
+    (lambda t, d: d / "missing.npz", "expected a policy file"),
+])
+def test_export_refuses_a_corrupted_or_foreign_policy_and_writes_nothing(make, message, trained, tmp_path):
+    bad = make(trained, tmp_path)
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, "-m", "co_sim.cli", "export", str(bad), "--as", "fmu", "--out", str(out)],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert __import__("re").search(message, r.stderr), r.stderr
+    assert not out.exists()
+
+
+def test_table1_to_partner_bundle_in_one_command(trained, tmp_path):
+    r = subprocess.run([sys.executable, "-m", "co_sim.cli", "bundle", "--policy", str(trained / "soan_run0.npz"),
+                        "--out", str(tmp_path / "b")], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    b = tmp_path / "b"
+    for name in ("README.md", "AirJetController.fmu", "AirJetClosedLoop.ssp", "AirJetSurface.fmu",
+                 "native_trajectory.npz", "c/airjet_policy.h", "c/airjet_cell.c", "c/README.md"):
+        assert (b / name).is_file(), name
+    header = (b / "c" / "airjet_policy.h").read_text()
+    assert "source_sha256: " in header and "reading: weak-damping" in header and '"algo": "soan"' in header
+    readme = (b / "README.md").read_text()
+    assert "CosimExecution.from_ssp_file" in readme and "simulate_ssp" in readme and "mm/s" in readme
+
+
+@pytest.mark.skipif(shutil.which("arm-none-eabi-gcc") is None,
+                    reason="gcc-arm-none-eabi missing (make system-deps installs it where apt-get can)")
+def test_the_cell_controller_compiles_for_a_cortex_m(trained, tmp_path):
+    controller, _ = _kind("local-soan", trained)
+    sizes = partner.generator().cell_firmware(controller, tmp_path / "cell")
+    print(f"\nper cell on {sizes['target']}: code {sizes['code_bytes']} B, table {sizes['table_bytes']} B")
+    assert sizes["table_bytes"] == 32 and 0 < sizes["code_bytes"] <= 256
+
+
+def test_the_exported_tables_carry_every_command_of_the_frozen_policy(trained):
+    """The tables the C reads are the frozen policy's (a changed policy changes them)."""
+    controller, _ = _kind("tabular", trained)
+    gen = partner.generator()
+    text = gen.c_sources(controller, {})["airjet_policy.c"]
+    other = FrozenTabularPolicy(controller.tiling, -controller.commands, controller.agent_of_nozzle, "xy")
+    assert gen.c_sources(other, {})["airjet_policy.c"] != text
+    assert text.count(",") >= controller.commands.size
