@@ -20,7 +20,7 @@ $(STAMP): pyproject.toml setup.py
 	touch $@
 
 build/.fmus: $(STAMP) $(FMU_INPUTS)
-	$(PY) fmu_build/build.py --out build
+	$(PY) fmu_build/build.py --out build --fmi3-scalar
 	touch $@
 
 fmus: build/.fmus
@@ -29,10 +29,11 @@ fmus: build/.fmus
 wheel: $(STAMP)
 	$(PY) -m build --sdist --wheel --outdir dist .
 
-# Debian's cross compilers and qemu-user for the partner-platform builds and their tests, and
-# valgrind for the memory test; each entry is tool=package[,package...]
+# Debian's cross compilers and qemu-user for the partner-platform builds and their tests, the
+# Cortex-M compiler for the per-cell controller (tests/test_export.py), and valgrind for the
+# memory test; each entry is tool=package[,package...]
 SYSTEM_TOOLS := x86_64-w64-mingw32-gcc=gcc-mingw-w64-x86-64 aarch64-linux-gnu-gcc=gcc-aarch64-linux-gnu,libc6-dev-arm64-cross \
-	qemu-aarch64=qemu-user valgrind=valgrind
+	qemu-aarch64=qemu-user valgrind=valgrind arm-none-eabi-gcc=gcc-arm-none-eabi
 system-deps:
 	@missing=; packages=; \
 	for entry in $(SYSTEM_TOOLS); do \
@@ -42,7 +43,7 @@ system-deps:
 	if [ -n "$$missing" ]; then \
 	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
 	    echo "installing$$packages (for$$missing)"; \
-	    apt-get update -qq && apt-get install -y -qq $$packages >/dev/null; \
+	    apt-get update -qq && apt-get install -y -qq --no-install-recommends $$packages >/dev/null; \
 	  else echo "note:$$missing missing (not root or no apt-get): the release and valgrind tests will be skipped"; fi; \
 	fi
 

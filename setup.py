@@ -4,9 +4,11 @@
 sources and compiler flags as ``make fmus`` -- with the system C compiler (``$CC``, default
 gcc) and copies into ``co_sim/_data/``:
 
-- ``fmus/AirJetSurface.fmu``, ``fmus/AirJetStrip.fmu`` (FMI 2.0), ``fmus/fmi3/*.fmu`` (FMI 3.0)
-  and ``fmus/libairjet_step.so`` (the one-call period of ``fmu_build/src/master_step.c``);
-- ``layouts/*.json`` (``fmu_build/layouts``) and ``modelica/AirJet`` (the Modelica package).
+- ``fmus/AirJetSurface.fmu``, ``fmus/AirJetStrip.fmu`` (FMI 2.0), ``fmus/fmi3/*.fmu`` (FMI 3.0),
+  ``fmus/fmi3-scalar/*.fmu`` (FMI 3.0 without array variables) and ``fmus/libairjet_step.so``
+  (the one-call period of ``fmu_build/src/master_step.c``);
+- ``layouts/*.json`` (``fmu_build/layouts``) and ``modelica/AirJet`` (the Modelica package);
+- ``controllers/`` (``fmu_build/controllers``: the generator and C sources of ``airjet export``).
 
 The wheel carries compiled code, so it is tagged for its platform (``py3-none-<platform>``:
 the binaries do not use the Python ABI).  An editable install (``make setup``) compiles
@@ -42,7 +44,7 @@ class BuildPyWithFMUs(build_py):
         stage = Path(self.get_finalized_command("build").build_temp).resolve() / "airjet_fmus"
         shutil.rmtree(stage, ignore_errors=True)
         cmd = [sys.executable, str(HERE / "fmu_build" / "build.py"), "--out", str(stage),
-               "--cc", os.environ.get("CC", "gcc")]
+               "--cc", os.environ.get("CC", "gcc"), "--fmi3-scalar"]
         self.announce(f"building the FMUs: {' '.join(cmd)}", level=2)
         subprocess.run(cmd, check=True)
         data = Path(self.build_lib) / "co_sim" / "_data"
@@ -57,6 +59,12 @@ class BuildPyWithFMUs(build_py):
         for layout in sorted((HERE / "fmu_build" / "layouts").glob("*.json")):
             shutil.copy2(layout, data / "layouts" / layout.name)
         shutil.copytree(HERE / "modelica" / "AirJet", data / "modelica" / "AirJet",
+                        ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+        for fmu in sorted((stage / "fmi3-scalar").glob("*.fmu")):
+            (fmus / "fmi3-scalar").mkdir(exist_ok=True)
+            shutil.copy2(fmu, fmus / "fmi3-scalar" / fmu.name)
+        # the controller exporter of `airjet export` / `airjet bundle`: its generator and C sources
+        shutil.copytree(HERE / "fmu_build" / "controllers", data / "controllers",
                         ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
 
 

@@ -41,7 +41,8 @@ from airjet_ctrl.policy_files import PolicyFileError, controller_kind, file_chec
 from .errors import AirJetError, InputError
 
 __all__ = ["ExportError", "SampledController", "Exportable", "exportable", "export", "bundle", "generator",
-           "native_closed_loop", "run_ssp_fmpy", "run_ssp_libcosim", "BUILTIN", "FORMATS"]
+           "native_closed_loop", "run_ssp_fmpy", "run_ssp_libcosim",
+           "run_fmi3_closed_loop", "BUILTIN", "FORMATS"]
 
 #: the classical controllers ``airjet export`` builds for a task
 BUILTIN = {"pvf": "static programmable vector field", "dvf": "closed-loop dynamic vector field"}
@@ -245,6 +246,27 @@ def _build_fmu(ex: Exportable, out: Path, work: Path) -> Path:
         raise ExportError(str(exc)) from None
 
 
+#: the FMI 3.0 controller FMUs, beside the plant's FMI 3.0 builds of the same names
+FMI3_VARIANTS = {"fmi3": False, "fmi3-scalar": True}
+
+
+def _build_fmus3(ex: Exportable, stage: Path) -> list[Path]:
+    """The FMI 3.0 controller FMUs (array and scalar variables) in ``stage/fmi3`` and ``stage/fmi3-scalar``."""
+    gen = generator()
+    out = []
+    for sub, scalar in FMI3_VARIANTS.items():
+        (stage / sub).mkdir(exist_ok=True)
+        work = stage / f".fmu3-work-{sub}"
+        try:
+            out.append(gen.build_fmu3(ex.controller, stage / sub / "AirJetController.fmu", ex.provenance,
+                                      _fmi2_include(), work=work, scalar=scalar))
+        except gen.ExportError as exc:
+            raise ExportError(str(exc)) from None
+        finally:
+            shutil.rmtree(work, ignore_errors=True)
+    return out
+
+
 def native_closed_loop(ex: Exportable, seed: int = 1, episode: int = 0, duration: float | None = None):
     """The native master's episode of the controller under the Jacobi timing (:class:`SampledController`).
 
@@ -294,7 +316,7 @@ def _export_into(ex: Exportable, as_: str, stage: Path, seed: int) -> list[Path]
     fmu = _build_fmu(ex, stage / "AirJetController.fmu", work)
     shutil.rmtree(work, ignore_errors=True)
     if as_ == "fmu":
-        return [fmu]
+        return [fmu, *_build_fmus3(ex, stage)]
     ep, params = native_closed_loop(ex, seed)
     ssp = _write_ssp(ex, stage / "AirJetClosedLoop.ssp", fmu, ep.duration, params)
     np.savez(stage / "native_trajectory.npz", t=ep.t, state=ep.state, valves=ep.valves)
@@ -363,6 +385,70 @@ def run_ssp_libcosim(ssp: Path, n_steps: int) -> dict:
     return {"state": np.array(states), "valves": np.array(valves, dtype=np.int8)}
 
 
+#: the other builds of the plant a bundle carries when they are built (``make fmus``, ``make release``)
+PLANT_VARIANTS = {
+    "fmi3": "the plant, FMI 3.0 co-simulation (valve and sensor as arrays)",
+    "fmi3-scalar": "the plant, FMI 3.0 co-simulation with scalar valve_1 ... and sensor_1 ... (tools without arrays)",
+    "release": "the plant, FMI 2.0 co-simulation with linux64 and win64 binaries (make release)",
+}
+
+def run_fmi3_closed_loop(plant_fmu: Path, controller_fmu: Path, parameters: dict, n_steps: int) -> dict:
+    """A plant FMU and a controller FMU, both FMI 3.0 (array or scalar variables), in a Jacobi loop of fmpy's
+    FMU3Slave: every 0.01 s each gets the other's outputs of the previous step, then both step.
+
+    Returns the plant's (x, y, theta, vx, vy, omega) after each step (SI) and the commands it applied."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi3 import FMU3Slave
+
+    def slave(path, name):
+        md = read_model_description(str(path))
+        fmu = FMU3Slave(guid=md.guid, unzipDirectory=extract(str(path)),
+                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        fmu.instantiate()
+        fmu.enterInitializationMode(startTime=0.0)
+        return fmu, {v.name: v for v in md.modelVariables}
+
+    plant, pv = slave(plant_fmu, "plant")
+    ctrl, cv = slave(controller_fmu, "controller")
+    setter = {"Float64": plant.setFloat64, "Int32": plant.setInt32, "Boolean": plant.setBoolean}
+    for name, value in parameters.items():
+        v = pv[name]
+        setter[v.type]([v.valueReference], [bool(value) if v.type == "Boolean" else value])
+    plant.exitInitializationMode()
+    ctrl.exitInitializationMode()
+
+    def sizes(vars_, prefix):
+        names = [n for n in vars_ if n == prefix or n.startswith(prefix + "_")]
+        refs = [vars_[n].valueReference for n in sorted(names, key=lambda n: int(n.split("_")[1]) if "_" in n else 0)]
+        count = sum(int(vars_[n].dimensions[0].start) if vars_[n].dimensions else 1 for n in names)
+        return refs, count
+
+    valve_in, m = sizes(pv, "valve")
+    valve_out, _ = sizes(cv, "valve")
+    reads_state = "x" in cv
+    state_vr = [pv[n].valueReference for n in ("x", "y", "theta", "vx", "vy", "omega")]
+    sensor_out, d = sizes(pv, "sensor")
+    sensor_in, _ = sizes(cv, "sensor") if not reads_state else ([], 0)
+    states, applied = [], []
+    for k in range(n_steps):
+        t = k * 0.01
+        command = ctrl.getInt8(valve_out, nValues=m)
+        if reads_state:
+            ctrl.setFloat64([cv[n].valueReference for n in ("x", "y", "theta", "vx", "vy", "omega")],
+                            plant.getFloat64(state_vr))
+        elif sensor_in:
+            ctrl.setBoolean(sensor_in, plant.getBoolean(sensor_out, nValues=d))
+        plant.setInt8(valve_in, list(command))
+        plant.doStep(t, (k + 1) * 0.01 - t)
+        ctrl.doStep(t, (k + 1) * 0.01 - t)
+        states.append(plant.getFloat64(state_vr))
+        applied.append(command)
+    for fmu in (plant, ctrl):
+        fmu.terminate()
+        fmu.freeInstance()
+    return {"state": np.array(states), "valves": np.array(applied, dtype=np.int8)}
+
+
 BUNDLE_README = """# AirJet partner bundle: {task}
 
 What each file is:
@@ -411,6 +497,12 @@ row of `cell_commands` (32 bytes).
 """
 
 
+def _guid(fmu: Path) -> str:
+    from fmpy import read_model_description
+
+    return read_model_description(str(fmu), validate=False).guid
+
+
 def bundle(policy: str, out: Path, *, task: str | None = None, parameters: dict | None = None,
            seed: int = 1) -> list[Path]:
     """``airjet bundle``: plant FMUs, controller FMU, SSP, C sources and a README for a partner, into ``out``."""
@@ -424,19 +516,25 @@ def bundle(policy: str, out: Path, *, task: str | None = None, parameters: dict 
         work = stage / ".fmu-work"
         fmu = _build_fmu(ex, stage / "AirJetController.fmu", work)
         shutil.rmtree(work, ignore_errors=True)
+        fmus3 = _build_fmus3(ex, stage)
         ep, params = native_closed_loop(ex, seed)
         ssp = _write_ssp(ex, stage / "AirJetClosedLoop.ssp", fmu, ep.duration, params)
         np.savez(stage / "native_trajectory.npz", t=ep.t, state=ep.state, valves=ep.valves)
         plants = [stage / ex.plant_fmu.name]
         shutil.copy2(ex.plant_fmu, plants[0])
-        fmi3 = fmu_home()[0] / "fmi3" / ex.plant_fmu.name
-        if fmi3.is_file():
-            (stage / "fmi3").mkdir()
-            shutil.copy2(fmi3, stage / "fmi3" / fmi3.name)
-            plants.append(stage / "fmi3" / fmi3.name)
-        rows = [(f"`{p.relative_to(stage)}`", f"the plant, FMI {'3.0' if 'fmi3' in str(p) else '2.0'} "
-                 "co-simulation") for p in plants]
+        what = {ex.plant_fmu.name: "the plant, FMI 2.0 co-simulation (the binary of the SSP and of the trajectory)"}
+        for sub, text in PLANT_VARIANTS.items():
+            variant = fmu_home()[0] / sub / ex.plant_fmu.name
+            if variant.is_file() and (sub != "release" or _guid(variant) == _guid(ex.plant_fmu)):  # not a stale one
+                (stage / sub).mkdir(exist_ok=True)
+                shutil.copy2(variant, stage / sub / variant.name)
+                plants.append(stage / sub / variant.name)
+                what[f"{sub}/{variant.name}"] = text
+        rows = [(f"`{p.relative_to(stage)}`", what[str(p.relative_to(stage))]) for p in plants]
         rows += [("`AirJetController.fmu`", "the controller, FMI 2.0 co-simulation (linux64 binary and its C sources)"),
+                 ("`fmi3/AirJetController.fmu`", "the controller, FMI 3.0 co-simulation (sensor and valve as arrays)"),
+                 ("`fmi3-scalar/AirJetController.fmu`", "the controller, FMI 3.0 co-simulation with scalar sensor_1 "
+                  "... and valve_1 ... (connects to fmi3-scalar/ plant, for tools without arrays)"),
                  ("`AirJetClosedLoop.ssp`", f"the closed loop, SSP 1.0: both FMUs, their connections, the 0.01 s step, "
                   f"the plant's start (one episode of {ep.duration:g} s)"),
                  ("`native_trajectory.npz`", "AirJet's own master on the same loop (the trajectory to expect)"),
@@ -445,6 +543,6 @@ def bundle(policy: str, out: Path, *, task: str | None = None, parameters: dict 
                                     provenance="\n".join(f"- {k}: {v}" for k, v in ex.provenance.items()),
                                     n_nozzles=ex.controller.n_nozzles, stop_time=f"{ep.duration:g}")
         (stage / "README.md").write_text(text)
-        written = [*files, fmu, ssp, *plants, stage / "native_trajectory.npz", stage / "README.md"]
+        written = [*files, fmu, *fmus3, ssp, *plants, stage / "native_trajectory.npz", stage / "README.md"]
         folder.commit()
     return [out / p.relative_to(stage) for p in written]

@@ -76,22 +76,26 @@ PLATFORMS_FMI3 = {
 }
 
 
-def build3(out: Path, platforms=("x86_64-linux",)) -> list[Path]:
-    """FMI 3.0 FMUs from the same model core: ``<out>/fmi3/<id>.fmu`` with binaries for ``platforms``."""
+def build3(out: Path, platforms=("x86_64-linux",), scalar: bool = False) -> list[Path]:
+    """FMI 3.0 FMUs from the same model core: ``<out>/fmi3/<id>.fmu`` with binaries for ``platforms``.
+
+    ``scalar``: the variant without array variables (``valve_1`` ..., ``sensor_1`` ...), in ``<out>/fmi3-scalar``.
+    """
     include = fmi2_include()
     fmus = []
+    sub = "fmi3-scalar" if scalar else "fmi3"
     for layout_path in sorted((HERE / "layouts").glob("*.json")):
-        folder = out / "fmi3" / "fmu" / layout_path.stem
-        ident = gen.generate3(layout_path, folder, include)
+        folder = out / sub / "fmu" / layout_path.stem
+        ident = gen.generate3(layout_path, folder, include, scalar)
         sources = [folder / "sources" / f for f in gen.FMI3_SOURCES]
         for platform in platforms:
             cc, suffix, flags = PLATFORMS_FMI3[platform]
             compile_library(sources, [folder / "sources"], folder / "binaries" / platform / f"{ident}{suffix}", cc,
                             flags, pic=False)
-        fmu = out / "fmi3" / f"{ident}.fmu"
+        fmu = out / sub / f"{ident}.fmu"
         zip_folder(folder, fmu)
         fmus.append(fmu)
-        print(f"built {fmu} (FMI 3.0: {', '.join(platforms)})")
+        print(f"built {fmu} (FMI 3.0{', scalar valves and sensors' if scalar else ''}: {', '.join(platforms)})")
     return fmus
 
 
@@ -116,8 +120,8 @@ def release(out: Path) -> list[Path]:
         zip_folder(folder, fmu)
         fmus.append(fmu)
         print(f"built {fmu} ({', '.join(RELEASE_FMI2)}) and {', '.join(EXTRA_PLATFORMS)} libraries")
-    for fmu in build3(out / "release", tuple(PLATFORMS_FMI3)):
-        fmus.append(fmu)
+    for scalar in (False, True):
+        fmus += build3(out / "release", tuple(PLATFORMS_FMI3), scalar)
     return fmus
 
 
@@ -148,11 +152,16 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=HERE.parent / "build", help="output folder (default: build/)")
     parser.add_argument("--cc", default="gcc", help="C compiler (default: gcc)")
     parser.add_argument("--sanitize", action="store_true", help="build with AddressSanitizer and UBSan")
+    parser.add_argument("--fmi3-scalar", action="store_true",
+                        help="also build the FMI 3.0 FMUs with scalar valves and sensors (valve_1 ..., for importers "
+                             "without array variables) into <out>/fmi3-scalar")
     parser.add_argument("--release", action="store_true",
                         help="also build release FMUs for linux64 and win64 (and the aarch64 library) into <out>/release")
     args = parser.parse_args()
     build(args.out.resolve(), args.cc, args.sanitize)
     build3(args.out.resolve())
+    if args.fmi3_scalar:
+        build3(args.out.resolve(), scalar=True)
     if args.release:
         release(args.out.resolve())
 

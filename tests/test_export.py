@@ -326,3 +326,31 @@ def test_the_exported_tables_carry_every_command_of_the_frozen_policy(trained):
     other = FrozenTabularPolicy(controller.tiling, -controller.commands, controller.agent_of_nozzle, "xy")
     assert gen.c_sources(other, {})["airjet_policy.c"] != text
     assert text.count(",") >= controller.commands.size
+
+
+@pytest.mark.parametrize("source", ["soan", "static-field"])
+def test_fmi3_controller_fmus_close_the_loop_with_the_fmi3_plants(source, trained, tmp_path):
+    """FMI 3.0 with arrays and with scalars (the plant's fmi3-scalar build): valid FMUs, the native trajectory."""
+    from fmpy.validation import validate_fmu
+
+    from co_sim.plant import fmu_home
+
+    args = [str(trained / "soan_run0.npz")] if source == "soan" else ["pvf", "--task", "stabilization"]
+    r = subprocess.run([sys.executable, "-m", "co_sim.cli", "export", *args, "--as", "fmu", "--out",
+                        str(tmp_path / "x")], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    ex = partner.exportable(*args[:1], args[2] if len(args) > 1 else None)
+    episode, params = partner.native_closed_loop(ex)
+    state = episode.state[1:] / np.array([1e3, 1e3, 1, 1e3, 1e3, 1])
+    tool = shutil.which("fmutool") or str(ROOT / ".venv" / "bin" / "fmutool")
+    for sub in ("fmi3", "fmi3-scalar"):
+        fmu = tmp_path / "x" / sub / "AirJetController.fmu"
+        assert validate_fmu(str(fmu)) == [], sub
+        check = subprocess.run([tool, "-input", str(fmu), "-check"], capture_output=True, text=True)
+        assert "compliant with FMI-3.0" in check.stdout + check.stderr, sub
+        got = partner.run_fmi3_closed_loop(fmu_home()[0] / sub / ex.plant_fmu.name, fmu, params, len(episode.valves))
+        assert np.array_equal(got["valves"], episode.valves), sub
+        rel = _close(got["state"][:, :2], state[:, :2])
+        print(f"\n{source}, {sub}: {len(episode.valves)} periods, same commands, max relative position "
+              f"difference {rel.max():.1e}")
+        assert rel.max() <= 1e-12, sub

@@ -143,3 +143,38 @@ def test_fmi3_documentation_names_fmi3(layout):
     assert "fmi3DoStep" in model_md and "fmi3EnterInitializationMode" in model_md
     md = read_model_description(str(fmu3(layout)))
     assert f"<td>valve</td><td>{next(v.valueReference for v in md.modelVariables if v.name == 'valve')}</td>" in page
+
+
+@pytest.mark.parametrize("layout", ["surface", "strip"])
+def test_fmi3_scalar_variant_has_no_arrays_and_gives_the_array_trajectory(layout):
+    """The build option for importers without array variables: valve_1 ... and sensor_1 ... scalars, same bits."""
+    path = BUILD / "fmi3-scalar" / f"AirJet{layout.capitalize()}.fmu"
+    assert validate_fmu(str(path)) == []
+    with zipfile.ZipFile(path) as z:
+        xml = z.read("modelDescription.xml").decode()
+    assert "<Dimension" not in xml and 'name="valve_1"' in xml and 'name="sensor_1"' in xml
+    md = read_model_description(str(path))
+    assert md.guid != read_model_description(str(fmu3(layout))).guid  # its own instantiation token
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    n = sum(1 for v in md.modelVariables if v.name.startswith("valve_"))
+    d = sum(1 for v in md.modelVariables if v.name.startswith("sensor_"))
+    s = FMU3Slave(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName="scalar")
+    s.instantiate()
+    s.enterInitializationMode(startTime=0.0)
+    s.setFloat64([vr[k] for k in START], list(START.values()))
+    s.setInt32([vr["seed"]], [SEED])
+    s.exitInitializationMode()
+    schedule = np.random.default_rng(8).integers(-1, 2, (80, n))
+    rows, covered = [], []
+    for k, valves in enumerate(schedule):
+        s.setInt8([vr[f"valve_{i + 1}"] for i in range(n)], [int(a) for a in valves])
+        s.doStep(k * 0.01, (k + 1) * 0.01 - k * 0.01)
+        rows.append(s.getFloat64([vr[q] for q in ("x", "y", "theta", "vx", "vy", "omega")]))
+        covered.append(s.getBoolean([vr[f"sensor_{j + 1}"] for j in range(d)]))
+    s3 = Slave3(fmu3(layout))
+    s3.start()
+    a = s3.run(schedule)
+    assert np.abs(a[-1, :2] - a[0, :2]).max() > 1e-4
+    assert np.array_equal(np.array(rows), a)
+    assert list(covered[-1]) == list(s3.fmu.getBoolean([s3.vr["sensor"]], nValues=d))

@@ -118,6 +118,8 @@ def test_the_wheel_is_a_binary_wheel_carrying_fmus_shim_layouts_and_modelica(dis
         assert DATA + "fmus/" + name in names
     assert {DATA + "layouts/surface.json", DATA + "layouts/strip.json"} <= names
     assert DATA + "modelica/AirJet/package.mo" in names and DATA + "modelica/AirJet/Examples/SingleJet.mo" in names
+    assert {DATA + "controllers/generate.py", DATA + "controllers/src/airjet_controller.c",
+            DATA + "controllers/src/fmi2_controller.c", DATA + "fmus/fmi3-scalar/AirJetSurface.fmu"} <= names
     assert not any(n.startswith(("build/", "fmu_build/", DATA + "test/")) for n in names)
     # the core stays lean: rumoca and dask only through their extras
     core = [line for line in metadata.splitlines() if line.startswith("Requires-Dist:") and "extra ==" not in line]

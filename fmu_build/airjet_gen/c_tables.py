@@ -72,9 +72,9 @@ def layout_c(layout: dict, variable_list: list[Variable]) -> str:
     return "\n".join(lines)
 
 
-def variables3_c(layout: dict) -> str:
+def variables3_c(layout: dict, scalar: bool = False) -> str:
     """The FMI 3.0 variable table over the scalar one: type, causality, first scalar, array length."""
-    v3 = variables3(layout)
+    v3 = variables3(layout, scalar)
     lines = [_header(layout),
              '#include "fmi3_variables.h"', "",
              "/* FMI 3.0 value reference = index: name, type, causality, first FMI 2.0 scalar, array length (0: scalar) */",

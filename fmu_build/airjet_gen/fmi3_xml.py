@@ -21,10 +21,10 @@ def fmi3_text(text: str) -> str:
     return out
 
 
-def model_description3(layout: dict, token: str) -> ET.ElementTree:
-    """The FMI 3.0 model description, with instantiation token ``token``."""
+def model_description3(layout: dict, token: str, scalar: bool = False) -> ET.ElementTree:
+    """The FMI 3.0 model description, with instantiation token ``token`` (``scalar``: no array variables)."""
     ident = model_identifier(layout)
-    v3 = variables3(layout)
+    v3 = variables3(layout, scalar)
     root = ET.Element("fmiModelDescription", {
         "fmiVersion": "3.0", "modelName": ident, "instantiationToken": token, "description": description(layout),
         **identity(layout),

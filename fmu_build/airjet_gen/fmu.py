@@ -52,9 +52,10 @@ def fingerprint(layout: dict, variable_list: list[Variable]) -> str:
     return "{" + f"{d[:8]}-{d[8:12]}-{d[12:16]}-{d[16:20]}-{d[20:32]}" + "}"
 
 
-def token3(guid: str) -> str:
-    """The FMI 3.0 instantiation token: the FMI 2.0 GUID and the FMI 3.0 wrapper's source."""
-    return "{" + hashlib.sha256(("fmi3" + guid + (SRC / "fmi3_wrapper.c").read_text()).encode()).hexdigest()[:32] + "}"
+def token3(guid: str, scalar: bool = False) -> str:
+    """The FMI 3.0 instantiation token: the FMI 2.0 GUID, the FMI 3.0 wrapper's source and the variant."""
+    variant = "fmi3-scalar" if scalar else "fmi3"
+    return "{" + hashlib.sha256((variant + guid + (SRC / "fmi3_wrapper.c").read_text()).encode()).hexdigest()[:32] + "}"
 
 
 def _fresh(out_dir: Path) -> None:
@@ -95,16 +96,18 @@ def generate(layout_path: Path, out_dir: Path, fmi2_include: Path) -> str:
     return model_identifier(layout)
 
 
-def generate3(layout_path: Path, out_dir: Path, include: Path) -> str:
-    """The FMI 3.0 FMU folder of one layout (everything but the binaries); returns the model identifier."""
+def generate3(layout_path: Path, out_dir: Path, include: Path, scalar: bool = False) -> str:
+    """The FMI 3.0 FMU folder of one layout (everything but the binaries); returns the model identifier.
+
+    ``scalar``: valves and detectors as scalars (``valve_1`` ...) for importers without arrays."""
     layout = json.loads(layout_path.read_text())
     variable_list = variables(layout)
-    token = token3(fingerprint(layout, variable_list))
+    token = token3(fingerprint(layout, variable_list), scalar)
     _fresh(out_dir)
-    _write_xml(fmi3_xml.model_description3(layout, token), out_dir / "modelDescription.xml")
+    _write_xml(fmi3_xml.model_description3(layout, token, scalar), out_dir / "modelDescription.xml")
     _write_xml(fmi3_xml.build_description3(layout, FMI3_SOURCES), out_dir / "sources" / "buildDescription.xml")
     _common_files(layout_path, out_dir, layout, variable_list, token, "3.0")
-    (out_dir / "sources" / "variables3.c").write_text(c_tables.variables3_c(layout))
+    (out_dir / "sources" / "variables3.c").write_text(c_tables.variables3_c(layout, scalar))
     (out_dir / "sources" / "fmi3_stubs.c").write_text(
         c_tables.fmi3_stubs_c(include / "fmi3FunctionTypes.h", FMI3_IMPLEMENTED))
     for name in FMI3_COPIED:

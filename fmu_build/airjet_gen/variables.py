@@ -186,13 +186,22 @@ class Variable3:
     base: Variable | None
 
 
-def variables3(layout: dict) -> list[Variable3]:
-    """FMI 3.0 variables in value-reference order: time, the scalars, ``valve`` (Int8[M]), ``sensor`` (Boolean[D])."""
+def variables3(layout: dict, scalar: bool = False) -> list[Variable3]:
+    """FMI 3.0 variables in value-reference order: time, the scalars, ``valve`` (Int8[M]), ``sensor`` (Boolean[D]).
+
+    ``scalar``: for importers that cannot pass arrays, one scalar per valve and per detector
+    instead (``valve_1`` ... ``valve_M`` as Int8, ``sensor_1`` ... ``sensor_D`` as Boolean), over
+    the same FMI 2.0 scalars.
+    """
     v2 = variables(layout)
     out = [Variable3("time", "Float64", "independent", "Simulation time", -1, 0, None)]
     seen_arrays = set()
     for vr, v in enumerate(v2):
-        if "[" in v.name:
+        if "[" in v.name and scalar:
+            name, index = v.name[:-1].split("[")
+            typ = "Int8" if name == "valve" else "Boolean"
+            out.append(Variable3(f"{name}_{index}", typ, v.causality, v.description, vr, 0, v))
+        elif "[" in v.name:
             name = v.name.split("[")[0]
             if name in seen_arrays:
                 continue

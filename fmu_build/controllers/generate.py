@@ -452,3 +452,141 @@ def cell_firmware(controller, out: Path, cell: int = 0, cc: str = CORTEX_M[0], f
     sizes = object_sizes(objects, cc)
     return {"code_bytes": sizes["airjet_cell.o"]["text"], "table_bytes": sizes["cell_table.o"]["text"]
             + sizes["cell_table.o"]["data"], "target": " ".join([cc, *flags])}
+
+
+# ---- FMI 3.0 -------------------------------------------------------------------------------------
+#: FMI 3.0 functions fmi3_controller.c implements; the others are stubs generated from the FMI 3.0 header
+FMI3_IMPLEMENTED = {
+    "fmi3GetVersion", "fmi3SetDebugLogging", "fmi3InstantiateModelExchange", "fmi3InstantiateCoSimulation",
+    "fmi3InstantiateScheduledExecution", "fmi3FreeInstance", "fmi3EnterInitializationMode",
+    "fmi3ExitInitializationMode", "fmi3Terminate", "fmi3Reset", "fmi3GetFloat64", "fmi3SetFloat64",
+    "fmi3GetBoolean", "fmi3SetBoolean", "fmi3GetInt8", "fmi3DoStep",
+}
+FMI3_HEADERS = ["fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h"]
+
+
+def variables3(controller, scalar: bool = False) -> list[tuple]:
+    """The controller FMU's FMI 3.0 variables in value-reference order: (name, type, causality, kind, first, count).
+
+    ``scalar``: the detectors and valves as scalars (``sensor_1`` ..., ``valve_1`` ...) instead of arrays,
+    for importers without array variables (the plant's ``fmi3-scalar`` build has the same names)."""
+    tb = tables_of(controller)
+    out = [("time", "Float64", "independent", "V_TIME", 0, 1)]
+    if tb.reads == "state":
+        out += [(name, "Float64", "input", "V_REAL_IN", i, 1) for i, (name, _) in enumerate(STATE_INPUTS)]
+    elif tb.reads == "detectors":
+        out += ([(f"sensor_{j + 1}", "Boolean", "input", "V_BOOL_IN", j, 1) for j in range(tb.n_detectors)] if scalar
+                else [("sensor", "Boolean", "input", "V_BOOL_IN", 0, tb.n_detectors)])
+    out += ([(f"valve_{i + 1}", "Int8", "output", "V_VALVE_OUT", i, 1) for i in range(tb.n_nozzles)] if scalar
+            else [("valve", "Int8", "output", "V_VALVE_OUT", 0, tb.n_nozzles)])
+    return out
+
+
+def _token3(controller, provenance: dict, scalar: bool) -> str:
+    body = c_sources(controller, provenance)["airjet_policy.c"]
+    digest = hashlib.sha256((("fmi3-scalar" if scalar else "fmi3") + body).encode()).hexdigest()
+    return "{" + str(uuid.UUID(digest[:32])) + "}"
+
+
+def model_description3(controller, token: str, provenance: dict, scalar: bool = False) -> str:
+    """The controller FMU's FMI 3.0 ``modelDescription.xml``."""
+    tb = tables_of(controller)
+    units = dict(STATE_INPUTS)
+    rows = []
+    for vr, (name, type_, causality, _kind, _first, count) in enumerate(variables3(controller, scalar)):
+        attrs = f'name="{name}" valueReference="{vr}" causality="{causality}"'
+        if causality == "independent":
+            rows.append(f'    <Float64 {attrs} variability="continuous" unit="s" description="Simulation time"/>')
+            continue
+        dims = f'<Dimension start="{count}"/>' if name in ("sensor", "valve") else ""
+        if type_ == "Float64":
+            rows.append(f'    <Float64 {attrs} variability="continuous" unit="{units[name]}" start="0.0" '
+                        f'description="The plant output {name}, {units[name]}"/>')
+        elif type_ == "Boolean":
+            start = " ".join(["false"] * (count if dims else 1))
+            rows.append(f'    <Boolean {attrs} variability="discrete" start="{start}" description="The plant output '
+                        f'{name}: detector covered">{dims}</Boolean>')
+        else:
+            start = " ".join(["0"] * (count if dims else 1))
+            rows.append(f'    <Int8 {attrs} variability="discrete" initial="exact" min="-1" max="1" start="{start}" '
+                        f'description="Command of the plant input {name}: -1, 0 (closed), +1">{dims}</Int8>')
+    outputs = "\n".join(f'    <Output valueReference="{vr}" dependencies=""/>'
+                        for vr, v in enumerate(variables3(controller, scalar)) if v[2] == "output")
+    desc = quoteattr(f"AirJet {tb.kind} controller ({tb.n_nozzles} nozzles"
+                     + (", scalar valves and sensors" if scalar else "") + "): "
+                     + "; ".join(f"{k} {v}" for k, v in provenance.items()))
+    used = {"s"} | ({u for _, u in STATE_INPUTS} if tb.reads == "state" else set())
+    base = {"s": 's="1"', "m": 'm="1"', "rad": 'rad="1"', "m/s": 'm="1" s="-1"', "rad/s": 'rad="1" s="-1"'}
+    unit_defs = "".join(f'    <Unit name="{u}"><BaseUnit {base[u]}/></Unit>\n' for u in sorted(used))
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="3.0" modelName="{MODEL_IDENTIFIER}" instantiationToken="{token}" description={desc}
+  author="AirJet project" generationTool="AirJet fmu_build/controllers/generate.py" variableNamingConvention="structured">
+  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="true"
+    canGetAndSetFMUState="false" canSerializeFMUState="false" providesDirectionalDerivatives="false"
+    providesAdjointDerivatives="false" hasEventMode="false" providesIntermediateUpdate="false"
+    canReturnEarlyAfterIntermediateUpdate="false" needsExecutionTool="false" canBeInstantiatedOnlyOncePerProcess="false"/>
+  <UnitDefinitions>
+{unit_defs}  </UnitDefinitions>
+  <LogCategories>
+    <Category name="logStatusError" description="Errors: bad arguments, calls in the wrong state"/>
+  </LogCategories>
+  <DefaultExperiment startTime="0.0" stepSize="{PERIOD}"/>
+  <ModelVariables>
+{chr(10).join(rows)}
+  </ModelVariables>
+  <ModelStructure>
+{outputs}
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+
+def vars3_h(controller, token: str, scalar: bool = False) -> str:
+    """``fmi3_controller_vars.h``: the FMI 3.0 variable table the wrapper reads, and the instantiation token."""
+    rows = ",\n".join(f"    {{{kind}, {first}u, {count}u}}  /* {vr}: {name} */"
+                      for vr, (name, _t, _c, kind, first, count) in enumerate(variables3(controller, scalar)))
+    n = len(variables3(controller, scalar))
+    return (f"/* Generated by fmu_build/controllers/generate.py: the FMI 3.0 variables, value reference = index. */\n"
+            f'#define AIRJET_POLICY3_TOKEN "{token}"\n#define AIRJET3_N_VARS {n}u\n'
+            f"static const ControllerVar3 AIRJET3_VARS[{n}] = {{\n{rows}\n}};\n")
+
+
+def _fmi3_stubs(include: Path) -> str:
+    import sys
+
+    sys.path.insert(0, str(HERE.parent))  # fmu_build/ (or the wheel's copy): the plant's generator
+    try:
+        from airjet_gen.c_tables import fmi3_stubs_c
+    finally:
+        sys.path.pop(0)
+    return fmi3_stubs_c(include / "fmi3FunctionTypes.h", FMI3_IMPLEMENTED)
+
+
+#: FMI 3.0 platform tuple -> compiler of the controller FMU's binaries
+PLATFORMS3 = {"x86_64-linux": "gcc", "aarch64-linux": "aarch64-linux-gnu-gcc"}
+
+
+def build_fmu3(controller, out: Path, provenance: dict, include: Path, *, work: Path, scalar: bool = False,
+               platforms=("x86_64-linux",)) -> Path:
+    """The controller FMU for FMI 3.0 co-simulation (``scalar``: no array variables) at ``out``."""
+    srcs = work / "sources"
+    write_c(controller, srcs, provenance)
+    (srcs / "replay.c").unlink()
+    token = _token3(controller, provenance, scalar)
+    shutil.copy2(SRC / "fmi3_controller.c", srcs / "fmi3_controller.c")
+    (srcs / "fmi3_controller_vars.h").write_text(vars3_h(controller, token, scalar))
+    (srcs / "fmi3_controller_stubs.c").write_text(_fmi3_stubs(include))
+    for name in FMI3_HEADERS:
+        shutil.copy2(include / name, srcs / name)
+    (work / "modelDescription.xml").write_text(model_description3(controller, token, provenance, scalar))
+    names = ("airjet_controller.c", "airjet_cell.c", "airjet_policy.c", "fmi3_controller.c", "fmi3_controller_stubs.c")
+    for platform in platforms:
+        binary = work / "binaries" / platform / f"{MODEL_IDENTIFIER}.so"
+        binary.parent.mkdir(parents=True, exist_ok=True)
+        cmd = [PLATFORMS3[platform], *CFLAGS, "-fPIC", "-shared", f"-I{srcs}", *(str(srcs / n) for n in names),
+               "-o", str(binary), "-lm"]
+        result = subprocess.run(cmd, capture_output=True, text=True)
+        if result.returncode != 0:
+            raise ExportError(f"compilation of the FMI 3.0 controller FMU failed:\n{' '.join(cmd)}\n{result.stderr}")
+    _zip(work, out)
+    return out
