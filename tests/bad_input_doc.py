@@ -67,6 +67,10 @@ SECTIONS = [
      "A damaged or foreign file is refused whole with a `FileFormatError` naming the file and the "
      "field; nothing is half-loaded.",
      ["test_policy_files.py", "test_learning.py", "test_layouts.py"]),
+    ("Exported controllers (`airjet export`, `airjet bundle`, the controller FMUs)",
+     "A corrupted or foreign policy is refused in one line before `--out` is made; a bad call to a "
+     "controller FMU gets an error status and a log message, never a crash.",
+     ["test_export.py"]),
 ]
 
 _EXPECTED_PARAMS = ("message", "match", "error", "expected")

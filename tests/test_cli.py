@@ -80,6 +80,11 @@ def test_bad_option_value_is_one_line_and_exit_2(tmp_path):
     (["readings", "--seeds", "0"], "--seeds: '0': expected a whole number in [1, 100]"),
     (["readings", "--jobs", "0"], "--jobs 0: expected a positive number of processes"),
     (["sweep", "examples/sweep.toml", "--batch", "2.5"], "--batch: '2.5': expected a whole number in [1, 1000]"),
+    (["export", "pvf", "--as", "c"], "pvf: a built-in controller needs --task"),
+    (["export", "dvf", "--task", "conveying", "--as", "pdf"], "argument --as: invalid choice: 'pdf'"),
+    (["export", "qlearning", "--as", "fmu"], "qlearning: expected a policy file (.npz of airjet train or airjet "
+                                             "table1) or one of pvf, dvf"),
+    (["bundle", "--policy", "dvf"], "dvf: a built-in controller needs --task"),
 ])
 def test_cli_bad_values_are_one_line_errors_with_exit_code_2(tmp_path, argv, message):
     r = subprocess.run([sys.executable, "-m", "co_sim.cli", *argv, "--out", str(tmp_path / "o")],

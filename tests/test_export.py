@@ -137,7 +137,7 @@ def test_exported_c_gives_the_python_commands_on_recorded_observations(kind, tra
 
 
 def test_the_replay_tool_detects_a_changed_table(trained, tmp_path):
-    """The comparison above can fail: one command of one cell changed in the C gives a mismatch."""
+    """The comparison above can fail (one command of one cell changed in the C gives a mismatch)."""
     controller, task = _kind("local-soan", trained)
     records = record(controller, task, n=2000)
     obs = [o for _, o, _ in records]
@@ -156,7 +156,7 @@ def test_the_replay_tool_detects_a_changed_table(trained, tmp_path):
 
 
 def test_frozen_ties_follow_the_documented_rule():
-    """Hand-made values: a unique maximum; ties with closed; ties without closed; all equal; SOaN's memory."""
+    """Hand-made values (a unique maximum, ties with closed, ties without closed, all equal, SOaN's memory)."""
     q = QLearners(1, 5, 3, LearnerConfig())
     q.Q[0] = [[0, 1, 3], [1, 1, 0], [2, 0, 2], [0, 0, 0], [5, 4, 5 - 1e-9]]
     assert greedy_actions(q).tolist() == [[2, 1, 0, 1, 0]]
@@ -234,6 +234,9 @@ def test_controller_fmus_pass_fmpy_validation_and_the_fmu_toolbox_check(kind, tr
 
 
 def test_the_controller_fmu_refuses_bad_calls_without_crashing(trained, tmp_path):
+    """Bad calls to a controller FMU (a NULL instance, a step before initialization, an unknown value reference,
+    setting an output, a negative step size): an error status each; the instance goes on and gives the Python
+    controller's commands."""
     import ctypes
 
     from fmpy import extract, read_model_description
@@ -279,13 +282,17 @@ def _flip_byte(src, dst):
     return dst
 
 
-@pytest.mark.parametrize("make, message", [
-    (lambda t, d: _flip_byte(t / "soan_run0.npz", d / "bad.npz"), "(checksum mismatch|not a readable)"),
-    (lambda t, d: (np.savez(d / "foreign.npz", Q=np.zeros(3)), d / "foreign.npz")[1], "no policy record"),
-    (lambda t, d: (d / "text.npz").write_text("hello") and d / "text.npz", "not a readable .npz"),
-    (lambda t, d: d / "missing.npz", "expected a policy file"),
+@pytest.mark.parametrize("case, make, message", [
+    ("`airjet export` of a policy with one byte flipped", lambda t, d: _flip_byte(t / "soan_run0.npz", d / "bad.npz"),
+     "(checksum mismatch|not a readable)"),
+    ("`airjet export` of an .npz that is not a policy",
+     lambda t, d: (np.savez(d / "foreign.npz", Q=np.zeros(3)), d / "foreign.npz")[1], "no policy record"),
+    ("`airjet export` of a text file named .npz", lambda t, d: (d / "text.npz").write_text("hello") and d / "text.npz",
+     "not a readable .npz"),
+    ("`airjet export` of a missing file (not a built-in name either)", lambda t, d: d / "missing.npz",
+     "expected a policy file"),
 ])
-def test_export_refuses_a_corrupted_or_foreign_policy_and_writes_nothing(make, message, trained, tmp_path):
+def test_export_refuses_a_corrupted_or_foreign_policy_and_writes_nothing(case, make, message, trained, tmp_path):
     bad = make(trained, tmp_path)
     out = tmp_path / "out"
     r = subprocess.run([sys.executable, "-m", "co_sim.cli", "export", str(bad), "--as", "fmu", "--out", str(out)],
@@ -330,7 +337,8 @@ def test_the_exported_tables_carry_every_command_of_the_frozen_policy(trained):
 
 @pytest.mark.parametrize("source", ["soan", "static-field"])
 def test_fmi3_controller_fmus_close_the_loop_with_the_fmi3_plants(source, trained, tmp_path):
-    """FMI 3.0 with arrays and with scalars (the plant's fmi3-scalar build): valid FMUs, the native trajectory."""
+    """FMI 3.0 with arrays and with scalars (beside the plant's fmi3-scalar build) give valid FMUs and the native
+    trajectory."""
     from fmpy.validation import validate_fmu
 
     from co_sim.plant import fmu_home
