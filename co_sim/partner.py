@@ -355,33 +355,27 @@ def _ssp_parameters(ssp: Path) -> dict:
 
 def run_ssp_libcosim(ssp: Path, n_steps: int) -> dict:
     """The closed loop in libcosim (``CosimExecution.from_ssp_file``): plant outputs and valve commands per step."""
-    import tempfile
-    import zipfile
-
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
 
     log_output_level(CosimLogLevel.WARNING)
-    with tempfile.TemporaryDirectory(prefix="airjet-ssp-") as tmp:
-        with zipfile.ZipFile(ssp) as z:
-            z.extractall(tmp)
-        ex = CosimExecution.from_ssp_file(str(Path(tmp)))
-        observer = CosimObserver.create_last_value()
-        ex.add_observer(observer)
-        plant = ex.slave_index_from_instance_name("plant")
-        ctrl = ex.slave_index_from_instance_name("controller")
-        pv = {v.name.decode(): v.reference for v in ex.slave_variables(plant)}
-        cv = {v.name.decode(): v.reference for v in ex.slave_variables(ctrl)}
-        out_vr = [pv[n] for n in ("x", "y", "theta", "vx", "vy", "omega")]
-        valve_vr = [cv[f"valve[{i + 1}]"] for i in range(sum(1 for n in cv if n.startswith("valve[")))]
-        states, valves = [], []
-        for _ in range(n_steps):
-            if not ex.step():
-                raise ExportError("libcosim: a step of the closed loop failed")
-            states.append(observer.last_real_values(plant, out_vr))
-            valves.append(observer.last_integer_values(ctrl, valve_vr))
-        del ex
+    ex = CosimExecution.from_ssp_file(str(ssp))  # libcosim reads the .ssp archive itself
+    observer = CosimObserver.create_last_value()
+    ex.add_observer(observer)
+    plant = ex.slave_index_from_instance_name("plant")
+    ctrl = ex.slave_index_from_instance_name("controller")
+    pv = {v.name.decode(): v.reference for v in ex.slave_variables(plant)}
+    cv = {v.name.decode(): v.reference for v in ex.slave_variables(ctrl)}
+    out_vr = [pv[n] for n in ("x", "y", "theta", "vx", "vy", "omega")]
+    valve_vr = [cv[f"valve[{i + 1}]"] for i in range(sum(1 for n in cv if n.startswith("valve[")))]
+    states, valves = [], []
+    for _ in range(n_steps):
+        if not ex.step():
+            raise ExportError("libcosim: a step of the closed loop failed")
+        states.append(observer.last_real_values(plant, out_vr))
+        valves.append(observer.last_integer_values(ctrl, valve_vr))
+    del ex
     return {"state": np.array(states), "valves": np.array(valves, dtype=np.int8)}
 
 
@@ -476,10 +470,10 @@ timing: `t` (s), `state` (x, y in mm, theta in rad, vx, vy in mm/s, omega in rad
 instant) and `valves` (one row per period).
 
 ## Run the closed loop
-libcosim (`pip install libcosimpy`), from the unzipped SSP folder:
+libcosim (`pip install libcosimpy`; it reads the parameter set and the 0.01 s step from the SSP):
 
     from libcosimpy.CosimExecution import CosimExecution
-    ex = CosimExecution.from_ssp_file("AirJetClosedLoop")   # the folder AirJetClosedLoop.ssp unzips into
+    ex = CosimExecution.from_ssp_file("AirJetClosedLoop.ssp")
     ex.simulate_until(int({stop_time} * 1e9))                # ns
 
 fmpy (`pip install fmpy`):
