@@ -197,6 +197,9 @@ mutable state, const tables).  Provenance (also in `airjet_policy.h`):
   (`airjet_cell_command`: one nozzle's five detector bits in, its command out).
 - `airjet_policy.h`, `airjet_policy.c`: this controller's tables ({kind}, {n_nozzles} nozzles, {table_bytes} bytes).
 - `replay.c`: replays recorded observations through the controller (the check of the commands).
+- `cells/cell_NNN.c` (fully decentralized controllers only): the 32 commands of nozzle NNN (the FMU's
+  `valve[NNN]`), with its position, axis and detectors: a cell's firmware compiles `airjet_cell.c`
+  and its own file (60 B of code and 32 B of table on a Cortex-M0+).
 
 ## Build
     gcc -std=c99 -O2 -Wall -Wextra -Werror -ffp-contract=off -c airjet_controller.c airjet_cell.c airjet_policy.c
@@ -486,8 +489,8 @@ fmpy (`pip install fmpy`):
 
 ## Compile the C
 See `c/README.md`: `gcc -std=c99 -O2 -Wall -Wextra -Werror -ffp-contract=off -c c/*.c`
-(`replay.c` is a host tool); a cell of a smart surface needs only `airjet_cell.c` and its
-row of `cell_commands` (32 bytes).
+(`replay.c` is a host tool); a cell of a smart surface needs only `airjet_cell.c` and its own
+`c/cells/cell_NNN.c` (32 bytes of table).
 """
 
 

@@ -362,3 +362,26 @@ def test_fmi3_controller_fmus_close_the_loop_with_the_fmi3_plants(source, traine
         print(f"\n{source}, {sub}: {len(episode.valves)} periods, same commands, max relative position "
               f"difference {rel.max():.1e}")
         assert rel.max() <= 1e-12, sub
+
+
+def test_each_cells_file_holds_that_nozzles_row_and_the_cell_call_gives_the_period_command(trained, tmp_path):
+    """cells/cell_NNN.c is nozzle NNN's 32 commands; airjet_cell_command on it equals the per-period call."""
+    controller, _ = _kind("local-soan", trained)
+    gen = partner.generator()
+    files = gen.write_c(controller, tmp_path / "c", {"source": "t"})
+    cells = sorted((tmp_path / "c" / "cells").glob("cell_*.c"))
+    assert len(cells) == controller.n_nozzles and set(cells) <= set(files)
+    for i, path in enumerate(cells):
+        row = path.read_text().split("{")[1].split("}")[0]
+        assert [int(v) for v in row.split(",")] == controller.commands[i].tolist(), path.name
+    # one cell's firmware on the host: every omega through airjet_cell_command
+    main = tmp_path / "c" / "cell_main.c"
+    main.write_text('#include <stdio.h>\n#include "airjet_cell.h"\nextern const int8_t airjet_cell_table[32];\n'
+                    'int main(void) { unsigned b; for (b = 0; b < 32; ++b) printf("%d ", '
+                    'airjet_cell_command(airjet_cell_table, (uint8_t)b)); return 0; }\n')
+    i = int(np.argmax(np.abs(controller.commands).sum(axis=1)))  # the busiest cell
+    exe = tmp_path / "cell"
+    subprocess.run(["gcc", *gen.CFLAGS, f"-I{tmp_path / 'c'}", str(main), str(tmp_path / "c" / "airjet_cell.c"),
+                    str(cells[i]), "-o", str(exe)], check=True)
+    out = [int(v) for v in subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split()]
+    assert out == controller.commands[i].tolist() and any(out)

@@ -191,8 +191,24 @@ extern const airjet_controller AIRJET_POLICY;
     return {"airjet_policy.h": header, "airjet_policy.c": body}
 
 
+def cell_source(controller, cell: int) -> str:
+    """The C of one cell's table (a fully decentralized controller): what a cell's firmware compiles."""
+    tables = tables_of(controller)
+    lay = controller.layout
+    x, y = lay.nozzle_xy[cell]
+    axis = "xy"[int(lay.nozzle_axis[cell])]
+    view = ", ".join(str(int(v) + 1) if v >= 0 else "none" for v in lay.view[cell])
+    row = ", ".join(str(int(v)) for v in tables.cells[cell])
+    return ('#include "airjet_cell.h"\n\n'
+            f"/* cell {cell + 1} of {lay.n_nozzles} (the FMU's valve[{cell + 1}]): nozzle at "
+            f"({x:g}, {y:g}) mm, jet axis {axis}; detectors of its view along +{axis}: {view}.\n"
+            f" * Command by local observation omega = 0 .. 31 (airjet_cell_command). */\n"
+            f"const int8_t airjet_cell_table[32] = {{{row}}};\n")
+
+
 def write_c(controller, out: Path, provenance: dict) -> list[Path]:
-    """The freestanding C of a controller in ``out``: the logic, its tables, the replay tool."""
+    """The freestanding C of a controller in ``out``: the logic, its tables, the replay tool, and for a fully
+    decentralized controller one table file per cell (``cells/cell_NNN.c``)."""
     out.mkdir(parents=True, exist_ok=True)
     written = []
     for name in LOGIC + ["replay.c"]:
@@ -201,6 +217,12 @@ def write_c(controller, out: Path, provenance: dict) -> list[Path]:
     for name, text in c_sources(controller, provenance).items():
         (out / name).write_text(text)
         written.append(out / name)
+    if tables_of(controller).cells is not None:
+        (out / "cells").mkdir(exist_ok=True)
+        for i in range(controller.n_nozzles):
+            path = out / "cells" / f"cell_{i + 1:03d}.c"
+            path.write_text(cell_source(controller, i))
+            written.append(path)
     return written
 
 
@@ -438,9 +460,7 @@ def cell_firmware(controller, out: Path, cell: int = 0, cc: str = CORTEX_M[0], f
     out.mkdir(parents=True, exist_ok=True)
     for name in ("airjet_cell.h", "airjet_cell.c"):
         shutil.copy2(SRC / name, out / name)
-    row = ", ".join(str(int(v)) for v in tables.cells[cell])
-    (out / "cell_table.c").write_text(f'#include "airjet_cell.h"\n\n/* cell {cell}: command by local observation '
-                                      f'omega = 0 .. 31 */\nconst int8_t airjet_cell_table[32] = {{{row}}};\n')
+    (out / "cell_table.c").write_text(cell_source(controller, cell))
     objects = []
     for name in ("airjet_cell.c", "cell_table.c"):
         obj = out / name.replace(".c", ".o")
