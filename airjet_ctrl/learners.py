@@ -314,7 +314,7 @@ class HystereticQ(QLearners):
 
     def load_state_dict(self, d: dict, run=None) -> None:
         super().load_state_dict(d, run)
-        self.beta = float(d["beta"])
+        self.beta = float(np.asarray(d["beta"]).item())  # 0-d (or (1,) in files of an earlier writer)
 
 
 class WatkinsQLambda(IndependentLearners):

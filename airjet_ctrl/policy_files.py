@@ -51,7 +51,8 @@ def file_checksum(path: str | Path) -> str:
 def write_policy(path: str | Path, meta: dict, arrays: dict) -> None:
     """Write ``meta`` (completed with the format tag, the action coding and the checksum) and ``arrays``."""
     path = Path(path)
-    arrays = {k: np.ascontiguousarray(v) for k, v in arrays.items()}
+    # (np.ascontiguousarray would make a 0-d array, as hysteretic beta, 1-d: asarray keeps its shape)
+    arrays = {k: np.ascontiguousarray(v) if np.ndim(v) else np.asarray(v) for k, v in arrays.items()}
     meta = {"format": POLICY_FORMAT, "actions": VALVE_COMMANDS.tolist(), **meta, "checksum": checksum(arrays)}
     tmp = path.with_name(path.name + ".part")
     with open(tmp, "wb") as f:

@@ -170,6 +170,10 @@ def test_frozen_ties_follow_the_documented_rule():
 def test_local_policy_files_round_trip_and_are_refused_on_another_layout(trained, tmp_path):
     with Simulation(get_task("conveying-local")) as sim:
         surface = sim.layout
+    for algo in ("q", "hysteretic", "soan"):  # every policy table1 writes loads, with its learner's parameters
+        loaded = OptionsController.load(trained / f"{algo}_run0.npz", surface)
+        assert loaded.learners.kind == algo and freeze(loaded).commands.shape == (surface.n_nozzles, 32)
+    assert OptionsController.load(trained / "hysteretic_run0.npz", surface).learners.beta == 0.01
     ctl = OptionsController.load(trained / "soan_run0.npz", surface)
     assert ctl.learners.kind == "soan" and ctl.meta["task"] == "conveying-local"
     ctl.save(tmp_path / "again.npz")
