@@ -8,7 +8,7 @@ gcc) and copies into ``co_sim/_data/``:
   ``fmus/fmi3-scalar/*.fmu`` (FMI 3.0 without array variables) and ``fmus/libairjet_step.so``
   (the one-call period of ``fmu_build/src/master_step.c``);
 - ``layouts/*.json`` (``fmu_build/layouts``) and ``modelica/AirJet`` (the Modelica package);
-- ``controllers/`` (``fmu_build/controllers``: the generator and C sources of ``airjet export``).
+- ``controllers/`` and ``airjet_gen/`` (``fmu_build/``: the generator and C sources of ``airjet export``).
 
 The wheel carries compiled code, so it is tagged for its platform (``py3-none-<platform>``:
 the binaries do not use the Python ABI).  An editable install (``make setup``) compiles
@@ -64,8 +64,8 @@ class BuildPyWithFMUs(build_py):
             (fmus / "fmi3-scalar").mkdir(exist_ok=True)
             shutil.copy2(fmu, fmus / "fmi3-scalar" / fmu.name)
         # the controller exporter of `airjet export` / `airjet bundle`: its generator and C sources
-        shutil.copytree(HERE / "fmu_build" / "controllers", data / "controllers",
-                        ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+        for sub in ("controllers", "airjet_gen"):  # the exporter uses the plant generator's archive and stubs
+            shutil.copytree(HERE / "fmu_build" / sub, data / sub, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
 
 
 class BinaryDistribution(Distribution):

@@ -32,7 +32,7 @@ from .controller import CLOSED_ACTION, N_ACTIONS, VALVE_COMMANDS, BatchControlle
 from .errors import InputError
 from .layout import Layout
 from .learners import HystereticQ, IndependentLearners, LearnerConfig, QLearners, SOaN
-from .policy_files import PolicyFileError, controller_kind, read_policy, reject_non_finite, write_policy
+from .policy_files import PolicyFileError, controller_kind, read_policy, record_errors, reject_non_finite, write_policy
 from .randomness import agent_uniforms
 
 __all__ = ["local_observations", "observation_matrix", "view_fingerprint", "OptionsController", "N_LOCAL_OBS",
@@ -287,7 +287,7 @@ class OptionsController(BatchController):
             raise PolicyFileError(f"{path}: learned on layout {meta.get('layout')!r} (views "
                                   f"{meta.get('view_fingerprint')}), not on this FMU's {layout.name!r} (views "
                                   f"{view_fingerprint(layout.view, layout.n_detectors)})")
-        try:
+        with record_errors(path):
             known = {f.name for f in dataclasses.fields(LearnerConfig)}
             unknown = sorted(set(meta["config"]) - known)
             if unknown:
@@ -299,12 +299,6 @@ class OptionsController(BatchController):
                                       f"{N_ACTIONS}")
             learners = LOCAL_LEARNERS[meta["learner"]](layout.n_nozzles, N_LOCAL_OBS, N_ACTIONS, config)
             learners.load_state_dict(data)
-        except PolicyFileError:
-            raise
-        except KeyError as exc:
-            raise PolicyFileError(f"{path}: the policy record or tables have no field {exc.args[0]!r}") from None
-        except (TypeError, ValueError, AttributeError) as exc:
-            raise PolicyFileError(f"{path}: tables or record do not fit the recorded sizes and types ({exc})") from None
         reject_non_finite(path, data)
         extra = {k: v for k, v in meta.items() if k not in ("format", "controller", "learner", "config", "n_agents",
                                                              "n_states", "n_actions", "actions", "checksum",

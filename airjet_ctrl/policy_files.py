@@ -11,6 +11,7 @@ reader never meets a half-written policy.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 from pathlib import Path
@@ -21,7 +22,8 @@ from .controller import VALVE_COMMANDS
 from .errors import FileFormatError
 
 __all__ = ["POLICY_FORMAT", "PolicyFileError", "checksum", "write_policy", "read_policy", "controller_kind",
-           "file_checksum"]
+           "file_checksum",
+           "record_errors", "reject_non_finite"]
 
 POLICY_FORMAT = "airjet-policy/1"
 #: the kinds of controller a policy file can hold
@@ -98,6 +100,20 @@ def read_policy(path: str | Path) -> tuple[dict, dict]:
 def controller_kind(meta: dict) -> str:
     """``"tabular"`` or ``"local"``: what a checked record (:func:`read_policy`) holds."""
     return meta.get("controller", "tabular")
+
+
+@contextlib.contextmanager
+def record_errors(path):
+    """Turn a missing field or a table of the wrong form, met while building a controller from a record,
+    into a :class:`PolicyFileError` naming the file and the field."""
+    try:
+        yield
+    except PolicyFileError:
+        raise
+    except KeyError as exc:
+        raise PolicyFileError(f"{path}: the policy record has no field {exc.args[0]!r}") from None
+    except (TypeError, ValueError, AttributeError) as exc:
+        raise PolicyFileError(f"{path}: tables or record do not fit the recorded sizes and types ({exc})") from None
 
 
 def reject_non_finite(path, data: dict) -> None:

@@ -25,8 +25,8 @@ from .controller import N_ACTIONS, OBS_X, OBS_Y, VALVE_COMMANDS, VALVE_DTYPE, Ba
 from .errors import InputError
 from .layout import AXIS_Y, Layout
 from .learners import IndependentLearners, LearnerConfig, QLearners, WatkinsQLambda
-from .policy_files import (POLICY_FORMAT, PolicyFileError, checksum, controller_kind, read_policy, reject_non_finite,
-                           write_policy)
+from .policy_files import (POLICY_FORMAT, PolicyFileError, checksum, controller_kind, read_policy, record_errors,
+                           reject_non_finite, write_policy)
 from .randomness import agent_uniforms
 from .tiles import TileCoding
 
@@ -254,7 +254,7 @@ class TabularController(BatchController):
                                   "(tabular) one: load it with airjet_ctrl.local.OptionsController.load")
         if meta.get("learner") not in LEARNERS:
             raise PolicyFileError(f"{path}: unknown learner {meta.get('learner')!r}")
-        try:  # every field of the record, in the form save() writes it
+        with record_errors(path):  # every field of the record, in the form save() writes it
             tiling = TileCoding.from_dict(meta["tiling"])
             known = {f.name for f in dataclasses.fields(LearnerConfig)}
             unknown = sorted(set(meta["config"]) - known)
@@ -273,12 +273,6 @@ class TabularController(BatchController):
                 raise PolicyFileError(f"{path}: agent_of_nozzle: expected a 1-D integer array in [-1, {n_agents})")
             if meta["features"] not in _FEATURES:
                 raise PolicyFileError(f"{path}: features {meta['features']!r}, expected one of {list(_FEATURES)}")
-        except PolicyFileError:
-            raise
-        except KeyError as exc:
-            raise PolicyFileError(f"{path}: the policy record has no field {exc.args[0]!r}") from None
-        except (TypeError, ValueError, AttributeError) as exc:
-            raise PolicyFileError(f"{path}: tables or record do not fit the recorded sizes and types ({exc})") from None
         reject_non_finite(path, data)
         extra = {k: v for k, v in meta.items() if k not in ("format", "controller", "learner", "config", "tiling", "features",
                                                              "n_agents", "n_actions", "actions", "checksum")}

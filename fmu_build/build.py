@@ -16,12 +16,12 @@ import argparse
 import importlib.util
 import subprocess
 import sys
-import zipfile
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 from airjet_gen import fmu as gen
+from airjet_gen.archive import zip_folder
 
 CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
           "-fvisibility=hidden", "-ffp-contract=off"]
@@ -45,18 +45,6 @@ def compile_library(sources: list[Path], include: list[Path], output: Path, cc: 
     result = subprocess.run(cmd, capture_output=True, text=True)
     if result.returncode != 0:
         sys.exit(f"compilation of {output.name} failed:\n{' '.join(cmd)}\n{result.stderr}")
-
-
-def zip_folder(folder: Path, archive: Path) -> None:
-    tmp = archive.with_suffix(".fmu.part")
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
-        for path in sorted(folder.rglob("*")):
-            if path.is_file():
-                info = zipfile.ZipInfo(str(path.relative_to(folder)), date_time=(2020, 1, 1, 0, 0, 0))
-                info.compress_type = zipfile.ZIP_DEFLATED
-                info.external_attr = 0o644 << 16
-                z.writestr(info, path.read_bytes())
-    tmp.replace(archive)  # never leave a half-written FMU behind
 
 
 #: release platforms of the FMI 2.0 FMUs: platform folder -> (compiler, library suffix, extra flags)

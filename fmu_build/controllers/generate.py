@@ -15,8 +15,8 @@ from __future__ import annotations
 import hashlib
 import shutil
 import subprocess
+import sys
 import uuid
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
@@ -25,8 +25,16 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 SRC = HERE / "src"
+# fmu_build/airjet_gen (or the wheel's copy beside this folder): the plant generator's archive and FMI 3.0 stubs
+sys.path.insert(0, str(HERE.parent))
+from airjet_gen.archive import zip_entries, zip_folder  # noqa: E402
+from airjet_gen.c_tables import fmi3_stubs_c  # noqa: E402
+
+sys.path.pop(0)
 #: the controller's logic, the same for every policy
 LOGIC = ["airjet_controller.h", "airjet_controller.c", "airjet_cell.h", "airjet_cell.c"]
+#: what the FMI 2.0 and 3.0 wrappers share (the instance's state machine and the sampling rule)
+WRAPPER_COMMON = ["controller_core.h", "controller_core.c"]
 #: the flags every target is compiled with (the exported C is also checked with them)
 CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off"]
 MODEL_IDENTIFIER = "AirJetController"
@@ -241,6 +249,14 @@ def compile_c(folder: Path, output: Path, cc: str = "gcc", *, extra: list[str] =
     return result
 
 
+def _middle(unit_defs: str, rows: list[str]) -> str:
+    """UnitDefinitions (when any), LogCategories, DefaultExperiment and ModelVariables: alike in FMI 2.0 and 3.0."""
+    units = f"  <UnitDefinitions>\n{unit_defs}  </UnitDefinitions>\n" if unit_defs else ""
+    return (f'{units}  <LogCategories>\n    <Category name="logStatusError" description="Errors: bad arguments, '
+            f'calls in the wrong state"/>\n  </LogCategories>\n  <DefaultExperiment startTime="0.0" '
+            f'stepSize="{PERIOD}"/>\n  <ModelVariables>\n' + "\n".join(rows) + "\n  </ModelVariables>")
+
+
 def model_description(controller, guid: str, provenance: dict) -> str:
     """The controller FMU's FMI 2.0 ``modelDescription.xml``."""
     tb = tables_of(controller)
@@ -282,17 +298,11 @@ def model_description(controller, guid: str, provenance: dict) -> str:
       <File name="airjet_controller.c"/>
       <File name="airjet_cell.c"/>
       <File name="airjet_policy.c"/>
+      <File name="controller_core.c"/>
       <File name="fmi2_controller.c"/>
     </SourceFiles>
   </CoSimulation>
-{"  <UnitDefinitions>" + chr(10) + unit_defs + "  </UnitDefinitions>" if unit_defs else ""}
-  <LogCategories>
-    <Category name="logStatusError" description="Errors: bad arguments, calls in the wrong state"/>
-  </LogCategories>
-  <DefaultExperiment startTime="0.0" stepSize="{PERIOD}"/>
-  <ModelVariables>
-{chr(10).join(rows)}
-  </ModelVariables>
+{_middle(unit_defs, rows)}
   <ModelStructure>
     <Outputs>
 {outputs}
@@ -302,16 +312,12 @@ def model_description(controller, guid: str, provenance: dict) -> str:
 """
 
 
-def _zip(folder: Path, archive: Path) -> None:
-    tmp = archive.with_name(archive.name + ".part")
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
-        for path in sorted(folder.rglob("*")):
-            if path.is_file():
-                info = zipfile.ZipInfo(str(path.relative_to(folder)), date_time=(2020, 1, 1, 0, 0, 0))
-                info.compress_type = zipfile.ZIP_DEFLATED
-                info.external_attr = 0o644 << 16
-                z.writestr(info, path.read_bytes())
-    tmp.replace(archive)
+def _shared_library(cc: str, includes: list[str], sources: list[Path], binary: Path) -> None:
+    """An FMU's binary from its sources, with :data:`CFLAGS`; ExportError with the compiler's message on failure."""
+    cmd = [cc, *CFLAGS, "-fPIC", "-shared", *includes, *map(str, sources), "-o", str(binary), "-lm"]
+    result = subprocess.run(cmd, capture_output=True, text=True)
+    if result.returncode != 0:
+        raise ExportError(f"compilation of {binary.name} failed:\n{' '.join(cmd)}\n{result.stderr}")
 
 
 def build_fmu(controller, out: Path, provenance: dict, include: Path, *, work: Path, cc: str = "gcc") -> Path:
@@ -322,18 +328,15 @@ def build_fmu(controller, out: Path, provenance: dict, include: Path, *, work: P
     srcs = work / "sources"
     write_c(controller, srcs, provenance)
     (srcs / "replay.c").unlink()
-    shutil.copy2(SRC / "fmi2_controller.c", srcs / "fmi2_controller.c")
+    for name in WRAPPER_COMMON + ["fmi2_controller.c"]:
+        shutil.copy2(SRC / name, srcs / name)
     guid = c_sources(controller, provenance)["airjet_policy.h"].split('AIRJET_POLICY_GUID "')[1].split('"')[0]
     (work / "modelDescription.xml").write_text(model_description(controller, guid, provenance))
     binary = work / "binaries" / "linux64" / f"{MODEL_IDENTIFIER}.so"
     binary.parent.mkdir(parents=True, exist_ok=True)
-    cmd = [cc, *CFLAGS, "-fPIC", "-shared", "-fvisibility=default", f"-I{include}", f"-I{srcs}",
-           *(str(srcs / n) for n in ("airjet_controller.c", "airjet_cell.c", "airjet_policy.c", "fmi2_controller.c")),
-           "-o", str(binary), "-lm"]
-    result = subprocess.run(cmd, capture_output=True, text=True)
-    if result.returncode != 0:
-        raise ExportError(f"compilation of the controller FMU failed:\n{' '.join(cmd)}\n{result.stderr}")
-    _zip(work, out)
+    _shared_library(cc, [f"-I{include}", f"-I{srcs}"], [srcs / n for n in (
+        "airjet_controller.c", "airjet_cell.c", "airjet_policy.c", "controller_core.c", "fmi2_controller.c")], binary)
+    zip_folder(work, out)
     return out
 
 
@@ -421,16 +424,8 @@ def write_ssp(out: Path, plant_fmu: Path, controller_fmu: Path, *, n_nozzles: in
     """The closed loop as an SSP 1.0 archive at ``out``: SystemStructure.ssd and the two FMUs in resources/."""
     ssd = system_structure(plant_fmu.name, controller_fmu.name, n_nozzles=n_nozzles, reads=reads,
                            n_detectors=n_detectors, plant_parameters=plant_parameters, stop_time=stop_time)
-    tmp = out.with_name(out.name + ".part")
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
-        for arcname, data in (("SystemStructure.ssd", ssd.encode()),
-                              (f"resources/{plant_fmu.name}", plant_fmu.read_bytes()),
-                              (f"resources/{controller_fmu.name}", controller_fmu.read_bytes())):
-            info = zipfile.ZipInfo(arcname, date_time=(2020, 1, 1, 0, 0, 0))
-            info.compress_type = zipfile.ZIP_DEFLATED
-            info.external_attr = 0o644 << 16
-            z.writestr(info, data)
-    tmp.replace(out)
+    zip_entries(out, [("SystemStructure.ssd", ssd.encode()), (f"resources/{plant_fmu.name}", plant_fmu.read_bytes()),
+                      (f"resources/{controller_fmu.name}", controller_fmu.read_bytes())])
     return out
 
 
@@ -545,15 +540,7 @@ def model_description3(controller, token: str, provenance: dict, scalar: bool = 
     canGetAndSetFMUState="false" canSerializeFMUState="false" providesDirectionalDerivatives="false"
     providesAdjointDerivatives="false" hasEventMode="false" providesIntermediateUpdate="false"
     canReturnEarlyAfterIntermediateUpdate="false" needsExecutionTool="false" canBeInstantiatedOnlyOncePerProcess="false"/>
-  <UnitDefinitions>
-{unit_defs}  </UnitDefinitions>
-  <LogCategories>
-    <Category name="logStatusError" description="Errors: bad arguments, calls in the wrong state"/>
-  </LogCategories>
-  <DefaultExperiment startTime="0.0" stepSize="{PERIOD}"/>
-  <ModelVariables>
-{chr(10).join(rows)}
-  </ModelVariables>
+{_middle(unit_defs, rows)}
   <ModelStructure>
 {outputs}
   </ModelStructure>
@@ -572,13 +559,6 @@ def vars3_h(controller, token: str, scalar: bool = False) -> str:
 
 
 def _fmi3_stubs(include: Path) -> str:
-    import sys
-
-    sys.path.insert(0, str(HERE.parent))  # fmu_build/ (or the wheel's copy): the plant's generator
-    try:
-        from airjet_gen.c_tables import fmi3_stubs_c
-    finally:
-        sys.path.pop(0)
     return fmi3_stubs_c(include / "fmi3FunctionTypes.h", FMI3_IMPLEMENTED)
 
 
@@ -593,20 +573,18 @@ def build_fmu3(controller, out: Path, provenance: dict, include: Path, *, work: 
     write_c(controller, srcs, provenance)
     (srcs / "replay.c").unlink()
     token = _token3(controller, provenance, scalar)
-    shutil.copy2(SRC / "fmi3_controller.c", srcs / "fmi3_controller.c")
+    for name in WRAPPER_COMMON + ["fmi3_controller.c"]:
+        shutil.copy2(SRC / name, srcs / name)
     (srcs / "fmi3_controller_vars.h").write_text(vars3_h(controller, token, scalar))
     (srcs / "fmi3_controller_stubs.c").write_text(_fmi3_stubs(include))
     for name in FMI3_HEADERS:
         shutil.copy2(include / name, srcs / name)
     (work / "modelDescription.xml").write_text(model_description3(controller, token, provenance, scalar))
-    names = ("airjet_controller.c", "airjet_cell.c", "airjet_policy.c", "fmi3_controller.c", "fmi3_controller_stubs.c")
+    names = ("airjet_controller.c", "airjet_cell.c", "airjet_policy.c", "controller_core.c", "fmi3_controller.c",
+             "fmi3_controller_stubs.c")
     for platform in platforms:
         binary = work / "binaries" / platform / f"{MODEL_IDENTIFIER}.so"
         binary.parent.mkdir(parents=True, exist_ok=True)
-        cmd = [PLATFORMS3[platform], *CFLAGS, "-fPIC", "-shared", f"-I{srcs}", *(str(srcs / n) for n in names),
-               "-o", str(binary), "-lm"]
-        result = subprocess.run(cmd, capture_output=True, text=True)
-        if result.returncode != 0:
-            raise ExportError(f"compilation of the FMI 3.0 controller FMU failed:\n{' '.join(cmd)}\n{result.stderr}")
-    _zip(work, out)
+        _shared_library(PLATFORMS3[platform], [f"-I{srcs}"], [srcs / n for n in names], binary)
+    zip_folder(work, out)
     return out

@@ -15,8 +15,7 @@
  */
 #include "fmi2Functions.h"
 
-#include "airjet_controller.h"
-#include "airjet_policy.h"
+#include "controller_core.h"
 
 #include <stddef.h>
 #include <string.h>
@@ -26,19 +25,6 @@
 #define N_VALVES AIRJET_POLICY_N_NOZZLES
 #define VR_VALVE0 ((fmi2ValueReference)(N_REAL + N_BOOL))
 
-typedef enum { S_INSTANTIATED, S_INITIALIZATION, S_STEPPING, S_TERMINATED, S_ERROR } ModelState;
-
-static const char *state_name(ModelState s)
-{
-    switch (s) {
-    case S_INSTANTIATED: return "Instantiated";
-    case S_INITIALIZATION: return "Initialization mode";
-    case S_STEPPING: return "Step mode";
-    case S_TERMINATED: return "Terminated";
-    default: return "Error";
-    }
-}
-
 #define MAGIC 0x41434f4eu /* "ACON" */
 
 typedef struct {
@@ -46,12 +32,7 @@ typedef struct {
     fmi2CallbackFunctions cb;
     char name[64];
     int logging;
-    ModelState state;
-    long steps;
-    double real_in[N_REAL > 0 ? N_REAL : 1];
-    uint8_t bool_in[N_BOOL > 0 ? N_BOOL : 1];
-    int8_t valves[N_VALVES];
-    airjet_controller_state memory;
+    ControllerCore core;
 } Instance;
 
 static void logf_(Instance *c, fmi2Status status, const char *category, const char *message)
@@ -67,30 +48,21 @@ static Instance *checked(fmi2Component comp, const char *fn, unsigned allowed)
     if (c == NULL || c->magic != MAGIC) {
         return NULL;
     }
-    if (!(allowed & (1u << c->state))) {
+    if (!(allowed & (STATE_BIT(c->core.state)))) {
         char msg[160];
         strcpy(msg, fn);
         strcat(msg, ": not allowed in state ");
-        strcat(msg, state_name(c->state));
+        strcat(msg, controller_state_name(c->core.state));
         logf_(c, fmi2Error, "logStatusError", msg);
         return NULL;
     }
     return c;
 }
 
-#define ANY ((1u << S_INSTANTIATED) | (1u << S_INITIALIZATION) | (1u << S_STEPPING) | (1u << S_TERMINATED) | (1u << S_ERROR))
-#define BEFORE_INIT (1u << S_INSTANTIATED)
-#define SETTABLE ((1u << S_INSTANTIATED) | (1u << S_INITIALIZATION) | (1u << S_STEPPING))
-#define GETTABLE ((1u << S_INITIALIZATION) | (1u << S_STEPPING) | (1u << S_TERMINATED) | (1u << S_ERROR) | (1u << S_INSTANTIATED))
-
-static void clear(Instance *c)
-{
-    memset(c->real_in, 0, sizeof c->real_in);
-    memset(c->bool_in, 0, sizeof c->bool_in);
-    memset(c->valves, 0, sizeof c->valves);
-    c->steps = 0;
-    airjet_controller_reset(&c->memory);
-}
+#define ANY ALL_STATES
+#define BEFORE_INIT STATE_BIT(S_INSTANTIATED)
+#define SETTABLE (STATE_BIT(S_INSTANTIATED) | STATE_BIT(S_INITIALIZATION) | STATE_BIT(S_STEPPING))
+#define GETTABLE ALL_STATES
 
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 const char *fmi2GetVersion(void) { return fmi2Version; }
@@ -124,8 +96,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         strncpy(c->name, instanceName, sizeof c->name - 1);
     }
     c->logging = loggingOn ? 1 : 0;
-    c->state = S_INSTANTIATED;
-    clear(c);
+    c->core.state = S_INSTANTIATED;
+    controller_core_clear(&c->core);
     return c;
 }
 
@@ -166,7 +138,7 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component comp)
 {
     Instance *c = checked(comp, "fmi2EnterInitializationMode", BEFORE_INIT);
     if (c == NULL) return fmi2Error;
-    c->state = S_INITIALIZATION;
+    c->core.state = S_INITIALIZATION;
     return fmi2OK;
 }
 
@@ -174,15 +146,15 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component comp)
 {
     Instance *c = checked(comp, "fmi2ExitInitializationMode", 1u << S_INITIALIZATION);
     if (c == NULL) return fmi2Error;
-    c->state = S_STEPPING;
+    c->core.state = S_STEPPING;
     return fmi2OK;
 }
 
 fmi2Status fmi2Terminate(fmi2Component comp)
 {
-    Instance *c = checked(comp, "fmi2Terminate", (1u << S_STEPPING) | (1u << S_ERROR));
+    Instance *c = checked(comp, "fmi2Terminate", STATE_BIT(S_STEPPING) | STATE_BIT(S_ERROR));
     if (c == NULL) return fmi2Error;
-    c->state = S_TERMINATED;
+    c->core.state = S_TERMINATED;
     return fmi2OK;
 }
 
@@ -190,8 +162,8 @@ fmi2Status fmi2Reset(fmi2Component comp)
 {
     Instance *c = checked(comp, "fmi2Reset", ANY);
     if (c == NULL) return fmi2Error;
-    clear(c);
-    c->state = S_INSTANTIATED;
+    controller_core_clear(&c->core);
+    c->core.state = S_INSTANTIATED;
     return fmi2OK;
 }
 
@@ -205,12 +177,6 @@ static int bad_refs(Instance *c, const char *fn, const fmi2ValueReference vr[], 
         return 1;
     }
     return 0;
-}
-
-/* vr in [first, first + count) (a function: the bounds may be 0 for some controllers) */
-static int in_range(fmi2ValueReference vr, unsigned first, unsigned count)
-{
-    return vr >= first && vr - first < count;
 }
 
 static void bad_vr(Instance *c, const char *fn)
@@ -227,8 +193,8 @@ fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
     size_t i;
     if (c == NULL || bad_refs(c, "fmi2GetReal", vr, nvr, value)) return fmi2Error;
     for (i = 0; i < nvr; ++i) {
-        if (!in_range(vr[i], 0u, N_REAL)) { bad_vr(c, "fmi2GetReal"); return fmi2Error; }
-        value[i] = c->real_in[vr[i]];
+        if (!controller_in_range(vr[i], 0u, N_REAL)) { bad_vr(c, "fmi2GetReal"); return fmi2Error; }
+        value[i] = c->core.real_in[vr[i]];
     }
     return fmi2OK;
 }
@@ -239,11 +205,11 @@ fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], siz
     size_t i;
     if (c == NULL || bad_refs(c, "fmi2GetInteger", vr, nvr, value)) return fmi2Error;
     for (i = 0; i < nvr; ++i) {
-        if (!in_range(vr[i], VR_VALVE0, N_VALVES)) {
+        if (!controller_in_range(vr[i], VR_VALVE0, N_VALVES)) {
             bad_vr(c, "fmi2GetInteger");
             return fmi2Error;
         }
-        value[i] = c->valves[vr[i] - VR_VALVE0];
+        value[i] = c->core.valves[vr[i] - VR_VALVE0];
     }
     return fmi2OK;
 }
@@ -254,11 +220,11 @@ fmi2Status fmi2GetBoolean(fmi2Component comp, const fmi2ValueReference vr[], siz
     size_t i;
     if (c == NULL || bad_refs(c, "fmi2GetBoolean", vr, nvr, value)) return fmi2Error;
     for (i = 0; i < nvr; ++i) {
-        if (!in_range(vr[i], N_REAL, N_BOOL)) {
+        if (!controller_in_range(vr[i], N_REAL, N_BOOL)) {
             bad_vr(c, "fmi2GetBoolean");
             return fmi2Error;
         }
-        value[i] = c->bool_in[vr[i] - N_REAL] ? fmi2True : fmi2False;
+        value[i] = c->core.bool_in[vr[i] - N_REAL] ? fmi2True : fmi2False;
     }
     return fmi2OK;
 }
@@ -277,10 +243,10 @@ fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
     size_t i;
     if (c == NULL || bad_refs(c, "fmi2SetReal", vr, nvr, value)) return fmi2Error;
     for (i = 0; i < nvr; ++i) {
-        if (!in_range(vr[i], 0u, N_REAL)) { bad_vr(c, "fmi2SetReal"); return fmi2Error; }
+        if (!controller_in_range(vr[i], 0u, N_REAL)) { bad_vr(c, "fmi2SetReal"); return fmi2Error; }
     }
     for (i = 0; i < nvr; ++i) {
-        c->real_in[vr[i]] = value[i];
+        c->core.real_in[vr[i]] = value[i];
     }
     return fmi2OK;
 }
@@ -299,13 +265,13 @@ fmi2Status fmi2SetBoolean(fmi2Component comp, const fmi2ValueReference vr[], siz
     size_t i;
     if (c == NULL || bad_refs(c, "fmi2SetBoolean", vr, nvr, value)) return fmi2Error;
     for (i = 0; i < nvr; ++i) {
-        if (!in_range(vr[i], N_REAL, N_BOOL)) {
+        if (!controller_in_range(vr[i], N_REAL, N_BOOL)) {
             bad_vr(c, "fmi2SetBoolean");
             return fmi2Error;
         }
     }
     for (i = 0; i < nvr; ++i) {
-        c->bool_in[vr[i] - N_REAL] = value[i] ? 1u : 0u;
+        c->core.bool_in[vr[i] - N_REAL] = value[i] ? 1u : 0u;
     }
     return fmi2OK;
 }
@@ -360,21 +326,10 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint, fm
         logf_(c, fmi2Error, "logStatusError", "fmi2DoStep: communicationStepSize must be > 0");
         return fmi2Error;
     }
-    if (c->steps > 0) {
-        /* the plant's outputs in the controller's units: mm, rad, mm/s, rad/s */
-        static const double to_obs[6] = {1e3, 1e3, 1.0, 1e3, 1e3, 1.0};
-        double obs[AIRJET_OBS_FIELDS];
-        int k;
-        for (k = 0; k < AIRJET_OBS_FIELDS; ++k) {
-            obs[k] = k < N_REAL ? c->real_in[k] * to_obs[k] : 0.0;
-        }
-        if (airjet_controller_step(&AIRJET_POLICY, &c->memory, obs, c->bool_in, c->valves) != 0) {
-            logf_(c, fmi2Error, "logStatusError", "fmi2DoStep: the controller refused its inputs");
-            c->state = S_ERROR;
-            return fmi2Error;
-        }
+    if (controller_core_step(&c->core) != 0) {
+        logf_(c, fmi2Error, "logStatusError", "fmi2DoStep: the controller refused its inputs");
+        return fmi2Error;
     }
-    c->steps += 1;
     return fmi2OK;
 }
 

@@ -11,8 +11,7 @@
  */
 #include "fmi3Functions.h"
 
-#include "airjet_controller.h"
-#include "airjet_policy.h"
+#include "controller_core.h"
 
 #include <stddef.h>
 #include <stdint.h>
@@ -33,32 +32,13 @@ typedef struct {
 #define N_VALVES AIRJET_POLICY_N_NOZZLES
 #define MAGIC 0x41433330u /* "AC30" */
 
-typedef enum { S_INSTANTIATED, S_INITIALIZATION, S_STEPPING, S_TERMINATED, S_ERROR } ModelState;
-
-static const char *state_name(ModelState s)
-{
-    switch (s) {
-    case S_INSTANTIATED: return "Instantiated";
-    case S_INITIALIZATION: return "Initialization Mode";
-    case S_STEPPING: return "Step Mode";
-    case S_TERMINATED: return "Terminated";
-    default: return "Error";
-    }
-}
-
 typedef struct {
     unsigned magic;
     fmi3InstanceEnvironment env;
     fmi3LogMessageCallback logger;
     char name[64];
     int logging;
-    ModelState state;
-    long steps;
-    double time;
-    double real_in[N_REAL > 0 ? N_REAL : 1];
-    uint8_t bool_in[N_BOOL > 0 ? N_BOOL : 1];
-    int8_t valves[N_VALVES];
-    airjet_controller_state memory;
+    ControllerCore core;
 } Instance;
 
 static void log3(Instance *c, fmi3Status status, const char *category, const char *fn, const char *text)
@@ -73,8 +53,8 @@ static void log3(Instance *c, fmi3Status status, const char *category, const cha
     }
 }
 
-#define ANY 0x1fu
-#define BIT(s) (1u << (s))
+#define ANY ALL_STATES
+#define BIT(s) STATE_BIT(s)
 
 static Instance *checked(fmi3Instance inst, const char *fn, unsigned allowed)
 {
@@ -82,9 +62,9 @@ static Instance *checked(fmi3Instance inst, const char *fn, unsigned allowed)
     if (c == NULL || c->magic != MAGIC) {
         return NULL;
     }
-    if (!(allowed & BIT(c->state))) {
+    if (!(allowed & BIT(c->core.state))) {
         char text[96] = "not allowed in ";
-        strncat(text, state_name(c->state), sizeof text - strlen(text) - 1);
+        strncat(text, controller_state_name(c->core.state), sizeof text - strlen(text) - 1);
         log3(c, fmi3Error, "logStatusError", fn, text);
         return NULL;
     }
@@ -97,16 +77,6 @@ fmi3Status airjet3_unsupported(fmi3Instance instance, const char *function)
     Instance *c = checked(instance, function, ANY);
     log3(c, fmi3Error, "logStatusError", function, "not supported by this FMU");
     return fmi3Error;
-}
-
-static void clear(Instance *c)
-{
-    memset(c->real_in, 0, sizeof c->real_in);
-    memset(c->bool_in, 0, sizeof c->bool_in);
-    memset(c->valves, 0, sizeof c->valves);
-    c->steps = 0;
-    c->time = 0.0;
-    airjet_controller_reset(&c->memory);
 }
 
 const char *fmi3GetVersion(void) { return fmi3Version; }
@@ -172,8 +142,8 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
         strncpy(c->name, instanceName, sizeof c->name - 1);
     }
     c->logging = loggingOn ? 1 : 0;
-    c->state = S_INSTANTIATED;
-    clear(c);
+    c->core.state = S_INSTANTIATED;
+    controller_core_clear(&c->core);
     return c;
 }
 
@@ -201,8 +171,8 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
     Instance *c = checked(instance, "fmi3EnterInitializationMode", BIT(S_INSTANTIATED));
     (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
     if (c == NULL) return fmi3Error;
-    c->time = startTime;
-    c->state = S_INITIALIZATION;
+    c->core.time = startTime;
+    c->core.state = S_INITIALIZATION;
     return fmi3OK;
 }
 
@@ -210,7 +180,7 @@ fmi3Status fmi3ExitInitializationMode(fmi3Instance instance)
 {
     Instance *c = checked(instance, "fmi3ExitInitializationMode", BIT(S_INITIALIZATION));
     if (c == NULL) return fmi3Error;
-    c->state = S_STEPPING;
+    c->core.state = S_STEPPING;
     return fmi3OK;
 }
 
@@ -218,7 +188,7 @@ fmi3Status fmi3Terminate(fmi3Instance instance)
 {
     Instance *c = checked(instance, "fmi3Terminate", BIT(S_STEPPING) | BIT(S_ERROR));
     if (c == NULL) return fmi3Error;
-    c->state = S_TERMINATED;
+    c->core.state = S_TERMINATED;
     return fmi3OK;
 }
 
@@ -226,8 +196,8 @@ fmi3Status fmi3Reset(fmi3Instance instance)
 {
     Instance *c = checked(instance, "fmi3Reset", ANY);
     if (c == NULL) return fmi3Error;
-    clear(c);
-    c->state = S_INSTANTIATED;
+    controller_core_clear(&c->core);
+    c->core.state = S_INSTANTIATED;
     return fmi3OK;
 }
 
@@ -274,7 +244,7 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
                  "or more values than nValues");
             return fmi3Error;
         }
-        for (j = 0; j < v->count; ++j) values[k++] = v->kind == V_TIME ? c->time : c->real_in[v->first + j];
+        for (j = 0; j < v->count; ++j) values[k++] = v->kind == V_TIME ? c->core.time : c->core.real_in[v->first + j];
     }
     if (k != nValues) {
         log3(c, fmi3Error, "logStatusError", "fmi3GetFloat64", "nValues is not the number of values of these variables");
@@ -290,7 +260,7 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
     size_t i, k = 0, j;
     if (c == NULL || values_of(c, "fmi3SetFloat64", vr, nvr, V_REAL_IN, values, nValues) == 0) return fmi3Error;
     for (i = 0; i < nvr; ++i) {
-        for (j = 0; j < AIRJET3_VARS[vr[i]].count; ++j) c->real_in[AIRJET3_VARS[vr[i]].first + j] = values[k++];
+        for (j = 0; j < AIRJET3_VARS[vr[i]].count; ++j) c->core.real_in[AIRJET3_VARS[vr[i]].first + j] = values[k++];
     }
     return fmi3OK;
 }
@@ -303,7 +273,7 @@ fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], 
     if (c == NULL || values_of(c, "fmi3GetBoolean", vr, nvr, V_BOOL_IN, values, nValues) == 0) return fmi3Error;
     for (i = 0; i < nvr; ++i) {
         for (j = 0; j < AIRJET3_VARS[vr[i]].count; ++j) {
-            values[k++] = c->bool_in[AIRJET3_VARS[vr[i]].first + j] ? fmi3True : fmi3False;
+            values[k++] = c->core.bool_in[AIRJET3_VARS[vr[i]].first + j] ? fmi3True : fmi3False;
         }
     }
     return fmi3OK;
@@ -317,7 +287,7 @@ fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], 
     if (c == NULL || values_of(c, "fmi3SetBoolean", vr, nvr, V_BOOL_IN, values, nValues) == 0) return fmi3Error;
     for (i = 0; i < nvr; ++i) {
         for (j = 0; j < AIRJET3_VARS[vr[i]].count; ++j) {
-            c->bool_in[AIRJET3_VARS[vr[i]].first + j] = values[k++] ? 1u : 0u;
+            c->core.bool_in[AIRJET3_VARS[vr[i]].first + j] = values[k++] ? 1u : 0u;
         }
     }
     return fmi3OK;
@@ -330,7 +300,7 @@ fmi3Status fmi3GetInt8(fmi3Instance instance, const fmi3ValueReference vr[], siz
     size_t i, k = 0, j;
     if (c == NULL || values_of(c, "fmi3GetInt8", vr, nvr, V_VALVE_OUT, values, nValues) == 0) return fmi3Error;
     for (i = 0; i < nvr; ++i) {
-        for (j = 0; j < AIRJET3_VARS[vr[i]].count; ++j) values[k++] = c->valves[AIRJET3_VARS[vr[i]].first + j];
+        for (j = 0; j < AIRJET3_VARS[vr[i]].count; ++j) values[k++] = c->core.valves[AIRJET3_VARS[vr[i]].first + j];
     }
     return fmi3OK;
 }
@@ -348,24 +318,14 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
         log3(c, fmi3Error, "logStatusError", "fmi3DoStep", "communicationStepSize must be > 0, flags not NULL");
         return fmi3Error;
     }
-    if (c->steps > 0) {
-        static const double to_obs[6] = {1e3, 1e3, 1.0, 1e3, 1e3, 1.0};
-        double obs[AIRJET_OBS_FIELDS];
-        int k;
-        for (k = 0; k < AIRJET_OBS_FIELDS; ++k) {
-            obs[k] = k < N_REAL ? c->real_in[k] * to_obs[k] : 0.0;
-        }
-        if (airjet_controller_step(&AIRJET_POLICY, &c->memory, obs, c->bool_in, c->valves) != 0) {
-            log3(c, fmi3Error, "logStatusError", "fmi3DoStep", "the controller refused its inputs");
-            c->state = S_ERROR;
-            return fmi3Error;
-        }
+    if (controller_core_step(&c->core) != 0) {
+        log3(c, fmi3Error, "logStatusError", "fmi3DoStep", "the controller refused its inputs");
+        return fmi3Error;
     }
-    c->steps += 1;
-    c->time = currentCommunicationPoint + communicationStepSize;
+    c->core.time = currentCommunicationPoint + communicationStepSize;
     *eventHandlingNeeded = fmi3False;
     *terminateSimulation = fmi3False;
     *earlyReturn = fmi3False;
-    *lastSuccessfulTime = c->time;
+    *lastSuccessfulTime = c->core.time;
     return fmi3OK;
 }
