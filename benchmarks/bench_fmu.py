@@ -3,6 +3,7 @@
 Usage::
 
     python benchmarks/bench_fmu.py [--steps 20000] [--repeat 5] [--out benchmarks/RESULTS_fmu.md]
+    python benchmarks/bench_fmu.py --baseline OTHER/AirJetSurface.fmu   # this build against another, side by side
 
 Scenario (identical for both): the object starts at the surface's centre at rest; every step
 sets a random valve pattern (from a fixed-seed list of 1000 patterns), advances 0.01 s and
@@ -46,7 +47,7 @@ def build_harness(work: Path) -> Path:
     return exe
 
 
-def run_c(exe: Path, plant: Plant, work: Path, pats: np.ndarray, steps: int) -> tuple[float, float, float]:
+def harness_command(exe: Path, plant: Plant, work: Path, pats: np.ndarray, steps: int) -> list[str]:
     vr_file = work / "vr.txt"
     groups = [["x0", "y0"], [f"valve[{i + 1}]" for i in range(plant.layout.n_nozzles)], list(REAL_OUTPUTS),
               [f"sensor[{j + 1}]" for j in range(plant.layout.n_detectors)]]
@@ -55,10 +56,27 @@ def run_c(exe: Path, plant: Plant, work: Path, pats: np.ndarray, steps: int) -> 
     pats.tofile(pat_file)
     ident = plant.model_description.coSimulation.modelIdentifier
     lib = Path(plant._dir) / "binaries" / "linux64" / f"{ident}.so"
-    out = subprocess.run([str(exe), str(lib), plant.model_description.guid, str(vr_file), str(pat_file),
-                          str(steps), str(EPISODE), repr(START[0]), repr(START[1])],
-                         check=True, capture_output=True, text=True).stdout.split()
+    return [str(exe), str(lib), plant.model_description.guid, str(vr_file), str(pat_file), str(steps), str(EPISODE),
+            repr(START[0]), repr(START[1])]
+
+
+def run_c(exe: Path, plant: Plant, work: Path, pats: np.ndarray, steps: int) -> tuple[float, float, float]:
+    out = subprocess.run(harness_command(exe, plant, work, pats, steps), check=True, capture_output=True,
+                         text=True).stdout.split()
     return float(out[0]), float(out[1]), float(out[2])
+
+
+def instructions(exe: Path, plant: Plant, work: Path, pats: np.ndarray, steps: int) -> int | None:
+    """Instructions the harness executes (valgrind's callgrind: repeatable whatever the machine's load)."""
+    import re
+    import shutil
+
+    if shutil.which("valgrind") is None:
+        return None
+    r = subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={work / 'callgrind.out'}",
+                        *harness_command(exe, plant, work, pats, steps)], capture_output=True, text=True)
+    m = re.search(r"Collected : (\d+)", r.stderr)
+    return int(m.group(1)) if m else None
 
 
 def run_fmpy(plant: Plant, pats: np.ndarray, steps: int) -> tuple[float, float, float]:
@@ -80,7 +98,12 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=20000)
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "RESULTS_fmu.md")
+    parser.add_argument("--baseline", type=Path, default=None,
+                        help="another build of AirJetSurface.fmu (say, of an earlier revision): (a) for both, "
+                             "interleaved, and their ratio; nothing is written")
     args = parser.parse_args()
+    if args.baseline is not None:
+        return against_baseline(args)
     with tempfile.TemporaryDirectory() as tmp, Plant("surface") as plant:
         work = Path(tmp)
         exe = build_harness(work)
@@ -109,6 +132,29 @@ def main() -> None:
     ])
     print(table)
     args.out.write_text("# FMU step rate\n\nCommand: `python benchmarks/bench_fmu.py`\n\n" + table + "\n")
+
+
+def against_baseline(args) -> None:
+    """The C harness on this build and on ``args.baseline``, interleaved repetitions, medians and their ratio."""
+    with tempfile.TemporaryDirectory() as tmp, Plant("surface") as plant, Plant(str(args.baseline)) as other:
+        work = Path(tmp)
+        exe = build_harness(work)
+        pats = patterns(plant.layout.n_nozzles)
+        times: dict[str, list[float]] = {"this build": [], "baseline": []}
+        for _ in range(args.repeat):
+            for name, p in (("this build", plant), ("baseline", other)):
+                t, x, y = run_c(exe, p, work, pats, args.steps)
+                times[name].append(t)
+        counts = {name: instructions(exe, p, work, pats, 2000) for name, p in (("this build", plant),
+                                                                               ("baseline", other))}
+    for name, ts in times.items():
+        print(f"{name}: {statistics.median(ts) * 1e6:.2f} us/step (median of {args.repeat}; "
+              f"{min(ts) * 1e6:.2f} .. {max(ts) * 1e6:.2f})")
+    print(f"this build / baseline: {statistics.median(times['this build']) / statistics.median(times['baseline']):.3f}")
+    if None not in counts.values():
+        a, b = counts["this build"], counts["baseline"]
+        print(f"instructions over 2000 steps (callgrind): this build {a:,}, baseline {b:,}: "
+              f"{(a - b) / 2000:+.0f} per step ({100 * (a - b) / b:+.3f} %)")
 
 
 if __name__ == "__main__":

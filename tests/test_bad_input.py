@@ -116,7 +116,7 @@ def foreign_model_handle(p):
 # parameter that fits fmi2Integer but not its declared range
 CASES += [
     ("FMU state handle of another model", foreign_model_handle,
-     r"fmi2SetFMUstate: FMUstate is a state of AirJetStrip \(38 nozzles, \d+ detectors\), not of AirJetSurface"),
+     r"fmi2SetFMUstate: FMUstate is not a live state of AirJetSurface \(freed, of another FMU, or not a state\)"),
     ("Integer parameter above its declared maximum (fits int32)", set_int("max_steps", 2**31 - 1),
      r"max_steps = 2147483647 is outside \[1, 1e\+08\]"),
     ("Integer parameter at the int32 minimum", set_int("N", -2**31), r"N = -2147483648 is outside \[3, 64\]"),

@@ -170,7 +170,7 @@ class RawSlave:
 
 
 def test_fmi2_set_fmu_state_refuses_a_state_of_another_model():
-    """fmi2SetFMUstate on a surface instance with a strip instance's FMU state: fmi2Error, log "FMUstate is a state of AirJetStrip (38 nozzles, ...), not of AirJetSurface (96 nozzles, ...)", the instance unchanged (x, y not 1 m)."""
+    """fmi2SetFMUstate on a surface instance with a strip instance's FMU state: fmi2Error, log "FMUstate is not a live state of AirJetSurface (freed, of another FMU, or not a state)" (the surface's registry does not hold it, so it is not read), the instance unchanged (x, y not 1 m)."""
     strip, surface = RawSlave("strip"), RawSlave("surface")
     try:
         state = strip.fmu.getFMUstate()
@@ -178,8 +178,8 @@ def test_fmi2_set_fmu_state_refuses_a_state_of_another_model():
         with pytest.raises(FMICallException) as info:
             surface.fmu.setFMUstate(state)
         assert info.value.status == 3  # fmi2Error
-        assert any(re.search(r"fmi2SetFMUstate: FMUstate is a state of AirJetStrip \(38 nozzles, \d+ detectors\), "
-                             r"not of AirJetSurface \(96 nozzles, \d+ detectors\)", m) for m in surface.log), surface.log
+        assert any(re.search(r"fmi2SetFMUstate: FMUstate is not a live state of AirJetSurface \(freed, of another FMU, "
+                             r"or not a state\)", m) for m in surface.log), surface.log
         assert surface.reals("x", "y", "vx", "vy") == before
         # the same refusal for the other state functions, and the owner still uses its state
         for call in (lambda: surface.fmu.serializeFMUstate(state), lambda: surface.fmu.freeFMUstate(state)):
@@ -193,7 +193,7 @@ def test_fmi2_set_fmu_state_refuses_a_state_of_another_model():
 
 
 def test_fmi3_set_fmu_state_refuses_a_state_of_another_model():
-    """fmi3SetFMUState on a surface instance with a strip instance's FMU state: fmi3Error, log names both models, the instance unchanged."""
+    """fmi3SetFMUState on a surface instance with a strip instance's FMU state: fmi3Error, log "FMUState is not a live state of AirJetSurface (freed, of another FMU, ...)", the instance unchanged."""
     from fmpy.fmi3 import FMU3Slave
     slaves, logs, dirs = {}, {}, []
     for name in ("strip", "surface"):
@@ -216,7 +216,7 @@ def test_fmi3_set_fmu_state_refuses_a_state_of_another_model():
         with pytest.raises(FMICallException) as info:
             su.setFMUState(state)
         assert info.value.status == 3
-        assert any(re.search(r"fmi3SetFMUState: FMUState is a state of AirJetStrip \(38 nozzles.*not of AirJetSurface",
+        assert any(re.search(r"fmi3SetFMUState: FMUState is not a live state of AirJetSurface \(freed, of another FMU",
                              m) for m in logs["surface"]), logs["surface"]
         assert su.getFloat64([vr["x"], vr["y"]]) == before
         st.setFMUState(state)

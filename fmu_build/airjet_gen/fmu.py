@@ -21,12 +21,12 @@ SRC = HERE / "src"
 #: the model core: the physics, no FMI (also built with test_api.c into the tests' library)
 MODEL_CORE = ["model.c", "thrust.c", "failures.c", "dynamics.c"]
 #: hand-written C of the FMI 2.0 FMU, in the order of <SourceFiles> (layout.c, generated, follows)
-MODEL_SOURCES = [*MODEL_CORE, "instance.c", "fmi2_wrapper.c"]
-MODEL_HEADERS = ["model.h", "instance.h"]
+MODEL_SOURCES = [*MODEL_CORE, "registry.c", "instance.c", "fmi2_wrapper.c"]
+MODEL_HEADERS = ["model.h", "instance.h", "registry.h"]
 FMI2_HEADERS = ["fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"]
 FMI3_HEADERS = ["fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h"]
 #: every C file of the FMI 3.0 FMU (hand-written and generated), in the order of buildDescription.xml
-FMI3_SOURCES = [*MODEL_CORE, "layout.c", "variables3.c", "instance.c", "fmi3_wrapper.c", "fmi3_stubs.c"]
+FMI3_SOURCES = [*MODEL_CORE, "layout.c", "variables3.c", "registry.c", "instance.c", "fmi3_wrapper.c", "fmi3_stubs.c"]
 FMI3_GENERATED = ["layout.c", "variables3.c", "fmi3_stubs.c"]
 FMI3_COPIED = [f for f in FMI3_SOURCES if f not in FMI3_GENERATED] + MODEL_HEADERS + ["fmi3_variables.h"]
 #: FMI 3.0 functions that fmi3_wrapper.c implements; the others are generated stubs that log and fail

@@ -13,6 +13,7 @@
 #include <string.h>
 
 #include "instance.h"
+#include "registry.h"
 
 const char *const AJ_LOG_CATEGORY_NAMES[AJ_N_LOG_CATEGORIES] = {
     "logEvents", "logStatusWarning", "logStatusError", "logIntegrator", "logAll"};
@@ -80,6 +81,12 @@ Instance *aj_instantiate(int fmi_version, unsigned long long magic, const char *
         snprintf(msg, len, "%s: out of memory.", function);
         return NULL;
     }
+    if (aj_registry_add(AJ_REG_INSTANCE, c) != 0) {
+        free(c);
+        snprintf(msg, len, "%s: %d instances of %s are alive in this process, the most it keeps track of.",
+                 function, AJ_REGISTRY_CAPACITY, AIRJET_MODEL_IDENTIFIER);
+        return NULL;
+    }
     c->magic = magic;
     c->fmi_version = fmi_version;
     c->emit = emit;
@@ -96,12 +103,17 @@ Instance *aj_instantiate(int fmi_version, unsigned long long magic, const char *
 }
 
 Instance *aj_instance_of(void *handle, unsigned long long magic) {
+    /* looked up before it is read: a freed, foreign or garbage handle is never dereferenced */
+    if (!aj_registry_has(AJ_REG_INSTANCE, handle)) return NULL;
     Instance *c = (Instance *)handle;
-    if (!c || c->magic != magic) return NULL;
-    return c;
+    return c->magic == magic ? c : NULL;
 }
 
+static void free_state_of(void *handle, void *owner);
+
 void aj_free(Instance *c) {
+    aj_registry_each(AJ_REG_STATE, free_state_of, c); /* the instance's states go with it */
+    aj_registry_remove(AJ_REG_INSTANCE, c);
     c->magic = 0;
     free(c);
 }
@@ -388,6 +400,21 @@ typedef struct {
     ModelData md;
 } Snapshot;
 
+/* An FMU state handle: the snapshot and the instance it belongs to (not serialized). */
+typedef struct {
+    const Instance *owner;
+    Snapshot snap;
+} StateBox;
+
+static void free_state_of(void *handle, void *owner) {
+    StateBox *b = (StateBox *)handle; /* a live state: the registry holds it */
+    if (b->owner == owner) {
+        aj_registry_remove(AJ_REG_STATE, b);
+        b->snap.magic = 0;
+        free(b);
+    }
+}
+
 /* Serialized form: header, snapshot bytes, checksum of both. */
 typedef struct {
     char format[16]; /* "AirJetState/2" (FMI 2.0), "AirJetState3/2" (FMI 3.0) */
@@ -428,32 +455,68 @@ static int same_model(const ModelTag *tag, char *msg, size_t len) {
     return 0;
 }
 
-/* The snapshot behind a state handle of this instance's adapter and of this model, else NULL
- * with the reason in msg.  A handle that is no AirJet state at all cannot be told apart here
- * without a registry of live states (issue 20); a state of another AirJet model is refused
- * by its tag before anything else of it is read. */
-static Snapshot *snapshot_of_why(const Instance *c, void *state, char *msg, size_t len) {
+/* The state behind a handle: a live state (the registry is asked before anything is read) of
+ * this instance, of this adapter and of this model; else NULL with the reason in msg. */
+static StateBox *box_of_why(const Instance *c, void *state, char *msg, size_t len) {
     const char *arg = c->fmi_version == 2 ? "FMUstate" : "FMUState";
-    Snapshot *s = (Snapshot *)state;
-    if (!s) {
+    if (!state) {
         snprintf(msg, len, "%s is NULL", arg);
         return NULL;
     }
-    if (s->magic != c->magic) {
-        snprintf(msg, len, "%s is not a state of this FMU (freed, or of another adapter)", arg);
+    if (!aj_registry_has(AJ_REG_STATE, state)) {
+        snprintf(msg, len, "%s is not a live state of %s (freed, of another FMU, or not a state)", arg,
+                 AIRJET_MODEL_IDENTIFIER);
+        return NULL;
+    }
+    StateBox *b = (StateBox *)state;
+    if (b->owner != c) { /* a live state's owner is alive: its states are freed with it */
+        snprintf(msg, len, "%s is a state of instance \"%s\", not of \"%s\": a state belongs to the instance "
+                 "that made it (serialize and deserialize it to move it)", arg, b->owner->name, c->name);
+        return NULL;
+    }
+    if (b->snap.magic != c->magic) {
+        snprintf(msg, len, "%s is not a state of this adapter", arg);
         return NULL;
     }
     char why[AIRJET_MSG_LEN / 2];
-    if (!same_model(&s->tag, why, sizeof(why))) {
+    if (!same_model(&b->snap.tag, why, sizeof(why))) {
         snprintf(msg, len, "%s is %s", arg, why);
         return NULL;
     }
-    return s;
+    return b;
 }
 
-static Snapshot *snapshot_of(const Instance *c, void *state) {
+static Snapshot *snapshot_of_why(const Instance *c, void *state, char *msg, size_t len) {
+    StateBox *b = box_of_why(c, state, msg, len);
+    return b ? &b->snap : NULL;
+}
+
+/* An importer's known mistake: the state itself where the address of the state variable is due. */
+static int state_passed_by_value(Instance *c, const char *function, void **state) {
+    if (!aj_registry_has(AJ_REG_STATE, (void *)state)) return 0;
+    AJ_LOG_ERROR(c, "%s: %s points to a state itself, not to a variable holding one (pass &state).", function,
+                 c->fmi_version == 2 ? "FMUstate" : "FMUState");
+    return 1;
+}
+
+/* The state *state reused (a live state of this instance) or a new one, entered in the registry;
+ * NULL (logged) when out of memory or too many states are alive. */
+static StateBox *box_for(Instance *c, const char *function, void **state) {
     char msg[AIRJET_MSG_LEN];
-    return snapshot_of_why(c, state, msg, sizeof(msg));
+    StateBox *b = box_of_why(c, *state, msg, sizeof(msg));
+    if (b) return b;
+    if (!(b = (StateBox *)calloc(1, sizeof(StateBox)))) {
+        AJ_LOG_ERROR(c, "%s: out of memory.", function);
+        return NULL;
+    }
+    if (aj_registry_add(AJ_REG_STATE, b) != 0) {
+        free(b);
+        AJ_LOG_ERROR(c, "%s: %d FMU states are alive in this process, the most it keeps track of; free some.",
+                     function, AJ_REGISTRY_CAPACITY);
+        return NULL;
+    }
+    b->owner = c;
+    return b;
 }
 
 AjStatus aj_get_state(Instance *c, const char *function, void **state) {
@@ -461,17 +524,16 @@ AjStatus aj_get_state(Instance *c, const char *function, void **state) {
         AJ_LOG_ERROR(c, "%s: FMUstate is NULL.", function);
         return aj_fail(c);
     }
-    Snapshot *s = snapshot_of(c, *state);
-    if (!s && !(s = (Snapshot *)calloc(1, sizeof(Snapshot)))) {
-        AJ_LOG_ERROR(c, "%s: out of memory.", function);
-        return aj_fail(c);
-    }
+    if (state_passed_by_value(c, function, state)) return aj_fail(c);
+    StateBox *b = box_for(c, function, state);
+    if (!b) return aj_fail(c);
+    Snapshot *s = &b->snap;
     s->magic = c->magic;
     s->tag = this_model();
     s->state = c->state;
     s->start_time = c->start_time;
     s->md = c->md;
-    *state = s;
+    *state = b;
     return AJ_OK;
 }
 
@@ -489,15 +551,18 @@ AjStatus aj_set_state(Instance *c, const char *function, void *state) {
 }
 
 AjStatus aj_free_state(Instance *c, const char *function, void **state) {
-    if (!state || !*state) return AJ_OK; /* nothing to free */
+    if (!state) return AJ_OK; /* nothing to free */
+    if (state_passed_by_value(c, function, state)) return aj_fail(c);
+    if (!*state) return AJ_OK;
     char msg[AIRJET_MSG_LEN];
-    Snapshot *s = snapshot_of_why(c, *state, msg, sizeof(msg));
-    if (!s) {
+    StateBox *b = box_of_why(c, *state, msg, sizeof(msg));
+    if (!b) {
         AJ_LOG_ERROR(c, "%s: %s.", function, msg);
         return aj_fail(c);
     }
-    s->magic = 0;
-    free(s);
+    aj_registry_remove(AJ_REG_STATE, b);
+    b->snap.magic = 0;
+    free(b);
     *state = NULL;
     return AJ_OK;
 }
@@ -597,12 +662,10 @@ AjStatus aj_deserialize_state(Instance *c, const char *function, const unsigned 
         return aj_fail(c);
     }
     airjet_update_derived(&tmp.md); /* never trust derived data from outside */
-    Snapshot *s = snapshot_of(c, *state);
-    if (!s && !(s = (Snapshot *)calloc(1, sizeof(Snapshot)))) {
-        AJ_LOG_ERROR(c, "%s: out of memory.", function);
-        return aj_fail(c);
-    }
-    *s = tmp;
-    *state = s;
+    if (state_passed_by_value(c, function, state)) return aj_fail(c);
+    StateBox *b = box_for(c, function, state);
+    if (!b) return aj_fail(c);
+    b->snap = tmp;
+    *state = b;
     return AJ_OK;
 }
