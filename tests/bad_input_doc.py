@@ -54,7 +54,8 @@ SECTIONS = [
      "Each bad call returns an error status and logs a message naming the variable or argument and "
      "the value; the instance survives (`fmi2Reset` or a saved state goes on), and a rejected set "
      "stores none of its values.",
-     ["test_bad_input.py", "test_plant_hostile.py", "test_fmi3_instance.py", "test_fmu_fuzz.py", "test_handles.py"]),
+     ["test_bad_input.py", "test_plant_hostile.py", "test_fmi3_instance.py", "test_fmu_fuzz.py", "test_handles.py",
+      "test_portable_states.py"]),
     ("The `airjet` command",
      "A bad option value prints one line `airjet CMD: error: ...` naming the option and the expected "
      "form, exits with code 2, prints no traceback and makes no output folder; an existing output is "

@@ -140,3 +140,43 @@ def test_fmi3_aarch64_binary_under_qemu_gives_the_x86_64_trajectory(tmp_path):
           f"{'bit-identical' if np.array_equal(xa, xb) else 'differ'}")
     assert np.abs(xa - 0.0075).max() > 1e-4
     assert np.allclose(xa, xb, rtol=1e-12, atol=0)
+
+
+def _state_harness(cc: str, out: Path) -> Path:
+    import fmpy
+
+    include = Path(fmpy.__file__).parent / "c-code"
+    subprocess.run([cc, "-O2", "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-Wall", "-Werror", f"-I{include}",
+                    str(ROOT / "benchmarks" / "state_harness.c"), "-o", str(out), "-ldl"], check=True)
+    return out
+
+
+@pytest.mark.parametrize("saver, loader", [("x86_64", "aarch64"), ("aarch64", "x86_64")])
+def test_a_state_serialized_on_one_machine_continues_on_the_other(tmp_path, saver, loader):
+    """A state serialized by the x86_64 build, restored by the aarch64 build under qemu (and the reverse), continues on the saving machine's trajectory."""
+    md = read_model_description(str(fmu_path("surface")))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    groups = [["x0", "y0"], [f"valve[{i + 1}]" for i in range(96)], list(REAL_OUTPUTS),
+              [f"sensor[{j + 1}]" for j in range(100)]]
+    (tmp_path / "vr.txt").write_text("\n".join(f"{len(g)} " + " ".join(str(vr[n]) for n in g) for g in groups))
+    with zipfile.ZipFile(RELEASE / "AirJetSurface.fmu") as z:
+        z.extract("binaries/linux64/AirJetSurface.so", tmp_path)
+    run = {
+        "x86_64": [str(_state_harness("gcc", tmp_path / "h_x86")), str(tmp_path / "binaries/linux64/AirJetSurface.so")],
+        "aarch64": ["qemu-aarch64", "-L", "/usr/aarch64-linux-gnu",
+                    str(_state_harness("aarch64-linux-gnu-gcc", tmp_path / "h_arm")),
+                    str(RELEASE / "aarch64-linux" / "AirJetSurface.so")],
+    }
+    state = tmp_path / "state.bin"
+    n = "150"
+    whole = subprocess.run([*run[saver], md.guid, str(tmp_path / "vr.txt"), "save", str(state), n],
+                           capture_output=True, text=True, check=True, timeout=600).stdout.split()
+    moved = subprocess.run([*run[loader], md.guid, str(tmp_path / "vr.txt"), "load", str(state), n],
+                           capture_output=True, text=True, timeout=600)
+    assert moved.returncode == 0, moved.stderr
+    a, b = np.array(whole, float), np.array(moved.stdout.split(), float)
+    print(f"\nsaved on {saver}, continued on {loader}: "
+          f"{'bit-identical' if np.array_equal(a, b) else f'max relative difference {np.abs(a - b).max() / np.abs(a).max():.1e}'}"
+          f" ({state.stat().st_size} bytes)")
+    assert np.abs(a[:2] - 0.0075).max() > 1e-4  # the part moved
+    assert np.allclose(a, b, rtol=1e-12, atol=0)

@@ -83,7 +83,8 @@ def test_fmu_tests_pass_under_address_and_undefined_behaviour_sanitizers(tmp_pat
     env = {**os.environ, "AIRJET_FMU_DIR": str(tmp_path), "LD_PRELOAD": f"{ASAN} {ubsan}",
            "ASAN_OPTIONS": "detect_leaks=0", "UBSAN_OPTIONS": "halt_on_error=1:print_stacktrace=1"}
     tests = [str(ROOT / "tests" / f) for f in ("test_bad_input.py", "test_failures_and_state.py", "test_physics.py",
-                                               "test_fmu_fuzz.py", "test_handles.py")]
+                                               "test_fmu_fuzz.py", "test_handles.py",
+                                               "test_portable_states.py")]
     r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *tests], env=env,
                        capture_output=True, text=True, timeout=900, cwd=ROOT)
     print("\n" + r.stdout.strip().splitlines()[-1])

@@ -415,15 +415,72 @@ static void free_state_of(void *handle, void *owner) {
     }
 }
 
-/* Serialized form: header, snapshot bytes, checksum of both. */
-typedef struct {
-    char format[16]; /* "AirJetState/2" (FMI 2.0), "AirJetState3/2" (FMI 3.0) */
-    char model[32];  /* model identifier */
-    char guid[48];   /* GUID or instantiation token */
-    unsigned long long size;
-} SerialHeader;
+/* Serialized form, version 3 (portable): every field written explicitly, little-endian, in a
+ * fixed order, whatever the compiler's struct layout or the machine's byte order:
+ *   "AirJetState" (16 bytes, zero-padded), u32 version = 3, u32 FMI version (2 or 3),
+ *   model identifier (32 bytes), GUID or instantiation token (48 bytes), u32 payload bytes,
+ *   the payload: every variable of the table in value-reference order (Real: IEEE 754 binary64,
+ *   Integer and Boolean: i32), then the state machine's state (u32), the start time, the time,
+ *   the integrator's next step and tolerance in use (f64), outputs_valid (i32) and the four
+ *   integrator counters (f64),
+ *   u64 FNV-1a checksum of everything before it.
+ * Derived data (nozzle gains, the polygon) are recomputed from the parameters on reading. */
+#define SERIAL_NAME "AirJetState"
+#define SERIAL_VERSION 3u
+#define SERIAL_HEADER (16 + 4 + 4 + 32 + 48 + 4)
+#define SERIAL_EXTRA (4 + 8 + 8 + 8 + 8 + 4 + 4 * 8)
 
-#define SERIAL_SIZE (sizeof(SerialHeader) + sizeof(Snapshot) + sizeof(unsigned long long))
+static size_t payload_size(void) {
+    size_t n = SERIAL_EXTRA;
+    for (unsigned vr = 0; vr < (unsigned)AIRJET_N_VARIABLES; vr++)
+        n += AIRJET_VARIABLES[vr].type == AIRJET_REAL ? 8 : 4;
+    return n;
+}
+
+#define SERIAL_SIZE (SERIAL_HEADER + payload_size() + 8)
+
+static unsigned char *put_u32(unsigned char *p, uint32_t v) {
+    for (int k = 0; k < 4; k++) p[k] = (unsigned char)(v >> (8 * k));
+    return p + 4;
+}
+static unsigned char *put_u64(unsigned char *p, uint64_t v) {
+    for (int k = 0; k < 8; k++) p[k] = (unsigned char)(v >> (8 * k));
+    return p + 8;
+}
+static unsigned char *put_f64(unsigned char *p, double x) {
+    uint64_t v;
+    memcpy(&v, &x, sizeof(v));
+    return put_u64(p, v);
+}
+static unsigned char *put_text(unsigned char *p, const char *text, size_t n) {
+    memset(p, 0, n);
+    memcpy(p, text, strlen(text) < n ? strlen(text) : n - 1);
+    return p + n;
+}
+static uint32_t get_u32(const unsigned char **p) {
+    uint32_t v = 0;
+    for (int k = 3; k >= 0; k--) v = (v << 8) | (*p)[k];
+    *p += 4;
+    return v;
+}
+static uint64_t get_u64(const unsigned char **p) {
+    uint64_t v = 0;
+    for (int k = 7; k >= 0; k--) v = (v << 8) | (*p)[k];
+    *p += 8;
+    return v;
+}
+static double get_f64(const unsigned char **p) {
+    uint64_t v = get_u64(p);
+    double x;
+    memcpy(&x, &v, sizeof(x));
+    return x;
+}
+/* a fixed-size text field as a C string (non-printable characters shown as '?') */
+static void get_text(const unsigned char **p, size_t n, char *out) {
+    for (size_t k = 0; k < n; k++) out[k] = ((*p)[k] >= 32 && (*p)[k] < 127) ? (char)(*p)[k] : ((*p)[k] ? '?' : 0);
+    out[n] = '\0';
+    *p += n;
+}
 
 static ModelTag this_model(void) {
     ModelTag t;
@@ -581,14 +638,6 @@ AjStatus aj_serialized_state_size(Instance *c, const char *function, void *state
     return AJ_OK;
 }
 
-static void make_header(const Instance *c, SerialHeader *h) {
-    memset(h, 0, sizeof(*h));
-    snprintf(h->format, sizeof(h->format), "%s", c->fmi_version == 2 ? "AirJetState/2" : "AirJetState3/2");
-    snprintf(h->model, sizeof(h->model), "%s", AIRJET_MODEL_IDENTIFIER);
-    snprintf(h->guid, sizeof(h->guid), "%s", AIRJET_GUID);
-    h->size = sizeof(Snapshot);
-}
-
 AjStatus aj_serialize_state(Instance *c, const char *function, void *state, unsigned char *bytes, size_t size) {
     char msg[AIRJET_MSG_LEN];
     const Snapshot *s = snapshot_of_why(c, state, msg, sizeof(msg));
@@ -601,12 +650,27 @@ AjStatus aj_serialize_state(Instance *c, const char *function, void *state, unsi
                      (size_t)SERIAL_SIZE);
         return aj_fail(c);
     }
-    SerialHeader h;
-    make_header(c, &h);
-    memcpy(bytes, &h, sizeof(h));
-    memcpy(bytes + sizeof(h), s, sizeof(*s));
-    unsigned long long sum = airjet_checksum(bytes, sizeof(h) + sizeof(*s));
-    memcpy(bytes + sizeof(h) + sizeof(*s), &sum, sizeof(sum));
+    unsigned char *p = put_text(bytes, SERIAL_NAME, 16);
+    p = put_u32(p, SERIAL_VERSION);
+    p = put_u32(p, (uint32_t)c->fmi_version);
+    p = put_text(p, AIRJET_MODEL_IDENTIFIER, 32);
+    p = put_text(p, AIRJET_GUID, 48);
+    p = put_u32(p, (uint32_t)payload_size());
+    ModelData md = s->md; /* a copy: the variable table's references are to a ModelData */
+    for (unsigned vr = 0; vr < (unsigned)AIRJET_N_VARIABLES; vr++)
+        p = AIRJET_VARIABLES[vr].type == AIRJET_REAL ? put_f64(p, *airjet_real_ref(&md, vr))
+                                                      : put_u32(p, (uint32_t)*airjet_int_ref(&md, vr));
+    p = put_u32(p, (uint32_t)s->state);
+    p = put_f64(p, s->start_time);
+    p = put_f64(p, md.time);
+    p = put_f64(p, md.h);
+    p = put_f64(p, md.rtol_used);
+    p = put_u32(p, (uint32_t)md.outputs_valid);
+    p = put_f64(p, md.n_accepted);
+    p = put_f64(p, md.n_rejected);
+    p = put_f64(p, md.n_rhs);
+    p = put_f64(p, md.n_events);
+    put_u64(p, airjet_checksum(bytes, (size_t)(p - bytes)));
     return AJ_OK;
 }
 
@@ -625,10 +689,54 @@ static int valid_snapshot(const Snapshot *s, char *msg, size_t len) {
     return 1;
 }
 
+/* The header of a serialized state, checked: 1, or 0 with what it is instead in msg. */
+static int check_header(const Instance *c, const unsigned char *bytes, size_t size, char *msg, size_t len) {
+    const char *token = c->fmi_version == 2 ? "GUID" : "instantiation token";
+    char name[17], model[33], guid[49];
+    const unsigned char *p = bytes;
+    if (size < SERIAL_HEADER) {
+        snprintf(msg, len, "not a serialized state of %s: %zu bytes, shorter than a state's header", AIRJET_MODEL_IDENTIFIER,
+                 size);
+        return 0;
+    }
+    get_text(&p, 16, name);
+    if (strcmp(name, SERIAL_NAME) != 0) {
+        int old = strncmp(name, SERIAL_NAME, strlen(SERIAL_NAME)) == 0; /* "AirJetState/2": version 2 */
+        snprintf(msg, len, "not a serialized state of %s with %s %s: %s", AIRJET_MODEL_IDENTIFIER, token, AIRJET_GUID,
+                 old ? "format version 2 (the struct-layout format of earlier builds); this FMU reads version 3"
+                     : "no AirJet state header");
+        return 0;
+    }
+    const uint32_t version = get_u32(&p), fmi = get_u32(&p);
+    get_text(&p, 32, model);
+    get_text(&p, 48, guid);
+    if (version != SERIAL_VERSION) {
+        snprintf(msg, len, "not a serialized state of %s with %s %s: format version %u; this FMU reads version %u",
+                 AIRJET_MODEL_IDENTIFIER, token, AIRJET_GUID, (unsigned)version, SERIAL_VERSION);
+        return 0;
+    }
+    if (fmi != (uint32_t)c->fmi_version) {
+        snprintf(msg, len, "not a serialized state of %s with %s %s: serialized by an FMI %u.0 instance, this one is "
+                 "FMI %d.0", AIRJET_MODEL_IDENTIFIER, token, AIRJET_GUID, (unsigned)fmi, c->fmi_version);
+        return 0;
+    }
+    if (strcmp(model, AIRJET_MODEL_IDENTIFIER) != 0 || strcmp(guid, AIRJET_GUID) != 0) {
+        snprintf(msg, len, "not a serialized state of %s with %s %s: a state of %s with %s %s (another layout or build)",
+                 AIRJET_MODEL_IDENTIFIER, token, AIRJET_GUID, model, token, guid);
+        return 0;
+    }
+    return 1;
+}
+
 AjStatus aj_deserialize_state(Instance *c, const char *function, const unsigned char *bytes, size_t size,
                               void **state) {
     if (!bytes || !state) {
         AJ_LOG_ERROR(c, "%s: serializedState or FMUstate is NULL.", function);
+        return aj_fail(c);
+    }
+    char msg[AIRJET_MSG_LEN];
+    if (!check_header(c, bytes, size, msg, sizeof(msg))) {
+        AJ_LOG_ERROR(c, "%s: %s.", function, msg);
         return aj_fail(c);
     }
     if (size != SERIAL_SIZE) {
@@ -636,28 +744,39 @@ AjStatus aj_deserialize_state(Instance *c, const char *function, const unsigned 
                      (size_t)SERIAL_SIZE);
         return aj_fail(c);
     }
-    SerialHeader expected, h;
-    make_header(c, &expected);
-    memcpy(&h, bytes, sizeof(h));
-    if (memcmp(&h, &expected, sizeof(h)) != 0) {
-        AJ_LOG_ERROR(c, "%s: not a serialized state of %s with %s %s.", function, AIRJET_MODEL_IDENTIFIER,
-                     c->fmi_version == 2 ? "GUID" : "instantiation token", AIRJET_GUID);
+    const unsigned char *p = bytes + SERIAL_HEADER - 4;
+    if (get_u32(&p) != (uint32_t)payload_size()) {
+        AJ_LOG_ERROR(c, "%s: invalid contents: a payload of another variable table.", function);
         return aj_fail(c);
     }
-    unsigned long long sum;
-    memcpy(&sum, bytes + sizeof(h) + sizeof(Snapshot), sizeof(sum));
-    if (sum != airjet_checksum(bytes, sizeof(h) + sizeof(Snapshot))) {
+    const unsigned char *end = bytes + SERIAL_SIZE - 8;
+    const unsigned char *q = end;
+    if (get_u64(&q) != airjet_checksum(bytes, (size_t)(end - bytes))) {
         AJ_LOG_ERROR(c, "%s: checksum mismatch, the state is corrupted.", function);
         return aj_fail(c);
     }
     Snapshot tmp;
-    memcpy(&tmp, bytes + sizeof(h), sizeof(tmp));
-    char msg[AIRJET_MSG_LEN];
-    if (tmp.magic != c->magic) {
-        AJ_LOG_ERROR(c, "%s: invalid contents: bad magic.", function);
-        return aj_fail(c);
+    memset(&tmp, 0, sizeof(tmp));
+    tmp.magic = c->magic;
+    tmp.tag = this_model();
+    airjet_set_defaults(&tmp.md);
+    for (unsigned vr = 0; vr < (unsigned)AIRJET_N_VARIABLES; vr++) {
+        if (AIRJET_VARIABLES[vr].type == AIRJET_REAL)
+            *airjet_real_ref(&tmp.md, vr) = get_f64(&p);
+        else
+            *airjet_int_ref(&tmp.md, vr) = (int)(int32_t)get_u32(&p);
     }
-    if (!same_model(&tmp.tag, msg, sizeof(msg)) || !valid_snapshot(&tmp, msg, sizeof(msg))) {
+    tmp.state = (InstanceState)get_u32(&p);
+    tmp.start_time = get_f64(&p);
+    tmp.md.time = get_f64(&p);
+    tmp.md.h = get_f64(&p);
+    tmp.md.rtol_used = get_f64(&p);
+    tmp.md.outputs_valid = (int)(int32_t)get_u32(&p);
+    tmp.md.n_accepted = get_f64(&p);
+    tmp.md.n_rejected = get_f64(&p);
+    tmp.md.n_rhs = get_f64(&p);
+    tmp.md.n_events = get_f64(&p);
+    if (!valid_snapshot(&tmp, msg, sizeof(msg))) {
         AJ_LOG_ERROR(c, "%s: invalid contents: %s.", function, msg);
         return aj_fail(c);
     }

@@ -47,6 +47,9 @@ extern const Detector AIRJET_DETECTORS[AIRJET_N_DETECTORS];
  * with no pointers, so that it can be copied, saved and serialized as bytes.
  */
 typedef struct {
+#ifdef AIRJET_LAYOUT_PROBE /* tests only: the same model with another struct layout (tests/test_portable_states.py) */
+    char layout_probe[AIRJET_LAYOUT_PROBE];
+#endif
     /* parameters (appendix A, eq. (3), object, failures, integration, locks) */
     double m, J, Cx, rho, eta, K, l, R;
     int N;

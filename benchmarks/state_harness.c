@@ -1,0 +1,118 @@
+/*
+ * Moves a serialized FMU state between machines: the portability check of AirJet's
+ * serialized states (tests/test_release.py runs it on x86_64 and, under qemu, on aarch64).
+ *
+ *   state_harness LIBRARY GUID VR_FILE save STATE_FILE N_STEPS   # init, N steps, serialize, N more steps
+ *   state_harness LIBRARY GUID VR_FILE load STATE_FILE N_STEPS   # init, deserialize and restore, N steps
+ *
+ * VR_FILE: as fmi_harness.c's (x0 and y0; the valves; the real outputs; the sensors).  The
+ * object starts at (7.5, 7.5) mm; step k (k = 0, 1, ...) applies a valve pattern drawn from k
+ * alone, so a run restored at step N continues with the patterns of the run that saved it.
+ * Prints the real outputs after the last step (%.17g).
+ */
+#include <dlfcn.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+
+static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
+                   fmi2String category, fmi2String message, ...) {
+    (void)env, (void)name, (void)category;
+    fprintf(stderr, "[%d] %s\n", (int)status, message);
+}
+
+#define LOAD(name)                                                                             \
+    name##TYPE *name = (name##TYPE *)dlsym(lib, #name);                                        \
+    if (!name) { fprintf(stderr, "missing %s\n", #name); return 1; }
+#define CHECK(call)                                                                            \
+    if ((call) != fmi2OK) { fprintf(stderr, "%s failed\n", #call); return 1; }
+
+static fmi2ValueReference *read_group(FILE *f, int *count) {
+    if (fscanf(f, "%d", count) != 1 || *count <= 0) return NULL;
+    fmi2ValueReference *vr = malloc(*count * sizeof(*vr));
+    for (int i = 0; vr && i < *count; i++)
+        if (fscanf(f, "%u", &vr[i]) != 1) return NULL;
+    return vr;
+}
+
+/* valve i of step k in {-1, 0, 1}: a hash of (k, i), the same on every machine */
+static fmi2Integer pattern(unsigned k, unsigned i) {
+    unsigned long long x = (unsigned long long)k * 0x9E3779B97F4A7C15ULL + i * 0xBF58476D1CE4E5B9ULL + 1;
+    x ^= x >> 31;
+    x *= 0x94D049BB133111EBULL;
+    x ^= x >> 29;
+    return (fmi2Integer)(x % 3) - 1;
+}
+
+int main(int argc, char **argv) {
+    if (argc != 7 || (strcmp(argv[4], "save") != 0 && strcmp(argv[4], "load") != 0)) {
+        fprintf(stderr, "usage: %s LIBRARY GUID VR_FILE save|load STATE_FILE N_STEPS\n", argv[0]);
+        return 2;
+    }
+    const int saving = strcmp(argv[4], "save") == 0;
+    const int n_steps = atoi(argv[6]);
+    void *lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
+    if (!lib) { fprintf(stderr, "%s\n", dlerror()); return 1; }
+    LOAD(fmi2Instantiate) LOAD(fmi2SetupExperiment) LOAD(fmi2EnterInitializationMode)
+    LOAD(fmi2ExitInitializationMode) LOAD(fmi2SetInteger) LOAD(fmi2SetReal) LOAD(fmi2GetReal)
+    LOAD(fmi2DoStep) LOAD(fmi2GetFMUstate) LOAD(fmi2SetFMUstate) LOAD(fmi2FreeFMUstate) LOAD(fmi2FreeInstance)
+    LOAD(fmi2SerializedFMUstateSize) LOAD(fmi2SerializeFMUstate) LOAD(fmi2DeSerializeFMUstate)
+    FILE *fv = fopen(argv[3], "r");
+    if (!fv) { perror(argv[3]); return 1; }
+    int n_start, n, n_out, n_det;
+    fmi2ValueReference *vr_start = read_group(fv, &n_start), *vr_valve = read_group(fv, &n),
+                       *vr_out = read_group(fv, &n_out), *vr_sensor = read_group(fv, &n_det);
+    fclose(fv);
+    if (!vr_start || !vr_valve || !vr_out || !vr_sensor || n_start != 2) {
+        fprintf(stderr, "%s: malformed value-reference file\n", argv[3]);
+        return 1;
+    }
+    fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
+    fmi2Component c = fmi2Instantiate("state", fmi2CoSimulation, argv[2], "", &cb, fmi2False, fmi2False);
+    if (!c) return 1;
+    const fmi2Real start[2] = {0.0075, 0.0075};
+    CHECK(fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0))
+    CHECK(fmi2SetReal(c, vr_start, 2, start))
+    CHECK(fmi2EnterInitializationMode(c))
+    CHECK(fmi2ExitInitializationMode(c))
+    fmi2Integer *valves = malloc(n * sizeof(*valves));
+    unsigned k = 0;
+    if (!saving) { /* restore the state the other machine serialized, at step n_steps */
+        FILE *fs = fopen(argv[5], "rb");
+        if (!fs) { perror(argv[5]); return 1; }
+        static fmi2Byte buffer[1 << 20];
+        size_t size = fread(buffer, 1, sizeof(buffer), fs);
+        fclose(fs);
+        fmi2FMUstate s = NULL;
+        CHECK(fmi2DeSerializeFMUstate(c, buffer, size, &s))
+        CHECK(fmi2SetFMUstate(c, s))
+        CHECK(fmi2FreeFMUstate(c, &s))
+        k = (unsigned)n_steps;
+    }
+    for (int round = 0; round < (saving ? 2 : 1); round++) {
+        for (int j = 0; j < n_steps; j++, k++) {
+            for (int i = 0; i < n; i++) valves[i] = pattern(k, (unsigned)i);
+            CHECK(fmi2SetInteger(c, vr_valve, (size_t)n, valves))
+            CHECK(fmi2DoStep(c, k * 0.01, 0.01, fmi2True))
+        }
+        if (saving && round == 0) {
+            fmi2FMUstate s = NULL;
+            size_t size = 0;
+            CHECK(fmi2GetFMUstate(c, &s))
+            CHECK(fmi2SerializedFMUstateSize(c, s, &size))
+            fmi2Byte *bytes = malloc(size);
+            CHECK(fmi2SerializeFMUstate(c, s, bytes, size))
+            FILE *fs = fopen(argv[5], "wb");
+            if (!fs || fwrite(bytes, 1, size, fs) != size || fclose(fs) != 0) { perror(argv[5]); return 1; }
+            CHECK(fmi2FreeFMUstate(c, &s))
+            free(bytes);
+        }
+    }
+    fmi2Real *out = malloc(n_out * sizeof(*out));
+    CHECK(fmi2GetReal(c, vr_out, (size_t)n_out, out))
+    for (int i = 0; i < n_out; i++) printf("%.17g\n", out[i]);
+    fmi2FreeInstance(c);
+    return 0;
+}
