@@ -64,7 +64,7 @@ class BuildPyWithFMUs(build_py):
             (fmus / "fmi3-scalar").mkdir(exist_ok=True)
             shutil.copy2(fmu, fmus / "fmi3-scalar" / fmu.name)
         # the controller exporter of `airjet export` / `airjet bundle`: its generator and C sources
-        for sub in ("controllers", "airjet_gen"):  # the exporter uses the plant generator's archive and stubs
+        for sub in ("controllers", "airjet_gen", "src"):  # the exporter uses the plant's archive, stubs and registry
             shutil.copytree(HERE / "fmu_build" / sub, data / sub, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
 
 

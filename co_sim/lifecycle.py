@@ -150,6 +150,11 @@ class WorkerPool:
     def submit(self, fn: Callable, *args):
         return self.executor.submit(fn, *args)
 
+    @property
+    def broken(self) -> bool:
+        """A worker process died (killed by a signal, out of memory): this pool takes no more work."""
+        return bool(getattr(self.executor, "_broken", False))
+
     def run(self, tasks: Iterable, submit: Callable | None = None, window: int | None = None) -> Iterator:
         """Yield ``(key, future)`` as work finishes; ``tasks`` yields ``(key, fn, args)``.
 

@@ -381,11 +381,15 @@ def sweep(config: Path, out: Path, scheduler: str | None = None, jobs: int | Non
             work = sweep_batches(runs, workers, batch)
             queue = [(g, run_settings, ([runs[i] for i in g],)) for g in work]  # read live: a failed batch comes back
             for g, fut in bounded(queue, submit, size, wait_any):
+                lost = _lost_workers(client, fut) if client is not None else 0  # Dask's own reruns of the batch
                 for i in g:
-                    attempts[i] += 1
+                    attempts[i] += 1 + lost
                 try:
                     results = fut.result()
                 except Exception as exc:  # a crashed or lost batch: once more, then report it
+                    if pool is not None and pool.broken:  # a worker process died (a signal, the OOM killer)
+                        pool.close(kill=True)
+                        pool = WorkerPool(pool.workers)  # a fresh pool for this batch and the rest
                     if len(g) > 1:  # one bad run must not sink its batch-mates: each alone, once more
                         queue[:0] = [((i,), run_settings, ([runs[i]],)) for i in g]
                         continue
@@ -431,6 +435,18 @@ def sweep(config: Path, out: Path, scheduler: str | None = None, jobs: int | Non
         _plots(rows, swept, folder.stage)
         folder.commit()
     return rows
+
+
+def _lost_workers(client, fut) -> int:
+    """How many times the Dask scheduler reran a finished task because the worker holding it died."""
+    def suspicious(dask_scheduler, key):
+        ts = dask_scheduler.tasks.get(key)
+        return int(getattr(ts, "suspicious", 0) or 0) if ts is not None else 0
+
+    try:
+        return int(client.run_on_scheduler(suspicious, key=fut.key))
+    except Exception:  # a scheduler that refuses to run functions: the retries are not seen
+        return 0
 
 
 def _kill(pool, client) -> None:

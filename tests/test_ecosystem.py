@@ -113,3 +113,77 @@ def test_training_through_pettingzoo_equals_the_native_loop():
                        text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     assert "same tables: True" in r.stdout
+
+
+LONG_SWEEP = """
+[sweep]
+task = "conveying-local"
+controller = ["q", "soan"]
+episodes = 40
+seed = [1, 2, 3]
+"""
+
+
+def _metrics(rows):
+    return [{k: v for k, v in r.items() if k != "attempts"} for r in rows]
+
+
+def test_a_local_worker_killed_mid_sweep_loses_no_run(tmp_path):
+    """A local pool worker killed by SIGKILL at a random moment of a sweep: the sweep finishes, every run has its row, the table equals the undisturbed one, and the rows of the lost batch record their retry (attempts 2)."""
+    import contextlib
+    import os
+    import random
+    import signal
+    import time
+
+    import psutil
+
+    cfg = tmp_path / "sweep.toml"
+    cfg.write_text(LONG_SWEEP)
+    cmd = [sys.executable, "-m", "co_sim.cli", "sweep", str(cfg), "--jobs", "2", "--out"]
+    subprocess.run([*cmd, str(tmp_path / "calm")], check=True, capture_output=True, cwd=ROOT)
+    proc = subprocess.Popen([*cmd, str(tmp_path / "hit")], stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT)
+    killed = None
+    deadline = time.monotonic() + 60
+    while killed is None and time.monotonic() < deadline and proc.poll() is None:
+        workers = [c for c in psutil.Process(proc.pid).children(recursive=True) if "python" in c.name()]
+        if len(workers) >= 2:
+            time.sleep(random.Random().uniform(0.2, 1.0))  # a random moment while the batches run
+            killed = workers[0].pid
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(killed, signal.SIGKILL)
+        time.sleep(0.05)
+    out, err = proc.communicate(timeout=300)
+    assert killed is not None and proc.returncode == 0, err.decode()[-2000:]
+    calm, hit = _table(tmp_path / "calm" / "results.csv"), _table(tmp_path / "hit" / "results.csv")
+    assert len(hit) == 6 and all(r["status"] == "ok" for r in hit)
+    assert _metrics(hit) == _metrics(calm)
+    assert any(r["attempts"] == "2" for r in hit), hit
+
+
+def test_a_dask_worker_killed_mid_sweep_loses_no_run(tmp_path):
+    """A Dask LocalCluster worker process killed at a random moment of a sweep: the sweep finishes, the table equals the undisturbed one, and the rerun rows record it (attempts above 1)."""
+    import os
+    import random
+    import signal
+    import threading
+    import time
+
+    distributed = pytest.importorskip("dask.distributed")
+    from co_sim.sweep import sweep
+
+    cfg = tmp_path / "sweep.toml"
+    cfg.write_text(LONG_SWEEP)
+    calm = sweep(cfg, tmp_path / "calm", jobs=2)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
+        pids = [w.process.pid for w in cl.workers.values()]
+        delay = random.Random().uniform(1.0, 2.5)  # after the workers have started their first batches
+        killer = threading.Timer(delay, lambda: os.kill(pids[0], signal.SIGKILL))
+        killer.start()
+        t0 = time.monotonic()
+        hit = sweep(cfg, tmp_path / "hit", scheduler=cl.scheduler_address)
+        killer.join()
+        assert time.monotonic() - t0 > delay, "the sweep ended before the kill: make it longer"
+    assert len(hit) == 6 and all(r["status"] == "ok" for r in hit)
+    assert _metrics(hit) == _metrics(calm)
+    assert any(r["attempts"] > 1 for r in hit), hit

@@ -238,9 +238,9 @@ def test_controller_fmus_pass_fmpy_validation_and_the_fmu_toolbox_check(kind, tr
 
 
 def test_the_controller_fmu_refuses_bad_calls_without_crashing(trained, tmp_path):
-    """Bad calls to a controller FMU (a NULL instance, a step before initialization, an unknown value reference,
-    setting an output, a negative step size): an error status each; the instance goes on and gives the Python
-    controller's commands."""
+    """Bad calls to a controller FMU (a NULL, garbage or freed instance, a step before initialization, an unknown
+    value reference, setting an output, a negative step size): an error status each; the instance goes on and
+    gives the Python controller's commands."""
     import ctypes
 
     from fmpy import extract, read_model_description
@@ -254,6 +254,7 @@ def test_the_controller_fmu_refuses_bad_calls_without_crashing(trained, tmp_path
     lib = ctypes.CDLL(f"{d}/binaries/linux64/AirJetController.so")
     lib.fmi2DoStep.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int]
     assert lib.fmi2DoStep(None, 0.0, 0.01, 1) == 3  # NULL instance: fmi2Error
+    assert lib.fmi2DoStep(0xDEADBEEF, 0.0, 0.01, 1) == 3  # garbage: refused by the registry, not read
     s = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier="AirJetController", instanceName="c")
     s.instantiate()
     with pytest.raises(Exception):
@@ -276,7 +277,10 @@ def test_the_controller_fmu_refuses_bad_calls_without_crashing(trained, tmp_path
     every = np.ones(controller.layout.n_detectors, bool)
     assert s.getInteger(valves) == controller.act(every).tolist()
     s.terminate()
-    s.freeInstance()
+    handle = s.component
+    lib.fmi2FreeInstance.argtypes = [ctypes.c_void_p]
+    lib.fmi2FreeInstance(handle)
+    assert lib.fmi2DoStep(handle, 0.02, 0.01, 1) == 3  # a freed instance: refused, not read
 
 
 def _flip_byte(src, dst):

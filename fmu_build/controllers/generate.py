@@ -35,6 +35,9 @@ sys.path.pop(0)
 LOGIC = ["airjet_controller.h", "airjet_controller.c", "airjet_cell.h", "airjet_cell.c"]
 #: what the FMI 2.0 and 3.0 wrappers share (the instance's state machine and the sampling rule)
 WRAPPER_COMMON = ["controller_core.h", "controller_core.c"]
+#: the plant FMU's registry of live handles, compiled into the controller FMUs as well
+PLANT_SRC = HERE.parent / "src"
+REGISTRY = ["registry.h", "registry.c"]
 #: the flags every target is compiled with (the exported C is also checked with them)
 CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off"]
 MODEL_IDENTIFIER = "AirJetController"
@@ -299,6 +302,7 @@ def model_description(controller, guid: str, provenance: dict) -> str:
       <File name="airjet_cell.c"/>
       <File name="airjet_policy.c"/>
       <File name="controller_core.c"/>
+      <File name="registry.c"/>
       <File name="fmi2_controller.c"/>
     </SourceFiles>
   </CoSimulation>
@@ -330,12 +334,15 @@ def build_fmu(controller, out: Path, provenance: dict, include: Path, *, work: P
     (srcs / "replay.c").unlink()
     for name in WRAPPER_COMMON + ["fmi2_controller.c"]:
         shutil.copy2(SRC / name, srcs / name)
+    for name in REGISTRY:
+        shutil.copy2(PLANT_SRC / name, srcs / name)
     guid = c_sources(controller, provenance)["airjet_policy.h"].split('AIRJET_POLICY_GUID "')[1].split('"')[0]
     (work / "modelDescription.xml").write_text(model_description(controller, guid, provenance))
     binary = work / "binaries" / "linux64" / f"{MODEL_IDENTIFIER}.so"
     binary.parent.mkdir(parents=True, exist_ok=True)
     _shared_library(cc, [f"-I{include}", f"-I{srcs}"], [srcs / n for n in (
-        "airjet_controller.c", "airjet_cell.c", "airjet_policy.c", "controller_core.c", "fmi2_controller.c")], binary)
+        "airjet_controller.c", "airjet_cell.c", "airjet_policy.c", "controller_core.c", "registry.c",
+        "fmi2_controller.c")], binary)
     zip_folder(work, out)
     return out
 
@@ -575,13 +582,15 @@ def build_fmu3(controller, out: Path, provenance: dict, include: Path, *, work: 
     token = _token3(controller, provenance, scalar)
     for name in WRAPPER_COMMON + ["fmi3_controller.c"]:
         shutil.copy2(SRC / name, srcs / name)
+    for name in REGISTRY:
+        shutil.copy2(PLANT_SRC / name, srcs / name)
     (srcs / "fmi3_controller_vars.h").write_text(vars3_h(controller, token, scalar))
     (srcs / "fmi3_controller_stubs.c").write_text(_fmi3_stubs(include))
     for name in FMI3_HEADERS:
         shutil.copy2(include / name, srcs / name)
     (work / "modelDescription.xml").write_text(model_description3(controller, token, provenance, scalar))
-    names = ("airjet_controller.c", "airjet_cell.c", "airjet_policy.c", "controller_core.c", "fmi3_controller.c",
-             "fmi3_controller_stubs.c")
+    names = ("airjet_controller.c", "airjet_cell.c", "airjet_policy.c", "controller_core.c", "registry.c",
+             "fmi3_controller.c", "fmi3_controller_stubs.c")
     for platform in platforms:
         binary = work / "binaries" / platform / f"{MODEL_IDENTIFIER}.so"
         binary.parent.mkdir(parents=True, exist_ok=True)

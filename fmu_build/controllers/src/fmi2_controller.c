@@ -16,6 +16,7 @@
 #include "fmi2Functions.h"
 
 #include "controller_core.h"
+#include "registry.h"
 
 #include <stddef.h>
 #include <string.h>
@@ -45,7 +46,7 @@ static void logf_(Instance *c, fmi2Status status, const char *category, const ch
 static Instance *checked(fmi2Component comp, const char *fn, unsigned allowed)
 {
     Instance *c = (Instance *)comp;
-    if (c == NULL || c->magic != MAGIC) {
+    if (!aj_registry_has(AJ_REG_INSTANCE, comp) || c->magic != MAGIC) { /* looked up before it is read */
         return NULL;
     }
     if (!(allowed & (STATE_BIT(c->core.state)))) {
@@ -89,6 +90,10 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     if (c == NULL) {
         return NULL;
     }
+    if (aj_registry_add(AJ_REG_INSTANCE, c) != 0) {
+        functions->freeMemory(c);
+        return NULL;
+    }
     memset(c, 0, sizeof *c);
     c->magic = MAGIC;
     c->cb = *functions;
@@ -106,6 +111,7 @@ void fmi2FreeInstance(fmi2Component comp)
     Instance *c = checked(comp, "fmi2FreeInstance", ANY);
     if (c != NULL) {
         fmi2CallbackFreeMemory release = c->cb.freeMemory;
+        aj_registry_remove(AJ_REG_INSTANCE, c);
         c->magic = 0;
         release(c);
     }

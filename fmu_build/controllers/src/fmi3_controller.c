@@ -12,6 +12,7 @@
 #include "fmi3Functions.h"
 
 #include "controller_core.h"
+#include "registry.h"
 
 #include <stddef.h>
 #include <stdint.h>
@@ -59,7 +60,7 @@ static void log3(Instance *c, fmi3Status status, const char *category, const cha
 static Instance *checked(fmi3Instance inst, const char *fn, unsigned allowed)
 {
     Instance *c = (Instance *)inst;
-    if (c == NULL || c->magic != MAGIC) {
+    if (!aj_registry_has(AJ_REG_INSTANCE, inst) || c->magic != MAGIC) { /* looked up before it is read */
         return NULL;
     }
     if (!(allowed & BIT(c->core.state))) {
@@ -135,6 +136,10 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
     if (c == NULL) {
         return NULL;
     }
+    if (aj_registry_add(AJ_REG_INSTANCE, c) != 0) {
+        free(c);
+        return NULL;
+    }
     c->magic = MAGIC;
     c->env = instanceEnvironment;
     c->logger = logMessage;
@@ -151,6 +156,7 @@ void fmi3FreeInstance(fmi3Instance instance)
 {
     Instance *c = checked(instance, "fmi3FreeInstance", ANY);
     if (c != NULL) {
+        aj_registry_remove(AJ_REG_INSTANCE, c);
         c->magic = 0;
         free(c);
     }
