@@ -64,7 +64,7 @@ PLATFORMS_FMI3 = {
 }
 
 
-def build3(out: Path, platforms=("x86_64-linux",), scalar: bool = False) -> list[Path]:
+def build3(out: Path, platforms=("x86_64-linux",), scalar: bool = False, extra: list[str] = ()) -> list[Path]:
     """FMI 3.0 FMUs from the same model core: ``<out>/fmi3/<id>.fmu`` with binaries for ``platforms``.
 
     ``scalar``: the variant without array variables (``valve_1`` ..., ``sensor_1`` ...), in ``<out>/fmi3-scalar``.
@@ -79,7 +79,7 @@ def build3(out: Path, platforms=("x86_64-linux",), scalar: bool = False) -> list
         for platform in platforms:
             cc, suffix, flags = PLATFORMS_FMI3[platform]
             compile_library(sources, [folder / "sources"], folder / "binaries" / platform / f"{ident}{suffix}", cc,
-                            flags, pic=False)
+                            [*flags, *extra], pic=False)
         fmu = out / sub / f"{ident}.fmu"
         zip_folder(folder, fmu)
         fmus.append(fmu)
@@ -147,7 +147,7 @@ def main() -> None:
                         help="also build release FMUs for linux64 and win64 (and the aarch64 library) into <out>/release")
     args = parser.parse_args()
     build(args.out.resolve(), args.cc, args.sanitize)
-    build3(args.out.resolve())
+    build3(args.out.resolve(), extra=SANITIZE if args.sanitize else [])
     if args.fmi3_scalar:
         build3(args.out.resolve(), scalar=True)
     if args.release:

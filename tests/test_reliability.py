@@ -76,7 +76,8 @@ ASAN = subprocess.run(["gcc", "-print-file-name=libasan.so"], capture_output=Tru
 
 @pytest.mark.skipif(not os.path.isabs(ASAN), reason="gcc's AddressSanitizer runtime is missing")
 def test_fmu_tests_pass_under_address_and_undefined_behaviour_sanitizers(tmp_path):
-    """Build the FMUs with -fsanitize=address,undefined and run the FMU test modules against them."""
+    """Build the FMUs (FMI 2.0 and 3.0) with -fsanitize=address,undefined and run the FMU test modules and both
+    fuzzers against them."""
     subprocess.run([sys.executable, str(ROOT / "fmu_build" / "build.py"), "--out", str(tmp_path), "--sanitize"],
                    check=True, capture_output=True)
     ubsan = subprocess.run(["gcc", "-print-file-name=libubsan.so"], capture_output=True, text=True).stdout.strip()
@@ -84,7 +85,7 @@ def test_fmu_tests_pass_under_address_and_undefined_behaviour_sanitizers(tmp_pat
            "ASAN_OPTIONS": "detect_leaks=0", "UBSAN_OPTIONS": "halt_on_error=1:print_stacktrace=1"}
     tests = [str(ROOT / "tests" / f) for f in ("test_bad_input.py", "test_failures_and_state.py", "test_physics.py",
                                                "test_fmu_fuzz.py", "test_handles.py",
-                                               "test_portable_states.py")]
+                                               "test_portable_states.py", "test_fmu3_fuzz.py")]
     r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *tests], env=env,
                        capture_output=True, text=True, timeout=900, cwd=ROOT)
     print("\n" + r.stdout.strip().splitlines()[-1])
