@@ -3,7 +3,7 @@
 Usage::
 
     python benchmarks/soak.py fmu [--periods 1000000]
-    python benchmarks/soak.py train [--trials 300] [--kills 5] [--seed 4]
+    python benchmarks/soak.py train [--trials 300] [--kills 5] [--seed 4] [--expected-s S]
 
 ``fmu``: ``--periods`` periods of AirJetSurface.fmu from a C harness (benchmarks/state_harness.c),
 a state saved, serialized, deserialized and restored every 50 periods, the instance freed and made
@@ -70,7 +70,7 @@ def soak_fmu(periods: int) -> bool:
     return growth <= 1.0
 
 
-def soak_train(trials: int, kills: int, seed: int) -> bool:
+def soak_train(trials: int, kills: int, seed: int, expected_s: float | None = None) -> bool:
     airjet = str(Path(sys.executable).parent / "airjet")
     args = ["train", "--task", "stabilization", "--trials", str(trials), "--checkpoint-every", "5", "--seed", "4",
             "--no-progress"]
@@ -78,9 +78,14 @@ def soak_train(trials: int, kills: int, seed: int) -> bool:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         t0 = time.perf_counter()
-        subprocess.run([airjet, *args, "--out", str(tmp / "whole")], check=True, capture_output=True)
-        whole_wall = time.perf_counter() - t0
-        print(f"uninterrupted: {whole_wall:.1f} s")
+        whole = subprocess.Popen([airjet, *args, "--out", str(tmp / "whole")], stdout=subprocess.DEVNULL,
+                                 stderr=subprocess.PIPE)
+        if expected_s is None:  # one after the other: the kills are spread over the uninterrupted run's time
+            whole.wait()
+            whole_wall = time.perf_counter() - t0
+            print(f"uninterrupted: {whole_wall:.1f} s", flush=True)
+        else:  # side by side (two cores): the kills are spread over the expected time
+            whole_wall = expected_s
         out = tmp / "hit"
         t1 = time.perf_counter()
         for k in range(kills + 1):
@@ -91,9 +96,12 @@ def soak_train(trials: int, kills: int, seed: int) -> bool:
                 time.sleep(rng.uniform(0.2, 0.8) * whole_wall / (kills + 1))
                 if proc.poll() is None:
                     proc.send_signal(signal.SIGKILL)
-                    print(f"killed run {k + 1} at a random moment")
+                    print(f"killed run {k + 1} at a random moment ({time.perf_counter() - t1:.0f} s)", flush=True)
             proc.wait()
-        print(f"killed {kills} times and resumed: {time.perf_counter() - t1:.1f} s in all")
+        print(f"killed {kills} times and resumed: {time.perf_counter() - t1:.1f} s in all", flush=True)
+        if whole.wait() != 0:
+            raise SystemExit(f"the uninterrupted run failed: {whole.stderr.read().decode()[-500:]}")
+        print(f"uninterrupted: {time.perf_counter() - t0:.1f} s", flush=True)
         from airjet_ctrl.tabular import TabularController
 
         a = TabularController.load(tmp / "whole" / "policy.npz")
@@ -103,10 +111,12 @@ def soak_train(trials: int, kills: int, seed: int) -> bool:
         same_history = (tmp / "whole" / "history.csv").read_text() == (out / "history.csv").read_text()
         sa = json.loads((tmp / "whole" / "summary.json").read_text())
         sb = json.loads((out / "summary.json").read_text())
-        keys = [k for k in sa if "wall" not in k and "time" not in k and k != "resumed"]
+        # train_wall_s, train_steps, train_steps_per_s: of the last process only (the others were killed)
+        keys = [k for k in sa if not k.startswith("train_")]
         same_summary = {k: sa[k] for k in keys} == {k: sb.get(k) for k in keys}
-        print(f"policy tables equal: {same_tables}; history equal: {same_history}; summary equal: {same_summary}")
-        return same_tables and same_history
+        print(f"policy tables equal: {same_tables}; history equal: {same_history}; summary (evaluation, "
+              f"configuration, reading) equal: {same_summary}")
+        return same_tables and same_history and same_summary
 
 
 def main() -> None:
@@ -118,8 +128,11 @@ def main() -> None:
     p.add_argument("--trials", type=int, default=300)
     p.add_argument("--kills", type=int, default=5)
     p.add_argument("--seed", type=int, default=4)
+    p.add_argument("--expected-s", type=float, default=None,
+                   help="run the uninterrupted training beside the killed one, the kills spread over this many s")
     args = parser.parse_args()
-    ok = soak_fmu(args.periods) if args.what == "fmu" else soak_train(args.trials, args.kills, args.seed)
+    ok = soak_fmu(args.periods) if args.what == "fmu" else soak_train(args.trials, args.kills, args.seed,
+                                                                       args.expected_s)
     print("PASS" if ok else "FAIL")
     sys.exit(0 if ok else 1)
 

@@ -168,7 +168,7 @@ def test_a_state_serialized_on_one_machine_continues_on_the_other(tmp_path, save
                     str(RELEASE / "aarch64-linux" / "AirJetSurface.so")],
     }
     state = tmp_path / "state.bin"
-    n = "150"
+    n = "60"  # periods before and after the move (qemu is slow)
     whole = subprocess.run([*run[saver], md.guid, str(tmp_path / "vr.txt"), "save", str(state), n],
                            capture_output=True, text=True, check=True, timeout=600).stdout.split()
     moved = subprocess.run([*run[loader], md.guid, str(tmp_path / "vr.txt"), "load", str(state), n],

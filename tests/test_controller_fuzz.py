@@ -1,0 +1,173 @@
+"""Call-sequence fuzzing of an exported controller FMU (FMI 2.0), the new FMI entry point of ``airjet export``.
+
+A fully decentralized controller (random frozen tables over the surface's 100 detectors and 96
+valves) is built into its FMU, and hypothesis drives the raw FMI 2.0 functions in random orders:
+unknown value references, NULL arrays, the outputs set, setString, steps of every sign, the
+FMU-state functions it does not provide, calls in every state.  Every call returns a status,
+never fmi2Fatal; fmi2EnterInitializationMode, fmi2ExitInitializationMode and fmi2DoStep are
+refused outside their states (FMI 2.0, section 4.2.4); and after every accepted step from the
+second on, the valve outputs are the Python controller's commands for the detector inputs set
+(the FMU's timing, co_sim.partner).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+from collections import Counter
+
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+from hypothesis import HealthCheck, settings
+from hypothesis import strategies as st
+from hypothesis.stateful import RuleBasedStateMachine, initialize, rule, run_state_machine_as_test
+
+from airjet_ctrl.frozen import FrozenLocalPolicy
+from co_sim import partner
+from co_sim.master import Simulation
+from co_sim.tasks import get_task
+
+OK, WARNING, DISCARD, ERROR, FATAL = range(5)
+INSTANTIATED, INIT, STEP, TERMINATED, UNKNOWN = "Instantiated", "InitializationMode", "StepComplete", "Terminated", "?"
+ONLY_IN = {"fmi2EnterInitializationMode": INSTANTIATED, "fmi2ExitInitializationMode": INIT, "fmi2DoStep": STEP}
+VR = ctypes.c_uint
+_quiet = fmi2CallbackLoggerTYPE(lambda *a: None)
+CALLBACKS = fmi2CallbackFunctions()
+CALLBACKS.logger = _quiet
+CALLBACKS.allocateMemory, CALLBACKS.freeMemory = defaultCallbacks.allocateMemory, defaultCallbacks.freeMemory
+COVERAGE: Counter = Counter()
+
+
+@pytest.fixture(scope="module")
+def controller_fmu(tmp_path_factory):
+    with Simulation(get_task("conveying-local")) as sim:
+        layout = sim.layout
+    commands = np.random.default_rng(11).integers(-1, 2, (layout.n_nozzles, 32))
+    commands[:, 0] = 0
+    policy = FrozenLocalPolicy(commands, layout)
+    tmp = tmp_path_factory.mktemp("controller")
+    fmu = partner.generator().build_fmu(policy, tmp / "c.fmu", {"source": "fuzz"}, partner._fmi2_include(),
+                                        work=tmp / "work")
+    return fmu, policy
+
+
+def _machine(fmu, policy):
+    md = read_model_description(str(fmu))
+    folder = extract(str(fmu))
+    sensors = [v.valueReference for v in md.modelVariables if v.name.startswith("sensor[")]
+    valves = [v.valueReference for v in md.modelVariables if v.name.startswith("valve[")]
+    all_vr = sensors + valves
+
+    class ControllerFuzz(RuleBasedStateMachine):
+        @initialize()
+        def start(self):
+            self.s = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier="AirJetController",
+                               instanceName="fuzzed")
+            self.s.instantiate(callbacks=CALLBACKS)
+            self.f, self.c = self.s._functions, self.s.component
+            self.state, self.time, self.steps = INSTANTIATED, 0.0, 0
+            self.inputs = np.zeros(len(sensors), bool)
+
+        def teardown(self):
+            if hasattr(self, "c"):
+                self.f["fmi2FreeInstance"](self.c)
+
+        def call(self, name, *args, valid=None):
+            COVERAGE[name] += 1
+            status = self.f[name](*args)
+            assert status in (OK, WARNING, DISCARD, ERROR), (name, status)
+            COVERAGE[name, status] += 1
+            if name in ONLY_IN and self.state not in (ONLY_IN[name], UNKNOWN):
+                assert status == ERROR, f"{name} in {self.state} returned {status}"
+                return status
+            if valid and self.state == ONLY_IN.get(name, self.state):
+                assert status == OK, f"{name} with valid arguments in {self.state} returned {status}"
+            if status == ERROR and name in ("fmi2DoStep",):
+                self.state = UNKNOWN
+            return status
+
+        @rule()
+        def setup_and_initialize(self):
+            if self.call("fmi2SetupExperiment", self.c, 0, 0.0, 0.0, 0, 0.0) == OK:
+                if self.call("fmi2EnterInitializationMode", self.c, valid=True) == OK:
+                    self.state = INIT
+                if self.call("fmi2ExitInitializationMode", self.c, valid=True) == OK:
+                    self.state = STEP
+
+        @rule()
+        def enter_init(self):
+            if self.call("fmi2EnterInitializationMode", self.c) == OK:
+                self.state = INIT
+
+        @rule()
+        def exit_init(self):
+            if self.call("fmi2ExitInitializationMode", self.c) == OK:
+                self.state = STEP
+
+        @rule(h=st.sampled_from([0.01, 0.01, 0.02, 0.0, -0.01, math.nan, math.inf]))
+        def do_step(self, h):
+            valid = h > 0 and not math.isinf(h) if not math.isnan(h) else False
+            status = self.call("fmi2DoStep", self.c, self.time, h, 1, valid=valid)
+            if status == OK:
+                self.state, self.steps = STEP, self.steps + 1
+                self.time += h
+                out = (ctypes.c_int * len(valves))()
+                assert self.call("fmi2GetInteger", self.c, (VR * len(valves))(*valves), len(valves), out) == OK
+                want = policy.act(self.inputs) if self.steps > 1 else np.zeros(len(valves), int)
+                assert list(out) == want.tolist()
+
+        @rule()
+        def terminate(self):
+            if self.call("fmi2Terminate", self.c) == OK:
+                self.state = TERMINATED
+
+        @rule()
+        def reset(self):
+            assert self.call("fmi2Reset", self.c) == OK
+            self.state, self.time, self.steps = INSTANTIATED, 0.0, 0
+            self.inputs[:] = False
+
+        @rule(bits=st.lists(st.booleans(), min_size=len(sensors), max_size=len(sensors)))
+        def set_sensors(self, bits):
+            arr = (ctypes.c_int * len(sensors))(*bits)
+            if self.call("fmi2SetBoolean", self.c, (VR * len(sensors))(*sensors), len(sensors), arr) == OK:
+                self.inputs[:] = bits
+
+        @rule(refs=st.lists(st.one_of(st.sampled_from(all_vr), st.integers(0, 2**32 - 1)), max_size=3),
+              kind=st.sampled_from(["Real", "Integer", "Boolean", "String"]), get=st.booleans(), null=st.booleans())
+        def hostile_value_call(self, refs, kind, get, null):
+            n = len(refs)
+            buf = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c_int,
+                   "String": ctypes.c_char_p}[kind] * max(1, n)
+            self.call(f"fmi2{'Get' if get else 'Set'}{kind}", self.c, None if null else (VR * max(1, n))(*refs), n,
+                      None if null else buf())
+
+        @rule(name=st.sampled_from(["fmi2GetFMUstate", "fmi2CancelStep", "fmi2GetStatus"]))
+        def unsupported(self, name):
+            if name == "fmi2GetFMUstate":
+                s = ctypes.c_void_p()
+                assert self.call(name, self.c, ctypes.byref(s)) == ERROR
+            elif name == "fmi2CancelStep":
+                assert self.call(name, self.c) == ERROR
+            else:
+                out = ctypes.c_int()
+                assert self.call(name, self.c, 0, ctypes.byref(out)) == ERROR
+
+        @rule(handle=st.sampled_from([None, 0x10, 0xDEADBEEF]))
+        def garbage_instance(self, handle):
+            assert self.f["fmi2DoStep"](handle, 0.0, 0.01, 1) == ERROR
+            assert self.f["fmi2Reset"](handle) == ERROR
+
+    return ControllerFuzz
+
+
+def test_controller_fmu_call_sequences_never_crash_and_give_the_python_commands(controller_fmu):
+    fmu, policy = controller_fmu
+    run_state_machine_as_test(_machine(fmu, policy), settings=settings(
+        max_examples=120, stateful_step_count=30, deadline=None, derandomize=True,
+        suppress_health_check=list(HealthCheck)))
+    for name in ("fmi2DoStep", "fmi2EnterInitializationMode", "fmi2SetBoolean"):
+        assert COVERAGE[name, OK] and COVERAGE[name, ERROR], (name, COVERAGE[name, OK], COVERAGE[name, ERROR])
+    print(f"\n{sum(v for k, v in COVERAGE.items() if isinstance(k, str))} calls to the controller FMU")
