@@ -17,25 +17,8 @@
 #include <stdlib.h>
 #include <time.h>
 
-#include "fmi2Functions.h"
+#include "fmi2_harness.h"
 
-static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
-                   fmi2String category, fmi2String message, ...) {
-    (void)env, (void)name, (void)category;
-    fprintf(stderr, "[%d] %s\n", (int)status, message);
-}
-
-#define LOAD(name)                                                                             \
-    name##TYPE *name = (name##TYPE *)dlsym(lib, #name);                                        \
-    if (!name) { fprintf(stderr, "missing %s\n", #name); return 1; }
-
-static fmi2ValueReference *read_group(FILE *f, int *count) {
-    if (fscanf(f, "%d", count) != 1 || *count <= 0) return NULL;
-    fmi2ValueReference *vr = malloc(*count * sizeof(*vr));
-    for (int i = 0; vr && i < *count; i++)
-        if (fscanf(f, "%u", &vr[i]) != 1) return NULL;
-    return vr;
-}
 
 int main(int argc, char **argv) {
     if (argc != 9) {
