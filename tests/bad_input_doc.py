@@ -68,6 +68,13 @@ SECTIONS = [
      "A damaged or foreign file is refused whole with a `FileFormatError` naming the file and the "
      "field; nothing is half-loaded.",
      ["test_policy_files.py", "test_learning.py", "test_layouts.py"]),
+    ("Sweeps under faults (a failing run, a killed worker)",
+     "No run is lost: a failed batch is run again (each run alone), a lost worker is replaced, and the row "
+     "records its attempts.",
+     ["test_ecosystem.py"]),
+    ("The batched master (`co_sim.batch`) and the episode keys",
+     "Bad commands and keys are refused with an InputError naming the value, before any instance steps.",
+     ["test_batch.py"]),
     ("Exported controllers (`airjet export`, `airjet bundle`, the controller FMUs)",
      "A corrupted or foreign policy is refused in one line before `--out` is made; a bad call to a "
      "controller FMU gets an error status and a log message, never a crash.",
@@ -77,6 +84,8 @@ SECTIONS = [
 _EXPECTED_PARAMS = ("message", "match", "error", "expected")
 #: files that test more than bad input: only their parametrized cases with a message are rows
 _CASES_ONLY = {"test_layouts.py", "test_learning.py", "test_fmi3_instance.py"}
+#: files that test more than bad input: only the tests whose name holds the word are rows
+_ONLY_NAMED = {"test_batch.py": ("refuse", "saves_as_a_one_run"), "test_ecosystem.py": ("killed", "failing")}
 
 
 class _Collector:
@@ -145,6 +154,8 @@ def collect() -> dict[str, list[tuple[str, str]]]:
         else:
             key, item = payload
             doc = _doc_statement(item)
+            if name in _ONLY_NAMED and not any(w in key[1] for w in _ONLY_NAMED[name]):
+                continue
             if name in _CASES_ONLY or not doc or ": " not in doc:
                 continue  # a documented case states "case: behaviour"
             case, _, behaviour = doc.partition(": ")
