@@ -31,7 +31,7 @@ def test_dask_local_cluster_sweep_equals_the_local_pool(tmp_path):
     cfg = tmp_path / "sweep.toml"
     cfg.write_text(SWEEP)
     local = sweep(cfg, tmp_path / "local", jobs=2)
-    one = sweep(cfg, tmp_path / "one", jobs=1, batch=1)  # one process, every run alone: no batch at all
+    sweep(cfg, tmp_path / "one", jobs=1, batch=1)  # one process, every run alone: no batch at all
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
         on_dask = sweep(cfg, tmp_path / "dask", scheduler=cl.scheduler_address)
     assert len(local) == 4 and all(r["status"] == "ok" for r in local)

@@ -13,7 +13,6 @@ import re
 import subprocess
 import sys
 import tempfile
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -195,7 +194,7 @@ def test_fmi2_set_fmu_state_refuses_a_state_of_another_model():
 def test_fmi3_set_fmu_state_refuses_a_state_of_another_model():
     """fmi3SetFMUState on a surface instance with a strip instance's FMU state: fmi3Error, log "FMUState is not a live state of AirJetSurface (freed, of another FMU, ...)", the instance unchanged."""
     from fmpy.fmi3 import FMU3Slave
-    slaves, logs, dirs = {}, {}, []
+    slaves, logs = {}, {}
     for name in ("strip", "surface"):
         path = BUILD / "fmi3" / f"AirJet{name.capitalize()}.fmu"
         md = read_model_description(str(path), validate=False)

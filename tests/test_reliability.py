@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from co_sim import FMIError, Plant
+from co_sim import Plant
 from conftest import BUILD, ROOT, fmu_path
 
 
