@@ -87,7 +87,7 @@ def build3(out: Path, platforms=("x86_64-linux",), scalar: bool = False, extra: 
     return fmus
 
 
-def release(out: Path) -> list[Path]:
+def release(out: Path, fmi3_scalar: bool = True) -> list[Path]:
     """Release FMUs with binaries for every platform of :data:`RELEASE_FMI2`, plus the aarch64 library.
 
     Writes ``<out>/release/<id>.fmu`` and ``<out>/release/aarch64-linux/<id>.so``.
@@ -108,7 +108,7 @@ def release(out: Path) -> list[Path]:
         zip_folder(folder, fmu)
         fmus.append(fmu)
         print(f"built {fmu} ({', '.join(RELEASE_FMI2)}) and {', '.join(EXTRA_PLATFORMS)} libraries")
-    for scalar in (False, True):
+    for scalar in (False, True) if fmi3_scalar else (False,):
         fmus += build3(out / "release", tuple(PLATFORMS_FMI3), scalar)
     return fmus
 

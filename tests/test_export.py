@@ -27,8 +27,8 @@ from airjet_ctrl.learners import LearnerConfig, QLearners, SOaN
 from airjet_ctrl.local import OptionsController
 from airjet_ctrl.policy_files import PolicyFileError
 from airjet_ctrl.randomness import CounterStream, episode_key
-from airjet_ctrl.tabular import TabularController, nozzle_agents
-from airjet_ctrl.tiles import conveying_tiling
+from airjet_ctrl.tabular import TabularController, column_agents
+from airjet_ctrl.tiles import stabilization_tiling
 from co_sim import partner
 from co_sim.master import Simulation
 from co_sim.tasks import get_task
@@ -89,13 +89,15 @@ def trained(tmp_path_factory):
 
 
 def _random_tabular():
+    """The stabilization task's tabular controller (the strip's 10 column agents, 41 x 41 states), random tables."""
     rng = np.random.default_rng(5)
-    with Simulation(get_task("conveying")) as sim:
+    with Simulation(get_task("stabilization")) as sim:
         layout = sim.layout
-    tiling = conveying_tiling()
-    learners = QLearners(layout.n_nozzles, tiling.n_states, 3, LearnerConfig())
+    tiling = stabilization_tiling()
+    agents = column_agents(layout)
+    learners = QLearners(int(agents.max()) + 1, tiling.n_states, 3, LearnerConfig())
     learners.Q[...] = rng.normal(size=learners.Q.shape)
-    return freeze(TabularController(learners, tiling, nozzle_agents(layout), "xy", learning=False))
+    return freeze(TabularController(learners, tiling, agents, "y", learning=False))
 
 
 def _kind(name, trained_dir):
@@ -103,7 +105,7 @@ def _kind(name, trained_dir):
     if name == "local-soan":
         return partner.exportable(str(trained_dir / "soan_run0.npz")).controller, "conveying-local"
     if name == "tabular":
-        return _random_tabular(), "conveying"
+        return _random_tabular(), "stabilization"
     src, task = {"static-field": ("pvf", "stabilization"), "dynamic-conveying": ("dvf", "conveying"),
                  "dynamic-stabilization": ("dvf", "stabilization")}[name]
     return partner.exportable(src, task).controller, task
@@ -338,7 +340,7 @@ def test_the_exported_tables_carry_every_command_of_the_frozen_policy(trained):
     controller, _ = _kind("tabular", trained)
     gen = partner.generator()
     text = gen.c_sources(controller, {})["airjet_policy.c"]
-    other = FrozenTabularPolicy(controller.tiling, -controller.commands, controller.agent_of_nozzle, "xy")
+    other = FrozenTabularPolicy(controller.tiling, -controller.commands, controller.agent_of_nozzle, "y")
     assert gen.c_sources(other, {})["airjet_policy.c"] != text
     assert text.count(",") >= controller.commands.size
 

@@ -36,7 +36,7 @@ def release_build():
     spec = importlib.util.spec_from_file_location("airjet_build", ROOT / "fmu_build" / "build.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    mod.release(BUILD)
+    mod.release(BUILD, fmi3_scalar=False)  # the scalar variant's binaries are not what these tests read
 
 
 def exports_elf(path: Path) -> set[str]:
