@@ -300,12 +300,12 @@ def export(source: str, as_: str, out: Path, *, task: str | None = None, paramet
     The files appear together when all are written (:class:`~co_sim.lifecycle.OutputFolder`);
     a refused source writes nothing.
     """
-    from .lifecycle import OutputFolder
+    from .lifecycle import OutputFolder, graceful_stop
 
     if as_ not in FORMATS:
         raise InputError(f"--as {as_!r}: expected one of {', '.join(FORMATS)}")
     ex = exportable(source, task, parameters)  # every check before the folder is touched
-    with OutputFolder(out, "export") as folder:
+    with graceful_stop(), OutputFolder(out, "export") as folder:  # SIGINT / SIGTERM: nothing half-written
         stage = folder.stage
         written = _export_into(ex, as_, stage, seed)
         folder.commit()
@@ -503,11 +503,11 @@ def _guid(fmu: Path) -> str:
 def bundle(policy: str, out: Path, *, task: str | None = None, parameters: dict | None = None,
            seed: int = 1) -> list[Path]:
     """``airjet bundle``: plant FMUs, controller FMU, SSP, C sources and a README for a partner, into ``out``."""
-    from .lifecycle import OutputFolder
+    from .lifecycle import OutputFolder, graceful_stop
     from .plant import fmu_home
 
     ex = exportable(policy, task, parameters)
-    with OutputFolder(out, "bundle") as folder:
+    with graceful_stop(), OutputFolder(out, "bundle") as folder:  # SIGINT / SIGTERM: nothing half-written
         stage = folder.stage
         files = _write_c(ex, stage / "c")
         work = stage / ".fmu-work"

@@ -395,3 +395,20 @@ def test_each_cells_file_holds_that_nozzles_row_and_the_cell_call_gives_the_peri
                     str(cells[i]), "-o", str(exe)], check=True)
     out = [int(v) for v in subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split()]
     assert out == controller.commands[i].tolist() and any(out)
+
+
+def test_sigterm_on_bundle_stops_in_one_line_and_leaves_nothing(trained, tmp_path):
+    """SIGTERM to `airjet bundle` while it builds: exit 143, one line "stopped by SIGTERM", nothing left in --out (no staging folder, no half-written file)."""
+    import signal
+    import time
+
+    out = tmp_path / "b"
+    p = subprocess.Popen([sys.executable, "-m", "co_sim.cli", "bundle", "--policy", str(trained / "soan_run0.npz"),
+                          "--out", str(out)], cwd=ROOT, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 30
+    while not (out.exists() and any(out.iterdir())) and time.monotonic() < deadline and p.poll() is None:
+        time.sleep(0.02)  # until the staging folder exists: the bundle is being written
+    p.send_signal(signal.SIGTERM)
+    err = p.communicate(timeout=60)[1].decode()
+    assert p.returncode == 143 and err.strip().endswith("stopped by SIGTERM") and err.strip().count("\n") == 0, err
+    assert not out.exists() or list(out.iterdir()) == []
