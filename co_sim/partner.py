@@ -312,18 +312,31 @@ def export(source: str, as_: str, out: Path, *, task: str | None = None, paramet
     return [out / p.relative_to(stage) for p in written]
 
 
-def _export_into(ex: Exportable, as_: str, stage: Path, seed: int) -> list[Path]:
-    if as_ == "c":
-        return _write_c(ex, stage / "c")
+def _controller_fmu(ex: Exportable, stage: Path) -> Path:
+    """``stage/AirJetController.fmu`` (FMI 2.0), staged in a work folder removed afterwards."""
     work = stage / ".fmu-work"
-    fmu = _build_fmu(ex, stage / "AirJetController.fmu", work)
-    shutil.rmtree(work, ignore_errors=True)
-    if as_ == "fmu":
-        return [fmu, *_build_fmus3(ex, stage)]
+    try:
+        return _build_fmu(ex, stage / "AirJetController.fmu", work)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
+def _closed_loop(ex: Exportable, stage: Path, fmu: Path, seed: int) -> tuple[Path, Path, float]:
+    """The SSP of the loop and AirJet's own trajectory of it (``native_trajectory.npz``); and its duration, s."""
     ep, params = native_closed_loop(ex, seed)
     ssp = _write_ssp(ex, stage / "AirJetClosedLoop.ssp", fmu, ep.duration, params)
     np.savez(stage / "native_trajectory.npz", t=ep.t, state=ep.state, valves=ep.valves)
-    return [fmu, ssp, stage / "native_trajectory.npz"]
+    return ssp, stage / "native_trajectory.npz", ep.duration
+
+
+def _export_into(ex: Exportable, as_: str, stage: Path, seed: int) -> list[Path]:
+    if as_ == "c":
+        return _write_c(ex, stage / "c")
+    fmu = _controller_fmu(ex, stage)
+    if as_ == "fmu":
+        return [fmu, *_build_fmus3(ex, stage)]
+    ssp, trajectory, _ = _closed_loop(ex, stage, fmu, seed)
+    return [fmu, ssp, trajectory]
 
 
 def run_ssp_fmpy(ssp: Path, n_steps: int) -> dict:
@@ -510,13 +523,9 @@ def bundle(policy: str, out: Path, *, task: str | None = None, parameters: dict 
     with graceful_stop(), OutputFolder(out, "bundle") as folder:  # SIGINT / SIGTERM: nothing half-written
         stage = folder.stage
         files = _write_c(ex, stage / "c")
-        work = stage / ".fmu-work"
-        fmu = _build_fmu(ex, stage / "AirJetController.fmu", work)
-        shutil.rmtree(work, ignore_errors=True)
+        fmu = _controller_fmu(ex, stage)
         fmus3 = _build_fmus3(ex, stage)
-        ep, params = native_closed_loop(ex, seed)
-        ssp = _write_ssp(ex, stage / "AirJetClosedLoop.ssp", fmu, ep.duration, params)
-        np.savez(stage / "native_trajectory.npz", t=ep.t, state=ep.state, valves=ep.valves)
+        ssp, trajectory, duration = _closed_loop(ex, stage, fmu, seed)
         plants = [stage / ex.plant_fmu.name]
         shutil.copy2(ex.plant_fmu, plants[0])
         what = {ex.plant_fmu.name: "the plant, FMI 2.0 co-simulation (the binary of the SSP and of the trajectory)"}
@@ -533,13 +542,13 @@ def bundle(policy: str, out: Path, *, task: str | None = None, parameters: dict 
                  ("`fmi3-scalar/AirJetController.fmu`", "the controller, FMI 3.0 co-simulation with scalar sensor_1 "
                   "... and valve_1 ... (connects to fmi3-scalar/ plant, for tools without arrays)"),
                  ("`AirJetClosedLoop.ssp`", f"the closed loop, SSP 1.0: both FMUs, their connections, the 0.01 s step, "
-                  f"the plant's start (one episode of {ep.duration:g} s)"),
+                  f"the plant's start (one episode of {duration:g} s)"),
                  ("`native_trajectory.npz`", "AirJet's own master on the same loop (the trajectory to expect)"),
                  ("`c/`", "the controller as freestanding C99 (`c/README.md`)")]
         text = BUNDLE_README.format(task=ex.task.name, rows="\n".join(f"| {a} | {b} |" for a, b in rows),
                                     provenance="\n".join(f"- {k}: {v}" for k, v in ex.provenance.items()),
-                                    n_nozzles=ex.controller.n_nozzles, stop_time=f"{ep.duration:g}")
+                                    n_nozzles=ex.controller.n_nozzles, stop_time=f"{duration:g}")
         (stage / "README.md").write_text(text)
-        written = [*files, fmu, *fmus3, ssp, *plants, stage / "native_trajectory.npz", stage / "README.md"]
+        written = [*files, fmu, *fmus3, ssp, *plants, trajectory, stage / "README.md"]
         folder.commit()
     return [out / p.relative_to(stage) for p in written]
