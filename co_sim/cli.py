@@ -200,19 +200,35 @@ def run_simulate(args) -> None:
     if (args.controller == "learned") != (args.policy is not None):
         raise UsageError("--policy FILE goes with --controller learned, and only with it")
     if args.policy is not None:  # read and checked whole before any output folder is made
-        from airjet_ctrl.tabular import PolicyFileError, TabularController
+        from airjet_ctrl.policy_files import PolicyFileError, read_policy
 
-        trained_for = TabularController.load(args.policy, learning=False).meta.get("task")
+        trained_for = read_policy(args.policy)[0].get("task")
         if trained_for != task.name:
             raise PolicyFileError(f"{args.policy}: a policy for task {trained_for!r}, not for {task.name!r}")
     params, rec = _reading(args, [task.fmu])
-    out = _out_dir(args.out, ["trajectory.csv", "summary.json", f"{task.name}_{args.controller}.png"], args.force)
+    n_runs = len(args.vx0 or [None])
+    animations = (["animation.gif"] if n_runs == 1 else [f"animation_{k + 1}.gif" for k in range(n_runs)]) \
+        if args.animate else []
+    out = _out_dir(args.out, ["trajectory.csv", "summary.json", f"{task.name}_{args.controller}.png", *animations],
+                   args.force)
     summary = simulate(task, args.controller, out, seed=args.seed, duration=args.duration, vx0=args.vx0,
-                       y0=args.y0, perturb=args.perturb or [], policy=args.policy, parameters=params, reading=rec)
+                       y0=args.y0, perturb=args.perturb or [], policy=args.policy, parameters=params, reading=rec,
+                       animate=args.animate)
     for label, run in summary["runs"].items():
         shown = {k: (round(v, 4) if isinstance(v, float) else v) for k, v in run["metrics"].items()}
         print(f"{label}: {shown}")
-    print(f"wrote {out / 'trajectory.csv'}, {out / 'summary.json'}, {out / summary['figure']}")
+    print(f"wrote {out / 'trajectory.csv'}, {out / 'summary.json'}, {out / summary['figure']}"
+          + "".join(f", {out / a}" for a in summary.get("animations", [])))
+
+
+def run_animate(args) -> None:
+    from .animate import animate
+
+    done = animate(args.run_dir, args.out, speed=args.speed, every=args.every, run=args.run, force=args.force,
+                   progress=not args.quiet)
+    for d in done:
+        print(f"wrote {d['file']}: {d['frames']} frames ({d['size_px'][0]} x {d['size_px'][1]} px), one every "
+              f"{d['every']} periods, {d['duration_s']:.2f} s at {d['speed']:g}x real time")
 
 
 def run_train(args) -> None:
@@ -260,7 +276,7 @@ def run_train(args) -> None:
         from .experiments import train_and_evaluate_seeds
 
         summary = train_and_evaluate_seeds(task_for(args.task, rec["choices"]), cfgs, out, resume=args.resume,
-                                           progress=not args.no_progress, parameters=params, reading=rec)
+                                           progress=not args.quiet, parameters=params, reading=rec)
         print(f"trained {len(cfgs)} seeds x {cfg.trials} episodes in one batch in {summary['train_wall_s']:.1f} s "
               f"({summary['train_steps_per_s']:.0f} steps/s)")
         for s, v in summary["per_seed"].items():
@@ -268,7 +284,7 @@ def run_train(args) -> None:
         print(f"wrote {out / 'summary.json'} and {', '.join(str(out / f'seed-{s}') for s in seeds)}")
         return
     summary = train_and_evaluate(task_for(args.task, rec["choices"]), cfg, out, resume=args.resume,
-                                 progress=not args.no_progress,
+                                 progress=not args.quiet,
                                  parameters=params, reading=rec)
     print(f"trained {cfg.trials} episodes in {summary['train_wall_s']:.1f} s "
           f"({summary['train_steps_per_s']:.0f} steps/s); evaluation: {summary['evaluation_brief']}")
@@ -287,7 +303,7 @@ def run_table1(args) -> None:
     check_size(args.runs, args.episodes)
     params, rec = _reading(args, ["surface"])
     out = _out_dir(args.out, ["table1.md", "table1.csv", "figure15.png", "summary.json"], args.force)
-    summary = table1(out, args.runs, args.episodes, args.jobs, args.seed, progress=not args.no_progress,
+    summary = table1(out, args.runs, args.episodes, args.jobs, args.seed, progress=not args.quiet,
                      batch=args.batch, parameters=params, reading=rec)
     print((out / "table1.md").read_text())
     print(f"total wall time {summary['wall_s']:.1f} s; wrote {out / 'table1.md'}, {out / 'figure15.png'}")
@@ -326,9 +342,11 @@ def run_compare(args) -> None:
         if n not in READINGS:
             raise UsageError(f"--also-reading {n!r}: expected names among {', '.join(READINGS)}")
     also = [(dict(READINGS[n].parameters), record(READINGS[n], dict(READINGS[n].parameters))) for n in names]
-    out = _out_dir(args.out, ["REPORT.md", "tables.md", "summary.json", "paper_vs_ours.md", "readings"], args.force)
+    out = _out_dir(args.out, ["REPORT.md", "tables.md", "summary.json", "paper_vs_ours.md", "readings",
+                              "animations"], args.force)
     t0 = time.perf_counter()
-    compare(out, budget, args.jobs, args.seed, parameters=params, reading=rec, also=also)
+    compare(out, budget, args.jobs, args.seed, parameters=params, reading=rec, also=also,
+            animations=not args.no_animations, progress=not args.quiet)
     print((out / "tables.md").read_text())
     print(f"wrote {out / 'REPORT.md'} ({budget.name} budget) in {time.perf_counter() - t0:.1f} s total wall time")
 
@@ -347,11 +365,24 @@ def run_readings(args) -> None:
     out = _out_dir(args.out, ["claims.md", "claims.csv", "per_seed.csv", "summary.json"], args.force)
     t0 = time.perf_counter()
     study(out, seeds=args.seeds, budget=STUDY_QUICK if args.quick else STUDY_FULL, readings=args.readings,
-          k_grid=grid, jobs=args.jobs, scheduler=args.scheduler, progress=not args.no_progress, vary=vary,
+          k_grid=grid, jobs=args.jobs, scheduler=args.scheduler, progress=not args.quiet, vary=vary,
           claims=args.claims)
     print((out / "claims.md").read_text().split("\n## Medians")[0])
     print(f"wrote {out / 'claims.md'}, claims.csv, per_seed.csv, claims_vs_K.png, summary.json in "
           f"{time.perf_counter() - t0:.1f} s")
+
+
+def _add_quiet(p) -> None:
+    """``--quiet`` (alias ``--no-progress``): no progress bar (there is none anyway when stderr is not a terminal)."""
+    p.add_argument("--quiet", "--no-progress", dest="quiet", action="store_true",
+                   help="no progress bar (none is drawn either when stderr is not a terminal)")
+
+
+def _speed(text: str) -> float:
+    value = _finite(text)
+    if not 0.01 <= value <= 100:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a factor of real time in [0.01, 100]")
+    return value
 
 
 def _add_reading(p) -> None:
@@ -400,11 +431,34 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=_finite, default=None, help="time limit, s (default: the task's, 10 s)")
     p.add_argument("--perturb", type=_floats, nargs="+", default=None,
                    help="stabilization: times of short pushes, s (--perturb 0,5,10 or --perturb 0 5 10)")
-    p.add_argument("--policy", type=Path, default=None, help="policy file (.npz) of --controller learned")
+    p.add_argument("--policy", type=Path, default=None,
+                   help="policy file (.npz) of --controller learned: policy.npz of airjet train, or a file of "
+                        "airjet table1's policies/ (task conveying-local)")
     _add_reading(p)
     p.add_argument("--seed", type=_SEED, default=1, help="seed of every random draw (default 1)")
+    p.add_argument("--animate", action="store_true",
+                   help="also write an animation of each run (animation.gif, or animation_<k>.gif for run k of "
+                        "several; as airjet animate does)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs in --out")
+    p = sub.add_parser("animate", help="an animation of a run of airjet simulate: the jets, the detectors, the part",
+                       description="Draw a run written by airjet simulate (RUN_DIR/trajectory.csv and summary.json) "
+                                   "period by period: each nozzle with its command (red triangle: the jet's "
+                                   "direction; grey: closed), the detectors lit when covered (when recorded), the "
+                                   "part as its polygon turned by theta, the target, the time and the controller. "
+                                   "GIF (Pillow) by default; MP4 when the name ends in .mp4 and ffmpeg is on the "
+                                   "PATH. Real time by default: 1 s of plant is 1 s of video.")
+    p.add_argument("run_dir", type=Path, help="a folder written by airjet simulate")
+    p.add_argument("--out", type=Path, default=None,
+                   help="the file, .gif or .mp4 (default RUN_DIR/animation.gif; animation_<k>.gif for run k of "
+                        "several)")
+    p.add_argument("--run", default=None, help="the run to draw, its number (1 first) or its label (default: all)")
+    p.add_argument("--speed", type=_speed, default=1.0, help="factor of real time (default 1: real time)")
+    p.add_argument("--every", type=_whole(1, 10_000, "periods per frame"), default=None,
+                   help="one frame every N periods (default: the fewest giving frames of at least 0.04 s of "
+                        "video, 4 at --speed 1: 25 frames per second; GIF viewers slow frames under 0.02 s down)")
+    _add_quiet(p)
+    p.add_argument("--force", action="store_true", help="overwrite an existing file")
     p = sub.add_parser("train", help="train the semi-decentralized learners (paper, section 4), then evaluate them",
                        description="Train independent learners on a task through the FMU (the paper's settings by "
                                    "default: stabilization with Q-learning, 300 trials; conveying with Q(lambda), "
@@ -427,7 +481,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_reading(p)
     p.add_argument("--checkpoint-every", type=_TRIALS, default=50, help="episodes between checkpoints (default 50)")
     p.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.npz")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_quiet(p)
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs in --out")
     p = sub.add_parser("demo", help="a short open-loop run of the surface FMU, with a plot")
@@ -450,6 +504,10 @@ def build_parser() -> argparse.ArgumentParser:
                        help="other readings compared the same way, their 'paper vs ours' tables side by side in the "
                             "report (default with the paper's counts: the other damping preset; none otherwise; "
                             "give the flag with no name for one reading only)")
+        p.add_argument("--no-animations", action="store_true",
+                       help="no animations (a faster report; by default one per controller and task, linked from "
+                            "REPORT.md)")
+        _add_quiet(p)
         p.add_argument("--out", type=Path, required=True, help="output folder")
         p.add_argument("--force", action="store_true", help="overwrite existing outputs in --out")
     p = sub.add_parser("sweep", help="a grid of runs from a TOML file, on local processes or a Dask cluster")
@@ -461,6 +519,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--batch", type=_BATCH, default=None,
                    help="at most this many runs (differing in their seed only) stepped together (default 32); "
                         "the results do not depend on it")
+    p.add_argument("--format", choices=["csv", "parquet"], default="csv",
+                   help="results.csv, or also results.parquet with the same columns and types (needs pyarrow: "
+                        "pip install 'airjet[parquet]')")
+    _add_quiet(p)
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs in --out")
     p = sub.add_parser("fmu-info", help="print an FMU's identity, platforms, parameters, inputs and outputs")
@@ -481,7 +543,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "processes); the results do not depend on it")
     _add_reading(p)
     p.add_argument("--seed", type=_SEED, default=1, help="seed of every random draw (default 1)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_quiet(p)
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs in --out")
     p = sub.add_parser("readings", help="the readings study: every claim of the paper under each reading and K",
@@ -504,7 +566,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="values of the log grid of K from 2.75e-3 to 2.75 m (default 8; 0: none)")
     p.add_argument("--jobs", type=int, default=None, help="local processes (default: all cores)")
     p.add_argument("--scheduler", default=None, help="a dask.distributed scheduler address (default: local processes)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_quiet(p)
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs in --out")
     from .partner import BUILTIN, FORMATS
@@ -550,6 +612,8 @@ def main(argv: list[str] | None = None) -> int:
             demo(args.out, args.duration, args.vx0, args.force)
         elif args.command == "simulate":
             run_simulate(args)
+        elif args.command == "animate":
+            run_animate(args)
         elif args.command == "train":
             run_train(args)
         elif args.command == "table1":
@@ -562,11 +626,16 @@ def main(argv: list[str] | None = None) -> int:
             load_sweep(args.config)  # the whole file checked before --out is made
             if not 0 < args.connect_timeout <= 600:
                 raise UsageError(f"--connect-timeout {args.connect_timeout:g}: expected seconds in (0, 600]")
-            out = _out_dir(args.out, ["results.csv"], args.force)
+            if args.format == "parquet":
+                from .sweep import require_parquet
+
+                require_parquet()
+            out = _out_dir(args.out, ["results.csv", "results.parquet"], args.force)
             rows = sweep(args.config, out, args.scheduler, args.jobs, connect_timeout=args.connect_timeout,
-                         batch=args.batch)
+                         batch=args.batch, formats=("csv", args.format), progress=not args.quiet)
             failed = [r for r in rows if r["status"] != "ok"]
-            print(f"{len(rows)} runs, {len(failed)} failed; wrote {out / 'results.csv'} "
+            written = "results.csv" + (" and results.parquet" if args.format == "parquet" else "")
+            print(f"{len(rows)} runs, {len(failed)} failed; wrote {written} in {out} "
                   f"({(out / 'timing.txt').read_text().strip()})")
         elif args.command == "readings":
             run_readings(args)

@@ -58,8 +58,12 @@ FULL = Budget("full", 300, 1000, 5, 400, 5)  # the paper's counts
 TINY = Budget("tiny", 3, 3, 2, 3, 1)  # tests only
 
 
-def _ep_data(ep):
-    return {"t": ep.t, "state": ep.state[:, :2], "success": ep.success, "terminated": ep.terminated}
+def _ep_data(ep, full: bool = False):
+    """What the parent needs of an episode: the path, and all of it (for the animation) when ``full``."""
+    data = {"t": ep.t, "state": ep.state[:, :2], "success": ep.success, "terminated": ep.terminated}
+    if full:
+        data["episode"] = ep
+    return data
 
 
 class _Ep:  # a light episode for plotting in the parent process
@@ -68,11 +72,15 @@ class _Ep:  # a light episode for plotting in the parent process
         self.state = np.c_[d["state"], np.zeros((len(d["t"]), 4))]
 
 
+#: the conveying run animated for every controller (same start and seed): figure 12's vx0 = -30 mm/s, seed 0
+ANIMATED_CONVEYING = (-30.0, 0)
+
+
 def _conveying_eval(sim, ctl, seed: int, n_seeds: int) -> dict:
     runs = {}
     for s in range(n_seeds):
-        for v, (ep, m) in evaluate_conveying(sim, ctl, seed + s).items():
-            runs[(v, s)] = (_ep_data(ep), m)
+        for v, (ep, m) in evaluate_conveying(sim, ctl, seed + s, record_sensors=s == 0).items():
+            runs[(v, s)] = (_ep_data(ep, full=(v, s) == ANIMATED_CONVEYING), m)
     return runs
 
 
@@ -83,8 +91,8 @@ def job_classical(task_name: str, kind: str, seed: int, n_seeds: int, parameters
     with Simulation(task, parameters) as sim:
         ctl = make_controller(kind, sim)
         if task_name == "stabilization":
-            ep, m = evaluate_stabilization(sim, ctl, seed, kick=kick)
-            out = {"fig11": (_ep_data(ep), m)}
+            ep, m = evaluate_stabilization(sim, ctl, seed, kick=kick, record_sensors=True)
+            out = {"fig11": (_ep_data(ep, full=True), m)}
             if kind == "pvf":  # figure 6: 15 s, pushes at 0, 5, 10 s
                 ep6 = sim.run(ctl, rng=CounterStream(episode_key(seed, 6)), start={"y0": 6.0}, duration=15.0,
                               perturbations=sim.perturbations([0, 5, 10], kick=kick))
@@ -105,8 +113,8 @@ def job_learned(task_name: str, trials: int, seed: int, n_seeds: int, out: str,
     ctl = res.controller
     with Simulation(task, parameters) as sim:
         if task_name == "stabilization":
-            ep, m = evaluate_stabilization(sim, ctl, seed, kick=ch["kick_mm_s"])
-            data = {"fig11": (_ep_data(ep), m)}
+            ep, m = evaluate_stabilization(sim, ctl, seed, kick=ch["kick_mm_s"], record_sensors=True)
+            data = {"fig11": (_ep_data(ep, full=True), m)}
         else:
             data = {"conveying": _conveying_eval(sim, ctl, seed, n_seeds)}
     data.update({"wall": res.wall_seconds, "trials": trials, "steps": res.steps,
@@ -239,8 +247,13 @@ def render_side_by_side(columns: dict[str, list[tuple]]) -> str:
 
 
 def compare(out: Path, budget: Budget = QUICK, jobs: int | None = None, seed: int = 1,
-            parameters: dict | None = None, reading: dict | None = None, also: list[tuple[dict, dict]] = ()) -> dict:
+            parameters: dict | None = None, reading: dict | None = None, also: list[tuple[dict, dict]] = (),
+            *, animations: bool = True, progress: bool = True) -> dict:
     """Run the comparison and write ``REPORT.md``, ``tables.md``, the figures and ``summary.json``.
+
+    ``animations``: also one animation per controller and task (``out/animations/*.gif``, the
+    same start and seed for every controller of a task), linked from the report.
+    ``progress``: a progress bar on a terminal (:func:`co_sim.progress.progress_bar`).
 
     ``also``: other readings, ``(parameters, record)`` pairs (:func:`co_sim.readings.record`), each
     compared in full into ``out/readings/<name>/``; the report then shows the "paper vs ours"
@@ -253,9 +266,10 @@ def compare(out: Path, budget: Budget = QUICK, jobs: int | None = None, seed: in
 
     with graceful_stop(), OutputFolder(out, "compare") as folder:
         try:
-            summary = _compare(folder.stage, budget, jobs, seed, parameters, reading)
+            summary = _compare(folder.stage, budget, jobs, seed, parameters, reading, animations=animations,
+                               progress=progress)
             if also:
-                summary = _side_by_side(folder.stage, summary, budget, jobs, seed, also)
+                summary = _side_by_side(folder.stage, summary, budget, jobs, seed, also, progress)
         except Interrupted as exc:
             exc.detail = (f"nothing written (the report needs every run), the earlier files in {out} are "
                           "unchanged; run the same command again")
@@ -264,7 +278,7 @@ def compare(out: Path, budget: Budget = QUICK, jobs: int | None = None, seed: in
     return summary
 
 
-def _side_by_side(out: Path, summary: dict, budget: Budget, jobs, seed: int, also) -> dict:
+def _side_by_side(out: Path, summary: dict, budget: Budget, jobs, seed: int, also, progress: bool = True) -> dict:
     """Compare the other readings into ``out/readings/<name>/`` and put every "paper vs ours" side by side."""
     columns = {summary["reading"]["reading"]: summary["paper_vs_ours"]}
     folders = {}
@@ -274,7 +288,8 @@ def _side_by_side(out: Path, summary: dict, budget: Budget, jobs, seed: int, als
             name += "'"
         sub = out / "readings" / name
         sub.mkdir(parents=True)
-        columns[name] = _compare(sub, budget, jobs, seed, params, rec)["paper_vs_ours"]
+        columns[name] = _compare(sub, budget, jobs, seed, params, rec, animations=False,
+                                 progress=progress)["paper_vs_ours"]
         folders[name] = f"readings/{name}/REPORT.md"
     table = render_side_by_side(columns)
     (out / "paper_vs_ours.md").write_text(f"# Paper vs ours under each reading ({budget.name} budget, seed {seed})\n\n"
@@ -291,7 +306,7 @@ def _side_by_side(out: Path, summary: dict, budget: Budget, jobs, seed: int, als
 
 
 def _compare(out: Path, budget: Budget, jobs: int | None, seed: int, parameters: dict | None = None,
-             reading: dict | None = None) -> dict:
+             reading: dict | None = None, *, animations: bool = True, progress: bool = True) -> dict:
 
     from .lifecycle import WorkerPool, worker_count
 
@@ -315,14 +330,22 @@ def _compare(out: Path, budget: Budget, jobs: int | None, seed: int, parameters:
     work += [((task_name, kind), job_classical, (task_name, kind, seed, budget.eval_seeds, parameters, choices))
              for task_name in ("stabilization", "conveying") for kind in ("pvf", "dvf")]
     results = {}
-    with WorkerPool(min(jobs, len(work))) as pool:
+    from .progress import progress_bar
+
+    name = (reading or {}).get("reading")
+    with WorkerPool(min(jobs, len(work))) as pool, \
+            progress_bar(len(work), "compare runs" + (f" ({name})" if name else ""), "job", enabled=progress) as bar:
         for key, f in pool.run(iter(work)):
             if key[0] == "local":
                 for run in f.result():
                     results[("local", run["algo"], run["run"])] = run
             else:
                 results[key] = f.result()
+            bar.update(1)
     wall_runs = time.perf_counter() - t_start
+    t_anim = time.perf_counter()
+    animated = _animations(out, results, budget, seed, parameters, choices, jobs, progress) if animations else []
+    wall_animations = time.perf_counter() - t_anim
 
     agg = aggregate_results(results, budget)
     tables = render_tables(agg, budget)
@@ -361,6 +384,8 @@ def _compare(out: Path, budget: Budget, jobs: int | None, seed: int, parameters:
     for algo, (label, _) in ALGORITHMS.items():
         w = sum(results[("local", algo, r)]["wall"] for r in range(budget.local_runs))
         timing.append(f"- {label} (local): {budget.local_runs} x {budget.local_episodes} episodes, {w:.1f} s in all")
+    if animated:
+        timing.append(f"- animations: {len(animated)} in {wall_animations:.1f} s")
     rec = record_or_default(reading, parameters)
     report = [f"# AirJet: learned vs classical controllers ({budget.name})", "",
               f"Budget `{budget.name}`: stabilization Q-learning {budget.stabilization_trials} trials (paper: 300), "
@@ -382,16 +407,97 @@ def _compare(out: Path, budget: Budget, jobs: int | None, seed: int, parameters:
               "- ![overlay](overlay_stabilization.png) stabilization, all controllers",
               "- ![overlay](overlay_conveying.png) conveying, all controllers",
               "- ![overlay](overlay_conveying_local.png) local learners: success during learning", "",
-              *timing, ""]
+              *_animation_section(animated), *timing, ""]
     (out / "REPORT.md").write_text("\n".join(report))
     summary = {"budget": budget.name, "seed": seed, "jobs": jobs, "wall_s": wall, "reading": rec,
                "paper_vs_ours": [list(r) for r in paper_vs_ours(agg, budget)],
                "fmu_guid": {"strip": guid_strip, "surface": guid_surface},
+               "animations": [{k: v for k, v in a.items() if k != "episode"} for a in animated],
                "stabilization": agg["stabilization"], "conveying": agg["conveying"],
                "conveying_local": {r["key"]: {"mean": r["mean"], "std": r["std"], "runs": r["runs"]}
                                    for r in agg["table1"]}}
     write_json(out / "summary.json", summary)
     return summary
+
+
+def _slug(text: str) -> str:
+    return "-".join("".join(c if c.isalnum() else " " for c in text.lower()).split())
+
+
+def _render(run, path: str) -> dict:
+    """One animation (a worker's job)."""
+    from .animate import write_animation
+
+    return write_animation(run, Path(path))
+
+
+def _animations(out: Path, results: dict, budget: Budget, seed: int, parameters: dict | None, choices: dict,
+                jobs: int, progress: bool) -> list[dict]:
+    """One animation per controller and task, the same start and seed for the controllers of a task.
+
+    Stabilization: figure 11's run (y0 = 6 mm, pushes at 0, 2, 4 s).  Conveying: figure 12's
+    vx0 = -30 mm/s.  Conveying-local: each algorithm's greedy policy after learning (run 1),
+    from the task's start, its detectors shown.  The local policies are also written to
+    ``policies/local/<algo>_run0.npz`` (for ``airjet animate``'s runs, ``airjet export``).
+    """
+    from airjet_ctrl.local import OptionsController
+    from airjet_ctrl.policy_files import write_policy
+
+    from .animate import _plant_geometry, run_from_episode
+    from .lifecycle import WorkerPool
+
+    todo = []  # (task, controller label, episode)
+    for label, key in STABILIZATION_CONTROLLERS.items():
+        todo.append(("stabilization", label, results[key]["fig11"][0]["episode"]))
+    for label, key in CONVEYING_CONTROLLERS.items():
+        todo.append(("conveying", label, results[key]["conveying"][ANIMATED_CONVEYING][0]["episode"]))
+    local = task_for("conveying-local", choices)
+    (out / "policies" / "local").mkdir(parents=True, exist_ok=True)
+    with Simulation(local, parameters) as sim:
+        for algo, (label, _) in ALGORITHMS.items():
+            meta, arrays = results[("local", algo, 0)]["policy"]
+            path = out / "policies" / "local" / f"{algo}_run0.npz"
+            write_policy(path, {**meta, "task": "conveying-local", "run": 0, "episodes": budget.local_episodes,
+                                "seed": seed}, arrays)
+            ctl = OptionsController.load(path, sim.layout)
+            todo.append(("conveying-local", f"{label} (greedy, after learning)",
+                         sim.run(ctl, rng=CounterStream(episode_key(seed, 15)), record_sensors=True)))
+    (out / "animations").mkdir(exist_ok=True)
+    geometry = {}
+    work = []
+    for task_name, label, ep in todo:
+        task = get_task(task_name)
+        if task.fmu not in geometry:
+            geometry[task.fmu] = _plant_geometry(task, parameters)
+        run = run_from_episode(ep, task, label, geometry=geometry[task.fmu])
+        name = f"animations/{task_name}_{_slug(label.split(' (greedy')[0])}.gif"
+        work.append(((task_name, label, name), _render, (run, str(out / name))))
+    done = []
+    from .progress import progress_bar
+
+    with WorkerPool(min(jobs, len(work))) as pool, progress_bar(len(work), "animations", "file",
+                                                                 enabled=progress) as bar:
+        for (task_name, label, name), f in pool.run(iter(work)):
+            done.append({"task": task_name, "controller": label, "file": name, **{k: v for k, v in f.result().items()
+                                                                                  if k != "file"}})
+            bar.update(1)
+    order = [w[0][2] for w in work]
+    return sorted(done, key=lambda a: order.index(a["file"]))
+
+
+def _animation_section(animated: list[dict]) -> list[str]:
+    if not animated:
+        return []
+    lines = ["## Animations", "",
+             "Each controller on the same run, in real time (one frame every "
+             f"{animated[0]['every']} periods): stabilization on figure 11's run (y0 = 6 mm, pushes at 0, 2, 4 s), "
+             "conveying at vx0 = -30 mm/s, conveying-local with each learner's greedy policy after learning (run 1) "
+             "from the task's start. Grey squares: closed nozzles; red triangles: jets, pointing where they blow; "
+             "yellow: detectors covered (conveying-local).", ""]
+    for task_name in dict.fromkeys(a["task"] for a in animated):
+        links = ", ".join(f"[{a['controller']}]({a['file']})" for a in animated if a["task"] == task_name)
+        lines.append(f"- {task_name}: {links}")
+    return [*lines, ""]
 
 
 def _plot_learning_curves(curves: dict, path: Path, window: int = 25) -> None:

@@ -21,7 +21,7 @@ __all__ = ["CONTROLLERS", "make_controller"]
 CONTROLLERS = {
     "pvf": "static programmable vector field (paper, figures 5 and 7)",
     "dvf": "closed-loop dynamic vector field (LQR + thrust allocation)",
-    "learned": "a policy trained by `airjet train` (needs --policy FILE)",
+    "learned": "a policy trained by `airjet train` or `airjet table1` (needs --policy FILE)",
 }
 
 
@@ -29,15 +29,25 @@ def make_controller(kind: str, sim: Simulation, policy: str | None = None) -> Co
     """A built-in controller for the simulation's task and layout (``learned``: the greedy policy of a file)."""
     task, layout = sim.task, sim.layout
     if kind == "learned":
-        from airjet_ctrl.tabular import PolicyFileError, TabularController
+        from airjet_ctrl.policy_files import PolicyFileError, controller_kind, read_policy
 
         if policy is None:
-            raise InputError("--controller learned needs --policy FILE (a policy.npz written by airjet train)")
+            raise InputError("--controller learned needs --policy FILE (a policy file of airjet train or of "
+                             "airjet table1's policies/)")
+        meta, _ = read_policy(policy)
+        trained_for = meta.get("task")
+        if trained_for != task.name:
+            raise PolicyFileError(f"{policy}: a policy for task {trained_for!r}, not for {task.name!r}")
+        if controller_kind(meta) == "local":  # airjet table1's fully decentralized learners, greedy
+            from airjet_ctrl.local import OptionsController
+
+            return OptionsController.load(policy, layout, learning=False)
+        from airjet_ctrl.tabular import TabularController
+
         ctl = TabularController.load(policy, learning=False)
-        trained_for = ctl.meta.get("task")
-        if trained_for != task.name or ctl.n_nozzles != layout.n_nozzles:
-            raise PolicyFileError(f"{policy}: a policy for task {trained_for!r} ({ctl.n_nozzles} nozzles), "
-                                  f"not for {task.name!r} ({layout.n_nozzles} nozzles)")
+        if ctl.n_nozzles != layout.n_nozzles:
+            raise PolicyFileError(f"{policy}: a policy for {ctl.n_nozzles} nozzles, not for this FMU's "
+                                  f"{layout.n_nozzles}")
         return ctl
     stabilizing = task.name == "stabilization"
     if kind == "pvf":

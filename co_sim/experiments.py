@@ -37,27 +37,40 @@ def write_json(path: Path, data) -> None:
 
 
 def write_trajectories(path: Path, runs: dict[str, Episode]) -> None:
-    """One CSV with every period of every run: state (mm, mm/s, rad), reward, valves ('+', '0', '-')."""
+    """One CSV with every period of every run: state (mm, mm/s, rad), reward, valves, detectors.
+
+    ``valves``: the command applied over the period that starts at the row's instant, one
+    character per nozzle (``+``, ``0``, ``-``; empty on a run's last row).  ``sensors``
+    (when every run recorded them): the detectors' readings at the row's instant, one
+    character per detector (``1`` covered, ``0`` not).
+    """
     from .lifecycle import unique_temp
 
     tmp = unique_temp(path)
     symbols = np.array(["-", "0", "+"])
+    with_sensors = bool(runs) and all(ep.sensors is not None for ep in runs.values())
     with open(tmp, "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["run", "t_s", "x_mm", "y_mm", "theta_rad", "vx_mm_s", "vy_mm_s", "omega_rad_s", "reward", "valves"])
+        w.writerow(["run", "t_s", "x_mm", "y_mm", "theta_rad", "vx_mm_s", "vy_mm_s", "omega_rad_s", "reward", "valves",
+                    *(["sensors"] if with_sensors else [])])
         for label, ep in runs.items():
             for k in range(len(ep.t)):
                 last = k == len(ep.t) - 1
                 reward = "" if last else f"{ep.reward[k]:.6g}"
                 valves = "" if last else "".join(symbols[ep.valves[k] + 1])
-                w.writerow([label, f"{ep.t[k]:.2f}", *(f"{v:.9g}" for v in ep.state[k]), reward, valves])
+                extra = ["".join("1" if b else "0" for b in ep.sensors[k])] if with_sensors else []
+                w.writerow([label, f"{ep.t[k]:.2f}", *(f"{v:.9g}" for v in ep.state[k]), reward, valves, *extra])
     tmp.replace(path)
 
 
 def simulate(task: Task, controller: str, out: Path, *, seed: int = 1, duration: float | None = None,
              vx0: list[float] | None = None, y0: float | None = None, perturb: list[float] = (),
-             parameters: dict | None = None, policy: str | None = None, reading: dict | None = None) -> dict:
+             parameters: dict | None = None, policy: str | None = None, reading: dict | None = None,
+             animate: bool = False) -> dict:
     """Run one controller on one task and write ``trajectory.csv``, ``summary.json`` and a PNG.
+
+    ``animate``: also an animation of each run (``animation.gif``; ``animation_<k>.gif`` for run
+    k of several), drawn from the files written, as ``airjet animate`` draws them.
 
     For the conveying tasks, one run per x-speed of ``vx0`` (mm/s); for stabilization one
     run from ``y0`` (mm), with short pushes at the ``perturb`` times (s).  Returns the summary.
@@ -69,6 +82,12 @@ def simulate(task: Task, controller: str, out: Path, *, seed: int = 1, duration:
     with graceful_stop(), OutputFolder(out, "simulate") as folder:
         summary = _simulate(task, controller, folder.stage, seed=seed, duration=duration, vx0=vx0, y0=y0,
                             perturb=perturb, parameters=parameters, policy=policy, reading=reading)
+        if animate:
+            from .animate import animate as draw
+
+            done = draw(folder.stage, force=True)
+            summary["animations"] = [Path(d["file"]).name for d in done]
+            write_json(folder.stage / "summary.json", summary)
         folder.commit()
     return summary
 
@@ -81,14 +100,16 @@ def _simulate(task, controller, out, *, seed, duration, vx0, y0, perturb, parame
         if task.name == "stabilization":
             start = {} if y0 is None else {"y0": y0}
             pushes = sim.perturbations(perturb, kick=choices_of(reading)["kick_mm_s"])
-            ep = sim.run(ctl, rng=CounterStream(episode_key(seed)), start=start, duration=duration, perturbations=pushes)
+            ep = sim.run(ctl, rng=CounterStream(episode_key(seed)), start=start, duration=duration, perturbations=pushes,
+                         record_sensors=True)
             label = f"{controller}, y0 = {ep.start['y0'] * 1e3:.2f} mm"
             runs[label] = ep
             metrics[label] = stabilization_metrics(ep, task.y_g, task.band, perturb)
         else:
             for k, v in enumerate(vx0 or [None]):
                 start = {} if v is None else {"vx0": v}
-                ep = sim.run(ctl, rng=CounterStream(episode_key(seed, k)), start=start, duration=duration)
+                ep = sim.run(ctl, rng=CounterStream(episode_key(seed, k)), start=start, duration=duration,
+                             record_sensors=True)
                 label = f"{controller}, vx0 = {ep.start['vx0'] * 1e3:g} mm/s"
                 runs[label] = ep
                 metrics[label] = conveying_metrics(ep, task.x_target(sim.layout))
@@ -119,20 +140,20 @@ FIG12_SPEEDS = (-10.0, -20.0, -30.0, -40.0, -50.0)
 
 
 def evaluate_stabilization(sim: Simulation, ctl, seed: int, y0: float = 6.0, duration: float = 6.0,
-                           kick: float = 20.0) -> tuple:
+                           kick: float = 20.0, record_sensors: bool = False) -> tuple:
     """Figure 11's run: the greedy policy from y0 (mm) with pushes of ``kick`` mm/s at 0, 2 and 4 s; (episode,
     metrics)."""
     task = sim.task
     ep = sim.run(ctl, rng=CounterStream(episode_key(seed, 11)), start={"y0": y0}, duration=duration,
-                 perturbations=sim.perturbations(FIG11_PUSHES, kick=kick))
+                 perturbations=sim.perturbations(FIG11_PUSHES, kick=kick), record_sensors=record_sensors)
     return ep, stabilization_metrics(ep, task.y_g, task.band, FIG11_PUSHES)
 
 
-def evaluate_conveying(sim: Simulation, ctl, seed: int, speeds=FIG12_SPEEDS) -> dict:
+def evaluate_conveying(sim: Simulation, ctl, seed: int, speeds=FIG12_SPEEDS, record_sensors: bool = False) -> dict:
     """Figure 12's runs: the greedy policy for each x-speed; {vx0: (episode, metrics)}."""
     out = {}
     for k, v in enumerate(speeds):
-        ep = sim.run(ctl, rng=CounterStream(episode_key(seed, 12, k)), start={"vx0": v})
+        ep = sim.run(ctl, rng=CounterStream(episode_key(seed, 12, k)), start={"vx0": v}, record_sensors=record_sensors)
         out[v] = (ep, conveying_metrics(ep, sim.task.x_target(sim.layout)))
     return out
 

@@ -46,6 +46,9 @@ class Episode:
         Where the centre crossed the north border, mm (conveying tasks).
     start : dict
         FMU start parameters (SI).
+    sensors : ndarray of bool, shape (n + 1, D), or None
+        The detectors' readings at each instant (``sensor[j]``), when the run recorded them
+        (:meth:`Simulation.run` with ``record_sensors``).
     """
 
     t: np.ndarray
@@ -57,6 +60,7 @@ class Episode:
     success: bool | None
     crossing_x: float | None
     start: dict = field(default_factory=dict)
+    sensors: np.ndarray | None = None
 
     @property
     def duration(self) -> float:
@@ -131,7 +135,7 @@ class Simulation:
 
     def run(self, controller: Controller, *, rng: np.random.Generator, start: dict | None = None,
             duration: float | None = None, perturbations: list[Perturbation] = (), learn: bool = False,
-            seed_failures: bool = True) -> Episode:
+            seed_failures: bool = True, record_sensors: bool = False) -> Episode:
         """Run one episode.
 
         Parameters
@@ -153,6 +157,9 @@ class Simulation:
         seed_failures : bool
             Draw the FMU's failure ``seed`` from ``rng`` (default), so that episodes see
             different failure patterns; otherwise keep the plant's parameter.
+        record_sensors : bool
+            Keep the detectors' readings of every instant in :attr:`Episode.sensors` (for the
+            animations; off by default, so that training reads no more than it uses).
         """
         task, plant, layout = self.task, self.plant, self.layout
         fmu_start = task.start(layout, rng, **(start or {}))
@@ -167,6 +174,9 @@ class Simulation:
         valves = np.empty((n_max, controller.n_nozzles), dtype=np.int8)
         rewards = np.empty(n_max)
         uses_detectors = controller.observation == "detectors"
+        sensors = np.zeros((n_max + 1, layout.n_detectors), dtype=bool) if record_sensors else None
+        if record_sensors:
+            sensors[0] = plant.sensors
         np.multiply(plant.outputs[:6], TO_OBSERVATION, out=states[0])
         s = states[0]  # rows of the record are never overwritten: safe to hand out
         disturbed = False
@@ -186,6 +196,8 @@ class Simulation:
             k += 1
             np.multiply(plant.outputs[:6], TO_OBSERVATION, out=states[k])
             s = states[k]
+            if record_sensors:
+                sensors[k] = plant.sensors
             r = task.reward(s, s_prev, layout)
             rewards[k - 1] = r
             terminated = task.terminated(s, layout)
@@ -203,4 +215,5 @@ class Simulation:
             plant.set_disturbance(0.0, 0.0)
         t = np.arange(k + 1) * period
         return Episode(t, states[: k + 1].copy(), valves[:k].copy(), rewards[:k].copy(), terminated,
-                       truncated, success, crossing, fmu_start)
+                       truncated, success, crossing, fmu_start,
+                       None if sensors is None else sensors[: k + 1].copy())

@@ -337,11 +337,9 @@ def _run(work: list[tuple], jobs: int | None, scheduler: str | None, progress: b
     from .lifecycle import WorkerPool, bounded, worker_count
 
     results = {}
-    bar = None
-    if progress:
-        from tqdm import tqdm
+    from .progress import progress_bar
 
-        bar = tqdm(total=len(work), desc="readings study jobs", unit="job")
+    bar = progress_bar(len(work), "readings study jobs", "job", enabled=progress)
     try:
         if scheduler:
             from dask.distributed import wait as dask_wait

@@ -183,10 +183,9 @@ def table1(out: Path, runs: int = 5, episodes: int = 400, jobs: int | None = Non
         bar = None
         try:
             with WorkerPool(min(jobs, len(work))) as pool:
-                if progress:
-                    from tqdm import tqdm
+                from .progress import progress_bar
 
-                    bar = tqdm(total=3 * runs, desc="table 1 runs", unit="run")
+                bar = progress_bar(3 * runs, "table 1 runs", "run", enabled=progress)
                 choices = (reading or {}).get("choices")
                 tasks = ((tuple(group), run_group, (group, episodes, seed, [("soan", 0)], parameters, choices))
                          for group in work)

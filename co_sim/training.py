@@ -216,13 +216,11 @@ def train_batch(task: Task, cfgs: list[TrainConfig], outs: list[Path], *, resume
                     raise PolicyFileError(f"--resume: no checkpoint at {ckpts[r]}")
                 first[r], histories[r] = _load_checkpoint(ckpts[r], cfgs[r], ctl, r, parameters)
                 saved_at[r] = first[r]
-        bar = None
-        total = sum(c.trials for c in cfgs)
-        if progress:
-            from tqdm import tqdm
+        from .progress import progress_bar
 
-            label = f"{cfgs[0].task} {cfgs[0].algo}" + (f" x {R} seeds" if R > 1 else "")
-            bar = tqdm(total=total, initial=sum(first), desc=label, unit="ep")
+        total = sum(c.trials for c in cfgs)
+        label = f"{cfgs[0].task} {cfgs[0].algo}" + (f" x {R} seeds" if R > 1 else "")
+        bar = progress_bar(total, label, "ep", enabled=progress, initial=sum(first))
         t0 = time.perf_counter()
         steps = [0]
         recent: list[float] = []

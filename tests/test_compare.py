@@ -14,8 +14,16 @@ from co_sim.compare import TINY, compare
 def test_tiny_compare_writes_the_report_and_is_reproducible(tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
     compare(a, TINY, jobs=2, seed=3)
-    compare(b, TINY, jobs=2, seed=3)
+    compare(b, TINY, jobs=2, seed=3, animations=False)
     report = (a / "REPORT.md").read_text()
+    # one animation per controller and task, linked from the report; none with animations=False
+    links = re.findall(r"\]\((animations/[^)]+\.gif)\)", report)
+    assert len(links) == 9 and all((a / f).stat().st_size > 10_000 for f in links), links
+    assert {f.split("/")[1].split("_")[0] for f in links} == {"stabilization", "conveying", "conveying-local"}
+    assert "## Animations" in report and "## Animations" not in (b / "REPORT.md").read_text()
+    assert not (b / "animations").exists()
+    animated = json.loads((a / "summary.json").read_text())["animations"]
+    assert [x["file"] for x in animated] == links and all(x["frames"] > 1 for x in animated)
     for section in ("## Stabilization", "## Conveying (surface", "## Conveying with local sensors", "## Paper vs ours",
                     "## Figures", "## Timing"):
         assert section in report
@@ -43,7 +51,8 @@ def test_compare_shows_the_paper_vs_ours_of_two_readings_side_by_side(tmp_path):
 
     strong = READINGS["strong-damping"]
     summary = compare(tmp_path, TINY, jobs=2, seed=3, also=[(dict(strong.parameters),
-                                                             record(strong, dict(strong.parameters)))])
+                                                             record(strong, dict(strong.parameters)))],
+                      animations=False)
     report = (tmp_path / "REPORT.md").read_text()
     assert "## Paper vs ours under each reading" in report and "(readings/strong-damping/REPORT.md)" in report
     assert report.index("## Paper vs ours under each reading") < report.index("## Figures")

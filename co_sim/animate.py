@@ -1,0 +1,441 @@
+"""``airjet animate``: a run drawn period by period, as GIF (Pillow) or MP4 (ffmpeg).
+
+Each frame shows the surface or the strip at one recorded instant t_k:
+
+- every nozzle: a grey square when closed; a red triangle pointing along the jet when it
+  blows (the command applied over the period that starts at t_k; the last frame, at the
+  end of the run, shows the command of the period that just ended);
+- every detector: a small open circle, filled yellow when it reads "covered" at t_k (when
+  the run recorded the detectors: ``airjet simulate`` does, in ``trajectory.csv``'s
+  ``sensors`` column);
+- the part: its polygon (``N`` faces, circumradius ``R``: the FMU's parameters in force)
+  turned by theta, its centre marked;
+- the target: the band y_g +/- band (stabilization) or the window of the north border
+  (conveying); the time and the controller's name.
+
+The layout (nozzles, axes, detectors) is read from the task's FMU, as everywhere else.
+Time runs as in the plant by default: a frame every ``every`` periods lasts
+``every * T / speed`` seconds of video, so at ``speed`` 1 one second of plant is one second
+of video (GIF keeps frame durations in hundredths of a second; the rounding is carried
+from frame to frame, so the whole lasts the run's time).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import shutil
+import subprocess
+from dataclasses import dataclass
+from fractions import Fraction
+from pathlib import Path
+
+import numpy as np
+
+from airjet_ctrl import AXIS_X, Layout
+from airjet_ctrl.errors import FileFormatError, InputError
+
+__all__ = ["RecordedRun", "RunDrawing", "AnimationError", "load_runs", "run_from_episode", "default_every",
+           "frame_instants", "write_animation", "animate", "ffmpeg_available", "COLOURS"]
+
+#: the colours of the drawing (RGB 0-255): what the tests look for in the frames
+COLOURS = {"part": (31, 95, 191), "jet": (214, 39, 40), "closed": (150, 150, 150), "lit": (255, 200, 0),
+           "target": (44, 160, 44)}
+#: the shortest frame a GIF viewer shows at its duration: 0.02 s (browsers slow shorter frames down)
+GIF_MIN_FRAME_S = 0.02
+
+
+class AnimationError(FileFormatError):
+    """A run folder cannot be animated: a file missing or not as ``airjet simulate`` writes it."""
+
+
+@dataclass
+class RecordedRun:
+    """One run as the animation needs it.
+
+    Attributes
+    ----------
+    task : co_sim.tasks.Task
+    controller : str
+        The controller's name, as shown.
+    label : str
+        The run's label (``trajectory.csv``'s ``run`` column).
+    t : ndarray, shape (n + 1,)
+        Instants, s.
+    state : ndarray, shape (n + 1, 6)
+        x, y (mm), theta (rad), vx, vy (mm/s), omega (rad/s).
+    valves : ndarray of int8, shape (n, M)
+        The command applied over each period.
+    sensors : ndarray of bool, shape (n + 1, D), or None
+        The detectors' readings at each instant, when recorded.
+    layout : Layout
+        The FMU's layout.
+    sides : int
+        Faces of the part's polygon (the FMU's ``N``).
+    radius_mm : float
+        Its circumradius (the FMU's ``R``), mm.
+    period : float
+        The sample period T, s.
+    """
+
+    task: object
+    controller: str
+    label: str
+    t: np.ndarray
+    state: np.ndarray
+    valves: np.ndarray
+    sensors: np.ndarray | None
+    layout: Layout
+    sides: int
+    radius_mm: float
+    period: float
+
+
+def _plant_geometry(task, parameters: dict | None) -> tuple[Layout, int, float, float]:
+    """The layout, the part's faces and circumradius (mm) and the period (s) of the task's FMU."""
+    from .plant import Plant
+
+    with Plant(task.fmu, {**task.fixed, **(parameters or {})}) as plant:
+        return plant.layout, int(plant.parameter("N")), float(plant.parameter("R")) * 1e3, plant.period
+
+
+def run_from_episode(ep, task, controller: str, label: str = "", parameters: dict | None = None,
+                     geometry: tuple | None = None) -> RecordedRun:
+    """A :class:`RecordedRun` of an in-memory :class:`~co_sim.master.Episode` (``geometry``: from
+    :func:`_plant_geometry`, to read the FMU once for several runs)."""
+    layout, sides, radius, period = geometry or _plant_geometry(task, parameters)
+    return RecordedRun(task, controller, label, np.asarray(ep.t), np.asarray(ep.state), np.asarray(ep.valves, np.int8),
+                       None if getattr(ep, "sensors", None) is None else np.asarray(ep.sensors, bool), layout, sides,
+                       radius, period)
+
+
+_SYMBOL = {"-": -1, "0": 0, "+": 1}
+
+
+def load_runs(run_dir: Path) -> list[RecordedRun]:
+    """Every run of a folder written by ``airjet simulate`` (``trajectory.csv`` and ``summary.json``)."""
+    from .tasks import TASKS
+
+    run_dir = Path(run_dir)
+    expected = "a folder written by airjet simulate (trajectory.csv and summary.json)"
+    if not run_dir.is_dir():
+        raise AnimationError(f"{run_dir}: not a folder; expected {expected}")
+    for name in ("trajectory.csv", "summary.json"):
+        if not (run_dir / name).is_file():
+            raise AnimationError(f"{run_dir}: no {name}; expected {expected}")
+    try:
+        summary = json.loads((run_dir / "summary.json").read_text())
+        task_name, controller = summary["task"], summary["controller"]
+        parameters = (summary.get("reading") or {}).get("fmu_parameters") or {}
+    except (ValueError, KeyError, TypeError, UnicodeDecodeError) as exc:
+        raise AnimationError(f"{run_dir / 'summary.json'}: not a summary of airjet simulate ({exc!r})") from None
+    if task_name not in TASKS:
+        raise AnimationError(f"{run_dir / 'summary.json'}: unknown task {task_name!r}")
+    task = TASKS[task_name]
+    layout, sides, radius, period = _plant_geometry(task, parameters)
+    path = run_dir / "trajectory.csv"
+    rows: dict[str, list] = {}
+    try:
+        with open(path, newline="") as f:
+            reader = csv.DictReader(f)
+            need = ["run", "t_s", "x_mm", "y_mm", "theta_rad", "vx_mm_s", "vy_mm_s", "omega_rad_s", "valves"]
+            missing = [c for c in need if c not in (reader.fieldnames or [])]
+            if missing:
+                raise AnimationError(f"{path}: column(s) {', '.join(missing)} missing; expected the columns of "
+                                     f"airjet simulate: {', '.join(need)} (and sensors)")
+            for line, r in enumerate(reader, 2):
+                rows.setdefault(r["run"], []).append((line, r))
+    except UnicodeDecodeError:
+        raise AnimationError(f"{path}: not a text file (expected the CSV of airjet simulate)") from None
+    if not rows:
+        raise AnimationError(f"{path}: no rows")
+    runs = []
+    for label, lines in rows.items():
+        t, state, valves, sensors = [], [], [], []
+        for line, r in lines:
+            where = f"{path}, line {line}"
+            try:
+                t.append(float(r["t_s"]))
+                state.append([float(r[c]) for c in need[2:8]])
+            except (TypeError, ValueError):
+                raise AnimationError(f"{where}: expected numbers in t_s .. omega_rad_s") from None
+            v = r["valves"] or ""
+            if v:
+                if len(v) != layout.n_nozzles or set(v) - set(_SYMBOL):
+                    raise AnimationError(f"{where}: valves {v[:20]!r}...: expected {layout.n_nozzles} characters "
+                                         f"among +, 0, - (one per nozzle of the {layout.name} FMU)")
+                valves.append([_SYMBOL[c] for c in v])
+            s = r.get("sensors")
+            if s:
+                if len(s) != layout.n_detectors or set(s) - {"0", "1"}:
+                    raise AnimationError(f"{where}: sensors {s[:20]!r}...: expected {layout.n_detectors} characters "
+                                         f"0 or 1 (one per detector of the {layout.name} FMU)")
+                sensors.append([c == "1" for c in s])
+        n = len(t) - 1
+        if len(valves) != n:
+            raise AnimationError(f"{path}: run {label!r}: {len(valves)} rows with valves for {n} periods (every row "
+                                 "but a run's last holds the command of its period)")
+        if sensors and len(sensors) != n + 1:
+            raise AnimationError(f"{path}: run {label!r}: sensors on {len(sensors)} of {n + 1} rows")
+        if not all(math.isfinite(x) for row in state for x in row):
+            raise AnimationError(f"{path}: run {label!r}: a state that is not finite")
+        runs.append(RecordedRun(task, controller, label, np.array(t), np.array(state),
+                                np.array(valves, np.int8).reshape(n, layout.n_nozzles),
+                                np.array(sensors, bool) if sensors else None, layout, sides, radius, period))
+    return runs
+
+
+def default_every(period: float, speed: float) -> int:
+    """Periods per frame: the fewest whose frame lasts at least 0.04 s of video (25 frames/s at speed 1)."""
+    return max(1, math.ceil(0.04 * speed / period - 1e-9))
+
+
+def frame_instants(n_instants: int, every: int) -> np.ndarray:
+    """The instants drawn: 0, every, 2 every, ... and always the last one."""
+    k = np.arange(0, n_instants, every)
+    return k if k[-1] == n_instants - 1 else np.r_[k, n_instants - 1]
+
+
+class RunDrawing:
+    """The figure of a run, redrawn for each instant (the static parts drawn once).
+
+    Parameters
+    ----------
+    run : RecordedRun
+    height_px : int
+        Height of a frame, pixels (the width follows the area's aspect).
+    """
+
+    def __init__(self, run: RecordedRun, height_px: int = 560) -> None:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.collections import PolyCollection
+        from matplotlib.figure import Figure
+        from matplotlib.patches import Polygon, Rectangle
+
+        self.run = run
+        lay = run.layout
+        x0, x1, y0, y1 = lay.area
+        pad = 1.0
+        w_mm, h_mm = x1 - x0 + 2 * pad, y1 - y0 + 2 * pad
+        dpi = 100
+        axes_h = height_px - 110  # room for the title and the axis labels
+        width_px = int(max(300, axes_h * w_mm / h_mm + 110))
+        width_px += width_px % 2  # even sizes: what H.264 (yuv420p) takes
+        height_px += height_px % 2
+        self.size = (width_px, height_px)
+        fig = Figure(figsize=(width_px / dpi, height_px / dpi), dpi=dpi)
+        self.canvas = FigureCanvasAgg(fig)
+        ax = fig.add_axes((70 / width_px, 50 / height_px, 1 - 90 / width_px, axes_h / height_px))
+        ax.set(xlim=(x0 - pad, x1 + pad), ylim=(y0 - pad, y1 + pad), xlabel="x (mm)", ylabel="y (mm)")
+        ax.set_aspect("equal", adjustable="box")
+        c = {k: tuple(v / 255 for v in rgb) for k, rgb in COLOURS.items()}
+        ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, color="0.3", lw=1))
+        task = run.task
+        if task.name == "stabilization":
+            ax.axhspan(task.y_g - task.band, task.y_g + task.band, color=c["target"], alpha=0.35, lw=0)
+            ax.axhline(task.y_g, color=c["target"], ls="--", lw=1)
+        else:
+            xt = task.x_target(lay)
+            ax.plot([xt - task.window, xt + task.window], [y1, y1], color=c["target"], lw=5, solid_capstyle="butt")
+        xy = lay.nozzle_xy
+        d = np.linalg.norm(xy[:, None, :] - xy[None, :, :], axis=2)
+        pitch = float(np.median(np.where(d > 1e-9, d, np.inf).min(axis=1))) if len(xy) > 1 else 1.0
+        self._closed = ax.scatter(xy[:, 0], xy[:, 1], s=9, marker="s", color=c["closed"], lw=0, zorder=2)
+        # each nozzle's triangle for +1 (index 1) and -1 (index 0), along its jet axis
+        e = np.where(lay.nozzle_axis[:, None] == AXIS_X, [[1.0, 0.0]], [[0.0, 1.0]])
+        n = e[:, ::-1]
+        L, half = 0.55 * pitch, 0.22 * pitch
+        self._triangles = np.empty((2, len(xy), 3, 2))
+        for idx, sign in ((0, -1.0), (1, 1.0)):
+            tip = xy + sign * e * 0.6 * L
+            base = xy - sign * e * 0.4 * L
+            self._triangles[idx] = np.stack([tip, base + n * half, base - n * half], axis=1)
+        self._jets = PolyCollection([], facecolors=[c["jet"]], edgecolors="none", zorder=3, animated=True)
+        ax.add_collection(self._jets)
+        self._part = Polygon(np.zeros((run.sides, 2)), closed=True, facecolor=c["part"], edgecolor="k", lw=0.8,
+                             zorder=4, animated=True)
+        ax.add_patch(self._part)
+        self._centre, = ax.plot([], [], "w+", ms=6, mew=1.2, zorder=5, animated=True)
+        self._detectors = None
+        if run.sensors is not None and lay.n_detectors:
+            dxy = lay.detector_xy
+            self._detectors = ax.scatter(dxy[:, 0], dxy[:, 1], s=12, facecolors="white", edgecolors="0.3", lw=0.6,
+                                         zorder=6, animated=True)
+            self._lit = np.array([*c["lit"], 1.0])
+            self._unlit = np.array([1.0, 1.0, 1.0, 1.0])
+        shown = run.label if run.label.startswith(run.controller) else f"{run.controller}" + (
+            f", {run.label}" if run.label else "")
+        title = f"{task.name}: {shown}"
+        ax.set_title(title, fontsize=9, wrap=True)
+        self._clock = ax.text(0.02, 0.98, "", transform=ax.transAxes, va="top", ha="left", fontsize=9,
+                              zorder=7, animated=True, bbox=dict(facecolor="white", alpha=0.8, lw=0))
+        self._ax = ax
+        self.canvas.draw()
+        self._background = self.canvas.copy_from_bbox(fig.bbox)
+        self._angles = 2 * np.pi * np.arange(run.sides) / run.sides
+
+    def to_pixel(self, x_mm: float, y_mm: float) -> tuple[float, float]:
+        """Where a point of the surface lands in a frame: (column, row) from the top-left corner, pixels."""
+        col, row_up = self._ax.transData.transform((x_mm, y_mm))
+        return float(col), float(self.size[1] - row_up)
+
+    def frame(self, k: int, *, commands: np.ndarray | None = None) -> np.ndarray:
+        """The frame of instant ``k``: an RGB array of shape (height, width, 3).
+
+        ``commands``: draw these valve commands instead of the recorded ones (the palette frame).
+        """
+        run = self.run
+        if commands is None:
+            n = len(run.valves)
+            commands = run.valves[min(k, n - 1)] if n else np.zeros(run.layout.n_nozzles, np.int8)
+        self.canvas.restore_region(self._background)
+        open_ = np.flatnonzero(commands)
+        self._jets.set_verts(self._triangles[(commands[open_] > 0).astype(int), open_])
+        x, y, theta = run.state[k, :3]
+        a = theta + self._angles
+        self._part.set_xy(np.c_[x + run.radius_mm * np.cos(a), y + run.radius_mm * np.sin(a)])
+        self._centre.set_data([x], [y])
+        self._clock.set_text(f"t = {run.t[k]:.2f} s")
+        artists = [self._jets, self._part, self._centre, self._clock]
+        if self._detectors is not None:
+            lit = run.sensors[k]
+            self._detectors.set_facecolors(np.where(lit[:, None], self._lit, self._unlit))
+            self._detectors.set_sizes(np.where(lit, 30.0, 12.0))
+            artists.insert(3, self._detectors)
+        for artist in artists:
+            self._ax.draw_artist(artist)
+        return np.asarray(self.canvas.buffer_rgba())[..., :3].copy()
+
+    def close(self) -> None:
+        self.canvas.figure.clear()
+
+
+def ffmpeg_available() -> str | None:
+    """The path of ``ffmpeg`` (Debian's ``ffmpeg`` package), or None."""
+    return shutil.which("ffmpeg")
+
+
+def _gif_durations_ms(frame_s: list[float]) -> list[int]:
+    """Frame durations in ms, multiples of 10 (GIF's unit), the rounding carried so the sum stays exact."""
+    ends = np.rint(np.cumsum(frame_s) * 100).astype(int)
+    return [int(v) * 10 for v in np.diff(np.r_[0, ends])]
+
+
+def write_animation(run: RecordedRun, path: Path, *, speed: float = 1.0, every: int | None = None,
+                    progress: bool = False) -> dict:
+    """Draw ``run`` and write it to ``path`` (``.gif`` or ``.mp4``); returns what was written.
+
+    The file appears whole or not at all (a temporary name, then a rename).
+    """
+    path = Path(path)
+    kind = path.suffix.lower()
+    if kind not in (".gif", ".mp4"):
+        raise InputError(f"--out {path}: expected a file name ending in .gif or .mp4")
+    if not (isinstance(speed, (int, float)) and math.isfinite(speed) and 0.01 <= speed <= 100):
+        raise InputError(f"--speed {speed}: expected a factor of real time in [0.01, 100]")
+    every = default_every(run.period, speed) if every is None else every
+    if not (isinstance(every, int) and 1 <= every <= 10_000):
+        raise InputError(f"--every {every}: expected a whole number of periods per frame in [1, 10000]")
+    ffmpeg = ffmpeg_available() if kind == ".mp4" else None
+    if kind == ".mp4" and ffmpeg is None:
+        raise InputError(f"--out {path}: MP4 needs ffmpeg on the PATH (Debian: apt-get install ffmpeg); "
+                         "write a .gif instead (Pillow, no system dependency)")
+    instants = frame_instants(len(run.t), every)
+    # each frame lasts until the next drawn instant (the last one: one frame's time)
+    spans = np.diff(np.r_[run.t[instants], run.t[instants[-1]] + every * run.period])
+    frame_s = list(spans / speed)
+    drawing = RunDrawing(run)
+    from .lifecycle import unique_temp
+    from .progress import progress_bar
+
+    tmp = unique_temp(path)
+    try:
+        with progress_bar(len(instants), f"animate {path.name}", "frame", enabled=progress) as bar:
+            def frames():
+                for k in instants:
+                    yield drawing.frame(int(k))
+                    bar.update(1)
+
+            if kind == ".gif":
+                _write_gif(drawing, frames(), frame_s, tmp)
+            else:
+                _write_mp4(drawing, frames(), Fraction(speed).limit_denominator(1000) /
+                           (every * Fraction(run.period).limit_denominator(10**6)), tmp, ffmpeg)
+        tmp.replace(path)
+    finally:
+        tmp.unlink(missing_ok=True)
+        drawing.close()
+    return {"file": str(path), "frames": len(instants), "every": every, "speed": speed,
+            "duration_s": float(sum(frame_s)), "size_px": list(drawing.size)}
+
+
+def _write_gif(drawing: RunDrawing, frames, frame_s: list[float], path: Path) -> None:
+    from PIL import Image
+
+    # one palette for every frame: from a frame with every jet open and every detector lit
+    run = drawing.run
+    probe = drawing.frame(0, commands=np.where(np.arange(run.layout.n_nozzles) % 2 == 0, 1, -1).astype(np.int8))
+    if run.sensors is not None:
+        saved = run.sensors[0].copy()
+        run.sensors[0] = True
+        probe = np.concatenate([probe, drawing.frame(0, commands=np.zeros(run.layout.n_nozzles, np.int8))])
+        run.sensors[0] = saved
+    palette = Image.fromarray(probe).quantize(colors=128, method=Image.Quantize.MEDIANCUT)
+    images = (Image.fromarray(f).quantize(palette=palette, dither=Image.Dither.NONE) for f in frames)
+    first = next(images)
+    first.save(path, format="GIF", save_all=True, append_images=images, duration=_gif_durations_ms(frame_s),
+               loop=0, disposal=1, optimize=False)
+
+
+def _write_mp4(drawing: RunDrawing, frames, fps: Fraction, path: Path, ffmpeg: str) -> None:
+    w, h = drawing.size
+    cmd = [ffmpeg, "-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{w}x{h}",
+           "-framerate", f"{fps.numerator}/{fps.denominator}", "-i", "-", "-c:v", "libx264", "-pix_fmt", "yuv420p",
+           "-f", "mp4", str(path)]
+    proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        for f in frames:
+            proc.stdin.write(f.tobytes())
+        proc.stdin.close()
+        err = proc.stderr.read().decode(errors="replace")
+        if proc.wait() != 0:
+            raise AnimationError(f"ffmpeg failed writing {path}: {err.strip()[-300:]}")
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+def animate(run_dir: Path, out: Path | None = None, *, speed: float = 1.0, every: int | None = None,
+            run: str | None = None, force: bool = False, progress: bool = False) -> list[dict]:
+    """``airjet animate``: one animation per run of ``run_dir`` (or of the run ``run``: its label or
+    its number, 1 first); ``out``: the file, when one run is drawn (default
+    ``run_dir/animation.gif``, ``animation_<k>.gif`` for run k of several)."""
+    runs = load_runs(run_dir)
+    if run is not None:
+        labels = [r.label for r in runs]
+        if run in labels:
+            chosen = [labels.index(run)]
+        elif run.isdigit() and 1 <= int(run) <= len(runs):
+            chosen = [int(run) - 1]
+        else:
+            raise InputError(f"--run {run!r}: expected a run's number (1 to {len(runs)}) or its label: "
+                             + "; ".join(labels))
+    else:
+        chosen = list(range(len(runs)))
+    if out is not None and len(chosen) > 1:
+        raise InputError(f"--out {out}: {run_dir}/trajectory.csv holds {len(runs)} runs; choose one with --run "
+                         f"(1 to {len(runs)}) or leave --out out (one file per run in {run_dir})")
+    if out is None:
+        targets = [Path(run_dir) / ("animation.gif" if len(runs) == 1 else f"animation_{i + 1}.gif") for i in chosen]
+    else:
+        targets = [Path(out)]
+    for t in targets:
+        if t.suffix.lower() not in (".gif", ".mp4"):
+            raise InputError(f"--out {t}: expected a file name ending in .gif or .mp4")
+        if t.exists() and not force:
+            raise InputError(f"--out {t}: exists; choose another name or pass --force")
+        if not t.parent.is_dir():
+            raise InputError(f"--out {t}: the folder {t.parent} does not exist")
+    return [write_animation(runs[i], t, speed=speed, every=every, progress=progress) for i, t in zip(chosen, targets)]
