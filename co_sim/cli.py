@@ -362,11 +362,16 @@ def run_readings(args) -> None:
     for c in args.claims or []:
         if c not in CLAIMS:
             raise UsageError(f"--claims {c!r}: expected names among {', '.join(repr(k) for k in CLAIMS)}")
-    out = _out_dir(args.out, ["claims.md", "claims.csv", "per_seed.csv", "summary.json"], args.force)
+    if args.format == "parquet":
+        from .sweep import require_parquet
+
+        require_parquet()
+    out = _out_dir(args.out, ["claims.md", "claims.csv", "per_seed.csv", "summary.json", "claims.parquet",
+                              "per_seed.parquet"], args.force)
     t0 = time.perf_counter()
     study(out, seeds=args.seeds, budget=STUDY_QUICK if args.quick else STUDY_FULL, readings=args.readings,
           k_grid=grid, jobs=args.jobs, scheduler=args.scheduler, progress=not args.quiet, vary=vary,
-          claims=args.claims)
+          claims=args.claims, formats=("csv", args.format))
     print((out / "claims.md").read_text().split("\n## Medians")[0])
     print(f"wrote {out / 'claims.md'}, claims.csv, per_seed.csv, claims_vs_K.png, summary.json in "
           f"{time.perf_counter() - t0:.1f} s")
@@ -566,6 +571,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="values of the log grid of K from 2.75e-3 to 2.75 m (default 8; 0: none)")
     p.add_argument("--jobs", type=int, default=None, help="local processes (default: all cores)")
     p.add_argument("--scheduler", default=None, help="a dask.distributed scheduler address (default: local processes)")
+    p.add_argument("--format", choices=["csv", "parquet"], default="csv",
+                   help="the CSV tables, or also claims.parquet and per_seed.parquet, typed (needs pyarrow: pip "
+                        "install 'airjet[parquet]')")
     _add_quiet(p)
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs in --out")

@@ -388,6 +388,12 @@ PER_SEED_COLUMNS = ["row", "reading", "K_m", "seed", "fig6_range_mm", "fig6_two_
                     "table1_soan_std", "fig15_last100_pct", "dvf_conveyed", "dvf_settling_s"]
 
 
+#: the type of each per_seed column in per_seed.parquet
+PER_SEED_TYPES = {c: "float64" for c in PER_SEED_COLUMNS} | {
+    "row": "string", "reading": "string", "seed": "int64", "fig6_two_phases": "bool", "fig6_other_position": "bool",
+    "fig11_left": "bool", "fig8_conveyed": "int64", "fig12_conveyed": "int64", "dvf_conveyed": "int64"}
+
+
 def _flat(row: StudyRow, seed: int, n: dict) -> list:
     """The per_seed.csv line of one seed (empty cells for the jobs ``--claims`` left out)."""
     f6, f11, t1 = n.get("fig6", {}), n.get("fig11", {}), n.get("table1", {"mean": {}, "std": {}})
@@ -488,7 +494,7 @@ def _plot(rows: list[StudyRow], table: list[dict], path: Path) -> None:
 
 def study(out: Path, *, seeds: int = 5, budget: StudyBudget = STUDY_FULL, readings: list[str] | None = None,
           k_grid=K_GRID, jobs: int | None = None, scheduler: str | None = None, progress: bool = True,
-          first_seed: int = 1, vary: dict | None = None, claims=None) -> dict:
+          first_seed: int = 1, vary: dict | None = None, claims=None, formats: tuple = ("csv",)) -> dict:
     """Run the study and write its tables, figure and summary into ``out`` (all together, at the end).
 
     Parameters
@@ -507,6 +513,9 @@ def study(out: Path, *, seeds: int = 5, budget: StudyBudget = STUDY_FULL, readin
         {choice: [values]}: each reading also with each value (:func:`parse_vary`).
     claims : list of str, optional
         Only these claims (and only the runs they need); default all of :data:`CLAIMS`.
+    formats : tuple of str
+        ``("csv", "parquet")``: also ``claims.parquet`` (one row per claim and row: passing seeds,
+        seeds) and ``per_seed.parquet`` (per_seed.csv's columns, typed: :data:`PER_SEED_TYPES`).
     """
     from .experiments import write_json
     from .lifecycle import OutputFolder, graceful_stop
@@ -538,6 +547,16 @@ def study(out: Path, *, seeds: int = 5, budget: StudyBudget = STUDY_FULL, readin
             for r in rows:
                 for s in seed_list:
                     w.writerow([_cell(v) if isinstance(v, bool) else v for v in _flat(r, s, per_row[r.label][s])])
+        if "parquet" in formats:
+            from .sweep import write_parquet
+
+            lines = [dict(zip(PER_SEED_COLUMNS, _flat(r, s, per_row[r.label][s]))) for r in rows for s in seed_list]
+            write_parquet(stage / "per_seed.parquet", lines, PER_SEED_COLUMNS, PER_SEED_TYPES)
+            long = [{"claim": line["claim"], "criterion": CLAIMS[line["claim"]], "row": r.label,
+                     "passing_seeds": line[r.label][0], "seeds": line[r.label][1]} for line in table for r in rows]
+            write_parquet(stage / "claims.parquet", long, list(long[0]) if long else ["claim"],
+                          {"claim": "string", "criterion": "string", "row": "string", "passing_seeds": "int64",
+                           "seeds": "int64"})
         _plot(rows, table, stage / "claims_vs_K.png")
         summary = {"budget": budget.__dict__, "seeds": seed_list, "airjet_version": airjet_ctrl.__version__,
                    "wall_s": time.perf_counter() - t0,

@@ -10,12 +10,26 @@ adds explicit runs (each merged over ``[sweep]``'s scalars).  Keys:
 ``controller``                     as above
 ``episodes``                       learning episodes (ignored by pvf and dvf)
 ``seed``                           seed of every draw of the run
-``alpha``, ``gamma``, ``epsilon``  learner hyper-parameters (defaults: the paper's)
+``alpha``, ``gamma``, ``epsilon``  learner hyper-parameters of every learner (defaults: the paper's)
+``lam``, ``trace_threshold``       Watkins's Q(lambda) (``qlambda``): lambda in [0, 1], the sparse
+                                   traces' cut in ]0, 1[
+``bias``                           the conveying task's transient bias (``q``, ``qlambda``), in
+                                   [0, 100]; 0 learns from scratch (default: the paper's, 1)
+``beta``                           hysteretic Q-learning's rate of the decreases, in ]0, alpha]
+``alpha_f``, ``soan_bootstrap``    SOaN's farsighted frequency rate, in [1e-4, 1], and its variant,
+                                   ``swung`` or ``optimistic`` (the reading's ``soan_alpha_f`` and
+                                   ``soan_bootstrap``, :data:`co_sim.readings.CHOICES`)
 ``reading``                        a reading of the paper's open choices (:mod:`co_sim.readings`;
                                    default ``weak-damping``)
 ``fmu.NAME``                       FMU parameter NAME (SI) on top of the reading, e.g. ``fmu.K``
                                    (TOML: ``fmu.K = [2.75e-3, 0.275]``); checked against the FMU
+``choice.NAME``                    an open choice of the reading (:data:`co_sim.readings.CHOICES`),
+                                   e.g. ``choice.kick_mm_s = [10, 20]``; checked against its range
 =================================  ===============================================================
+
+A learner's key given to a run whose controller does not have it (``beta`` with ``soan``)
+is refused, and so is a key given twice under two names (``alpha_f`` and
+``choice.soan_alpha_f``): a run never ignores a setting silently.
 
 Every run is a pure function of its settings, so the table is the same whichever executor
 ran it.  A run that raises (or whose worker is lost) is tried once more; if it fails again
@@ -43,9 +57,17 @@ from airjet_ctrl.randomness import episode_key
 
 from .aggregate import mean_or_none, success_percent, sweep_key_means
 
-__all__ = ["load_sweep", "run_setting", "sweep"]
+__all__ = ["load_sweep", "run_setting", "sweep", "read_results", "column_types", "require_parquet", "run_choices",
+           "write_parquet"]
 
-KEYS = {"task", "controller", "episodes", "seed", "alpha", "gamma", "epsilon"}
+#: the learners' hyper-parameters a sweep may set, and the controllers that have each
+LEARNER_KEYS = {"alpha": {"q", "qlambda", "hysteretic", "soan"}, "gamma": {"q", "qlambda", "hysteretic", "soan"},
+                "epsilon": {"q", "qlambda", "hysteretic", "soan"}, "lam": {"qlambda"}, "trace_threshold": {"qlambda"},
+                "bias": {"q", "qlambda"}, "beta": {"hysteretic"}, "alpha_f": {"soan"}, "soan_bootstrap": {"soan"}}
+#: the keys that are a reading's open choice under a learner's name
+CHOICE_ALIASES = {"alpha_f": "soan_alpha_f", "soan_bootstrap": "soan_bootstrap"}
+KEYS = {"task", "controller", "episodes", "seed", *LEARNER_KEYS}
+BIAS_MAX = 100.0
 LOCAL = {"q", "hysteretic", "soan"}
 BROADCAST = {"q", "qlambda", "pvf", "dvf"}
 METRICS = ["success_pct", "mean_return", "steps"]
@@ -56,7 +78,7 @@ MAX_RUNS = 100_000
 #: the most episodes of one run (the paper trains 300 to 1000; 10^5 is hours for one run)
 MAX_EPISODES = 100_000
 MAX_SEED = 2**63 - 1
-HYPER = ("alpha", "gamma", "epsilon")
+HYPER = ("alpha", "gamma", "epsilon", "lam", "trace_threshold")  #: LearnerConfig's fields
 
 
 class SweepConfigError(FileFormatError):
@@ -82,6 +104,21 @@ def _check_value(path, where: str, key: str, v) -> None:
         if v not in READINGS:
             bad(f"one of {', '.join(READINGS)}")
         return
+    if key.startswith("choice.") or key in CHOICE_ALIASES:
+        from .readings import CHOICES
+
+        name = CHOICE_ALIASES.get(key, key[len("choice."):])
+        if name not in CHOICES:
+            raise SweepConfigError(f"{path}: {where}unknown open choice {key!r}; known: "
+                                   + ", ".join(f"choice.{c}" for c in CHOICES))
+        c = CHOICES[name]
+        if isinstance(v, (list, dict)) or (not c.options and isinstance(v, bool)):
+            bad(f"one of {', '.join(c.options)}" if c.options else f"a number in [{c.low:g}, {c.high:g}] {c.unit}")
+        try:
+            c.check(v, f"{where}{key}:")
+        except InputError as exc:
+            raise SweepConfigError(f"{path}: {exc}") from None
+        return
     if key not in KEYS:
         raise SweepConfigError(f"{path}: {where}unknown key {key!r} (= {v!r}); known: {', '.join(sorted(KEYS))}")
     if key == "task":
@@ -103,6 +140,12 @@ def _check_value(path, where: str, key: str, v) -> None:
             LearnerConfig(**{key: float(v)})
         except InputError as exc:
             raise SweepConfigError(f"{path}: {where}{exc}") from None
+    elif key == "bias":
+        if not (_is_int(v) or isinstance(v, float)) or not 0 <= v <= BIAS_MAX:
+            bad(f"a number in [0, {BIAS_MAX:g}] (the initial Q of the conveying field's action; 0: from scratch)")
+    elif key == "beta":
+        if not (_is_int(v) or isinstance(v, float)) or not 0 < v <= 1:
+            bad("a number in ]0, 1] (and at most the run's alpha)")
 
 
 def _check_table(path, where: str, table, allow_lists: bool) -> None:
@@ -171,11 +214,15 @@ def load_sweep(path: Path) -> tuple[list[dict], list[str]]:
         if r.get("controller") not in allowed:
             raise SweepConfigError(f"{path}: controller {r.get('controller')!r} for {r['task']}: expected one of "
                                    f"{', '.join(sorted(allowed))}")
+        _check_applies(path, r)
         hyper = {k: float(r[k]) for k in HYPER if k in r}
         try:
             LearnerConfig(**hyper)
         except InputError as exc:
             raise SweepConfigError(f"{path}: {exc}") from None
+        if "beta" in r and not r["beta"] <= hyper.get("alpha", LearnerConfig().alpha):
+            raise SweepConfigError(f"{path}: beta = {r['beta']!r}: expected a value in ]0, alpha] (alpha = "
+                                   f"{hyper.get('alpha', LearnerConfig().alpha):g} in this run)")
         r.setdefault("seed", 1)
         r.setdefault("episodes", 50)
         r.setdefault("reading", "weak-damping")
@@ -183,14 +230,50 @@ def load_sweep(path: Path) -> tuple[list[dict], list[str]]:
     return runs, swept
 
 
+def _check_applies(path, r: dict) -> None:
+    """Every learner key of a run belongs to its controller; no choice is given under two names."""
+    kind = r["controller"]
+    for key, owners in LEARNER_KEYS.items():
+        if key in r and kind not in owners:
+            raise SweepConfigError(f"{path}: {key} = {r[key]!r} does not apply to controller {kind!r} (it is a "
+                                   f"setting of {', '.join(sorted(owners))}); sweep it in [[run]] tables of those "
+                                   "controllers")
+    if "bias" in r and r["task"] != "conveying":
+        raise SweepConfigError(f"{path}: bias = {r['bias']!r}: only the conveying task starts from a bias "
+                               f"(this run's task is {r['task']})")
+    for key, name in CHOICE_ALIASES.items():
+        if key in r and f"choice.{name}" in r and key != f"choice.{name}":
+            raise SweepConfigError(f"{path}: {key} and choice.{name} are the same setting: give one of them")
+
+
+def run_choices(setting: dict) -> dict:
+    """Every open choice of a run: its reading's, with its ``choice.NAME`` and SOaN keys on top."""
+    from .readings import READINGS
+
+    choices = READINGS[setting.get("reading", "weak-damping")].all_choices()
+    for k, v in setting.items():
+        if k.startswith("choice."):
+            choices[k[len("choice."):]] = v
+        elif k in CHOICE_ALIASES:
+            choices[CHOICE_ALIASES[k]] = v
+    from .readings import CHOICES
+
+    return {k: (float(v) if not CHOICES[k].options else v) for k, v in choices.items()}
+
+
 def _flatten_fmu(path, where: str, table):
-    """``fmu = {K = ...}`` (TOML's ``fmu.K = ...``) as the key ``"fmu.K"``."""
-    if not isinstance(table, dict) or "fmu" not in table:
+    """``fmu = {K = ...}`` and ``choice = {...}`` (TOML's ``fmu.K = ...``) as the keys ``"fmu.K"``, ``"choice.X"``."""
+    if not isinstance(table, dict):
         return table
-    inner = table["fmu"]
-    if not isinstance(inner, dict) or not inner:
-        raise SweepConfigError(f"{path}: {where}fmu = {inner!r}: expected FMU parameters as fmu.NAME = value")
-    return {**{k: v for k, v in table.items() if k != "fmu"}, **{f"fmu.{k}": v for k, v in inner.items()}}
+    for group, what in (("fmu", "FMU parameters as fmu.NAME = value"), ("choice", "open choices as choice.NAME = "
+                                                                                   "value")):
+        if group not in table:
+            continue
+        inner = table[group]
+        if not isinstance(inner, dict) or not inner:
+            raise SweepConfigError(f"{path}: {where}{group} = {inner!r}: expected {what}")
+        table = {**{k: v for k, v in table.items() if k != group}, **{f"{group}.{k}": v for k, v in inner.items()}}
+    return table
 
 
 def run_parameters(setting: dict) -> dict:
@@ -207,8 +290,7 @@ def _reading_values(setting: dict) -> str:
 
     from .readings import READINGS
 
-    return json.dumps({"parameters": run_parameters(setting),
-                       "choices": READINGS[setting.get("reading", "weak-damping")].all_choices()}, sort_keys=True)
+    return json.dumps({"parameters": run_parameters(setting), "choices": run_choices(setting)}, sort_keys=True)
 
 
 def _check_fmu_parameters(path, runs: list[dict]) -> None:
@@ -256,13 +338,11 @@ def run_settings(settings: list[dict]) -> list[dict]:
     first = settings[0]
     task = get_task(first["task"])
     parameters = run_parameters(first)
-    hyper = {k: first[k] for k in ("alpha", "gamma", "epsilon") if k in first}
+    hyper = {k: float(first[k]) for k in HYPER if k in first}
     seeds = [int(s["seed"]) for s in settings]
     episodes, kind = int(first["episodes"]), first["controller"]
     R = len(settings)
-    from .readings import READINGS
-
-    choices = READINGS[first.get("reading", "weak-damping")].all_choices()
+    choices = run_choices(first)
     from .readings import task_for
 
     task = task_for(task.name, choices)
@@ -272,10 +352,12 @@ def run_settings(settings: list[dict]) -> list[dict]:
     else:
         with BatchSimulation(task, R, parameters) as bsim:
             if task.name == "conveying-local":
-                ctl = make_local_controller(kind, bsim.layout, LearnerConfig(**hyper), R, choices)
+                extra = {"beta": float(first["beta"])} if "beta" in first else {}
+                ctl = make_local_controller(kind, bsim.layout, LearnerConfig(**hyper), R, choices, **extra)
             else:
+                extra = {"bias": float(first["bias"])} if "bias" in first else {}
                 ctl = make_learning_controller(TrainConfig.paper(task.name, kind, episodes, seeds[0],
-                                                                 tiling_step_mm=step, **hyper), bsim, R)
+                                                                 tiling_step_mm=step, **hyper, **extra), bsim, R)
             keys = [[episode_key(seed, k) for k in range(episodes)] for seed in seeds]
             histories = bsim.run(ctl, keys, learn=True)
         steps = [sum(e.steps for e in h) for h in histories]
@@ -335,8 +417,12 @@ def _connect(scheduler: str, timeout: float):
 
 
 def sweep(config: Path, out: Path, scheduler: str | None = None, jobs: int | None = None, *,
-          connect_timeout: float = 10.0, window: int | None = None, batch: int | None = None) -> list[dict]:
+          connect_timeout: float = 10.0, window: int | None = None, batch: int | None = None,
+          formats: tuple = ("csv",), progress: bool = True) -> list[dict]:
     """Run every setting of the sweep file; write ``results.csv`` and one plot per swept key.
+
+    ``formats``: also ``"parquet"``: ``results.parquet``, the same columns with the types of
+    :func:`column_types` (needs pyarrow).  ``progress``: a bar of the finished runs on a terminal.
 
     The file is checked whole before any run starts.  At most ``window`` runs (default twice
     the workers) are queued at a time.  On SIGINT / SIGTERM the finished runs' rows are
@@ -346,10 +432,19 @@ def sweep(config: Path, out: Path, scheduler: str | None = None, jobs: int | Non
     from .lifecycle import Interrupted, OutputFolder, WorkerPool, bounded, graceful_stop, worker_count
 
     runs, swept = load_sweep(config)
+    formats = tuple(dict.fromkeys(formats))
+    if set(formats) - {"csv", "parquet"}:
+        raise InputError(f"formats {formats!r}: expected csv and optionally parquet")
+    if "parquet" in formats:
+        require_parquet()
+    from .progress import progress_bar
+
+    bar = progress_bar(len(runs), "sweep runs", "run", enabled=progress)
     client = pool = None
     rows: list[dict | None] = [None] * len(runs)
     fmu_keys = sorted({k for r in runs for k in r if k.startswith("fmu.")})
-    keys = sorted(KEYS | {"reading"}) + fmu_keys
+    choice_keys = sorted({k for r in runs for k in r if k.startswith("choice.")})
+    keys = sorted(KEYS | {"reading"}) + fmu_keys + choice_keys
     columns = keys + ["reading_values"] + METRICS + ["status", "attempts"]
     t0 = time.perf_counter()
     with graceful_stop(), OutputFolder(out, "sweep") as folder:
@@ -405,6 +500,7 @@ def sweep(config: Path, out: Path, scheduler: str | None = None, jobs: int | Non
                     row.setdefault("status", "ok")
                     row["attempts"] = attempts[i]
                     rows[i] = row
+                bar.update(len(g))
         except Interrupted as exc:
             done = sum(r is not None for r in rows)
             _kill(pool, client)
@@ -414,7 +510,7 @@ def sweep(config: Path, out: Path, scheduler: str | None = None, jobs: int | Non
                     rows[i] = {**{k: runs[i].get(k) for k in keys}, "reading_values": _reading_values(runs[i]),
                                **{m: math.nan for m in METRICS},
                                "status": "not run", "attempts": 0}
-            _write_rows(folder.stage / "results.csv", rows, columns)
+            _write_results(folder.stage, rows, columns, formats)
             folder.commit()
             exc.detail = (f"{done} of {len(runs)} runs finished, written to {out / 'results.csv'}; the other "
                           f"{len(runs) - done} are marked 'not run' (run the sweep again for them)")
@@ -424,12 +520,13 @@ def sweep(config: Path, out: Path, scheduler: str | None = None, jobs: int | Non
             pool = client = None
             raise
         finally:
+            bar.close()
             if pool is not None:
                 pool.close(kill=False)
             if client is not None:
                 client.close()
         wall = time.perf_counter() - t0
-        _write_rows(folder.stage / "results.csv", rows, columns)
+        _write_results(folder.stage, rows, columns, formats)
         (folder.stage / "timing.txt").write_text(
             f"{len(rows)} runs in {wall:.2f} s ({'dask ' + scheduler if scheduler else 'local pool'})\n")
         _plots(rows, swept, folder.stage)
@@ -465,6 +562,100 @@ def _write_rows(path: Path, rows, columns) -> None:
         w.writeheader()
         for r in rows:
             w.writerow({k: r.get(k) for k in columns})
+
+
+def require_parquet() -> None:
+    """pyarrow is importable, or an InputError saying how to get it."""
+    try:
+        import pyarrow  # noqa: F401
+        import pyarrow.parquet  # noqa: F401
+    except ImportError:
+        raise InputError("--format parquet needs pyarrow: pip install 'airjet[parquet]' (or pip install pyarrow); "
+                         "without it, --format csv") from None
+
+
+def column_types(columns: list[str], rows: list[dict] | None = None) -> dict[str, str]:
+    """The type of each results column: ``int64``, ``float64``, ``bool`` or ``string``.
+
+    ``fmu.NAME`` columns take the type of their values (bool, whole numbers, else float64);
+    ``choice.NAME`` columns the type of the choice (a name or a number).
+    """
+    from .readings import CHOICES
+
+    fixed = {"task": "string", "controller": "string", "reading": "string", "reading_values": "string",
+             "status": "string", "soan_bootstrap": "string", "episodes": "int64", "seed": "int64", "steps": "int64",
+             "attempts": "int64"}
+    out = {}
+    for c in columns:
+        if c in fixed:
+            out[c] = fixed[c]
+        elif c.startswith("choice."):
+            out[c] = "string" if CHOICES[c[len("choice."):]].options else "float64"
+        elif c.startswith("fmu."):
+            values = [r.get(c) for r in rows or [] if r.get(c) is not None]
+            out[c] = ("bool" if values and all(isinstance(v, bool) for v in values) else
+                      "int64" if values and all(_is_int(v) for v in values) else "float64")
+        else:
+            out[c] = "float64"
+    return out
+
+
+def _typed(value, kind: str):
+    """A cell as its column's Python type (None for a missing value), from a row or from results.csv's text."""
+    if value is None or value == "":
+        return None
+    if kind == "string":
+        return str(value)
+    if kind == "bool":
+        return value if isinstance(value, bool) else {"True": True, "False": False}[value]
+    if kind == "int64":
+        if isinstance(value, str):
+            try:
+                return int(value)  # exact, seeds up to 2**63 - 1 included
+            except ValueError:
+                value = float(value)  # "nan": a run that did not finish
+        return None if isinstance(value, float) and math.isnan(value) else int(value)
+    return float(value)
+
+
+def read_results(path: Path) -> list[dict]:
+    """``results.csv`` back as typed rows (the types of :func:`column_types`; what ``results.parquet`` holds)."""
+    with open(path, newline="") as f:
+        raw = list(csv.DictReader(f))
+    columns = list(raw[0]) if raw else []
+    types = column_types(columns, [{c: _guess(r[c]) for c in columns if c.startswith("fmu.")} for r in raw])
+    return [{c: _typed(r[c], types[c]) for c in columns} for r in raw]
+
+
+def _guess(text: str):
+    """A value of an ``fmu.NAME`` cell as written (bool, int or float), to type its column."""
+    if text in ("True", "False"):
+        return text == "True"
+    if text == "":
+        return None
+    try:
+        return int(text)
+    except ValueError:
+        return float(text)
+
+
+def write_parquet(path: Path, rows: list[dict], columns: list[str], types: dict[str, str]) -> None:
+    """``rows`` as a Parquet file: ``columns`` in order, each of its type (``int64``, ``float64``, ``bool``,
+    ``string``; a missing value is null)."""
+    require_parquet()
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    kinds = {"int64": pa.int64(), "float64": pa.float64(), "bool": pa.bool_(), "string": pa.string()}
+    schema = pa.schema([(c, kinds[types[c]]) for c in columns])
+    table = pa.Table.from_pydict({c: [_typed(r.get(c), types[c]) for r in rows] for c in columns}, schema=schema)
+    pq.write_table(table, path)
+
+
+def _write_results(stage: Path, rows, columns, formats) -> None:
+    _write_rows(stage / "results.csv", rows, columns)
+    if "parquet" in formats:
+        write_parquet(stage / "results.parquet", rows, columns, column_types(columns, rows))
 
 
 def _plots(rows, swept, out: Path) -> None:

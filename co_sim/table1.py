@@ -37,7 +37,8 @@ __all__ = ["ALGORITHMS", "PAPER_TABLE1", "make_local_controller", "render_table1
 ALGORITHMS = {
     "q": ("Q-learning", lambda n, cfg, n_runs=1: QLearners(n, N_LOCAL_OBS, N_ACTIONS, cfg, n_runs=n_runs)),
     "hysteretic": ("Hysteretic Q-learning",
-                   lambda n, cfg, n_runs=1: HystereticQ(n, N_LOCAL_OBS, N_ACTIONS, cfg, beta=0.01, n_runs=n_runs)),
+                   lambda n, cfg, n_runs=1, beta=0.01: HystereticQ(n, N_LOCAL_OBS, N_ACTIONS, cfg, beta=beta,
+                                                                  n_runs=n_runs)),
     "soan": ("SOaN", lambda n, cfg, n_runs=1, alpha_f=0.05, bootstrap_e=True:
              SOaN(n, N_LOCAL_OBS, N_ACTIONS, cfg, n_runs=n_runs, alpha_f=alpha_f, bootstrap_e=bootstrap_e)),
 }
@@ -55,15 +56,21 @@ def soan_options(choices: dict | None) -> dict:
 
 
 def make_local_controller(algo: str, layout, config: LearnerConfig = CONFIG, n_runs: int = 1,
-                          choices: dict | None = None) -> OptionsController:
+                          choices: dict | None = None, beta: float | None = None) -> OptionsController:
     """One agent per nozzle on its five detectors, learning with ``algo`` (``n_runs`` runs in a batch).
 
-    ``choices``: the reading's open choices (SOaN's variant, :func:`soan_options`)."""
+    ``choices``: the reading's open choices (SOaN's variant, :func:`soan_options`); ``beta``:
+    hysteretic Q-learning's rate of the decreases (default 0.01, the paper's reference [13])."""
     if algo not in ALGORITHMS:
         raise InputError(f"unknown algorithm {algo!r}: expected one of {', '.join(ALGORITHMS)}")
     kw = soan_options(choices) if algo == "soan" else {}
+    if beta is not None:
+        if algo != "hysteretic":
+            raise InputError(f"beta = {beta!r}: a setting of hysteretic Q-learning, not of {algo!r}")
+        kw["beta"] = float(beta)
+    label = "soan" if algo == "soan" else "hysteretic"
     return OptionsController(ALGORITHMS[algo][1](layout.n_nozzles, config, n_runs, **kw), layout,
-                             meta={"algo": algo, **({"soan": kw} if kw else {})})
+                             meta={"algo": algo, **({label: kw} if kw else {})})
 
 
 def run_batch(algo: str, runs: list[int], episodes: int, seed: int = 1, keep_trajectories: tuple = (),

@@ -57,6 +57,8 @@ class TrainConfig:
     gamma: float = 0.9
     epsilon: float = 0.01
     lam: float = 0.0
+    trace_threshold: float = 1e-3
+    """Q(lambda)'s sparse traces: dropped below this (:class:`airjet_ctrl.learners.LearnerConfig`)."""
     bias: float = 0.0
     """Transient bias (initial Q of the vector field's action); 0: learn from scratch."""
     tiling_step_mm: float = 0.6
@@ -86,7 +88,8 @@ class TrainConfig:
         return cls(task=task, seed=seed, **base)
 
     def learner_config(self) -> LearnerConfig:
-        return LearnerConfig(alpha=self.alpha, gamma=self.gamma, epsilon=self.epsilon, lam=self.lam)
+        return LearnerConfig(alpha=self.alpha, gamma=self.gamma, epsilon=self.epsilon, lam=self.lam,
+                             trace_threshold=self.trace_threshold)
 
     def check(self) -> None:
         if self.algo not in LEARNERS:
@@ -159,8 +162,9 @@ def _load_checkpoint(path: Path, cfg: TrainConfig, ctl: TabularController, run: 
     if theirs_p != dict(parameters or {}):
         raise PolicyFileError(f"{path}: checkpoint of other FMU parameters ({theirs_p} vs {dict(parameters or {})}); "
                               "resume with the same --reading and --param")
-    if saved.meta.get("train_config") != asdict(cfg):
-        theirs = saved.meta.get("train_config") or {}
+    # a checkpoint written before TrainConfig had trace_threshold used its default
+    theirs = {"trace_threshold": TrainConfig.trace_threshold, **(saved.meta.get("train_config") or {})}
+    if theirs != asdict(cfg):
         diff = sorted(k for k in set(theirs) | set(asdict(cfg)) if theirs.get(k) != asdict(cfg).get(k))
         raise PolicyFileError(f"{path}: checkpoint of other settings ({', '.join(diff)} differ); "
                               "run without --resume or with the same settings")

@@ -60,7 +60,14 @@ SECTIONS = [
      "A bad option value prints one line `airjet CMD: error: ...` naming the option and the expected "
      "form, exits with code 2, prints no traceback and makes no output folder; an existing output is "
      "never overwritten without `--force`.",
-     ["test_cli.py", "test_sweep_validation.py", "test_atomic_outputs.py", "test_signals.py", "test_readings.py"]),
+     ["test_cli.py", "test_sweep_validation.py", "test_atomic_outputs.py", "test_signals.py", "test_readings.py",
+      "test_sweep_keys.py"]),
+    ("Animations (`airjet animate`, `simulate --animate`)",
+     "A run folder that is not one of `airjet simulate` (a file missing, a column missing, a command or "
+     "detector string of the wrong length) is refused with an `AnimationError` naming the file and line; "
+     "a bad option names the option and its range; no file is written and none overwritten without "
+     "`--force`.",
+     ["test_animate.py"]),
     ("The environments (Gymnasium, PettingZoo)",
      "Actions are checked against the action spaces; calls out of the APIs' order are refused.",
      ["test_envs_strict.py", "test_envs_vector.py"]),

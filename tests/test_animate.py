@@ -152,13 +152,13 @@ def test_simulate_animate_and_the_cli(tmp_path, capsys):
     assert len(_frames(tmp_path / "x.gif")) == 21
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--out", "x.avi"], "expected a file name ending in .gif or .mp4"),
-    (["--run", "3"], "--run '3': expected a run's number (1 to 1)"),
-    (["--speed", "0"], "expected a factor of real time in [0.01, 100]"),
-    (["--every", "0"], "expected a whole number in [1, 10000]"),
+@pytest.mark.parametrize("case, args, message", [
+    ("`airjet animate RUN --out x.avi`", ["--out", "x.avi"], "expected a file name ending in .gif or .mp4"),
+    ("`airjet animate RUN --run 3` of a one-run folder", ["--run", "3"], "--run '3': expected a run's number (1 to 1)"),
+    ("`airjet animate RUN --speed 0`", ["--speed", "0"], "expected a factor of real time in [0.01, 100]"),
+    ("`airjet animate RUN --every 0`", ["--every", "0"], "expected a whole number in [1, 10000]"),
 ])
-def test_cli_bad_values(stabilization_run, tmp_path, capsys, args, message):
+def test_cli_bad_values(stabilization_run, tmp_path, capsys, case, args, message):
     from co_sim.cli import main
 
     args = [a.replace("x.avi", str(tmp_path / "x.avi")) for a in args]
@@ -171,29 +171,49 @@ def test_cli_bad_values(stabilization_run, tmp_path, capsys, args, message):
     assert not (tmp_path / "x.avi").exists() and not (stabilization_run / "animation.gif").exists()
 
 
-def test_bad_run_folders(tmp_path, conveying_run):
-    with pytest.raises(AnimationError, match="not a folder"):
-        load_runs(tmp_path / "nowhere")
-    (tmp_path / "empty").mkdir()
-    with pytest.raises(AnimationError, match="no trajectory.csv"):
-        load_runs(tmp_path / "empty")
+def _bad_folder(tmp_path, conveying_run, what: str):
     bad = tmp_path / "bad"
+    if what == "missing":
+        return tmp_path / "nowhere"
     bad.mkdir()
+    if what == "empty":
+        return bad
     (bad / "summary.json").write_text((conveying_run / "summary.json").read_text())
     text = (conveying_run / "trajectory.csv").read_text().splitlines()
-    cut = text[1].replace(",+", ",", 1)  # one nozzle's command missing on the first row
-    (bad / "trajectory.csv").write_text("\n".join([text[0], cut, *text[2:]]) + "\n")
-    with pytest.raises(AnimationError, match=r"line 2: valves .*expected 96 characters"):
-        load_runs(bad)
-    (bad / "trajectory.csv").write_text("run,t_s\nx,0\n")
-    with pytest.raises(AnimationError, match="column\\(s\\) x_mm"):
-        load_runs(bad)
-    (bad / "summary.json").write_text("[]")
-    with pytest.raises(AnimationError, match="not a summary of airjet simulate"):
-        load_runs(bad)
+    if what == "short valves":
+        text[1] = text[1].replace(",+", ",", 1)  # one nozzle's command missing on the first row
+    elif what == "short sensors":
+        text[2] = text[2][:-1]
+    elif what == "columns":
+        text = ["run,t_s", "x,0"]
+    elif what == "summary":
+        (bad / "summary.json").write_text("[]")
+    (bad / "trajectory.csv").write_text("\n".join(text) + "\n")
+    return bad
+
+
+@pytest.mark.parametrize("case, what, message", [
+    ("a folder that does not exist", "missing", "not a folder; expected a folder written by airjet simulate"),
+    ("a folder without trajectory.csv", "empty", "no trajectory.csv"),
+    ("a row with 95 valve commands on the 96-nozzle surface", "short valves",
+     r"line 2: valves .*expected 96 characters among \+, 0, -"),
+    ("a row with 99 detector readings of 100", "short sensors", r"line 3: sensors .*expected 100 characters 0 or 1"),
+    ("a trajectory.csv without the state columns", "columns", r"column\(s\) x_mm, y_mm"),
+    ("a summary.json that is not airjet simulate's", "summary", "not a summary of airjet simulate"),
+])
+def test_bad_run_folders(tmp_path, conveying_run, case, what, message):
+    folder = _bad_folder(tmp_path, conveying_run, what)
+    with pytest.raises(AnimationError, match=message):
+        load_runs(folder)
+    with pytest.raises(AnimationError, match=message):
+        animate(folder)
+    assert not (folder / "animation.gif").exists()
 
 
 def test_mp4(conveying_run, tmp_path):
+    """`airjet animate RUN --out a.mp4` without ffmpeg on the PATH: one line saying so (write a .gif instead).
+
+    With ffmpeg: one video frame per drawn frame, at the drawing's size."""
     if ffmpeg_available() is None:
         with pytest.raises(Exception, match="MP4 needs ffmpeg on the PATH"):
             animate(conveying_run, tmp_path / "a.mp4")
@@ -221,3 +241,25 @@ def test_in_memory_episode_without_detectors(tmp_path):
     run = run_from_episode(ep, task, "pvf")
     info = write_animation(run, tmp_path / "m.gif", every=1)
     assert info["frames"] == len(ep.t) == len(_frames(tmp_path / "m.gif"))
+
+
+def test_simulate_runs_a_local_policy_of_table1_and_animates_its_detectors(tmp_path):
+    """A fully decentralized policy (airjet table1's policies/) runs in simulate on conveying-local."""
+    from co_sim.cli import main
+    from co_sim.plant import Plant
+    from co_sim.table1 import make_local_controller
+
+    with Plant("surface") as plant:
+        ctl = make_local_controller("soan", plant.layout)
+    policy = tmp_path / "soan_run0.npz"
+    ctl.save(policy, task="conveying-local", run=0)
+    out = tmp_path / "run"
+    assert main(["simulate", "--task", "conveying-local", "--controller", "learned", "--policy", str(policy),
+                 "--duration", "0.3", "--animate", "--out", str(out)]) == 0
+    run, = load_runs(out)
+    assert run.sensors is not None and run.sensors.any()  # the part covers detectors from the start
+    assert len(_frames(out / "animation.gif")) == len(frame_instants(len(run.t), 4))
+    # a policy of another task is refused before --out is made
+    assert main(["simulate", "--task", "conveying", "--controller", "learned", "--policy", str(policy),
+                 "--out", str(tmp_path / "other")]) == 2
+    assert not (tmp_path / "other").exists()

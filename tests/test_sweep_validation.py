@@ -34,6 +34,27 @@ HEAD = '[sweep]\ntask = "conveying-local"\ncontroller = "q"\n'
     (HEAD + '[[run]]\nseed = [1, 2]\n', "[[run]] 1: seed = [1, 2]: expected one value"),
     (HEAD + '[[run]]\nepisodes = 0\n', "[[run]] 1: episodes = 0: expected a whole number"),
     ('[sweeep]\ntask = "conveying"\n', "unknown top-level key(s) sweeep"),
+    # every learner's hyper-parameters and every open choice: range, owner, one name
+    (HEAD + "beta = 0.01\n", "beta = 0.01 does not apply to controller 'q' (it is a setting of hysteretic)"),
+    (HEAD.replace('"q"', '"hysteretic"') + "beta = [0.01, 0.5]\n", "beta = 0.5: expected a value in ]0, alpha] "
+     "(alpha = 0.1 in this run)"),
+    (HEAD.replace('"q"', '"hysteretic"') + "beta = 0\n", "beta = 0: expected a number in ]0, 1]"),
+    (HEAD.replace('"q"', '"soan"') + "alpha_f = [0.05, 2.0]\n", "alpha_f: soan_alpha_f=2: outside [0.0001, 1]"),
+    (HEAD.replace('"q"', '"soan"') + 'soan_bootstrap = "pessimistic"\n',
+     "soan_bootstrap: soan_bootstrap='pessimistic': expected one of swung, optimistic"),
+    (HEAD.replace('"q"', '"soan"') + "alpha_f = 0.1\nchoice.soan_alpha_f = 0.2\n",
+     "alpha_f and choice.soan_alpha_f are the same setting: give one of them"),
+    (HEAD + "alpha_f = 0.1\n", "alpha_f = 0.1 does not apply to controller 'q' (it is a setting of soan)"),
+    (HEAD + "lam = 0.5\n", "lam = 0.5 does not apply to controller 'q' (it is a setting of qlambda)"),
+    ('[sweep]\ntask = "conveying"\ncontroller = "qlambda"\nlam = 1.5\n', "lam = 1.5: expected a value in [0, 1]"),
+    ('[sweep]\ntask = "conveying"\ncontroller = "qlambda"\ntrace_threshold = 1\n',
+     "trace_threshold = 1.0: expected a value in ]0, 1["),
+    ('[sweep]\ntask = "conveying"\ncontroller = "q"\nbias = -1\n', "bias = -1: expected a number in [0, 100]"),
+    ('[sweep]\ntask = "stabilization"\ncontroller = "q"\nbias = 1\n', "bias = 1: only the conveying task starts "
+     "from a bias"),
+    (HEAD + "choice.kick_mm_s = [10, 500]\n", "choice.kick_mm_s: kick_mm_s=500: outside [0, 200] mm/s"),
+    (HEAD + "choice.colour = 1\n", "unknown open choice 'choice.colour'; known: choice.stabilization_dy_mm"),
+    (HEAD + 'choice.kick_mm_s = "big"\n', "kick_mm_s='big': expected a number in [0, 200] mm/s"),
     ('[sweep]\ncontroller = "q"\n', "task missing"),
     (HEAD + "seed = [" + ", ".join(map(str, range(400))) + "]\nepisodes = [" + ", ".join(map(str, range(1, 300)))
      + "]\n", "the grid has 119600 runs; at most 100000"),
