@@ -37,7 +37,7 @@ from airjet_ctrl import AXIS_X, Layout
 from airjet_ctrl.errors import FileFormatError, InputError
 
 __all__ = ["RecordedRun", "RunDrawing", "AnimationError", "load_runs", "run_from_episode", "default_every",
-           "frame_instants", "write_animation", "animate", "ffmpeg_available", "COLOURS"]
+           "frame_instants", "write_animation", "write_still", "animate", "ffmpeg_available", "COLOURS"]
 
 #: the colours of the drawing (RGB 0-255): what the tests look for in the frames
 COLOURS = {"part": (31, 95, 191), "jet": (214, 39, 40), "closed": (150, 150, 150), "lit": (255, 200, 0),
@@ -407,11 +407,32 @@ def _write_mp4(drawing: RunDrawing, frames, fps: Fraction, path: Path, ffmpeg: s
             proc.wait()
 
 
+def write_still(run: RecordedRun, path: Path, t: float) -> dict:
+    """The frame of the instant nearest ``t`` (s) as a PNG: the animation's own frame, for documents."""
+    from PIL import Image
+
+    from .lifecycle import unique_temp
+
+    if not (math.isfinite(t) and run.t[0] - 1e-9 <= t <= run.t[-1] + 1e-9):
+        raise InputError(f"--still {t:g}: expected a time of the run, in [{run.t[0]:g}, {run.t[-1]:g}] s")
+    k = int(np.argmin(np.abs(run.t - t)))
+    drawing = RunDrawing(run)
+    tmp = unique_temp(path)
+    try:
+        Image.fromarray(drawing.frame(k)).save(tmp, format="PNG")
+        tmp.replace(path)
+    finally:
+        tmp.unlink(missing_ok=True)
+        drawing.close()
+    return {"file": str(path), "frames": 1, "instant_s": float(run.t[k]), "size_px": list(drawing.size)}
+
+
 def animate(run_dir: Path, out: Path | None = None, *, speed: float = 1.0, every: int | None = None,
-            run: str | None = None, force: bool = False, progress: bool = False) -> list[dict]:
+            run: str | None = None, force: bool = False, progress: bool = False, still: float | None = None) -> list[dict]:
     """``airjet animate``: one animation per run of ``run_dir`` (or of the run ``run``: its label or
     its number, 1 first); ``out``: the file, when one run is drawn (default
-    ``run_dir/animation.gif``, ``animation_<k>.gif`` for run k of several)."""
+    ``run_dir/animation.gif``, ``animation_<k>.gif`` for run k of several).  ``still``: instead,
+    the frame at that time (s) as a PNG (default ``run_dir/still.png``, ``still_<k>.png``)."""
     runs = load_runs(run_dir)
     if run is not None:
         labels = [r.label for r in runs]
@@ -427,15 +448,20 @@ def animate(run_dir: Path, out: Path | None = None, *, speed: float = 1.0, every
     if out is not None and len(chosen) > 1:
         raise InputError(f"--out {out}: {run_dir}/trajectory.csv holds {len(runs)} runs; choose one with --run "
                          f"(1 to {len(runs)}) or leave --out out (one file per run in {run_dir})")
+    stem, suffixes = ("animation", (".gif", ".mp4")) if still is None else ("still", (".png",))
     if out is None:
-        targets = [Path(run_dir) / ("animation.gif" if len(runs) == 1 else f"animation_{i + 1}.gif") for i in chosen]
+        targets = [Path(run_dir) / (f"{stem}{suffixes[0]}" if len(runs) == 1 else f"{stem}_{i + 1}{suffixes[0]}")
+                   for i in chosen]
     else:
         targets = [Path(out)]
     for t in targets:
-        if t.suffix.lower() not in (".gif", ".mp4"):
-            raise InputError(f"--out {t}: expected a file name ending in .gif or .mp4")
+        if t.suffix.lower() not in suffixes:
+            raise InputError(f"--out {t}: expected a file name ending in {' or '.join(suffixes)}"
+                             + (" (--still writes one frame)" if still is not None else ""))
         if t.exists() and not force:
             raise InputError(f"--out {t}: exists; choose another name or pass --force")
         if not t.parent.is_dir():
             raise InputError(f"--out {t}: the folder {t.parent} does not exist")
+    if still is not None:
+        return [write_still(runs[i], t, still) for i, t in zip(chosen, targets)]
     return [write_animation(runs[i], t, speed=speed, every=every, progress=progress) for i, t in zip(chosen, targets)]

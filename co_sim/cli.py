@@ -225,7 +225,12 @@ def run_animate(args) -> None:
     from .animate import animate
 
     done = animate(args.run_dir, args.out, speed=args.speed, every=args.every, run=args.run, force=args.force,
-                   progress=not args.quiet)
+                   progress=not args.quiet, still=args.still)
+    if args.still is not None:
+        for d in done:
+            print(f"wrote {d['file']}: the frame at t = {d['instant_s']:.2f} s ({d['size_px'][0]} x {d['size_px'][1]} "
+                  "px)")
+        return
     for d in done:
         print(f"wrote {d['file']}: {d['frames']} frames ({d['size_px'][0]} x {d['size_px'][1]} px), one every "
               f"{d['every']} periods, {d['duration_s']:.2f} s at {d['speed']:g}x real time")
@@ -462,6 +467,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--every", type=_whole(1, 10_000, "periods per frame"), default=None,
                    help="one frame every N periods (default: the fewest giving frames of at least 0.04 s of "
                         "video, 4 at --speed 1: 25 frames per second; GIF viewers slow frames under 0.02 s down)")
+    p.add_argument("--still", type=_finite, default=None, metavar="T",
+                   help="write one frame instead, the one at T s, as a PNG (default RUN_DIR/still.png)")
     _add_quiet(p)
     p.add_argument("--force", action="store_true", help="overwrite an existing file")
     p = sub.add_parser("train", help="train the semi-decentralized learners (paper, section 4), then evaluate them",

@@ -263,3 +263,19 @@ def test_simulate_runs_a_local_policy_of_table1_and_animates_its_detectors(tmp_p
     assert main(["simulate", "--task", "conveying", "--controller", "learned", "--policy", str(policy),
                  "--out", str(tmp_path / "other")]) == 2
     assert not (tmp_path / "other").exists()
+
+
+def test_a_still_is_the_animations_frame(conveying_run, tmp_path):
+    """`airjet animate RUN --still T`: the frame of the instant nearest T, as the GIF draws it."""
+    run, = load_runs(conveying_run)
+    info, = animate(conveying_run, tmp_path / "s.png", still=0.1)
+    assert info["instant_s"] == pytest.approx(0.1)
+    write_animation(run, tmp_path / "a.gif", every=1)
+    still = np.asarray(Image.open(tmp_path / "s.png").convert("RGB")).astype(int)
+    frame = _frames(tmp_path / "a.gif")[10]
+    assert still.shape == frame.shape
+    assert np.mean(np.abs(still - frame).sum(axis=2) > 60) < 0.01  # the GIF's palette aside, the same picture
+    with pytest.raises(Exception, match=r"--still 5: expected a time of the run, in \[0, 0.3\] s"):
+        animate(conveying_run, tmp_path / "t.png", still=5.0)
+    with pytest.raises(Exception, match=r"expected a file name ending in .png \(--still writes one frame\)"):
+        animate(conveying_run, tmp_path / "t.gif", still=0.1)
