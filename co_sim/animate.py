@@ -241,7 +241,7 @@ class RunDrawing:
         xy = lay.nozzle_xy
         d = np.linalg.norm(xy[:, None, :] - xy[None, :, :], axis=2)
         pitch = float(np.median(np.where(d > 1e-9, d, np.inf).min(axis=1))) if len(xy) > 1 else 1.0
-        self._closed = ax.scatter(xy[:, 0], xy[:, 1], s=9, marker="s", color=c["closed"], lw=0, zorder=2)
+        self._closed = ax.scatter(xy[:, 0], xy[:, 1], s=26, marker="s", color=c["closed"], lw=0, zorder=2)
         # each nozzle's triangle for +1 (index 1) and -1 (index 0), along its jet axis
         e = np.where(lay.nozzle_axis[:, None] == AXIS_X, [[1.0, 0.0]], [[0.0, 1.0]])
         n = e[:, ::-1]
@@ -260,7 +260,7 @@ class RunDrawing:
         self._detectors = None
         if run.sensors is not None and lay.n_detectors:
             dxy = lay.detector_xy
-            self._detectors = ax.scatter(dxy[:, 0], dxy[:, 1], s=12, facecolors="white", edgecolors="0.3", lw=0.6,
+            self._detectors = ax.scatter(dxy[:, 0], dxy[:, 1], s=6, facecolors="white", edgecolors="0.3", lw=0.4,
                                          zorder=6, animated=True)
             self._lit = np.array([*c["lit"], 1.0])
             self._unlit = np.array([1.0, 1.0, 1.0, 1.0])
@@ -301,7 +301,7 @@ class RunDrawing:
         if self._detectors is not None:
             lit = run.sensors[k]
             self._detectors.set_facecolors(np.where(lit[:, None], self._lit, self._unlit))
-            self._detectors.set_sizes(np.where(lit, 30.0, 12.0))
+            self._detectors.set_sizes(np.where(lit, 30.0, 6.0))
             artists.insert(3, self._detectors)
         for artist in artists:
             self._ax.draw_artist(artist)

@@ -2,7 +2,11 @@
 
 CONFIG is TOML.  Its ``[sweep]`` table gives the settings of every run; a list value is
 swept, and the runs are the grid of all lists.  An optional ``[[run]]`` array of tables
-adds explicit runs (each merged over ``[sweep]``'s scalars).  Keys:
+adds explicit runs (each merged over ``[sweep]``'s scalars).  ``[[grid]]`` tables make
+several grids in one file: each is merged over all of ``[sweep]`` (its lists included) and
+may hold lists of its own, and the runs are then the union of those grids (``[sweep]``'s
+grid is not run alone), e.g. SOaN over ``alpha_f`` and hysteretic Q-learning over ``beta``,
+both over ``[sweep]``'s seeds (``examples/sweep_hyper.toml``).  Keys:
 
 =================================  ===============================================================
 ``task``                           ``conveying-local`` (learners ``q``, ``hysteretic``, ``soan``) or
@@ -179,29 +183,43 @@ def load_sweep(path: Path) -> tuple[list[dict], list[str]]:
         raise SweepConfigError(f"{path}: not a text file (expected TOML)") from None
     except tomllib.TOMLDecodeError as exc:
         raise SweepConfigError(f"{path}: not valid TOML ({exc})") from None
-    unknown_tables = sorted(set(data) - {"sweep", "run"})
+    unknown_tables = sorted(set(data) - {"sweep", "run", "grid"})
     if unknown_tables:
         raise SweepConfigError(f"{path}: unknown top-level key(s) {', '.join(unknown_tables)}; expected a [sweep] "
-                               "table and optionally [[run]] tables")
+                               "table and optionally [[run]] and [[grid]] tables")
     base = data.get("sweep", {})
     extras = data.get("run", [])
-    if not isinstance(base, dict) or (not base and "run" not in data):
-        raise SweepConfigError(f"{path}: expected a [sweep] table (and optionally [[run]] tables)")
-    if not isinstance(extras, list):
-        raise SweepConfigError(f"{path}: run = {extras!r}: expected [[run]] tables")
+    grids = data.get("grid", [])
+    if not isinstance(base, dict) or (not base and "run" not in data and "grid" not in data):
+        raise SweepConfigError(f"{path}: expected a [sweep] table (and optionally [[run]] and [[grid]] tables)")
+    for name, tables in (("run", extras), ("grid", grids)):
+        if not isinstance(tables, list):
+            raise SweepConfigError(f"{path}: {name} = {tables!r}: expected [[{name}]] tables")
     base = _flatten_fmu(path, "[sweep] ", base)
     extras = [_flatten_fmu(path, f"[[run]] {i}: ", e) if isinstance(e, dict) else e for i, e in enumerate(extras, 1)]
+    grids = [_flatten_fmu(path, f"[[grid]] {i}: ", g) if isinstance(g, dict) else g for i, g in enumerate(grids, 1)]
     _check_table(path, "[sweep] ", base, allow_lists=True)
     for i, extra in enumerate(extras, 1):
         _check_table(path, f"[[run]] {i}: ", extra, allow_lists=False)
-    swept = [k for k, v in base.items() if isinstance(v, list)]
+    for i, g in enumerate(grids, 1):
+        _check_table(path, f"[[grid]] {i}: ", g, allow_lists=True)
     fixed = {k: v for k, v in base.items() if not isinstance(v, list)}
-    n_runs = (math.prod(len(base[k]) for k in swept) if swept else (0 if extras else 1)) + len(extras)
+    tables = [{**base, **g} for g in grids] if grids else [base]
+    swept = list(dict.fromkeys(k for t in tables for k, v in t.items() if isinstance(v, list)))
+    sizes = [math.prod(len(v) for v in t.values() if isinstance(v, list)) for t in tables]
+    sizes = [n if any(isinstance(v, list) for v in t.values()) or grids else (0 if extras else 1)
+             for n, t in zip(sizes, tables)]
+    n_runs = sum(sizes) + len(extras)
     if n_runs > MAX_RUNS:
         raise SweepConfigError(f"{path}: the grid has {n_runs} runs; at most {MAX_RUNS} are accepted (split the "
                                "sweep into several files)")
-    runs = [dict(fixed, **dict(zip(swept, combo))) for combo in itertools.product(*(base[k] for k in swept))] \
-        if swept else ([fixed] if not extras else [])
+    runs = []
+    for t, size in zip(tables, sizes):
+        if not size:
+            continue
+        keys = [k for k, v in t.items() if isinstance(v, list)]
+        scalars = {k: v for k, v in t.items() if not isinstance(v, list)}
+        runs += [dict(scalars, **dict(zip(keys, combo))) for combo in itertools.product(*(t[k] for k in keys))]
     for extra in extras:
         runs.append({**fixed, **extra})
         swept += [k for k in extra if k not in swept and k not in fixed]

@@ -130,3 +130,16 @@ def test_parquet_without_pyarrow_is_one_line(tmp_path, monkeypatch, capsys):
     assert main(["sweep", str(cfg), "--format", "parquet", "--out", str(tmp_path / "o")]) == 2
     assert "--format parquet needs pyarrow: pip install 'airjet[parquet]'" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
+
+
+def test_grid_tables_make_one_grid_per_controller_over_the_shared_seeds():
+    from conftest import ROOT
+
+    runs, swept = load_sweep(ROOT / "examples" / "sweep_hyper.toml")
+    soan = [r for r in runs if r["controller"] == "soan"]
+    hysteretic = [r for r in runs if r["controller"] == "hysteretic"]
+    assert len(soan) == 3 * 3 * 2 and len(hysteretic) == 3 * 3 and len(runs) == 27
+    assert {(r["seed"], r["alpha_f"], r["soan_bootstrap"]) for r in soan} == {
+        (s, a, b) for s in (1, 2, 3) for a in (0.01, 0.05, 0.2) for b in ("swung", "optimistic")}
+    assert all("beta" not in r for r in soan) and all("alpha_f" not in r for r in hysteretic)
+    assert set(swept) == {"seed", "alpha_f", "soan_bootstrap", "beta"}

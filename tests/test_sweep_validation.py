@@ -55,6 +55,10 @@ HEAD = '[sweep]\ntask = "conveying-local"\ncontroller = "q"\n'
     (HEAD + "choice.kick_mm_s = [10, 500]\n", "choice.kick_mm_s: kick_mm_s=500: outside [0, 200] mm/s"),
     (HEAD + "choice.colour = 1\n", "unknown open choice 'choice.colour'; known: choice.stabilization_dy_mm"),
     (HEAD + 'choice.kick_mm_s = "big"\n', "kick_mm_s='big': expected a number in [0, 200] mm/s"),
+    (HEAD + '[[grid]]\ncontroller = "soan"\nalpha_f = [0.1, 0]\n', "[[grid]] 1: alpha_f:"),
+    (HEAD + '[[grid]]\ncontroller = "hysteretic"\nalpha_f = 0.1\n',
+     "alpha_f = 0.1 does not apply to controller 'hysteretic'"),
+    ('grid = 3\n' + HEAD, "grid = 3: expected [[grid]] tables"),
     ('[sweep]\ncontroller = "q"\n', "task missing"),
     (HEAD + "seed = [" + ", ".join(map(str, range(400))) + "]\nepisodes = [" + ", ".join(map(str, range(1, 300)))
      + "]\n", "the grid has 119600 runs; at most 100000"),
