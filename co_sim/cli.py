@@ -568,9 +568,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="reduced trial counts (100, 300, table 1 3 x 150) instead of the paper's")
     p.add_argument("--readings", nargs="+", default=None, metavar="NAME",
                    help="the readings studied (default: all presets)")
-    p.add_argument("--vary", action="append", default=None, metavar="CHOICE=V1,V2,...",
-                   help="each reading also with each of these values of an open choice, e.g. --vary "
-                        "soan_alpha_f=0.01,0.2 (repeatable; one choice changed at a time)")
+    p.add_argument("--vary", action="append", default=None, metavar="NAME=V1,V2,...",
+                   help="each reading also with each of these values of an open choice or of a learner's "
+                        "hyper-parameter (alpha, gamma, epsilon: every learner's; lam, trace_threshold, bias: the "
+                        "conveying Q(lambda)'s; beta: hysteretic Q-learning's), e.g. --vary soan_alpha_f=0.01,0.2 "
+                        "--vary beta=0.005,0.05 (repeatable; one changed at a time)")
     p.add_argument("--claims", nargs="+", default=None, metavar="CLAIM",
                    help="only these claims and the runs they need ('figure 6', 'figure 8', 'figure 11', "
                         "'figure 12', 'table 1', 'figure 15', 'dynamic VF'; default all)")

@@ -103,26 +103,46 @@ class StudyRow:
         return (tuple(sorted(self.parameters.items())), tuple(sorted(self.choices.items())))
 
 
+#: the learners' hyper-parameters ``--vary`` takes, and the jobs whose learners have each: ``alpha``,
+#: ``gamma``, ``epsilon`` are every learner's (one value for all of them), ``lam``, ``trace_threshold``
+#: and ``bias`` the conveying Q(lambda)'s (figure 12), ``beta`` hysteretic Q-learning's (table 1).
+#: SOaN's ``soan_alpha_f`` and ``soan_bootstrap`` are open choices (:data:`co_sim.readings.CHOICES`).
+LEARNER_VARY = {"alpha": ("fig11", "fig12", "table1"), "gamma": ("fig11", "fig12", "table1"),
+                "epsilon": ("fig11", "fig12", "table1"), "lam": ("fig12",), "trace_threshold": ("fig12",),
+                "bias": ("fig12",), "beta": ("table1",)}
+
+
 def parse_vary(items: list[str] | None) -> dict[str, list]:
-    """``["soan_alpha_f=0.01,0.2"]`` as {choice: [values]}, each value checked (:data:`co_sim.readings.CHOICES`)."""
+    """``["soan_alpha_f=0.01,0.2", "beta=0.005"]`` as {name: [values]}, each value checked: an open choice
+    (:data:`co_sim.readings.CHOICES`) or a learner's hyper-parameter (:data:`LEARNER_VARY`)."""
+    from .sweep import learner_value
+
+    known = [*CHOICES, *LEARNER_VARY]
     out: dict[str, list] = {}
     for item in items or []:
         name, sep, text = item.partition("=")
         name = name.strip()
-        if not sep or name not in CHOICES or not text.strip():
-            raise InputError(f"--vary {item!r}: expected CHOICE=V1,V2,... with CHOICE one of {', '.join(CHOICES)}")
+        if not sep or name not in known or not text.strip():
+            raise InputError(f"--vary {item!r}: expected NAME=V1,V2,... with NAME an open choice "
+                             f"({', '.join(CHOICES)}) or a learner's hyper-parameter ({', '.join(LEARNER_VARY)})")
         if name in out:
             raise InputError(f"--vary {name}: given twice")
-        c = CHOICES[name]
+        c = CHOICES.get(name)
         values = []
         for v in text.split(","):
             v = v.strip()
-            if not c.options:
+            if c is None or not c.options:
                 try:
                     v = float(v)
                 except ValueError:
                     raise InputError(f"--vary {name}: value {v!r} is not a number") from None
-            values.append(c.check(v, "--vary"))
+            if c is not None:
+                values.append(c.check(v, "--vary"))
+            else:
+                try:
+                    values.append(learner_value(name, v))
+                except InputError as exc:
+                    raise InputError(f"--vary {exc}") from None
         out[name] = values
     return out
 
@@ -140,7 +160,7 @@ def study_rows(readings: list[str] | None = None, k_grid=K_GRID, vary: dict | No
         rows.append(StudyRow(n, n, dict(r.parameters), r.all_choices(), float(r.parameters.get("K", math.nan))))
         for choice, values in (vary or {}).items():
             for v in values:
-                if v == r.all_choices()[choice]:  # the reading's own value: its row is there already
+                if v == r.all_choices().get(choice):  # the reading's own value: its row is there already
                     continue
                 rows.append(StudyRow(f"{n}, {choice} = {v:g}" if isinstance(v, float) else f"{n}, {choice} = {v}",
                                      n, dict(r.parameters), {**r.all_choices(), choice: v},
@@ -269,8 +289,9 @@ def job_learned(task_name: str, parameters: dict, choices: dict, seeds: list[int
     from .training import TrainConfig, train_batch
 
     step = choices["stabilization_dy_mm" if task_name == "stabilization" else "conveying_step_mm"]
-    cfgs = [TrainConfig.paper(task_name, trials=trials, seed=s, checkpoint_every=trials, tiling_step_mm=step)
-            for s in seeds]
+    hyper = _hyper(choices, "fig11" if task_name == "stabilization" else "fig12")
+    cfgs = [TrainConfig.paper(task_name, trials=trials, seed=s, checkpoint_every=trials, tiling_step_mm=step,
+                              **hyper) for s in seeds]
     task = task_for(task_name, choices)
     with tempfile.TemporaryDirectory(prefix="airjet-study-") as tmp:
         outs = [Path(tmp) / f"seed-{s}" for s in seeds]
@@ -291,7 +312,8 @@ def job_table1(parameters: dict, choices: dict, seed: int, runs: int, episodes: 
     """Table 1 and figure 15 for one seed: every algorithm's runs in one batch."""
     from .table1 import ALGORITHMS, run_group
 
-    done = run_group([(a, r) for a in ALGORITHMS for r in range(runs)], episodes, seed, (), parameters, choices)
+    done = run_group([(a, r) for a in ALGORITHMS for r in range(runs)], episodes, seed, (), parameters, choices,
+                     hyper=_hyper(choices, "table1"))
     success = {a: [next(d["success"] for d in done if d["algo"] == a and d["run"] == r) for r in range(runs)]
                for a in ALGORITHMS}
     return {"table1": table1_criteria(success)}
@@ -304,7 +326,13 @@ CHOICES_OF_JOB = {"classical": ("kick_mm_s",), "fig11": ("stabilization_dy_mm", 
 
 def _job_key(row: StudyRow, kind: str) -> tuple:
     return (kind, tuple(sorted(row.parameters.items())),
-            tuple((c, row.choices[c]) for c in CHOICES_OF_JOB[kind]))
+            tuple((c, row.choices[c]) for c in CHOICES_OF_JOB[kind]),
+            tuple((k, row.choices[k]) for k, jobs in LEARNER_VARY.items() if kind in jobs and k in row.choices))
+
+
+def _hyper(choices: dict, job: str) -> dict:
+    """The learner hyper-parameters a row sets (``--vary``) that the learners of ``job`` have."""
+    return {k: float(choices[k]) for k, jobs in LEARNER_VARY.items() if job in jobs and k in choices}
 
 
 def _work(rows: list[StudyRow], seeds: list[int], budget: StudyBudget, claims=tuple(CLAIMS)) -> list[tuple]:

@@ -62,7 +62,7 @@ from airjet_ctrl.randomness import episode_key
 from .aggregate import mean_or_none, success_percent, sweep_key_means
 
 __all__ = ["load_sweep", "run_setting", "sweep", "read_results", "column_types", "require_parquet", "run_choices",
-           "write_parquet"]
+           "write_parquet", "learner_value"]
 
 #: the learners' hyper-parameters a sweep may set, and the controllers that have each
 LEARNER_KEYS = {"alpha": {"q", "qlambda", "hysteretic", "soan"}, "gamma": {"q", "qlambda", "hysteretic", "soan"},
@@ -137,19 +137,38 @@ def _check_value(path, where: str, key: str, v) -> None:
     elif key == "seed":
         if not _is_int(v) or not 0 <= v <= MAX_SEED:
             bad("a whole number in [0, 2**63 - 1]")
-    elif key in HYPER:
-        if not (_is_int(v) or isinstance(v, float)) or not math.isfinite(v):
-            bad("a finite number")
-        try:  # the learners' own range checks, not a copy of them
-            LearnerConfig(**{key: float(v)})
+    elif key in NUMERIC_LEARNER_KEYS:
+        try:
+            learner_value(key, v)
         except InputError as exc:
             raise SweepConfigError(f"{path}: {where}{exc}") from None
+
+
+#: the learners' numeric hyper-parameters (SOaN's alpha_f and variant are open choices of the readings)
+NUMERIC_LEARNER_KEYS = (*HYPER, "bias", "beta")
+
+
+def learner_value(key: str, v) -> float:
+    """A learner hyper-parameter's value, checked: the float, or an InputError naming the key and its range.
+
+    ``alpha``, ``gamma``, ``epsilon``, ``lam``, ``trace_threshold`` are checked by the learners' own
+    :class:`~airjet_ctrl.learners.LearnerConfig`; ``bias`` in [0, 100]; ``beta`` in ]0, 1] (and at
+    most the run's alpha, checked with the run).
+    """
+    if isinstance(v, bool) or not (_is_int(v) or isinstance(v, float)) or not math.isfinite(v):
+        raise InputError(f"{key} = {v!r}: expected a finite number")
+    if key in HYPER:
+        LearnerConfig(**{key: float(v)})  # the learners' own range checks, not a copy of them
     elif key == "bias":
-        if not (_is_int(v) or isinstance(v, float)) or not 0 <= v <= BIAS_MAX:
-            bad(f"a number in [0, {BIAS_MAX:g}] (the initial Q of the conveying field's action; 0: from scratch)")
+        if not 0 <= v <= BIAS_MAX:
+            raise InputError(f"{key} = {v!r}: expected a number in [0, {BIAS_MAX:g}] (the initial Q of the "
+                             "conveying field's action; 0: from scratch)")
     elif key == "beta":
-        if not (_is_int(v) or isinstance(v, float)) or not 0 < v <= 1:
-            bad("a number in ]0, 1] (and at most the run's alpha)")
+        if not 0 < v <= 1:
+            raise InputError(f"{key} = {v!r}: expected a number in ]0, 1] (and at most the run's alpha)")
+    else:
+        raise InputError(f"{key!r}: not a learner hyper-parameter; expected one of {', '.join(NUMERIC_LEARNER_KEYS)}")
+    return float(v)
 
 
 def _check_table(path, where: str, table, allow_lists: bool) -> None:

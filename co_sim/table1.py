@@ -83,11 +83,17 @@ def run_batch(algo: str, runs: list[int], episodes: int, seed: int = 1, keep_tra
 
 
 def run_group(work: list[tuple[str, int]], episodes: int, seed: int = 1, keep_trajectories=(),
-              parameters: dict | None = None, choices: dict | None = None) -> list[dict]:
+              parameters: dict | None = None, choices: dict | None = None, hyper: dict | None = None) -> list[dict]:
     """Learning runs of any algorithms, (algo, run) pairs, in one batch (one controller per algorithm side by
     side); per run its per-episode successes (and trajectories for the pairs in ``keep_trajectories``).
-    ``parameters``: FMU parameters (SI), the reading in force; ``choices``: its open choices."""
+    ``parameters``: FMU parameters (SI), the reading in force; ``choices``: its open choices; ``hyper``:
+    hyper-parameters on top of the paper's (``alpha``, ``gamma``, ``epsilon`` of every learner, ``beta``
+    of hysteretic Q-learning)."""
     from .batch import ControllerGroup
+
+    hyper = dict(hyper or {})
+    beta = hyper.pop("beta", None)
+    config = LearnerConfig(**{**CONFIG.to_dict(), **hyper}) if hyper else CONFIG
 
     task = get_task("conveying-local")
     t0 = time.perf_counter()
@@ -95,8 +101,9 @@ def run_group(work: list[tuple[str, int]], episodes: int, seed: int = 1, keep_tr
     order = sorted(work, key=lambda ar: list(ALGORITHMS).index(ar[0]))  # each algorithm's runs side by side
     with BatchSimulation(task, len(order), parameters) as sim:
         algos = list(dict.fromkeys(a for a, _ in order))
-        ctl = ControllerGroup([make_local_controller(a, sim.layout, n_runs=sum(x == a for x, _ in order),
-                                                     choices=choices) for a in algos])
+        ctl = ControllerGroup([make_local_controller(a, sim.layout, config, n_runs=sum(x == a for x, _ in order),
+                                                     choices=choices, beta=beta if a == "hysteretic" else None)
+                               for a in algos])
         paths: list[list] = [[] for _ in order]
 
         def on_episode(slot: int, k: int, ep) -> None:

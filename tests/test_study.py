@@ -229,9 +229,44 @@ def test_vary_adds_one_row_per_value_and_claims_select_the_jobs():
     assert len(every) == 1 + 4 * 3 + 1 + 3  # one fig12 batch, 3 table-1 seeds per row, one fig11 batch, 3 classical
 
 
+def test_vary_takes_the_learners_hyper_parameters_and_shares_the_jobs_they_do_not_touch():
+    from co_sim.study import STUDY_FULL, _hyper, _work, parse_vary
+
+    vary = parse_vary(["beta=0.005,0.05", "lam=0.5", "alpha=0.2"])
+    assert vary == {"beta": [0.005, 0.05], "lam": [0.5], "alpha": [0.2]}
+    rows = study_rows(["weak-damping"], (), vary)
+    assert [r.label for r in rows] == ["weak-damping", "weak-damping, beta = 0.005", "weak-damping, beta = 0.05",
+                                       "weak-damping, lam = 0.5", "weak-damping, alpha = 0.2"]
+    assert _hyper(rows[1].choices, "table1") == {"beta": 0.005} and _hyper(rows[1].choices, "fig12") == {}
+    assert _hyper(rows[3].choices, "fig12") == {"lam": 0.5} and _hyper(rows[3].choices, "fig11") == {}
+    assert _hyper(rows[4].choices, "fig11") == _hyper(rows[4].choices, "table1") == {"alpha": 0.2}
+    every = _work(rows, [1, 2, 3], STUDY_FULL)
+    kinds = [key[0][0] if isinstance(key[0], tuple) else key[0] for key, _, _ in every]
+    # beta: 2 more table-1 rows; lam: one more fig12 batch; alpha: one more of fig11, fig12, table 1; classical shared
+    assert kinds.count("table1") == 3 * (1 + 2 + 1) and kinds.count("fig12") == 1 + 1 + 1
+    assert kinds.count("fig11") == 1 + 1 and kinds.count("classical") == 3
+
+
+def test_a_varied_beta_reaches_the_hysteretic_learners(monkeypatch):
+    import co_sim.table1
+    from co_sim.study import job_table1
+
+    made = []
+    real = co_sim.table1.make_local_controller
+    monkeypatch.setattr(co_sim.table1, "make_local_controller",
+                        lambda *a, **kw: made.append((a[0], kw.get("beta"), a[2].alpha)) or real(*a, **kw))
+    from co_sim.readings import READINGS
+
+    job_table1({}, {**READINGS["weak-damping"].all_choices(), "beta": 0.02, "alpha": 0.3}, 1, 1, 1)
+    assert sorted(made) == [("hysteretic", 0.02, 0.3), ("q", None, 0.3), ("soan", None, 0.3)]
+
+
 @pytest.mark.parametrize("items,message", [
-    (["soan_alpha_f"], "expected CHOICE=V1,V2"),
-    (["colour=1,2"], "expected CHOICE=V1,V2"),
+    (["soan_alpha_f"], "expected NAME=V1,V2"),
+    (["colour=1,2"], "expected NAME=V1,V2"),
+    (["beta=0"], r"--vary beta = 0.0: expected a number in \]0, 1\]"),
+    (["gamma=1"], r"--vary gamma = 1.0: expected a value in \[0, 1\["),
+    (["bias=x"], "--vary bias: value 'x' is not a number"),
     (["soan_alpha_f=0.1,x"], "--vary soan_alpha_f: value 'x' is not a number"),
     (["soan_alpha_f=0.1,2"], r"--vary soan_alpha_f=2: outside \[0.0001, 1\]"),
     (["kick_mm_s=1", "kick_mm_s=2"], "--vary kick_mm_s: given twice"),
