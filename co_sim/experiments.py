@@ -93,6 +93,13 @@ def simulate(task: Task, controller: str, out: Path, *, seed: int = 1, duration:
 
 
 def _simulate(task, controller, out, *, seed, duration, vx0, y0, perturb, parameters, policy, reading=None) -> dict:
+    shown = controller
+    if policy is not None:  # "learned (soan)": the learner of the policy file
+        from airjet_ctrl.policy_files import read_policy
+
+        meta = read_policy(policy)[0]
+        algo = meta.get("algo") or (meta.get("train_config") or {}).get("algo") or meta.get("learner")
+        shown = f"{controller} ({algo})" if algo else controller
     with Simulation(task, parameters) as sim:
         ctl = make_controller(controller, sim, policy)
         runs: dict[str, Episode] = {}
@@ -102,7 +109,7 @@ def _simulate(task, controller, out, *, seed, duration, vx0, y0, perturb, parame
             pushes = sim.perturbations(perturb, kick=choices_of(reading)["kick_mm_s"])
             ep = sim.run(ctl, rng=CounterStream(episode_key(seed)), start=start, duration=duration, perturbations=pushes,
                          record_sensors=True)
-            label = f"{controller}, y0 = {ep.start['y0'] * 1e3:.2f} mm"
+            label = f"{shown}, y0 = {ep.start['y0'] * 1e3:.2f} mm"
             runs[label] = ep
             metrics[label] = stabilization_metrics(ep, task.y_g, task.band, perturb)
         else:
@@ -110,7 +117,7 @@ def _simulate(task, controller, out, *, seed, duration, vx0, y0, perturb, parame
                 start = {} if v is None else {"vx0": v}
                 ep = sim.run(ctl, rng=CounterStream(episode_key(seed, k)), start=start, duration=duration,
                              record_sensors=True)
-                label = f"{controller}, vx0 = {ep.start['vx0'] * 1e3:g} mm/s"
+                label = f"{shown}, vx0 = {ep.start['vx0'] * 1e3:g} mm/s"
                 runs[label] = ep
                 metrics[label] = conveying_metrics(ep, task.x_target(sim.layout))
         guid = sim.plant.model_description.guid
