@@ -14,7 +14,9 @@
   a complete run moves its files into place, with signals blocked, after deleting the
   files the previous completed run listed in its marker ``.airjet-complete``; the marker is
   written last.  A failed or interrupted run removes its staging folder and leaves the
-  earlier files as they were.  One process at a time writes to a folder (``flock``).
+  earlier files as they were; what a SIGKILLed run left (its staging folder, a temporary
+  file) is removed by the next run in that folder.  One process at a time writes to a
+  folder (``flock``).
 """
 
 from __future__ import annotations
@@ -263,6 +265,19 @@ def unique_temp(path: Path) -> Path:
     return path.with_name(f".{path.name}.{os.getpid()}-{secrets.token_hex(4)}.tmp{path.suffix}")
 
 
+def _alive(pid: int) -> bool:
+    """Whether a process ``pid`` exists (one of another user counts as alive)."""
+    if pid <= 0:
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
 _WRITE_ERRNOS = {errno.ENOSPC, errno.EFBIG, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM, errno.EIO}
 
 
@@ -293,11 +308,34 @@ class OutputFolder:
                 self._lock_fd = None
                 raise OutputError(f"--out {self.out}: another airjet process is writing to this folder; wait for "
                                   "it or choose another folder") from None
+            self._sweep_leftovers()
             self.stage = Path(tempfile.mkdtemp(prefix=f"{STAGE_PREFIX}{os.getpid()}-", dir=self.out))
         except OSError as exc:
             self._unlock()
             raise OutputError(f"--out {self.out}: cannot write ({exc.strerror})") from None
         return self
+
+    def _sweep_leftovers(self) -> None:
+        """Remove what killed runs left in ``out``: staging folders and temporary files of dead processes.
+
+        Only a process that SIGKILL (or a power cut) stopped leaves them; the lock is held, so no
+        other airjet process is writing here, and a name whose process still lives is kept.
+        """
+        for entry in self.out.iterdir():
+            name = entry.name
+            if name.startswith(STAGE_PREFIX):
+                pid = name[len(STAGE_PREFIX):].split("-", 1)[0]
+            elif name.startswith(".") and ".tmp" in name and "-" in name:  # unique_temp's .NAME.PID-HEX.tmpSUFFIX
+                pid = name.rsplit(".tmp", 1)[0].rsplit(".", 1)[-1].split("-", 1)[0]
+            else:
+                continue
+            if not pid.isdigit() or _alive(int(pid)):
+                continue
+            if entry.is_dir() and not entry.is_symlink():
+                shutil.rmtree(entry, ignore_errors=True)
+            else:
+                with contextlib.suppress(OSError):
+                    entry.unlink()
 
     def _unlock(self) -> None:
         if self._lock_fd is not None:

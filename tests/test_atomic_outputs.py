@@ -193,3 +193,26 @@ def test_a_large_sweep_is_submitted_in_a_bounded_window(tmp_path, monkeypatch):
 
 def _fake_runs(settings):
     return [{"success_pct": 100.0, "mean_return": float(s["alpha"]), "steps": 1} for s in settings]
+
+
+def test_what_a_sigkilled_train_left_is_removed_by_the_next_run(tmp_path):
+    """`airjet train` killed by SIGKILL: the next run in that --out removes its staging folder and temporary files (a live process's are kept)."""
+    out = tmp_path / "run"
+    args = ["train", "--task", "stabilization", "--trials", "100000", "--checkpoint-every", "1", "--quiet"]
+    first = subprocess.Popen([sys.executable, "-m", "co_sim.cli", *args, "--out", str(out)], cwd=ROOT,
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 60
+    while not (out / "checkpoint.npz").exists() and time.time() < deadline:
+        time.sleep(0.02)
+    first.kill()
+    first.wait()
+    left = [p for p in out.iterdir() if p.name.startswith(".airjet-tmp-")]
+    assert left, "a SIGKILLed run leaves its staging folder (what this test is about)"
+    alive = out / f".airjet-tmp-{os.getpid()}-keep"  # a name of a live process: kept
+    alive.mkdir()
+    stray = out / f".checkpoint.npz.{first.pid}-0badcafe.tmp.npz"  # a dead process's temporary file: removed
+    stray.write_bytes(b"half")
+    r = _airjet(["train", "--task", "stabilization", "--trials", "2", "--quiet", "--force", "--out", str(out)])
+    assert r.returncode == 0, r.stderr
+    assert not any(p.exists() for p in left) and not stray.exists() and alive.is_dir()
+    assert (out / "policy.npz").exists()
