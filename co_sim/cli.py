@@ -200,11 +200,20 @@ def run_simulate(args) -> None:
     if (args.controller == "learned") != (args.policy is not None):
         raise UsageError("--policy FILE goes with --controller learned, and only with it")
     if args.policy is not None:  # read and checked whole before any output folder is made
-        from airjet_ctrl.policy_files import PolicyFileError, read_policy
+        from airjet_ctrl.policy_files import PolicyFileError, controller_kind, read_policy
 
-        trained_for = read_policy(args.policy)[0].get("task")
-        if trained_for != task.name:
-            raise PolicyFileError(f"{args.policy}: a policy for task {trained_for!r}, not for {task.name!r}")
+        meta = read_policy(args.policy)[0]
+        if meta.get("task") != task.name:
+            raise PolicyFileError(f"{args.policy}: a policy for task {meta.get('task')!r}, not for {task.name!r}")
+        if controller_kind(meta) == "local":  # loaded whole, as the run will: tables, sizes, layout, values
+            from airjet_ctrl.local import OptionsController
+
+            with Plant(task.fmu) as plant:
+                OptionsController.load(args.policy, plant.layout)
+        else:
+            from airjet_ctrl.tabular import TabularController
+
+            TabularController.load(args.policy, learning=False)
     params, rec = _reading(args, [task.fmu])
     n_runs = len(args.vx0 or [None])
     animations = (["animation.gif"] if n_runs == 1 else [f"animation_{k + 1}.gif" for k in range(n_runs)]) \
