@@ -367,7 +367,7 @@ def write_animation(run: RecordedRun, path: Path, *, speed: float = 1.0, every: 
         tmp.unlink(missing_ok=True)
         drawing.close()
     return {"file": str(path), "frames": len(instants), "every": every, "speed": speed,
-            "duration_s": float(sum(frame_s)), "size_px": list(drawing.size)}
+            "duration_s": round(float(sum(frame_s)), 6), "size_px": list(drawing.size)}
 
 
 def _write_gif(drawing: RunDrawing, frames, frame_s: list[float], path: Path) -> None:

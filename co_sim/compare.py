@@ -465,6 +465,7 @@ def _animations(out: Path, results: dict, budget: Budget, seed: int, parameters:
     (out / "animations").mkdir(exist_ok=True)
     geometry = {}
     work = []
+    outcomes = {}
     for task_name, label, ep in todo:
         task = get_task(task_name)
         if task.fmu not in geometry:
@@ -472,17 +473,27 @@ def _animations(out: Path, results: dict, budget: Budget, seed: int, parameters:
         run = run_from_episode(ep, task, label, geometry=geometry[task.fmu])
         name = f"animations/{task_name}_{_slug(label.split(' (greedy')[0])}.gif"
         work.append(((task_name, label, name), _render, (run, str(out / name))))
+        outcomes[name] = _outcome(task_name, ep)
     done = []
     from .progress import progress_bar
 
     with WorkerPool(min(jobs, len(work))) as pool, progress_bar(len(work), "animations", "file",
                                                                  enabled=progress) as bar:
         for (task_name, label, name), f in pool.run(iter(work)):
-            done.append({"task": task_name, "controller": label, "file": name, **{k: v for k, v in f.result().items()
-                                                                                  if k != "file"}})
+            done.append({"task": task_name, "controller": label, "file": name, "outcome": outcomes[name],
+                         **{k: v for k, v in f.result().items() if k != "file"}})
             bar.update(1)
     order = [w[0][2] for w in work]
     return sorted(done, key=lambda a: order.index(a["file"]))
+
+
+def _outcome(task_name: str, ep) -> str:
+    """How the animated run ended, in a few words."""
+    if task_name == "stabilization":
+        return "left the strip" if ep.terminated else f"y = {ep.state[-1, 1]:.2f} mm at the end"
+    if ep.crossing_x is not None:
+        return f"crossed the north border at x = {ep.crossing_x:.2f} mm" + (" (success)" if ep.success else "")
+    return "time limit" if ep.truncated else "left by another border"
 
 
 def _animation_section(animated: list[dict]) -> list[str]:
@@ -495,7 +506,8 @@ def _animation_section(animated: list[dict]) -> list[str]:
              "from the task's start. Grey squares: closed nozzles; red triangles: jets, pointing where they blow; "
              "yellow: detectors covered (conveying-local).", ""]
     for task_name in dict.fromkeys(a["task"] for a in animated):
-        links = ", ".join(f"[{a['controller']}]({a['file']})" for a in animated if a["task"] == task_name)
+        links = "; ".join(f"[{a['controller']}]({a['file']}): {a['outcome']}" for a in animated
+                          if a["task"] == task_name)
         lines.append(f"- {task_name}: {links}")
     return [*lines, ""]
 

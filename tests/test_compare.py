@@ -23,7 +23,7 @@ def test_tiny_compare_writes_the_report_and_is_reproducible(tmp_path):
     assert "## Animations" in report and "## Animations" not in (b / "REPORT.md").read_text()
     assert not (b / "animations").exists()
     animated = json.loads((a / "summary.json").read_text())["animations"]
-    assert [x["file"] for x in animated] == links and all(x["frames"] > 1 for x in animated)
+    assert [x["file"] for x in animated] == links and all(x["frames"] > 1 and x["outcome"] for x in animated)
     for section in ("## Stabilization", "## Conveying (surface", "## Conveying with local sensors", "## Paper vs ours",
                     "## Figures", "## Timing"):
         assert section in report
