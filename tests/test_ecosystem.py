@@ -162,7 +162,7 @@ def test_a_local_worker_killed_mid_sweep_loses_no_run(tmp_path):
 
 
 def test_a_dask_worker_killed_mid_sweep_loses_no_run(tmp_path):
-    """A Dask LocalCluster worker process killed at a random moment of a sweep: the sweep finishes, the table equals the undisturbed one, and the rerun rows record it (attempts above 1)."""
+    """A Dask LocalCluster worker process killed at a random moment of a batch it runs: the sweep finishes, the table equals the undisturbed one, and the rerun rows record it (attempts above 1)."""
     import os
     import random
     import signal
@@ -176,14 +176,27 @@ def test_a_dask_worker_killed_mid_sweep_loses_no_run(tmp_path):
     cfg.write_text(LONG_SWEEP)
     calm = sweep(cfg, tmp_path / "calm", jobs=2)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
-        pids = [w.process.pid for w in cl.workers.values()]
-        delay = random.Random().uniform(1.0, 2.5)  # after the workers have started their first batches
-        killer = threading.Timer(delay, lambda: os.kill(pids[0], signal.SIGKILL))
+        pid_of = {n.worker_address: n.process.pid for n in cl.workers.values()}
+        killed = []
+
+        def busy():  # the workers running a batch now (the scheduler's view; read-only from this thread)
+            return [a for a, ws in list(cl.scheduler.workers.items()) if ws.processing]
+
+        def kill_a_busy_worker():
+            deadline = time.monotonic() + 60
+            while not busy() and time.monotonic() < deadline:
+                time.sleep(0.01)
+            time.sleep(random.Random().uniform(0.1, 0.5))  # a random moment early in its batch (each takes > 1 s)
+            now = busy()
+            if now:
+                os.kill(pid_of[now[0]], signal.SIGKILL)
+                killed.append(now[0])
+
+        killer = threading.Thread(target=kill_a_busy_worker)
         killer.start()
-        t0 = time.monotonic()
         hit = sweep(cfg, tmp_path / "hit", scheduler=cl.scheduler_address)
         killer.join()
-        assert time.monotonic() - t0 > delay, "the sweep ended before the kill: make it longer"
+        assert killed, "no worker was busy when the killer looked: make the batches longer"
     assert len(hit) == 6 and all(r["status"] == "ok" for r in hit)
     assert _metrics(hit) == _metrics(calm)
     assert any(r["attempts"] > 1 for r in hit), hit
