@@ -578,7 +578,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--readings", nargs="+", default=None, metavar="NAME",
                    help="the readings studied (default: all presets)")
     p.add_argument("--vary", action="append", default=None, metavar="NAME=V1,V2,...",
-                   help="each reading also with each of these values of an open choice or of a learner's "
+                   help="each reading also with each of these values of an open choice, of an FMU parameter "
+                        "(fmu.NAME, SI) or of a learner's "
                         "hyper-parameter (alpha, gamma, epsilon: every learner's; lam, trace_threshold, bias: the "
                         "conveying Q(lambda)'s; beta: hysteretic Q-learning's), e.g. --vary soan_alpha_f=0.01,0.2 "
                         "--vary beta=0.005,0.05 (repeatable; one changed at a time)")

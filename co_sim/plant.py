@@ -205,6 +205,22 @@ def check_parameters(fmu: str | Path, parameters: Mapping[str, float]) -> None:
         _convert(name, known[name], value)
 
 
+def probe_parameters(fmu: str | Path, parameters: Mapping[str, float]) -> None:
+    """Let the FMU itself judge ``parameters``: instantiate it, set them, initialize, free (about 20 ms).
+
+    The model description cannot say every rule (``m`` must be > 0; FMI's ``min`` is inclusive),
+    so a value :func:`check_parameters` accepts may still be refused by the FMU; this finds out
+    before any output is made.  Raises InputError with the FMU's own message.
+    """
+    check_parameters(fmu, parameters)
+    try:
+        with Plant(str(fmu), dict(parameters)) as plant:
+            plant.reset()
+    except FMIError as exc:
+        said = (exc.log or [str(exc)])[-1]
+        raise InputError(f"{find_fmu(str(fmu)).name} refuses {', '.join(f'{k} = {_show(v)}' for k, v in parameters.items())}: {said}") from None
+
+
 def _show(value) -> str:
     """A value as a message shows it: numpy scalars as Python numbers, long reprs cut."""
     if isinstance(value, np.generic):

@@ -234,12 +234,13 @@ def resolve(reading: str | None, params: list[str] | None = None,
 def check_against_fmus(parameters: dict, fmus: list[str]) -> None:
     """Refuse, before anything runs, a parameter one of ``fmus`` lacks or a value outside its range.
 
-    The message names the parameter and the range the FMU declares (from :class:`co_sim.plant.Plant`).
+    The message names the parameter and the range the FMU declares, or the FMU's own message for a rule
+    its model description cannot state (:func:`co_sim.plant.probe_parameters`).
     """
-    from .plant import check_parameters
+    from .plant import probe_parameters
 
     for fmu in fmus:
-        check_parameters(fmu, parameters)
+        probe_parameters(fmu, parameters)  # the declared ranges, then the FMU's own checks
 
 
 def record(reading: Reading, parameters: dict) -> dict:

@@ -122,11 +122,23 @@ def parse_vary(items: list[str] | None) -> dict[str, list]:
     for item in items or []:
         name, sep, text = item.partition("=")
         name = name.strip()
-        if not sep or name not in known or not text.strip():
+        if not sep or not (name in known or name.startswith("fmu.")) or not text.strip():
             raise InputError(f"--vary {item!r}: expected NAME=V1,V2,... with NAME an open choice "
-                             f"({', '.join(CHOICES)}) or a learner's hyper-parameter ({', '.join(LEARNER_VARY)})")
+                             f"({', '.join(CHOICES)}), a learner's hyper-parameter ({', '.join(LEARNER_VARY)}) or "
+                             "fmu.PARAMETER (an FMU parameter, SI)")
         if name in out:
             raise InputError(f"--vary {name}: given twice")
+        if name.startswith("fmu."):  # an FMU parameter: checked against both FMUs, as --param is
+            from .readings import _value, check_against_fmus
+
+            values = [_value(v, item, "--vary") for v in text.split(",")]
+            for v in values:
+                try:
+                    check_against_fmus({name[4:]: v}, ["strip", "surface"])
+                except InputError as exc:
+                    raise InputError(f"--vary {name}: {exc}") from None
+            out[name] = values
+            continue
         c = CHOICES.get(name)
         values = []
         for v in text.split(","):
@@ -160,6 +172,13 @@ def study_rows(readings: list[str] | None = None, k_grid=K_GRID, vary: dict | No
         rows.append(StudyRow(n, n, dict(r.parameters), r.all_choices(), float(r.parameters.get("K", math.nan))))
         for choice, values in (vary or {}).items():
             for v in values:
+                shown = f"{n}, {choice} = {v:g}" if isinstance(v, float) else f"{n}, {choice} = {v}"
+                if choice.startswith("fmu."):  # an FMU parameter on top of the reading's
+                    if r.parameters.get(choice[4:]) == v:
+                        continue
+                    params = {**r.parameters, choice[4:]: v}
+                    rows.append(StudyRow(shown, n, params, r.all_choices(), float(params.get("K", math.nan))))
+                    continue
                 if v == r.all_choices().get(choice):  # the reading's own value: its row is there already
                     continue
                 rows.append(StudyRow(f"{n}, {choice} = {v:g}" if isinstance(v, float) else f"{n}, {choice} = {v}",

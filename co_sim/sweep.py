@@ -332,13 +332,14 @@ def _reading_values(setting: dict) -> str:
 
 def _check_fmu_parameters(path, runs: list[dict]) -> None:
     """Every fmu.NAME of every run: a parameter of its task's FMU, its value in the declared range."""
-    from .plant import check_parameters
+    from .plant import check_parameters, probe_parameters
     from .tasks import get_task
 
-    seen = set()
+    seen, probed = set(), set()
     for r in runs:
         fmu = get_task(r["task"]).fmu
-        for name, value in run_parameters(r).items():
+        params = run_parameters(r)
+        for name, value in params.items():
             if (fmu, name, value) in seen:
                 continue
             seen.add((fmu, name, value))
@@ -346,6 +347,13 @@ def _check_fmu_parameters(path, runs: list[dict]) -> None:
                 check_parameters(fmu, {name: value})
             except InputError as exc:
                 raise SweepConfigError(f"{path}: fmu.{name}: {exc} ({fmu} FMU)") from None
+        key = (fmu, tuple(sorted(params.items())))
+        if key not in probed:  # the FMU's own checks of the run's whole set (a rule the XML cannot state)
+            probed.add(key)
+            try:
+                probe_parameters(fmu, params)
+            except InputError as exc:
+                raise SweepConfigError(f"{path}: {exc}") from None
 
 
 def run_setting(setting: dict) -> dict:

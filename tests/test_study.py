@@ -308,3 +308,21 @@ def test_a_study_on_a_dask_cluster_equals_the_local_one(tmp_path):
         study(tmp_path / "dask", scheduler=cl.scheduler_address, **kw)
     for name in ("claims.md", "claims.csv", "per_seed.csv"):
         assert (tmp_path / "local" / name).read_bytes() == (tmp_path / "dask" / name).read_bytes(), name
+
+
+def test_vary_takes_fmu_parameters_checked_against_both_fmus():
+    from co_sim.study import STUDY_FULL, _work, parse_vary
+
+    vary = parse_vary(["fmu.m=5e-6,8e-6"])
+    assert vary == {"fmu.m": [5e-6, 8e-6]}
+    rows = study_rows(["weak-damping"], (), vary)
+    assert [r.label for r in rows] == ["weak-damping", "weak-damping, fmu.m = 5e-06", "weak-damping, fmu.m = 8e-06"]
+    assert rows[1].parameters == {"K": 2.75e-3, "m": 5e-6} and rows[1].choices == rows[0].choices
+    # an FMU parameter changes every job: nothing is shared with the base row
+    assert len(_work(rows, [1], STUDY_FULL)) == 3 * len(_work(rows[:1], [1], STUDY_FULL))
+    with pytest.raises(InputError, match=r"--vary fmu.mass: unknown parameter 'mass' of AirJetStrip.fmu"):
+        parse_vary(["fmu.mass=1"])
+    with pytest.raises(InputError, match=r"--vary fmu.K: parameter K = -1.0: expected a finite Real >= 0"):
+        parse_vary(["fmu.K=-1.0"])
+    with pytest.raises(InputError, match=r"--vary fmu.m: AirJetStrip.fmu refuses m = -1: .*m = -1 must be > 0"):
+        parse_vary(["fmu.m=-1"])  # a rule the model description cannot state: the FMU's own

@@ -19,6 +19,8 @@ HEAD = '[sweep]\ntask = "conveying-local"\ncontroller = "q"\n'
     (HEAD + 'reading = "K-in-km"\n', "reading = 'K-in-km': expected one of weak-damping, strong-damping"),
     (HEAD + "fmu.Q = [1.0]\n", "fmu.Q: unknown parameter 'Q' of AirJetSurface.fmu; known: Cx, J, K"),
     (HEAD + "fmu.K = [2.75e-3, -1.0]\n", "fmu.K: parameter K = -1.0: expected a finite Real >= 0"),
+    (HEAD + "fmu.m = [6.6e-6, 0.0]\n", "AirJetSurface.fmu refuses K = 0.00275, m = 0.0: [Error] fmi2SetReal: m = 0 "
+     "must be > 0"),
     (HEAD + 'fmu.K = "big"\n', "fmu.K = 'big': expected a number (or true/false)"),
     (HEAD + "fmu = 3\n", "fmu = 3: expected FMU parameters as fmu.NAME = value"),
     (HEAD + "episodes = 1.7\n", "episodes = 1.7: expected a whole number of episodes"),
