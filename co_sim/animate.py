@@ -280,10 +280,11 @@ class RunDrawing:
         col, row_up = self._ax.transData.transform((x_mm, y_mm))
         return float(col), float(self.size[1] - row_up)
 
-    def frame(self, k: int, *, commands: np.ndarray | None = None) -> np.ndarray:
+    def frame(self, k: int, *, commands: np.ndarray | None = None, lit: np.ndarray | None = None) -> np.ndarray:
         """The frame of instant ``k``: an RGB array of shape (height, width, 3).
 
-        ``commands``: draw these valve commands instead of the recorded ones (the palette frame).
+        ``commands``, ``lit``: draw these valve commands and covered detectors instead of the recorded
+        ones (the GIF's palette frame).
         """
         run = self.run
         if commands is None:
@@ -299,7 +300,7 @@ class RunDrawing:
         self._clock.set_text(f"t = {run.t[k]:.2f} s")
         artists = [self._jets, self._part, self._centre, self._clock]
         if self._detectors is not None:
-            lit = run.sensors[k]
+            lit = run.sensors[k] if lit is None else lit
             self._detectors.set_facecolors(np.where(lit[:, None], self._lit, self._unlit))
             self._detectors.set_sizes(np.where(lit, 30.0, 6.0))
             artists.insert(3, self._detectors)
@@ -377,10 +378,8 @@ def _write_gif(drawing: RunDrawing, frames, frame_s: list[float], path: Path) ->
     run = drawing.run
     probe = drawing.frame(0, commands=np.where(np.arange(run.layout.n_nozzles) % 2 == 0, 1, -1).astype(np.int8))
     if run.sensors is not None:
-        saved = run.sensors[0].copy()
-        run.sensors[0] = True
-        probe = np.concatenate([probe, drawing.frame(0, commands=np.zeros(run.layout.n_nozzles, np.int8))])
-        run.sensors[0] = saved
+        probe = np.concatenate([probe, drawing.frame(0, commands=np.zeros(run.layout.n_nozzles, np.int8),
+                                                     lit=np.ones(run.layout.n_detectors, bool))])
     palette = Image.fromarray(probe).quantize(colors=128, method=Image.Quantize.MEDIANCUT)
     images = (Image.fromarray(f).quantize(palette=palette, dither=Image.Dither.NONE) for f in frames)
     first = next(images)
