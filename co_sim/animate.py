@@ -427,7 +427,8 @@ def write_still(run: RecordedRun, path: Path, t: float) -> dict:
 
 
 def animate(run_dir: Path, out: Path | None = None, *, speed: float = 1.0, every: int | None = None,
-            run: str | None = None, force: bool = False, progress: bool = False, still: float | None = None) -> list[dict]:
+            run: str | None = None, force: bool = False, progress: bool = False,
+            still: float | None = None) -> list[dict]:
     """``airjet animate``: one animation per run of ``run_dir`` (or of the run ``run``: its label or
     its number, 1 first); ``out``: the file, when one run is drawn (default
     ``run_dir/animation.gif``, ``animation_<k>.gif`` for run k of several).  ``still``: instead,

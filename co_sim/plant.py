@@ -218,7 +218,8 @@ def probe_parameters(fmu: str | Path, parameters: Mapping[str, float]) -> None:
             plant.reset()
     except FMIError as exc:
         said = (exc.log or [str(exc)])[-1]
-        raise InputError(f"{find_fmu(str(fmu)).name} refuses {', '.join(f'{k} = {_show(v)}' for k, v in parameters.items())}: {said}") from None
+        values = ", ".join(f"{k} = {_show(v)}" for k, v in parameters.items())
+        raise InputError(f"{find_fmu(str(fmu)).name} refuses {values}: {said}") from None
 
 
 def _show(value) -> str:

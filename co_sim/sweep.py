@@ -325,7 +325,6 @@ def _reading_values(setting: dict) -> str:
     """The run's reading in full, as JSON for its row: FMU parameters in force and every open choice."""
     import json
 
-    from .readings import READINGS
 
     return json.dumps({"parameters": run_parameters(setting), "choices": run_choices(setting)}, sort_keys=True)
 
