@@ -251,7 +251,9 @@ def sweep_key_means(rows: Sequence[Mapping], key: str, metric: str = "success_pc
     """A sweep's plot of one key: its values (sorted) and the mean of ``metric`` over the other settings.
 
     Failed runs (NaN or None) are left out of the mean; a value whose runs all failed gets None.
+    Runs without the key (another ``[[grid]]``'s: ``beta`` of a SOaN run) are left out.
     """
+    rows = [r for r in rows if r.get(key) is not None]
     values = sorted({r[key] for r in rows}, key=lambda v: (str(type(v)), v))
     means = []
     for v in values:

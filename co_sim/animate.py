@@ -16,8 +16,12 @@ Each frame shows the surface or the strip at one recorded instant t_k:
 The layout (nozzles, axes, detectors) is read from the task's FMU, as everywhere else.
 Time runs as in the plant by default: a frame every ``every`` periods lasts
 ``every * T / speed`` seconds of video, so at ``speed`` 1 one second of plant is one second
-of video (GIF keeps frame durations in hundredths of a second; the rounding is carried
-from frame to frame, so the whole lasts the run's time).
+of video; the last frame (the run's end) shows for one frame's time.  A GIF keeps frame
+durations in hundredths of a second: the rounding is carried from frame to frame, and no
+frame is shorter than 0.02 s (viewers slow shorter ones down), so GIF frames of under
+0.02 s are refused (``--every`` higher, ``--speed`` lower, or an MP4), and so are GIFs of
+more than 2000 frames (Pillow holds every frame until the file is written; an MP4 is
+streamed to ffmpeg, at a constant frame rate).
 """
 
 from __future__ import annotations
@@ -42,8 +46,10 @@ __all__ = ["RecordedRun", "RunDrawing", "AnimationError", "load_runs", "run_from
 #: the colours of the drawing (RGB 0-255): what the tests look for in the frames
 COLOURS = {"part": (31, 95, 191), "jet": (214, 39, 40), "closed": (150, 150, 150), "lit": (255, 200, 0),
            "target": (44, 160, 44)}
-#: the shortest frame a GIF viewer shows at its duration: 0.02 s (browsers slow shorter frames down)
+#: the shortest frame a GIF viewer shows at its duration: 0.02 s (browsers show shorter ones at 0.1 s)
 GIF_MIN_FRAME_S = 0.02
+#: the most frames of a GIF: Pillow holds them all until the file is written (an MP4 is streamed to ffmpeg)
+GIF_MAX_FRAMES = 2000
 
 
 class AnimationError(FileFormatError):
@@ -318,9 +324,18 @@ def ffmpeg_available() -> str | None:
 
 
 def _gif_durations_ms(frame_s: list[float]) -> list[int]:
-    """Frame durations in ms, multiples of 10 (GIF's unit), the rounding carried so the sum stays exact."""
+    """Frame durations in ms, multiples of 10 (GIF's unit), the rounding carried so the sum stays exact,
+    and none under :data:`GIF_MIN_FRAME_S` (what a short last span or the rounding would give is taken
+    from the last frame, whose time is one frame's anyway)."""
     ends = np.rint(np.cumsum(frame_s) * 100).astype(int)
-    return [int(v) * 10 for v in np.diff(np.r_[0, ends])]
+    cs = [int(v) for v in np.diff(np.r_[0, ends])]
+    least = int(round(GIF_MIN_FRAME_S * 100))
+    for i in range(len(cs) - 1):
+        if cs[i] < least:
+            cs[-1] -= least - cs[i]
+            cs[i] = least
+    cs[-1] = max(cs[-1], least)
+    return [c * 10 for c in cs]
 
 
 def write_animation(run: RecordedRun, path: Path, *, speed: float = 1.0, every: int | None = None,
@@ -343,6 +358,19 @@ def write_animation(run: RecordedRun, path: Path, *, speed: float = 1.0, every: 
         raise InputError(f"--out {path}: MP4 needs ffmpeg on the PATH (Debian: apt-get install ffmpeg); "
                          "write a .gif instead (Pillow, no system dependency)")
     instants = frame_instants(len(run.t), every)
+    if kind == ".gif":
+        frame = every * run.period / speed
+        if frame < GIF_MIN_FRAME_S - 1e-12:
+            least = math.ceil(GIF_MIN_FRAME_S * speed / run.period - 1e-9)
+            raise InputError(f"--every {every} at --speed {speed:g}: frames of {frame:g} s; GIF viewers show frames "
+                             f"under {GIF_MIN_FRAME_S:g} s at 0.1 s, so the GIF would not play at this speed: give "
+                             f"--every {least} or more, --speed {every * run.period / GIF_MIN_FRAME_S:g} or less, "
+                             "or an .mp4")
+        if len(instants) > GIF_MAX_FRAMES:
+            least = math.ceil(every * len(instants) / GIF_MAX_FRAMES)
+            raise InputError(f"--out {path}: {len(instants)} frames; a GIF is held whole in memory until it is "
+                             f"written, so at most {GIF_MAX_FRAMES}: give --every {least} or more, or an .mp4 "
+                             "(streamed to ffmpeg)")
     # each frame lasts until the next drawn instant (the last one: one frame's time)
     spans = np.diff(np.r_[run.t[instants], run.t[instants[-1]] + every * run.period])
     frame_s = list(spans / speed)
@@ -359,19 +387,22 @@ def write_animation(run: RecordedRun, path: Path, *, speed: float = 1.0, every: 
                     bar.update(1)
 
             if kind == ".gif":
-                _write_gif(drawing, frames(), frame_s, tmp)
+                durations = _gif_durations_ms(frame_s)
+                _write_gif(drawing, frames(), durations, tmp)
+                written_s = sum(durations) / 1000
             else:
-                _write_mp4(drawing, frames(), Fraction(speed).limit_denominator(1000) /
-                           (every * Fraction(run.period).limit_denominator(10**6)), tmp, ffmpeg)
+                fps = Fraction(speed).limit_denominator(1000) / (every * Fraction(run.period).limit_denominator(10**6))
+                _write_mp4(drawing, frames(), fps, tmp, ffmpeg)
+                written_s = float(len(instants) / fps)  # a constant frame rate: the last, shorter span too
         tmp.replace(path)
     finally:
         tmp.unlink(missing_ok=True)
         drawing.close()
     return {"file": str(path), "frames": len(instants), "every": every, "speed": speed,
-            "duration_s": round(float(sum(frame_s)), 6), "size_px": list(drawing.size)}
+            "duration_s": round(written_s, 6), "size_px": list(drawing.size)}
 
 
-def _write_gif(drawing: RunDrawing, frames, frame_s: list[float], path: Path) -> None:
+def _write_gif(drawing: RunDrawing, frames, durations_ms: list[int], path: Path) -> None:
     from PIL import Image
 
     # one palette for every frame: from a frame with every jet open and every detector lit
@@ -383,7 +414,7 @@ def _write_gif(drawing: RunDrawing, frames, frame_s: list[float], path: Path) ->
     palette = Image.fromarray(probe).quantize(colors=128, method=Image.Quantize.MEDIANCUT)
     images = (Image.fromarray(f).quantize(palette=palette, dither=Image.Dither.NONE) for f in frames)
     first = next(images)
-    first.save(path, format="GIF", save_all=True, append_images=images, duration=_gif_durations_ms(frame_s),
+    first.save(path, format="GIF", save_all=True, append_images=images, duration=durations_ms,
                loop=0, disposal=1, optimize=False)
 
 
@@ -463,5 +494,12 @@ def animate(run_dir: Path, out: Path | None = None, *, speed: float = 1.0, every
         if not t.parent.is_dir():
             raise InputError(f"--out {t}: the folder {t.parent} does not exist")
     if still is not None:
-        return [write_still(runs[i], t, still) for i, t in zip(chosen, targets)]
-    return [write_animation(runs[i], t, speed=speed, every=every, progress=progress) for i, t in zip(chosen, targets)]
+        done = [write_still(runs[i], t, still) for i, t in zip(chosen, targets)]
+    else:
+        done = [write_animation(runs[i], t, speed=speed, every=every, progress=progress)
+                for i, t in zip(chosen, targets)]
+    from .lifecycle import list_in_marker
+
+    # files drawn into the run's folder belong to its run: the next `simulate --force` there replaces them too
+    list_in_marker(run_dir, [t.name for t in targets if t.parent.resolve() == Path(run_dir).resolve()])
+    return done

@@ -215,7 +215,21 @@ def run_simulate(args) -> None:
 
             TabularController.load(args.policy, learning=False)
     params, rec = _reading(args, [task.fmu])
+    if args.vx0 and len(set(args.vx0)) != len(args.vx0):
+        raise UsageError(f"--vx0 {' '.join(f'{v:g}' for v in args.vx0)}: each speed once (a run per speed)")
     n_runs = len(args.vx0 or [None])
+    if args.animate:  # a GIF holds its frames in memory: a run too long for one is refused before it runs
+        from .animate import GIF_MAX_FRAMES, default_every, frame_instants
+
+        with Plant(task.fmu) as plant:
+            period = plant.period
+        every = default_every(period, 1.0)
+        periods = int(round((task.max_duration if args.duration is None else args.duration) / period))
+        frames = len(frame_instants(periods + 1, every))
+        if frames > GIF_MAX_FRAMES:
+            raise UsageError(f"--animate: up to {frames} frames (one every {every} periods), over a GIF's "
+                             f"{GIF_MAX_FRAMES}; shorten --duration, or leave --animate out and use airjet animate "
+                             "--every N or an .mp4")
     animations = (["animation.gif"] if n_runs == 1 else [f"animation_{k + 1}.gif" for k in range(n_runs)]) \
         if args.animate else []
     out = _out_dir(args.out, ["trajectory.csv", "summary.json", f"{task.name}_{args.controller}.png", *animations],
@@ -232,6 +246,10 @@ def run_simulate(args) -> None:
 
 def run_animate(args) -> None:
     from .animate import animate
+
+    if args.still is not None and (args.every is not None or args.speed is not None):
+        raise UsageError("--every and --speed: not with --still (one frame)")
+    args.speed = 1.0 if args.speed is None else args.speed
 
     done = animate(args.run_dir, args.out, speed=args.speed, every=args.every, run=args.run, force=args.force,
                    progress=not args.quiet, still=args.still)
@@ -472,7 +490,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the file, .gif or .mp4 (default RUN_DIR/animation.gif; animation_<k>.gif for run k of "
                         "several)")
     p.add_argument("--run", default=None, help="the run to draw, its number (1 first) or its label (default: all)")
-    p.add_argument("--speed", type=_speed, default=1.0, help="factor of real time (default 1: real time)")
+    p.add_argument("--speed", type=_speed, default=None, help="factor of real time (default 1: real time)")
     p.add_argument("--every", type=_whole(1, 10_000, "periods per frame"), default=None,
                    help="one frame every N periods (default: the fewest giving frames of at least 0.04 s of "
                         "video, 4 at --speed 1: 25 frames per second; GIF viewers slow frames under 0.02 s down)")

@@ -27,6 +27,7 @@ import errno
 import fcntl
 import json
 import os
+import re
 import secrets
 import shutil
 import signal
@@ -41,7 +42,7 @@ from pathlib import Path
 from airjet_ctrl.errors import InputError
 
 __all__ = ["Interrupted", "OutputError", "OutputFolder", "WorkerPool", "available_cores", "check_out",
-           "graceful_stop", "unique_temp", "worker_count", "MARKER"]
+           "graceful_stop", "list_in_marker", "unique_temp", "worker_count", "MARKER"]
 
 MARKER = ".airjet-complete"
 STAGE_PREFIX = ".airjet-tmp-"
@@ -265,6 +266,39 @@ def unique_temp(path: Path) -> Path:
     return path.with_name(f".{path.name}.{os.getpid()}-{secrets.token_hex(4)}.tmp{path.suffix}")
 
 
+#: the names this module makes: staging folders (tempfile.mkdtemp) and unique_temp's files
+_STAGE_NAME = re.compile(r"^" + re.escape(STAGE_PREFIX) + r"(\d+)-[a-z0-9_]{8}$")
+_TEMP_NAME = re.compile(r"^\..+\.(\d+)-[0-9a-f]{8}\.tmp(\.[A-Za-z0-9]+)?$")
+
+
+def list_in_marker(folder: Path, names: list[str]) -> bool:
+    """Add files made later in a run's folder (``airjet animate``'s) to its completion marker, so that the
+    next run there with ``--force`` replaces them with the rest.  False (nothing changed) when the folder
+    has no marker or another airjet process holds it."""
+    folder = Path(folder)
+    marker = folder / MARKER
+    if not marker.is_file():
+        return False
+    fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return False
+        try:
+            data = json.loads(marker.read_text())
+            files = list(data.get("files", []))
+        except (OSError, ValueError, AttributeError):
+            return False
+        data["files"] = files + [n for n in names if n not in files and "/" not in n]
+        tmp = unique_temp(marker)
+        tmp.write_text(json.dumps(data, indent=1) + "\n")
+        os.replace(tmp, marker)
+        return True
+    finally:
+        os.close(fd)
+
+
 def _alive(pid: int) -> bool:
     """Whether a process ``pid`` exists (one of another user counts as alive)."""
     if pid <= 0:
@@ -319,17 +353,14 @@ class OutputFolder:
         """Remove what killed runs left in ``out``: staging folders and temporary files of dead processes.
 
         Only a process that SIGKILL (or a power cut) stopped leaves them; the lock is held, so no
-        other airjet process is writing here, and a name whose process still lives is kept.
+        other airjet process is writing here, and a name whose process still lives is kept.  Only
+        the exact names this module makes are touched (:func:`unique_temp`'s and the staging
+        folders'); the processes are those of this machine (a folder shared by several hosts is
+        not a supported ``--out``).
         """
         for entry in self.out.iterdir():
-            name = entry.name
-            if name.startswith(STAGE_PREFIX):
-                pid = name[len(STAGE_PREFIX):].split("-", 1)[0]
-            elif name.startswith(".") and ".tmp" in name and "-" in name:  # unique_temp's .NAME.PID-HEX.tmpSUFFIX
-                pid = name.rsplit(".tmp", 1)[0].rsplit(".", 1)[-1].split("-", 1)[0]
-            else:
-                continue
-            if not pid.isdigit() or _alive(int(pid)):
+            match = _STAGE_NAME.match(entry.name) or _TEMP_NAME.match(entry.name)
+            if match is None or _alive(int(match.group(1))):  # not ours, or its process lives
                 continue
             if entry.is_dir() and not entry.is_symlink():
                 shutil.rmtree(entry, ignore_errors=True)
@@ -353,11 +384,12 @@ class OutputFolder:
         assert self.stage is not None
         with signals_held():
             new = sorted(p.name for p in self.stage.iterdir())
+            previous = self._previous_files()  # read before the marker goes
             with contextlib.suppress(FileNotFoundError):
                 (self.out / MARKER).unlink()
             trash = self.stage / ".previous"
             trash.mkdir()
-            for name in set(self._previous_files()) | set(new):  # the previous run's files go
+            for name in set(previous) | set(new):  # the previous run's files go
                 target = self.out / name
                 if name and "/" not in name and name not in (".", "..") and os.path.lexists(target):
                     os.replace(target, trash / name) if target.is_dir() and not target.is_symlink() \

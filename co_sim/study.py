@@ -155,8 +155,22 @@ def parse_vary(items: list[str] | None) -> dict[str, list]:
                     values.append(learner_value(name, v))
                 except InputError as exc:
                     raise InputError(f"--vary {exc}") from None
+        _check_hysteretic(name, values)
         out[name] = values
     return out
+
+
+def _check_hysteretic(name: str, values: list) -> None:
+    """Hysteretic Q-learning needs beta <= alpha; one of them is varied at a time, the other keeps table 1's."""
+    from .table1 import CONFIG, HYSTERETIC_BETA
+
+    for v in values:
+        if name == "beta" and not v <= CONFIG.alpha:
+            raise InputError(f"--vary beta = {v:g}: expected a value in ]0, alpha], alpha = {CONFIG.alpha:g} (table "
+                             "1's, which stays when beta is varied)")
+        if name == "alpha" and not v >= HYSTERETIC_BETA:
+            raise InputError(f"--vary alpha = {v:g}: hysteretic Q-learning needs alpha >= beta = {HYSTERETIC_BETA:g} "
+                             "(its default, which stays when alpha is varied)")
 
 
 def study_rows(readings: list[str] | None = None, k_grid=K_GRID, vary: dict | None = None) -> list[StudyRow]:
@@ -177,6 +191,12 @@ def study_rows(readings: list[str] | None = None, k_grid=K_GRID, vary: dict | No
                     if r.parameters.get(choice[4:]) == v:
                         continue
                     params = {**r.parameters, choice[4:]: v}
+                    from .readings import check_against_fmus
+
+                    try:  # the whole set, as the runs will set it (a value may be refused only with others)
+                        check_against_fmus(params, ["strip", "surface"])
+                    except InputError as exc:
+                        raise InputError(f"--vary {choice}={v:g} on reading {n}: {exc}") from None
                     rows.append(StudyRow(shown, n, params, r.all_choices(), float(params.get("K", math.nan))))
                     continue
                 if v == r.all_choices().get(choice):  # the reading's own value: its row is there already
@@ -508,11 +528,14 @@ def render_claims(rows: list[StudyRow], table: list[dict], per_row: dict, budget
             lines.append(f"| {name} | " + " | ".join(cells) + " |")
     lines += ["", "## Readings", ""]
     for r in rows:
-        changed = {k: v for k, v in r.choices.items() if v != CHOICES[k].default}
+        changed = {k: v for k, v in r.choices.items() if k in CHOICES and v != CHOICES[k].default}
+        learners = {k: v for k, v in r.choices.items() if k in LEARNER_VARY}
         lines.append(f"- `{r.label}`: reading `{r.reading}`, FMU parameters "
                      + ", ".join(f"{k} = {v:g}" for k, v in sorted(r.parameters.items()))
                      + (("; choices " + ", ".join(f"{k} = {v}" for k, v in sorted(changed.items()))) if changed else
-                        "; choices at their defaults"))
+                        "; choices at their defaults")
+                     + ("; learners' " + ", ".join(f"{k} = {v:g}" for k, v in sorted(learners.items()))
+                        if learners else ""))
     return "\n".join(lines) + "\n"
 
 
@@ -608,7 +631,9 @@ def study(out: Path, *, seeds: int = 5, budget: StudyBudget = STUDY_FULL, readin
         summary = {"budget": budget.__dict__, "seeds": seed_list, "airjet_version": airjet_ctrl.__version__,
                    "wall_s": time.perf_counter() - t0,
                    "rows": [{"label": r.label, "reading": record(READINGS[r.reading], r.parameters) | {
-                       "choices": dict(r.choices)}, "K": r.K} for r in rows],
+                       "choices": {k: v for k, v in r.choices.items() if k in CHOICES}}, "K": r.K,
+                       "learner_settings": {k: v for k, v in r.choices.items() if k in LEARNER_VARY}}
+                            for r in rows],
                    "claims": {line["claim"]: {r.label: list(line[r.label]) for r in rows} for line in table},
                    "per_seed": {r.label: {str(s): dict(n) for s, n in per_row[r.label].items()}
                                 for r in rows}}

@@ -71,6 +71,14 @@ LEARNER_KEYS = {"alpha": {"q", "qlambda", "hysteretic", "soan"}, "gamma": {"q", 
 #: the keys that are a reading's open choice under a learner's name
 CHOICE_ALIASES = {"alpha_f": "soan_alpha_f", "soan_bootstrap": "soan_bootstrap"}
 KEYS = {"task", "controller", "episodes", "seed", *LEARNER_KEYS}
+#: the open choices a run uses: choice -> (its tasks, its controllers; None: every controller of those tasks).
+#: The layout and detector choices (one option each) apply to every run.
+CHOICE_USERS = {"stabilization_dy_mm": ({"stabilization"}, {"q", "qlambda"}),
+                "stabilization_vy0_mm_s": ({"stabilization"}, {"q", "qlambda"}),
+                "conveying_step_mm": ({"conveying"}, {"q", "qlambda"}),
+                "kick_mm_s": ({"stabilization"}, None),
+                "soan_alpha_f": ({"conveying-local"}, {"soan"}),
+                "soan_bootstrap": ({"conveying-local"}, {"soan"})}
 BIAS_MAX = 100.0
 LOCAL = {"q", "hysteretic", "soan"}
 BROADCAST = {"q", "qlambda", "pvf", "dvf"}
@@ -257,9 +265,14 @@ def load_sweep(path: Path) -> tuple[list[dict], list[str]]:
             LearnerConfig(**hyper)
         except InputError as exc:
             raise SweepConfigError(f"{path}: {exc}") from None
-        if "beta" in r and not r["beta"] <= hyper.get("alpha", LearnerConfig().alpha):
-            raise SweepConfigError(f"{path}: beta = {r['beta']!r}: expected a value in ]0, alpha] (alpha = "
-                                   f"{hyper.get('alpha', LearnerConfig().alpha):g} in this run)")
+        if r["controller"] == "hysteretic":  # beta (given or the default) at most alpha (given or the default)
+            from .table1 import HYSTERETIC_BETA
+
+            beta, alpha = r.get("beta", HYSTERETIC_BETA), hyper.get("alpha", LearnerConfig().alpha)
+            if not beta <= alpha:
+                said = "beta" if "beta" in r else f"the default beta ({HYSTERETIC_BETA:g})"
+                raise SweepConfigError(f"{path}: {said} = {beta!r}: expected a value in ]0, alpha] (alpha = {alpha:g} "
+                                       "in this run" + ("" if "alpha" in r else ", the default") + ")")
         r.setdefault("seed", 1)
         r.setdefault("episodes", 50)
         r.setdefault("reading", "weak-damping")
@@ -281,6 +294,12 @@ def _check_applies(path, r: dict) -> None:
     for key, name in CHOICE_ALIASES.items():
         if key in r and f"choice.{name}" in r and key != f"choice.{name}":
             raise SweepConfigError(f"{path}: {key} and choice.{name} are the same setting: give one of them")
+    for key in [k for k in r if k.startswith("choice.")]:
+        tasks, controllers = CHOICE_USERS.get(key[len("choice."):], (None, None))
+        if tasks is not None and (r["task"] not in tasks or (controllers and kind not in controllers)):
+            users = "/".join(sorted(tasks)) + (f" with {', '.join(sorted(controllers))}" if controllers else "")
+            raise SweepConfigError(f"{path}: {key} = {r[key]!r} does not apply to task {r['task']!r} with controller "
+                                   f"{kind!r} (it is used by {users}); give it to those runs only")
 
 
 def run_choices(setting: dict) -> dict:
@@ -634,11 +653,13 @@ def column_types(columns: list[str], rows: list[dict] | None = None) -> dict[str
         if c in fixed:
             out[c] = fixed[c]
         elif c.startswith("choice."):
-            out[c] = "string" if CHOICES[c[len("choice."):]].options else "float64"
+            known = CHOICES.get(c[len("choice."):])
+            out[c] = "float64" if known is not None and not known.options else "string"
         elif c.startswith("fmu."):
             values = [r.get(c) for r in rows or [] if r.get(c) is not None]
             out[c] = ("bool" if values and all(isinstance(v, bool) for v in values) else
-                      "int64" if values and all(_is_int(v) for v in values) else "float64")
+                      "int64" if values and all(_is_int(v) for v in values) else
+                      "float64" if all(isinstance(v, (int, float)) for v in values) else "string")
         else:
             out[c] = "float64"
     return out
@@ -680,7 +701,11 @@ def _guess(text: str):
     try:
         return int(text)
     except ValueError:
+        pass
+    try:
         return float(text)
+    except ValueError:
+        return text  # not a number: the column is read as text
 
 
 def write_parquet(path: Path, rows: list[dict], columns: list[str], types: dict[str, str]) -> None:

@@ -37,11 +37,14 @@ __all__ = ["ALGORITHMS", "PAPER_TABLE1", "make_local_controller", "render_table1
 ALGORITHMS = {
     "q": ("Q-learning", lambda n, cfg, n_runs=1: QLearners(n, N_LOCAL_OBS, N_ACTIONS, cfg, n_runs=n_runs)),
     "hysteretic": ("Hysteretic Q-learning",
-                   lambda n, cfg, n_runs=1, beta=0.01: HystereticQ(n, N_LOCAL_OBS, N_ACTIONS, cfg, beta=beta,
+                   lambda n, cfg, n_runs=1, beta=None: HystereticQ(n, N_LOCAL_OBS, N_ACTIONS, cfg,
+                                                                  beta=HYSTERETIC_BETA if beta is None else beta,
                                                                   n_runs=n_runs)),
     "soan": ("SOaN", lambda n, cfg, n_runs=1, alpha_f=0.05, bootstrap_e=True:
              SOaN(n, N_LOCAL_OBS, N_ACTIONS, cfg, n_runs=n_runs, alpha_f=alpha_f, bootstrap_e=bootstrap_e)),
 }
+#: hysteretic Q-learning's rate of the decreases (the paper's reference [13] and this project's default)
+HYSTERETIC_BETA = 0.01
 #: the paper's table 1: mean and standard deviation of the success percentage over five runs
 PAPER_TABLE1 = {"q": (63.0, 24.0), "hysteretic": (19.0, 31.0), "soan": (81.0, 6.0)}
 CONFIG = LearnerConfig(alpha=0.1, gamma=0.9, epsilon=0.01)

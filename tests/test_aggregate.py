@@ -215,3 +215,9 @@ def test_sweep_key_means_leaves_out_failed_runs():
 def test_sweep_key_means_sorts_mixed_types_by_type_then_value():
     rows = [{"k": v, "success_pct": 10.0} for v in ("b", 2, "a", 1)]
     assert sweep_key_means(rows, "k")[0] == [1, 2, "a", "b"]  # 'int' < 'str'
+
+
+def test_sweep_key_means_leaves_out_runs_without_the_key():
+    rows = [{"beta": None, "success_pct": 90.0}, {"beta": 0.01, "success_pct": 20.0},
+            {"beta": 0.05, "success_pct": 40.0}, {"beta": 0.01, "success_pct": 30.0}]
+    assert sweep_key_means(rows, "beta") == ([0.01, 0.05], [25.0, 40.0])

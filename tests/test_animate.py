@@ -60,7 +60,7 @@ def test_one_frame_per_period_and_the_part_at_the_recorded_first_and_last_positi
     run, = load_runs(conveying_run)
     n = len(run.t)
     assert run.sensors is not None and run.sensors.shape == (n, run.layout.n_detectors)
-    info = write_animation(run, tmp_path / "a.gif", every=1)
+    info = write_animation(run, tmp_path / "a.gif", every=1, speed=0.5)  # 0.02 s frames: GIF's shortest
     frames = _frames(tmp_path / "a.gif")
     assert len(frames) == info["frames"] == n  # one frame per recorded instant
     drawing = RunDrawing(run)
@@ -76,6 +76,15 @@ def test_one_frame_per_period_and_the_part_at_the_recorded_first_and_last_positi
 def test_every_n_periods(conveying_run, tmp_path):
     run, = load_runs(conveying_run)
     write_animation(run, tmp_path / "b.gif", every=4)
+    # a GIF holds every frame in memory until written: more than GIF_MAX_FRAMES are refused
+    from co_sim import animate as module
+
+    long = module.RecordedRun(run.task, run.controller, "", np.arange(3001) * 0.01, np.repeat(run.state[:1], 3001, 0),
+                              np.zeros((3000, run.layout.n_nozzles), np.int8), None, run.layout, run.sides,
+                              run.radius_mm, run.period)
+    with pytest.raises(Exception, match=r"3001 frames; a GIF is held whole in memory until it is written, so at "
+                                        r"most 2000: give --every 2 or more, or an .mp4"):
+        write_animation(long, tmp_path / "long.gif", every=1, speed=0.5)
     frames = _frames(tmp_path / "b.gif")
     ks = frame_instants(len(run.t), 4)
     assert len(frames) == len(ks) == math.ceil((len(run.t) - 1) / 4) + 1
@@ -84,7 +93,7 @@ def test_every_n_periods(conveying_run, tmp_path):
 
 def test_frame_durations_are_real_time(conveying_run, tmp_path):
     run, = load_runs(conveying_run)
-    for speed, every in ((1.0, 4), (0.5, 3), (2.0, 1)):
+    for speed, every in ((1.0, 4), (0.5, 3), (2.0, 4), (0.3, 1)):
         write_animation(run, tmp_path / "c.gif", every=every, speed=speed)
         im = Image.open(tmp_path / "c.gif")
         durations = []
@@ -93,8 +102,13 @@ def test_frame_durations_are_real_time(conveying_run, tmp_path):
             durations.append(im.info["duration"])
         total = sum(durations) / 1000
         plant = run.t[-1] - run.t[0] + every * run.period  # the run's time, and the last frame's
-        assert all(d % 10 == 0 for d in durations)
+        assert all(d % 10 == 0 and d >= 20 for d in durations), durations  # none a viewer would slow down
         assert abs(total - plant / speed) <= 0.0101, (speed, every, total, plant / speed)
+    # a GIF of frames under 0.02 s is refused, naming what would do
+    with pytest.raises(Exception, match=r"--every 1 at --speed 1: frames of 0.01 s; .*give --every 2 or more, "
+                                        r"--speed 0.5 or less, or an .mp4"):
+        write_animation(run, tmp_path / "d.gif", every=1)
+    assert not (tmp_path / "d.gif").exists()
 
 
 def test_jets_are_drawn_apart_from_closed_nozzles(stabilization_run, tmp_path):
@@ -138,6 +152,13 @@ def test_covered_detectors_are_lit(conveying_run):
 def test_simulate_animate_and_the_cli(tmp_path, capsys):
     from co_sim.cli import main
 
+    # refused before anything runs: a run too long for a GIF, a speed given twice (labels and files would collide)
+    for args, message in ((["--task", "stabilization", "--duration", "100"],
+                           "--animate: up to 2501 frames (one every 4 periods), over a GIF's 2000"),
+                          (["--task", "conveying", "--vx0", "-30", "-30"], "--vx0 -30 -30: each speed once")):
+        assert main(["simulate", "--controller", "pvf", *args, "--animate", "--out", str(tmp_path / "no")]) == 2
+        assert message in capsys.readouterr().err and not (tmp_path / "no").exists()
+
     out = tmp_path / "run"
     assert main(["simulate", "--task", "stabilization", "--controller", "pvf", "--y0", "6", "--duration", "0.4",
                  "--animate", "--out", str(out)]) == 0
@@ -157,6 +178,10 @@ def test_simulate_animate_and_the_cli(tmp_path, capsys):
     ("`airjet animate RUN --run 3` of a one-run folder", ["--run", "3"], "--run '3': expected a run's number (1 to 1)"),
     ("`airjet animate RUN --speed 0`", ["--speed", "0"], "expected a factor of real time in [0.01, 100]"),
     ("`airjet animate RUN --every 0`", ["--every", "0"], "expected a whole number in [1, 10000]"),
+    ("`airjet animate RUN --every 1` (GIF frames of 0.01 s)", ["--every", "1"],
+     "frames of 0.01 s; GIF viewers show frames under 0.02 s at 0.1 s"),
+    ("`airjet animate RUN --still 0.2 --every 3`", ["--still", "0.2", "--every", "3"],
+     "--every and --speed: not with --still (one frame)"),
 ])
 def test_cli_bad_values(stabilization_run, tmp_path, capsys, case, args, message):
     from co_sim.cli import main
@@ -239,8 +264,8 @@ def test_in_memory_episode_without_detectors(tmp_path):
         ep = sim.run(make_controller("pvf", sim), rng=CounterStream(episode_key(1)), start={"y0": 7.0}, duration=0.2)
     assert ep.sensors is None
     run = run_from_episode(ep, task, "pvf")
-    info = write_animation(run, tmp_path / "m.gif", every=1)
-    assert info["frames"] == len(ep.t) == len(_frames(tmp_path / "m.gif"))
+    info = write_animation(run, tmp_path / "m.gif", every=2)
+    assert info["frames"] == len(frame_instants(len(ep.t), 2)) == len(_frames(tmp_path / "m.gif"))
 
 
 def test_simulate_runs_a_local_policy_of_table1_and_animates_its_detectors(tmp_path):
@@ -270,7 +295,7 @@ def test_a_still_is_the_animations_frame(conveying_run, tmp_path):
     run, = load_runs(conveying_run)
     info, = animate(conveying_run, tmp_path / "s.png", still=0.1)
     assert info["instant_s"] == pytest.approx(0.1)
-    write_animation(run, tmp_path / "a.gif", every=1)
+    write_animation(run, tmp_path / "a.gif", every=1, speed=0.5)
     still = np.asarray(Image.open(tmp_path / "s.png").convert("RGB")).astype(int)
     frame = _frames(tmp_path / "a.gif")[10]
     assert still.shape == frame.shape
@@ -279,3 +304,17 @@ def test_a_still_is_the_animations_frame(conveying_run, tmp_path):
         animate(conveying_run, tmp_path / "t.png", still=5.0)
     with pytest.raises(Exception, match=r"expected a file name ending in .png \(--still writes one frame\)"):
         animate(conveying_run, tmp_path / "t.gif", still=0.1)
+
+
+def test_animations_drawn_into_a_run_folder_go_with_its_run(tmp_path):
+    """A file `airjet animate` draws into a run's folder is listed with the run: `simulate --force` replaces it."""
+    from co_sim.cli import main
+
+    out = tmp_path / "run"
+    sim = ["simulate", "--task", "stabilization", "--controller", "pvf", "--duration", "0.2", "--out", str(out)]
+    assert main(sim) == 0
+    assert main(["animate", str(out)]) == 0 and main(["animate", str(out), "--still", "0.1"]) == 0
+    listed = json.loads((out / ".airjet-complete").read_text())["files"]
+    assert "animation.gif" in listed and "still.png" in listed
+    assert main([*sim, "--force"]) == 0  # a new run: the old run's drawings go with it
+    assert not (out / "animation.gif").exists() and not (out / "still.png").exists()

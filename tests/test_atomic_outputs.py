@@ -212,7 +212,25 @@ def test_what_a_sigkilled_train_left_is_removed_by_the_next_run(tmp_path):
     alive.mkdir()
     stray = out / f".checkpoint.npz.{first.pid}-0badcafe.tmp.npz"  # a dead process's temporary file: removed
     stray.write_bytes(b"half")
+    mine = [out / ".notes.2024-01.tmp.txt", out / f".budget.{first.pid}-v2.tmp"]  # the user's: kept
+    for f in mine:
+        f.write_text("keep")
     r = _airjet(["train", "--task", "stabilization", "--trials", "2", "--quiet", "--force", "--out", str(out)])
     assert r.returncode == 0, r.stderr
     assert not any(p.exists() for p in left) and not stray.exists() and alive.is_dir()
+    assert all(f.read_text() == "keep" for f in mine)
     assert (out / "policy.npz").exists()
+
+
+def test_a_forced_run_replaces_every_file_of_the_previous_run(tmp_path):
+    """`simulate --force` into a folder of an earlier run: the earlier run's files go, even those the new run does not write (its PNG of another controller)."""
+    out = tmp_path / "run"
+    assert _airjet([*SIM, "--out", str(out)]).returncode == 0
+    assert (out / "stabilization_pvf.png").exists()
+    other = [a if a != "pvf" else "dvf" for a in SIM]
+    r = _airjet([*other, "--force", "--out", str(out)])
+    assert r.returncode == 0, r.stderr
+    assert (out / "stabilization_dvf.png").exists() and not (out / "stabilization_pvf.png").exists()
+    (out / "mine.txt").write_text("not a run's")  # a file no run listed stays
+    assert _airjet([*SIM, "--force", "--out", str(out)]).returncode == 0
+    assert (out / "mine.txt").read_text() == "not a run's" and not (out / "stabilization_dvf.png").exists()

@@ -65,3 +65,18 @@ def test_train_draws_its_bar_on_a_terminal_only(tmp_path, monkeypatch):
             assert term.getvalue() == ""
         else:
             assert "stabilization q: 100%" in term.getvalue() and "2/2" in term.getvalue()
+
+
+def test_animate_and_sweep_draw_their_bars_on_a_terminal(tmp_path, monkeypatch):
+    from co_sim.cli import main
+
+    term = _Terminal()
+    assert main(["simulate", "--task", "stabilization", "--controller", "pvf", "--duration", "0.2", "--out",
+                 str(tmp_path / "run")]) == 0
+    monkeypatch.setattr(sys, "stderr", term)
+    assert main(["animate", str(tmp_path / "run"), "--out", str(tmp_path / "a.gif")]) == 0
+    assert "animate a.gif: 100%" in term.getvalue() and "6/6" in term.getvalue()
+    cfg = tmp_path / "s.toml"
+    cfg.write_text('[sweep]\ntask = "stabilization"\ncontroller = "pvf"\nseed = [1, 2]\n')
+    assert main(["sweep", str(cfg), "--jobs", "1", "--out", str(tmp_path / "sw")]) == 0
+    assert "sweep runs: 100%" in term.getvalue() and "2/2" in term.getvalue()

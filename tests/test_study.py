@@ -267,6 +267,8 @@ def test_a_varied_beta_reaches_the_hysteretic_learners(monkeypatch):
     (["beta=0"], r"--vary beta = 0.0: expected a number in \]0, 1\]"),
     (["gamma=1"], r"--vary gamma = 1.0: expected a value in \[0, 1\["),
     (["bias=x"], "--vary bias: value 'x' is not a number"),
+    (["beta=0.5"], r"--vary beta = 0.5: expected a value in \]0, alpha\], alpha = 0.1 \(table 1's"),
+    (["alpha=0.005"], r"--vary alpha = 0.005: hysteretic Q-learning needs alpha >= beta = 0.01"),
     (["soan_alpha_f=0.1,x"], "--vary soan_alpha_f: value 'x' is not a number"),
     (["soan_alpha_f=0.1,2"], r"--vary soan_alpha_f=2: outside \[0.0001, 1\]"),
     (["kick_mm_s=1", "kick_mm_s=2"], "--vary kick_mm_s: given twice"),
@@ -326,3 +328,22 @@ def test_vary_takes_fmu_parameters_checked_against_both_fmus():
         parse_vary(["fmu.K=-1.0"])
     with pytest.raises(InputError, match=r"--vary fmu.m: AirJetStrip.fmu refuses m = -1: .*m = -1 must be > 0"):
         parse_vary(["fmu.m=-1"])  # a rule the model description cannot state: the FMU's own
+
+
+def test_a_tiny_study_with_a_varied_beta_writes_its_rows_and_parquet(tmp_path):
+    pytest.importorskip("pyarrow")
+    import pyarrow.parquet as pq
+
+    from co_sim.study import parse_vary
+
+    summary = study(tmp_path / "s", seeds=1, budget=STUDY_TINY, readings=["weak-damping"], k_grid=(), progress=False,
+                    jobs=2, vary=parse_vary(["beta=0.05"]), claims=["table 1"], formats=("csv", "parquet"))
+    labels = [r["label"] for r in summary["rows"]]
+    assert labels == ["weak-damping", "weak-damping, beta = 0.05"]
+    assert summary["rows"][1]["learner_settings"] == {"beta": 0.05} and "beta" not in summary["rows"][1]["reading"][
+        "choices"]
+    assert "learners' beta = 0.05" in (tmp_path / "s" / "claims.md").read_text()
+    per_seed = pq.read_table(tmp_path / "s" / "per_seed.parquet").to_pylist()
+    assert [r["row"] for r in per_seed] == labels and all(isinstance(r["table1_soan_pct"], float) for r in per_seed)
+    claims = pq.read_table(tmp_path / "s" / "claims.parquet").to_pylist()
+    assert [(c["claim"], c["row"], c["seeds"]) for c in claims] == [("table 1", lab, 1) for lab in labels]

@@ -39,8 +39,10 @@ HEAD = '[sweep]\ntask = "conveying-local"\ncontroller = "q"\n'
     # every learner's hyper-parameters and every open choice: range, owner, one name
     (HEAD + "beta = 0.01\n", "beta = 0.01 does not apply to controller 'q' (it is a setting of hysteretic)"),
     (HEAD.replace('"q"', '"hysteretic"') + "beta = [0.01, 0.5]\n", "beta = 0.5: expected a value in ]0, alpha] "
-     "(alpha = 0.1 in this run)"),
+     "(alpha = 0.1 in this run, the default)"),
     (HEAD.replace('"q"', '"hysteretic"') + "beta = 0\n", "beta = 0: expected a number in ]0, 1]"),
+    (HEAD.replace('"q"', '"hysteretic"') + "alpha = 0.005\n", "the default beta (0.01) = 0.01: expected a value in "
+     "]0, alpha] (alpha = 0.005 in this run)"),
     (HEAD.replace('"q"', '"soan"') + "alpha_f = [0.05, 2.0]\n", "alpha_f: soan_alpha_f=2: outside [0.0001, 1]"),
     (HEAD.replace('"q"', '"soan"') + 'soan_bootstrap = "pessimistic"\n',
      "soan_bootstrap: soan_bootstrap='pessimistic': expected one of swung, optimistic"),
@@ -57,6 +59,12 @@ HEAD = '[sweep]\ntask = "conveying-local"\ncontroller = "q"\n'
     (HEAD + "choice.kick_mm_s = [10, 500]\n", "choice.kick_mm_s: kick_mm_s=500: outside [0, 200] mm/s"),
     (HEAD + "choice.colour = 1\n", "unknown open choice 'choice.colour'; known: choice.stabilization_dy_mm"),
     (HEAD + 'choice.kick_mm_s = "big"\n', "kick_mm_s='big': expected a number in [0, 200] mm/s"),
+    (HEAD + "choice.kick_mm_s = 10\n", "choice.kick_mm_s = 10 does not apply to task 'conveying-local' with "
+     "controller 'q' (it is used by stabilization)"),
+    (HEAD + "choice.soan_alpha_f = [0.01, 0.2]\n", "choice.soan_alpha_f = 0.01 does not apply to task "
+     "'conveying-local' with controller 'q' (it is used by conveying-local with soan)"),
+    ('[sweep]\ntask = "stabilization"\ncontroller = "pvf"\nchoice.stabilization_dy_mm = 1.0\n',
+     "choice.stabilization_dy_mm = 1.0 does not apply to task 'stabilization' with controller 'pvf'"),
     (HEAD + '[[grid]]\ncontroller = "soan"\nalpha_f = [0.1, 0]\n', "[[grid]] 1: alpha_f:"),
     (HEAD + '[[grid]]\ncontroller = "hysteretic"\nalpha_f = 0.1\n',
      "alpha_f = 0.1 does not apply to controller 'hysteretic'"),
