@@ -345,15 +345,26 @@ def run_partner(args) -> None:
     """``airjet export`` and ``airjet bundle`` (co_sim.partner): every check before --out is touched."""
     from .partner import bundle, export, exportable
 
+    from .partner import BUILTIN
+    from .readings import DEFAULT_READING
+    from .tasks import get_task
+
     source = args.source if args.command == "export" else args.policy
-    exportable(source, args.task)  # a refused source writes nothing, not even the folder
+    params = reading = None
+    if source in BUILTIN and args.task is not None:  # the plant a built-in controller is designed for
+        params, rec = _reading(args, [get_task(args.task).fmu])
+        reading = rec["reading"]
+    elif source not in BUILTIN and (args.reading != DEFAULT_READING or args.param):
+        raise UsageError("--reading / --param: a policy file carries the reading it was trained under (its FMU "
+                         "parameters go with it); they apply to the built-in controllers (pvf, dvf) only")
+    exportable(source, args.task, params, reading)  # a refused source writes nothing, not even the folder
     names = {"c": ["c"], "fmu": ["AirJetController.fmu"], "ssp": ["AirJetController.fmu", "AirJetClosedLoop.ssp"]}
     wanted = names[args.as_] if args.command == "export" else ["README.md", "c", "AirJetController.fmu"]
     out = _out_dir(args.out, wanted, args.force)
     if args.command == "export":
-        files = export(source, args.as_, out, task=args.task, seed=args.seed)
+        files = export(source, args.as_, out, task=args.task, seed=args.seed, parameters=params, reading=reading)
     else:
-        files = bundle(source, out, task=args.task, seed=args.seed)
+        files = bundle(source, out, task=args.task, seed=args.seed, parameters=params, reading=reading)
     print(f"wrote {len(files)} files in {out}: " + ", ".join(sorted({str(f.relative_to(out)).split('/')[0]
                                                                       for f in files})))
 
@@ -422,8 +433,9 @@ def _speed(text: str) -> float:
     return value
 
 
-def _add_reading(p) -> None:
-    """``--reading`` and ``--param`` (co_sim.readings): the paper's open choices, named and recorded."""
+def _add_reading(p, choices: bool = True) -> None:
+    """``--reading`` and ``--param`` (co_sim.readings): the paper's open choices, named and recorded
+    (and ``--choice`` unless ``choices`` is False: the export of a controller uses none)."""
     from .readings import DEFAULT_READING, READINGS
 
     p.add_argument("--reading", choices=list(READINGS), default=DEFAULT_READING,
@@ -432,6 +444,8 @@ def _add_reading(p) -> None:
     p.add_argument("--param", action="append", default=None, metavar="NAME=VALUE",
                    help="set an FMU parameter (SI units) on top of the reading, e.g. --param K=0.275; repeatable; "
                         "recorded in the outputs")
+    if not choices:
+        return
     from .readings import CHOICES
 
     p.add_argument("--choice", action="append", default=None, metavar="NAME=VALUE",
@@ -629,6 +643,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--task", default=None, choices=list(TASKS),
                    help="the task of a built-in controller (a policy file names its own)")
     p.add_argument("--seed", type=_SEED, default=1, help="--as ssp: seed of the episode's start (default 1)")
+    _add_reading(p, choices=False)
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs in --out")
     p = sub.add_parser("bundle", help="everything a hardware partner needs for one policy: plant FMUs, controller "
@@ -639,6 +654,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--policy", required=True, help="a policy file, or a built-in controller: " + ", ".join(BUILTIN))
     p.add_argument("--task", default=None, choices=list(TASKS), help="the task of a built-in controller")
     p.add_argument("--seed", type=_SEED, default=1, help="seed of the closed loop's episode start (default 1)")
+    _add_reading(p, choices=False)
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs in --out")
     p = sub.add_parser("modelica-check", help="compare the Modelica package (rumoca) with the FMU on the examples")

@@ -117,8 +117,12 @@ def _policy_task(meta: dict, path: Path):
     return get_task(name)
 
 
-def exportable(source: str, task_name: str | None = None, parameters: dict | None = None) -> Exportable:
+def exportable(source: str, task_name: str | None = None, parameters: dict | None = None,
+               reading: str | None = None) -> Exportable:
     """A policy file (frozen: :mod:`airjet_ctrl.frozen`) or a built-in controller (``pvf``, ``dvf``) of a task.
+
+    ``parameters`` (SI) and ``reading`` (its name, for the provenance): the plant a built-in
+    controller is designed for (the dynamic field's LQR and thrust map are made on it).
 
     Raises
     ------
@@ -144,6 +148,7 @@ def exportable(source: str, task_name: str | None = None, parameters: dict | Non
             plant = Path(sim.plant.path)
             params = dict(parameters or {})
         prov = {"source": f"built-in {source} ({BUILTIN[source]}) of task {task.name}",
+                **({"reading": reading} if reading else {}),
                 "fmu_parameters": json.dumps(params, sort_keys=True) if params else "the FMU's defaults"}
         return Exportable(ctl, task, params, plant, prov)
     path = Path(source)
@@ -294,7 +299,7 @@ def _write_ssp(ex: Exportable, out: Path, controller_fmu: Path, stop_time: float
 
 
 def export(source: str, as_: str, out: Path, *, task: str | None = None, parameters: dict | None = None,
-           seed: int = 1) -> list[Path]:
+           seed: int = 1, reading: str | None = None) -> list[Path]:
     """``airjet export``: the controller ``source`` as C, an FMU or an SSP closed loop, into ``out``.
 
     The files appear together when all are written (:class:`~co_sim.lifecycle.OutputFolder`);
@@ -304,7 +309,7 @@ def export(source: str, as_: str, out: Path, *, task: str | None = None, paramet
 
     if as_ not in FORMATS:
         raise InputError(f"--as {as_!r}: expected one of {', '.join(FORMATS)}")
-    ex = exportable(source, task, parameters)  # every check before the folder is touched
+    ex = exportable(source, task, parameters, reading)  # every check before the folder is touched
     with graceful_stop(), OutputFolder(out, "export") as folder:  # SIGINT / SIGTERM: nothing half-written
         stage = folder.stage
         written = _export_into(ex, as_, stage, seed)
@@ -513,13 +518,13 @@ def _guid(fmu: Path) -> str:
     return read_model_description(str(fmu), validate=False).guid
 
 
-def bundle(policy: str, out: Path, *, task: str | None = None, parameters: dict | None = None,
+def bundle(policy: str, out: Path, *, task: str | None = None, parameters: dict | None = None, reading: str | None = None,
            seed: int = 1) -> list[Path]:
     """``airjet bundle``: plant FMUs, controller FMU, SSP, C sources and a README for a partner, into ``out``."""
     from .lifecycle import OutputFolder, graceful_stop
     from .plant import fmu_home
 
-    ex = exportable(policy, task, parameters)
+    ex = exportable(policy, task, parameters, reading)
     with graceful_stop(), OutputFolder(out, "bundle") as folder:  # SIGINT / SIGTERM: nothing half-written
         stage = folder.stage
         files = _write_c(ex, stage / "c")

@@ -412,3 +412,29 @@ def test_sigterm_on_bundle_stops_in_one_line_and_leaves_nothing(trained, tmp_pat
     err = p.communicate(timeout=60)[1].decode()
     assert p.returncode == 143 and err.strip().endswith("stopped by SIGTERM") and err.strip().count("\n") == 0, err
     assert not out.exists() or list(out.iterdir()) == []
+
+
+def test_a_built_in_controller_is_exported_for_the_reading_and_parameters_given(tmp_path):
+    """`airjet export dvf --reading strong-damping`: the dynamic field designed on that plant, and recorded so."""
+    def export(*extra):
+        out = tmp_path / ("o" + str(len(list(tmp_path.iterdir()))))
+        r = subprocess.run([sys.executable, "-m", "co_sim.cli", "export", "dvf", "--task", "stabilization", "--as", "c",
+                            *extra, "--out", str(out)], capture_output=True, text=True, cwd=ROOT)
+        assert r.returncode == 0, r.stderr
+        return (out / "c" / "airjet_policy.h").read_text(), (out / "c" / "airjet_policy.c").read_text()
+
+    weak_h, weak_c = export()
+    strong_h, strong_c = export("--reading", "strong-damping")
+    heavy_h, heavy_c = export("--param", "m=1e-5")
+    assert "reading: weak-damping" in weak_h and "reading: strong-damping" in strong_h
+    assert '"K": 2.75' in strong_h and '"m": 1e-05' in heavy_h
+    assert len({weak_c, strong_c, heavy_c}) == 3  # the gains follow the plant
+
+
+def test_export_of_a_policy_refuses_a_reading_or_parameters(trained, tmp_path):
+    """`airjet export POLICY --param K=1`: one line (a policy carries the reading it was trained under), exit 2, no --out."""
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, "-m", "co_sim.cli", "export", str(trained / "soan_run0.npz"), "--as", "c",
+                        "--param", "K=1", "--out", str(out)], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 2 and "a policy file carries the reading it was trained under" in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and not out.exists()
