@@ -287,3 +287,18 @@ def test_cli_train_then_simulate_learned(tmp_path):
     # a stabilization policy on the conveying task is refused in one line
     assert main(["simulate", "--task", "conveying", "--controller", "learned", "--policy",
                  str(tmp_path / "t" / "policy.npz"), "--out", str(tmp_path / "s2")]) == 2
+
+
+def test_a_checkpoint_from_before_trace_threshold_resumes(tmp_path):
+    """Checkpoints written before TrainConfig had ``trace_threshold`` (its default was in force) resume."""
+    from airjet_ctrl.policy_files import read_policy, write_policy
+
+    task = get_task("stabilization")
+    train(task, short(trials=4), tmp_path / "a", progress=False)  # a checkpoint at episode 4
+    meta, arrays = read_policy(tmp_path / "a" / "checkpoint.npz")
+    del meta["train_config"]["trace_threshold"]  # as an older AirJet wrote it
+    write_policy(tmp_path / "a" / "checkpoint.npz", meta, arrays)
+    with pytest.raises(PolicyFileError, match="checkpoint of other settings .*trials"):  # still compared, field by field
+        train(task, short(trials=8), tmp_path / "a", resume=True, progress=False)
+    resumed = train(task, short(trials=4), tmp_path / "a", resume=True, progress=False)
+    assert len(resumed.history["return"]) == 4
