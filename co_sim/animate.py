@@ -493,13 +493,22 @@ def animate(run_dir: Path, out: Path | None = None, *, speed: float = 1.0, every
             raise InputError(f"--out {t}: exists; choose another name or pass --force")
         if not t.parent.is_dir():
             raise InputError(f"--out {t}: the folder {t.parent} does not exist")
-    if still is not None:
-        done = [write_still(runs[i], t, still) for i, t in zip(chosen, targets)]
-    else:
-        done = [write_animation(runs[i], t, speed=speed, every=every, progress=progress)
-                for i, t in zip(chosen, targets)]
-    from .lifecycle import list_in_marker
+    from .lifecycle import Interrupted, graceful_stop, list_in_marker
 
-    # files drawn into the run's folder belong to its run: the next `simulate --force` there replaces them too
-    list_in_marker(run_dir, [t.name for t in targets if t.parent.resolve() == Path(run_dir).resolve()])
+    done = []
+    try:
+        with graceful_stop():  # SIGINT / SIGTERM: the file being drawn is not written, the finished ones stay
+            for i, t in zip(chosen, targets):
+                done.append(write_still(runs[i], t, still) if still is not None else
+                            write_animation(runs[i], t, speed=speed, every=every, progress=progress))
+    except Interrupted as exc:
+        kept = ", ".join(Path(d["file"]).name for d in done) or "none"
+        exc.detail = f"{targets[len(done)].name} not written (nothing of it is left); finished: {kept}"
+        raise
+    finally:
+        written = {Path(d["file"]).name for d in done}
+        list_in_marker(run_dir, [t.name for t in targets if t.name in written
+                                 and t.parent.resolve() == Path(run_dir).resolve()])
+
+    # (files drawn into the run's folder belong to its run: the next `simulate --force` there replaces them too)
     return done

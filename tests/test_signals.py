@@ -224,3 +224,21 @@ def test_sigint_on_train_with_seeds_keeps_every_seeds_checkpoint_and_resume_equa
         a = TabularController.load(tmp_path / "whole" / f"seed-{s}" / "policy.npz").learners.Q
         b = TabularController.load(cut / f"seed-{s}" / "policy.npz").learners.Q
         assert np.array_equal(a, b), s
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_signal_on_animate_keeps_the_finished_files_and_leaves_no_part(tmp_path, signum):
+    """`airjet animate` stopped by SIGINT / SIGTERM: exit 130 / 143, one line naming the file not written and those finished; no temporary file is left."""
+    long = tmp_path / "long"
+    r = subprocess.run([sys.executable, "-m", "co_sim.cli", "simulate", "--task", "stabilization", "--controller",
+                        "pvf", "--duration", "19", "--out", str(long)], cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    proc = _start(["animate", str(long), "--every", "1", "--speed", "0.5", "--out", str(tmp_path / "a.gif")])
+    time.sleep(3.0)  # 1901 frames of the strip: drawing takes longer than this
+    assert proc.poll() is None, "the animation ended before the signal: make it longer"
+    took, _, err = _stop(proc, signum, [])
+    assert proc.returncode == 128 + signum
+    line = _one_line(err)
+    assert f"stopped by {signal.Signals(signum).name}" in line and "a.gif not written" in line, line
+    assert "finished: none" in line and took < STOP_WITHIN_S, (line, took)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["long"]  # no a.gif, no temporary file
