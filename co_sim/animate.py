@@ -41,7 +41,7 @@ from airjet_ctrl import AXIS_X, Layout
 from airjet_ctrl.errors import FileFormatError, InputError
 
 __all__ = ["RecordedRun", "RunDrawing", "AnimationError", "load_runs", "run_from_episode", "default_every",
-           "frame_instants", "write_animation", "write_still", "animate", "ffmpeg_available", "COLOURS"]
+           "frame_instants", "plan_animation", "write_animation", "write_still", "animate", "ffmpeg_available", "COLOURS"]
 
 #: the colours of the drawing (RGB 0-255): what the tests look for in the frames
 COLOURS = {"part": (31, 95, 191), "jet": (214, 39, 40), "closed": (150, 150, 150), "lit": (255, 200, 0),
@@ -338,12 +338,9 @@ def _gif_durations_ms(frame_s: list[float]) -> list[int]:
     return [c * 10 for c in cs]
 
 
-def write_animation(run: RecordedRun, path: Path, *, speed: float = 1.0, every: int | None = None,
-                    progress: bool = False) -> dict:
-    """Draw ``run`` and write it to ``path`` (``.gif`` or ``.mp4``); returns what was written.
-
-    The file appears whole or not at all (a temporary name, then a rename).
-    """
+def plan_animation(run: RecordedRun, path: Path, speed: float = 1.0, every: int | None = None) -> tuple:
+    """Check an animation before anything is drawn: (kind, every, drawn instants, ffmpeg or None), or an
+    InputError naming the option and what would do."""
     path = Path(path)
     kind = path.suffix.lower()
     if kind not in (".gif", ".mp4"):
@@ -371,6 +368,17 @@ def write_animation(run: RecordedRun, path: Path, *, speed: float = 1.0, every: 
             raise InputError(f"--out {path}: {len(instants)} frames; a GIF is held whole in memory until it is "
                              f"written, so at most {GIF_MAX_FRAMES}: give --every {least} or more, or an .mp4 "
                              "(streamed to ffmpeg)")
+    return kind, every, instants, ffmpeg
+
+
+def write_animation(run: RecordedRun, path: Path, *, speed: float = 1.0, every: int | None = None,
+                    progress: bool = False) -> dict:
+    """Draw ``run`` and write it to ``path`` (``.gif`` or ``.mp4``); returns what was written.
+
+    The file appears whole or not at all (a temporary name, then a rename).
+    """
+    path = Path(path)
+    kind, every, instants, ffmpeg = plan_animation(run, path, speed, every)
     # each frame lasts until the next drawn instant (the last one: one frame's time)
     spans = np.diff(np.r_[run.t[instants], run.t[instants[-1]] + every * run.period])
     frame_s = list(spans / speed)
@@ -437,15 +445,20 @@ def _write_mp4(drawing: RunDrawing, frames, fps: Fraction, path: Path, ffmpeg: s
             proc.wait()
 
 
+def _still_instant(run: RecordedRun, t: float) -> int:
+    """The recorded instant nearest ``t`` (s), or an InputError when ``t`` is not a time of the run."""
+    if not (math.isfinite(t) and run.t[0] - 1e-9 <= t <= run.t[-1] + 1e-9):
+        raise InputError(f"--still {t:g}: expected a time of the run, in [{run.t[0]:g}, {run.t[-1]:g}] s")
+    return int(np.argmin(np.abs(run.t - t)))
+
+
 def write_still(run: RecordedRun, path: Path, t: float) -> dict:
     """The frame of the instant nearest ``t`` (s) as a PNG: the animation's own frame, for documents."""
     from PIL import Image
 
     from .lifecycle import unique_temp
 
-    if not (math.isfinite(t) and run.t[0] - 1e-9 <= t <= run.t[-1] + 1e-9):
-        raise InputError(f"--still {t:g}: expected a time of the run, in [{run.t[0]:g}, {run.t[-1]:g}] s")
-    k = int(np.argmin(np.abs(run.t - t)))
+    k = _still_instant(run, t)
     drawing = RunDrawing(run)
     tmp = unique_temp(path)
     try:
@@ -493,6 +506,8 @@ def animate(run_dir: Path, out: Path | None = None, *, speed: float = 1.0, every
             raise InputError(f"--out {t}: exists; choose another name or pass --force")
         if not t.parent.is_dir():
             raise InputError(f"--out {t}: the folder {t.parent} does not exist")
+    for i, t in zip(chosen, targets):  # every file checked before the first is drawn
+        _still_instant(runs[i], still) if still is not None else plan_animation(runs[i], t, speed, every)
     from .lifecycle import Interrupted, graceful_stop, list_in_marker
 
     done = []
