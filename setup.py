@@ -8,11 +8,16 @@ gcc) and copies into ``co_sim/_data/``:
   ``fmus/fmi3-scalar/*.fmu`` (FMI 3.0 without array variables) and ``fmus/libairjet_step.so``
   (the one-call period of ``fmu_build/src/master_step.c``);
 - ``layouts/*.json`` (``fmu_build/layouts``) and ``modelica/AirJet`` (the Modelica package);
-- ``controllers/`` and ``airjet_gen/`` (``fmu_build/``: the generator and C sources of ``airjet export``).
+
+and into ``airjet_gen/plant_src/`` the plant's C (``fmu_build/src``), whose registry of live
+handles the exported controller FMUs compile.  The package ``airjet_gen`` itself
+(``fmu_build/airjet_gen``: the generator, and ``airjet_gen.controllers``, the exporter of
+``airjet export`` with its C in ``controller_src/``) is an ordinary package of the wheel
+(pyproject.toml's ``package-dir`` and ``package-data``).
 
 The wheel carries compiled code, so it is tagged for its platform (``py3-none-<platform>``:
 the binaries do not use the Python ABI).  An editable install (``make setup``) compiles
-nothing: a checkout uses its own ``build/`` (see :func:`co_sim.plant.fmu_home`).
+nothing: a checkout uses its own ``build/`` (see :func:`co_sim.core.plant.fmu_home`).
 """
 
 from __future__ import annotations
@@ -63,9 +68,12 @@ class BuildPyWithFMUs(build_py):
         for fmu in sorted((stage / "fmi3-scalar").glob("*.fmu")):
             (fmus / "fmi3-scalar").mkdir(exist_ok=True)
             shutil.copy2(fmu, fmus / "fmi3-scalar" / fmu.name)
-        # the controller exporter of `airjet export` / `airjet bundle`: its generator and C sources
-        for sub in ("controllers", "airjet_gen", "src"):  # the exporter uses the plant's archive, stubs and registry
-            shutil.copytree(HERE / "fmu_build" / sub, data / sub, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+        # the plant's C beside the controller exporter (airjet_gen.controllers.PLANT_SRC): its registry of handles
+        plant_src = Path(self.build_lib) / "airjet_gen" / "plant_src"
+        shutil.rmtree(plant_src, ignore_errors=True)
+        plant_src.mkdir(parents=True)
+        for source in sorted((HERE / "fmu_build" / "src").glob("*.[ch]")):
+            shutil.copy2(source, plant_src / source.name)
 
 
 class BinaryDistribution(Distribution):

@@ -31,16 +31,18 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from airjet_ctrl.frozen import freeze  # noqa: E402
-from co_sim import partner  # noqa: E402
-from co_sim.master import Simulation  # noqa: E402
-from co_sim.table1 import run_group  # noqa: E402
-from co_sim.tasks import get_task  # noqa: E402
-from co_sim.training import TrainConfig, make_learning_controller  # noqa: E402
+from airjet_gen import controllers as gen  # noqa: E402
+from co_sim.interop import export as partner  # noqa: E402
+from co_sim import Simulation  # noqa: E402
+from co_sim.studies.table1 import run_group  # noqa: E402
+from co_sim import get_task  # noqa: E402
+from co_sim import TrainConfig, make_learning_controller  # noqa: E402
 
 TARGETS = {"x86_64": "gcc", "aarch64": "aarch64-linux-gnu-gcc"}
 
 
 def controllers(tmp: Path) -> dict:
+    """{name: (frozen controller, its plant FMU's sample period in s)}."""
     from airjet_ctrl.local import OptionsController
     from airjet_ctrl.policy_files import write_policy
 
@@ -48,13 +50,15 @@ def controllers(tmp: Path) -> dict:
     write_policy(tmp / "soan.npz", {**meta, "task": "conveying-local"}, arrays)
     out = {}
     with Simulation(get_task("conveying-local")) as sim:
-        out["local SOaN (surface, 96 cells)"] = freeze(OptionsController.load(tmp / "soan.npz", sim.layout))
+        out["local SOaN (surface, 96 cells)"] = freeze(OptionsController.load(tmp / "soan.npz", sim.layout)), sim.period
     for task in ("stabilization", "conveying"):
         with Simulation(get_task(task)) as sim:
             ctl = make_learning_controller(TrainConfig.paper(task), sim)
-        out[f"tabular {task} ({ctl.learners.n_agents} agents x {ctl.tiling.n_states} states)"] = freeze(ctl)
-        out[f"static field, {task}"] = partner.exportable("pvf", task).controller
-        out[f"dynamic field, {task}"] = partner.exportable("dvf", task).controller
+            period = sim.period
+        out[f"tabular {task} ({ctl.learners.n_agents} agents x {ctl.tiling.n_states} states)"] = freeze(ctl), period
+        for kind, name in (("pvf", "static field"), ("dvf", "dynamic field")):
+            ex = partner.exportable(kind, task)
+            out[f"{name}, {task}"] = ex.controller, ex.period
     return out
 
 
@@ -62,14 +66,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
     args = parser.parse_args()
-    gen = partner.generator()
     targets = {k: cc for k, cc in TARGETS.items() if shutil.which(cc)}
     rows = []
     with tempfile.TemporaryDirectory() as t:
         tmp = Path(t)
-        for name, ctl in controllers(tmp).items():
+        for name, (ctl, period) in controllers(tmp).items():
             folder = tmp / str(len(rows))
-            gen.write_c(ctl, folder, {"source": name})
+            gen.write_c(ctl, folder, {"source": name}, period=period)
             sizes = {}
             for target, cc in targets.items():
                 objs = []

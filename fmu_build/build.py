@@ -19,7 +19,7 @@ import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE))
+# airjet_gen: beside this script (run as one, its folder is on the path) or the installed package
 from airjet_gen import fmu as gen
 from airjet_gen.archive import zip_folder
 

@@ -17,13 +17,11 @@ writes the generated Modelica files; ``fmu_build/build.py`` writes the FMU folde
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-if str(HERE) not in sys.path:
-    sys.path.insert(0, str(HERE))
 
+# airjet_gen: beside this script (run as one, its folder is on the path) or the installed package
 from airjet_gen.fmu import FMI3_SOURCES, MODEL_SOURCES, SRC, generate, generate3
 from airjet_gen.fmu import fingerprint as _fingerprint
 from airjet_gen.modelica import modelica_files, write_modelica

@@ -7,7 +7,7 @@ FMU-state functions it does not provide, calls in every state.  Every call retur
 never fmi2Fatal; fmi2EnterInitializationMode, fmi2ExitInitializationMode and fmi2DoStep are
 refused outside their states (FMI 2.0, section 4.2.4); and after every accepted step from the
 second on, the valve outputs are the Python controller's commands for the detector inputs set
-(the FMU's timing, co_sim.partner).
+(the FMU's timing, co_sim.interop.export).
 """
 
 from __future__ import annotations
@@ -25,9 +25,10 @@ from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, initialize, rule, run_state_machine_as_test
 
 from airjet_ctrl.frozen import FrozenLocalPolicy
-from co_sim import partner
-from co_sim.master import Simulation
-from co_sim.tasks import get_task
+from airjet_gen import controllers as gen
+from co_sim.interop import export as partner
+from co_sim.core.master import Simulation
+from co_sim.core.tasks import get_task
 
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 INSTANTIATED, INIT, STEP, TERMINATED, UNKNOWN = "Instantiated", "InitializationMode", "StepComplete", "Terminated", "?"
@@ -43,13 +44,13 @@ COVERAGE: Counter = Counter()
 @pytest.fixture(scope="module")
 def controller_fmu(tmp_path_factory):
     with Simulation(get_task("conveying-local")) as sim:
-        layout = sim.layout
+        layout, period = sim.layout, sim.period
     commands = np.random.default_rng(11).integers(-1, 2, (layout.n_nozzles, 32))
     commands[:, 0] = 0
     policy = FrozenLocalPolicy(commands, layout)
     tmp = tmp_path_factory.mktemp("controller")
-    fmu = partner.generator().build_fmu(policy, tmp / "c.fmu", {"source": "fuzz"}, partner._fmi2_include(),
-                                        work=tmp / "work")
+    fmu = gen.build_fmu(policy, tmp / "c.fmu", {"source": "fuzz"}, partner._fmi2_include(), period=period,
+                        work=tmp / "work")
     return fmu, policy
 
 

@@ -4,7 +4,7 @@
   observations of each kind (fully decentralized SOaN, semi-decentralized tabular, static
   field, dynamic field of both tasks), compiled for x86_64 and for aarch64 (run under qemu).
 * The closed loop of the SSP in libcosim and in fmpy's SSP runner gives the native master's
-  trajectory (under the Jacobi timing, co_sim.partner.SampledController): the same
+  trajectory (under the Jacobi timing, co_sim.interop.export.SampledController): the same
   commands every period and positions within 1e-12 relative, over a full episode, for a
   trained SOaN policy and for the static field.
 * The controller FMUs pass fmpy's validation and FMU Manipulation Toolbox's check, and
@@ -14,6 +14,7 @@
 
 from __future__ import annotations
 
+import ast
 import shutil
 import subprocess
 import sys
@@ -29,9 +30,10 @@ from airjet_ctrl.policy_files import PolicyFileError
 from airjet_ctrl.randomness import CounterStream, episode_key
 from airjet_ctrl.tabular import TabularController, column_agents
 from airjet_ctrl.tiles import stabilization_tiling
-from co_sim import partner
-from co_sim.master import Simulation
-from co_sim.tasks import get_task
+from airjet_gen import controllers as gen
+from co_sim.interop import export as partner
+from co_sim.core.master import Simulation
+from co_sim.core.tasks import get_task
 from conftest import ROOT
 
 N_RECORDS = 10_000
@@ -111,6 +113,12 @@ def _kind(name, trained_dir):
     return partner.exportable(src, task).controller, task
 
 
+def _period(task: str) -> float:
+    """The sample period of the task's plant FMU, s (its DefaultExperiment stepSize)."""
+    with Simulation(get_task(task)) as sim:
+        return sim.period
+
+
 KINDS = ["local-soan", "tabular", "static-field", "dynamic-conveying", "dynamic-stabilization"]
 
 
@@ -118,8 +126,7 @@ KINDS = ["local-soan", "tabular", "static-field", "dynamic-conveying", "dynamic-
 def test_exported_c_gives_the_python_commands_on_recorded_observations(kind, trained, tmp_path):
     controller, task = _kind(kind, trained)
     records = record(controller, task)
-    gen = partner.generator()
-    gen.write_c(controller, tmp_path / "c", {"source": kind})
+    gen.write_c(controller, tmp_path / "c", {"source": kind}, period=_period(task))
     n_det = gen.tables_of(controller).n_detectors
     (tmp_path / "in.bin").write_bytes(replay_input(records, n_det))
     want = np.array([a for _, _, a in records], dtype=np.int8)
@@ -147,8 +154,8 @@ def test_the_replay_tool_detects_a_changed_table(trained, tmp_path):
                     for i in range(len(o)) if o[i] != 0)
     changed = controller.commands.copy()
     changed[i, omega] = 1 if changed[i, omega] != 1 else -1
-    gen = partner.generator()
-    gen.write_c(FrozenLocalPolicy(changed, controller.layout), tmp_path / "c", {"source": "changed"})
+    gen.write_c(FrozenLocalPolicy(changed, controller.layout), tmp_path / "c", {"source": "changed"},
+                period=_period(task))
     (tmp_path / "in.bin").write_bytes(replay_input(records, controller.layout.n_detectors))
     gen.compile_c(tmp_path / "c", tmp_path / "replay")
     subprocess.run([str(tmp_path / "replay"), str(tmp_path / "in.bin"), str(tmp_path / "out.bin")], check=True)
@@ -230,9 +237,9 @@ def test_the_sampled_controller_is_one_period_late_and_blind_at_the_first_step()
 def test_controller_fmus_pass_fmpy_validation_and_the_fmu_toolbox_check(kind, trained, tmp_path):
     from fmpy.validation import validate_fmu
 
-    controller, _ = _kind(kind, trained)
-    fmu = partner.generator().build_fmu(controller, tmp_path / "c.fmu", {"source": kind}, partner._fmi2_include(),
-                                        work=tmp_path / "work")
+    controller, task = _kind(kind, trained)
+    fmu = gen.build_fmu(controller, tmp_path / "c.fmu", {"source": kind}, partner._fmi2_include(),
+                        period=_period(task), work=tmp_path / "work")
     assert validate_fmu(str(fmu)) == []
     tool = shutil.which("fmutool") or str(ROOT / ".venv" / "bin" / "fmutool")
     r = subprocess.run([tool, "-input", str(fmu), "-check"], capture_output=True, text=True)
@@ -248,9 +255,9 @@ def test_the_controller_fmu_refuses_bad_calls_without_crashing(trained, tmp_path
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
 
-    controller, _ = _kind("local-soan", trained)
-    fmu = partner.generator().build_fmu(controller, tmp_path / "c.fmu", {"source": "t"}, partner._fmi2_include(),
-                                        work=tmp_path / "work")
+    controller, task = _kind("local-soan", trained)
+    fmu = gen.build_fmu(controller, tmp_path / "c.fmu", {"source": "t"}, partner._fmi2_include(),
+                        period=_period(task), work=tmp_path / "work")
     md = read_model_description(str(fmu))
     d = extract(str(fmu))
     lib = ctypes.CDLL(f"{d}/binaries/linux64/AirJetController.so")
@@ -330,18 +337,17 @@ def test_table1_to_partner_bundle_in_one_command(trained, tmp_path):
                     reason="gcc-arm-none-eabi missing (make system-deps installs it where apt-get can)")
 def test_the_cell_controller_compiles_for_a_cortex_m(trained, tmp_path):
     controller, _ = _kind("local-soan", trained)
-    sizes = partner.generator().cell_firmware(controller, tmp_path / "cell")
+    sizes = gen.cell_firmware(controller, tmp_path / "cell")
     print(f"\nper cell on {sizes['target']}: code {sizes['code_bytes']} B, table {sizes['table_bytes']} B")
     assert sizes["table_bytes"] == 32 and 0 < sizes["code_bytes"] <= 256
 
 
 def test_the_exported_tables_carry_every_command_of_the_frozen_policy(trained):
     """The tables the C reads are the frozen policy's (a changed policy changes them)."""
-    controller, _ = _kind("tabular", trained)
-    gen = partner.generator()
-    text = gen.c_sources(controller, {})["airjet_policy.c"]
+    controller, task = _kind("tabular", trained)
+    text = gen.c_sources(controller, {}, period=_period(task))["airjet_policy.c"]
     other = FrozenTabularPolicy(controller.tiling, -controller.commands, controller.agent_of_nozzle, "y")
-    assert gen.c_sources(other, {})["airjet_policy.c"] != text
+    assert gen.c_sources(other, {}, period=_period(task))["airjet_policy.c"] != text
     assert text.count(",") >= controller.commands.size
 
 
@@ -351,7 +357,7 @@ def test_fmi3_controller_fmus_close_the_loop_with_the_fmi3_plants(source, traine
     trajectory."""
     from fmpy.validation import validate_fmu
 
-    from co_sim.plant import fmu_home
+    from co_sim.core.plant import fmu_home
 
     args = [str(trained / "soan_run0.npz")] if source == "soan" else ["pvf", "--task", "stabilization"]
     r = subprocess.run([sys.executable, "-m", "co_sim.cli", "export", *args, "--as", "fmu", "--out",
@@ -376,9 +382,8 @@ def test_fmi3_controller_fmus_close_the_loop_with_the_fmi3_plants(source, traine
 
 def test_each_cells_file_holds_that_nozzles_row_and_the_cell_call_gives_the_period_command(trained, tmp_path):
     """cells/cell_NNN.c is nozzle NNN's 32 commands; airjet_cell_command on it equals the per-period call."""
-    controller, _ = _kind("local-soan", trained)
-    gen = partner.generator()
-    files = gen.write_c(controller, tmp_path / "c", {"source": "t"})
+    controller, task = _kind("local-soan", trained)
+    files = gen.write_c(controller, tmp_path / "c", {"source": "t"}, period=_period(task))
     cells = sorted((tmp_path / "c" / "cells").glob("cell_*.c"))
     assert len(cells) == controller.n_nozzles and set(cells) <= set(files)
     for i, path in enumerate(cells):
@@ -438,3 +443,124 @@ def test_export_of_a_policy_refuses_a_reading_or_parameters(trained, tmp_path):
                         "--param", "K=1", "--out", str(out)], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 2 and "a policy file carries the reading it was trained under" in r.stderr, r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and not out.exists()
+
+
+def _strip_with_step(folder, step: str):
+    """``folder`` as an FMU home (AIRJET_FMU_DIR) whose strip FMU's DefaultExperiment stepSize is ``step``."""
+    import re
+    import zipfile
+
+    from co_sim.core.plant import fmu_home
+
+    home = fmu_home()[0]
+    folder.mkdir()
+    (folder / "libairjet_step.so").symlink_to(home / "libairjet_step.so")
+    with zipfile.ZipFile(home / "AirJetStrip.fmu") as zin, zipfile.ZipFile(folder / "AirJetStrip.fmu", "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                text, n = re.subn(r'\sstepSize="[^"]*"', f' stepSize="{step}"', data.decode())
+                assert n == 1
+                data = text.encode()
+            zout.writestr(item, data)
+    return folder
+
+
+def test_every_exported_file_states_the_plant_fmus_period(tmp_path):
+    """A plant FMU stepped every 0.02 s: the controller FMUs' default step, the SSP's step (and fmpy's run of it),
+    the C header and the READMEs say 0.02 s, the FMU's period (no 0.01 s typed on the way)."""
+    import os
+    import xml.etree.ElementTree as ET
+    import zipfile
+
+    from fmpy import read_model_description
+
+    env = {**os.environ, "AIRJET_FMU_DIR": str(_strip_with_step(tmp_path / "fmus", "0.02"))}
+
+    def export(as_):
+        out = tmp_path / as_
+        r = subprocess.run([sys.executable, "-m", "co_sim.cli", "export", "pvf", "--task", "stabilization", "--as",
+                            as_, "--out", str(out)], capture_output=True, text=True, cwd=ROOT, env=env)
+        assert r.returncode == 0, r.stderr
+        return out
+
+    fmu = export("fmu")
+    for name in ("AirJetController.fmu", "fmi3/AirJetController.fmu", "fmi3-scalar/AirJetController.fmu"):
+        assert read_model_description(str(fmu / name)).defaultExperiment.stepSize == "0.02", name
+    ssp = export("ssp")
+    with zipfile.ZipFile(ssp / "AirJetClosedLoop.ssp") as z:
+        ssd = ET.fromstring(z.read("SystemStructure.ssd"))
+    steps = [e.get("baseStepSize") for e in ssd.iter() if e.tag.endswith("FixedStepAlgorithm")]
+    assert steps == ["0.02"] and "stepped every 0.02 s" in ET.tostring(ssd, encoding="unicode")
+    native = np.load(ssp / "native_trajectory.npz")
+    assert np.allclose(np.diff(native["t"]), 0.02)
+    got = partner.run_ssp_fmpy(ssp / "AirJetClosedLoop.ssp", len(native["valves"]))
+    assert np.array_equal(got["valves"][:-1], native["valves"][1:])
+    state = native["state"][1:] / np.array([1e3, 1e3, 1, 1e3, 1e3, 1])
+    assert _close(got["state"][:, :2], state[:, :2]).max() <= 1e-12
+    c = export("c") / "c"
+    assert "T = 0.02 s" in (c / "airjet_policy.h").read_text() and "every 0.02 s" in (c / "README.md").read_text()
+    assert not any("0.01" in p.read_text() for p in (c / "airjet_policy.h", c / "README.md"))
+
+
+def test_the_exporter_has_one_error_class_the_projects_taxonomy():
+    """One ExportError (airjet_gen.controllers'), an AirJetError and a ValueError, re-exported by co_sim's export."""
+    from airjet_ctrl.errors import AirJetError
+
+    assert partner.ExportError is gen.ExportError and "ExportError" in partner.__all__
+    assert issubclass(gen.ExportError, AirJetError) and issubclass(gen.ExportError, ValueError)
+    class Unknown(Controller):
+        n_nozzles = 1
+
+        def act(self, obs):
+            return np.zeros(1, dtype=np.int8)
+
+    with pytest.raises(partner.ExportError, match="cannot export a Unknown"):
+        gen.tables_of(Unknown())
+    with pytest.raises(partner.ExportError, match="period"):
+        gen.c_sources(partner.exportable("pvf", "stabilization").controller, {}, period=0.0)
+    defined = [path.relative_to(ROOT) for path in _project_modules()
+               for node in ast.walk(ast.parse(path.read_text(encoding="utf-8")))
+               if isinstance(node, ast.ClassDef) and node.name == "ExportError"]
+    assert [str(p) for p in defined] == ["fmu_build/airjet_gen/controllers.py"]
+
+
+def _project_modules():
+    """Every Python module of the project's packages and of its generator (co_sim, airjet_ctrl, fmu_build)."""
+    return sorted(p for folder in ("co_sim", "airjet_ctrl", "fmu_build") for p in (ROOT / folder).rglob("*.py")
+                  if "__pycache__" not in p.parts)
+
+
+def _loads_code_by_path(tree) -> list[str]:
+    """What a module does to load code from a file path: importlib's spec_from_file_location, sys.path edits."""
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute) and node.attr == "spec_from_file_location":
+            found.append(f"line {node.lineno}: importlib.util.spec_from_file_location")
+        elif isinstance(node, ast.ImportFrom) and any(a.name == "spec_from_file_location" for a in node.names):
+            found.append(f"line {node.lineno}: from {node.module} import spec_from_file_location")
+        elif (isinstance(node, ast.Attribute) and node.attr in ("insert", "append", "extend", "remove", "pop")
+              and isinstance(node.value, ast.Attribute) and node.value.attr == "path"
+              and isinstance(node.value.value, ast.Name) and node.value.value.id == "sys"):
+            found.append(f"line {node.lineno}: sys.path.{node.attr}")
+        elif isinstance(node, (ast.Assign, ast.AugAssign)):
+            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+            for t in targets:
+                base = t.value if isinstance(t, ast.Subscript) else t
+                if (isinstance(base, ast.Attribute) and base.attr == "path" and isinstance(base.value, ast.Name)
+                        and base.value.id == "sys"):
+                    found.append(f"line {node.lineno}: sys.path assigned")
+    return found
+
+
+def test_no_module_of_the_project_loads_code_by_file_path():
+    """co_sim, airjet_ctrl and the generator (fmu_build: airjet_gen, build.py, generate.py) import by name only: no
+    importlib.util.spec_from_file_location, no sys.path.insert / append (nor any other edit of sys.path)."""
+    modules = _project_modules()
+    assert any(p.name == "controllers.py" and p.parent.name == "airjet_gen" for p in modules)
+    found = {str(p.relative_to(ROOT)): hits for p in modules
+             if (hits := _loads_code_by_path(ast.parse(p.read_text(encoding="utf-8"))))}
+    assert found == {}
+    # the check sees what it is for
+    sample = "import importlib.util, sys\nsys.path.insert(0, 'x')\nimportlib.util.spec_from_file_location('m', 'p')\n"
+    assert len(_loads_code_by_path(ast.parse(sample))) == 2

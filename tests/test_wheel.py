@@ -118,9 +118,14 @@ def test_the_wheel_is_a_binary_wheel_carrying_fmus_shim_layouts_and_modelica(dis
         assert DATA + "fmus/" + name in names
     assert {DATA + "layouts/surface.json", DATA + "layouts/strip.json"} <= names
     assert DATA + "modelica/AirJet/package.mo" in names and DATA + "modelica/AirJet/Examples/SingleJet.mo" in names
-    assert {DATA + "controllers/generate.py", DATA + "controllers/src/airjet_controller.c",
-            DATA + "controllers/src/fmi2_controller.c", DATA + "fmus/fmi3-scalar/AirJetSurface.fmu"} <= names
-    assert not any(n.startswith(("build/", "fmu_build/", DATA + "test/")) for n in names)
+    assert DATA + "fmus/fmi3-scalar/AirJetSurface.fmu" in names
+    # the controller exporter: the package airjet_gen, its C as package data, the plant's registry it compiles
+    assert {"airjet_gen/__init__.py", "airjet_gen/controllers.py", "airjet_gen/archive.py",
+            "airjet_gen/controller_src/airjet_controller.c", "airjet_gen/controller_src/fmi2_controller.c",
+            "airjet_gen/controller_src/fmi3_controller.c", "airjet_gen/plant_src/registry.c",
+            "airjet_gen/plant_src/registry.h"} <= names
+    assert not any(n.startswith(("build/", "fmu_build/", DATA + "test/", DATA + "controllers/", DATA + "airjet_gen/",
+                                 DATA + "src/")) for n in names)
     # the core stays lean: rumoca and dask only through their extras
     core = [line for line in metadata.splitlines() if line.startswith("Requires-Dist:") and "extra ==" not in line]
     assert core and not any(re.search(r"rumoca|dask", line) for line in core), core
@@ -147,7 +152,7 @@ def test_the_sdist_carries_the_sources_and_builds_the_same_wheel(dist):
         names = {n.split("/", 1)[1] for n in tar.getnames() if "/" in n}
     for name in ("setup.py", "pyproject.toml", "MANIFEST.in", "fmu_build/build.py", "fmu_build/generate.py",
                  "fmu_build/src/master_step.c", "fmu_build/layouts/surface.json", "fmu_build/layouts/strip.json",
-                 "modelica/AirJet/package.mo", "co_sim/plant.py", "airjet_ctrl/layout.py"):
+                 "modelica/AirJet/package.mo", "co_sim/core/plant.py", "airjet_ctrl/layout.py"):
         assert name in names, name
     assert not any(n.endswith((".fmu", ".so")) or n.startswith(("build/", "co_sim/_data")) for n in names)
     assert dist.wheel_from_sdist.name == dist.wheel.name
@@ -200,8 +205,8 @@ PERIODS = """
 import json, sys
 import numpy as np
 import co_sim
-from co_sim.plant import Plant, fmu_home
-from co_sim.modelica_check import MODELICA_ROOT
+from co_sim.core.plant import Plant, fmu_home
+from co_sim.interop.modelica_check import MODELICA_ROOT
 p = Plant("strip")
 p.reset(x0=0.0)
 rows = []
@@ -224,7 +229,7 @@ def test_plant_periods_in_the_installed_package_match_the_checkout(dist):
     assert Path(got["modelica"]) == dist.site / "_data" / "modelica" and (Path(got["modelica"]) / "AirJet").is_dir()
     assert got["time"] == pytest.approx(0.05, abs=1e-12)
     assert got["guid"] == _guid(BUILD / "AirJetStrip.fmu")
-    from co_sim.plant import Plant
+    from co_sim.core.plant import Plant
 
     with Plant(BUILD / "AirJetStrip.fmu") as p:  # the checkout's build, the same five periods
         p.reset(x0=0.0)
@@ -233,6 +238,23 @@ def test_plant_periods_in_the_installed_package_match_the_checkout(dist):
             p.step(np.ones(p.layout.n_nozzles, dtype=np.int32) * (1 if k % 2 else -1))
             rows.append(p.outputs.tolist())
     assert got["rows"] == rows  # bit for bit
+
+
+def test_airjet_export_runs_from_the_installed_package(dist):
+    """The exporter is the installed package airjet_gen (nothing of the checkout): `airjet export` of a built-in
+    controller as C (compiled) and as FMUs, from another folder, at the installed plant's period."""
+    where = "import airjet_gen.controllers as g; print(g.__file__); print(g.SRC); print(g.PLANT_SRC)"
+    paths = [Path(line) for line in _run([dist.python, "-c", where], dist.work).stdout.split()]
+    assert all(p.exists() and p.is_relative_to(dist.site.parent) for p in paths), paths
+    for as_ in ("c", "fmu"):
+        _run([dist.airjet, "export", "pvf", "--task", "stabilization", "--as", as_, "--out", f"export_{as_}"],
+             dist.work)
+    period = float(_run([dist.python, "-c", "from co_sim import Plant; print(repr(Plant('strip').period))"],
+                        dist.work).stdout)
+    assert f"T = {period:g} s" in (dist.work / "export_c" / "c" / "airjet_policy.h").read_text()
+    for name in ("AirJetController.fmu", "fmi3/AirJetController.fmu", "fmi3-scalar/AirJetController.fmu"):
+        with zipfile.ZipFile(dist.work / "export_fmu" / name) as z:
+            assert f'stepSize="{period!r}"' in z.read("modelDescription.xml").decode(), name
 
 
 def test_the_core_install_leaves_out_the_extras(dist):
@@ -244,7 +266,7 @@ def test_the_core_install_leaves_out_the_extras(dist):
 
 
 def test_the_checkout_uses_its_own_build(monkeypatch):
-    from co_sim.plant import fmu_home
+    from co_sim.core.plant import fmu_home
 
     monkeypatch.delenv("AIRJET_FMU_DIR", raising=False)
     folder, rule = fmu_home()

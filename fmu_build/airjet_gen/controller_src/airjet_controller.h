@@ -1,10 +1,10 @@
 /*
  * AirJet exported controllers: the per-period API.
  *
- * One call per sample period T (0.01 s): the observation in, one valve command per nozzle
- * out.  C99, no heap, no global mutable state: the tables are const and generated
- * (airjet_policy.c), and what must persist between periods is in an explicit
- * airjet_controller_state that the caller owns.
+ * One call per sample period T (the plant FMU's step, airjet_policy.h says it): the
+ * observation in, one valve command per nozzle out.  C99, no heap, no global mutable
+ * state: the tables are const and generated (airjet_policy.c), and what must persist
+ * between periods is in an explicit airjet_controller_state that the caller owns.
  *
  * Units of the observation (the Python controllers' units, airjet_ctrl.controller):
  *   obs[0] x     mm      x of the object's centre (east)

@@ -1,12 +1,17 @@
 """Export AirJet controllers: freestanding C, FMI 2.0 controller FMUs, and SSP closed loops.
 
-The controller's logic is C written once (``src/airjet_controller.c``, ``src/airjet_cell.c``);
-what changes from one controller to the next is its tables, written here into
-``airjet_policy.c`` / ``airjet_policy.h`` from the very objects ``airjet_ctrl`` runs (the
-frozen policy's command tables, its tile coding, the layout's local views, the dynamic
-field's gains and thrust map), so no fact of the Python side is typed a second time.
+The controller's logic is C written once (``controller_src/airjet_controller.c``,
+``controller_src/airjet_cell.c``, package data of :mod:`airjet_gen`); what changes from one
+controller to the next is its tables, written here into ``airjet_policy.c`` /
+``airjet_policy.h`` from the very objects ``airjet_ctrl`` runs (the frozen policy's command
+tables, its tile coding, the layout's local views, the dynamic field's gains and thrust map),
+so no fact of the Python side is typed a second time.
 
-This module needs numpy and ``airjet_ctrl`` only; ``co_sim.partner`` calls it from the
+The sample period is the plant FMU's (its DefaultExperiment stepSize): every function that
+writes it (the header's comment, the controller FMU's default experiment, the SSP's step)
+takes it as ``period``, s, from the caller, who reads it from the plant it exports for.
+
+This module needs numpy and ``airjet_ctrl`` only; ``co_sim.interop.export`` calls it from the
 command line (``airjet export``, ``airjet bundle``).
 """
 
@@ -15,7 +20,6 @@ from __future__ import annotations
 import hashlib
 import shutil
 import subprocess
-import sys
 import uuid
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,34 +27,48 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-HERE = Path(__file__).resolve().parent
-SRC = HERE / "src"
-# fmu_build/airjet_gen (or the wheel's copy beside this folder): the plant generator's archive and FMI 3.0 stubs
-sys.path.insert(0, str(HERE.parent))
-from airjet_gen.archive import zip_entries, zip_folder  # noqa: E402
-from airjet_gen.c_tables import fmi3_stubs_c  # noqa: E402
+from airjet_ctrl.errors import AirJetError
 
-sys.path.pop(0)
+from .archive import zip_entries, zip_folder
+from .c_tables import fmi3_stubs_c
+
+HERE = Path(__file__).resolve().parent
+#: the controller's hand-written C (package data of airjet_gen)
+SRC = HERE / "controller_src"
+#: the plant FMU's C (``fmu_build/src``), of which the controller FMUs compile the registry of live handles; an
+#: installed wheel carries it inside the package (``airjet_gen/plant_src``, written by setup.py)
+PLANT_SRC = HERE / "plant_src" if (HERE / "plant_src").is_dir() else HERE.parent / "src"
 #: the controller's logic, the same for every policy
 LOGIC = ["airjet_controller.h", "airjet_controller.c", "airjet_cell.h", "airjet_cell.c"]
 #: what the FMI 2.0 and 3.0 wrappers share (the instance's state machine and the sampling rule)
 WRAPPER_COMMON = ["controller_core.h", "controller_core.c"]
-#: the plant FMU's registry of live handles, compiled into the controller FMUs as well
-PLANT_SRC = HERE.parent / "src"
 REGISTRY = ["registry.h", "registry.c"]
 #: the flags every target is compiled with (the exported C is also checked with them)
 CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off"]
 MODEL_IDENTIFIER = "AirJetController"
 #: the plant outputs a broadcast controller reads, in order (SI units), and their units
 STATE_INPUTS = (("x", "m"), ("y", "m"), ("theta", "rad"), ("vx", "m/s"), ("vy", "m/s"), ("omega", "rad/s"))
-PERIOD = 0.01
+#: what the generated files name as their generator
+GENERATOR = "airjet_gen.controllers"
 
-__all__ = ["Tables", "tables_of", "c_sources", "write_c", "compile_c", "build_fmu", "write_ssp", "LOGIC", "CFLAGS",
-           "MODEL_IDENTIFIER", "STATE_INPUTS"]
+__all__ = ["ExportError", "Tables", "tables_of", "c_sources", "write_c", "compile_c", "build_fmu", "build_fmu3",
+           "write_ssp", "cell_firmware", "LOGIC", "CFLAGS", "MODEL_IDENTIFIER", "STATE_INPUTS"]
 
 
-class ExportError(ValueError):
-    """The controller cannot be exported (a kind this exporter does not know, or tables out of range)."""
+class ExportError(AirJetError, ValueError):
+    """A controller cannot be exported (a kind this exporter does not know, tables out of range, a period that is
+    not a positive number) or its export does not compile; the message says why."""
+
+
+def _period(period) -> float:
+    """The sample period, s, as a positive finite float (ExportError otherwise)."""
+    try:
+        value = float(period)
+    except (TypeError, ValueError):
+        value = float("nan")
+    if not (np.isfinite(value) and value > 0):
+        raise ExportError(f"period = {period!r}: expected the plant FMU's sample period, a number of seconds > 0")
+    return value
 
 
 @dataclass
@@ -161,25 +179,33 @@ def _comment(provenance: dict) -> str:
     return "\n".join(lines)
 
 
-def c_sources(controller, provenance: dict) -> dict[str, str]:
-    """``airjet_policy.h`` and ``airjet_policy.c`` of a controller (its tables and provenance)."""
-    tb = tables_of(controller)
-    body = ('#include "airjet_controller.h"\n#include "airjet_policy.h"\n\n#include <stddef.h>\n\n'
+def _policy_c(tb: Tables) -> str:
+    """``airjet_policy.c``: the tables (what the controller's GUID and FMI 3.0 token fingerprint)."""
+    return ('#include "airjet_controller.h"\n#include "airjet_policy.h"\n\n#include <stddef.h>\n\n'
             + tb.definitions + f"\nconst airjet_controller AIRJET_POLICY = {{{tb.spec}}};\n")
+
+
+def c_sources(controller, provenance: dict, *, period: float) -> dict[str, str]:
+    """``airjet_policy.h`` and ``airjet_policy.c`` of a controller (its tables and provenance).
+
+    ``period``: the plant FMU's sample period, s (the header says it)."""
+    tb = tables_of(controller)
+    period = _period(period)
+    body = _policy_c(tb)
     digest = hashlib.sha256(body.encode()).hexdigest()
     guid = "{" + str(uuid.UUID(digest[:32])) + "}"
     n_real = len(STATE_INPUTS) if tb.reads == "state" else 0
     n_bool = tb.n_detectors if tb.reads == "detectors" else 0
     header = f"""/*
  * An exported AirJet controller: its tables (airjet_policy.c) and where they come from.
- * Generated by fmu_build/controllers/generate.py; do not edit.
+ * Generated by {GENERATOR} (airjet export); do not edit.
  *
  *   kind: {tb.kind} (reads {tb.reads}); {tb.n_nozzles} nozzles, {tb.n_detectors} detectors
  *   const tables: {tb.table_bytes} bytes
 {_comment(provenance)}
  *
- * One period (T = {PERIOD} s): airjet_controller_step(&AIRJET_POLICY, &state, obs, detectors, valves),
- * units in airjet_controller.h.
+ * One period (T = {period:g} s, the plant FMU's step):
+ * airjet_controller_step(&AIRJET_POLICY, &state, obs, detectors, valves), units in airjet_controller.h.
  */
 #ifndef AIRJET_POLICY_H
 #define AIRJET_POLICY_H
@@ -217,15 +243,15 @@ def cell_source(controller, cell: int) -> str:
             f"const int8_t airjet_cell_table[32] = {{{row}}};\n")
 
 
-def write_c(controller, out: Path, provenance: dict) -> list[Path]:
+def write_c(controller, out: Path, provenance: dict, *, period: float) -> list[Path]:
     """The freestanding C of a controller in ``out``: the logic, its tables, the replay tool, and for a fully
-    decentralized controller one table file per cell (``cells/cell_NNN.c``)."""
+    decentralized controller one table file per cell (``cells/cell_NNN.c``); ``period``: the plant's, s."""
     out.mkdir(parents=True, exist_ok=True)
     written = []
     for name in LOGIC + ["replay.c"]:
         shutil.copy2(SRC / name, out / name)
         written.append(out / name)
-    for name, text in c_sources(controller, provenance).items():
+    for name, text in c_sources(controller, provenance, period=period).items():
         (out / name).write_text(text)
         written.append(out / name)
     if tables_of(controller).cells is not None:
@@ -252,16 +278,17 @@ def compile_c(folder: Path, output: Path, cc: str = "gcc", *, extra: list[str] =
     return result
 
 
-def _middle(unit_defs: str, rows: list[str]) -> str:
-    """UnitDefinitions (when any), LogCategories, DefaultExperiment and ModelVariables: alike in FMI 2.0 and 3.0."""
+def _middle(unit_defs: str, rows: list[str], period: float) -> str:
+    """UnitDefinitions (when any), LogCategories, DefaultExperiment (step: the plant's ``period``) and ModelVariables:
+    alike in FMI 2.0 and 3.0."""
     units = f"  <UnitDefinitions>\n{unit_defs}  </UnitDefinitions>\n" if unit_defs else ""
     return (f'{units}  <LogCategories>\n    <Category name="logStatusError" description="Errors: bad arguments, '
             f'calls in the wrong state"/>\n  </LogCategories>\n  <DefaultExperiment startTime="0.0" '
-            f'stepSize="{PERIOD}"/>\n  <ModelVariables>\n' + "\n".join(rows) + "\n  </ModelVariables>")
+            f'stepSize="{_period(period)!r}"/>\n  <ModelVariables>\n' + "\n".join(rows) + "\n  </ModelVariables>")
 
 
-def model_description(controller, guid: str, provenance: dict) -> str:
-    """The controller FMU's FMI 2.0 ``modelDescription.xml``."""
+def model_description(controller, guid: str, provenance: dict, *, period: float) -> str:
+    """The controller FMU's FMI 2.0 ``modelDescription.xml`` (its default step: the plant's ``period``, s)."""
     tb = tables_of(controller)
     rows = []
     vr = 0
@@ -291,7 +318,7 @@ def model_description(controller, guid: str, provenance: dict) -> str:
     unit_defs = "".join(f'    <Unit name="{u}"><BaseUnit {base[u]}/></Unit>\n' for u in sorted(units))
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="{MODEL_IDENTIFIER}" guid="{guid}" description={desc}
-  author="AirJet project" generationTool="AirJet fmu_build/controllers/generate.py" variableNamingConvention="structured"
+  author="AirJet project" generationTool="AirJet {GENERATOR}" variableNamingConvention="structured"
   numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" needsExecutionTool="false"
     canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0"
@@ -306,7 +333,7 @@ def model_description(controller, guid: str, provenance: dict) -> str:
       <File name="fmi2_controller.c"/>
     </SourceFiles>
   </CoSimulation>
-{_middle(unit_defs, rows)}
+{_middle(unit_defs, rows, period)}
   <ModelStructure>
     <Outputs>
 {outputs}
@@ -324,20 +351,23 @@ def _shared_library(cc: str, includes: list[str], sources: list[Path], binary: P
         raise ExportError(f"compilation of {binary.name} failed:\n{' '.join(cmd)}\n{result.stderr}")
 
 
-def build_fmu(controller, out: Path, provenance: dict, include: Path, *, work: Path, cc: str = "gcc") -> Path:
+def build_fmu(controller, out: Path, provenance: dict, include: Path, *, period: float, work: Path,
+              cc: str = "gcc") -> Path:
     """The controller FMU (FMI 2.0 co-simulation, linux64 binary and sources) at ``out`` (a ``.fmu`` path).
 
-    ``include``: the FMI 2.0 headers; ``work``: an empty folder to stage the FMU in.
+    ``include``: the FMI 2.0 headers; ``period``: the plant FMU's sample period, s (the controller FMU's
+    default step); ``work``: an empty folder to stage the FMU in.
     """
     srcs = work / "sources"
-    write_c(controller, srcs, provenance)
+    write_c(controller, srcs, provenance, period=period)
     (srcs / "replay.c").unlink()
     for name in WRAPPER_COMMON + ["fmi2_controller.c"]:
         shutil.copy2(SRC / name, srcs / name)
     for name in REGISTRY:
         shutil.copy2(PLANT_SRC / name, srcs / name)
-    guid = c_sources(controller, provenance)["airjet_policy.h"].split('AIRJET_POLICY_GUID "')[1].split('"')[0]
-    (work / "modelDescription.xml").write_text(model_description(controller, guid, provenance))
+    header = c_sources(controller, provenance, period=period)["airjet_policy.h"]
+    guid = header.split('AIRJET_POLICY_GUID "')[1].split('"')[0]
+    (work / "modelDescription.xml").write_text(model_description(controller, guid, provenance, period=period))
     binary = work / "binaries" / "linux64" / f"{MODEL_IDENTIFIER}.so"
     binary.parent.mkdir(parents=True, exist_ok=True)
     _shared_library(cc, [f"-I{include}", f"-I{srcs}"], [srcs / n for n in (
@@ -362,8 +392,10 @@ def _parameter(name: str, value) -> str:
 
 
 def system_structure(plant_fmu: str, controller_fmu: str, *, n_nozzles: int, reads: str, n_detectors: int,
-                     plant_parameters: dict, stop_time: float, name: str = "AirJetClosedLoop") -> str:
-    """The ``SystemStructure.ssd`` of the closed loop: the plant and the controller, connected name to name."""
+                     plant_parameters: dict, stop_time: float, period: float, name: str = "AirJetClosedLoop") -> str:
+    """The ``SystemStructure.ssd`` of the closed loop: the plant and the controller, connected name to name, stepped
+    every ``period`` (the plant FMU's, s)."""
+    period = _period(period)
     watched = [("x", "Real"), ("y", "Real"), ("theta", "Real"), ("vx", "Real"), ("vy", "Real"), ("omega", "Real")]
     plant = [_connector(f"valve[{i + 1}]", "input", "Integer") for i in range(n_nozzles)]
     plant += [_connector(n, "output", t) for n, t in watched]
@@ -384,8 +416,8 @@ def system_structure(plant_fmu: str, controller_fmu: str, *, n_nozzles: int, rea
   xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"
   xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"
   xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations" version="1.0" name="{name}"
-  generationTool="AirJet fmu_build/controllers/generate.py">
-  <ssd:System name="{name}" description="An AirJet plant and its controller, stepped every {PERIOD} s">
+  generationTool="AirJet {GENERATOR}">
+  <ssd:System name="{name}" description="An AirJet plant and its controller, stepped every {period:g} s">
     <ssd:Elements>
       <ssd:Component name="plant" source="resources/{plant_fmu}" type="application/x-fmu-sharedlibrary">
         <ssd:Connectors>
@@ -417,7 +449,7 @@ def system_structure(plant_fmu: str, controller_fmu: str, *, n_nozzles: int, rea
     <ssd:Annotations>
       <ssc:Annotation type="com.opensimulationplatform">
         <osp:Algorithm>
-          <osp:FixedStepAlgorithm baseStepSize="{PERIOD}"/>
+          <osp:FixedStepAlgorithm baseStepSize="{period!r}"/>
         </osp:Algorithm>
       </ssc:Annotation>
     </ssd:Annotations>
@@ -427,10 +459,12 @@ def system_structure(plant_fmu: str, controller_fmu: str, *, n_nozzles: int, rea
 
 
 def write_ssp(out: Path, plant_fmu: Path, controller_fmu: Path, *, n_nozzles: int, reads: str, n_detectors: int,
-              plant_parameters: dict, stop_time: float) -> Path:
-    """The closed loop as an SSP 1.0 archive at ``out``: SystemStructure.ssd and the two FMUs in resources/."""
+              plant_parameters: dict, stop_time: float, period: float) -> Path:
+    """The closed loop as an SSP 1.0 archive at ``out``: SystemStructure.ssd and the two FMUs in resources/, stepped
+    every ``period`` (the plant FMU's, s)."""
     ssd = system_structure(plant_fmu.name, controller_fmu.name, n_nozzles=n_nozzles, reads=reads,
-                           n_detectors=n_detectors, plant_parameters=plant_parameters, stop_time=stop_time)
+                           n_detectors=n_detectors, plant_parameters=plant_parameters, stop_time=stop_time,
+                           period=period)
     zip_entries(out, [("SystemStructure.ssd", ssd.encode()), (f"resources/{plant_fmu.name}", plant_fmu.read_bytes()),
                       (f"resources/{controller_fmu.name}", controller_fmu.read_bytes())])
     return out
@@ -505,13 +539,13 @@ def variables3(controller, scalar: bool = False) -> list[tuple]:
 
 
 def _token3(controller, provenance: dict, scalar: bool) -> str:
-    body = c_sources(controller, provenance)["airjet_policy.c"]
+    body = _policy_c(tables_of(controller))
     digest = hashlib.sha256((("fmi3-scalar" if scalar else "fmi3") + body).encode()).hexdigest()
     return "{" + str(uuid.UUID(digest[:32])) + "}"
 
 
-def model_description3(controller, token: str, provenance: dict, scalar: bool = False) -> str:
-    """The controller FMU's FMI 3.0 ``modelDescription.xml``."""
+def model_description3(controller, token: str, provenance: dict, scalar: bool = False, *, period: float) -> str:
+    """The controller FMU's FMI 3.0 ``modelDescription.xml`` (its default step: the plant's ``period``, s)."""
     tb = tables_of(controller)
     units = dict(STATE_INPUTS)
     rows = []
@@ -542,12 +576,12 @@ def model_description3(controller, token: str, provenance: dict, scalar: bool = 
     unit_defs = "".join(f'    <Unit name="{u}"><BaseUnit {base[u]}/></Unit>\n' for u in sorted(used))
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="3.0" modelName="{MODEL_IDENTIFIER}" instantiationToken="{token}" description={desc}
-  author="AirJet project" generationTool="AirJet fmu_build/controllers/generate.py" variableNamingConvention="structured">
+  author="AirJet project" generationTool="AirJet {GENERATOR}" variableNamingConvention="structured">
   <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="true"
     canGetAndSetFMUState="false" canSerializeFMUState="false" providesDirectionalDerivatives="false"
     providesAdjointDerivatives="false" hasEventMode="false" providesIntermediateUpdate="false"
     canReturnEarlyAfterIntermediateUpdate="false" needsExecutionTool="false" canBeInstantiatedOnlyOncePerProcess="false"/>
-{_middle(unit_defs, rows)}
+{_middle(unit_defs, rows, period)}
   <ModelStructure>
 {outputs}
   </ModelStructure>
@@ -560,7 +594,7 @@ def vars3_h(controller, token: str, scalar: bool = False) -> str:
     rows = ",\n".join(f"    {{{kind}, {first}u, {count}u}}  /* {vr}: {name} */"
                       for vr, (name, _t, _c, kind, first, count) in enumerate(variables3(controller, scalar)))
     n = len(variables3(controller, scalar))
-    return (f"/* Generated by fmu_build/controllers/generate.py: the FMI 3.0 variables, value reference = index. */\n"
+    return (f"/* Generated by {GENERATOR}: the FMI 3.0 variables, value reference = index. */\n"
             f'#define AIRJET_POLICY3_TOKEN "{token}"\n#define AIRJET3_N_VARS {n}u\n'
             f"static const ControllerVar3 AIRJET3_VARS[{n}] = {{\n{rows}\n}};\n")
 
@@ -573,11 +607,12 @@ def _fmi3_stubs(include: Path) -> str:
 PLATFORMS3 = {"x86_64-linux": "gcc", "aarch64-linux": "aarch64-linux-gnu-gcc"}
 
 
-def build_fmu3(controller, out: Path, provenance: dict, include: Path, *, work: Path, scalar: bool = False,
-               platforms=("x86_64-linux",)) -> Path:
-    """The controller FMU for FMI 3.0 co-simulation (``scalar``: no array variables) at ``out``."""
+def build_fmu3(controller, out: Path, provenance: dict, include: Path, *, period: float, work: Path,
+               scalar: bool = False, platforms=("x86_64-linux",)) -> Path:
+    """The controller FMU for FMI 3.0 co-simulation (``scalar``: no array variables) at ``out``; ``period``: the
+    plant FMU's sample period, s (the controller FMU's default step)."""
     srcs = work / "sources"
-    write_c(controller, srcs, provenance)
+    write_c(controller, srcs, provenance, period=period)
     (srcs / "replay.c").unlink()
     token = _token3(controller, provenance, scalar)
     for name in WRAPPER_COMMON + ["fmi3_controller.c"]:
@@ -588,7 +623,8 @@ def build_fmu3(controller, out: Path, provenance: dict, include: Path, *, work: 
     (srcs / "fmi3_controller_stubs.c").write_text(_fmi3_stubs(include))
     for name in FMI3_HEADERS:
         shutil.copy2(include / name, srcs / name)
-    (work / "modelDescription.xml").write_text(model_description3(controller, token, provenance, scalar))
+    (work / "modelDescription.xml").write_text(model_description3(controller, token, provenance, scalar,
+                                                                        period=period))
     names = ("airjet_controller.c", "airjet_cell.c", "airjet_policy.c", "controller_core.c", "registry.c",
              "fmi3_controller.c", "fmi3_controller_stubs.c")
     for platform in platforms:
