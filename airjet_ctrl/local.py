@@ -105,7 +105,7 @@ def local_observations(detectors: np.ndarray, view: np.ndarray, matrix: np.ndarr
 #: when a controlled agent decides: every period (the paper's eqs. 14-17 as printed) or only when its
 #: observation changes (a semi-Markov reading: it holds its action while its view stays the same)
 DECISION_RULES = ("every-period", "on-change")
-#: the decision rule of a controller that names none (and the readings' default, co_sim.readings)
+#: the decision rule of a controller that names none (and the readings' default, co_sim.studies.readings)
 DEFAULT_DECISION_RULE = "every-period"
 
 

@@ -33,9 +33,9 @@ from bench_loop import loop_rate  # noqa: E402
 from numpy_peer import NumpyPlant  # noqa: E402
 
 from co_sim import Plant  # noqa: E402
-from co_sim.master import Simulation  # noqa: E402
-from co_sim.table1 import make_local_controller  # noqa: E402
-from co_sim.tasks import get_task  # noqa: E402
+from co_sim import Simulation  # noqa: E402
+from co_sim import make_local_controller  # noqa: E402
+from co_sim import get_task  # noqa: E402
 
 START = (7.5e-3, 7.5e-3)
 

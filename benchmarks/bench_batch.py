@@ -7,7 +7,7 @@ Usage::
 (a) The plant alone: the surface FMU on valve patterns recorded from a SOaN learner, the
     start state restored every 50 periods, detectors read every period (the scenario of
     ``bench_all.py``): the C FMI harness (one instance, FMI 2.0 calls from C), one
-    ``co_sim.Plant``, and ``co_sim.batch.BatchPlant`` with R instances (one crossing into C
+    ``co_sim.Plant``, and ``co_sim.core.batch.BatchPlant`` with R instances (one crossing into C
     per period for all of them).  Time per plant step.
 (b) The learning loops: FMU + 96 SOaN agents with options (conveying-local) and FMU + 96
     Q(lambda) agents with the bias (conveying): the single-run master
@@ -48,11 +48,11 @@ from bench_fmu import EPISODE, START, build_harness, run_c  # noqa: E402
 
 from airjet_ctrl.randomness import CounterStream, episode_key  # noqa: E402
 from co_sim import Plant  # noqa: E402
-from co_sim.batch import BatchPlant, BatchSimulation  # noqa: E402
-from co_sim.master import Simulation  # noqa: E402
-from co_sim.table1 import make_local_controller  # noqa: E402
-from co_sim.tasks import get_task  # noqa: E402
-from co_sim.training import TrainConfig, make_learning_controller  # noqa: E402
+from co_sim import BatchPlant, BatchSimulation  # noqa: E402
+from co_sim import Simulation  # noqa: E402
+from co_sim import make_local_controller  # noqa: E402
+from co_sim import get_task  # noqa: E402
+from co_sim import TrainConfig, make_learning_controller  # noqa: E402
 
 
 def learner_patterns(n: int = 2000) -> np.ndarray:
@@ -139,14 +139,14 @@ def loop_batch(kind: str, episodes: int, R: int) -> float:
 _TIMED = """
 import sys, time
 sys.path[:0] = [sys.argv[3], sys.argv[3] + "/benchmarks"]
-import co_sim.plant
+import co_sim.core.plant
 inside = [0.0]
-step = co_sim.plant.Plant.step
+step = co_sim.core.plant.Plant.step
 def timed(self, *a, **k):
     t0 = time.perf_counter()
     step(self, *a, **k)
     inside[0] += time.perf_counter() - t0
-co_sim.plant.Plant.step = timed
+co_sim.core.plant.Plant.step = timed
 t0 = time.perf_counter()
 """
 _OLD_LOOP = _TIMED + """

@@ -12,7 +12,7 @@ starts, three ways:
   evaluation and figure 15 see it);
 * ``frozen``: the exported policy (``airjet_ctrl.frozen``: ties fixed once), in AirJet's master;
 * ``frozen, FMI timing``: the same under the timing of a Jacobi FMI master
-  (``co_sim.partner.SampledController``: the command of the sample at t_(k-1), closed valves
+  (``co_sim.interop.export.SampledController``: the command of the sample at t_(k-1), closed valves
   over the first two periods): what the SSP loop in libcosim or fmpy does.
 
 Prints per algorithm the success percentage over the runs (median, min-max) of each way.
@@ -31,9 +31,9 @@ sys.path.insert(0, str(ROOT))
 from airjet_ctrl.frozen import freeze  # noqa: E402
 from airjet_ctrl.local import OptionsController  # noqa: E402
 from airjet_ctrl.randomness import CounterStream, episode_key  # noqa: E402
-from co_sim.master import Simulation  # noqa: E402
-from co_sim.partner import SampledController  # noqa: E402
-from co_sim.tasks import get_task  # noqa: E402
+from co_sim import Simulation  # noqa: E402
+from co_sim import SampledController  # noqa: E402
+from co_sim import get_task  # noqa: E402
 
 
 def success_rate(sim, controller, episodes: int, seed: int) -> float:

@@ -37,7 +37,7 @@ def soak_fmu(periods: int) -> bool:
     from fmpy import read_model_description
 
     from co_sim import REAL_OUTPUTS
-    from co_sim.plant import find_fmu
+    from co_sim import find_fmu
 
     path = find_fmu("surface")
     md = read_model_description(str(path))

@@ -12,10 +12,10 @@ import sys
 import numpy as np
 
 from airjet_ctrl import actions_of_valves
-from co_sim.envs import AirJetLocalParallelEnv
-from co_sim.master import Simulation
-from co_sim.table1 import make_local_controller
-from co_sim.tasks import get_task
+from co_sim import AirJetLocalParallelEnv
+from co_sim import Simulation
+from co_sim import make_local_controller
+from co_sim import get_task
 
 episodes = int(sys.argv[1]) if len(sys.argv) > 1 else 20
 

@@ -32,7 +32,7 @@ the message pattern (a regular expression or a substring) the test matches, or a
 first docstring line states the case and the behaviour. None crashes, hangs or overwrites
 anything.
 
-## The error kinds (`airjet_ctrl/errors.py`, `co_sim/errors.py`)
+## The error kinds (`airjet_ctrl/errors.py`, `co_sim/core/errors.py`)
 
 Every error AirJet raises on purpose is an `AirJetError`, of one kind, and each kind is
 also the built-in exception a caller would expect:
@@ -79,7 +79,7 @@ SECTIONS = [
      "No run is lost: a failed batch is run again (each run alone), a lost worker is replaced, and the row "
      "records its attempts.",
      ["test_ecosystem.py"]),
-    ("The batched master (`co_sim.batch`) and the episode keys",
+    ("The batched master (`co_sim.core.batch`) and the episode keys",
      "Bad commands and keys are refused with an InputError naming the value, before any instance steps.",
      ["test_batch.py"]),
     ("Exported controllers (`airjet export`, `airjet bundle`, the controller FMUs)",

@@ -1,4 +1,4 @@
-"""``co_sim.aggregate``: every reported quantity from hand-made inputs, values worked out by hand (no FMU)."""
+"""``co_sim.studies.aggregate``: every reported quantity from hand-made inputs, values worked out by hand (no FMU)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from airjet_ctrl.errors import InputError
-from co_sim.aggregate import (
+from co_sim.studies.aggregate import (
     RunStats,
     across_runs,
     conveying_summary,

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from co_sim.animate import (
+from co_sim.studies.animate import (
     COLOURS,
     AnimationError,
     RunDrawing,
@@ -20,8 +20,8 @@ from co_sim.animate import (
     run_from_episode,
     write_animation,
 )
-from co_sim.experiments import simulate
-from co_sim.tasks import get_task
+from co_sim.studies.experiments import simulate
+from co_sim.core.tasks import get_task
 
 
 @pytest.fixture(scope="module")
@@ -77,7 +77,7 @@ def test_every_n_periods(conveying_run, tmp_path):
     run, = load_runs(conveying_run)
     write_animation(run, tmp_path / "b.gif", every=4)
     # a GIF holds every frame in memory until written: more than GIF_MAX_FRAMES are refused
-    from co_sim import animate as module
+    from co_sim.studies import animate as module
 
     long = module.RecordedRun(run.task, run.controller, "", np.arange(3001) * 0.01, np.repeat(run.state[:1], 3001, 0),
                               np.zeros((3000, run.layout.n_nozzles), np.int8), None, run.layout, run.sides,
@@ -256,8 +256,8 @@ def test_mp4(conveying_run, tmp_path):
 
 def test_in_memory_episode_without_detectors(tmp_path):
     from airjet_ctrl.randomness import CounterStream, episode_key
-    from co_sim.controllers import make_controller
-    from co_sim.master import Simulation
+    from co_sim.core.controllers import make_controller
+    from co_sim.core.master import Simulation
 
     task = get_task("stabilization")
     with Simulation(task) as sim:
@@ -271,8 +271,8 @@ def test_in_memory_episode_without_detectors(tmp_path):
 def test_simulate_runs_a_local_policy_of_table1_and_animates_its_detectors(tmp_path):
     """A fully decentralized policy (airjet table1's policies/) runs in simulate on conveying-local."""
     from co_sim.cli import main
-    from co_sim.plant import Plant
-    from co_sim.table1 import make_local_controller
+    from co_sim.core.plant import Plant
+    from co_sim.studies.table1 import make_local_controller
 
     with Plant("surface") as plant:
         ctl = make_local_controller("soan", plant.layout)

@@ -36,19 +36,20 @@ def built(tmp_path_factory) -> Path:
 
 def test_module_pages(built):
     for package in ("airjet_ctrl", "co_sim"):
-        modules = sorted(p.stem for p in (ROOT / package).glob("*.py") if not p.stem.startswith("_"))
+        modules = sorted(".".join(p.relative_to(ROOT / package).with_suffix("").parts)
+                         for p in (ROOT / package).rglob("*.py") if not p.stem.startswith("_"))
         for module in modules:
             assert (built / "_autosummary" / f"{package}.{module}.html").is_file(), f"no page for {package}.{module}"
-    plant = (built / "_autosummary" / "co_sim.plant.html").read_text(encoding="utf-8")
-    assert 'id="co_sim.plant.Plant"' in plant
-    assert 'id="co_sim.plant.Plant.step"' in plant
+    plant = (built / "_autosummary" / "co_sim.core.plant.html").read_text(encoding="utf-8")
+    assert 'id="co_sim.core.plant.Plant"' in plant
+    assert 'id="co_sim.core.plant.Plant.step"' in plant
     # numpydoc turned the sections into field lists
-    assert "Parameters" in _text(built / "_autosummary" / "co_sim.plant.html")
+    assert "Parameters" in _text(built / "_autosummary" / "co_sim.core.plant.html")
     ctrl = (built / "_autosummary" / "airjet_ctrl.controller.html").read_text(encoding="utf-8")
     assert 'id="airjet_ctrl.controller.Controller"' in ctrl
     # a re-exported name is documented once, at home, and linked from the re-exporting module
-    errors = (built / "_autosummary" / "co_sim.errors.html").read_text(encoding="utf-8")
-    assert 'id="co_sim.errors.FMIError"' in errors and 'id="co_sim.errors.AirJetError"' not in errors
+    errors = (built / "_autosummary" / "co_sim.core.errors.html").read_text(encoding="utf-8")
+    assert 'id="co_sim.core.errors.FMIError"' in errors and 'id="co_sim.core.errors.AirJetError"' not in errors
     assert "airjet_ctrl.errors.html#airjet_ctrl.errors.AirJetError" in errors
 
 

@@ -142,7 +142,7 @@ def test_absurd_table1_runs_are_refused_with_the_bound():
 def test_jobs_far_above_the_cores_is_capped_with_a_note(tmp_path):
     """`table1 --jobs 64` on a machine with fewer cores: a note on stderr, at most min(runs, cores) worker processes."""
     psutil = pytest.importorskip("psutil")
-    from co_sim.lifecycle import available_cores
+    from co_sim.runs.lifecycle import available_cores
 
     cores = available_cores()
     if cores >= 64:
@@ -168,9 +168,9 @@ def test_a_large_sweep_is_submitted_in_a_bounded_window(tmp_path, monkeypatch):
     """
     import concurrent.futures.process as cfp
 
-    import co_sim.sweep
+    import co_sim.studies.sweep
 
-    monkeypatch.setattr(co_sim.sweep, "run_settings", _fake_runs)
+    monkeypatch.setattr(co_sim.studies.sweep, "run_settings", _fake_runs)
     _fake_runs.__module__ = __name__
     live, most = set(), [0]
     real_submit = cfp.ProcessPoolExecutor.submit
@@ -186,7 +186,7 @@ def test_a_large_sweep_is_submitted_in_a_bounded_window(tmp_path, monkeypatch):
     cfg = tmp_path / "big.toml"
     cfg.write_text('[sweep]\ntask = "conveying-local"\ncontroller = "q"\nepisodes = 1\nalpha = ['
                    + ", ".join(f"{0.001 * (k + 1):.3f}" for k in range(300)) + "]\n")
-    rows = co_sim.sweep.sweep(cfg, tmp_path / "o", jobs=2)
+    rows = co_sim.studies.sweep.sweep(cfg, tmp_path / "o", jobs=2)
     assert len(rows) == 300 and all(r["status"] == "ok" for r in rows)
     assert most[0] <= 4, most[0]
 

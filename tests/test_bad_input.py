@@ -112,7 +112,7 @@ def foreign_model_handle(p):
             other.call("freeFMUstate", handle)
 
 
-# cases added for issue 15 (hostile input): a raw state handle of another model, an Integer
+# hostile input: a raw state handle of another model, an Integer
 # parameter that fits fmi2Integer but not its declared range
 CASES += [
     ("FMU state handle of another model", foreign_model_handle,

@@ -16,12 +16,12 @@ from airjet_ctrl.local import OptionsController, local_observations
 from airjet_ctrl.randomness import CounterStream, episode_key, period_uniforms
 from airjet_ctrl.tabular import TabularController
 from airjet_ctrl.tiles import TileCoding
-from co_sim.batch import BatchPlant, BatchSimulation, PerRunControllers
-from co_sim.errors import InputError
-from co_sim.master import Simulation
-from co_sim.plant import Plant
-from co_sim.tasks import get_task
-from co_sim.training import TrainConfig, make_learning_controller
+from co_sim.core.batch import BatchPlant, BatchSimulation, PerRunControllers
+from co_sim.core.errors import InputError
+from co_sim.core.master import Simulation
+from co_sim.core.plant import Plant
+from co_sim.core.tasks import get_task
+from co_sim.studies.training import TrainConfig, make_learning_controller
 
 CFG = LearnerConfig(alpha=0.1, gamma=0.9, epsilon=0.05)
 LOCAL = {"q": lambda n, R: QLearners(n, 32, 3, CFG, n_runs=R),
@@ -119,7 +119,7 @@ def test_runs_with_fewer_episodes_leave_the_batch_and_stay_as_they_were():
 
 def test_fixed_controllers_run_per_run_in_a_batch():
     """PerRunControllers: the static field in 3 slots gives Simulation.run's episodes."""
-    from co_sim.controllers import make_controller
+    from co_sim.core.controllers import make_controller
 
     task = get_task("conveying")
     with Simulation(task) as sim:
@@ -277,7 +277,7 @@ def test_traces_of_one_run_do_not_see_another_runs_episode_end():
 # -- the commands' batching ---------------------------------------------------------------
 def test_a_sweep_batch_gives_each_runs_own_row():
     """Runs that differ in their seed only: one batch gives exactly the rows of one run at a time."""
-    from co_sim.sweep import run_setting, run_settings
+    from co_sim.studies.sweep import run_setting, run_settings
 
     for base in ({"task": "conveying-local", "controller": "soan", "episodes": 3, "alpha": 0.2},
                  {"task": "stabilization", "controller": "q", "episodes": 2}):
@@ -288,7 +288,7 @@ def test_a_sweep_batch_gives_each_runs_own_row():
 
 
 def test_sweep_work_items_group_seeds_and_fill_the_workers():
-    from co_sim.sweep import BATCH_MAX, sweep_batches
+    from co_sim.studies.sweep import BATCH_MAX, sweep_batches
 
     runs = [{"task": "conveying-local", "controller": c, "episodes": 2, "seed": s} for c in ("q", "soan")
             for s in range(5)]
@@ -301,7 +301,7 @@ def test_sweep_work_items_group_seeds_and_fill_the_workers():
 
 
 def test_table1_batches_give_the_runs_one_at_a_time():
-    from co_sim.table1 import batches, run_batch, run_group, run_one
+    from co_sim.studies.table1 import batches, run_batch, run_group, run_one
 
     together = run_batch("hysteretic", [2, 0, 1], 3, seed=5)
     for res in together:

@@ -122,8 +122,9 @@ def test_modelica_check_exit_code_follows_the_per_scenario_limits(monkeypatch, c
     """Exit 1 as soon as one scenario is over its own limit, even far below the old blanket 1e-6 m."""
     import numpy as np
 
-    from co_sim import cli, modelica_check
-    from co_sim.modelica_check import SCENARIOS, ScenarioResult
+    from co_sim import cli
+    from co_sim.interop import modelica_check
+    from co_sim.interop.modelica_check import SCENARIOS, ScenarioResult
 
     def results(offset):
         out = []

@@ -8,7 +8,7 @@ import re
 
 import pytest
 
-from co_sim.compare import TINY, compare
+from co_sim.studies.compare import TINY, compare
 
 
 def test_tiny_compare_writes_the_report_and_is_reproducible(tmp_path):
@@ -48,7 +48,7 @@ def test_tiny_compare_writes_the_report_and_is_reproducible(tmp_path):
 
 
 def test_compare_shows_the_paper_vs_ours_of_two_readings_side_by_side(tmp_path):
-    from co_sim.readings import READINGS, record
+    from co_sim.studies.readings import READINGS, record
 
     strong = READINGS["strong-damping"]
     summary = compare(tmp_path, TINY, jobs=2, seed=3, also=[(dict(strong.parameters),
@@ -79,9 +79,9 @@ def test_cli_compare_refuses_to_overwrite(tmp_path, capsys):
 
 # --- aggregation and rendering from hand-made results (no FMU, no process) ----------------
 
-from co_sim.compare import Budget, aggregate_results, render_tables  # noqa: E402
-from co_sim.experiments import FIG12_SPEEDS  # noqa: E402
-from co_sim.table1 import render_table1  # noqa: E402
+from co_sim.studies.compare import Budget, aggregate_results, render_tables  # noqa: E402
+from co_sim.studies.experiments import FIG12_SPEEDS  # noqa: E402
+from co_sim.studies.table1 import render_table1  # noqa: E402
 
 INF = math.inf
 

@@ -26,7 +26,7 @@ def _table(path):
 def test_dask_local_cluster_sweep_equals_the_local_pool(tmp_path):
     """The same rows from two processes (seeds batched), one process with every run alone, and Dask."""
     distributed = pytest.importorskip("dask.distributed")
-    from co_sim.sweep import sweep
+    from co_sim.studies.sweep import sweep
 
     cfg = tmp_path / "sweep.toml"
     cfg.write_text(SWEEP)
@@ -42,7 +42,7 @@ def test_dask_local_cluster_sweep_equals_the_local_pool(tmp_path):
 
 
 def _run_settings_failing_for_seed_2(settings):  # picked up by the forked workers (see the test below)
-    from co_sim.errors import InputError
+    from co_sim.core.errors import InputError
 
     if any(s["seed"] == 2 for s in settings):
         raise InputError("seed 2 fails on purpose")
@@ -54,10 +54,10 @@ def test_a_failing_run_is_retried_once_and_reported(tmp_path, monkeypatch):
 
     Seeds 1 and 2 go in one batch; when it fails, each runs alone once more, so seed 1 is not lost with seed 2.
     """
-    import co_sim.sweep
-    from co_sim.sweep import sweep
+    import co_sim.studies.sweep
+    from co_sim.studies.sweep import sweep
 
-    monkeypatch.setattr(co_sim.sweep, "run_settings", _run_settings_failing_for_seed_2)
+    monkeypatch.setattr(co_sim.studies.sweep, "run_settings", _run_settings_failing_for_seed_2)
     _run_settings_failing_for_seed_2.__module__ = __name__
     cfg = tmp_path / "bad.toml"
     cfg.write_text('[sweep]\ntask = "conveying-local"\ncontroller = "q"\nepisodes = 2\nseed = [1, 2]\n')
@@ -74,7 +74,7 @@ def test_a_failing_run_is_retried_once_and_reported(tmp_path, monkeypatch):
     ("[sweep\n", "not valid TOML"),
 ])
 def test_bad_sweep_files_are_refused(tmp_path, text, message):
-    from co_sim.sweep import SweepConfigError, load_sweep
+    from co_sim.studies.sweep import SweepConfigError, load_sweep
 
     cfg = tmp_path / "s.toml"
     cfg.write_text(text)
@@ -85,7 +85,7 @@ def test_bad_sweep_files_are_refused(tmp_path, text, message):
 def test_gymnasium_env_passes_the_checker():
     from gymnasium.utils.env_checker import check_env
 
-    from co_sim.envs import AirJetEnv
+    from co_sim.interop.envs import AirJetEnv
 
     env = AirJetEnv("conveying")
     check_env(env, skip_render_check=True)
@@ -99,7 +99,7 @@ def test_gymnasium_env_passes_the_checker():
 def test_pettingzoo_env_passes_the_parallel_api_test():
     from pettingzoo.test import parallel_api_test
 
-    from co_sim.envs import AirJetLocalParallelEnv
+    from co_sim.interop.envs import AirJetLocalParallelEnv
 
     env = AirJetLocalParallelEnv()
     parallel_api_test(env, num_cycles=100)
@@ -170,7 +170,7 @@ def test_a_dask_worker_killed_mid_sweep_loses_no_run(tmp_path):
     import time
 
     distributed = pytest.importorskip("dask.distributed")
-    from co_sim.sweep import sweep
+    from co_sim.studies.sweep import sweep
 
     cfg = tmp_path / "sweep.toml"
     cfg.write_text(LONG_SWEEP)

@@ -1,4 +1,4 @@
-"""The Gymnasium and PettingZoo environments follow their APIs strictly (issue 15, the environments part).
+"""The Gymnasium and PettingZoo environments follow their APIs strictly.
 
 Each test's docstring starts with one line, the case and the behaviour, for ``docs/BAD_INPUT.md``.
 """
@@ -10,7 +10,7 @@ import pytest
 from gymnasium.error import ClosedEnvironmentError, ResetNeeded
 
 from airjet_ctrl.errors import InputError
-from co_sim.envs import AirJetEnv, AirJetLocalParallelEnv
+from co_sim.interop.envs import AirJetEnv, AirJetLocalParallelEnv
 
 M = 96  # nozzles of the surface FMU (conveying and conveying-local)
 
@@ -330,3 +330,39 @@ def test_gym_step_after_a_failed_step_is_refused_until_reset(monkeypatch):
         env.step(_closed())
     finally:
         env.close()
+
+
+@pytest.mark.parametrize("env_id,task", [("AirJet/Stabilization-v0", "stabilization"),
+                                         ("AirJet/Conveying-v0", "conveying")])
+def test_the_registered_ids_make_the_same_environment(env_id, task):
+    """``gym.make(id)`` gives the task's AirJetEnv: the same first steps as one made by hand, same seed."""
+    import gymnasium
+
+    from co_sim.interop.envs import AirJetEnv
+
+    made = gymnasium.make(env_id)
+    direct = AirJetEnv(task)
+    try:
+        assert made.unwrapped.spec.id == env_id
+        a = made.reset(seed=7)[0]
+        b = direct.reset(seed=7)[0]
+        assert np.array_equal(a, b)
+        action = np.ones(direct.action_space.shape, dtype=np.int64)
+        for _ in range(3):
+            assert np.array_equal(made.step(action)[0], direct.step(action)[0])
+    finally:
+        made.close()
+        direct.close()
+
+
+def test_the_registered_id_makes_a_vector_env_in_one_batch():
+    import gymnasium
+
+    from co_sim.interop.envs import AirJetVectorEnv
+
+    envs = gymnasium.make_vec("AirJet/Conveying-v0", num_envs=2)
+    try:
+        assert isinstance(envs, AirJetVectorEnv) and envs.num_envs == 2
+        assert envs.reset(seed=1)[0].shape == (2, 6)
+    finally:
+        envs.close()

@@ -16,7 +16,7 @@ from gymnasium.vector import AutoresetMode, SyncVectorEnv
 from gymnasium.vector.utils import batch_space
 
 from airjet_ctrl.errors import InputError
-from co_sim.envs import OBSERVATIONS, AirJetEnv, AirJetVectorEnv
+from co_sim.interop.envs import OBSERVATIONS, AirJetEnv, AirJetVectorEnv
 
 N = 3
 M = 96  # nozzles of the surface FMU (conveying)

@@ -1,4 +1,4 @@
-"""Handles that cannot crash the FMU (issue 20): the registry of live instances and FMU states.
+"""Handles that cannot crash the FMU: the registry of live instances and FMU states.
 
 Every instance and state handle an FMI function receives is looked up in the FMU's registry
 before it is read: freed, foreign and garbage handles get an error status (and a log message

@@ -11,9 +11,9 @@ from airjet_ctrl.learners import LearnerConfig, QLearners, WatkinsQLambda, field
 from airjet_ctrl.randomness import CounterStream, episode_key
 from airjet_ctrl.tabular import PolicyFileError, TabularController
 from airjet_ctrl.tiles import TileCoding, conveying_tiling, stabilization_tiling
-from co_sim.master import Simulation
-from co_sim.tasks import get_task
-from co_sim.training import TrainConfig, make_learning_controller, train, train_batch
+from co_sim.core.master import Simulation
+from co_sim.core.tasks import get_task
+from co_sim.studies.training import TrainConfig, make_learning_controller, train, train_batch
 
 # --- tile coding -----------------------------------------------------------------------
 

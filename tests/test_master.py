@@ -13,10 +13,10 @@ from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 from airjet_ctrl import Controller
-from co_sim.controllers import make_controller
-from co_sim.master import Episode, Simulation
-from co_sim.metrics import conveying_metrics, stabilization_metrics
-from co_sim.tasks import get_task
+from co_sim.core.controllers import make_controller
+from co_sim.core.master import Episode, Simulation
+from co_sim.core.metrics import conveying_metrics, stabilization_metrics
+from co_sim.core.tasks import get_task
 from conftest import ROOT, fmu_path
 
 SPEEDS = (-10, -20, -30, -40, -50)

@@ -1,4 +1,4 @@
-"""``co_sim.metrics`` on synthetic episodes whose metrics are worked out by hand (no FMU)."""
+"""``co_sim.core.metrics`` on synthetic episodes whose metrics are worked out by hand (no FMU)."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from co_sim.master import Episode
-from co_sim.metrics import _settle_time, conveying_metrics, stabilization_metrics
+from co_sim.core.master import Episode
+from co_sim.core.metrics import _settle_time, conveying_metrics, stabilization_metrics
 
 
 def episode(t, y, *, x=None, terminated=False, truncated=False, success=None, crossing_x=None) -> Episode:

@@ -10,7 +10,7 @@ import pytest
 import rumoca
 from fmpy import read_model_description
 
-from co_sim.modelica_check import MODELICA_ROOT, SCENARIOS, format_table, run_scenario
+from co_sim.interop.modelica_check import MODELICA_ROOT, SCENARIOS, format_table, run_scenario
 from conftest import ROOT, fmu_path
 
 PACKAGE = MODELICA_ROOT / "AirJet"
@@ -32,7 +32,7 @@ def test_modelica_and_fmu_agree(results, name):
     r = results[name]
     print(f"\n{format_table([r])}")
     assert r.travel > 1e-3  # the scenario does move the object
-    # the limits are the scenario table's (co_sim/modelica_check.py, about 10x the measured differences)
+    # the limits are the scenario table's (co_sim/interop/modelica_check.py, about 10x the measured differences)
     limits = SCENARIOS[name]
     assert r.max_position_difference <= limits.max_position_difference
     assert r.max_angle_difference <= limits.max_angle_difference

@@ -20,11 +20,11 @@ from airjet_ctrl.learners import LearnerConfig
 from airjet_ctrl.tabular import PolicyFileError
 from co_sim import FMIError, FMUFileError, Plant, PlantClosedError
 from co_sim.cli import UsageError
-from co_sim.controllers import make_controller
-from co_sim.envs import ClosedEnvironmentError, ResetNeeded
-from co_sim.master import Simulation
-from co_sim.tasks import get_task
-from co_sim.training import TrainConfig
+from co_sim.core.controllers import make_controller
+from co_sim.interop.envs import ClosedEnvironmentError, ResetNeeded
+from co_sim.core.master import Simulation
+from co_sim.core.tasks import get_task
+from co_sim.studies.training import TrainConfig
 
 from conftest import fmu_path
 
@@ -61,7 +61,7 @@ def test_the_period_is_the_fmus_default_step(tmp_path):
 
 
 def test_the_master_and_the_environment_step_the_fmus_period(tmp_path):
-    from co_sim.envs import _Episode
+    from co_sim.interop.envs import _Episode
 
     task = get_task("stabilization")
     with Simulation(task, fmu=str(_fmu_with_step(tmp_path, "0.02"))) as sim:
@@ -119,7 +119,7 @@ def test_part_model_refuses_non_physical_constants():
 
 
 def test_the_identification_uses_the_plants_jet_speed():
-    from co_sim.identify import identify_thrust_map
+    from co_sim.core.identify import identify_thrust_map
 
     slow = identify_thrust_map("strip", {"v_jet": 2.75}, along_mm=2.0, lateral_mm=0.4, step_mm=0.4)
     fast = identify_thrust_map("strip", {}, along_mm=2.0, lateral_mm=0.4, step_mm=0.4)
@@ -152,7 +152,7 @@ def test_the_action_coding_is_one_table():
 def test_no_module_types_the_coding_again():
     """The literal [-1, 0, 1] table lives in airjet_ctrl/controller.py alone."""
     pattern = re.compile(r"\[\s*-1\s*,\s*0\s*,\s*1\s*\]\s*,\s*dtype|\[\s*0\s*,\s*1\s*,\s*-1\s*\]\s*,\s*dtype")
-    hits = [str(f.relative_to(ROOT)) for d in ("airjet_ctrl", "co_sim") for f in (ROOT / d).glob("*.py")
+    hits = [str(f.relative_to(ROOT)) for d in ("airjet_ctrl", "co_sim") for f in (ROOT / d).rglob("*.py")
             if pattern.search(f.read_text())]
     assert hits == ["airjet_ctrl/controller.py"]
 
@@ -166,21 +166,22 @@ def _code_constants(name: str) -> list[tuple[int, object]]:
     return [(n.lineno, n.value) for n in ast.walk(tree) if isinstance(n, ast.Constant) and id(n) not in docstrings]
 
 
-@pytest.mark.parametrize("name", ["co_sim/master.py", "co_sim/envs.py", "co_sim/controllers.py"])
+@pytest.mark.parametrize("name", ["co_sim/core/master.py", "co_sim/interop/envs.py", "co_sim/core/controllers.py"])
 def test_no_stepping_module_types_the_period(name):
     assert [line for line, value in _code_constants(name) if value == 0.01] == []
 
 
-@pytest.mark.parametrize("name", ["co_sim/master.py", "co_sim/envs.py", "co_sim/controllers.py",
-                                  "co_sim/training.py", "airjet_ctrl/dynamic_vf.py"])
+@pytest.mark.parametrize("name", ["co_sim/core/master.py", "co_sim/interop/envs.py", "co_sim/core/controllers.py",
+                                  "co_sim/studies/training.py", "airjet_ctrl/dynamic_vf.py"])
 def test_no_controller_module_types_appendix_a(name):
     """m = 6.6e-6 kg, K = 2.75 mm, eta = 1.81e-5: read from the FMU, typed nowhere else."""
     assert [line for line, value in _code_constants(name) if value in (6.6e-6, 2.75e-3, 1.81e-5)] == []
 
 
 # -- the Plant boundary --------------------------------------------------------------------
-@pytest.mark.parametrize("module", ["master", "identify", "envs", "controllers", "training", "tasks", "compare",
-                                    "table1", "sweep", "cli"])
+@pytest.mark.parametrize("module", ["core/master", "core/identify", "interop/envs", "core/controllers",
+                                    "studies/training", "core/tasks", "studies/compare", "studies/table1",
+                                    "studies/sweep", "cli/__init__"])
 def test_no_fmi_name_or_fmpy_internal_outside_the_plant(module):
     tree = ast.parse((ROOT / "co_sim" / f"{module}.py").read_text())
     found = []
@@ -230,13 +231,13 @@ def test_the_cli_reports_airjet_errors_in_one_line_and_lets_bugs_raise(monkeypat
         raise ZeroDivisionError("a bug")
 
     argv = ["simulate", "--task", "stabilization", "--controller", "pvf", "--out", str(tmp_path)]
-    monkeypatch.setattr(cli, "run_simulate", bad_input)
+    monkeypatch.setattr(cli.loop, "run_simulate", bad_input)
     assert cli.main(argv) == 2
     err = capsys.readouterr().err
     assert err.strip() == "airjet simulate: error: --y0 99: expected a position on the strip"
-    monkeypatch.setattr(cli, "run_simulate", bug)
+    monkeypatch.setattr(cli.loop, "run_simulate", bug)
     with pytest.raises(ZeroDivisionError):  # not swallowed into an exit code 2
         cli.main(argv)
-    monkeypatch.setattr(cli, "run_simulate", lambda args: int("not a number"))
+    monkeypatch.setattr(cli.loop, "run_simulate", lambda args: int("not a number"))
     with pytest.raises(ValueError):  # a plain ValueError is a bug too
         cli.main(argv)

@@ -21,7 +21,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 
 from co_sim import Plant
-from co_sim.errors import FMIError, InputError
+from co_sim.core.errors import FMIError, InputError
 
 from conftest import BUILD, ROOT, fmu_path
 
@@ -44,7 +44,7 @@ def surface():
 
 def test_restore_state_of_an_integer_is_refused_not_a_segfault():
     """`Plant("strip").restore_state(12345)`: InputError "restore_state: 12345 is not a snapshot of this plant (...)", no segfault."""
-    code = ("from co_sim import Plant\nfrom co_sim.errors import InputError\n"
+    code = ("from co_sim import Plant\nfrom co_sim.core.errors import InputError\n"
             "p = Plant('strip'); p.reset()\n"
             "try:\n"
             "    p.restore_state(12345)\n"

@@ -1,4 +1,4 @@
-"""Portable serialized FMU states (issue 20): a versioned format of explicit little-endian fields.
+"""Portable serialized FMU states: a versioned format of explicit little-endian fields.
 
 A state serialized by one build continues on another whose struct layout differs (the same
 model compiled with ``-DAIRJET_LAYOUT_PROBE``, a padding field in front of the model data: the
@@ -18,7 +18,7 @@ import pytest
 from fmpy import read_model_description
 
 from co_sim import REAL_OUTPUTS, Plant
-from co_sim.errors import FMIError
+from co_sim.core.errors import FMIError
 from conftest import ROOT, fmu_path
 
 

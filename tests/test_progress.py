@@ -9,7 +9,7 @@ import sys
 import pytest
 
 from co_sim.cli import build_parser
-from co_sim.progress import progress_bar, shows_progress
+from co_sim.runs.progress import progress_bar, shows_progress
 
 
 class _Terminal(io.StringIO):

@@ -8,10 +8,10 @@ import sys
 
 import pytest
 
-from co_sim.errors import InputError
-from co_sim.master import Simulation
-from co_sim.readings import DEFAULT_READING, READINGS, parse_params, record, resolve
-from co_sim.tasks import get_task
+from co_sim.core.errors import InputError
+from co_sim.core.master import Simulation
+from co_sim.studies.readings import DEFAULT_READING, READINGS, parse_params, record, resolve
+from co_sim.core.tasks import get_task
 from conftest import ROOT
 
 
@@ -74,7 +74,7 @@ def test_simulate_records_the_reading_in_summary_json(tmp_path):
 
 def test_a_checkpoint_of_other_fmu_parameters_is_refused_on_resume(tmp_path):
     from airjet_ctrl.tabular import PolicyFileError
-    from co_sim.training import TrainConfig, train
+    from co_sim.studies.training import TrainConfig, train
 
     task = get_task("stabilization")
     cfg = TrainConfig.paper("stabilization", trials=2, checkpoint_every=1)
@@ -87,7 +87,7 @@ def test_a_sweep_over_readings_and_fmu_parameters_records_them_and_applies_them(
     """Each row names its reading and fmu.* values, and equals the run with those FMU parameters."""
     import csv
 
-    from co_sim.sweep import load_sweep, run_parameters, run_setting, sweep
+    from co_sim.studies.sweep import load_sweep, run_parameters, run_setting, sweep
 
     cfg = tmp_path / "s.toml"
     cfg.write_text('[sweep]\ntask = "stabilization"\ncontroller = "q"\nepisodes = 2\n'

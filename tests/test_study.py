@@ -1,4 +1,4 @@
-"""``airjet readings`` (co_sim.study) and the readings' open choices: criteria by hand, a tiny study, the choices
+"""``airjet readings`` (co_sim.studies.study) and the readings' open choices: criteria by hand, a tiny study, the choices
 reaching the controllers."""
 
 from __future__ import annotations
@@ -11,11 +11,11 @@ import sys
 import numpy as np
 import pytest
 
-from co_sim.errors import InputError
-from co_sim.master import Episode
-from co_sim.metrics import stabilization_metrics
-from co_sim.readings import CHOICES, READINGS, parse_choices, record, resolve
-from co_sim.study import (
+from co_sim.core.errors import InputError
+from co_sim.core.master import Episode
+from co_sim.core.metrics import stabilization_metrics
+from co_sim.studies.readings import CHOICES, READINGS, parse_choices, record, resolve
+from co_sim.studies.study import (
     CLAIMS,
     K_GRID,
     STUDY_TINY,
@@ -134,7 +134,7 @@ def test_the_k_grid_spans_the_two_readings_of_appendix_a_in_8_log_steps():
     keys = {r.key() for r in rows}
     assert len(keys) == len(rows) - 2
     # and the -wide presets differ from theirs in the stabilization tiling only: only figure 11 is run again
-    from co_sim.study import STUDY_FULL, _work
+    from co_sim.studies.study import STUDY_FULL, _work
 
     two = study_rows(["weak-damping", "weak-damping-wide"], ())
     assert sorted(key[0][0] if isinstance(key[0], tuple) else key[0] for key, _, _ in _work(two, [1], STUDY_FULL)) \
@@ -167,9 +167,9 @@ def test_a_choice_goes_on_top_of_the_reading_and_is_recorded():
 
 def test_the_soan_variant_reaches_the_learners():
     from airjet_ctrl import Layout  # noqa: F401  (the layout comes from the FMU below)
-    from co_sim.master import Simulation
-    from co_sim.table1 import make_local_controller
-    from co_sim.tasks import get_task
+    from co_sim.core.master import Simulation
+    from co_sim.studies.table1 import make_local_controller
+    from co_sim.core.tasks import get_task
 
     with Simulation(get_task("conveying-local")) as sim:
         ctl = make_local_controller("soan", sim.layout, choices={"soan_alpha_f": 0.2, "soan_bootstrap": "optimistic"})
@@ -224,7 +224,7 @@ def test_readings_cli_refuses_an_unknown_reading_before_making_the_folder(tmp_pa
 
 
 def test_vary_adds_one_row_per_value_and_claims_select_the_jobs():
-    from co_sim.study import STUDY_FULL, _work, parse_vary
+    from co_sim.studies.study import STUDY_FULL, _work, parse_vary
 
     vary = parse_vary(["soan_alpha_f=0.01,0.05", "soan_bootstrap=optimistic"])
     assert vary == {"soan_alpha_f": [0.01, 0.05], "soan_bootstrap": ["optimistic"]}
@@ -244,7 +244,7 @@ def test_vary_adds_one_row_per_value_and_claims_select_the_jobs():
 
 
 def test_vary_takes_the_learners_hyper_parameters_and_shares_the_jobs_they_do_not_touch():
-    from co_sim.study import STUDY_FULL, _hyper, _work, parse_vary
+    from co_sim.studies.study import STUDY_FULL, _hyper, _work, parse_vary
 
     vary = parse_vary(["beta=0.005,0.05", "lam=0.5", "alpha=0.2"])
     assert vary == {"beta": [0.005, 0.05], "lam": [0.5], "alpha": [0.2]}
@@ -265,14 +265,14 @@ def test_vary_takes_the_learners_hyper_parameters_and_shares_the_jobs_they_do_no
 
 
 def test_a_varied_beta_reaches_the_hysteretic_learners(monkeypatch):
-    import co_sim.table1
-    from co_sim.study import job_table1
+    import co_sim.studies.table1
+    from co_sim.studies.study import job_table1
 
     made = []
-    real = co_sim.table1.make_local_controller
-    monkeypatch.setattr(co_sim.table1, "make_local_controller",
+    real = co_sim.studies.table1.make_local_controller
+    monkeypatch.setattr(co_sim.studies.table1, "make_local_controller",
                         lambda *a, **kw: made.append((a[0], kw.get("beta"), a[2].alpha)) or real(*a, **kw))
-    from co_sim.readings import READINGS
+    from co_sim.studies.readings import READINGS
 
     job_table1({}, {**READINGS["weak-damping"].all_choices(), "beta": 0.02, "alpha": 0.3}, 1, 1, 1, evaluation=2)
     assert sorted(made) == [("hysteretic", 0.02, 0.3), ("q", None, 0.3), ("soan", None, 0.3)]
@@ -291,7 +291,7 @@ def test_a_varied_beta_reaches_the_hysteretic_learners(monkeypatch):
     (["kick_mm_s=1", "kick_mm_s=2"], "--vary kick_mm_s: given twice"),
 ])
 def test_bad_vary_items_are_refused(items, message):
-    from co_sim.study import parse_vary
+    from co_sim.studies.study import parse_vary
 
     with pytest.raises(InputError, match=message):
         parse_vary(items)
@@ -299,8 +299,8 @@ def test_bad_vary_items_are_refused(items, message):
 
 def test_training_start_speeds_are_a_choice_and_at_rest_the_draws_are_unchanged():
     from airjet_ctrl.randomness import CounterStream, episode_key
-    from co_sim.readings import task_for
-    from co_sim.tasks import get_task
+    from co_sim.studies.readings import task_for
+    from co_sim.core.tasks import get_task
 
     class _Lay:
         area = (0.0, 1.5, 0.0, 19.0)
@@ -330,7 +330,7 @@ def test_a_study_on_a_dask_cluster_equals_the_local_one(tmp_path):
 
 
 def test_vary_takes_fmu_parameters_checked_against_both_fmus():
-    from co_sim.study import STUDY_FULL, _work, parse_vary
+    from co_sim.studies.study import STUDY_FULL, _work, parse_vary
 
     vary = parse_vary(["fmu.m=5e-6,8e-6"])
     assert vary == {"fmu.m": [5e-6, 8e-6]}
@@ -351,7 +351,7 @@ def test_a_tiny_study_with_a_varied_beta_writes_its_rows_and_parquet(tmp_path):
     pytest.importorskip("pyarrow")
     import pyarrow.parquet as pq
 
-    from co_sim.study import parse_vary
+    from co_sim.studies.study import parse_vary
 
     summary = study(tmp_path / "s", seeds=1, budget=STUDY_TINY, readings=["weak-damping"], k_grid=(), progress=False,
                     jobs=2, vary=parse_vary(["beta=0.05"]), claims=["table 1"], formats=("csv", "parquet"))

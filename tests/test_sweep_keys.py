@@ -6,10 +6,10 @@ import math
 
 import pytest
 
-import co_sim.sweep
-import co_sim.table1
-import co_sim.training
-from co_sim.sweep import load_sweep, read_results, run_settings, sweep
+import co_sim.studies.sweep
+import co_sim.studies.table1
+import co_sim.studies.training
+from co_sim.studies.sweep import load_sweep, read_results, run_settings, sweep
 
 SOAN_AND_HYSTERETIC = """
 [sweep]
@@ -66,14 +66,14 @@ def test_a_sweep_over_alpha_f_and_beta_writes_csv_and_parquet_with_equal_content
 def test_the_keys_reach_the_learners(tmp_path, monkeypatch):
     """beta, alpha_f, the SOaN variant, lambda, the trace threshold and the bias are the learners' own."""
     made = []
-    real = co_sim.table1.make_local_controller
+    real = co_sim.studies.training.make_local_controller
 
     def spy(*args, **kw):
         ctl = real(*args, **kw)
         made.append(ctl.learners)
         return ctl
 
-    monkeypatch.setattr(co_sim.table1, "make_local_controller", spy)
+    monkeypatch.setattr(co_sim.studies.training, "make_local_controller", spy)
     cfg = tmp_path / "s.toml"
     cfg.write_text(SOAN_AND_HYSTERETIC.replace("episodes = 4", "episodes = 1"))
     runs, _ = load_sweep(cfg)
@@ -85,14 +85,14 @@ def test_the_keys_reach_the_learners(tmp_path, monkeypatch):
     assert (hyst1.beta, hyst2.beta) == (0.005, 0.1)
 
     seen = []
-    real_make = co_sim.training.make_learning_controller
+    real_make = co_sim.studies.training.make_learning_controller
 
     def spy_broadcast(cfg, sim, n_runs=1):
         ctl = real_make(cfg, sim, n_runs)
         seen.append((cfg, ctl.learners.config))
         return ctl
 
-    monkeypatch.setattr(co_sim.training, "make_learning_controller", spy_broadcast)
+    monkeypatch.setattr(co_sim.studies.training, "make_learning_controller", spy_broadcast)
     cfg.write_text('[sweep]\ntask = "conveying"\ncontroller = "qlambda"\nepisodes = 1\nlam = 0.3\n'
                    'trace_threshold = 0.01\nbias = 0.5\n')
     run_settings(load_sweep(cfg)[0])
@@ -104,7 +104,7 @@ def test_open_choices_are_keys(tmp_path):
     cfg = tmp_path / "s.toml"
     cfg.write_text('[sweep]\ntask = "stabilization"\ncontroller = "pvf"\nchoice.kick_mm_s = [0, 40]\n')
     runs, swept = load_sweep(cfg)
-    assert swept == ["choice.kick_mm_s"] and [co_sim.sweep.run_choices(r)["kick_mm_s"] for r in runs] == [0.0, 40.0]
+    assert swept == ["choice.kick_mm_s"] and [co_sim.studies.sweep.run_choices(r)["kick_mm_s"] for r in runs] == [0.0, 40.0]
     rows = sweep(cfg, tmp_path / "o", jobs=1, progress=False)
     assert [r["choice.kick_mm_s"] for r in rows] == [0, 40]
     # the kick is applied: without one the static field's run differs from the pushed one

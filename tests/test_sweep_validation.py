@@ -75,7 +75,7 @@ HEAD = '[sweep]\ntask = "conveying-local"\ncontroller = "q"\n'
 ])
 def test_bad_sweep_values_are_refused_before_any_run(tmp_path, text, message):
     """A sweep file with a value of the wrong type or range, an empty grid, an unknown key or table, or a grid over 100000 runs: SweepConfigError naming the key, the value and the expected form (no run tried)."""
-    from co_sim.sweep import SweepConfigError, load_sweep
+    from co_sim.studies.sweep import SweepConfigError, load_sweep
 
     cfg = tmp_path / "s.toml"
     cfg.write_text(text)
@@ -97,16 +97,16 @@ def test_bad_sweep_value_on_the_command_line_is_one_line_and_makes_no_folder(tmp
 
 def test_learner_hyper_parameters_are_checked_by_the_learners_own_config(tmp_path, monkeypatch):
     """Sweep hyper-parameters go through airjet_ctrl.learners.LearnerConfig's checks (one copy of the ranges)."""
-    import co_sim.sweep
+    import co_sim.studies.sweep
     from airjet_ctrl.errors import InputError
-    from co_sim.sweep import SweepConfigError, load_sweep
+    from co_sim.studies.sweep import SweepConfigError, load_sweep
 
     class Strict:
         def __init__(self, **kw):
             if kw.get("alpha", 0.1) > 0.5:
                 raise InputError(f"alpha = {kw['alpha']}: refused by the learners")
 
-    monkeypatch.setattr(co_sim.sweep, "LearnerConfig", Strict)
+    monkeypatch.setattr(co_sim.studies.sweep, "LearnerConfig", Strict)
     cfg = tmp_path / "s.toml"
     cfg.write_text(HEAD + "alpha = 0.6\n")
     with pytest.raises(SweepConfigError, match="refused by the learners"):

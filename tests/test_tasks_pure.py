@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from co_sim.tasks import TASKS, Conveying, ConveyingLocal, Perturbation, Stabilization, Task, get_task
+from co_sim.core.tasks import TASKS, Conveying, ConveyingLocal, Perturbation, Stabilization, Task, get_task
 
 
 @dataclass(frozen=True)

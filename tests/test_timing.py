@@ -1,7 +1,7 @@
 """When an agent decides and when its command acts: the on-change decision rule and the command delay.
 
 Tiers: hand-made sequences (the held decision's return, discount and updates), conformance with the
-FMI master's timing (``co_sim.partner.SampledController``, whose loop ``native_trajectory.npz``
+FMI master's timing (``co_sim.interop.export.SampledController``, whose loop ``native_trajectory.npz``
 records), determinism (a batch under delay 1 equals its runs one at a time, for every learner and
 decision rule), and the choices' round trips through policy files, sweeps and summaries.
 """
@@ -17,11 +17,11 @@ from airjet_ctrl.controller import Controller
 from airjet_ctrl.learners import HystereticQ, LearnerConfig, QLearners, SOaN
 from airjet_ctrl.local import N_LOCAL_OBS, OptionsController
 from airjet_ctrl.randomness import CounterStream, episode_key
-from co_sim.batch import BatchSimulation
-from co_sim.errors import InputError
-from co_sim.master import Simulation
-from co_sim.partner import SampledController
-from co_sim.tasks import get_task
+from co_sim.core.batch import BatchSimulation
+from co_sim.core.errors import InputError
+from co_sim.core.master import Simulation
+from co_sim.interop.export import SampledController
+from co_sim.core.tasks import get_task
 from tests.test_decentralized import Recording, bits, one_nozzle
 
 
@@ -150,15 +150,15 @@ def test_a_batch_under_delay_1_gives_exactly_its_runs_one_at_a_time(algo, decide
 
 
 def test_the_choices_round_trip_through_policy_files_sweeps_and_summaries(tmp_path):
-    from co_sim.readings import CHOICES
-    from co_sim.sweep import load_sweep, run_choices
-    from co_sim.table1 import table1
+    from co_sim.studies.readings import CHOICES
+    from co_sim.studies.sweep import load_sweep, run_choices
+    from co_sim.studies.table1 import table1
 
     choices = {"soan_frequency": "farsighted", "soan_bootstrap": "optimistic", "soan_new_max": "restart",
                "soan_evaluation": "swing", "soan_swing_threshold": 0.3, "soan_option": "skip-frequency",
                "soan_f0": 0.9, "soan_qmax_init": "q0", "soan_tol": 1e-5, "soan_alpha_f": 0.2,
                "decision_rule": "on-change", "command_delay": 1}
-    from co_sim.readings import READINGS, record
+    from co_sim.studies.readings import READINGS, record
 
     from dataclasses import replace
     reading = replace(READINGS["weak-damping"], choices=choices)
@@ -167,7 +167,7 @@ def test_the_choices_round_trip_through_policy_files_sweeps_and_summaries(tmp_pa
     assert {k: summary["reading"]["choices"][k] for k in choices} == choices
     recorded = json.loads((tmp_path / "t1" / "summary.json").read_text())["reading"]["choices"]
     assert {k: recorded[k] for k in choices} == choices
-    from co_sim.plant import Plant
+    from co_sim.core.plant import Plant
 
     with Plant("surface") as p:
         layout = p.layout
@@ -179,7 +179,7 @@ def test_the_choices_round_trip_through_policy_files_sweeps_and_summaries(tmp_pa
     assert pol.decide == "on-change" and pol.meta["command_delay"] == 1
     q = OptionsController.load(tmp_path / "t1" / "policies" / "q_run0.npz", layout)
     assert q.decide == "on-change" and q.meta["command_delay"] == 1
-    from co_sim.partner import exportable
+    from co_sim.interop.export import exportable
 
     ex = exportable(str(tmp_path / "t1" / "policies" / "soan_run0.npz"))
     assert ex.trained_command_delay == 1 and ex.timing_note("ssp") is None
@@ -193,8 +193,8 @@ def test_the_choices_round_trip_through_policy_files_sweeps_and_summaries(tmp_pa
 
 
 def test_a_delay_0_policy_going_into_an_fmi_loop_gets_a_note(tmp_path):
-    from co_sim.partner import exportable
-    from co_sim.table1 import table1
+    from co_sim.interop.export import exportable
+    from co_sim.studies.table1 import table1
 
     table1(tmp_path / "t1", runs=1, episodes=1, jobs=1, progress=False, evaluation=0)
     ex = exportable(str(tmp_path / "t1" / "policies" / "q_run0.npz"))
@@ -208,7 +208,7 @@ def test_export_to_an_fmi_loop_prints_the_timing_note_on_stdout(tmp_path):
     import sys
     from pathlib import Path
 
-    from co_sim.table1 import table1
+    from co_sim.studies.table1 import table1
 
     table1(tmp_path / "t1", runs=1, episodes=1, jobs=1, progress=False, evaluation=0)
     root = Path(__file__).resolve().parents[1]

@@ -53,7 +53,7 @@ autodoc_mock_imports: list[str] = []
 def _reexports(packages=("airjet_ctrl", "co_sim")) -> dict[str, list[tuple[str, str]]]:
     """Names a module's ``__all__`` takes from another of our modules: ``{module: [(name, home), ...]}``.
 
-    They are documented once, in their home module (``co_sim.errors`` re-exports the errors of
+    They are documented once, in their home module (``co_sim.core.errors`` re-exports the errors of
     ``airjet_ctrl.errors``): the module template excludes them and links to their home instead
     of documenting them twice (a "duplicate object description" warning).
     """
@@ -63,8 +63,9 @@ def _reexports(packages=("airjet_ctrl", "co_sim")) -> dict[str, list[tuple[str, 
     out: dict[str, list[tuple[str, str]]] = {}
     for package in packages:
         pkg = importlib.import_module(package)
-        for info in pkgutil.iter_modules(pkg.__path__):
-            modname = f"{package}.{info.name}"
+        names = [package] + [info.name for info in pkgutil.walk_packages(pkg.__path__, prefix=f"{package}.")
+                             if not info.name.endswith(".__main__")]  # importing __main__ runs the command
+        for modname in names:
             module = importlib.import_module(modname)
             for name in getattr(module, "__all__", []):
                 home = getattr(getattr(module, name, None), "__module__", None) or ""
@@ -88,7 +89,7 @@ nitpicky = False
 # Docstrings of modules another engineer owns, fixed here at build time, narrowly (module, text, fix):
 # ``|difference|`` reads as an undefined reST substitution.
 DOCSTRING_FIXES = [
-    ("co_sim.modelica_check", "|difference|", "``|difference|``"),
+    ("co_sim.interop.modelica_check", "|difference|", "``|difference|``"),
 ]
 
 

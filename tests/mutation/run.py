@@ -2,8 +2,8 @@
 
 The targets (``only_mutate``) and the fast unit tests that must kill their mutants
 (``pytest_add_cli_args_test_selection``) are the ``[tool.mutmut]`` section of
-``pyproject.toml``: the metrics (``co_sim/metrics.py``), the aggregation
-(``co_sim/aggregate.py``), the tasks' rewards, ends and crossings (``co_sim/tasks.py``)
+``pyproject.toml``: the metrics (``co_sim/core/metrics.py``), the aggregation
+(``co_sim/studies/aggregate.py``), the tasks' rewards, ends and crossings (``co_sim/core/tasks.py``)
 and the tile coding (``airjet_ctrl/tiles.py``).
 
 mutmut writes its mutated copy (``mutants/``) beside the sources it is run from.  So that

@@ -6,8 +6,8 @@ of those learning episodes, exploration included, whose part crossed the north b
 within the middle +/- 2.5 mm, as in the paper's table.  Episode k of run r of every
 algorithm draws from the episode key (seed, r, k), so the algorithms meet the same episode
 starts and failure seeds.  The 3 x runs runs are trained in lockstep batches
-(:class:`~co_sim.batch.BatchSimulation`, one controller per algorithm side by side in a
-:class:`~co_sim.batch.ControllerGroup`), as many batches as there are worker processes; a
+(:class:`~co_sim.core.batch.BatchSimulation`, one controller per algorithm side by side in a
+:class:`~co_sim.core.batch.ControllerGroup`), as many batches as there are worker processes; a
 run's result does not depend on its batch.
 """
 
@@ -19,77 +19,22 @@ from pathlib import Path
 
 import numpy as np
 
-from airjet_ctrl.controller import N_ACTIONS
-from airjet_ctrl.learners import HystereticQ, LearnerConfig, QLearners, SOaN
-from airjet_ctrl.local import N_LOCAL_OBS, OptionsController
+from airjet_ctrl.learners import LearnerConfig
+from airjet_ctrl.local import OptionsController
 from airjet_ctrl.randomness import episode_key
 
 from .aggregate import table1_rows
-from .batch import BatchSimulation
-from .errors import InputError
+from ..core.batch import BatchSimulation
+from ..core.errors import InputError
 from .readings import record_or_default
-from .tasks import get_task
+from .training import ALGORITHMS, CONFIG, make_local_controller
+from ..core.tasks import get_task
 
 __all__ = ["ALGORITHMS", "PAPER_TABLE1", "make_local_controller", "render_table1", "check_size", "run_one", "run_batch",
            "run_group", "batches", "table1"]
 
-#: algorithm -> (label, factory(n_agents, config, n_runs=1))
-ALGORITHMS = {
-    "q": ("Q-learning", lambda n, cfg, n_runs=1: QLearners(n, N_LOCAL_OBS, N_ACTIONS, cfg, n_runs=n_runs)),
-    "hysteretic": ("Hysteretic Q-learning",
-                   lambda n, cfg, n_runs=1, beta=None: HystereticQ(n, N_LOCAL_OBS, N_ACTIONS, cfg,
-                                                                  beta=HYSTERETIC_BETA if beta is None else beta,
-                                                                  n_runs=n_runs)),
-    "soan": ("SOaN", lambda n, cfg, n_runs=1, **rule: SOaN(n, N_LOCAL_OBS, N_ACTIONS, cfg, n_runs=n_runs, **rule)),
-}
-#: hysteretic Q-learning's rate of the decreases (the paper's reference [13] and this project's default)
-HYSTERETIC_BETA = 0.01
 #: the paper's table 1: mean and standard deviation of the success percentage over five runs
 PAPER_TABLE1 = {"q": (63.0, 24.0), "hysteretic": (19.0, 31.0), "soan": (81.0, 6.0)}
-CONFIG = LearnerConfig(alpha=0.1, gamma=0.9, epsilon=0.01)
-
-
-#: SOaN's parts (:class:`airjet_ctrl.learners.SOaNRule`) and the reading's choices that set them
-SOAN_CHOICES = {"alpha_f": "soan_alpha_f", "frequency": "soan_frequency", "target": "soan_bootstrap",
-                "new_max": "soan_new_max", "evaluation": "soan_evaluation", "swing_threshold": "soan_swing_threshold",
-                "option": "soan_option", "f0": "soan_f0", "qmax_init": "soan_qmax_init", "tol": "soan_tol"}
-#: the choices every fully decentralized learner's runs depend on (besides its own)
-LOCAL_CHOICES = ("decision_rule", "command_delay")
-
-
-def soan_options(choices: dict | None) -> dict:
-    """SOaN's parts (:class:`~airjet_ctrl.learners.SOaNRule` keyword arguments) from a reading's choices
-    (:data:`SOAN_CHOICES`; the defaults for None)."""
-    from .readings import choices_of
-
-    ch = choices_of({"choices": choices})
-    return {part: ch[name] for part, name in SOAN_CHOICES.items()}
-
-
-def make_local_controller(algo: str, layout, config: LearnerConfig = CONFIG, n_runs: int = 1,
-                          choices: dict | None = None, beta: float | None = None,
-                          diagnostics: bool = False) -> OptionsController:
-    """One agent per nozzle on its five detectors, learning with ``algo`` (``n_runs`` runs in a batch).
-
-    ``choices``: the reading's open choices (SOaN's parts, :func:`soan_options`; the decision
-    rule of every learner; the command delay, recorded); ``beta``: hysteretic Q-learning's rate
-    of the decreases (default 0.01, the paper's reference [13]); ``diagnostics``: the
-    controller's counts (:meth:`~airjet_ctrl.local.OptionsController.take_counts`)."""
-    if algo not in ALGORITHMS:
-        raise InputError(f"unknown algorithm {algo!r}: expected one of {', '.join(ALGORITHMS)}")
-    from .readings import choices_of
-
-    ch = choices_of({"choices": choices})
-    kw = soan_options(choices) if algo == "soan" else {}
-    if beta is not None:
-        if algo != "hysteretic":
-            raise InputError(f"beta = {beta!r}: a setting of hysteretic Q-learning, not of {algo!r}")
-        kw["beta"] = float(beta)
-    label = "soan" if algo == "soan" else "hysteretic"
-    return OptionsController(ALGORITHMS[algo][1](layout.n_nozzles, config, n_runs, **kw), layout,
-                             decide=ch["decision_rule"], diagnostics=diagnostics,
-                             meta={"algo": algo, **({label: kw} if kw else {}), "decision_rule": ch["decision_rule"],
-                                   "command_delay": int(ch["command_delay"])})
 
 
 def run_batch(algo: str, runs: list[int], episodes: int, seed: int = 1, keep_trajectories: tuple = (),
@@ -153,7 +98,7 @@ def run_group(work: list[tuple[str, int]], episodes: int, seed: int = 1, keep_tr
     (:func:`evaluation_keys`; :data:`EVALUATION_EPISODES` for the paper's table): ``greedy_success``
     per episode; the policy is taken before, so the evaluation does not touch it; ``diagnostics``: :func:`block_diagnostics` every :data:`DIAGNOSTIC_BLOCK`
     episodes (``diagnostics``, a list of blocks)."""
-    from .batch import ControllerGroup
+    from ..core.batch import ControllerGroup
     from .readings import command_delay_of
 
     hyper = dict(hyper or {})
@@ -222,18 +167,18 @@ def batches(runs: int, jobs: int, batch: int | None = None) -> list[list[tuple[s
     return [[pairs[i] for i in chunk] for chunk in np.array_split(np.arange(len(pairs)), parts) if len(chunk)]
 
 
-def _pct(v) -> str:
+def percent_text(v) -> str:
     return "-" if v is None else f"{v:.1f} %"
 
 
 def render_table1(rows: list[dict], *, runs: int, episodes: int, seed: int, wall: float, jobs: int,
                   evaluation: int = EVALUATION_EPISODES) -> str:
-    """``table1.md`` from :func:`co_sim.aggregate.table1_rows`' rows (a std of None, one run, shows as ``-``)."""
+    """``table1.md`` from :func:`co_sim.studies.aggregate.table1_rows`' rows (a std of None, one run, shows as ``-``)."""
     lines = [f"# Table 1: fully decentralized conveying ({runs} runs x {episodes} episodes, seed {seed})", "",
              "| algorithm | ours: mean | ours: std | paper: mean | paper: std | ours - paper (mean) | runs (%) |",
              "|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['algorithm']} | {_pct(r['mean'])} | {_pct(r['std'])} | {r['paper_mean']:.0f} % "
+        lines.append(f"| {r['algorithm']} | {percent_text(r['mean'])} | {percent_text(r['std'])} | {r['paper_mean']:.0f} % "
                      f"| {r['paper_std']:.0f} % | {r['difference']:+.1f} | "
                      + ", ".join(f"{p:.1f}" for p in r["runs"]) + " |")
     lines += ["", "Percentage of the learning episodes (exploration included) whose part crossed the north "
@@ -278,10 +223,10 @@ def table1(out: Path, runs: int = 5, episodes: int = 400, jobs: int | None = Non
 
     ``evaluation``: the fixed starts on which each run's final greedy policy is evaluated (0: none).
 
-    The files appear together when every run has finished (:class:`~co_sim.lifecycle.OutputFolder`);
+    The files appear together when every run has finished (:class:`~co_sim.runs.lifecycle.OutputFolder`);
     on SIGINT / SIGTERM the workers are killed and ``out`` keeps its earlier files.
     """
-    from .lifecycle import Interrupted, OutputFolder, WorkerPool, graceful_stop, worker_count
+    from ..runs.lifecycle import Interrupted, OutputFolder, WorkerPool, graceful_stop, worker_count
 
     check_size(runs, episodes)
     with graceful_stop(), OutputFolder(out, "table1") as folder:
@@ -292,7 +237,7 @@ def table1(out: Path, runs: int = 5, episodes: int = 400, jobs: int | None = Non
         bar = None
         try:
             with WorkerPool(min(jobs, len(work))) as pool:
-                from .progress import progress_bar
+                from ..runs.progress import progress_bar
 
                 bar = progress_bar(3 * runs, "table 1 runs", "run", enabled=progress)
                 choices = (reading or {}).get("choices")
@@ -318,7 +263,7 @@ def table1(out: Path, runs: int = 5, episodes: int = 400, jobs: int | None = Non
 
 def _write_table1(out: Path, results: list, runs: int, episodes: int, seed: int, jobs: int, wall: float,
                   reading: dict | None = None, evaluation: int = EVALUATION_EPISODES) -> dict:
-    from .experiments import write_json
+    from ..runs.outputs import write_json
     from .plots import plot_figure15
 
     results.sort(key=lambda r: (list(ALGORITHMS).index(r["algo"]), r["run"]))

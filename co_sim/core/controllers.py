@@ -2,15 +2,7 @@
 
 from __future__ import annotations
 
-from airjet_ctrl import (
-    Controller,
-    PartModel,
-    StaticVectorField,
-    conveying_dvf,
-    conveying_field,
-    stabilization_dvf,
-    stabilization_field,
-)
+from airjet_ctrl import Controller, PartModel, StaticVectorField
 from airjet_ctrl.errors import InputError
 
 from .identify import identify_thrust_map
@@ -49,16 +41,15 @@ def make_controller(kind: str, sim: Simulation, policy: str | None = None) -> Co
             raise PolicyFileError(f"{policy}: a policy for {ctl.n_nozzles} nozzles, not for this FMU's "
                                   f"{layout.n_nozzles}")
         return ctl
-    stabilizing = task.name == "stabilization"
+    if kind in CONTROLLERS and kind not in task.classical:
+        raise InputError(f"controller {kind!r} does not apply to the {task.name} task (its built-in controllers: "
+                         f"{', '.join(task.classical) or 'none'}, and learned)")
     if kind == "pvf":
-        field = stabilization_field(layout, task.y_g) if stabilizing else conveying_field(layout)
-        return StaticVectorField(field)
+        return StaticVectorField(task.static_field(layout))
     if kind == "dvf":
         # designed on the plant as it will run: its parameters in force, read from the FMU
         plant = sim.plant
         thrust_map = identify_thrust_map(str(plant.path), plant.default_parameters)
         model = PartModel(plant.parameter("m"), plant.parameter("K") * plant.parameter("eta"), plant.period)
-        if stabilizing:
-            return stabilization_dvf(layout, thrust_map, model, task.y_g)
-        return conveying_dvf(layout, thrust_map, model)
+        return task.dynamic_field(layout, thrust_map, model)
     raise InputError(f"unknown controller {kind!r}: expected one of {', '.join(CONTROLLERS)}")

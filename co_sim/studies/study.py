@@ -1,6 +1,6 @@
 """``airjet readings``: every claim of the paper measured under each reading and over a grid of K.
 
-For each reading of :data:`co_sim.readings.READINGS` and each value of a log grid of the
+For each reading of :data:`co_sim.studies.readings.READINGS` and each value of a log grid of the
 viscosity coefficient K (the weak-damping reading with ``K`` set, 2.75e-3 .. 2.75 m), and for
 each of N training seeds, the study runs the paper's experiments with the paper's trial
 counts and checks each claim against a stated criterion (:data:`CLAIMS`):
@@ -46,7 +46,7 @@ from airjet_ctrl.errors import InputError
 from airjet_ctrl.randomness import CounterStream, episode_key
 
 from .readings import CHOICES, READINGS, record
-from .table1 import LOCAL_CHOICES, SOAN_CHOICES
+from .training import LOCAL_CHOICES, SOAN_CHOICES
 
 __all__ = ["k_grid", "parse_vary", "JOB_OF_CLAIM", "StudyBudget", "STUDY_FULL", "STUDY_QUICK", "STUDY_TINY", "K_GRID", "StudyRow", "study_rows", "CLAIMS",
            "fig6_criteria", "fig11_criteria", "seed_claims", "claims_table", "study"]
@@ -62,7 +62,7 @@ class StudyBudget:
     local_runs: int
     local_episodes: int
     local_eval: int = 100
-    """Fixed starts of table 1's final greedy policies (:func:`co_sim.table1.evaluation_keys`)."""
+    """Fixed starts of table 1's final greedy policies (:func:`co_sim.studies.table1.evaluation_keys`)."""
 
 
 STUDY_FULL = StudyBudget("full", 300, 1000, 5, 400)
@@ -111,7 +111,7 @@ class StudyRow:
 #: the learners' hyper-parameters ``--vary`` takes, and the jobs whose learners have each: ``alpha``,
 #: ``gamma``, ``epsilon`` are every learner's (one value for all of them), ``lam``, ``trace_threshold``
 #: and ``bias`` the conveying Q(lambda)'s (figure 12), ``beta`` hysteretic Q-learning's (table 1).
-#: SOaN's ``soan_alpha_f`` and ``soan_bootstrap`` are open choices (:data:`co_sim.readings.CHOICES`).
+#: SOaN's ``soan_alpha_f`` and ``soan_bootstrap`` are open choices (:data:`co_sim.studies.readings.CHOICES`).
 LEARNER_VARY = {"alpha": ("fig11", "fig12", "table1"), "gamma": ("fig11", "fig12", "table1"),
                 "epsilon": ("fig11", "fig12", "table1"), "lam": ("fig12",), "trace_threshold": ("fig12",),
                 "bias": ("fig12",), "beta": ("table1",)}
@@ -119,7 +119,7 @@ LEARNER_VARY = {"alpha": ("fig11", "fig12", "table1"), "gamma": ("fig11", "fig12
 
 def parse_vary(items: list[str] | None) -> dict[str, list]:
     """``["soan_alpha_f=0.01,0.2", "beta=0.005"]`` as {name: [values]}, each value checked: an open choice
-    (:data:`co_sim.readings.CHOICES`) or a learner's hyper-parameter (:data:`LEARNER_VARY`)."""
+    (:data:`co_sim.studies.readings.CHOICES`) or a learner's hyper-parameter (:data:`LEARNER_VARY`)."""
     from .sweep import learner_value
 
     known = [*CHOICES, *LEARNER_VARY]
@@ -167,7 +167,7 @@ def parse_vary(items: list[str] | None) -> dict[str, list]:
 
 def _check_hysteretic(name: str, values: list) -> None:
     """Hysteretic Q-learning needs beta <= alpha; one of them is varied at a time, the other keeps table 1's."""
-    from .table1 import CONFIG, HYSTERETIC_BETA
+    from .training import CONFIG, HYSTERETIC_BETA
 
     for v in values:
         if name == "beta" and not v <= CONFIG.alpha:
@@ -297,7 +297,7 @@ def fig6_criteria(t: np.ndarray, y: np.ndarray, y_g: float = 9.5, phases=(0.0, 5
 
 
 def fig11_criteria(m: dict, settle: float = 0.5, max_range: float = 0.15, recover: float = 0.5) -> dict:
-    """Figure 11's criteria on :func:`co_sim.metrics.stabilization_metrics`' numbers."""
+    """Figure 11's criteria on :func:`co_sim.core.metrics.stabilization_metrics`' numbers."""
     rec = list(m["recovery_times"])
     ok = (not m["left_area"] and m["settling_time"] <= settle and m["oscillation_range"] <= max_range
           and all(r <= recover for r in rec))
@@ -311,7 +311,7 @@ def table1_criteria(success: dict, last: int = 100, greedy: dict | None = None) 
     """Table 1's and figure 15's criteria from each algorithm's per-run episode successes.
 
     ``greedy``: each algorithm's per-run successes of its final greedy policy on the fixed
-    evaluation starts (:func:`co_sim.table1.evaluation_keys`); then also ``greedy_median``
+    evaluation starts (:func:`co_sim.studies.table1.evaluation_keys`); then also ``greedy_median``
     (median over the runs, %), ``last100_median`` (the runs' last ``last`` learning episodes, %)
     and ``greedy_pass``: SOaN's median >= 98 % and ahead of both others."""
     pct = {a: [100.0 * float(np.mean(s)) for s in runs] for a, runs in success.items()}
@@ -369,10 +369,10 @@ def claims_table(rows: list[StudyRow], per_row: dict, claims=tuple(CLAIMS)) -> l
 
 def job_classical(parameters: dict, choices: dict, seed: int) -> dict:
     """Figures 6 and 8 (static field) and the dynamic field on both tasks, for one seed."""
-    from .controllers import make_controller
+    from ..core.controllers import make_controller
     from .experiments import evaluate_conveying, evaluate_stabilization
-    from .master import Simulation
-    from .tasks import get_task
+    from ..core.master import Simulation
+    from ..core.tasks import get_task
 
     out = {}
     delay = int(choices["command_delay"])
@@ -393,16 +393,15 @@ def job_classical(parameters: dict, choices: dict, seed: int) -> dict:
 
 def job_learned(task_name: str, parameters: dict, choices: dict, seeds: list[int], trials: int) -> dict:
     """Train the seeds of one task in one batch, evaluate each greedy policy: {seed: numbers}."""
-    from .experiments import evaluate_conveying, evaluate_stabilization
-    from .master import Simulation
-    from .readings import task_for
+    from .experiments import evaluate
+    from ..core.master import Simulation
+    from .readings import task_for, tiling_step
     from .training import TrainConfig, train_batch
 
-    step = choices["stabilization_dy_mm" if task_name == "stabilization" else "conveying_step_mm"]
-    hyper = _hyper(choices, "fig11" if task_name == "stabilization" else "fig12")
-    cfgs = [TrainConfig.paper(task_name, trials=trials, seed=s, checkpoint_every=trials, tiling_step_mm=step,
-                              **hyper) for s in seeds]
     task = task_for(task_name, choices)
+    hyper = _hyper(choices, f"fig{task.figure}")
+    cfgs = [TrainConfig.paper(task_name, trials=trials, seed=s, checkpoint_every=trials,
+                              tiling_step_mm=tiling_step(task, choices), **hyper) for s in seeds]
     with tempfile.TemporaryDirectory(prefix="airjet-study-") as tmp:
         outs = [Path(tmp) / f"seed-{s}" for s in seeds]
         results = train_batch(task, cfgs, outs, progress=False, parameters=parameters,
@@ -410,19 +409,18 @@ def job_learned(task_name: str, parameters: dict, choices: dict, seeds: list[int
     out = {}
     with Simulation(task, parameters, command_delay=int(choices["command_delay"])) as sim:
         for s, res in zip(seeds, results):
-            if task_name == "stabilization":
-                _, m = evaluate_stabilization(sim, res.controller, s, kick=choices["kick_mm_s"])
-                out[s] = {"fig11": fig11_criteria(m)}
+            ev = evaluate(sim, res.controller, s, kick=choices["kick_mm_s"])
+            if task.figure == 11:
+                out[s] = {"fig11": fig11_criteria(ev.runs["fig11"][1])}
             else:
-                runs = evaluate_conveying(sim, res.controller, s)
-                out[s] = {"fig12_conveyed": int(sum(m["success"] for _, m in runs.values()))}
+                out[s] = {"fig12_conveyed": int(sum(ev.successes))}
     return out
 
 
 def job_table1(parameters: dict, choices: dict, seed: int, runs: int, episodes: int, algo: str | None = None,
                evaluation: int = 100) -> dict:
     """Table 1 for one seed: the runs of one algorithm (``algo``; None: all three) in one batch, each with its
-    final greedy evaluation and its diagnostics (:func:`co_sim.table1.run_group`):
+    final greedy evaluation and its diagnostics (:func:`co_sim.studies.table1.run_group`):
     ``{"table1_runs": {algo: [per-run numbers]}}``."""
     from .table1 import ALGORITHMS, run_group
 
@@ -508,36 +506,25 @@ def _work(rows: list[StudyRow], seeds: list[int], budget: StudyBudget, claims=tu
     return work
 
 
-def _run(work: list[tuple], jobs: int | None, scheduler: str | None, progress: bool) -> dict:
-    from .lifecycle import WorkerPool, bounded, worker_count
+def _run(work: list[tuple], jobs: int | None, scheduler: str | None, progress: bool,
+         connect_timeout: float = 10.0) -> dict:
+    """Every job of ``work`` ((key, fn, args) each) on the executor: {key: result}; a job that fails twice
+    raises."""
+    from ..runs.executor import Executor, Job
+    from ..runs.progress import progress_bar
 
     results = {}
-    from .progress import progress_bar
-
     bar = progress_bar(len(work), "readings study jobs", "job", enabled=progress)
     try:
-        if scheduler:
-            from dask.distributed import wait as dask_wait
-
-            from .sweep import _connect
-
-            client = _connect(scheduler, 10.0)
-            try:
-                workers = max(1, sum(client.nthreads().values()))
-                for key, fut in bounded(list(work), lambda fn, args: client.submit(fn, *args, pure=False),
-                                        2 * workers,
-                                        lambda fs: dask_wait(fs, return_when="FIRST_COMPLETED").done):
-                    results[key] = fut.result()
-                    if bar is not None:
-                        bar.update()
-            finally:
-                client.close()
-        else:
-            with WorkerPool(worker_count(jobs, len(work))) as pool:
-                for key, fut in pool.run(iter(work)):
-                    results[key] = fut.result()
-                    if bar is not None:
-                        bar.update()
+        with Executor(jobs, len(work), scheduler, connect_timeout) as ex:
+            for outcome in ex.run([Job(key, fn, args) for key, fn, args in work], retries=1):
+                if outcome.retried:
+                    continue
+                if not outcome.ok:
+                    raise outcome.error
+                results[outcome.job.key] = outcome.value
+                if bar is not None:
+                    bar.update()
     finally:
         if bar is not None:
             bar.close()
@@ -681,12 +668,12 @@ def render_claims(rows: list[StudyRow], table: list[dict], per_row: dict, budget
 
 
 def _plot(rows: list[StudyRow], table: list[dict], path: Path) -> None:
-    from .plots import _plt, _save
+    from .plots import pyplot, save_figure
 
     grid = [r for r in rows if r.label.startswith("K = ")]
     if not grid:
         return
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 4.5))
     ks = [r.K for r in grid]
     for j, line in enumerate(table):
@@ -699,14 +686,56 @@ def _plot(rows: list[StudyRow], table: list[dict], path: Path) -> None:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.0, 0.5))
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
     plt.close(fig)
+
+
+def _write_tables(stage: Path, rows: list[StudyRow], table: list[dict], per_row: dict, seed_list: list[int],
+                  formats: tuple) -> None:
+    """claims.csv and per_seed.csv (and their parquet twins when asked) into ``stage``."""
+    with open(stage / "claims.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["claim", "criterion", *(r.label for r in rows)])
+        for line in table:
+            w.writerow([line["claim"], CLAIMS[line["claim"]],
+                        *(f"{line[r.label][0]}/{line[r.label][1]}" for r in rows)])
+    with open(stage / "per_seed.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(PER_SEED_COLUMNS)
+        for r in rows:
+            for s in seed_list:
+                w.writerow([_cell(v) if isinstance(v, bool) else v for v in _flat(r, s, per_row[r.label][s])])
+    if "parquet" in formats:
+        from ..runs.outputs import write_parquet
+
+        lines = [dict(zip(PER_SEED_COLUMNS, _flat(r, s, per_row[r.label][s]))) for r in rows for s in seed_list]
+        write_parquet(stage / "per_seed.parquet", lines, PER_SEED_COLUMNS, PER_SEED_TYPES)
+        long = [{"claim": line["claim"], "criterion": CLAIMS[line["claim"]], "row": r.label,
+                 "passing_seeds": line[r.label][0], "seeds": line[r.label][1]} for line in table for r in rows]
+        write_parquet(stage / "claims.parquet", long, list(long[0]) if long else ["claim"],
+                      {"claim": "string", "criterion": "string", "row": "string", "passing_seeds": "int64",
+                       "seeds": "int64"})
+
+
+def _summary(rows: list[StudyRow], table: list[dict], per_row: dict, budget: StudyBudget, seed_list: list[int],
+             wall: float) -> dict:
+    """What summary.json holds: the budget, the seeds, each row's reading and settings, the claims, the numbers."""
+    summary = {"budget": budget.__dict__, "seeds": seed_list, "airjet_version": airjet_ctrl.__version__,
+               "wall_s": wall,
+               "rows": [{"label": r.label, "reading": record(READINGS[r.reading], r.parameters) | {
+                   "choices": {k: v for k, v in r.choices.items() if k in CHOICES}}, "K": r.K,
+                   "learner_settings": {k: v for k, v in r.choices.items() if k in LEARNER_VARY}}
+                        for r in rows],
+               "claims": {line["claim"]: {r.label: list(line[r.label]) for r in rows} for line in table},
+               "per_seed": {r.label: {str(s): dict(n) for s, n in per_row[r.label].items()}
+                            for r in rows}}
+    return summary
 
 
 def study(out: Path, *, seeds: int = 5, budget: StudyBudget = STUDY_FULL, readings: list[str] | None = None,
           k_grid=K_GRID, jobs: int | None = None, scheduler: str | None = None, progress: bool = True,
           first_seed: int = 1, vary: dict | None = None, claims=None, formats: tuple = ("csv",),
-          cross: bool = False, choices: dict | None = None) -> dict:
+          cross: bool = False, choices: dict | None = None, connect_timeout: float = 10.0) -> dict:
     """Run the study and write its tables, figure and summary into ``out`` (all together, at the end).
 
     Parameters
@@ -716,25 +745,26 @@ def study(out: Path, *, seeds: int = 5, budget: StudyBudget = STUDY_FULL, readin
     budget : StudyBudget
         Trial counts (:data:`STUDY_FULL`: the paper's).
     readings : list of str, optional
-        Readings as columns (default all of :data:`co_sim.readings.READINGS`).
+        Readings as columns (default all of :data:`co_sim.studies.readings.READINGS`).
     k_grid : sequence of float
         K values (m) of the grid (default :data:`K_GRID`, 8 values); empty for none.
-    jobs, scheduler
-        Worker processes, or a Dask scheduler's address (as ``airjet sweep``).
+    jobs, scheduler, connect_timeout
+        Worker processes, or a Dask scheduler's address and the seconds to wait for it (as ``airjet sweep``;
+        :class:`~co_sim.runs.executor.Executor`).
     vary : dict, optional
         {choice: [values]}: each reading also with each value (:func:`parse_vary`).
     cross : bool
         The readings with every combination of ``vary``'s values instead (``--cross``).
     choices : dict, optional
-        Open choices set on every row (``--choice``, :func:`co_sim.readings.parse_choices`).
+        Open choices set on every row (``--choice``, :func:`co_sim.studies.readings.parse_choices`).
     claims : list of str, optional
         Only these claims (and only the runs they need); default all of :data:`CLAIMS`.
     formats : tuple of str
         ``("csv", "parquet")``: also ``claims.parquet`` (one row per claim and row: passing seeds,
         seeds) and ``per_seed.parquet`` (per_seed.csv's columns, typed: :data:`PER_SEED_TYPES`).
     """
-    from .experiments import write_json
-    from .lifecycle import OutputFolder, graceful_stop
+    from ..runs.outputs import write_json
+    from ..runs.lifecycle import OutputFolder, graceful_stop
 
     if not (isinstance(seeds, int) and 1 <= seeds <= 100):
         raise InputError(f"--seeds {seeds}: expected 1 to 100 training seeds")
@@ -746,43 +776,14 @@ def study(out: Path, *, seeds: int = 5, budget: StudyBudget = STUDY_FULL, readin
     seed_list = list(range(first_seed, first_seed + seeds))
     t0 = time.perf_counter()
     with graceful_stop(), OutputFolder(out, "readings") as folder:
-        results = _run(_work(rows, seed_list, budget, claims), jobs, scheduler, progress)
+        results = _run(_work(rows, seed_list, budget, claims), jobs, scheduler, progress, connect_timeout)
         per_row = _per_seed(rows, seed_list, results)
         table = claims_table(rows, per_row, claims)
         stage = folder.stage
         (stage / "claims.md").write_text(render_claims(rows, table, per_row, budget, seed_list))
-        with open(stage / "claims.csv", "w", newline="") as f:
-            w = csv.writer(f)
-            w.writerow(["claim", "criterion", *(r.label for r in rows)])
-            for line in table:
-                w.writerow([line["claim"], CLAIMS[line["claim"]],
-                            *(f"{line[r.label][0]}/{line[r.label][1]}" for r in rows)])
-        with open(stage / "per_seed.csv", "w", newline="") as f:
-            w = csv.writer(f)
-            w.writerow(PER_SEED_COLUMNS)
-            for r in rows:
-                for s in seed_list:
-                    w.writerow([_cell(v) if isinstance(v, bool) else v for v in _flat(r, s, per_row[r.label][s])])
-        if "parquet" in formats:
-            from .sweep import write_parquet
-
-            lines = [dict(zip(PER_SEED_COLUMNS, _flat(r, s, per_row[r.label][s]))) for r in rows for s in seed_list]
-            write_parquet(stage / "per_seed.parquet", lines, PER_SEED_COLUMNS, PER_SEED_TYPES)
-            long = [{"claim": line["claim"], "criterion": CLAIMS[line["claim"]], "row": r.label,
-                     "passing_seeds": line[r.label][0], "seeds": line[r.label][1]} for line in table for r in rows]
-            write_parquet(stage / "claims.parquet", long, list(long[0]) if long else ["claim"],
-                          {"claim": "string", "criterion": "string", "row": "string", "passing_seeds": "int64",
-                           "seeds": "int64"})
+        _write_tables(stage, rows, table, per_row, seed_list, formats)
         _plot(rows, table, stage / "claims_vs_K.png")
-        summary = {"budget": budget.__dict__, "seeds": seed_list, "airjet_version": airjet_ctrl.__version__,
-                   "wall_s": time.perf_counter() - t0,
-                   "rows": [{"label": r.label, "reading": record(READINGS[r.reading], r.parameters) | {
-                       "choices": {k: v for k, v in r.choices.items() if k in CHOICES}}, "K": r.K,
-                       "learner_settings": {k: v for k, v in r.choices.items() if k in LEARNER_VARY}}
-                            for r in rows],
-                   "claims": {line["claim"]: {r.label: list(line[r.label]) for r in rows} for line in table},
-                   "per_seed": {r.label: {str(s): dict(n) for s, n in per_row[r.label].items()}
-                                for r in rows}}
+        summary = _summary(rows, table, per_row, budget, seed_list, time.perf_counter() - t0)
         write_json(stage / "summary.json", summary)
         folder.commit()
     return summary

@@ -99,7 +99,7 @@ class Simulation:
         When the command computed from the sample at t_k acts (the reading's ``command_delay``
         choice): over period k (0, AirJet's loop), or over period k + 1 (1: the timing of a
         Jacobi FMI master and of a real cell; the sample at t_0 is not taken, so the valves
-        stay closed over periods 0 and 1, as :class:`co_sim.partner.SampledController`).
+        stay closed over periods 0 and 1, as :class:`co_sim.interop.export.SampledController`).
         Under 1 a learning controller learns what it sees: the transition from its sample
         at t_k, with the command it computed there, to the sample at t_(k+1).
 
@@ -115,7 +115,7 @@ class Simulation:
                  cache_size: int = 32, plant: Plant | None = None, command_delay: int = 0) -> None:
         self.command_delay = check_delay(command_delay)
         self.task = task
-        #: ``plant``: an existing plant of the task's FMU and parameters (co_sim.batch lends its instance)
+        #: ``plant``: an existing plant of the task's FMU and parameters (co_sim.core.batch lends its instance)
         self.plant = Plant(fmu or task.fmu, {**task.fixed, **(parameters or {})}) if plant is None else plant
         self.layout = self.plant.layout
         #: the sample period T, s (the FMU's default experiment step)
@@ -167,7 +167,7 @@ class Simulation:
             The episode's randomness: the task's start draw, the failure seed, the controller.
             With ``CounterStream(episode_key(...))`` (what every command uses) each draw is a
             pure function of the episode's key, and the run equals the same run in a batch
-            (:class:`co_sim.batch.BatchSimulation`) bit for bit.
+            (:class:`co_sim.core.batch.BatchSimulation`) bit for bit.
         start : dict, optional
             Start values in mm and mm/s (``{"y0": 5}``, ``{"vx0": -30}``); missing ones are
             drawn by the task.

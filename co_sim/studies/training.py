@@ -8,7 +8,7 @@ and the settings, with a checksum) is written atomically every ``checkpoint_ever
 episodes; resuming from it therefore ends with the same tables as an uninterrupted run.
 
 ``train_batch`` trains several seeds of one setting together, in lockstep on R plant
-instances (:class:`~co_sim.batch.BatchSimulation`); each seed's tables, history and
+instances (:class:`~co_sim.core.batch.BatchSimulation`); each seed's tables, history and
 checkpoints are exactly those of its training alone (``train`` is the batch of one).
 """
 
@@ -22,18 +22,19 @@ from pathlib import Path
 
 import numpy as np
 
-from airjet_ctrl import N_ACTIONS, actions_of_valves, conveying_field
+from airjet_ctrl import N_ACTIONS, actions_of_valves
 from airjet_ctrl.errors import InputError
-from airjet_ctrl.learners import LearnerConfig, field_bias
+from airjet_ctrl.learners import HystereticQ, LearnerConfig, QLearners, SOaN, field_bias
+from airjet_ctrl.local import N_LOCAL_OBS, OptionsController
 from airjet_ctrl.randomness import episode_key
-from airjet_ctrl.tabular import LEARNERS, PolicyFileError, TabularController, column_agents, nozzle_agents
-from airjet_ctrl.tiles import conveying_tiling, stabilization_tiling
+from airjet_ctrl.tabular import LEARNERS, PolicyFileError, TabularController
 
 from .aggregate import recent_mean, success_percent
-from .batch import BatchSimulation
-from .tasks import Task
+from ..core.batch import BatchSimulation
+from ..core.tasks import TASKS, Task
 
-__all__ = ["TrainConfig", "make_learning_controller", "train", "train_batch", "TrainResult"]
+__all__ = ["TrainConfig", "make_learning_controller", "make_local_controller", "ALGORITHMS", "HYSTERETIC_BETA",
+           "SOAN_CHOICES", "LOCAL_CHOICES", "soan_options", "train", "train_batch", "TrainResult"]
 
 
 #: the most learning episodes of one training: the history is kept in memory and a checkpoint
@@ -63,25 +64,23 @@ class TrainConfig:
     """Transient bias (initial Q of the vector field's action); 0: learn from scratch."""
     tiling_step_mm: float = 0.6
     """Half range of the tiling's displacement axes, mm per period (the reading's ``stabilization_dy_mm`` or
-    ``conveying_step_mm``, :data:`co_sim.readings.CHOICES`)."""
+    ``conveying_step_mm``, :data:`co_sim.studies.readings.CHOICES`)."""
     checkpoint_every: int = 50
     """Episodes between checkpoints."""
 
     @classmethod
     def paper(cls, task: str, algo: str | None = None, trials: int | None = None, seed: int = 1, **kw) -> TrainConfig:
-        """The paper's settings: stabilization Q-learning 300 trials; conveying Q(0.7) 1000 trials with bias."""
-        if task == "stabilization":
-            base = dict(algo="q", trials=300, lam=0.0, bias=0.0)
-        elif task == "conveying":
-            base = dict(algo="qlambda", trials=1000, lam=0.7, bias=1.0)
-        else:
-            raise InputError(f"train: task must be 'stabilization' or 'conveying', got {task!r}")
-        if algo is not None:
+        """The paper's settings (:attr:`~co_sim.core.tasks.Task.paper_training`): stabilization Q-learning 300
+        trials; conveying Q(0.7) 1000 trials with bias.  ``algo`` other than the paper's: Q-learning without
+        traces, Q(lambda) with lambda 0.7."""
+        known = [t.name for t in TASKS.values() if t.paper_training is not None]
+        paper = TASKS[task].paper_training if task in TASKS else None
+        if paper is None:
+            raise InputError(f"train: task must be one of {', '.join(map(repr, known))}, got {task!r}")
+        base = dict(paper)
+        if algo is not None and algo != base["algo"]:
             base["algo"] = algo
-            if algo == "q":
-                base["lam"] = 0.0
-            elif task == "stabilization":
-                base["lam"] = 0.7
+            base["lam"] = 0.0 if algo == "q" else 0.7
         if trials is not None:
             base["trials"] = trials
         base.update(kw)
@@ -106,22 +105,74 @@ class TrainConfig:
         self.learner_config()  # checks the hyper-parameters
 
 
+#: algorithm -> (label, factory(n_agents, config, n_runs=1))
+ALGORITHMS = {
+    "q": ("Q-learning", lambda n, cfg, n_runs=1: QLearners(n, N_LOCAL_OBS, N_ACTIONS, cfg, n_runs=n_runs)),
+    "hysteretic": ("Hysteretic Q-learning",
+                   lambda n, cfg, n_runs=1, beta=None: HystereticQ(n, N_LOCAL_OBS, N_ACTIONS, cfg,
+                                                                  beta=HYSTERETIC_BETA if beta is None else beta,
+                                                                  n_runs=n_runs)),
+    "soan": ("SOaN", lambda n, cfg, n_runs=1, **rule: SOaN(n, N_LOCAL_OBS, N_ACTIONS, cfg, n_runs=n_runs, **rule)),
+}
+#: hysteretic Q-learning's rate of the decreases (the paper's reference [13] and this project's default)
+HYSTERETIC_BETA = 0.01
+CONFIG = LearnerConfig(alpha=0.1, gamma=0.9, epsilon=0.01)
+
+
+#: SOaN's parts (:class:`airjet_ctrl.learners.SOaNRule`) and the reading's choices that set them
+SOAN_CHOICES = {"alpha_f": "soan_alpha_f", "frequency": "soan_frequency", "target": "soan_bootstrap",
+                "new_max": "soan_new_max", "evaluation": "soan_evaluation", "swing_threshold": "soan_swing_threshold",
+                "option": "soan_option", "f0": "soan_f0", "qmax_init": "soan_qmax_init", "tol": "soan_tol"}
+#: the choices every fully decentralized learner's runs depend on (besides its own)
+LOCAL_CHOICES = ("decision_rule", "command_delay")
+
+
+def soan_options(choices: dict | None) -> dict:
+    """SOaN's parts (:class:`~airjet_ctrl.learners.SOaNRule` keyword arguments) from a reading's choices
+    (:data:`SOAN_CHOICES`; the defaults for None)."""
+    from .readings import choices_of
+
+    ch = choices_of({"choices": choices})
+    return {part: ch[name] for part, name in SOAN_CHOICES.items()}
+
+
+def make_local_controller(algo: str, layout, config: LearnerConfig = CONFIG, n_runs: int = 1,
+                          choices: dict | None = None, beta: float | None = None,
+                          diagnostics: bool = False) -> OptionsController:
+    """One agent per nozzle on its five detectors, learning with ``algo`` (``n_runs`` runs in a batch).
+
+    ``choices``: the reading's open choices (SOaN's parts, :func:`soan_options`; the decision
+    rule of every learner; the command delay, recorded); ``beta``: hysteretic Q-learning's rate
+    of the decreases (default 0.01, the paper's reference [13]); ``diagnostics``: the
+    controller's counts (:meth:`~airjet_ctrl.local.OptionsController.take_counts`)."""
+    if algo not in ALGORITHMS:
+        raise InputError(f"unknown algorithm {algo!r}: expected one of {', '.join(ALGORITHMS)}")
+    from .readings import choices_of
+
+    ch = choices_of({"choices": choices})
+    kw = soan_options(choices) if algo == "soan" else {}
+    if beta is not None:
+        if algo != "hysteretic":
+            raise InputError(f"beta = {beta!r}: a setting of hysteretic Q-learning, not of {algo!r}")
+        kw["beta"] = float(beta)
+    label = "soan" if algo == "soan" else "hysteretic"
+    return OptionsController(ALGORITHMS[algo][1](layout.n_nozzles, config, n_runs, **kw), layout,
+                             decide=ch["decision_rule"], diagnostics=diagnostics,
+                             meta={"algo": algo, **({label: kw} if kw else {}), "decision_rule": ch["decision_rule"],
+                                   "command_delay": int(ch["command_delay"])})
+
+
 def make_learning_controller(cfg: TrainConfig, sim, n_runs: int = 1) -> TabularController:
     """The agents of the task: the strip's 10 columns (state y) or the surface's 96 nozzles (state x, y).
 
     ``sim``: anything with the task's ``layout`` (a Simulation or a BatchSimulation);
     ``n_runs``: the batch size (every run starts from the same tables).
     """
-    lay = sim.layout
-    if cfg.task == "stabilization":
-        tiling, agents, features = stabilization_tiling(lay.area[2:], cfg.tiling_step_mm), column_agents(lay), "y"
-        q0 = None
-    else:
-        tiling, agents, features = conveying_tiling(lay.area, cfg.tiling_step_mm), nozzle_agents(lay), "xy"
-        q0 = None
-        if cfg.bias > 0:
-            field_actions = actions_of_valves(conveying_field(lay))
-            q0 = field_bias(field_actions, tiling.n_states, N_ACTIONS, cfg.bias)
+    lay, task = sim.layout, TASKS[cfg.task]
+    tiling, agents, features = task.learning_tiling(lay, cfg.tiling_step_mm)
+    q0 = None
+    if cfg.bias > 0:  # the transient bias towards the task's static field (the paper's conveying)
+        q0 = field_bias(actions_of_valves(task.static_field(lay)), tiling.n_states, N_ACTIONS, cfg.bias)
     n_agents = int(agents.max()) + 1
     learners = LEARNERS[cfg.algo](n_agents, tiling.n_states, N_ACTIONS, cfg.learner_config(), q0, n_runs=n_runs)
     return TabularController(learners, tiling, agents, features,
@@ -145,7 +196,7 @@ def _write_checkpoint(path: Path, ctl: TabularController, cfg: TrainConfig, epis
 
 
 def _save_atomic(ctl: TabularController, path: Path, run: int = 0, **meta) -> None:
-    from .lifecycle import unique_temp
+    from ..runs.lifecycle import unique_temp
 
     tmp = unique_temp(path)
     try:
@@ -185,7 +236,7 @@ def train(task: Task, cfg: TrainConfig, out: Path, *, resume: bool = False, prog
 
     The checkpoint goes to ``out``; the policy and the history to ``final`` (default ``out``;
     ``airjet train`` passes its staging folder).  On SIGINT / SIGTERM the
-    :class:`~co_sim.lifecycle.Interrupted` raised says which episode the checkpoint holds.
+    :class:`~co_sim.runs.lifecycle.Interrupted` raised says which episode the checkpoint holds.
     """
     return train_batch(task, [cfg], [out], resume=resume, progress=progress, parameters=parameters,
                        finals=None if final is None else [final], reading=reading, command_delay=command_delay)[0]
@@ -197,15 +248,15 @@ def train_batch(task: Task, cfgs: list[TrainConfig], outs: list[Path], *, resume
                 command_delay: int | None = None) -> list[TrainResult]:
     """Train several seeds of one setting in one batch; as :func:`train` for each (``outs[r]``, ``finals[r]``).
 
-    ``reading``: the record of the reading in force (:func:`co_sim.readings.record`), kept in each
+    ``reading``: the record of the reading in force (:func:`co_sim.studies.readings.record`), kept in each
     policy file with its FMU parameters (the default reading's when None).  ``command_delay``: the
-    loop's timing (:class:`co_sim.master.Simulation`; default the reading's ``command_delay``
+    loop's timing (:class:`co_sim.core.master.Simulation`; default the reading's ``command_delay``
     choice), recorded in the checkpoints and policies.
 
     The configurations may differ in their seed only.  Each run's result (tables, history,
     checkpoints, policy) is exactly its result alone.
     """
-    from .lifecycle import Interrupted, unique_temp
+    from ..runs.lifecycle import Interrupted, unique_temp
 
     if not cfgs or len(cfgs) != len(outs) or (finals is not None and len(finals) != len(cfgs)):
         raise InputError("train_batch: expected one output folder (and final folder) per configuration")
@@ -232,7 +283,7 @@ def train_batch(task: Task, cfgs: list[TrainConfig], outs: list[Path], *, resume
                     raise PolicyFileError(f"--resume: no checkpoint at {ckpts[r]}")
                 first[r], histories[r] = _load_checkpoint(ckpts[r], cfgs[r], ctl, r, parameters, delay)
                 saved_at[r] = first[r]
-        from .progress import progress_bar
+        from ..runs.progress import progress_bar
 
         total = sum(c.trials for c in cfgs)
         label = f"{cfgs[0].task} {cfgs[0].algo}" + (f" x {R} seeds" if R > 1 else "")
@@ -249,7 +300,7 @@ def train_batch(task: Task, cfgs: list[TrainConfig], outs: list[Path], *, resume
             h["steps"].append(ep.steps)
             h["success"].append(float(bool(ep.success)) if ep.success is not None else float("nan"))
             if (k + 1) % cfgs[r].checkpoint_every == 0 or k + 1 == cfgs[r].trials:
-                from .lifecycle import signals_held
+                from ..runs.lifecycle import signals_held
 
                 with signals_held():  # a signal now would leave a checkpoint the stop message does not name
                     _write_checkpoint(ckpts[r], ctl, cfgs[r], k + 1, h, r, parameters, delay)

@@ -1,9 +1,9 @@
 """Gymnasium and PettingZoo environments over the AirJet FMU, for RL libraries of your own.
 
 :class:`AirJetEnv` and :class:`AirJetLocalParallelEnv` wrap the same
-:class:`co_sim.master.Simulation` (the master's plant wrapper and the paper's tasks);
+:class:`co_sim.core.master.Simulation` (the master's plant wrapper and the paper's tasks);
 :class:`AirJetVectorEnv` runs ``num_envs`` copies of :class:`AirJetEnv` on one
-:class:`co_sim.batch.BatchPlant`, all stepped in one call into C.  One ``step`` is one
+:class:`co_sim.core.batch.BatchPlant`, all stepped in one call into C.  One ``step`` is one
 sample period T of the FMU (its default step, 0.01 s).
 """
 
@@ -27,11 +27,11 @@ from airjet_ctrl.controller import N_ACTIONS, VALVE_COMMANDS, valves_of_actions
 from airjet_ctrl.errors import AirJetError, InputError
 from airjet_ctrl.local import N_LOCAL_OBS, local_observations
 
-from .batch import BatchSimulation
-from .master import TO_OBSERVATION, Simulation
-from .tasks import get_task
+from ..core.batch import BatchSimulation
+from ..core.master import TO_OBSERVATION, Simulation
+from ..core.tasks import get_task
 
-__all__ = ["AirJetEnv", "AirJetVectorEnv", "AirJetLocalParallelEnv", "ResetNeeded", "ClosedEnvironmentError",
+__all__ = ["AirJetEnv", "AirJetVectorEnv", "AirJetLocalParallelEnv", "ResetNeeded", "ClosedEnvironmentError", "GYM_IDS",
            "OBSERVATIONS"]
 
 #: the observation options of the Gymnasium environments
@@ -179,8 +179,8 @@ class AirJetEnv(gymnasium.Env):
                     "detectors", "state+detectors"; anything else raises ``InputError``)
     ==============  ==========================================================
 
-    Version history: v0 (AirJet 0.1); strict actions and call order (AirJet 0.1, issue 15);
-    the ``observation`` option (AirJet 0.1, issue 16).
+    Version history: v0 (AirJet 0.1); strict actions and call order (AirJet 0.1);
+    the ``observation`` option (AirJet 0.1).
     """
 
     metadata = {"render_modes": []}
@@ -219,7 +219,7 @@ class AirJetEnv(gymnasium.Env):
 class AirJetVectorEnv(gymnasium.vector.VectorEnv):
     """``num_envs`` copies of :class:`AirJetEnv` stepped together: one batched plant step per ``step``.
 
-    The sub-environments are the instances of one :class:`co_sim.batch.BatchPlant` (one FMU
+    The sub-environments are the instances of one :class:`co_sim.core.batch.BatchPlant` (one FMU
     extracted and loaded once); ``step`` advances all of them in a single call into C, and
     Python does per-sub-environment work only when one of them resets.  For the same seeds
     and actions it gives, bit for bit, the observations, rewards, terminations,
@@ -264,7 +264,7 @@ class AirJetVectorEnv(gymnasium.vector.VectorEnv):
                     ``observation`` as :class:`AirJetEnv`
     ==============  ==========================================================
 
-    Version history: v0 (AirJet 0.1, issue 16).
+    Version history: v0 (AirJet 0.1).
     """
 
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
@@ -444,7 +444,7 @@ class AirJetLocalParallelEnv(ParallelEnv):
                     ``gymnasium.error.ClosedEnvironmentError``
     ==============  ==========================================================
 
-    Version history: v0 (AirJet 0.1); strict actions, agents and call order (AirJet 0.1, issue 15).
+    Version history: v0 (AirJet 0.1); strict actions, agents and call order (AirJet 0.1).
     """
 
     metadata = {"render_modes": [], "name": "airjet_local_v0"}
@@ -603,3 +603,20 @@ def _kind(v) -> str:
     """The type's name for a message: ``int``, ``numpy.bool``, ``numpy.ndarray``."""
     t = type(v)
     return f"numpy.{t.__name__}" if t.__module__ == "numpy" else t.__name__
+
+
+#: the Gymnasium ids: ``gym.make("AirJet/Conveying-v0")`` after ``import co_sim.interop.envs`` (or
+#: ``gym.make("co_sim.interop.envs:AirJet/Conveying-v0")``, which imports it); ``gym.make_vec(id, num_envs=n)``
+#: gives :class:`AirJetVectorEnv` (every copy in one C call per period)
+GYM_IDS = {"AirJet/Stabilization-v0": "stabilization", "AirJet/Conveying-v0": "conveying",
+           "AirJet/ConveyingLocal-v0": "conveying-local"}
+
+
+def _register() -> None:
+    for env_id, task in GYM_IDS.items():
+        if env_id not in gymnasium.registry:
+            gymnasium.register(env_id, entry_point=f"{__name__}:AirJetEnv",
+                               vector_entry_point=f"{__name__}:AirJetVectorEnv", kwargs={"task": task})
+
+
+_register()

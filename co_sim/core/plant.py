@@ -6,7 +6,7 @@ set the valves, read the thrust, save/restore/free a state, read a parameter in
 force) and never an FMI function or a value reference.  Value references are
 resolved by name once, all valves are written with one call and all outputs read
 with one call (per type) each period, and every FMI error status becomes one
-:class:`~co_sim.errors.FMIError` carrying the function name, the status the FMU
+:class:`~co_sim.core.errors.FMIError` carrying the function name, the status the FMU
 returned and the FMU's log.  The sample period is the FMU's default experiment
 step (``DefaultExperiment/@stepSize``), read here and nowhere else.
 """
@@ -63,16 +63,16 @@ _DISPATCH = fmi2CallbackLoggerTYPE(_dispatch)
 
 
 #: the package folder and the folder above it (the repository root when running from a checkout)
-_PACKAGE = Path(__file__).resolve().parent
-_CHECKOUT = _PACKAGE.parent
+_PACKAGE = Path(__file__).resolve().parents[1]
+CHECKOUT = _PACKAGE.parent
 
 
-def _is_checkout() -> bool:
+def is_checkout() -> bool:
     """True when co_sim runs from a source checkout (its fmu_build/ beside the package), not from a wheel.
 
     ``site-packages/build/`` alone is no sign of a checkout: it is the pypa ``build`` package.
     """
-    return (_CHECKOUT / "fmu_build" / "build.py").is_file()
+    return (CHECKOUT / "fmu_build" / "build.py").is_file()
 
 
 def package_data(*parts: str) -> Path:
@@ -97,13 +97,13 @@ def fmu_home() -> tuple[Path, str]:
     env = os.environ.get("AIRJET_FMU_DIR")
     if env:
         return Path(env), "AIRJET_FMU_DIR"
-    checkout = _is_checkout()
-    if checkout and (_CHECKOUT / "build").is_dir():
-        return _CHECKOUT / "build", "checkout"
+    checkout = is_checkout()
+    if checkout and (CHECKOUT / "build").is_dir():
+        return CHECKOUT / "build", "checkout"
     data = package_data("fmus")
     if data.is_dir() or not checkout:
         return data, "package"
-    return _CHECKOUT / "build", "checkout (not built)"
+    return CHECKOUT / "build", "checkout (not built)"
 
 
 def find_fmu(name: str) -> Path:
@@ -133,7 +133,7 @@ _STEP_LIB = None
 _PERIOD_VERSION = 1  # AIRJET_PERIOD_VERSION of fmu_build/src/master_step.c
 
 
-class _Period(ctypes.Structure):
+class PeriodCall(ctypes.Structure):
     """build/libairjet_step.so's AirJetPeriod (fmu_build/src/master_step.c): one plant's fixed arguments."""
 
     _fields_ = [("set_integer", ctypes.c_void_p), ("do_step", ctypes.c_void_p), ("get_real", ctypes.c_void_p),
@@ -171,7 +171,7 @@ def _master_step_args(plant: "Plant"):
     types = (np.int32, np.int64, np.float64, np.int8)  # in the order of the structure's cmd_* fields
     stages = {np.dtype(t): np.zeros(m, t) for t in types}
     kinds = {np.dtype(np.int32): 4, np.dtype(np.int64): 8, np.dtype(np.float64): -8, np.dtype(np.int8): 1}
-    period = _Period(addr(plant._set_valves), addr(plant._do_step), addr(plant._get_reals), plant._comp,
+    period = PeriodCall(addr(plant._set_valves), addr(plant._do_step), addr(plant._get_reals), plant._comp,
                      plant._valve_vr.ctypes.data, m, plant._valve_buf.ctypes.data, plant._real_vr.ctypes.data,
                      len(plant._real_vr), plant.outputs.ctypes.data, -1,
                      *(stages[np.dtype(t)].ctypes.data for t in types))
@@ -218,11 +218,11 @@ def probe_parameters(fmu: str | Path, parameters: Mapping[str, float]) -> None:
             plant.reset()
     except FMIError as exc:
         said = (exc.log or [str(exc)])[-1]
-        values = ", ".join(f"{k} = {_show(v)}" for k, v in parameters.items())
+        values = ", ".join(f"{k} = {show_value(v)}" for k, v in parameters.items())
         raise InputError(f"{find_fmu(str(fmu)).name} refuses {values}: {said}") from None
 
 
-def _show(value) -> str:
+def show_value(value) -> str:
     """A value as a message shows it: numpy scalars as Python numbers, long reprs cut."""
     if isinstance(value, np.generic):
         value = value.item()
@@ -265,19 +265,19 @@ def _convert(name: str, var, value):
     if type_ == "Boolean":
         if isinstance(value, (bool, np.bool_)) or (isinstance(value, numbers.Integral) and value in (0, 1)):
             return bool(value)
-        raise InputError(f"parameter {name} = {_show(value)}: expected a Boolean (True, False, 0 or 1)")
+        raise InputError(f"parameter {name} = {show_value(value)}: expected a Boolean (True, False, 0 or 1)")
     if type_ == "Integer":
         lo = max(int(var.min), _INT32[0]) if var.min is not None else _INT32[0]
         hi = min(int(var.max), _INT32[1]) if var.max is not None else _INT32[1]
         ok = _number(value) and math.isfinite(value) and value == int(value) and lo <= int(value) <= hi
         if not ok:
-            raise InputError(f"parameter {name} = {_show(value)}: expected an Integer in [{lo}, {hi}]")
+            raise InputError(f"parameter {name} = {show_value(value)}: expected an Integer in [{lo}, {hi}]")
         return int(value)
     if type_ == "Real":
         lo = float(var.min) if var.min is not None else -math.inf
         hi = float(var.max) if var.max is not None else math.inf
         if not (_number(value) and math.isfinite(value) and lo <= value <= hi):
-            raise InputError(f"parameter {name} = {_show(value)}: expected a finite Real{_range_text(lo, hi)}")
+            raise InputError(f"parameter {name} = {show_value(value)}: expected a finite Real{_range_text(lo, hi)}")
         return float(value)
     raise InputError(f"parameter {name}: variables of type {type_} cannot be set")  # pragma: no cover
 
@@ -356,7 +356,7 @@ class Plant:
             self.model_description = read_model_description(str(self.path), validate=False)
         except Exception as exc:  # fmpy raises plain exceptions for bad archives
             raise FMUFileError(f"{self.path}: not a readable FMU ({exc})") from exc
-        # ``extracted``: a folder where this FMU is already extracted (co_sim.batch shares one among
+        # ``extracted``: a folder where this FMU is already extracted (co_sim.core.batch shares one among
         # its instances, so they share one loaded library); it is then not removed at close
         self._owns_dir = extracted is None
         self._dir = tempfile.mkdtemp(prefix="airjet-fmu-") if extracted is None else str(extracted)
@@ -542,7 +542,7 @@ class Plant:
         elif _number(h) and 0 < h < math.inf:
             t_next = self.time + h
         else:
-            raise InputError(f"step: h = {_show(h)}: expected a finite number of seconds > 0 (or None: one period)")
+            raise InputError(f"step: h = {show_value(h)}: expected a finite number of seconds > 0 (or None: one period)")
         if self._fast is not None:  # the same three FMI calls, made from C in one crossing
             fn, heads, (period, period_p) = self._fast
             try:  # an array of a dtype the C side checks, of the right shape: copied as it is
@@ -557,7 +557,7 @@ class Plant:
             if status > 1:
                 if status == _BAD_COMMAND:
                     self._checked_valves(stage, "step")  # raises, naming the index and the value
-                    raise InputError(f"step: valves = {_show(valves)}: refused")  # pragma: no cover
+                    raise InputError(f"step: valves = {show_value(valves)}: refused")  # pragma: no cover
                 self._check(("fmi2SetInteger", "fmi2DoStep", "fmi2GetReal")[period.failed], status)
         else:
             self._valve_buf[:] = self._checked_valves(valves, "step")
@@ -582,13 +582,13 @@ class Plant:
         m = len(self._valve_buf)
         expected = f"expected integers in {{-1, 0, 1}}, one per nozzle (an array of shape ({m},))"
         if valves is None or isinstance(valves, (str, bytes)):
-            raise InputError(f"{what}: valves = {_show(valves)}: {expected}")
+            raise InputError(f"{what}: valves = {show_value(valves)}: {expected}")
         try:
             arr = np.asarray(valves)
         except Exception:  # ragged sequences and the like
-            raise InputError(f"{what}: valves = {_show(valves)}: {expected}") from None
+            raise InputError(f"{what}: valves = {show_value(valves)}: {expected}") from None
         if arr.ndim == 0:
-            raise InputError(f"{what}: valves = {_show(valves)}: {expected} (a scalar is not broadcast)")
+            raise InputError(f"{what}: valves = {show_value(valves)}: {expected} (a scalar is not broadcast)")
         if arr.shape != (m,):
             raise InputError(f"{what}: valves of shape {arr.shape}: {expected} (no broadcasting)")
         kind = arr.dtype.kind
@@ -602,7 +602,7 @@ class Plant:
             raise InputError(f"{what}: valves of dtype {arr.dtype}: {expected}")
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
-            raise InputError(f"{what}: valves[{i}] = {_show(arr[i])}: {expected}")
+            raise InputError(f"{what}: valves[{i}] = {show_value(arr[i])}: {expected}")
         return arr.astype(np.int32)
 
     def _read_outputs(self) -> None:
@@ -639,7 +639,7 @@ class Plant:
         """The FMU-state handle of a live snapshot of this plant, or InputError naming the argument."""
         self._alive(what)
         if type(snapshot) is not Snapshot:
-            raise InputError(f"{what}: {_show(snapshot)} is not a snapshot of this plant (expected a value "
+            raise InputError(f"{what}: {show_value(snapshot)} is not a snapshot of this plant (expected a value "
                              "returned by save_state or deserialize_state)")
         if snapshot._owner() is not self:
             raise InputError(f"{what}: {snapshot!r} is a snapshot of another plant ({snapshot._label}), not of "
@@ -679,7 +679,7 @@ class Plant:
         """A snapshot of this plant from bytes written by :meth:`serialize_state` (of any plant of the same FMU)."""
         self._alive("deserialize_state")
         if not isinstance(data, (bytes, bytearray, memoryview)):
-            raise InputError(f"deserialize_state: data = {_show(data)}: expected the bytes of serialize_state")
+            raise InputError(f"deserialize_state: data = {show_value(data)}: expected the bytes of serialize_state")
         handle = self.call("deSerializeFMUstate", bytes(data))
         return Snapshot(handle, self, None)
 

@@ -15,10 +15,13 @@ conveying-local    surface   section 5.4: from the centre at -1 mm/s, eq. (13)
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from airjet_ctrl import conveying_dvf, conveying_field, stabilization_dvf, stabilization_field
+from airjet_ctrl.tabular import column_agents, nozzle_agents
+from airjet_ctrl.tiles import conveying_tiling, stabilization_tiling
 from airjet_ctrl.errors import InputError
 from airjet_ctrl.layout import Layout
 
@@ -61,12 +64,65 @@ class Task:
         FMU parameters the task always sets (SI).
     max_duration : float
         Episode cap, s (the paper's trials run "at the most 10 seconds").
+    figure : int
+        The paper's figure of the task's evaluation (11: the stabilization's pushes; 12: the conveying
+        speeds).
+    tiling_choice : str
+        The reading's choice (:data:`co_sim.studies.readings.CHOICES`) that sets the tiling step of the
+        task's broadcast-state learners, mm.
+    classical : tuple of str
+        The built-in controllers of :mod:`co_sim.core.controllers` that apply (vector fields).
+    learners : tuple of str
+        The learning algorithms that apply: broadcast-state learners (:data:`airjet_ctrl.LEARNERS`) or,
+        for a decentralized task, the per-nozzle learners of the options framework.
+    decentralized : bool
+        One agent per nozzle on its own detectors (section 5), not a broadcast state.
+    start_values : dict
+        The start values a user may give (name -> (low, high), mm or mm/s; the layout may narrow a
+        position, :meth:`start_range`).
+    paper_training : dict or None
+        The paper's training settings of the task (:meth:`co_sim.studies.training.TrainConfig.paper`);
+        None: the task is trained by the table-1 protocol only.
     """
 
     name: str
     fmu: str
     fixed: dict = field(default_factory=dict)
     max_duration: float = 10.0
+    figure: int = 12
+    tiling_choice: str = "conveying_step_mm"
+    classical: tuple[str, ...] = ("pvf", "dvf")
+    learners: tuple[str, ...] = ("q", "qlambda")
+    decentralized: bool = False
+    start_values: dict = field(default_factory=dict)
+    paper_training: dict | None = None
+
+    def start_range(self, value: str, layout: Layout | None = None) -> tuple[float, float]:
+        """The range a given start ``value`` must lie in (mm or mm/s), or an InputError naming the ones that apply."""
+        if value not in self.start_values:
+            given = ", ".join(self.start_values) or "none"
+            raise InputError(f"{value}: not a start value of the {self.name} task (it takes: {given})")
+        return self.start_values[value]
+
+    def shaped(self, choices: dict) -> Task:
+        """The task as a reading's open choices shape it (default: unchanged)."""
+        return self
+
+    def static_field(self, layout: Layout):
+        """The task's static programmable vector field: one valve command per nozzle (paper, figures 5 and 7)."""
+        raise InputError(f"the {self.name} task has no static vector field")
+
+    def dynamic_field(self, layout: Layout, thrust_map, model):
+        """The task's closed-loop dynamic vector field (:mod:`airjet_ctrl.dynamic_vf`)."""
+        raise InputError(f"the {self.name} task has no dynamic vector field")
+
+    def learning_tiling(self, layout: Layout, step_mm: float):
+        """(tiling, agent of each nozzle, features) of the task's broadcast-state learners."""
+        raise InputError(f"the {self.name} task has no broadcast-state learners")
+
+    def outcome(self, ep) -> str:
+        """How an episode ended, in a few words."""
+        return "left the area" if ep.terminated else ("time limit" if ep.truncated else "ended")
 
     def start(self, layout: Layout, rng: np.random.Generator, **given: float) -> dict:
         """FMU start parameters (SI) of an episode: ``given`` values (mm, mm/s) or the task's draw."""
@@ -107,6 +163,10 @@ class Stabilization(Task):
     name: str = "stabilization"
     fmu: str = "strip"
     fixed: dict = field(default_factory=lambda: {"lock_x": True, "lock_theta": True})
+    figure: int = 11
+    tiling_choice: str = "stabilization_dy_mm"
+    start_values: dict = field(default_factory=lambda: {"y0": (0.0, 19.0)})
+    paper_training: dict | None = field(default_factory=lambda: dict(algo="q", trials=300, lam=0.0, bias=0.0))
     y_g: float = 9.5
     rho: float = 0.5
     band: float = 0.1  #: the +/- band of the paper's figure 11, mm
@@ -114,6 +174,29 @@ class Stabilization(Task):
     vy0_range: tuple[float, float] = (0.0, 0.0)
     """Range of the initial y-speed of a drawn start, mm/s ((0, 0): at rest; the reading's
     ``stabilization_vy0_mm_s``): section 4.5's "random initial state" names y0 only."""
+
+    def start_range(self, value, layout=None):
+        """``y0``: strictly inside the strip's y range (the layout's area when given), mm."""
+        lo, hi = super().start_range(value, layout)
+        return (layout.area[2], layout.area[3]) if layout is not None else (lo, hi)
+
+    def shaped(self, choices):
+        """The training starts' y-speeds from the reading's ``stabilization_vy0_mm_s`` (0: at rest)."""
+        v = float(choices.get("stabilization_vy0_mm_s", 0.0))
+        return replace(self, vy0_range=(-v, v)) if v > 0 else self
+
+    def static_field(self, layout):
+        return stabilization_field(layout, self.y_g)
+
+    def dynamic_field(self, layout, thrust_map, model):
+        return stabilization_dvf(layout, thrust_map, model, self.y_g)
+
+    def learning_tiling(self, layout, step_mm):
+        """The strip's columns as agents on the state y (section 3.3)."""
+        return stabilization_tiling(layout.area[2:], step_mm), column_agents(layout), "y"
+
+    def outcome(self, ep):
+        return "left the strip" if ep.terminated else f"y = {ep.state[-1, 1]:.2f} mm at the end"
 
     def start(self, layout, rng, **given):
         y0 = given.pop("y0", None)
@@ -141,7 +224,7 @@ class Stabilization(Task):
         their size; 20 mm/s is this project's reading) given over ``periods`` sample periods
         to the part of ``mass`` kg: a force of mass * kick / (periods * period), 6.6 uN for
         two 0.01 s periods on appendix A's 6.6 mg part.  Pass the plant's mass and period in
-        force (:meth:`co_sim.master.Simulation.perturbations` does).
+        force (:meth:`co_sim.core.master.Simulation.perturbations` does).
         """
         duration = periods * period
         force = mass * (kick * 1e-3) / duration
@@ -160,10 +243,27 @@ class Conveying(Task):
 
     name: str = "conveying"
     fmu: str = "surface"
+    start_values: dict = field(default_factory=lambda: {"vx0": (-500.0, 500.0)})
+    paper_training: dict | None = field(default_factory=lambda: dict(algo="qlambda", trials=1000, lam=0.7, bias=1.0))
     x_start: float = 7.5
     y_start: float = 1.5
     vx0_range: tuple[float, float] = (-50.0, -10.0)
     window: float = 2.5
+
+    def static_field(self, layout):
+        return conveying_field(layout)
+
+    def dynamic_field(self, layout, thrust_map, model):
+        return conveying_dvf(layout, thrust_map, model)
+
+    def learning_tiling(self, layout, step_mm):
+        """Every nozzle an agent on the state (x, y) (section 3.4)."""
+        return conveying_tiling(layout.area, step_mm), nozzle_agents(layout), "xy"
+
+    def outcome(self, ep):
+        if ep.crossing_x is not None:
+            return f"crossed the north border at x = {ep.crossing_x:.2f} mm" + (" (success)" if ep.success else "")
+        return "time limit" if ep.truncated else "left by another border"
 
     def x_target(self, layout: Layout) -> float:
         return 0.5 * (layout.area[0] + layout.area[1])
@@ -214,6 +314,10 @@ class ConveyingLocal(Conveying):
     """
 
     name: str = "conveying-local"
+    classical: tuple[str, ...] = ()
+    learners: tuple[str, ...] = ("q", "hysteretic", "soan")
+    decentralized: bool = True
+    paper_training: dict | None = None
     x_start: float = 7.5
     y_start: float = 7.5
     vx0_range: tuple[float, float] = (-1.0, -1.0)

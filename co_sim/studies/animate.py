@@ -62,7 +62,7 @@ class RecordedRun:
 
     Attributes
     ----------
-    task : co_sim.tasks.Task
+    task : co_sim.core.tasks.Task
     controller : str
         The controller's name, as shown.
     label : str
@@ -98,9 +98,9 @@ class RecordedRun:
     period: float
 
 
-def _plant_geometry(task, parameters: dict | None) -> tuple[Layout, int, float, float]:
+def plant_geometry(task, parameters: dict | None) -> tuple[Layout, int, float, float]:
     """The layout, the part's faces and circumradius (mm) and the period (s) of the task's FMU."""
-    from .plant import Plant
+    from ..core.plant import Plant
 
     with Plant(task.fmu, {**task.fixed, **(parameters or {})}) as plant:
         return plant.layout, int(plant.parameter("N")), float(plant.parameter("R")) * 1e3, plant.period
@@ -108,9 +108,9 @@ def _plant_geometry(task, parameters: dict | None) -> tuple[Layout, int, float, 
 
 def run_from_episode(ep, task, controller: str, label: str = "", parameters: dict | None = None,
                      geometry: tuple | None = None) -> RecordedRun:
-    """A :class:`RecordedRun` of an in-memory :class:`~co_sim.master.Episode` (``geometry``: from
-    :func:`_plant_geometry`, to read the FMU once for several runs)."""
-    layout, sides, radius, period = geometry or _plant_geometry(task, parameters)
+    """A :class:`RecordedRun` of an in-memory :class:`~co_sim.core.master.Episode` (``geometry``: from
+    :func:`plant_geometry`, to read the FMU once for several runs)."""
+    layout, sides, radius, period = geometry or plant_geometry(task, parameters)
     return RecordedRun(task, controller, label, np.asarray(ep.t), np.asarray(ep.state), np.asarray(ep.valves, np.int8),
                        None if getattr(ep, "sensors", None) is None else np.asarray(ep.sensors, bool), layout, sides,
                        radius, period)
@@ -121,7 +121,7 @@ _SYMBOL = {"-": -1, "0": 0, "+": 1}
 
 def load_runs(run_dir: Path) -> list[RecordedRun]:
     """Every run of a folder written by ``airjet simulate`` (``trajectory.csv`` and ``summary.json``)."""
-    from .tasks import TASKS
+    from ..core.tasks import TASKS
 
     run_dir = Path(run_dir)
     expected = "a folder written by airjet simulate (trajectory.csv and summary.json)"
@@ -139,7 +139,7 @@ def load_runs(run_dir: Path) -> list[RecordedRun]:
     if task_name not in TASKS:
         raise AnimationError(f"{run_dir / 'summary.json'}: unknown task {task_name!r}")
     task = TASKS[task_name]
-    layout, sides, radius, period = _plant_geometry(task, parameters)
+    layout, sides, radius, period = plant_geometry(task, parameters)
     path = run_dir / "trajectory.csv"
     rows: dict[str, list] = {}
     try:
@@ -238,7 +238,7 @@ class RunDrawing:
         c = {k: tuple(v / 255 for v in rgb) for k, rgb in COLOURS.items()}
         ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, color="0.3", lw=1))
         task = run.task
-        if task.name == "stabilization":
+        if task.figure == 11:  # the held band
             ax.axhspan(task.y_g - task.band, task.y_g + task.band, color=c["target"], alpha=0.35, lw=0)
             ax.axhline(task.y_g, color=c["target"], ls="--", lw=1)
         else:
@@ -383,8 +383,8 @@ def write_animation(run: RecordedRun, path: Path, *, speed: float = 1.0, every: 
     spans = np.diff(np.r_[run.t[instants], run.t[instants[-1]] + every * run.period])
     frame_s = list(spans / speed)
     drawing = RunDrawing(run)
-    from .lifecycle import unique_temp
-    from .progress import progress_bar
+    from ..runs.lifecycle import unique_temp
+    from ..runs.progress import progress_bar
 
     tmp = unique_temp(path)
     try:
@@ -456,7 +456,7 @@ def write_still(run: RecordedRun, path: Path, t: float) -> dict:
     """The frame of the instant nearest ``t`` (s) as a PNG: the animation's own frame, for documents."""
     from PIL import Image
 
-    from .lifecycle import unique_temp
+    from ..runs.lifecycle import unique_temp
 
     k = _still_instant(run, t)
     drawing = RunDrawing(run)
@@ -508,7 +508,7 @@ def animate(run_dir: Path, out: Path | None = None, *, speed: float = 1.0, every
             raise InputError(f"--out {t}: the folder {t.parent} does not exist")
     for i, t in zip(chosen, targets):  # every file checked before the first is drawn
         _still_instant(runs[i], still) if still is not None else plan_animation(runs[i], t, speed, every)
-    from .lifecycle import Interrupted, graceful_stop, list_in_marker
+    from ..runs.lifecycle import Interrupted, graceful_stop, list_in_marker
 
     done = []
     try:

@@ -22,12 +22,12 @@ both over ``[sweep]``'s seeds (``examples/sweep_hyper.toml``).  Keys:
 ``beta``                           hysteretic Q-learning's rate of the decreases, in ]0, alpha]
 ``alpha_f``, ``soan_bootstrap``    SOaN's frequency rate, in [1e-4, 1], and its optimistic target,
                                    ``swung`` or ``optimistic`` (the reading's ``soan_alpha_f`` and
-                                   ``soan_bootstrap``, :data:`co_sim.readings.CHOICES`)
-``reading``                        a reading of the paper's open choices (:mod:`co_sim.readings`;
+                                   ``soan_bootstrap``, :data:`co_sim.studies.readings.CHOICES`)
+``reading``                        a reading of the paper's open choices (:mod:`co_sim.studies.readings`;
                                    default ``weak-damping``)
 ``fmu.NAME``                       FMU parameter NAME (SI) on top of the reading, e.g. ``fmu.K``
                                    (TOML: ``fmu.K = [2.75e-3, 0.275]``); checked against the FMU
-``choice.NAME``                    an open choice of the reading (:data:`co_sim.readings.CHOICES`),
+``choice.NAME``                    an open choice of the reading (:data:`co_sim.studies.readings.CHOICES`),
                                    e.g. ``choice.kick_mm_s = [10, 20]``; checked against its range;
                                    SOaN's other parts (``choice.soan_frequency``, ...) apply to
                                    ``soan``, ``choice.decision_rule`` to the ``conveying-local``
@@ -63,7 +63,12 @@ from airjet_ctrl.learners import LearnerConfig
 from airjet_ctrl.randomness import episode_key
 
 from .aggregate import mean_or_none, success_percent, sweep_key_means
-from .table1 import SOAN_CHOICES
+from ..runs.outputs import require_parquet, typed_cell, write_parquet
+from .training import SOAN_CHOICES
+from ..core.tasks import TASKS
+
+#: every controller a sweep may run: the tasks' built-in controllers and learners
+CONTROLLER_NAMES = {name for t in TASKS.values() for name in (*t.classical, *t.learners)}
 
 __all__ = ["load_sweep", "run_setting", "sweep", "read_results", "column_types", "require_parquet", "run_choices",
            "write_parquet", "learner_value"]
@@ -84,10 +89,7 @@ CHOICE_USERS = {"stabilization_dy_mm": ({"stabilization"}, {"q", "qlambda"}),
                 **{name: ({"conveying-local"}, {"soan"}) for name in SOAN_CHOICES.values()},
                 "decision_rule": ({"conveying-local"}, None)}
 BIAS_MAX = 100.0
-LOCAL = {"q", "hysteretic", "soan"}
-BROADCAST = {"q", "qlambda", "pvf", "dvf"}
 METRICS = ["success_pct", "mean_return", "steps"]
-TASKS = ("conveying-local", "stabilization", "conveying")
 #: the largest sweep accepted: the table is held in memory and every run loads an FMU (at least
 #: about 0.1 s): 10^5 runs are hours on a cluster; a larger grid is almost surely a mistake
 MAX_RUNS = 100_000
@@ -141,8 +143,8 @@ def _check_value(path, where: str, key: str, v) -> None:
         if v not in TASKS:
             bad(f"one of {', '.join(TASKS)}")
     elif key == "controller":
-        if not isinstance(v, str) or v not in LOCAL | BROADCAST:
-            bad(f"one of {', '.join(sorted(LOCAL | BROADCAST))}")
+        if not isinstance(v, str) or v not in CONTROLLER_NAMES:
+            bad(f"one of {', '.join(sorted(CONTROLLER_NAMES))}")
     elif key == "episodes":
         if not _is_int(v) or not 1 <= v <= MAX_EPISODES:
             bad(f"a whole number of episodes in [1, {MAX_EPISODES}]")
@@ -206,6 +208,19 @@ def load_sweep(path: Path) -> tuple[list[dict], list[str]]:
     Every value of every key is checked (type and range) before any run is built; so are
     the grid's size (at most :data:`MAX_RUNS`) and each run's task / controller pair.
     """
+    base, extras, grids = _read_tables(path)
+    runs, swept = _expand(path, base, extras, grids)
+    for r in runs:
+        _check_run(path, r)
+        r.setdefault("seed", 1)
+        r.setdefault("episodes", 50)
+        r.setdefault("reading", "weak-damping")
+    _check_fmu_parameters(path, runs)
+    return runs, swept
+
+
+def _read_tables(path: Path) -> tuple[dict, list, list]:
+    """The file's [sweep] table, its [[run]] tables and its [[grid]] tables, each value checked."""
     try:
         data = tomllib.loads(Path(path).read_text())
     except OSError as exc:
@@ -234,6 +249,11 @@ def load_sweep(path: Path) -> tuple[list[dict], list[str]]:
         _check_table(path, f"[[run]] {i}: ", extra, allow_lists=False)
     for i, g in enumerate(grids, 1):
         _check_table(path, f"[[grid]] {i}: ", g, allow_lists=True)
+    return base, extras, grids
+
+
+def _expand(path: Path, base: dict, extras: list, grids: list) -> tuple[list[dict], list[str]]:
+    """Every run of the grids (their size checked first) and the extra runs; the swept keys."""
     fixed = {k: v for k, v in base.items() if not isinstance(v, list)}
     tables = [{**base, **g} for g in grids] if grids else [base]
     swept = list(dict.fromkeys(k for t in tables for k, v in t.items() if isinstance(v, list)))
@@ -256,32 +276,31 @@ def load_sweep(path: Path) -> tuple[list[dict], list[str]]:
         swept += [k for k in extra if k not in swept and k not in fixed]
     if not runs:
         raise SweepConfigError(f"{path}: the sweep has no runs")
-    for r in runs:
-        if "task" not in r:
-            raise SweepConfigError(f"{path}: task missing: expected one of {', '.join(TASKS)}")
-        allowed = LOCAL if r["task"] == "conveying-local" else BROADCAST
-        if r.get("controller") not in allowed:
-            raise SweepConfigError(f"{path}: controller {r.get('controller')!r} for {r['task']}: expected one of "
-                                   f"{', '.join(sorted(allowed))}")
-        _check_applies(path, r)
-        hyper = {k: float(r[k]) for k in HYPER if k in r}
-        try:
-            LearnerConfig(**hyper)
-        except InputError as exc:
-            raise SweepConfigError(f"{path}: {exc}") from None
-        if r["controller"] == "hysteretic":  # beta (given or the default) at most alpha (given or the default)
-            from .table1 import HYSTERETIC_BETA
-
-            beta, alpha = r.get("beta", HYSTERETIC_BETA), hyper.get("alpha", LearnerConfig().alpha)
-            if not beta <= alpha:
-                said = "beta" if "beta" in r else f"the default beta ({HYSTERETIC_BETA:g})"
-                raise SweepConfigError(f"{path}: {said} = {beta!r}: expected a value in ]0, alpha] (alpha = {alpha:g} "
-                                       "in this run" + ("" if "alpha" in r else ", the default") + ")")
-        r.setdefault("seed", 1)
-        r.setdefault("episodes", 50)
-        r.setdefault("reading", "weak-damping")
-    _check_fmu_parameters(path, runs)
     return runs, swept
+
+
+def _check_run(path: Path, r: dict) -> None:
+    """One run: its task and controller go together, its keys apply to them, its hyper-parameters hold."""
+    if "task" not in r:
+        raise SweepConfigError(f"{path}: task missing: expected one of {', '.join(TASKS)}")
+    allowed = {*TASKS[r["task"]].classical, *TASKS[r["task"]].learners}
+    if r.get("controller") not in allowed:
+        raise SweepConfigError(f"{path}: controller {r.get('controller')!r} for {r['task']}: expected one of "
+                               f"{', '.join(sorted(allowed))}")
+    _check_applies(path, r)
+    hyper = {k: float(r[k]) for k in HYPER if k in r}
+    try:
+        LearnerConfig(**hyper)
+    except InputError as exc:
+        raise SweepConfigError(f"{path}: {exc}") from None
+    if r["controller"] == "hysteretic":  # beta (given or the default) at most alpha (given or the default)
+        from .training import HYSTERETIC_BETA
+
+        beta, alpha = r.get("beta", HYSTERETIC_BETA), hyper.get("alpha", LearnerConfig().alpha)
+        if not beta <= alpha:
+            said = "beta" if "beta" in r else f"the default beta ({HYSTERETIC_BETA:g})"
+            raise SweepConfigError(f"{path}: {said} = {beta!r}: expected a value in ]0, alpha] (alpha = {alpha:g} "
+                                   "in this run" + ("" if "alpha" in r else ", the default") + ")")
 
 
 def _check_applies(path, r: dict) -> None:
@@ -292,9 +311,10 @@ def _check_applies(path, r: dict) -> None:
             raise SweepConfigError(f"{path}: {key} = {r[key]!r} does not apply to controller {kind!r} (it is a "
                                    f"setting of {', '.join(sorted(owners))}); sweep it in [[run]] tables of those "
                                    "controllers")
-    if "bias" in r and r["task"] != "conveying":
-        raise SweepConfigError(f"{path}: bias = {r['bias']!r}: only the conveying task starts from a bias "
-                               f"(this run's task is {r['task']})")
+    if "bias" in r and not (TASKS[r["task"]].paper_training or {}).get("bias"):
+        with_bias = [t.name for t in TASKS.values() if (t.paper_training or {}).get("bias")]
+        raise SweepConfigError(f"{path}: bias = {r['bias']!r}: only the {' and '.join(with_bias)} task starts from a "
+                               f"bias (this run's task is {r['task']})")
     for key, name in CHOICE_ALIASES.items():
         if key in r and f"choice.{name}" in r and key != f"choice.{name}":
             raise SweepConfigError(f"{path}: {key} and choice.{name} are the same setting: give one of them")
@@ -354,8 +374,8 @@ def _reading_values(setting: dict) -> str:
 
 def _check_fmu_parameters(path, runs: list[dict]) -> None:
     """Every fmu.NAME of every run: a parameter of its task's FMU, its value in the declared range."""
-    from .plant import check_parameters, probe_parameters
-    from .tasks import get_task
+    from ..core.plant import check_parameters, probe_parameters
+    from ..core.tasks import get_task
 
     seen, probed = set(), set()
     for r in runs:
@@ -392,12 +412,12 @@ def run_settings(settings: list[dict]) -> list[dict]:
     """Runs that differ in their seed only, trained in one batch; each run's metrics, as :func:`run_setting`'s."""
     from airjet_ctrl.learners import LearnerConfig
 
-    from .batch import BatchSimulation
-    from .controllers import make_controller
-    from .experiments import evaluate_conveying, evaluate_stabilization
-    from .master import Simulation
-    from .table1 import make_local_controller
-    from .tasks import get_task
+    from ..core.batch import BatchSimulation
+    from ..core.controllers import make_controller
+    from .experiments import evaluate
+    from ..core.master import Simulation
+    from .training import make_local_controller
+    from ..core.tasks import get_task
     from .training import TrainConfig, make_learning_controller
 
     if len({batch_key(s) for s in settings}) != 1:
@@ -410,39 +430,34 @@ def run_settings(settings: list[dict]) -> list[dict]:
     episodes, kind = int(first["episodes"]), first["controller"]
     R = len(settings)
     choices = run_choices(first)
-    from .readings import task_for
+    from .readings import task_for, tiling_step
 
     task = task_for(task.name, choices)
-    step = choices["stabilization_dy_mm" if task.name == "stabilization" else "conveying_step_mm"]
-    if kind in ("pvf", "dvf"):
+    if kind in task.classical:
         histories, steps, controllers = [[] for _ in settings], [0] * R, None
     else:
         with BatchSimulation(task, R, parameters, command_delay=choices["command_delay"]) as bsim:
-            if task.name == "conveying-local":
+            if task.decentralized:
                 extra = {"beta": float(first["beta"])} if "beta" in first else {}
                 ctl = make_local_controller(kind, bsim.layout, LearnerConfig(**hyper), R, choices, **extra)
             else:
                 extra = {"bias": float(first["bias"])} if "bias" in first else {}
                 ctl = make_learning_controller(TrainConfig.paper(task.name, kind, episodes, seeds[0],
-                                                                 tiling_step_mm=step, **hyper, **extra), bsim, R)
+                                                                 tiling_step_mm=tiling_step(task, choices), **hyper,
+                                                                 **extra), bsim, R)
             keys = [[episode_key(seed, k) for k in range(episodes)] for seed in seeds]
             histories = bsim.run(ctl, keys, learn=True)
         steps = [sum(e.steps for e in h) for h in histories]
-        controllers = None if task.name == "conveying-local" else [ctl.run_controller(r) for r in range(R)]
+        controllers = None if task.decentralized else [ctl.run_controller(r) for r in range(R)]
     out = []
     for r, seed in enumerate(seeds):
         returns = [e.total_reward for e in histories[r]]
         successes = [bool(e.success) for e in histories[r]]
-        if task.name != "conveying-local":  # the greedy (or fixed) controller on the paper's evaluation
+        if not task.decentralized:  # the greedy (or fixed) controller on the paper's evaluation
             with Simulation(task, parameters, command_delay=choices["command_delay"]) as sim:
                 ctl = make_controller(kind, sim) if controllers is None else controllers[r]
-                if task.name == "stabilization":
-                    ep, m = evaluate_stabilization(sim, ctl, seed, kick=choices["kick_mm_s"])
-                    returns, successes = [ep.total_reward], [not m["left_area"]]
-                else:
-                    runs = evaluate_conveying(sim, ctl, seed)
-                    returns = [ep.total_reward for ep, _ in runs.values()]
-                    successes = [m["success"] for _, m in runs.values()]
+                ev = evaluate(sim, ctl, seed, kick=choices["kick_mm_s"])
+                returns, successes = ev.returns, ev.successes
         out.append({"success_pct": success_percent(successes), "mean_return": mean_or_none(returns),
                     "steps": steps[r]})
     return out
@@ -468,21 +483,6 @@ def sweep_batches(runs: list[dict], workers: int, batch: int | None = None) -> l
     return out
 
 
-def _connect(scheduler: str, timeout: float):
-    """A Dask client, or one line when no scheduler answers within ``timeout`` seconds."""
-    if not (isinstance(timeout, (int, float)) and 0 < timeout <= 600):
-        raise InputError(f"--connect-timeout {timeout}: expected seconds in (0, 600]")
-    from dask.distributed import Client
-
-    try:
-        return Client(scheduler, timeout=timeout)
-    except (OSError, TimeoutError, ValueError, TypeError) as exc:
-        why = str(exc).splitlines()[0][:120] if str(exc) else exc.__class__.__name__
-        raise InputError(f"--scheduler {scheduler}: no Dask scheduler answered within {timeout:g} s ({why}); check "
-                         "the address, raise --connect-timeout, or leave --scheduler out to run on local "
-                         "processes") from None
-
-
 def sweep(config: Path, out: Path, scheduler: str | None = None, jobs: int | None = None, *,
           connect_timeout: float = 10.0, window: int | None = None, batch: int | None = None,
           formats: tuple = ("csv",), progress: bool = True) -> list[dict]:
@@ -493,10 +493,11 @@ def sweep(config: Path, out: Path, scheduler: str | None = None, jobs: int | Non
 
     The file is checked whole before any run starts.  At most ``window`` runs (default twice
     the workers) are queued at a time.  On SIGINT / SIGTERM the finished runs' rows are
-    written, the others marked ``not run``, and :class:`~co_sim.lifecycle.Interrupted` is
+    written, the others marked ``not run``, and :class:`~co_sim.runs.lifecycle.Interrupted` is
     raised with that said.
     """
-    from .lifecycle import Interrupted, OutputFolder, WorkerPool, bounded, graceful_stop, worker_count
+    from ..runs.executor import Executor, Job
+    from ..runs.lifecycle import Interrupted, OutputFolder, graceful_stop
 
     runs, swept = load_sweep(config)
     formats = tuple(dict.fromkeys(formats))
@@ -504,123 +505,62 @@ def sweep(config: Path, out: Path, scheduler: str | None = None, jobs: int | Non
         raise InputError(f"formats {formats!r}: expected csv and optionally parquet")
     if "parquet" in formats:
         require_parquet()
-    from .progress import progress_bar
+    from ..runs.progress import progress_bar
 
     bar = progress_bar(len(runs), "sweep runs", "run", enabled=progress)
-    client = pool = None
     rows: list[dict | None] = [None] * len(runs)
     fmu_keys = sorted({k for r in runs for k in r if k.startswith("fmu.")})
     choice_keys = sorted({k for r in runs for k in r if k.startswith("choice.")})
     keys = sorted(KEYS | {"reading"}) + fmu_keys + choice_keys
     columns = keys + ["reading_values"] + METRICS + ["status", "attempts"]
+
+    def row_of(i: int, result: dict, attempts: int) -> dict:
+        return {**{k: runs[i].get(k) for k in keys}, "reading_values": _reading_values(runs[i]), **result,
+                "status": result.get("status", "ok"), "attempts": attempts}
+
+    def job(group: tuple[int, ...]) -> Job:
+        return Job(group, run_settings, ([runs[i] for i in group],))
+
     t0 = time.perf_counter()
     with graceful_stop(), OutputFolder(out, "sweep") as folder:
         try:
-            if scheduler:
-                client = _connect(scheduler, connect_timeout)
-                from dask.distributed import wait as dask_wait
-
-                def submit(fn, args):
-                    return client.submit(fn, *args, pure=False)
-
-                def wait_any(futures):
-                    return dask_wait(futures, return_when="FIRST_COMPLETED").done
-
-                workers = max(1, sum(client.nthreads().values()))
-                size = window or 2 * workers
-            else:
-                pool = WorkerPool(worker_count(jobs, len(runs)))
-                submit = lambda fn, args: pool.submit(fn, *args)  # noqa: E731
-
-                def wait_any(futures):
-                    from concurrent.futures import FIRST_COMPLETED, wait
-
-                    return wait(futures, return_when=FIRST_COMPLETED)[0]
-
-                workers = pool.workers
-                size = window or 2 * workers
-            attempts = [0] * len(runs)
-            work = sweep_batches(runs, workers, batch)
-            queue = [(g, run_settings, ([runs[i] for i in g],)) for g in work]  # read live: a failed batch comes back
-            for g, fut in bounded(queue, submit, size, wait_any):
-                lost = _lost_workers(client, fut) if client is not None else 0  # Dask's own reruns of the batch
-                for i in g:
-                    attempts[i] += 1 + lost
-                try:
-                    results = fut.result()
-                except Exception as exc:  # a crashed or lost batch: once more, then report it
-                    if pool is not None and pool.broken:  # a worker process died (a signal, the OOM killer)
-                        pool.close(kill=True)
-                        pool = WorkerPool(pool.workers)  # a fresh pool for this batch and the rest
-                    if len(g) > 1:  # one bad run must not sink its batch-mates: each alone, once more
-                        queue[:0] = [((i,), run_settings, ([runs[i]],)) for i in g]
+            with Executor(jobs, len(runs), scheduler, connect_timeout, window) as ex:
+                attempts = [0] * len(runs)
+                where = ex.where
+                work = [job(g) for g in sweep_batches(runs, ex.workers, batch)]
+                split = lambda j: [job((i,)) for i in j.key]  # noqa: E731 (a failed batch: each run alone)
+                for outcome in ex.run(work, retries=1, split=split):
+                    g = outcome.job.key
+                    for i in g:
+                        attempts[i] += 1 + outcome.lost  # Dask's own reruns of the batch counted
+                    if outcome.retried:
                         continue
-                    if attempts[g[0]] < 2:
-                        queue.insert(0, (g, run_settings, ([runs[i] for i in g],)))
-                        continue
-                    results = [{**{m: math.nan for m in METRICS},
-                                "status": f"failed twice: {exc.__class__.__name__}: {exc}"[:200]} for _ in g]
-                for i, res in zip(g, results):
-                    row = {k: runs[i].get(k) for k in keys}
-                    row["reading_values"] = _reading_values(runs[i])
-                    row.update(res)
-                    row.setdefault("status", "ok")
-                    row["attempts"] = attempts[i]
-                    rows[i] = row
-                bar.update(len(g))
+                    results = outcome.value if outcome.ok else [
+                        {**{m: math.nan for m in METRICS},
+                         "status": f"failed twice: {outcome.error.__class__.__name__}: {outcome.error}"[:200]}
+                        for _ in g]
+                    for i, res in zip(g, results):
+                        rows[i] = row_of(i, res, attempts[i])
+                    bar.update(len(g))
         except Interrupted as exc:
             done = sum(r is not None for r in rows)
-            _kill(pool, client)
-            pool = client = None
             for i, r in enumerate(rows):
                 if r is None:
-                    rows[i] = {**{k: runs[i].get(k) for k in keys}, "reading_values": _reading_values(runs[i]),
-                               **{m: math.nan for m in METRICS},
-                               "status": "not run", "attempts": 0}
+                    rows[i] = row_of(i, {**{m: math.nan for m in METRICS}, "status": "not run"}, 0)
             _write_results(folder.stage, rows, columns, formats)
             folder.commit()
             exc.detail = (f"{done} of {len(runs)} runs finished, written to {out / 'results.csv'}; the other "
                           f"{len(runs) - done} are marked 'not run' (run the sweep again for them)")
             raise
-        except BaseException:
-            _kill(pool, client)
-            pool = client = None
-            raise
         finally:
             bar.close()
-            if pool is not None:
-                pool.close(kill=False)
-            if client is not None:
-                client.close()
         wall = time.perf_counter() - t0
         _write_results(folder.stage, rows, columns, formats)
         (folder.stage / "timing.txt").write_text(
-            f"{len(rows)} runs in {wall:.2f} s ({'dask ' + scheduler if scheduler else 'local pool'})\n")
+            f"{len(rows)} runs in {wall:.2f} s ({where})\n")
         _plots(rows, swept, folder.stage)
         folder.commit()
     return rows
-
-
-def _lost_workers(client, fut) -> int:
-    """How many times the Dask scheduler reran a finished task because the worker holding it died."""
-    def suspicious(dask_scheduler, key):
-        ts = dask_scheduler.tasks.get(key)
-        return int(getattr(ts, "suspicious", 0) or 0) if ts is not None else 0
-
-    try:
-        return int(client.run_on_scheduler(suspicious, key=fut.key))
-    except Exception:  # a scheduler that refuses to run functions: the retries are not seen
-        return 0
-
-
-def _kill(pool, client) -> None:
-    if pool is not None:
-        pool.close(kill=True)
-    if client is not None:
-        import contextlib
-
-        with contextlib.suppress(Exception):
-            client.close(timeout=2)
 
 
 def _write_rows(path: Path, rows, columns) -> None:
@@ -629,16 +569,6 @@ def _write_rows(path: Path, rows, columns) -> None:
         w.writeheader()
         for r in rows:
             w.writerow({k: r.get(k) for k in columns})
-
-
-def require_parquet() -> None:
-    """pyarrow is importable, or an InputError saying how to get it."""
-    try:
-        import pyarrow  # noqa: F401
-        import pyarrow.parquet  # noqa: F401
-    except ImportError:
-        raise InputError("--format parquet needs pyarrow: pip install 'airjet[parquet]' (or pip install pyarrow); "
-                         "without it, --format csv") from None
 
 
 def column_types(columns: list[str], rows: list[dict] | None = None) -> dict[str, str]:
@@ -669,31 +599,13 @@ def column_types(columns: list[str], rows: list[dict] | None = None) -> dict[str
     return out
 
 
-def _typed(value, kind: str):
-    """A cell as its column's Python type (None for a missing value), from a row or from results.csv's text."""
-    if value is None or value == "":
-        return None
-    if kind == "string":
-        return str(value)
-    if kind == "bool":
-        return value if isinstance(value, bool) else {"True": True, "False": False}[value]
-    if kind == "int64":
-        if isinstance(value, str):
-            try:
-                return int(value)  # exact, seeds up to 2**63 - 1 included
-            except ValueError:
-                value = float(value)  # "nan": a run that did not finish
-        return None if isinstance(value, float) and math.isnan(value) else int(value)
-    return float(value)
-
-
 def read_results(path: Path) -> list[dict]:
     """``results.csv`` back as typed rows (the types of :func:`column_types`; what ``results.parquet`` holds)."""
     with open(path, newline="") as f:
         raw = list(csv.DictReader(f))
     columns = list(raw[0]) if raw else []
     types = column_types(columns, [{c: _guess(r[c]) for c in columns if c.startswith("fmu.")} for r in raw])
-    return [{c: _typed(r[c], types[c]) for c in columns} for r in raw]
+    return [{c: typed_cell(r[c], types[c]) for c in columns} for r in raw]
 
 
 def _guess(text: str):
@@ -712,19 +624,6 @@ def _guess(text: str):
         return text  # not a number: the column is read as text
 
 
-def write_parquet(path: Path, rows: list[dict], columns: list[str], types: dict[str, str]) -> None:
-    """``rows`` as a Parquet file: ``columns`` in order, each of its type (``int64``, ``float64``, ``bool``,
-    ``string``; a missing value is null)."""
-    require_parquet()
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    kinds = {"int64": pa.int64(), "float64": pa.float64(), "bool": pa.bool_(), "string": pa.string()}
-    schema = pa.schema([(c, kinds[types[c]]) for c in columns])
-    table = pa.Table.from_pydict({c: [_typed(r.get(c), types[c]) for r in rows] for c in columns}, schema=schema)
-    pq.write_table(table, path)
-
-
 def _write_results(stage: Path, rows, columns, formats) -> None:
     _write_rows(stage / "results.csv", rows, columns)
     if "parquet" in formats:
@@ -732,9 +631,9 @@ def _write_results(stage: Path, rows, columns, formats) -> None:
 
 
 def _plots(rows, swept, out: Path) -> None:
-    from .plots import _plt, _save
+    from .plots import pyplot, save_figure
 
-    plt = _plt()
+    plt = pyplot()
     for key in swept:
         values, means = sweep_key_means(rows, key, "success_pct")
         fig, ax = plt.subplots(figsize=(6, 4))
@@ -744,5 +643,5 @@ def _plots(rows, swept, out: Path) -> None:
                title=f"Sweep over {key}")
         ax.grid(alpha=0.3)
         fig.tight_layout()
-        _save(fig, out / f"sweep_{key}.png")
+        save_figure(fig, out / f"sweep_{key}.png")
         plt.close(fig)

@@ -26,7 +26,7 @@ K to be a length.  Read in mm, the damping time m / (K eta) is about 133 s and t
 field oscillates for seconds ("very oscillatory and non-harmonic", figure 6); read in m it is
 about 0.13 s and the static field settles within 0.5 s, which contradicts figure 6 and the
 introduction ("the damping of the motion is very weak").  ``airjet readings``
-(:mod:`co_sim.study`) measures every claim of the paper under each reading and over a grid of K.
+(:mod:`co_sim.studies.study`) measures every claim of the paper under each reading and over a grid of K.
 """
 
 from __future__ import annotations
@@ -279,9 +279,9 @@ def check_against_fmus(parameters: dict, fmus: list[str]) -> None:
     """Refuse, before anything runs, a parameter one of ``fmus`` lacks or a value outside its range.
 
     The message names the parameter and the range the FMU declares, or the FMU's own message for a rule
-    its model description cannot state (:func:`co_sim.plant.probe_parameters`).
+    its model description cannot state (:func:`co_sim.core.plant.probe_parameters`).
     """
-    from .plant import probe_parameters
+    from ..core.plant import probe_parameters
 
     for fmu in fmus:
         probe_parameters(fmu, parameters)  # the declared ranges, then the FMU's own checks
@@ -321,12 +321,12 @@ def command_delay_of(choices: dict | None) -> int:
 
 def task_for(name: str, choices: dict | None = None):
     """The task of that name as the reading's choices shape it (the stabilization's training start speeds)."""
-    from dataclasses import replace
+    from ..core.tasks import get_task
 
-    from .tasks import get_task
+    return get_task(name).shaped(choices_of({"choices": choices}))
 
-    task = get_task(name)
-    v = float(choices_of({"choices": choices})["stabilization_vy0_mm_s"])
-    if task.name == "stabilization" and v > 0:
-        task = replace(task, vy0_range=(-v, v))
-    return task
+
+def tiling_step(task, choices: dict | None = None) -> float:
+    """The tiling step (mm) of the task's broadcast-state learners under a reading's choices (the task's
+    :attr:`~co_sim.core.tasks.Task.tiling_choice`)."""
+    return float(choices_of({"choices": choices})[task.tiling_choice])

@@ -29,13 +29,13 @@ from .aggregate import (
     stabilization_vs_paper,
     table1_rows,
 )
-from .controllers import make_controller
+from ..core.controllers import make_controller
 from .experiments import FIG11_PUSHES, FIG12_SPEEDS, evaluate_conveying, evaluate_stabilization, write_json
-from .master import Simulation
-from .plots import _plt, _save, plot_figure15, plot_stabilization, plot_trajectories
-from .readings import choices_of, command_delay_of, record_or_default, task_for
-from .table1 import ALGORITHMS, EVALUATION_EPISODES, PAPER_TABLE1, _pct, batches, run_group
-from .tasks import get_task
+from ..core.master import Simulation
+from .plots import pyplot, save_figure, plot_figure15, plot_stabilization, plot_trajectories
+from .readings import choices_of, command_delay_of, record_or_default, task_for, tiling_step
+from .table1 import ALGORITHMS, EVALUATION_EPISODES, PAPER_TABLE1, percent_text, batches, run_group
+from ..core.tasks import get_task
 from .training import TrainConfig, train
 
 __all__ = ["FULL", "QUICK", "Budget", "aggregate_results", "compare", "render_tables"]
@@ -91,13 +91,13 @@ def job_classical(task_name: str, kind: str, seed: int, n_seeds: int, parameters
     kick = choices_of({"choices": choices})["kick_mm_s"]
     with Simulation(task, parameters, command_delay=command_delay_of(choices)) as sim:
         ctl = make_controller(kind, sim)
-        if task_name == "stabilization":
+        if task.figure == 11:
             ep, m = evaluate_stabilization(sim, ctl, seed, kick=kick, record_sensors=True)
             out = {"fig11": (_ep_data(ep, full=True), m)}
             if kind == "pvf":  # figure 6: 15 s, pushes at 0, 5, 10 s
                 ep6 = sim.run(ctl, rng=CounterStream(episode_key(seed, 6)), start={"y0": 6.0}, duration=15.0,
                               perturbations=sim.perturbations([0, 5, 10], kick=kick))
-                from .metrics import stabilization_metrics
+                from ..core.metrics import stabilization_metrics
 
                 out["fig6"] = (_ep_data(ep6), stabilization_metrics(ep6, task.y_g, task.band, [0, 5, 10]))
             return out
@@ -108,12 +108,12 @@ def job_learned(task_name: str, trials: int, seed: int, n_seeds: int, out: str,
                 parameters: dict | None = None, choices: dict | None = None) -> dict:
     task = task_for(task_name, choices)
     ch = choices_of({"choices": choices})
-    step = ch["stabilization_dy_mm" if task_name == "stabilization" else "conveying_step_mm"]
+    step = tiling_step(task, choices)
     cfg = TrainConfig.paper(task_name, trials=trials, seed=seed, checkpoint_every=max(trials, 1), tiling_step_mm=step)
     res = train(task, cfg, Path(out), progress=False, parameters=parameters, command_delay=command_delay_of(choices))
     ctl = res.controller
     with Simulation(task, parameters, command_delay=command_delay_of(choices)) as sim:
-        if task_name == "stabilization":
+        if task.figure == 11:
             ep, m = evaluate_stabilization(sim, ctl, seed, kick=ch["kick_mm_s"], record_sensors=True)
             data = {"fig11": (_ep_data(ep, full=True), m)}
         else:
@@ -149,7 +149,7 @@ CONVEYING_CONTROLLERS = {"static PVF": ("conveying", "pvf"), "dynamic VF": ("con
 
 
 def aggregate_results(results: dict, budget: Budget) -> dict:
-    """The report's numbers from the jobs' results (pure: :mod:`co_sim.aggregate` does every count and mean).
+    """The report's numbers from the jobs' results (pure: :mod:`co_sim.studies.aggregate` does every count and mean).
 
     Returns
     -------
@@ -195,9 +195,9 @@ def render_tables(agg: dict, budget: Budget) -> str:
               f"| final greedy policy, {budget.local_eval} fixed starts: median | training episodes |",
               "|---|---|---|---|---|---|---|"]
     for row in agg["table1"]:
-        lines.append(f"| {row['algorithm']} | {_pct(row['mean'])} | {_pct(row['std'])} | "
-                     f"{', '.join(f'{p:.1f}' for p in row['runs'])} | {_pct(row['last_median'])} | "
-                     f"{_pct(row.get('greedy_median'))} | {budget.local_episodes} |")
+        lines.append(f"| {row['algorithm']} | {percent_text(row['mean'])} | {percent_text(row['std'])} | "
+                     f"{', '.join(f'{p:.1f}' for p in row['runs'])} | {percent_text(row['last_median'])} | "
+                     f"{percent_text(row.get('greedy_median'))} | {budget.local_episodes} |")
 
     pv = ["", "## Paper vs ours", "", "| quantity | paper | ours | difference |", "|---|---|---|---|"]
     pv += [f"| {q} | {paper} | {ours} | {diff} |" for q, paper, ours, diff in paper_vs_ours(agg, budget)]
@@ -265,16 +265,16 @@ def compare(out: Path, budget: Budget = QUICK, jobs: int | None = None, seed: in
 
     ``animations``: also one animation per controller and task (``out/animations/*.gif``, the
     same start and seed for every controller of a task), linked from the report.
-    ``progress``: a progress bar on a terminal (:func:`co_sim.progress.progress_bar`).
+    ``progress``: a progress bar on a terminal (:func:`co_sim.runs.progress.progress_bar`).
 
-    ``also``: other readings, ``(parameters, record)`` pairs (:func:`co_sim.readings.record`), each
+    ``also``: other readings, ``(parameters, record)`` pairs (:func:`co_sim.studies.readings.record`), each
     compared in full into ``out/readings/<name>/``; the report then shows the "paper vs ours"
     table of every reading side by side (also ``out/paper_vs_ours.md``).
 
-    The files appear together when everything has run (:class:`~co_sim.lifecycle.OutputFolder`);
+    The files appear together when everything has run (:class:`~co_sim.runs.lifecycle.OutputFolder`);
     on SIGINT / SIGTERM the workers are killed and ``out`` keeps its earlier files.
     """
-    from .lifecycle import Interrupted, OutputFolder, graceful_stop
+    from ..runs.lifecycle import Interrupted, OutputFolder, graceful_stop
 
     with graceful_stop(), OutputFolder(out, "compare") as folder:
         try:
@@ -320,7 +320,7 @@ def _side_by_side(out: Path, summary: dict, budget: Budget, jobs, seed: int, als
 def _compare(out: Path, budget: Budget, jobs: int | None, seed: int, parameters: dict | None = None,
              reading: dict | None = None, *, animations: bool = True, progress: bool = True) -> dict:
 
-    from .lifecycle import WorkerPool, worker_count
+    from ..runs.lifecycle import WorkerPool, worker_count
 
     t_start = time.perf_counter()
     choices = choices_of(reading)
@@ -342,7 +342,7 @@ def _compare(out: Path, budget: Budget, jobs: int | None, seed: int, parameters:
     work += [((task_name, kind), job_classical, (task_name, kind, seed, budget.eval_seeds, parameters, choices))
              for task_name in ("stabilization", "conveying") for kind in ("pvf", "dvf")]
     results = {}
-    from .progress import progress_bar
+    from ..runs.progress import progress_bar
 
     name = (reading or {}).get("reading")
     with WorkerPool(min(jobs, len(work))) as pool, \
@@ -455,8 +455,8 @@ def _animations(out: Path, results: dict, budget: Budget, seed: int, parameters:
     from airjet_ctrl.local import OptionsController
     from airjet_ctrl.policy_files import write_policy
 
-    from .animate import _plant_geometry, run_from_episode
-    from .lifecycle import WorkerPool
+    from .animate import plant_geometry, run_from_episode
+    from ..runs.lifecycle import WorkerPool
 
     todo = []  # (task, controller label, episode)
     for label, key in STABILIZATION_CONTROLLERS.items():
@@ -481,13 +481,13 @@ def _animations(out: Path, results: dict, budget: Budget, seed: int, parameters:
     for task_name, label, ep in todo:
         task = get_task(task_name)
         if task.fmu not in geometry:
-            geometry[task.fmu] = _plant_geometry(task, parameters)
+            geometry[task.fmu] = plant_geometry(task, parameters)
         run = run_from_episode(ep, task, label, geometry=geometry[task.fmu])
         name = f"animations/{task_name}_{_slug(label.split(' (greedy')[0])}.gif"
         work.append(((task_name, label, name), _render, (run, str(out / name))))
-        outcomes[name] = _outcome(task_name, ep)
+        outcomes[name] = get_task(task_name).outcome(ep)
     done = []
-    from .progress import progress_bar
+    from ..runs.progress import progress_bar
 
     with WorkerPool(min(jobs, len(work))) as pool, progress_bar(len(work), "animations", "file",
                                                                  enabled=progress) as bar:
@@ -497,15 +497,6 @@ def _animations(out: Path, results: dict, budget: Budget, seed: int, parameters:
             bar.update(1)
     order = [w[0][2] for w in work]
     return sorted(done, key=lambda a: order.index(a["file"]))
-
-
-def _outcome(task_name: str, ep) -> str:
-    """How the animated run ended, in a few words."""
-    if task_name == "stabilization":
-        return "left the strip" if ep.terminated else f"y = {ep.state[-1, 1]:.2f} mm at the end"
-    if ep.crossing_x is not None:
-        return f"crossed the north border at x = {ep.crossing_x:.2f} mm" + (" (success)" if ep.success else "")
-    return "time limit" if ep.truncated else "left by another border"
 
 
 def _animation_section(animated: list[dict]) -> list[str]:
@@ -525,7 +516,7 @@ def _animation_section(animated: list[dict]) -> list[str]:
 
 
 def _plot_learning_curves(curves: dict, path: Path, window: int = 25) -> None:
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 4.2))
     for k, (label, runs) in enumerate(curves.items()):
         episode, percent = learning_curve(runs, window)
@@ -535,5 +526,5 @@ def _plot_learning_curves(curves: dict, path: Path, window: int = 25) -> None:
     ax.legend()
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
     plt.close(fig)

@@ -9,11 +9,11 @@ preallocated (R, ...) arrays.
 :class:`BatchSimulation` runs R *runs* of one task, each a list of episodes, on those
 instances: run r lives in slot r (its plant instance, its tables in the controller); when
 its episode ends it restarts at once with its next episode (from the saved start state,
-as :class:`~co_sim.master.Simulation` does), so the batch stays full until every run has
+as :class:`~co_sim.core.master.Simulation` does), so the batch stays full until every run has
 done its episodes.  Episode e of a run draws its start, its failure seed and every
 decision from its episode key alone (:mod:`airjet_ctrl.randomness`), so a run gives the
 same tables and trajectories whatever batch, slot or process it ran in, and the same as
-:meth:`Simulation.run <co_sim.master.Simulation.run>` one episode at a time (the tests
+:meth:`Simulation.run <co_sim.core.master.Simulation.run>` one episode at a time (the tests
 check it bit for bit).
 """
 
@@ -35,7 +35,7 @@ from airjet_ctrl.randomness import CounterStream
 
 from .errors import FMIError, InputError
 from .master import TO_OBSERVATION, Episode
-from .plant import Plant, _Period, _show, find_fmu, fmu_home
+from .plant import Plant, PeriodCall, show_value, find_fmu, fmu_home
 from .tasks import Perturbation, Task
 
 __all__ = ["BatchPlant", "BatchSimulation", "ControllerGroup", "EpisodeSummary", "PerRunControllers"]
@@ -71,16 +71,16 @@ class BatchPlant:
     n : int
         Number of instances R.
     parameters : mapping, optional
-        FMU parameters (SI) of every instance, as :class:`~co_sim.plant.Plant` takes them.
+        FMU parameters (SI) of every instance, as :class:`~co_sim.core.plant.Plant` takes them.
     tolerance : float, optional
-        As :class:`~co_sim.plant.Plant`.
+        As :class:`~co_sim.core.plant.Plant`.
 
     Attributes
     ----------
     plants : list of Plant
         The instances (for per-instance operations: reset, states, parameters).
     outputs : ndarray, shape (R, 9)
-        Real outputs of every instance after the last step (SI, :data:`co_sim.plant.REAL_OUTPUTS`).
+        Real outputs of every instance after the last step (SI, :data:`co_sim.core.plant.REAL_OUTPUTS`).
     sensors : ndarray of bool, shape (R, D)
         Detectors after the last step that read them.
     """
@@ -119,7 +119,7 @@ class BatchPlant:
         if self._fn is not None and all(p._fast is not None for p in self.plants):
             for r, p in enumerate(self.plants):
                 base = p._fast[2][0]
-                s = _Period()
+                s = PeriodCall()
                 ctypes.pointer(s)[0] = base  # a copy of the plant's own structure ...
                 s.reals = self.outputs[r].ctypes.data  # ... writing into row r of the batch arrays
                 s.cmd_int8 = self._cmd[r].ctypes.data
@@ -147,7 +147,7 @@ class BatchPlant:
         p.outputs[:] = self.outputs[r]
 
     def reset(self, r: int, **parameters) -> None:
-        """Instance r's :meth:`Plant.reset <co_sim.plant.Plant.reset>`."""
+        """Instance r's :meth:`Plant.reset <co_sim.core.plant.Plant.reset>`."""
         self.plants[r].reset(**parameters)
         self._pull(r)
 
@@ -186,7 +186,7 @@ class BatchPlant:
             bad = ~np.isin(valves, (-1, 0, 1))
             if bad.any():
                 r, i = (int(v) for v in np.argwhere(bad)[0])
-                raise InputError(f"BatchPlant.step: valves[{r}, {i}] = {_show(valves[r, i])}: expected integers in "
+                raise InputError(f"BatchPlant.step: valves[{r}, {i}] = {show_value(valves[r, i])}: expected integers in "
                                  "{-1, 0, 1}, one per nozzle and instance")
             self._cmd[...] = valves
         if active is None:
@@ -350,7 +350,7 @@ class BatchSimulation:
     fmu : str, optional
         Another FMU file for the task's layout.
     command_delay : {0, 1}
-        The command's timing, as :class:`co_sim.master.Simulation`'s.
+        The command's timing, as :class:`co_sim.core.master.Simulation`'s.
     """
 
     def __init__(self, task: Task, n: int, parameters: dict | None = None, *, fmu: str | None = None,
@@ -412,10 +412,10 @@ class BatchSimulation:
         learn : bool
             Call the controller's ``learn_batch`` every period.
         start, duration, perturbations, seed_failures
-            As :meth:`co_sim.master.Simulation.run`, for every episode.
+            As :meth:`co_sim.core.master.Simulation.run`, for every episode.
         keep : {"summary", "episode"}
             What is returned of each episode: an :class:`EpisodeSummary`, or the full
-            :class:`~co_sim.master.Episode` (its trajectory and valves).
+            :class:`~co_sim.core.master.Episode` (its trajectory and valves).
         on_episode : callable, optional
             Called as ``on_episode(run, index, result)`` when an episode ends (in the order
             they end).
@@ -540,7 +540,7 @@ class BatchSimulation:
 
     def _run_one(self, controller, keys, *, learn, start, duration, perturbations, seed_failures, keep,
                  on_episode) -> list:
-        """A batch of one through :meth:`co_sim.master.Simulation.run` on slot 0's instance."""
+        """A batch of one through :meth:`co_sim.core.master.Simulation.run` on slot 0's instance."""
         from .master import Simulation
 
         one = controller

@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 import csv
-import json
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -12,28 +11,17 @@ import numpy as np
 import airjet_ctrl
 from airjet_ctrl.randomness import CounterStream, episode_key
 
+from ..runs.outputs import write_json
 from .aggregate import per_speed_outcome, recent_mean
-from .controllers import make_controller
-from .master import Episode, Simulation
-from .metrics import conveying_metrics, stabilization_metrics
+from ..core.controllers import make_controller
+from ..core.master import Episode, Simulation
+from ..core.metrics import conveying_metrics, stabilization_metrics
 from .plots import plot_stabilization, plot_trajectories
 from .readings import choices_of, record_or_default
-from .tasks import Task
+from ..core.tasks import Task, get_task
 
-__all__ = ["simulate", "write_trajectories", "write_json", "train_and_evaluate", "train_and_evaluate_seeds",
+__all__ = ["evaluate", "Evaluation", "simulate", "write_trajectories", "write_json", "train_and_evaluate", "train_and_evaluate_seeds",
            "seed_distribution"]
-
-
-def write_json(path: Path, data) -> None:
-    """Write JSON atomically (a temporary file unique to this process, then a rename)."""
-    from .lifecycle import unique_temp
-
-    tmp = unique_temp(path)
-    try:
-        tmp.write_text(json.dumps(data, indent=2, allow_nan=True) + "\n")
-        tmp.replace(path)
-    finally:
-        tmp.unlink(missing_ok=True)
 
 
 def write_trajectories(path: Path, runs: dict[str, Episode]) -> None:
@@ -44,7 +32,7 @@ def write_trajectories(path: Path, runs: dict[str, Episode]) -> None:
     (when every run recorded them): the detectors' readings at the row's instant, one
     character per detector (``1`` covered, ``0`` not).
     """
-    from .lifecycle import unique_temp
+    from ..runs.lifecycle import unique_temp
 
     tmp = unique_temp(path)
     symbols = np.array(["-", "0", "+"])
@@ -74,10 +62,10 @@ def simulate(task: Task, controller: str, out: Path, *, seed: int = 1, duration:
 
     For the conveying tasks, one run per x-speed of ``vx0`` (mm/s); for stabilization one
     run from ``y0`` (mm), with short pushes at the ``perturb`` times (s).  Returns the summary.
-    The files appear together when the run is complete (:class:`~co_sim.lifecycle.OutputFolder`):
+    The files appear together when the run is complete (:class:`~co_sim.runs.lifecycle.OutputFolder`):
     a failed run (a full disk) leaves the earlier files of ``out`` as they were.
     """
-    from .lifecycle import OutputFolder, graceful_stop
+    from ..runs.lifecycle import OutputFolder, graceful_stop
 
     with graceful_stop(), OutputFolder(out, "simulate") as folder:
         summary = _simulate(task, controller, folder.stage, seed=seed, duration=duration, vx0=vx0, y0=y0,
@@ -104,7 +92,7 @@ def _simulate(task, controller, out, *, seed, duration, vx0, y0, perturb, parame
         ctl = make_controller(controller, sim, policy)
         runs: dict[str, Episode] = {}
         metrics: dict[str, dict] = {}
-        if task.name == "stabilization":
+        if task.figure == 11:
             start = {} if y0 is None else {"y0": y0}
             pushes = sim.perturbations(perturb, kick=choices_of(reading)["kick_mm_s"])
             ep = sim.run(ctl, rng=CounterStream(episode_key(seed)), start=start, duration=duration, perturbations=pushes,
@@ -124,7 +112,7 @@ def _simulate(task, controller, out, *, seed, duration, vx0, y0, perturb, parame
         layout = sim.layout
     write_trajectories(out / "trajectory.csv", runs)
     png = out / f"{task.name}_{controller}.png"
-    if task.name == "stabilization":
+    if task.figure == 11:
         plot_stabilization(runs, task.y_g, task.band, list(perturb), png,
                            f"Stabilization on the strip, {controller} (cf. the paper's figure "
                            f"{6 if controller == 'pvf' else 11})")
@@ -165,14 +153,43 @@ def evaluate_conveying(sim: Simulation, ctl, seed: int, speeds=FIG12_SPEEDS, rec
     return out
 
 
+@dataclass(frozen=True)
+class Evaluation:
+    """A controller on its task's paper evaluation (:attr:`~co_sim.core.tasks.Task.figure`).
+
+    Attributes
+    ----------
+    runs : dict
+        {label: (episode, metrics)}: figure 11's one run (label ``"fig11"``) or figure 12's run per x-speed
+        (label: vx0, mm/s).
+    returns : list of float
+        Each run's return.
+    successes : list of bool
+        Each run's success: stayed on the strip (figure 11) or conveyed within the window (figure 12).
+    """
+
+    runs: dict
+    returns: list
+    successes: list
+
+
+def evaluate(sim: Simulation, ctl, seed: int, *, kick: float = 20.0) -> Evaluation:
+    """The controller on its task's paper evaluation: figure 11's pushes (``kick`` mm/s) or figure 12's speeds."""
+    if sim.task.figure == 11:
+        ep, m = evaluate_stabilization(sim, ctl, seed, kick=kick)
+        return Evaluation({"fig11": (ep, m)}, [ep.total_reward], [not m["left_area"]])
+    runs = evaluate_conveying(sim, ctl, seed)
+    return Evaluation(runs, [ep.total_reward for ep, _ in runs.values()], [m["success"] for _, m in runs.values()])
+
+
 def train_and_evaluate(task: Task, cfg, out: Path, *, resume: bool = False, progress: bool = True,
                        parameters: dict | None = None, reading: dict | None = None) -> dict:
     """``airjet train``: train, save, run the greedy policy as in figure 11 or 12, write summary.json and the figure.
 
     ``parameters``: FMU parameters (SI) of the training and the evaluation (the reading in force);
-    ``reading``: its record for summary.json (:func:`co_sim.readings.record`).
+    ``reading``: its record for summary.json (:func:`co_sim.studies.readings.record`).
     """
-    from .lifecycle import OutputFolder, graceful_stop
+    from ..runs.lifecycle import OutputFolder, graceful_stop
 
     with graceful_stop(), OutputFolder(out, "train") as folder:
         summary = _train_and_evaluate(task, cfg, out, folder.stage, resume=resume, progress=progress,
@@ -199,7 +216,7 @@ def train_and_evaluate_seeds(task: Task, cfgs: list, out: Path, *, resume: bool 
     as ``airjet train`` writes them for one seed); ``out/summary.json`` gives the
     distribution over the seeds of the evaluation's numbers (median, min, max).
     """
-    from .lifecycle import OutputFolder, graceful_stop
+    from ..runs.lifecycle import OutputFolder, graceful_stop
     from .training import train_batch
 
     with graceful_stop(), OutputFolder(out, "train") as folder:
@@ -238,7 +255,7 @@ def seed_distribution(task_name: str, per_seed: dict) -> dict:
                 "never_or_undefined": never}
 
     evals = [s["evaluation"] for s in per_seed.values()]
-    if task_name == "stabilization":
+    if get_task(task_name).figure == 11:
         f11 = [e["figure11"] for e in evals]
         return {k: spread([m[k] for m in f11]) for k in ("settling_time", "oscillation_range", "steady_error")} | {
             "left_area": sum(bool(m["left_area"]) for m in f11)}
@@ -251,7 +268,7 @@ def _evaluate_trained(task: Task, cfg, result, out: Path, parameters: dict | Non
     """The greedy policy of a training on figure 11 or 12; writes summary.json and the figure into ``out``."""
     ctl = result.controller
     with Simulation(task, parameters, command_delay=choices_of(reading)["command_delay"]) as sim:
-        if task.name == "stabilization":
+        if task.figure == 11:
             ep, m = evaluate_stabilization(sim, ctl, cfg.seed, kick=choices_of(reading)["kick_mm_s"])
             png = out / "figure11.png"
             plot_stabilization({f"learned ({cfg.algo}, {cfg.trials} trials)": ep}, task.y_g, task.band,

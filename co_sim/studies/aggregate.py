@@ -175,7 +175,7 @@ def table1_rows(successes: Mapping[str, Iterable[Iterable]], labels: Mapping[str
 
 
 def conveying_summary(metrics: Iterable[Mapping]) -> dict:
-    """Summary of conveying runs (each a :func:`~co_sim.metrics.conveying_metrics` dict).
+    """Summary of conveying runs (each a :func:`~co_sim.core.metrics.conveying_metrics` dict).
 
     Returns
     -------

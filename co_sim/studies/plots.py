@@ -6,12 +6,12 @@ from pathlib import Path
 
 from airjet_ctrl import AXIS_X, Layout
 
-from .master import Episode
+from ..core.master import Episode
 
 __all__ = ["plot_stabilization", "plot_trajectories"]
 
 
-def _plt():
+def pyplot():
     import matplotlib
 
     matplotlib.use("Agg")
@@ -20,7 +20,7 @@ def _plt():
     return plt
 
 
-def _save(fig, path: Path) -> None:
+def save_figure(fig, path: Path) -> None:
     tmp = path.with_name(path.stem + ".part.png")
     fig.savefig(tmp, dpi=110)
     tmp.replace(path)
@@ -29,7 +29,7 @@ def _save(fig, path: Path) -> None:
 def plot_stabilization(runs: dict[str, Episode], y_g: float, band: float, perturbation_times, path: Path,
                        title: str) -> None:
     """y of the part's centre versus time, the target dashed, the +/- band shaded."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(9, 4.2))
     for k, (label, ep) in enumerate(runs.items()):
         ax.plot(ep.t, ep.state[:, 1], f"C{k}-", lw=1.3, label=label)
@@ -44,14 +44,14 @@ def plot_stabilization(runs: dict[str, Episode], y_g: float, band: float, pertur
     ax.legend(loc="best", fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
     plt.close(fig)
 
 
 def plot_trajectories(runs: dict[str, Episode], layout: Layout, path: Path, title: str,
                       x_target: float = 7.5, window: float = 2.5) -> None:
     """Trajectories of the part's centre over the surface, the target window on the north border."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(9.5, 6.2))
     x0, x1, y0, y1 = layout.area
     ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, color="0.3"))
@@ -69,13 +69,13 @@ def plot_trajectories(runs: dict[str, Episode], layout: Layout, path: Path, titl
            title=title)
     ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
     plt.close(fig)
 
 
 def plot_figure15(paths, task, path: Path, layout_area=(0.0, 15.0, 0.0, 15.0)) -> None:
     """Figure 15: trajectories of one run's learning episodes, in four panels of a quarter each."""
-    plt = _plt()
+    plt = pyplot()
     n = len(paths)
     quarters = [(k * n // 4, (k + 1) * n // 4) for k in range(4)]
     fig, axes = plt.subplots(1, 4, figsize=(16, 4.4), sharey=True)
@@ -92,5 +92,5 @@ def plot_figure15(paths, task, path: Path, layout_area=(0.0, 15.0, 0.0, 15.0)) -
     fig.suptitle("Learning from scratch with SOaN, fully decentralized (cf. the paper's figure 15); "
                  "green: the target window on the north border")
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
     plt.close(fig)

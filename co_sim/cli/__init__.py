@@ -1,0 +1,53 @@
+"""The ``airjet`` command, on top of every wing.
+
+One module per wing: :mod:`~co_sim.cli.loop` (demo, simulate), :mod:`~co_sim.cli.studies` (animate,
+train, table1, games, compare, reproduce, readings, sweep), :mod:`~co_sim.cli.interop` (export, bundle,
+fmu-info, modelica-check), and :mod:`~co_sim.cli.options`: the shared options (``--out``/``--force``,
+``--jobs``, ``--scheduler``/``--connect-timeout``, ``--reading``), each declared and checked once, when
+the line is parsed.  Every command registers its runner; :func:`main` calls it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from airjet_ctrl import AirJetError
+
+from . import interop, loop, studies
+from .options import Parser, UsageError
+
+__all__ = ["build_parser", "main", "UsageError"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``airjet`` parser: every subcommand, in the order of ``airjet --help``."""
+    parser = Parser(prog="airjet", description="AirJet: control of distributed-air-jet micromanipulators.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
+    for add in (loop.add_simulate, studies.add_animate, studies.add_train, loop.add_demo, studies.add_compare,
+                studies.add_sweep, interop.add_fmu_info, studies.add_games, studies.add_table1, studies.add_readings,
+                interop.add_export, interop.add_bundle, interop.add_modelica_check):
+        add(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run one ``airjet`` command: 0 on success, 2 with one line on stderr for a refused input, 128 + the
+    signal when stopped."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        code = args.handler(args)
+    except AirJetError as exc:  # the errors AirJet raises on purpose: one line, exit 2
+        print(f"airjet {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt as exc:  # SIGINT / SIGTERM (co_sim.runs.lifecycle.Interrupted): one line, 128 + signal
+        signum = getattr(exc, "signum", 2)
+        print(f"airjet {args.command}: {getattr(exc, 'message', None) or 'stopped by SIGINT'}", file=sys.stderr)
+        return 128 + signum
+    # anything else is a bug: it raises with its traceback
+    return int(code or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

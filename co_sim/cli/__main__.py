@@ -1,0 +1,5 @@
+"""``python -m co_sim.cli``: the ``airjet`` command."""
+
+from . import main
+
+raise SystemExit(main())

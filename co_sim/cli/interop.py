@@ -1,0 +1,136 @@
+"""The commands of the outside world: export, bundle, fmu-info, modelica-check."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .options import SEED, UsageError, add_out, add_reading, finite, out_dir, reading_of
+
+def run_partner(args) -> None:
+    """``airjet export`` and ``airjet bundle`` (co_sim.interop.export): every check before --out is touched."""
+    from ..interop.export import bundle, export, exportable
+
+    from ..interop.export import BUILTIN
+    from ..studies.readings import DEFAULT_READING
+    from ..core.tasks import get_task
+
+    source = args.source if args.command == "export" else args.policy
+    params = reading = None
+    if source in BUILTIN and args.task is not None:  # the plant a built-in controller is designed for
+        params, rec = reading_of(args, [get_task(args.task).fmu])
+        reading = rec["reading"]
+    elif source not in BUILTIN and (args.reading != DEFAULT_READING or args.param):
+        raise UsageError("--reading / --param: a policy file carries the reading it was trained under (its FMU "
+                         "parameters go with it); they apply to the built-in controllers (pvf, dvf) only")
+    ex = exportable(source, args.task, params, reading)  # a refused source writes nothing, not even the folder
+    note = ex.timing_note(args.as_ if args.command == "export" else "ssp")
+    if note:  # information, not an error: stdout (stderr carries one line only, an error or a stop)
+        print(note, flush=True)
+    names = {"c": ["c"], "fmu": ["AirJetController.fmu"], "ssp": ["AirJetController.fmu", "AirJetClosedLoop.ssp"]}
+    wanted = names[args.as_] if args.command == "export" else ["README.md", "c", "AirJetController.fmu"]
+    out = out_dir(args.out, wanted, args.force)
+    if args.command == "export":
+        files = export(source, args.as_, out, task=args.task, seed=args.seed, parameters=params, reading=reading)
+    else:
+        files = bundle(source, out, task=args.task, seed=args.seed, parameters=params, reading=reading)
+    print(f"wrote {len(files)} files in {out}: " + ", ".join(sorted({str(f.relative_to(out)).split('/')[0]
+                                                                      for f in files})))
+
+
+def modelica_check(rtol: float, limit: float | None) -> int:
+    """Run the Modelica package and the FMU on the same scenarios; print the differences.
+
+    Exit code 0 when every scenario is within its limits (the per-scenario table of
+    :data:`co_sim.interop.modelica_check.SCENARIOS`, measured at rtol 1e-9), or within ``limit``
+    (m, every scenario) when given; 1 otherwise.
+    """
+    from ..interop.modelica_check import DEFAULT_RTOL, check, format_table
+
+    if not (0 < rtol < 1e-2):
+        raise UsageError(f"--rtol {rtol}: expected a relative tolerance in (0, 0.01)")
+    if limit is not None and not (limit > 0):
+        raise UsageError(f"--limit {limit}: expected a positive position difference, m")
+    if limit is None and rtol != DEFAULT_RTOL:
+        raise UsageError(f"--rtol {rtol:g}: the per-scenario limits hold at rtol {DEFAULT_RTOL:g}; "
+                         "pass --limit M (m) to judge another tolerance")
+    results = check(rtol=rtol, atol=rtol * 1e-3)
+    print(format_table(results))
+    if limit is None:
+        over = [r.name for r in results if not r.within_limits]
+        print("every scenario within its limits" if not over else f"OVER its limits: {', '.join(over)}")
+        return 0 if not over else 1
+    worst = max(r.max_position_difference for r in results)
+    print(f"largest position difference {worst:.2e} m ({'within' if worst <= limit else 'OVER'} {limit:g} m)")
+    return 0 if worst <= limit else 1
+
+
+def run_modelica_check(args) -> int:
+    return modelica_check(args.rtol, args.limit)
+
+
+def run_fmu_info(args) -> None:
+    from ..interop.fmu_info import fmu_info, fmu_where
+
+    if args.file is None and not args.where:
+        raise UsageError("expected an .fmu file (or surface / strip), or --where")
+    if args.where:
+        print(fmu_where())
+    if args.file is not None:
+        print(fmu_info(args.file))
+
+
+def add_fmu_info(sub) -> None:
+    p = sub.add_parser("fmu-info", help="print an FMU's identity, platforms, parameters, inputs and outputs")
+    p.add_argument("file", type=Path, nargs="?", default=None,
+                   help="the .fmu file, or surface / strip for the FMU in use")
+    p.add_argument("--where", action="store_true",
+                   help="print where the FMUs in use live and which rule chose the folder (AIRJET_FMU_DIR, "
+                        "the checkout's build/, or the installed package)")
+    p.set_defaults(handler=run_fmu_info)
+
+
+def add_export(sub) -> None:
+    from ..core.tasks import TASKS
+    from ..interop.export import BUILTIN, FORMATS
+
+    p = sub.add_parser("export", help="a trained policy or a classical controller as C, a controller FMU or an SSP "
+                                      "closed loop", description="Export a controller for hardware and FMI tools: "
+                       "--as c (freestanding C99: per-period and per-cell calls, const tables, provenance), --as fmu "
+                       "(FMI 2.0 co-simulation controller FMU, inputs named after the plant's outputs, outputs "
+                       "valve[i]) or --as ssp (SSP 1.0: plant FMU + controller FMU + connections + the 0.01 s step, "
+                       "with AirJet's own trajectory of the same loop). A learned policy is frozen first "
+                       "(airjet_ctrl.frozen).")
+    p.add_argument("source", help="a policy file (.npz of airjet train or airjet table1's policies/) or a built-in "
+                                  "controller: " + "; ".join(f"{k}: {v}" for k, v in BUILTIN.items()))
+    p.add_argument("--as", dest="as_", required=True, choices=list(FORMATS), help="what to write")
+    p.add_argument("--task", default=None, choices=list(TASKS),
+                   help="the task of a built-in controller (a policy file names its own)")
+    p.add_argument("--seed", type=SEED, default=1, help="--as ssp: seed of the episode's start (default 1)")
+    add_reading(p, choices=False)
+    add_out(p)
+    p.set_defaults(handler=run_partner)
+
+
+def add_bundle(sub) -> None:
+    from ..core.tasks import TASKS
+    from ..interop.export import BUILTIN
+    p = sub.add_parser("bundle", help="everything a hardware partner needs for one policy: plant FMUs, controller "
+                                      "FMU, SSP closed loop, C sources, README",
+                       description="Write a partner bundle for a trained policy (or a built-in controller with "
+                                   "--task): the plant FMUs (FMI 2.0 and 3.0), the controller FMU, the closed loop "
+                                   "as SSP with AirJet's own trajectory of it, the freestanding C and a README.")
+    p.add_argument("--policy", required=True, help="a policy file, or a built-in controller: " + ", ".join(BUILTIN))
+    p.add_argument("--task", default=None, choices=list(TASKS), help="the task of a built-in controller")
+    p.add_argument("--seed", type=SEED, default=1, help="seed of the closed loop's episode start (default 1)")
+    add_reading(p, choices=False)
+    add_out(p)
+    p.set_defaults(handler=run_partner)
+
+
+def add_modelica_check(sub) -> None:
+    p = sub.add_parser("modelica-check", help="compare the Modelica package (rumoca) with the FMU on the examples")
+    p.add_argument("--rtol", type=finite, default=1e-9, help="relative tolerance of both runs (default 1e-9)")
+    p.add_argument("--limit", type=finite, default=None,
+                   help="largest position difference accepted in every scenario, m (default: each scenario's "
+                        "own limit, measured at rtol 1e-9)")
+    p.set_defaults(handler=run_modelica_check)

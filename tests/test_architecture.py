@@ -1,0 +1,179 @@
+"""The house's shape, drawn from the code: co_sim's wings and their import rules, and task facts on Task.
+
+The import graph is read with :mod:`ast` from every module of ``co_sim`` (imports inside functions
+included), so a move that breaks a rule fails here, not in a review.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGE = ROOT / "co_sim"
+#: each wing and the wings it may import (the face, co_sim/__init__.py, may import every wing)
+MAY_IMPORT = {"core": set(), "runs": set(), "studies": {"core", "runs"}, "interop": {"core", "runs"},
+              "cli": {"core", "runs", "studies", "interop"}}
+TASK_NAMES = {"stabilization", "conveying", "conveying-local"}
+
+
+def _modules() -> dict[str, Path]:
+    """{dotted module name: path} of every module of co_sim."""
+    out = {}
+    for path in sorted(PACKAGE.rglob("*.py")):
+        parts = path.relative_to(ROOT).with_suffix("").parts
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        out[".".join(parts)] = path
+    return out
+
+
+def _imports(name: str, path: Path) -> list[tuple[str, list[str]]]:
+    """(imported module, imported names) of every import of a module, relative imports resolved."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out += [(a.name, []) for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")[: len(package.split(".")) - node.level + 1]
+                module = ".".join(base + ([node.module] if node.module else []))
+            else:
+                module = node.module or ""
+            out.append((module, [a.name for a in node.names]))
+    return out
+
+
+def _wing(module: str) -> str | None:
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 and parts[0] == "co_sim" else None
+
+
+def _graph() -> dict[str, set[str]]:
+    """{module: the co_sim modules it imports}."""
+    modules = _modules()
+    graph = {}
+    for name, path in modules.items():
+        targets = set()
+        for module, names in _imports(name, path):
+            if not module.startswith("co_sim"):
+                continue
+            for n in names or [""]:  # "from co_sim.core import plant" imports the module co_sim.core.plant
+                targets.add(f"{module}.{n}" if f"{module}.{n}" in modules else module)
+        graph[name] = {t for t in targets if t != name}
+    return graph
+
+
+def test_every_module_lives_in_a_wing():
+    loose = [m for m in _modules() if m != "co_sim" and _wing(m) not in MAY_IMPORT]
+    assert loose == []
+
+
+def test_a_wing_imports_only_the_wings_below_it():
+    wrong = [(m, t) for m, targets in _graph().items() for t in targets
+             if m != "co_sim" and _wing(t) not in (None, _wing(m)) and _wing(t) not in MAY_IMPORT[_wing(m)]]
+    assert wrong == []
+
+
+def test_no_private_name_crosses_a_wing():
+    modules = _modules()
+    crossing = []
+    for name, path in modules.items():
+        for module, names in _imports(name, path):
+            if module.startswith("co_sim") and _wing(module) != _wing(name):
+                crossing += [(name, module, n) for n in names if n.startswith("_") and n != "__version__"]
+    assert crossing == []
+
+
+def test_the_wings_stand_on_at_most_four_levels_without_a_circle():
+    graph = _graph()
+    wings = {w: {_wing(t) for m, ts in graph.items() if _wing(m) == w for t in ts} - {w, None} for w in MAY_IMPORT}
+    level: dict[str, int] = {}
+
+    def depth(w: str, seen: tuple = ()) -> int:
+        assert w not in seen, f"a circle among the wings: {' -> '.join(seen + (w,))}"
+        if w not in level:
+            level[w] = 1 + max((depth(v, seen + (w,)) for v in wings[w]), default=0)
+        return level[w]
+
+    assert max(depth(w) for w in wings) <= 4, level
+    # and no circle among the modules either
+    state: dict[str, int] = {}
+
+    def visit(m: str, path: tuple) -> None:
+        if state.get(m) == 2:
+            return
+        assert state.get(m) != 1, f"an import circle: {' -> '.join(path + (m,))}"
+        state[m] = 1
+        for t in graph.get(m, ()):
+            if t in graph and t != "co_sim":
+                visit(t, path + (m,))
+        state[m] = 2
+
+    for m in graph:
+        visit(m, ())
+
+
+@pytest.mark.parametrize("wing", sorted(MAY_IMPORT))
+def test_each_wing_says_what_it_holds_and_may_import(wing):
+    doc = ast.get_docstring(ast.parse((PACKAGE / wing / "__init__.py").read_text(encoding="utf-8"))) or ""
+    assert "May import" in doc or "may import" in doc or wing == "cli", doc
+
+
+def test_the_core_imports_only_airjet_ctrl_fmpy_and_the_scientific_stack():
+    allowed = {"airjet_ctrl", "fmpy", "numpy", "scipy", "co_sim"}
+    stdlib = __import__("sys").stdlib_module_names
+    extra = sorted({(m, module) for m, path in _modules().items() if _wing(m) == "core"
+                    for module, _ in _imports(m, path)
+                    if module.split(".")[0] not in allowed | set(stdlib)})
+    assert extra == []
+
+
+def _task_name_comparisons(path: Path) -> list[int]:
+    """Lines that compare something with a task's name literal (== / != / in a literal of names)."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    lines = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Compare):
+            for operand in [node.left, *node.comparators]:
+                literals = [operand] if isinstance(operand, ast.Constant) else (
+                    list(operand.elts) if isinstance(operand, (ast.Tuple, ast.List, ast.Set)) else [])
+                if any(isinstance(c, ast.Constant) and c.value in TASK_NAMES for c in literals):
+                    lines.append(node.lineno)
+        elif isinstance(node, ast.IfExp) and isinstance(node.test, ast.Constant) and node.test.value in TASK_NAMES:
+            lines.append(node.lineno)
+    return lines
+
+
+def test_no_module_compares_a_task_name():
+    """What a task is lives on Task (its figure, tiling choice, controllers, start values ...)."""
+    found = {str(p.relative_to(ROOT)): lines for p in sorted(PACKAGE.rglob("*.py"))
+             if (lines := _task_name_comparisons(p))}
+    assert found == {}
+
+
+def test_the_comparison_finder_finds_one():
+    """The finder above is not vacuous."""
+    probe = ROOT / "build" / "probe_task_compare.py"
+    probe.parent.mkdir(exist_ok=True)
+    probe.write_text('def f(task):\n    return task.name == "stabilization"\n')
+    try:
+        assert _task_name_comparisons(probe) == [2]
+    finally:
+        probe.unlink()
+
+
+def test_examples_import_only_the_face():
+    """A master script needs the face only: examples import ``from co_sim import ...``."""
+    found = []
+    for path in sorted((ROOT / "examples").glob("*.py")):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("co_sim.") \
+                    or isinstance(node, ast.Import) and any(a.name.startswith("co_sim.") for a in node.names):
+                found.append((path.name, node.lineno))
+    assert found == []
