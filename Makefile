@@ -25,9 +25,11 @@ build/.fmus: $(STAMP) $(FMU_INPUTS)
 
 fmus: build/.fmus
 
-# the sdist and the binary wheel (setup.py compiles the FMUs and the step shim into it) in dist/
+# the sdist and the manylinux wheels in dist/ (fmu_build/wheels.py): x86_64 and, with Debian's cross compiler
+# (make system-deps), aarch64 (setup.py compiles the FMUs and the step shim with CC), each repaired by
+# auditwheel to the manylinux tag of the glibc its binaries need, those inside the FMUs included
 wheel: $(STAMP)
-	$(PY) -m build --sdist --wheel --outdir dist .
+	$(PY) fmu_build/wheels.py --outdir dist
 
 # Debian's cross compilers and qemu-user for the partner-platform builds and their tests, the
 # Cortex-M compiler for the per-cell controller (tests/test_export.py), and valgrind for the

@@ -16,7 +16,10 @@ handles the exported controller FMUs compile.  The package ``airjet_gen`` itself
 (pyproject.toml's ``package-dir`` and ``package-data``).
 
 The wheel carries compiled code, so it is tagged for its platform (``py3-none-<platform>``:
-the binaries do not use the Python ABI).  An editable install (``make setup``) compiles
+the binaries do not use the Python ABI), the platform ``$CC`` compiles for
+(``CC=aarch64-linux-gnu-gcc``: ``linux_aarch64``).  ``make wheel`` (``fmu_build/wheels.py``)
+then repairs each wheel with auditwheel to the manylinux tag of the glibc its binaries need,
+those inside the FMUs included.  An editable install (``make setup``) compiles
 nothing: a checkout uses its own ``build/`` (see :func:`co_sim.core.plant.fmu_home`).
 """
 
@@ -83,11 +86,24 @@ class BinaryDistribution(Distribution):
         return True
 
 
+def _target_platform(cc: str) -> str | None:
+    """The wheel platform of the code ``cc`` compiles (``linux_aarch64`` for aarch64-linux-gnu-gcc), None if unknown."""
+    try:
+        machine = subprocess.run([cc, "-dumpmachine"], capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    arch, _, system = machine.partition("-")
+    return f"linux_{arch}" if arch and "linux" in system else None
+
+
 class PlatformWheel(bdist_wheel):
-    """A binary wheel: ``py3-none-<platform>`` (compiled FMUs inside, no Python extension)."""
+    """A binary wheel: ``py3-none-<platform>`` (compiled FMUs inside, no Python extension), the platform of ``$CC``."""
 
     def get_tag(self) -> tuple[str, str, str]:
-        return "py3", "none", super().get_tag()[2]
+        platform = super().get_tag()[2]
+        if not self.plat_name_supplied:
+            platform = _target_platform(os.environ.get("CC", "gcc")) or platform
+        return "py3", "none", platform
 
 
 # setuptools' own work folder inside the (git-ignored) build/, away from the FMUs make fmus writes there

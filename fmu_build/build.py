@@ -7,7 +7,10 @@ Usage::
 writes ``<out>/AirJetSurface.fmu`` and ``<out>/AirJetStrip.fmu`` and, for the
 tests, ``<out>/test/libairjet_<layout>.so`` (the model core with its test entry
 points, without the FMI layer).  The FMU's binary is compiled from exactly the
-``sources/`` it ships.
+``sources/`` it ships.  ``--cc`` picks the target as well as the compiler: with
+``aarch64-linux-gnu-gcc`` (the aarch64 wheel) the FMI 2.0 binaries (``binaries/linux64``, the
+folder FMI 2.0 names for any 64-bit Linux) and the FMI 3.0 ones (``binaries/aarch64-linux``)
+are aarch64 code.
 """
 
 from __future__ import annotations
@@ -64,10 +67,25 @@ PLATFORMS_FMI3 = {
 }
 
 
-def build3(out: Path, platforms=("x86_64-linux",), scalar: bool = False, extra: list[str] = ()) -> list[Path]:
+def target_platform(cc: str) -> str:
+    """The FMI 3.0 platform tuple of the binaries the C compiler ``cc`` makes (``x86_64-linux``, ``aarch64-linux``).
+
+    From ``cc -dumpmachine`` (``aarch64-linux-gnu``): the compiler, not the machine, says what is built.
+    """
+    result = subprocess.run([cc, "-dumpmachine"], capture_output=True, text=True)
+    arch, _, system = result.stdout.strip().partition("-")
+    if result.returncode != 0 or "linux" not in system or f"{arch}-linux" not in PLATFORMS_FMI3:
+        sys.exit(f"fmu_build/build.py: {cc} -dumpmachine gave {result.stdout.strip() or result.stderr.strip()!r}: "
+                 f"expected a Linux target of {', '.join(p for p in PLATFORMS_FMI3 if p.endswith('-linux'))}")
+    return f"{arch}-linux"
+
+
+def build3(out: Path, platforms=("x86_64-linux",), scalar: bool = False, extra: list[str] = (),
+           cc: str | None = None) -> list[Path]:
     """FMI 3.0 FMUs from the same model core: ``<out>/fmi3/<id>.fmu`` with binaries for ``platforms``.
 
     ``scalar``: the variant without array variables (``valve_1`` ..., ``sensor_1`` ...), in ``<out>/fmi3-scalar``.
+    ``cc``: the compiler of the (one) platform, instead of :data:`PLATFORMS_FMI3`'s.
     """
     include = fmi2_include()
     fmus = []
@@ -77,9 +95,9 @@ def build3(out: Path, platforms=("x86_64-linux",), scalar: bool = False, extra: 
         ident = gen.generate3(layout_path, folder, include, scalar)
         sources = [folder / "sources" / f for f in gen.FMI3_SOURCES]
         for platform in platforms:
-            cc, suffix, flags = PLATFORMS_FMI3[platform]
-            compile_library(sources, [folder / "sources"], folder / "binaries" / platform / f"{ident}{suffix}", cc,
-                            [*flags, *extra], pic=False)
+            default_cc, suffix, flags = PLATFORMS_FMI3[platform]
+            compile_library(sources, [folder / "sources"], folder / "binaries" / platform / f"{ident}{suffix}",
+                            cc or default_cc, [*flags, *extra], pic=False)
         fmu = out / sub / f"{ident}.fmu"
         zip_folder(folder, fmu)
         fmus.append(fmu)
@@ -138,7 +156,7 @@ def build(out: Path, cc: str = "gcc", sanitize: bool = False) -> list[Path]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=HERE.parent / "build", help="output folder (default: build/)")
-    parser.add_argument("--cc", default="gcc", help="C compiler (default: gcc)")
+    parser.add_argument("--cc", default="gcc", help="C compiler, and so the target platform (default: gcc)")
     parser.add_argument("--sanitize", action="store_true", help="build with AddressSanitizer and UBSan")
     parser.add_argument("--fmi3-scalar", action="store_true",
                         help="also build the FMI 3.0 FMUs with scalar valves and sensors (valve_1 ..., for importers "
@@ -146,10 +164,11 @@ def main() -> None:
     parser.add_argument("--release", action="store_true",
                         help="also build release FMUs for linux64 and win64 (and the aarch64 library) into <out>/release")
     args = parser.parse_args()
+    platform = (target_platform(args.cc),)  # the FMI 3.0 FMUs' binaries: for the platform --cc compiles for
     build(args.out.resolve(), args.cc, args.sanitize)
-    build3(args.out.resolve(), extra=SANITIZE if args.sanitize else [])
+    build3(args.out.resolve(), platform, extra=SANITIZE if args.sanitize else [], cc=args.cc)
     if args.fmi3_scalar:
-        build3(args.out.resolve(), scalar=True)
+        build3(args.out.resolve(), platform, scalar=True, cc=args.cc)
     if args.release:
         release(args.out.resolve())
 

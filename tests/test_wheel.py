@@ -1,13 +1,16 @@
-"""The package a Python user installs (issue 18): sdist and wheel, installed into a fresh venv.
+"""The package a Python user installs (issue 18): sdist and wheels, installed into a fresh venv.
 
-``python -m build --sdist --wheel`` from the checkout (the wheel's build step compiles the
-FMUs and the step shim, setup.py), the wheel installed into a fresh virtual environment
-outside the checkout (no system site packages, no PYTHONPATH, no AIRJET_FMU_DIR), and from
-another folder: ``airjet simulate`` on both tasks, ``airjet fmu-info --where``, ``airjet
-fmu-info`` on an installed FMU, a few periods through ``co_sim.Plant``.  The installed FMUs
-are the ones ``make fmus`` builds in the checkout (same GUID, same bytes), and the wheel
-built from the sdist holds the same files.  Slow (about 1.5 minutes: two builds, one
-install); ``-m 'not wheel'`` leaves it out.
+``fmu_build/wheels.py`` (what ``make wheel`` runs) from the checkout: the sdist, the x86_64
+wheel and, with Debian's cross compiler, the aarch64 one (the wheel's build step compiles the
+FMUs and the step shim with ``$CC``, setup.py), each repaired by auditwheel to the manylinux
+tag of the glibc its binaries need, the FMUs' included.  The x86_64 wheel installed into a
+fresh virtual environment outside the checkout (no system site packages, no PYTHONPATH, no
+AIRJET_FMU_DIR, no extra: no Gymnasium), and from another folder: ``airjet simulate`` on both
+tasks, ``airjet fmu-info --where``, ``airjet fmu-info`` on an installed FMU, ``airjet export``,
+a few periods through ``co_sim.Plant``.  The installed FMUs are the ones ``make fmus`` builds
+in the checkout (same GUID, same bytes), and the wheel built from the sdist holds the same
+files.  The aarch64 wheel's FMU binaries run under qemu-user and give the x86_64 trajectory.
+Slow (about 3 minutes: four builds, one install); ``-m 'not wheel'`` leaves it out.
 """
 
 from __future__ import annotations
@@ -16,7 +19,9 @@ import csv
 import hashlib
 import json
 import os
+import platform
 import re
+import shutil
 import subprocess
 import sys
 import tarfile
@@ -30,6 +35,13 @@ import pytest
 from conftest import BUILD, ROOT
 
 pytestmark = pytest.mark.wheel
+WHEELS = ROOT / "fmu_build" / "wheels.py"
+HOST = {"amd64": "x86_64", "arm64": "aarch64"}.get(platform.machine().lower(), platform.machine().lower())
+CROSS = ("aarch64-linux-gnu-gcc", "qemu-aarch64")
+need_cross = pytest.mark.skipif(any(shutil.which(t) is None for t in CROSS) or HOST != "x86_64",
+                                reason="no aarch64 wheel here: aarch64-linux-gnu-gcc or qemu-aarch64 missing "
+                                       "(make system-deps installs gcc-aarch64-linux-gnu and qemu-user), or not an "
+                                       "x86_64 machine")
 
 FMUS = ("AirJetSurface.fmu", "AirJetStrip.fmu", "fmi3/AirJetSurface.fmu", "fmi3/AirJetStrip.fmu")
 DATA = "co_sim/_data/"
@@ -46,36 +58,23 @@ def _run(cmd, cwd, timeout=600, check=True, env=None) -> subprocess.CompletedPro
     return r
 
 
-def _frontend(tmp: Path) -> list:
-    """``python -m build``: the running interpreter's (the test extra has it), else one in a tool venv.
-
-    Asked in a subprocess outside the checkout: in-process, ``import build`` finds the checkout's
-    build/ folder (the FMUs) as a namespace package.
-    """
-    if _run([sys.executable, "-c", "import build.__main__"], tmp, check=False).returncode == 0:
-        return [sys.executable, "-m", "build"]
-    else:
-        tools = tmp / "tools"
-        venv.create(tools, with_pip=True)
-        _run([tools / "bin" / "python", "-m", "pip", "install", "--quiet", "build>=1.0"], tmp)
-        return [tools / "bin" / "python", "-m", "build"]
-
-
 class Dist:
-    """The sdist, the wheel, the wheel built from the sdist, and the venv the wheel is installed into."""
+    """The sdist, the wheels (this machine's, the aarch64 one when it can be built), the wheel built from the sdist,
+    and the venv the wheel is installed into."""
 
     def __init__(self, tmp: Path):
         self.tmp = tmp
-        build = _frontend(tmp)
         t0 = time.perf_counter()
-        _run([*build, "--sdist", "--wheel", "--outdir", tmp / "dist", ROOT], tmp)
+        _run([sys.executable, WHEELS, "--outdir", tmp / "dist"], tmp)  # what `make wheel` runs
         self.build_seconds = time.perf_counter() - t0
         (self.sdist,) = (tmp / "dist").glob("airjet-*.tar.gz")
-        (self.wheel,) = (tmp / "dist").glob("airjet-*.whl")
+        (self.wheel,) = (tmp / "dist").glob(f"airjet-*_{HOST}.whl")
+        self.wheels = {HOST: self.wheel, **{"aarch64": p for p in (tmp / "dist").glob("airjet-*_aarch64.whl")}}
         with tarfile.open(self.sdist) as tar:
             tar.extractall(tmp / "unpacked", filter="data")
         (src,) = (tmp / "unpacked").iterdir()
-        _run([*build, "--wheel", "--outdir", tmp / "dist_from_sdist", src], tmp)
+        _run([sys.executable, WHEELS, "--src", src, "--outdir", tmp / "dist_from_sdist", "--no-sdist", "--no-cross"],
+             tmp)
         (self.wheel_from_sdist,) = (tmp / "dist_from_sdist").glob("airjet-*.whl")
         self.venv = tmp / "venv"
         venv.create(self.venv, with_pip=True)  # fresh: no system site packages
@@ -108,12 +107,13 @@ def _guid(fmu_bytes_or_path) -> str:
 
 def test_the_wheel_is_a_binary_wheel_carrying_fmus_shim_layouts_and_modelica(dist):
     assert not dist.wheel.name.endswith("-none-any.whl")
-    assert re.fullmatch(r"airjet-[\d.]+-py3-none-linux_x86_64\.whl", dist.wheel.name), dist.wheel.name
+    tag = re.fullmatch(rf"airjet-[\d.]+-py3-none-(manylinux_2_\d+_{HOST})\.whl", dist.wheel.name)
+    assert tag, dist.wheel.name
     with zipfile.ZipFile(dist.wheel) as z:
         names = set(z.namelist())
         wheel_meta = next(z.read(n).decode() for n in names if n.endswith(".dist-info/WHEEL"))
         metadata = next(z.read(n).decode() for n in names if n.endswith(".dist-info/METADATA"))
-    assert "Root-Is-Purelib: false" in wheel_meta
+    assert "Root-Is-Purelib: false" in wheel_meta and f"Tag: py3-none-{tag[1]}" in wheel_meta.splitlines()
     for name in [*FMUS, "libairjet_step.so"]:
         assert DATA + "fmus/" + name in names
     assert {DATA + "layouts/surface.json", DATA + "layouts/strip.json"} <= names
@@ -126,13 +126,54 @@ def test_the_wheel_is_a_binary_wheel_carrying_fmus_shim_layouts_and_modelica(dis
             "airjet_gen/plant_src/registry.h"} <= names
     assert not any(n.startswith(("build/", "fmu_build/", DATA + "test/", DATA + "controllers/", DATA + "airjet_gen/",
                                  DATA + "src/")) for n in names)
-    # the core stays lean: rumoca and dask only through their extras
+    # the core stays lean: rumoca, dask, Gymnasium and PettingZoo only through their extras
     core = [line for line in metadata.splitlines() if line.startswith("Requires-Dist:") and "extra ==" not in line]
-    assert core and not any(re.search(r"rumoca|dask", line) for line in core), core
+    assert core and not any(re.search(r"rumoca|dask|gymnasium|pettingzoo", line) for line in core), core
     assert any("rumoca" in line and 'extra == "modelica"' in line for line in metadata.splitlines())
+    for name in ("gymnasium", "pettingzoo"):
+        assert any(name in line and 'extra == "envs"' in line for line in metadata.splitlines()), name
     assert dist.wheel.stat().st_size < 5_000_000
-    print(f"\nwheel {dist.wheel.name}: {dist.wheel.stat().st_size / 1e3:.0f} kB, sdist + wheel built in "
-          f"{dist.build_seconds:.1f} s")
+    print(f"\nwheel {dist.wheel.name}: {dist.wheel.stat().st_size / 1e3:.0f} kB, sdist + {len(dist.wheels)} wheels "
+          f"built and repaired in {dist.build_seconds:.1f} s")
+
+
+def _audit(wheel: Path) -> dict:
+    """fmu_build/wheels.py's report: auditwheel on the wheel with its FMUs' binaries beside them."""
+    return json.loads(_run([sys.executable, WHEELS, "--audit", wheel], wheel.parent).stdout)
+
+
+def _version(symbol_version: str) -> tuple[int, ...]:
+    """``GLIBC_2.2.5`` -> (2, 2, 5)."""
+    return tuple(int(part) for part in symbol_version.split("_", 1)[1].split("."))
+
+
+def _glibc(tag: str) -> tuple[int, int]:
+    major, minor = re.match(r"manylinux_(\d+)_(\d+)_", tag).groups()
+    return int(major), int(minor)
+
+
+@pytest.mark.parametrize("arch", ["x86_64", pytest.param("aarch64", marks=need_cross)])
+def test_each_wheel_carries_the_manylinux_tag_its_binaries_need(dist, arch):
+    """auditwheel on all the binaries (the step shim and those inside the FMUs): glibc and libm only, all of the
+    wheel's architecture, and the wheel's tag is auditwheel's verdict on them; pip takes it for that platform."""
+    wheel = dist.wheels[arch]
+    tag = re.fullmatch(rf"airjet-[\d.]+-py3-none-(manylinux_2_\d+_{arch})\.whl", wheel.name)[1]
+    report = _audit(wheel)
+    fmu_binaries = [p for p in report["binaries"] if ".fmu/binaries/" in p]
+    assert len(fmu_binaries) == 6 and DATA + "fmus/libairjet_step.so" in report["binaries"], report["binaries"]
+    assert set(report["binaries"].values()) == {arch}, report["binaries"]
+    assert report["external_libs"] == {} and set(report["versioned_symbols"]) <= {"libc.so.6", "libm.so.6"}, report
+    assert report["overall_tag"] == tag
+    plain = json.loads(_run([sys.executable, "-m", "auditwheel", "show", "--json", wheel], wheel.parent).stdout)
+    assert plain["external_libs"] == {} and _glibc(plain["overall_tag"]) <= _glibc(tag)  # it sees the shim only
+    pip = [sys.executable, "-m", "pip", "install", "--dry-run", "--no-deps", "--ignore-installed",
+           "--only-binary=:all:"]
+    assert "Would install airjet" in _run([*pip, "--platform", tag, wheel], dist.tmp).stdout
+    older = f"manylinux_2_{_glibc(tag)[1] - 1}_{arch}"  # a glibc one release older: refused
+    assert _run([*pip, "--platform", older, wheel], dist.tmp, check=False).returncode != 0
+    print(f"\n{wheel.name}: auditwheel on its {len(report['binaries'])} binaries: {report['overall_tag']} "
+          f"({', '.join(f'{k} {max(v, key=_version)}' for k, v in sorted(report['versioned_symbols'].items()))}); "
+          f"auditwheel show on the wheel alone: {plain['overall_tag']}")
 
 
 def test_the_installed_fmus_are_those_make_fmus_builds(dist):
@@ -258,11 +299,81 @@ def test_airjet_export_runs_from_the_installed_package(dist):
 
 
 def test_the_core_install_leaves_out_the_extras(dist):
-    probe = "import importlib.util as u; print([m for m in ('rumoca', 'dask', 'distributed') if u.find_spec(m)])"
+    extras = ("rumoca", "dask", "distributed", "gymnasium", "pettingzoo")
+    probe = f"import importlib.util as u; print([m for m in {extras!r} if u.find_spec(m)])"
     r = _run([dist.python, "-c", probe], dist.work)
     assert r.stdout.strip() == "[]"
+    # co_sim's face and the command line without Gymnasium / PettingZoo: co_sim.interop.envs is imported when asked for
+    loaded = "import co_sim, sys; print(sorted(m for m in sys.modules if m.startswith(('co_sim.interop.envs', 'gym'))))"
+    assert _run([dist.python, "-c", loaded], dist.work).stdout.strip() == "[]"
+    assert _run([dist.airjet, "--help"], dist.work).stdout.startswith("usage: airjet")
+    r = _run([dist.python, "-c", "import co_sim; co_sim.AirJetEnv"], dist.work, check=False)
+    assert r.returncode != 0 and "gymnasium" in r.stderr.splitlines()[-1], r.stderr[-500:]
     r = _run([dist.airjet, "modelica-check"], dist.work, check=False)
     assert r.returncode == 2 and "airjet[modelica]" in r.stderr and r.stderr.strip().count("\n") == 0
+
+
+def _harness(cc: str, source: str, out: Path) -> Path:
+    """benchmarks' FMI harness (``fmi_harness.c``: FMI 2.0, ``fmi3_harness.c``: FMI 3.0) compiled by ``cc``."""
+    import fmpy
+
+    include = Path(fmpy.__file__).parent / "c-code"
+    subprocess.run([cc, "-O2", "-std=c99", "-D_POSIX_C_SOURCE=200809L", f"-I{include}",
+                    str(ROOT / "benchmarks" / source), "-o", str(out), "-ldl"], check=True)
+    return out
+
+
+def _fmu_binary(wheel: Path, fmu: str, binary: str, folder: Path) -> tuple[Path, Path]:
+    """(the FMU ``fmu`` of the wheel, its ``binary`` extracted into ``folder``)."""
+    folder.mkdir(parents=True)
+    path = folder / Path(fmu).name
+    path.write_bytes(_members(wheel)[DATA + "fmus/" + fmu])
+    with zipfile.ZipFile(path) as z:
+        z.extract(binary, folder)
+    return path, folder / binary
+
+
+QEMU = ["qemu-aarch64", "-L", "/usr/aarch64-linux-gnu"]
+
+
+@need_cross
+def test_the_aarch64_wheels_fmus_run_under_qemu_and_give_the_x86_64_trajectory(dist, tmp_path):
+    """The aarch64 wheel's plant binaries (FMI 2.0 and 3.0), loaded and stepped by the FMI harnesses of
+    tests/test_release.py under qemu-user: 300 periods of random valve patterns end where the x86_64 wheel's do."""
+    from fmpy import read_model_description
+
+    from co_sim import REAL_OUTPUTS
+
+    ends = {}
+    for arch, runner, cc in (("x86_64", [], "gcc"), ("aarch64", QEMU, "aarch64-linux-gnu-gcc")):
+        fmu, lib = _fmu_binary(dist.wheels[arch], "AirJetSurface.fmu", "binaries/linux64/AirJetSurface.so",
+                               tmp_path / arch / "fmi2")
+        md = read_model_description(str(fmu))
+        vr = {v.name: v.valueReference for v in md.modelVariables}
+        valves = [n for n in vr if n.startswith("valve[")]
+        groups = [["x0", "y0"], valves, list(REAL_OUTPUTS), [n for n in vr if n.startswith("sensor[")]]
+        (tmp_path / "vr.txt").write_text("\n".join(f"{len(g)} " + " ".join(str(vr[n]) for n in g) for g in groups))
+        np.random.default_rng(2024).integers(-1, 2, (200, len(valves))).astype(np.int32).tofile(tmp_path / "p.bin")
+        exe = _harness(cc, "fmi_harness.c", tmp_path / arch / "fmi2_harness")
+        out = subprocess.run([*runner, str(exe), str(lib), md.guid, str(tmp_path / "vr.txt"), str(tmp_path / "p.bin"),
+                              "300", "100", "0.0075", "0.0075"], capture_output=True, text=True, check=True,
+                             timeout=600).stdout.split()
+        ends[arch, "FMI 2.0"] = np.array(out[1:], float)
+        fmu3, lib3 = _fmu_binary(dist.wheels[arch], "fmi3/AirJetSurface.fmu",
+                                 f"binaries/{arch}-linux/AirJetSurface.so", tmp_path / arch / "fmi3")
+        md3 = read_model_description(str(fmu3))
+        vr3 = {v.name: v.valueReference for v in md3.modelVariables}
+        exe3 = _harness(cc, "fmi3_harness.c", tmp_path / arch / "fmi3_harness")
+        out = subprocess.run([*runner, str(exe3), str(lib3), md3.guid, *(str(vr3[k]) for k in ("x0", "y0", "valve", "x",
+                              "y")), str(len(valves)), "300", "0.0075", "0.0075"], capture_output=True, text=True,
+                             check=True, timeout=600).stdout.split()
+        ends[arch, "FMI 3.0"] = np.array(out, float)
+    for fmi in ("FMI 2.0", "FMI 3.0"):
+        xa, xb = ends["x86_64", fmi], ends["aarch64", fmi]
+        print(f"\n{fmi}: x86_64 wheel final (x, y) = {xa}, aarch64 wheel under qemu = {xb}"
+              f"{' (bit-identical)' if np.array_equal(xa, xb) else ''}")
+        assert len(xa) == 2 and np.abs(xa - 0.0075).max() > 1e-4  # the part moved
+        assert np.allclose(xa, xb, rtol=1e-12, atol=0), fmi
 
 
 def test_the_checkout_uses_its_own_build(monkeypatch):

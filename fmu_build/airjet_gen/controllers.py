@@ -18,6 +18,7 @@ command line (``airjet export``, ``airjet bundle``).
 from __future__ import annotations
 
 import hashlib
+import platform as _platform
 import shutil
 import subprocess
 import uuid
@@ -607,10 +608,17 @@ def _fmi3_stubs(include: Path) -> str:
 PLATFORMS3 = {"x86_64-linux": "gcc", "aarch64-linux": "aarch64-linux-gnu-gcc"}
 
 
+def host_platform3() -> str:
+    """The FMI 3.0 platform tuple of this machine (``x86_64-linux``, ``aarch64-linux``): what its ``gcc`` builds."""
+    machine = _platform.machine().lower()
+    return f"{ {'amd64': 'x86_64', 'arm64': 'aarch64'}.get(machine, machine) }-linux"
+
+
 def build_fmu3(controller, out: Path, provenance: dict, include: Path, *, period: float, work: Path,
-               scalar: bool = False, platforms=("x86_64-linux",)) -> Path:
+               scalar: bool = False, platforms=None) -> Path:
     """The controller FMU for FMI 3.0 co-simulation (``scalar``: no array variables) at ``out``; ``period``: the
-    plant FMU's sample period, s (the controller FMU's default step)."""
+    plant FMU's sample period, s (the controller FMU's default step); ``platforms``: FMI 3.0 platform tuples
+    (default: this machine's, compiled with ``gcc``; others with :data:`PLATFORMS3`'s cross compilers)."""
     srcs = work / "sources"
     write_c(controller, srcs, provenance, period=period)
     (srcs / "replay.c").unlink()
@@ -627,9 +635,11 @@ def build_fmu3(controller, out: Path, provenance: dict, include: Path, *, period
                                                                         period=period))
     names = ("airjet_controller.c", "airjet_cell.c", "airjet_policy.c", "controller_core.c", "registry.c",
              "fmi3_controller.c", "fmi3_controller_stubs.c")
-    for platform in platforms:
+    host = host_platform3()
+    for platform in platforms or (host,):
         binary = work / "binaries" / platform / f"{MODEL_IDENTIFIER}.so"
         binary.parent.mkdir(parents=True, exist_ok=True)
-        _shared_library(PLATFORMS3[platform], [f"-I{srcs}"], [srcs / n for n in names], binary)
+        _shared_library("gcc" if platform == host else PLATFORMS3[platform], [f"-I{srcs}"], [srcs / n for n in names],
+                        binary)
     zip_folder(work, out)
     return out
