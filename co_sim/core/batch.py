@@ -336,6 +336,30 @@ class ControllerGroup:
                               None if active is None else active[s])
 
 
+@dataclass(eq=False)
+class _Lockstep:
+    """The bookkeeping of one :meth:`BatchSimulation.run`: its settings and its arrays of R rows (one per run)."""
+
+    controller: object  #: the batch controller of R runs
+    episode_keys: Sequence[Sequence[int]]  #: each run's episode keys
+    start: dict | None  #: start values of every episode (mm, mm/s), as Simulation.run's
+    seed_failures: bool
+    keep: str  #: "summary" or "episode"
+    on_episode: Callable[[int, int, object], None] | None
+    n_max: int  #: the time limit, periods
+    uses_detectors: bool  #: the controller observes the detectors (else the state)
+    conveying: bool  #: the task has crossing points (success and crossing x at the north border)
+    states: np.ndarray  #: (R, n_max + 1, 6), each run's observations this episode (mm, rad, mm/s, rad/s)
+    valves: np.ndarray | None  #: (R, n_max, M) int8 commands (keep == "episode" only)
+    rewards: np.ndarray  #: (R, n_max), each transition's reward
+    results: list[list]  #: each run's episode results so far
+    next_ep: np.ndarray  #: (R,) each run's index of its current episode
+    starts: list[dict]  #: each run's FMU start parameters (SI) of its current episode
+    active: np.ndarray  #: (R,) bool, the run still has an episode going
+    disturbed: np.ndarray  #: (R,) bool, a push is applied to the run's plant
+    pending: np.ndarray  #: (R, M) int8, command delay 1: each run's command of its last sample
+
+
 class BatchSimulation:
     """A task's R plant instances, running R runs of episodes in lockstep.
 
@@ -435,42 +459,57 @@ class BatchSimulation:
             return [self._run_one(controller, episode_keys[0], learn=learn, start=start, duration=duration,
                                   perturbations=perturbations, seed_failures=seed_failures, keep=keep,
                                   on_episode=on_episode)]
-        task, layout, plant, period = self.task, self.layout, self.plant, self.period
-        duration = task.max_duration if duration is None else duration
-        n_max = int(round(duration / period))
-        m = self.layout.n_nozzles
-        uses_detectors = controller.observation == "detectors"
-        conveying = hasattr(task, "crossing_points")
-        states = np.empty((R, n_max + 1, 6))
-        valves = np.empty((R, n_max, m), dtype=np.int8) if keep == "episode" else None
-        rewards = np.zeros((R, n_max))
-        k = np.zeros(R, dtype=np.int64)
-        rows = np.arange(R)
-        results: list[list] = [[] for _ in range(R)]
-        next_ep = np.zeros(R, dtype=np.int64)
-        starts: list[dict] = [{} for _ in range(R)]
-        active = np.zeros(R, bool)
-        disturbed = np.zeros(R, bool)
-        delayed = self.command_delay == 1
-        pending = np.zeros((R, m), dtype=np.int8)  # delay 1: each run's command of its last sample
-
-        def begin(r: int) -> None:
-            e = int(next_ep[r])
-            if e >= len(episode_keys[r]):
-                active[r] = False
-                return
-            key = int(episode_keys[r][e])
-            starts[r] = self._start(r, CounterStream(key), start, seed_failures)
-            controller.reset_runs(np.array([r]), np.array([key], dtype=np.uint64))
-            pending[r] = 0
-            np.multiply(plant.outputs[r, :6], TO_OBSERVATION, out=states[r, 0])
-            if uses_detectors:
-                plant.read_sensors(r)
-            k[r] = 0
-            active[r] = True
-
+        duration = self.task.max_duration if duration is None else duration
+        lock = self._lockstep(controller, episode_keys, int(round(duration / self.period)), start=start,
+                              seed_failures=seed_failures, keep=keep, on_episode=on_episode)
+        k = np.zeros(R, dtype=np.int64)  # each run's period in its episode
         for r in range(R):
-            begin(r)
+            self._begin(lock, k, r)
+        self._periods(lock, k, learn, perturbations)
+        return lock.results
+
+    def _lockstep(self, controller, episode_keys, n_max: int, *, start, seed_failures: bool, keep: str,
+                  on_episode) -> _Lockstep:
+        """The bookkeeping of a :meth:`run` of R runs of at most ``n_max`` periods an episode."""
+        R, m = self.n, self.layout.n_nozzles
+        return _Lockstep(
+            controller=controller, episode_keys=episode_keys, start=start, seed_failures=seed_failures, keep=keep,
+            on_episode=on_episode, n_max=n_max, uses_detectors=controller.observation == "detectors",
+            conveying=hasattr(self.task, "crossing_points"),
+            states=np.empty((R, n_max + 1, 6)),
+            valves=np.empty((R, n_max, m), dtype=np.int8) if keep == "episode" else None,
+            rewards=np.zeros((R, n_max)), results=[[] for _ in range(R)], next_ep=np.zeros(R, dtype=np.int64),
+            starts=[{} for _ in range(R)], active=np.zeros(R, bool), disturbed=np.zeros(R, bool),
+            pending=np.zeros((R, m), dtype=np.int8))
+
+    def _begin(self, lock: _Lockstep, k: np.ndarray, r) -> None:
+        """Start run r's next episode in slot r (its plant, its controller rows, ``k[r] = 0``), or retire the run."""
+        e = int(lock.next_ep[r])
+        if e >= len(lock.episode_keys[r]):
+            lock.active[r] = False
+            return
+        key = int(lock.episode_keys[r][e])
+        lock.starts[r] = self._start(r, CounterStream(key), lock.start, lock.seed_failures)
+        lock.controller.reset_runs(np.array([r]), np.array([key], dtype=np.uint64))
+        lock.pending[r] = 0
+        np.multiply(self.plant.outputs[r, :6], TO_OBSERVATION, out=lock.states[r, 0])
+        if lock.uses_detectors:
+            self.plant.read_sensors(r)
+        k[r] = 0
+        lock.active[r] = True
+
+    def _periods(self, lock: _Lockstep, k: np.ndarray, learn: bool, perturbations: Sequence[Perturbation]) -> None:
+        """The lockstep loop: one sample period of every active run at a time, until every run is done.
+
+        ``k``: each run's period in its episode (this loop steps a copy; :meth:`_begin` resets the
+        current one's entry).  A run whose episode ends goes to :meth:`_end` at once.
+        """
+        task, layout, plant, controller = self.task, self.layout, self.plant, lock.controller
+        R, n_max, uses_detectors = self.n, lock.n_max, lock.uses_detectors
+        states, valves, rewards = lock.states, lock.valves, lock.rewards
+        active, disturbed, pending = lock.active, lock.disturbed, lock.pending
+        rows = np.arange(R)
+        delayed = self.command_delay == 1
         while active.any():
             mask = None if active.all() else active.copy()
             if perturbations:
@@ -511,32 +550,37 @@ class BatchSimulation:
             if learn and (acting is None or acting.any()):
                 controller.learn_batch(r_now, plant.sensors if uses_detectors else s, term, trunc, acting)
             k = k1
-            ended = np.flatnonzero(term | trunc)
-            for r in ended:
-                n = int(k[r])
-                success = crossing = None
-                if term[r]:
-                    success = task.success(s[r], s_prev[r], layout)
-                    if conveying:
-                        crossing = task.crossing_point(s[r], s_prev[r], layout)
-                elif conveying:
-                    success = False  # the time limit counts as a failure
-                if keep == "episode":
-                    res = Episode(np.arange(n + 1) * period, states[r, : n + 1].copy(), valves[r, :n].copy(),
-                                  rewards[r, :n].copy(), bool(term[r]), bool(trunc[r]), success, crossing,
-                                  starts[r])
-                else:
-                    res = EpisodeSummary(float(rewards[r, :n].sum()), n, bool(term[r]), bool(trunc[r]), success,
-                                         crossing, starts[r])
-                results[r].append(res)
-                if on_episode is not None:
-                    on_episode(int(r), int(next_ep[r]), res)
-                if disturbed[r]:
-                    plant.set_disturbance(r, 0.0, 0.0)
-                    disturbed[r] = False
-                next_ep[r] += 1
-                begin(r)
-        return results
+            for r in np.flatnonzero(term | trunc):
+                self._end(lock, k, r, bool(term[r]), bool(trunc[r]), s[r], s_prev[r])
+
+    def _end(self, lock: _Lockstep, k: np.ndarray, r, terminated: bool, truncated: bool, s: np.ndarray,
+             s_prev: np.ndarray) -> None:
+        """Run r's episode ended after ``k[r]`` periods in state ``s`` (from ``s_prev``): record it, start the next.
+
+        ``s``, ``s_prev``: the last two observations (mm, rad, mm/s, rad/s).
+        """
+        task, layout, n = self.task, self.layout, int(k[r])
+        success = crossing = None
+        if terminated:
+            success = task.success(s, s_prev, layout)
+            if lock.conveying:
+                crossing = task.crossing_point(s, s_prev, layout)
+        elif lock.conveying:
+            success = False  # the time limit counts as a failure
+        if lock.keep == "episode":
+            res = Episode(np.arange(n + 1) * self.period, lock.states[r, : n + 1].copy(), lock.valves[r, :n].copy(),
+                          lock.rewards[r, :n].copy(), terminated, truncated, success, crossing, lock.starts[r])
+        else:
+            res = EpisodeSummary(float(lock.rewards[r, :n].sum()), n, terminated, truncated, success, crossing,
+                                 lock.starts[r])
+        lock.results[r].append(res)
+        if lock.on_episode is not None:
+            lock.on_episode(int(r), int(lock.next_ep[r]), res)
+        if lock.disturbed[r]:
+            self.plant.set_disturbance(r, 0.0, 0.0)
+            lock.disturbed[r] = False
+        lock.next_ep[r] += 1
+        self._begin(lock, k, r)
 
     def _run_one(self, controller, keys, *, learn, start, duration, perturbations, seed_failures, keep,
                  on_episode) -> list:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections import OrderedDict
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -82,6 +83,25 @@ class Episode:
     @property
     def total_reward(self) -> float:
         return float(self.reward.sum())
+
+
+class _Record(NamedTuple):
+    """The arrays :meth:`Simulation.run` fills, one row per instant or period (sized for the time limit)."""
+
+    states: np.ndarray  #: (n_max + 1, 6), observation units (mm, rad, mm/s, rad/s)
+    valves: np.ndarray  #: (n_max, M) int8, the command over each period
+    rewards: np.ndarray  #: (n_max,), the reward of each transition
+    sensors: np.ndarray | None  #: (n_max + 1, D) bool detectors, or None when not recorded
+
+
+class _Outcome(NamedTuple):
+    """How the periods of an episode ended."""
+
+    steps: int  #: periods run
+    terminated: bool  #: ended by the task
+    truncated: bool  #: ended by the time limit
+    success: bool | None  #: the task's success at termination (None otherwise)
+    crossing: float | None  #: where the centre crossed the north border, mm (conveying, at termination)
 
 
 class Simulation:
@@ -182,23 +202,42 @@ class Simulation:
             Keep the detectors' readings of every instant in :attr:`Episode.sensors` (for the
             animations; off by default, so that training reads no more than it uses).
         """
-        task, plant, layout = self.task, self.plant, self.layout
-        fmu_start = task.start(layout, rng, **(start or {}))
+        fmu_start = self._begin(controller, rng, start, seed_failures)
+        n_max = int(round((self.task.max_duration if duration is None else duration) / self.period))
+        record = self._record(n_max, controller.n_nozzles, record_sensors)
+        outcome = self._periods(controller, record, n_max, perturbations, learn)
+        return self._episode(record, outcome, fmu_start)
+
+    def _begin(self, controller: Controller, rng, start: dict | None, seed_failures: bool) -> dict:
+        """Draw the episode's start (then its failure seed) from ``rng``, put the plant there, reset the controller.
+
+        Returns the FMU start parameters (SI).
+        """
+        fmu_start = self.task.start(self.layout, rng, **(start or {}))
         if seed_failures:
             fmu_start["seed"] = int(rng.integers(0, 2**31 - 1))
         self.start_episode(fmu_start)
         controller.reset(rng)
-        duration = task.max_duration if duration is None else duration
-        period = self.period
-        n_max = int(round(duration / period))
+        return fmu_start
+
+    def _record(self, n_max: int, n_nozzles: int, record_sensors: bool) -> _Record:
+        """The episode's arrays for at most ``n_max`` periods, with the first instant (t = 0) filled in."""
         states = np.empty((n_max + 1, 6))
-        valves = np.empty((n_max, controller.n_nozzles), dtype=np.int8)
-        rewards = np.empty(n_max)
-        uses_detectors = controller.observation == "detectors"
-        sensors = np.zeros((n_max + 1, layout.n_detectors), dtype=bool) if record_sensors else None
+        sensors = np.zeros((n_max + 1, self.layout.n_detectors), dtype=bool) if record_sensors else None
         if record_sensors:
-            sensors[0] = plant.sensors
-        np.multiply(plant.outputs[:6], TO_OBSERVATION, out=states[0])
+            sensors[0] = self.plant.sensors
+        np.multiply(self.plant.outputs[:6], TO_OBSERVATION, out=states[0])
+        return _Record(states, np.empty((n_max, n_nozzles), dtype=np.int8), np.empty(n_max), sensors)
+
+    def _periods(self, controller: Controller, record: _Record, n_max: int, perturbations, learn: bool) -> _Outcome:
+        """The loop: one sample period after the other until the task ends the episode or ``n_max`` periods.
+
+        Fills ``record`` row by row; leaves the plant without a push.
+        """
+        task, plant, layout, period = self.task, self.plant, self.layout, self.period
+        states, valves, rewards, sensors = record
+        record_sensors = sensors is not None
+        uses_detectors = controller.observation == "detectors"
         s = states[0]  # rows of the record are never overwritten: safe to hand out
         disturbed = False
         terminated = truncated = False
@@ -239,11 +278,17 @@ class Simulation:
                 if hasattr(task, "crossing_point"):
                     crossing = task.crossing_point(s, s_prev, layout)
                 break
-        if truncated and hasattr(task, "crossing_point"):
-            success = False  # the time limit counts as a failure
         if disturbed:
             plant.set_disturbance(0.0, 0.0)
-        t = np.arange(k + 1) * period
+        return _Outcome(k, terminated, truncated, success, crossing)
+
+    def _episode(self, record: _Record, outcome: _Outcome, fmu_start: dict) -> Episode:
+        """The :class:`Episode` of the ``outcome.steps`` periods run (copies of the record's rows)."""
+        k, terminated, truncated, success, crossing = outcome
+        if truncated and hasattr(self.task, "crossing_point"):
+            success = False  # the time limit counts as a failure
+        states, valves, rewards, sensors = record
+        t = np.arange(k + 1) * self.period
         return Episode(t, states[: k + 1].copy(), valves[:k].copy(), rewards[:k].copy(), terminated,
                        truncated, success, crossing, fmu_start,
                        None if sensors is None else sensors[: k + 1].copy())

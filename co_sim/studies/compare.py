@@ -13,8 +13,10 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -317,33 +319,96 @@ def _side_by_side(out: Path, summary: dict, budget: Budget, jobs, seed: int, als
     return summary
 
 
-def _compare(out: Path, budget: Budget, jobs: int | None, seed: int, parameters: dict | None = None,
-             reading: dict | None = None, *, animations: bool = True, progress: bool = True) -> dict:
+class _LearnedArgs(NamedTuple):
+    """:func:`job_learned`'s arguments, in its order."""
 
-    from ..runs.lifecycle import WorkerPool, worker_count
+    task_name: str
+    trials: int
+    seed: int
+    n_seeds: int  #: seeds per x-speed in the conveying evaluation
+    out: str  #: the training's folder
+    parameters: dict | None  #: FMU parameters (SI)
+    choices: dict | None  #: the reading's open choices
 
-    t_start = time.perf_counter()
-    choices = choices_of(reading)
-    (out / "policies").mkdir(exist_ok=True)
+
+class _ClassicalArgs(NamedTuple):
+    """:func:`job_classical`'s arguments, in its order."""
+
+    task_name: str
+    kind: str  #: ``pvf`` or ``dvf``
+    seed: int
+    n_seeds: int  #: seeds per x-speed in the conveying evaluation
+    parameters: dict | None
+    choices: dict | None
+
+
+class _LocalArgs(NamedTuple):
+    """:func:`co_sim.studies.table1.run_group`'s arguments, in its order."""
+
+    work: list  #: the (algorithm, run) pairs of the batch
+    episodes: int  #: learning episodes of each run
+    seed: int
+    keep_trajectories: list  #: the (algorithm, run) pairs whose paths are kept (figure 15)
+    parameters: dict | None
+    choices: dict | None
+    hyper: dict | None
+    evaluate: int  #: fixed starts of each run's final greedy policy
+
+
+class _Job(NamedTuple):
+    """One unit of the comparison's work, as :meth:`~co_sim.runs.lifecycle.WorkerPool.run` takes it."""
+
+    key: object  #: where the result goes: ``"conv_learned"``, ``"stab_learned"``, (task, kind), ("local", pairs)
+    fn: Callable  #: the worker's function
+    args: tuple  #: its positional arguments (one of the named records above)
+
+
+class _Fmus(NamedTuple):
+    """The FMUs' identities for the report, and the surface's layout for the figures."""
+
+    guid_strip: str
+    guid_surface: str
+    layout_surface: object
+
+
+def _fmus() -> _Fmus:
     with Simulation(get_task("conveying")) as sim:
         guid_surface, layout_surface = sim.plant.model_description.guid, sim.layout
     with Simulation(get_task("stabilization")) as sim:
         guid_strip = sim.plant.model_description.guid
-    # the longest first, so that every core stays busy
-    work = [("conv_learned", job_learned, ("conveying", budget.conveying_trials, seed, budget.eval_seeds,
-                                           str(out / "policies" / "conveying"), parameters, choices)),
-            ("stab_learned", job_learned, ("stabilization", budget.stabilization_trials, seed, budget.eval_seeds,
-                                           str(out / "policies" / "stabilization"), parameters, choices))]
-    jobs = worker_count(jobs, len(work) + 3 * budget.local_runs + 4)
-    # the local runs in lockstep batches (as table 1), one per worker
-    work += [(("local", tuple(group)), run_group, (group, budget.local_episodes, seed, [("soan", 0)], parameters,
-                                                   choices, None, budget.local_eval))
-             for group in batches(budget.local_runs, jobs)]
-    work += [((task_name, kind), job_classical, (task_name, kind, seed, budget.eval_seeds, parameters, choices))
-             for task_name in ("stabilization", "conveying") for kind in ("pvf", "dvf")]
-    results = {}
+    return _Fmus(guid_strip, guid_surface, layout_surface)
+
+
+def _learned_jobs(out: Path, budget: Budget, seed: int, parameters: dict | None, choices: dict) -> list[_Job]:
+    """The two trainings (the longest first, so that every core stays busy)."""
+    return [_Job("conv_learned", job_learned, _LearnedArgs("conveying", budget.conveying_trials, seed, budget.eval_seeds,
+                                                           str(out / "policies" / "conveying"), parameters, choices)),
+            _Job("stab_learned", job_learned, _LearnedArgs("stabilization", budget.stabilization_trials, seed,
+                                                           budget.eval_seeds, str(out / "policies" / "stabilization"),
+                                                           parameters, choices))]
+
+
+def _local_jobs(budget: Budget, jobs: int, seed: int, parameters: dict | None, choices: dict) -> list[_Job]:
+    """The local runs in lockstep batches (as table 1), one per worker; SOaN's run 0 keeps its paths."""
+    return [_Job(("local", tuple(group)), run_group,
+                 _LocalArgs(group, budget.local_episodes, seed, [("soan", 0)], parameters, choices, None,
+                            budget.local_eval))
+            for group in batches(budget.local_runs, jobs)]
+
+
+def _classical_jobs(budget: Budget, seed: int, parameters: dict | None, choices: dict) -> list[_Job]:
+    """Static PVF and dynamic VF on stabilization and conveying."""
+    return [_Job((task_name, kind), job_classical,
+                 _ClassicalArgs(task_name, kind, seed, budget.eval_seeds, parameters, choices))
+            for task_name in ("stabilization", "conveying") for kind in ("pvf", "dvf")]
+
+
+def _run_jobs(work: list[_Job], jobs: int, reading: dict | None, progress: bool) -> dict:
+    """Every job on ``jobs`` workers; the results by key, a local batch's runs as ``("local", algo, run)``."""
+    from ..runs.lifecycle import WorkerPool
     from ..runs.progress import progress_bar
 
+    results = {}
     name = (reading or {}).get("reading")
     with WorkerPool(min(jobs, len(work))) as pool, \
             progress_bar(len(work), "compare runs" + (f" ({name})" if name else ""), "job", enabled=progress) as bar:
@@ -354,6 +419,23 @@ def _compare(out: Path, budget: Budget, jobs: int | None, seed: int, parameters:
             else:
                 results[key] = f.result()
             bar.update(1)
+    return results
+
+
+def _compare(out: Path, budget: Budget, jobs: int | None, seed: int, parameters: dict | None = None,
+             reading: dict | None = None, *, animations: bool = True, progress: bool = True) -> dict:
+    """One reading's comparison into ``out``: the runs, the animations, ``tables.md``, the figures, the report."""
+    from ..runs.lifecycle import worker_count
+
+    t_start = time.perf_counter()
+    choices = choices_of(reading)
+    (out / "policies").mkdir(exist_ok=True)
+    fmus = _fmus()
+    work = _learned_jobs(out, budget, seed, parameters, choices)
+    jobs = worker_count(jobs, len(work) + 3 * budget.local_runs + 4)
+    work += _local_jobs(budget, jobs, seed, parameters, choices)
+    work += _classical_jobs(budget, seed, parameters, choices)
+    results = _run_jobs(work, jobs, reading, progress)
     wall_runs = time.perf_counter() - t_start
     t_anim = time.perf_counter()
     animated = _animations(out, results, budget, seed, parameters, choices, jobs, progress) if animations else []
@@ -362,8 +444,25 @@ def _compare(out: Path, budget: Budget, jobs: int | None, seed: int, parameters:
     agg = aggregate_results(results, budget)
     tables = render_tables(agg, budget)
     (out / "tables.md").write_text(tables)
+    _figures(out, results, budget, fmus.layout_surface)
 
-    # --- figures ------------------------------------------------------------------------
+    wall = time.perf_counter() - t_start
+    timing = _timing(results, budget, jobs, wall, wall_runs, animated, wall_animations)
+    rec = record_or_default(reading, parameters)
+    _write_report(out, budget, seed, fmus, rec, tables, animated, timing)
+    summary = {"budget": budget.name, "seed": seed, "jobs": jobs, "wall_s": wall, "reading": rec,
+               "paper_vs_ours": [list(r) for r in paper_vs_ours(agg, budget)],
+               "fmu_guid": {"strip": fmus.guid_strip, "surface": fmus.guid_surface},
+               "animations": [{k: v for k, v in a.items() if k != "episode"} for a in animated],
+               "stabilization": agg["stabilization"], "conveying": agg["conveying"],
+               "conveying_local": {r["key"]: {"mean": r["mean"], "std": r["std"], "runs": r["runs"]}
+                                   for r in agg["table1"]}}
+    write_json(out / "summary.json", summary)
+    return summary
+
+
+def _figures(out: Path, results: dict, budget: Budget, layout_surface) -> None:
+    """The paper's figures 6, 8, 11, 12 and 15 and the three overlays, from the jobs' results."""
     learned_conv = results["conv_learned"]["conveying"]
     e6 = _Ep(results[("stabilization", "pvf")]["fig6"][0])
     plot_stabilization({"static PVF": e6}, 9.5, 0.1, [0, 5, 10], out / "figure6.png",
@@ -386,7 +485,10 @@ def _compare(out: Path, budget: Budget, jobs: int | None, seed: int, parameters:
     _plot_learning_curves({label: [results[("local", a, r)]["success"] for r in range(budget.local_runs)]
                            for a, (label, _) in ALGORITHMS.items()}, out / "overlay_conveying_local.png")
 
-    wall = time.perf_counter() - t_start
+
+def _timing(results: dict, budget: Budget, jobs: int, wall: float, wall_runs: float, animated: list[dict],
+            wall_animations: float) -> list[str]:
+    """The report's timing section (this machine's wall times, s)."""
     timing = ["## Timing (this machine)", "", f"- jobs: {jobs} process(es); total wall time {wall:.1f} s "
               f"(runs {wall_runs:.1f} s)",
               f"- stabilization Q-learning: {budget.stabilization_trials} episodes, "
@@ -398,14 +500,19 @@ def _compare(out: Path, budget: Budget, jobs: int | None, seed: int, parameters:
         timing.append(f"- {label} (local): {budget.local_runs} x {budget.local_episodes} episodes, {w:.1f} s in all")
     if animated:
         timing.append(f"- animations: {len(animated)} in {wall_animations:.1f} s")
-    rec = record_or_default(reading, parameters)
+    return timing
+
+
+def _write_report(out: Path, budget: Budget, seed: int, fmus: _Fmus, rec: dict, tables: str, animated: list[dict],
+                  timing: list[str]) -> None:
+    """``REPORT.md``: the budget, seed, FMUs and reading, the tables, the figures, the animations, the timing."""
     report = [f"# AirJet: learned vs classical controllers ({budget.name})", "",
               f"Budget `{budget.name}`: stabilization Q-learning {budget.stabilization_trials} trials (paper: 300), "
               f"conveying Q(lambda) {budget.conveying_trials} trials (paper: 1000), local learners "
               f"{budget.local_runs} runs x {budget.local_episodes} episodes (paper: 5 x 400), conveying "
               f"evaluation {budget.eval_seeds} seed(s) per speed."
               + (" Reduced counts: use `airjet compare --full` (or `airjet reproduce`) for the paper's." if budget is not FULL else ""),
-              "", f"Seed {seed}. FMUs: AirJetStrip {guid_strip}, AirJetSurface {guid_surface}. "
+              "", f"Seed {seed}. FMUs: AirJetStrip {fmus.guid_strip}, AirJetSurface {fmus.guid_surface}. "
               f"airjet {airjet_ctrl.__version__}.", "",
               f"Reading `{rec['reading']}` (`--reading`; the paper's open choices): FMU parameters "
               + ", ".join(f"{k} = {v:g}" for k, v in sorted(rec["fmu_parameters"].items())) + "; open choices "
@@ -421,15 +528,6 @@ def _compare(out: Path, budget: Budget, jobs: int | None, seed: int, parameters:
               "- ![overlay](overlay_conveying_local.png) local learners: success during learning", "",
               *_animation_section(animated), *timing, ""]
     (out / "REPORT.md").write_text("\n".join(report))
-    summary = {"budget": budget.name, "seed": seed, "jobs": jobs, "wall_s": wall, "reading": rec,
-               "paper_vs_ours": [list(r) for r in paper_vs_ours(agg, budget)],
-               "fmu_guid": {"strip": guid_strip, "surface": guid_surface},
-               "animations": [{k: v for k, v in a.items() if k != "episode"} for a in animated],
-               "stabilization": agg["stabilization"], "conveying": agg["conveying"],
-               "conveying_local": {r["key"]: {"mean": r["mean"], "std": r["std"], "runs": r["runs"]}
-                                   for r in agg["table1"]}}
-    write_json(out / "summary.json", summary)
-    return summary
 
 
 def _slug(text: str) -> str:

@@ -256,109 +256,162 @@ def train_batch(task: Task, cfgs: list[TrainConfig], outs: list[Path], *, resume
     The configurations may differ in their seed only.  Each run's result (tables, history,
     checkpoints, policy) is exactly its result alone.
     """
-    from ..runs.lifecycle import Interrupted, unique_temp
+    from ..runs.lifecycle import Interrupted
+    from .readings import choices_of
 
+    _check_batch(cfgs, outs, finals)
+    R = len(cfgs)
+    finals = list(outs) if finals is None else list(finals)
+    ckpts = [Path(o) / "checkpoint.npz" for o in outs]
+    for o in outs:
+        Path(o).mkdir(parents=True, exist_ok=True)
+    delay = int(choices_of(reading)["command_delay"]) if command_delay is None else int(command_delay)
+    with BatchSimulation(task, R, parameters, command_delay=delay) as sim:
+        log = _TrainingLog(cfgs, ckpts, make_learning_controller(cfgs[0], sim, n_runs=R), parameters, delay)
+        if resume:
+            log.resume()
+        log.open_bar(progress)
+        keys = [[episode_key(c.seed, k) for k in range(log.first[r], c.trials)] for r, c in enumerate(cfgs)]
+        try:
+            sim.run(log.ctl, keys, learn=True, on_episode=log.on_episode)
+        except Interrupted as exc:
+            log.close_bar()
+            exc.detail = log.stop_detail()
+            raise
+        log.close_bar()
+        wall = time.perf_counter() - log.t0
+    log.ctl.learning = False
+    return _write_results(log, finals, wall, parameters, reading)
+
+
+def _check_batch(cfgs: list[TrainConfig], outs: list[Path], finals: list[Path] | None) -> None:
+    """:func:`train_batch`'s arguments: one output (and final) folder per configuration, seeds the only difference."""
     if not cfgs or len(cfgs) != len(outs) or (finals is not None and len(finals) != len(cfgs)):
         raise InputError("train_batch: expected one output folder (and final folder) per configuration")
     for cfg in cfgs:
         cfg.check()
         if dataclasses.replace(cfg, seed=0) != dataclasses.replace(cfgs[0], seed=0):
             raise InputError("train_batch: the configurations of one batch may differ in their seed only")
-    R = len(cfgs)
-    finals = list(outs) if finals is None else list(finals)
-    ckpts = [Path(o) / "checkpoint.npz" for o in outs]
-    for o in outs:
-        Path(o).mkdir(parents=True, exist_ok=True)
-    histories: list[dict] = [{"return": [], "steps": [], "success": []} for _ in range(R)]
-    first = [0] * R
-    saved_at: list[int | None] = [None] * R
-    from .readings import choices_of
 
-    delay = int(choices_of(reading)["command_delay"]) if command_delay is None else int(command_delay)
-    with BatchSimulation(task, R, parameters, command_delay=delay) as sim:
-        ctl = make_learning_controller(cfgs[0], sim, n_runs=R)
-        if resume:
-            for r in range(R):
-                if not ckpts[r].exists():
-                    raise PolicyFileError(f"--resume: no checkpoint at {ckpts[r]}")
-                first[r], histories[r] = _load_checkpoint(ckpts[r], cfgs[r], ctl, r, parameters, delay)
-                saved_at[r] = first[r]
+
+class _TrainingLog:
+    """What :func:`train_batch` keeps of each run while it learns: its history, its checkpoints, the progress bar.
+
+    ``first[r]``: the episodes run r had done before (0, or its checkpoint's when resuming);
+    ``saved_at[r]``: the episodes its checkpoint holds (None before the first).
+    """
+
+    def __init__(self, cfgs: list[TrainConfig], ckpts: list[Path], ctl: TabularController,
+                 parameters: dict | None, delay: int) -> None:
+        R = len(cfgs)
+        self.cfgs, self.ckpts, self.ctl, self.parameters, self.delay = cfgs, ckpts, ctl, parameters, delay
+        self.histories: list[dict] = [{"return": [], "steps": [], "success": []} for _ in range(R)]
+        self.first = [0] * R
+        self.saved_at: list[int | None] = [None] * R
+        self.bar = None
+        self.t0 = 0.0
+        self.steps = 0  # periods of this session, every run (for the bar's rate)
+        self.recent: list[float] = []  # the bar's last 50 successes
+
+    def resume(self) -> None:
+        """Every run's tables and history from its checkpoint (a PolicyFileError when one is missing or differs)."""
+        for r in range(len(self.cfgs)):
+            if not self.ckpts[r].exists():
+                raise PolicyFileError(f"--resume: no checkpoint at {self.ckpts[r]}")
+            self.first[r], self.histories[r] = _load_checkpoint(self.ckpts[r], self.cfgs[r], self.ctl, r,
+                                                                self.parameters, self.delay)
+            self.saved_at[r] = self.first[r]
+
+    def open_bar(self, progress: bool) -> None:
+        """The progress bar (None when off) over every run's episodes; the wall clock starts."""
         from ..runs.progress import progress_bar
 
+        cfgs, R = self.cfgs, len(self.cfgs)
         total = sum(c.trials for c in cfgs)
         label = f"{cfgs[0].task} {cfgs[0].algo}" + (f" x {R} seeds" if R > 1 else "")
-        bar = progress_bar(total, label, "ep", enabled=progress, initial=sum(first))
-        t0 = time.perf_counter()
-        steps = [0]
-        recent: list[float] = []
+        self.bar = progress_bar(total, label, "ep", enabled=progress, initial=sum(self.first))
+        self.t0 = time.perf_counter()
 
-        def on_episode(r: int, index: int, ep) -> None:
-            k = first[r] + index
-            h = histories[r]
-            steps[0] += ep.steps
-            h["return"].append(ep.total_reward)
-            h["steps"].append(ep.steps)
-            h["success"].append(float(bool(ep.success)) if ep.success is not None else float("nan"))
-            if (k + 1) % cfgs[r].checkpoint_every == 0 or k + 1 == cfgs[r].trials:
-                from ..runs.lifecycle import signals_held
+    def close_bar(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
 
-                with signals_held():  # a signal now would leave a checkpoint the stop message does not name
-                    _write_checkpoint(ckpts[r], ctl, cfgs[r], k + 1, h, r, parameters, delay)
-                    saved_at[r] = k + 1
-            if bar is not None:
-                recent.append(h["success"][-1])
-                del recent[:-50]
-                post = {"return": f"{recent_mean(h['return'], 50):.1f}",
-                        "steps/s": f"{steps[0] / max(time.perf_counter() - t0, 1e-9):.0f}"}
-                pct = success_percent(recent)
-                if pct is not None:
-                    post["success"] = f"{pct:.0f}%"
-                bar.set_postfix(post, refresh=False)
-                bar.update(1)
+    def on_episode(self, r: int, index: int, ep) -> None:
+        """Run r's episode ``index`` of this session ended: its history, its checkpoint when due, the bar."""
+        cfg = self.cfgs[r]
+        k = self.first[r] + index
+        h = self.histories[r]
+        self.steps += ep.steps
+        h["return"].append(ep.total_reward)
+        h["steps"].append(ep.steps)
+        h["success"].append(float(bool(ep.success)) if ep.success is not None else float("nan"))
+        if (k + 1) % cfg.checkpoint_every == 0 or k + 1 == cfg.trials:
+            from ..runs.lifecycle import signals_held
 
-        keys = [[episode_key(c.seed, k) for k in range(first[r], c.trials)] for r, c in enumerate(cfgs)]
-        try:
-            sim.run(ctl, keys, learn=True, on_episode=on_episode)
-        except Interrupted as exc:
-            if bar is not None:
-                bar.close()
-            done = [len(h["return"]) for h in histories]  # episodes finished, checkpointed or not
-            parts = []
-            for r, c in enumerate(cfgs):
-                where = f"seed {c.seed}: " if R > 1 else ""
-                if saved_at[r]:
-                    parts.append(f"{where}training stopped in episode {done[r] + 1} of {c.trials}; {ckpts[r]} holds "
-                                 f"episodes 1 to {saved_at[r]}")
-                else:
-                    parts.append(f"{where}training stopped in episode {done[r] + 1} of {c.trials}, before the first "
-                                 f"checkpoint (episode {min(c.checkpoint_every, c.trials)}); nothing saved")
-            resumable = any(saved_at)
-            exc.detail = "; ".join(parts) + ("; run the same command with --resume to go on" if resumable else "")
-            raise
-        if bar is not None:
-            bar.close()
-        wall = time.perf_counter() - t0
-    ctl.learning = False
-    results = []
+            with signals_held():  # a signal now would leave a checkpoint the stop message does not name
+                _write_checkpoint(self.ckpts[r], self.ctl, cfg, k + 1, h, r, self.parameters, self.delay)
+                self.saved_at[r] = k + 1
+        if self.bar is not None:
+            self._show(h)
+
+    def _show(self, h: dict) -> None:
+        """The bar one episode on, with the last 50 episodes' mean return and success and the steps per second."""
+        self.recent.append(h["success"][-1])
+        del self.recent[:-50]
+        post = {"return": f"{recent_mean(h['return'], 50):.1f}",
+                "steps/s": f"{self.steps / max(time.perf_counter() - self.t0, 1e-9):.0f}"}
+        pct = success_percent(self.recent)
+        if pct is not None:
+            post["success"] = f"{pct:.0f}%"
+        self.bar.set_postfix(post, refresh=False)
+        self.bar.update(1)
+
+    def stop_detail(self) -> str:
+        """The stop message of an interrupted training: per run, the episode it stopped in and what is saved."""
+        R = len(self.cfgs)
+        done = [len(h["return"]) for h in self.histories]  # episodes finished, checkpointed or not
+        parts = []
+        for r, c in enumerate(self.cfgs):
+            where = f"seed {c.seed}: " if R > 1 else ""
+            if self.saved_at[r]:
+                parts.append(f"{where}training stopped in episode {done[r] + 1} of {c.trials}; {self.ckpts[r]} holds "
+                             f"episodes 1 to {self.saved_at[r]}")
+            else:
+                parts.append(f"{where}training stopped in episode {done[r] + 1} of {c.trials}, before the first "
+                             f"checkpoint (episode {min(c.checkpoint_every, c.trials)}); nothing saved")
+        resumable = any(self.saved_at)
+        return "; ".join(parts) + ("; run the same command with --resume to go on" if resumable else "")
+
+
+def _write_results(log: _TrainingLog, finals: list[Path], wall: float, parameters: dict | None,
+                   reading: dict | None) -> list[TrainResult]:
+    """Each run's policy and history into ``finals[r]``; its :class:`TrainResult` (``wall``: the batch's, s)."""
     from .readings import record_or_default
 
+    results = []
     reading_rec = record_or_default(reading, parameters)
-    for r, cfg in enumerate(cfgs):
-        h = histories[r]
-        _save_atomic(ctl, Path(finals[r]) / "policy.npz", run=r, train_config=asdict(cfg), episodes=cfg.trials,
-                     fmu_parameters=dict(parameters or {}), reading=reading_rec, command_delay=delay,
+    for r, cfg in enumerate(log.cfgs):
+        h = log.histories[r]
+        _save_atomic(log.ctl, Path(finals[r]) / "policy.npz", run=r, train_config=asdict(cfg), episodes=cfg.trials,
+                     fmu_parameters=dict(parameters or {}), reading=reading_rec, command_delay=log.delay,
                      history={k: list(map(float, v)) for k, v in h.items()})
-        path = Path(finals[r]) / "history.csv"
-        tmp = unique_temp(path)
-        try:
-            with open(tmp, "w", newline="") as f:
-                w = csv.writer(f)
-                w.writerow(["episode", "return", "steps", "success"])
-                for k, (ret, n, s) in enumerate(zip(h["return"], h["steps"], h["success"])):
-                    w.writerow([k + 1, f"{ret:.6g}", int(n), "" if np.isnan(s) else int(s)])
-            tmp.replace(path)
-        finally:
-            tmp.unlink(missing_ok=True)
-        run_steps = int(sum(h["steps"][first[r]:]))  # the steps of this session
-        results.append(TrainResult(ctl.run_controller(r), h, wall, run_steps))
+        _write_history(Path(finals[r]) / "history.csv", h)
+        run_steps = int(sum(h["steps"][log.first[r]:]))  # the steps of this session
+        results.append(TrainResult(log.ctl.run_controller(r), h, wall, run_steps))
     return results
+
+
+def _write_history(path: Path, h: dict) -> None:
+    """``history.csv``: episode, return, steps, success (empty for a task without one), atomically."""
+    from ..runs.lifecycle import unique_temp
+
+    tmp = unique_temp(path)
+    try:
+        with open(tmp, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["episode", "return", "steps", "success"])
+            for k, (ret, n, s) in enumerate(zip(h["return"], h["steps"], h["success"])):
+                w.writerow([k + 1, f"{ret:.6g}", int(n), "" if np.isnan(s) else int(s)])
+        tmp.replace(path)
+    finally:
+        tmp.unlink(missing_ok=True)
