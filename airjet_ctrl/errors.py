@@ -15,6 +15,8 @@ kind                          built-in base                   raised when
 ``co_sim.FMIError``           ``RuntimeError``                an FMI function returned an error
                                                               status (it carries the status)
 ``co_sim.PlantClosedError``   ``RuntimeError``                a closed plant is used
+``airjet_gen.ExportError``    ``ValueError``                  a controller cannot be exported
+                                                              as asked (format, size, platform)
 ============================  ==============================  =================================
 
 Anything else escaping AirJet is a bug, and the command line shows its traceback.

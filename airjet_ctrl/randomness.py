@@ -26,7 +26,11 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["episode_key", "mix64", "period_uniforms", "agent_uniforms", "CounterStream", "key_of"]
+__all__ = ["episode_key", "mix64", "period_uniforms", "agent_uniforms", "CounterStream", "key_of", "MAX_SEED"]
+
+#: the largest seed a command takes: numpy's SeedSequence takes any non-negative integer; 2^63 - 1 keeps seeds
+#: portable (a signed 64-bit integer in every file format that stores them)
+MAX_SEED = 2**63 - 1
 
 _M64 = (1 << 64) - 1
 _GOLDEN = 0x9E3779B97F4A7C15

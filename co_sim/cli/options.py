@@ -12,6 +12,7 @@ import math
 from pathlib import Path
 
 from airjet_ctrl import InputError
+from airjet_ctrl.randomness import MAX_SEED
 
 class UsageError(InputError):
     """A command-line value is invalid (reported in one line, exit code 2)."""
@@ -64,7 +65,7 @@ def whole(low: int, high: int, what: str):
 
 
 #: seeds: numpy's SeedSequence takes any non-negative integer; 2^63 - 1 keeps them portable
-SEED = whole(0, 2**63 - 1, "a seed")
+SEED = whole(0, MAX_SEED, "a seed")
 #: at most 10^6 training episodes: up to 10^9 periods, about 40 hours at this machine's rate
 TRIALS = whole(1, 10**6, "episodes")
 #: runs stepped together: a batch of 1000 surfaces holds 1000 FMU instances and their tables

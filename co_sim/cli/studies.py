@@ -6,6 +6,8 @@ import dataclasses
 import time
 from pathlib import Path
 
+from airjet_ctrl.randomness import MAX_SEED
+
 from .options import (BATCH, SEED, TRIALS, UsageError, add_jobs, add_out, add_quiet, add_reading, add_scheduler,
                       finite, out_dir, reading_of, real_time_factor, whole)
 
@@ -303,7 +305,7 @@ def add_games(sub) -> None:
     p.add_argument("--runs", type=whole(1, 100_000, "--runs"), default=200, help="runs per cell (default 200)")
     p.add_argument("--episodes", type=whole(1, 10**6, "--episodes"), default=None,
                    help="episodes per run (default the protocol's, 5000)")
-    p.add_argument("--seed", type=whole(0, 2**63 - 1, "--seed"), default=1, help="seed of every draw (default 1)")
+    p.add_argument("--seed", type=whole(0, MAX_SEED, "--seed"), default=1, help="seed of every draw (default 1)")
     p.add_argument("--learners", nargs="+", choices=list(BENCH_LEARNERS), default=None, metavar="NAME",
                    help="the learners (default all: " + ", ".join(BENCH_LEARNERS) + ")")
     p.add_argument("--games", nargs="+", choices=list(GAMES), default=None, metavar="NAME",

@@ -32,13 +32,12 @@ from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, 
 
 from airjet_ctrl.layout import Layout
 
-from .errors import FMIError, FMUFileError, InputError, PlantClosedError
+from .errors import STATUS_NAMES, FMIError, FMUFileError, InputError, PlantClosedError
 
 __all__ = ["Plant", "REAL_OUTPUTS", "Snapshot", "find_fmu", "check_parameters"]
 
 #: The real outputs read every period, in this order.
 REAL_OUTPUTS = ("x", "y", "theta", "vx", "vy", "omega", "F_Tx", "F_Ty", "M_T")
-_STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
 
 try:  # fmpy's C shim formats the FMU's printf-style log messages
     from fmpy.logging import addLoggerProxy
@@ -56,7 +55,7 @@ def _dispatch(env, instance, status, category, message) -> None:
     log = _LOGS.get(env or 0)
     if log is not None:
         text = message.decode("utf-8", "replace") if message else ""
-        log.append(f"[{_STATUS[status] if 0 <= status < 6 else status}] {text}")
+        log.append(f"[{STATUS_NAMES[status][4:] if status in STATUS_NAMES else status}] {text}")
 
 
 _DISPATCH = fmi2CallbackLoggerTYPE(_dispatch)

@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 from collections.abc import Callable, Hashable, Iterator
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 from airjet_ctrl.errors import InputError
 
@@ -28,8 +29,7 @@ __all__ = ["Job", "Outcome", "Executor", "connect", "MAX_CONNECT_TIMEOUT"]
 MAX_CONNECT_TIMEOUT = 600.0
 
 
-@dataclass(frozen=True)
-class Job:
+class Job(NamedTuple):
     """One unit of work: ``fn(*args)`` in a worker, named by ``key``."""
 
     key: Hashable

@@ -45,6 +45,7 @@ import airjet_ctrl
 from airjet_ctrl.errors import InputError
 from airjet_ctrl.randomness import CounterStream, episode_key
 
+from ..runs.executor import Job
 from .readings import CHOICES, READINGS, record
 from .training import LOCAL_CHOICES, SOAN_CHOICES
 
@@ -478,8 +479,8 @@ def _hyper(choices: dict, job: str) -> dict:
     return {k: float(choices[k]) for k, jobs in LEARNER_VARY.items() if job in jobs and k in choices}
 
 
-def _work(rows: list[StudyRow], seeds: list[int], budget: StudyBudget, claims=tuple(CLAIMS)) -> list[tuple]:
-    """(key, fn, args) of every job the ``claims`` need, the longest first; rows that agree on what a job
+def _work(rows: list[StudyRow], seeds: list[int], budget: StudyBudget, claims=tuple(CLAIMS)) -> list[Job]:
+    """Every job (:class:`~co_sim.runs.executor.Job`: key, fn, args)  the ``claims`` need, the longest first; rows that agree on what a job
     depends on (:data:`CHOICES_OF_JOB`) share it."""
     kinds = {JOB_OF_CLAIM[c] for c in claims}
     work, seen = [], set()
@@ -493,31 +494,31 @@ def _work(rows: list[StudyRow], seeds: list[int], budget: StudyBudget, claims=tu
     for row in rows:
         p, c = row.parameters, row.choices
         if "fig12" in kinds:
-            add(row, "fig12", lambda k: [(k, job_learned, ("conveying", p, c, seeds, budget.conveying_trials))])
+            add(row, "fig12", lambda k: [Job(k, job_learned, ("conveying", p, c, seeds, budget.conveying_trials))])
         if "table1" in kinds:
             for algo in ("q", "hysteretic", "soan"):
                 add(row, f"table1:{algo}", lambda k, algo=algo: [
-                    ((k, s), job_table1, (p, c, s, budget.local_runs, budget.local_episodes, algo, budget.local_eval))
+                    Job((k, s), job_table1, (p, c, s, budget.local_runs, budget.local_episodes, algo, budget.local_eval))
                     for s in seeds])
         if "fig11" in kinds:
-            add(row, "fig11", lambda k: [(k, job_learned, ("stabilization", p, c, seeds, budget.stabilization_trials))])
+            add(row, "fig11", lambda k: [Job(k, job_learned, ("stabilization", p, c, seeds,
+                                                              budget.stabilization_trials))])
         if "classical" in kinds:
-            add(row, "classical", lambda k: [((k, s), job_classical, (p, c, s)) for s in seeds])
+            add(row, "classical", lambda k: [Job((k, s), job_classical, (p, c, s)) for s in seeds])
     return work
 
 
-def _run(work: list[tuple], jobs: int | None, scheduler: str | None, progress: bool,
+def _run(work: list[Job], jobs: int | None, scheduler: str | None, progress: bool,
          connect_timeout: float = 10.0) -> dict:
-    """Every job of ``work`` ((key, fn, args) each) on the executor: {key: result}; a job that fails twice
-    raises."""
-    from ..runs.executor import Executor, Job
+    """Every job of ``work`` on the executor: {key: result}; a job that fails twice raises."""
+    from ..runs.executor import Executor
     from ..runs.progress import progress_bar
 
     results = {}
     bar = progress_bar(len(work), "readings study jobs", "job", enabled=progress)
     try:
         with Executor(jobs, len(work), scheduler, connect_timeout) as ex:
-            for outcome in ex.run([Job(key, fn, args) for key, fn, args in work], retries=1):
+            for outcome in ex.run(work, retries=1):
                 if outcome.retried:
                     continue
                 if not outcome.ok:

@@ -60,7 +60,7 @@ except ModuleNotFoundError:  # Python 3.10: the same parser, from PyPI
 
 from airjet_ctrl.errors import FileFormatError, InputError
 from airjet_ctrl.learners import LearnerConfig
-from airjet_ctrl.randomness import episode_key
+from airjet_ctrl.randomness import MAX_SEED, episode_key
 
 from .aggregate import mean_or_none, success_percent, sweep_key_means
 from ..runs.outputs import require_parquet, typed_cell, write_parquet
@@ -95,7 +95,6 @@ METRICS = ["success_pct", "mean_return", "steps"]
 MAX_RUNS = 100_000
 #: the most episodes of one run (the paper trains 300 to 1000; 10^5 is hours for one run)
 MAX_EPISODES = 100_000
-MAX_SEED = 2**63 - 1
 HYPER = ("alpha", "gamma", "epsilon", "lam", "trace_threshold")  #: LearnerConfig's fields
 
 
@@ -150,7 +149,7 @@ def _check_value(path, where: str, key: str, v) -> None:
             bad(f"a whole number of episodes in [1, {MAX_EPISODES}]")
     elif key == "seed":
         if not _is_int(v) or not 0 <= v <= MAX_SEED:
-            bad("a whole number in [0, 2**63 - 1]")
+            bad("a whole number in [0, 2**63 - 1]")  # MAX_SEED
     elif key in NUMERIC_LEARNER_KEYS:
         try:
             learner_value(key, v)
