@@ -4,11 +4,32 @@ Depends on numpy and python-control only; never on fmpy or ``co_sim``, so the sa
 controllers can drive real hardware.
 """
 
-from .controller import (CLOSED_ACTION, N_ACTIONS, OBS_FIELDS, OBS_OMEGA, OBS_THETA, OBS_VX, OBS_VY, OBS_X, OBS_Y,
-                         VALVE_COMMANDS, VALVE_DTYPE, BatchController, Controller, actions_of_valves,
-                         valves_of_actions)
-from .dynamic_vf import (AxisLaw, DynamicVectorField, PartModel, ThrustMap, conveying_dvf, design_axis_gain,
-                         stabilization_dvf)
+from .controller import (
+                         CLOSED_ACTION,
+                         N_ACTIONS,
+                         OBS_FIELDS,
+                         OBS_OMEGA,
+                         OBS_THETA,
+                         OBS_VX,
+                         OBS_VY,
+                         OBS_X,
+                         OBS_Y,
+                         VALVE_COMMANDS,
+                         VALVE_DTYPE,
+                         BatchController,
+                         Controller,
+                         actions_of_valves,
+                         valves_of_actions,
+)
+from .dynamic_vf import (
+                         AxisLaw,
+                         DynamicVectorField,
+                         PartModel,
+                         ThrustMap,
+                         conveying_dvf,
+                         design_axis_gain,
+                         stabilization_dvf,
+)
 from .errors import AirJetError, FileFormatError, InputError, LayoutError
 from .layout import AXIS_X, AXIS_Y, Layout
 from .randomness import CounterStream, episode_key

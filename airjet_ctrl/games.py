@@ -52,8 +52,16 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .errors import InputError
-from .learners import (DistributedQ, HystereticQ, IndependentLearners, LearnerConfig, QLearners, RecursiveFMQ, SOaN,
-                       SOaNRule)
+from .learners import (
+    DistributedQ,
+    HystereticQ,
+    IndependentLearners,
+    LearnerConfig,
+    QLearners,
+    RecursiveFMQ,
+    SOaN,
+    SOaNRule,
+)
 from .randomness import agent_uniforms, episode_key, period_uniforms
 
 __all__ = ["TERMINAL", "TeamGame", "GAMES", "matrix_game", "PROTOCOL", "Protocol", "BENCH_LEARNERS", "play_game",

@@ -25,8 +25,16 @@ from .controller import N_ACTIONS, OBS_X, OBS_Y, VALVE_COMMANDS, VALVE_DTYPE, Ba
 from .errors import InputError
 from .layout import AXIS_Y, Layout
 from .learners import IndependentLearners, LearnerConfig, QLearners, WatkinsQLambda
-from .policy_files import (POLICY_FORMAT, PolicyFileError, checksum, controller_kind, read_policy, record_errors,
-                           reject_non_finite, write_policy)
+from .policy_files import (
+    POLICY_FORMAT,
+    PolicyFileError,
+    checksum,
+    controller_kind,
+    read_policy,
+    record_errors,
+    reject_non_finite,
+    write_policy,
+)
 from .randomness import agent_uniforms
 from .tiles import TileCoding
 

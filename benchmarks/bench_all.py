@@ -32,10 +32,12 @@ from bench_fmu import EPISODE, build_harness, run_c, run_fmpy  # noqa: E402
 from bench_loop import loop_rate  # noqa: E402
 from numpy_peer import NumpyPlant  # noqa: E402
 
-from co_sim import Plant  # noqa: E402
-from co_sim import Simulation  # noqa: E402
-from co_sim import make_local_controller  # noqa: E402
-from co_sim import get_task  # noqa: E402
+from co_sim import (
+    Plant,  # noqa: E402
+    Simulation,  # noqa: E402
+    get_task,  # noqa: E402
+    make_local_controller,  # noqa: E402
+)
 
 START = (7.5e-3, 7.5e-3)
 

@@ -47,12 +47,16 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from bench_fmu import EPISODE, START, build_harness, run_c  # noqa: E402
 
 from airjet_ctrl.randomness import CounterStream, episode_key  # noqa: E402
-from co_sim import Plant  # noqa: E402
-from co_sim import BatchPlant, BatchSimulation  # noqa: E402
-from co_sim import Simulation  # noqa: E402
-from co_sim import make_local_controller  # noqa: E402
-from co_sim import get_task  # noqa: E402
-from co_sim import TrainConfig, make_learning_controller  # noqa: E402
+from co_sim import (  # noqa: E402  # noqa: E402
+    BatchPlant,
+    BatchSimulation,
+    Plant,  # noqa: E402
+    Simulation,  # noqa: E402
+    TrainConfig,
+    get_task,  # noqa: E402
+    make_learning_controller,
+    make_local_controller,  # noqa: E402
+)
 
 
 def learner_patterns(n: int = 2000) -> np.ndarray:

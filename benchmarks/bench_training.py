@@ -23,9 +23,12 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from co_sim import Simulation  # noqa: E402
-from co_sim import get_task  # noqa: E402
-from co_sim import TrainConfig, make_learning_controller  # noqa: E402
+from co_sim import (  # noqa: E402
+    Simulation,  # noqa: E402
+    TrainConfig,
+    get_task,  # noqa: E402
+    make_learning_controller,
+)
 
 
 def rate(task_name: str, episodes: int) -> tuple[float, int]:

@@ -31,9 +31,11 @@ sys.path.insert(0, str(ROOT))
 from airjet_ctrl.frozen import freeze  # noqa: E402
 from airjet_ctrl.local import OptionsController  # noqa: E402
 from airjet_ctrl.randomness import CounterStream, episode_key  # noqa: E402
-from co_sim import Simulation  # noqa: E402
-from co_sim import SampledController  # noqa: E402
-from co_sim import get_task  # noqa: E402
+from co_sim import (
+    SampledController,  # noqa: E402
+    Simulation,  # noqa: E402
+    get_task,  # noqa: E402
+)
 
 
 def success_rate(sim, controller, episodes: int, seed: int) -> float:

@@ -32,11 +32,14 @@ sys.path.insert(0, str(ROOT))
 
 from airjet_ctrl.frozen import freeze  # noqa: E402
 from airjet_gen import controllers as gen  # noqa: E402
+from co_sim import (  # noqa: E402
+    Simulation,  # noqa: E402
+    TrainConfig,
+    get_task,  # noqa: E402
+    make_learning_controller,
+)
 from co_sim.interop import export as partner  # noqa: E402
-from co_sim import Simulation  # noqa: E402
 from co_sim.studies.table1 import run_group  # noqa: E402
-from co_sim import get_task  # noqa: E402
-from co_sim import TrainConfig, make_learning_controller  # noqa: E402
 
 TARGETS = {"x86_64": "gcc", "aarch64": "aarch64-linux-gnu-gcc"}
 

@@ -28,7 +28,7 @@ class NumpyPlant:
     def thrust(self, s, valves):
         gx, gy, th, vx, vy = s[:5]
         V = np.c_[gx + R * np.cos(th + self.ang_v), gy + R * np.sin(th + self.ang_v)]
-        O = np.c_[np.cos(th + self.ang_n), np.sin(th + self.ang_n)]
+        O = np.c_[np.cos(th + self.ang_n), np.sin(th + self.ang_n)]  # noqa: E741 (the paper's O_i)
         B = np.roll(V, -1, axis=0)
         on = valves != 0
         if not on.any():

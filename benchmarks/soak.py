@@ -36,8 +36,7 @@ def soak_fmu(periods: int) -> bool:
     import fmpy
     from fmpy import read_model_description
 
-    from co_sim import REAL_OUTPUTS
-    from co_sim import find_fmu
+    from co_sim import REAL_OUTPUTS, find_fmu
 
     path = find_fmu("surface")
     md = read_model_description(str(path))

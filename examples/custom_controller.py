@@ -10,9 +10,7 @@ class would drive a real device: it sees only the observation array.
 import numpy as np
 
 from airjet_ctrl import AXIS_Y, OBS_VY, OBS_Y, Controller
-from co_sim import Simulation
-from co_sim import stabilization_metrics
-from co_sim import get_task
+from co_sim import Simulation, get_task, stabilization_metrics
 
 
 class PushFromBehind(Controller):

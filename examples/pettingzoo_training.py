@@ -12,10 +12,7 @@ import sys
 import numpy as np
 
 from airjet_ctrl import actions_of_valves
-from co_sim import AirJetLocalParallelEnv
-from co_sim import Simulation
-from co_sim import make_local_controller
-from co_sim import get_task
+from co_sim import AirJetLocalParallelEnv, Simulation, get_task, make_local_controller
 
 episodes = int(sys.argv[1]) if len(sys.argv) > 1 else 20
 

@@ -11,11 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from co_sim import make_controller
-from co_sim import Simulation
-from co_sim import stabilization_metrics
-from co_sim import plot_stabilization
-from co_sim import get_task
+from co_sim import Simulation, get_task, make_controller, plot_stabilization, stabilization_metrics
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else "out/examples")
 out.mkdir(parents=True, exist_ok=True)

@@ -21,10 +21,11 @@ import subprocess
 import sys
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
 # airjet_gen: beside this script (run as one, its folder is on the path) or the installed package
 from airjet_gen import fmu as gen
 from airjet_gen.archive import zip_folder
+
+HERE = Path(__file__).resolve().parent
 
 CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
           "-fvisibility=hidden", "-ffp-contract=off"]

@@ -19,13 +19,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
-
 # airjet_gen: beside this script (run as one, its folder is on the path) or the installed package
 from airjet_gen.fmu import FMI3_SOURCES, MODEL_SOURCES, SRC, generate, generate3
 from airjet_gen.fmu import fingerprint as _fingerprint
 from airjet_gen.modelica import modelica_files, write_modelica
 from airjet_gen.variables import VERSION, variables, variables3
+
+HERE = Path(__file__).resolve().parent
 
 __all__ = [
     "FMI3_SOURCES",

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from co_sim.core.tasks import get_task
 from co_sim.studies.animate import (
     COLOURS,
     AnimationError,
@@ -21,7 +22,6 @@ from co_sim.studies.animate import (
     write_animation,
 )
 from co_sim.studies.experiments import simulate
-from co_sim.core.tasks import get_task
 
 
 @pytest.fixture(scope="module")

@@ -12,7 +12,6 @@ import time
 from pathlib import Path
 
 import pytest
-
 from conftest import ROOT
 
 SIM = ["simulate", "--task", "stabilization", "--controller", "pvf", "--duration", "0.2"]

@@ -26,9 +26,9 @@ from hypothesis.stateful import RuleBasedStateMachine, initialize, rule, run_sta
 
 from airjet_ctrl.frozen import FrozenLocalPolicy
 from airjet_gen import controllers as gen
-from co_sim.interop import export as partner
 from co_sim.core.master import Simulation
 from co_sim.core.tasks import get_task
+from co_sim.interop import export as partner
 
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 INSTANTIATED, INIT, STEP, TERMINATED, UNKNOWN = "Instantiated", "InitializationMode", "StepComplete", "Terminated", "?"

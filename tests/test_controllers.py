@@ -5,14 +5,23 @@ from __future__ import annotations
 import ast
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
-
-from airjet_ctrl import (AXIS_X, AXIS_Y, AxisLaw, DynamicVectorField, Layout, StaticVectorField, ThrustMap,
-                         conveying_field, design_axis_gain, stabilization_field)
 from conftest import ROOT
+
+from airjet_ctrl import (
+    AXIS_X,
+    AXIS_Y,
+    AxisLaw,
+    DynamicVectorField,
+    Layout,
+    StaticVectorField,
+    ThrustMap,
+    conveying_field,
+    design_axis_gain,
+    stabilization_field,
+)
 
 LAYOUTS = ROOT / "fmu_build" / "layouts"
 

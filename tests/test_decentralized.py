@@ -6,11 +6,11 @@ import json
 
 import numpy as np
 import pytest
+from conftest import ROOT
 
 from airjet_ctrl import Layout
 from airjet_ctrl.learners import HystereticQ, LearnerConfig, QLearners, SOaN
 from airjet_ctrl.local import N_LOCAL_OBS, OptionsController, local_observations
-from conftest import ROOT
 
 
 def test_local_observation_bits_on_the_surface():

@@ -14,7 +14,6 @@ import json
 
 import numpy as np
 import pytest
-
 from conftest import ROOT
 
 SURFACE = json.loads((ROOT / "fmu_build" / "layouts" / "surface.json").read_text())

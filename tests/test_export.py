@@ -21,6 +21,7 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import ROOT
 
 from airjet_ctrl.controller import Controller
 from airjet_ctrl.frozen import FrozenLocalPolicy, FrozenTabularPolicy, freeze, greedy_actions
@@ -31,10 +32,9 @@ from airjet_ctrl.randomness import CounterStream, episode_key
 from airjet_ctrl.tabular import TabularController, column_agents
 from airjet_ctrl.tiles import stabilization_tiling
 from airjet_gen import controllers as gen
-from co_sim.interop import export as partner
 from co_sim.core.master import Simulation
 from co_sim.core.tasks import get_task
-from conftest import ROOT
+from co_sim.interop import export as partner
 
 N_RECORDS = 10_000
 QEMU = ("aarch64-linux-gnu-gcc", "qemu-aarch64")

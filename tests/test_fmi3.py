@@ -7,12 +7,12 @@ import zipfile
 
 import numpy as np
 import pytest
+from conftest import BUILD
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
 
 from co_sim import Plant
-from conftest import BUILD
 
 START = {"x0": 0.006, "y0": 0.007, "theta0": 0.2, "vx0": 0.01}
 SEED = 5

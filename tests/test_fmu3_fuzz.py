@@ -26,13 +26,12 @@ import os
 from collections import Counter
 
 import numpy as np
+from conftest import BUILD
 from fmpy import extract, read_model_description
 from fmpy.fmi3 import FMU3Slave
 from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, initialize, precondition, rule, run_state_machine_as_test
-
-from conftest import BUILD
 
 EXAMPLES = int(os.environ.get("AIRJET_FUZZ3_EXAMPLES", "150"))
 PATH = BUILD / "fmi3" / "AirJetStrip.fmu"  # the smaller model: more calls per second

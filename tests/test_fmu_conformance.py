@@ -11,10 +11,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import BUILD, ROOT, Core, fmu_path
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
-
-from conftest import BUILD, ROOT, Core, fmu_path
 
 FMI2_CS_FUNCTIONS = {
     "fmi2GetTypesPlatform", "fmi2GetVersion", "fmi2SetDebugLogging", "fmi2Instantiate",

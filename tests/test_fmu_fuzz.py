@@ -46,7 +46,6 @@ from collections import Counter
 from dataclasses import dataclass, replace
 
 import numpy as np
-import pytest
 from conftest import fmu_path
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE

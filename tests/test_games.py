@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from airjet_ctrl.games import BENCH_LEARNERS, GAMES, PROTOCOL, TERMINAL, matrix_game, play_game
 from airjet_ctrl.errors import InputError
+from airjet_ctrl.games import BENCH_LEARNERS, GAMES, PROTOCOL, TERMINAL, matrix_game, play_game
 
 ROOT = Path(__file__).resolve().parents[1]
 

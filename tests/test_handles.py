@@ -15,12 +15,11 @@ import re
 import tempfile
 
 import pytest
+from conftest import BUILD, fmu_path
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.fmi3 import FMU3Slave
-
-from conftest import BUILD, fmu_path
 
 
 class Slave2:

@@ -6,9 +6,9 @@ import re
 
 import numpy as np
 import pytest
+from conftest import BUILD, ROOT
 
 from co_sim import FMIError, Plant
-from conftest import BUILD, ROOT
 
 
 def _steps(log):

@@ -6,10 +6,10 @@ import json
 
 import numpy as np
 import pytest
+from conftest import ROOT
 from scipy.integrate import solve_ivp
 
 from co_sim import Plant
-from conftest import ROOT
 
 # The object starts between open nozzles that push it around: thrust switches on and off
 # as faces cross nozzle edges during the run.

@@ -8,10 +8,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import fmu_path
 from fmpy import read_model_description
 
 from co_sim import Plant
-from conftest import fmu_path
 
 START = {"x0": 0.006, "y0": 0.007, "theta0": 0.2, "vx0": 0.01, "seed": 5, "failure_probability": 0.05}
 N_STEPS = 80

@@ -6,9 +6,9 @@ import json
 
 import numpy as np
 import pytest
+from conftest import ROOT
 
 from airjet_ctrl import AXIS_X, AXIS_Y, Layout, LayoutError
-from conftest import ROOT
 
 LAYOUTS = ROOT / "fmu_build" / "layouts"
 

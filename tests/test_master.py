@@ -9,6 +9,7 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import ROOT, fmu_path
 from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Slave
 
@@ -17,7 +18,6 @@ from co_sim.core.controllers import make_controller
 from co_sim.core.master import Episode, Simulation
 from co_sim.core.metrics import conveying_metrics, stabilization_metrics
 from co_sim.core.tasks import get_task
-from conftest import ROOT, fmu_path
 
 SPEEDS = (-10, -20, -30, -40, -50)
 

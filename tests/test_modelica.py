@@ -3,15 +3,14 @@
 from __future__ import annotations
 
 import re
-from pathlib import Path
 
 import numpy as np
 import pytest
 import rumoca
+from conftest import ROOT, fmu_path
 from fmpy import read_model_description
 
 from co_sim.interop.modelica_check import MODELICA_ROOT, SCENARIOS, format_table, run_scenario
-from conftest import ROOT, fmu_path
 
 PACKAGE = MODELICA_ROOT / "AirJet"
 GENERATE = ROOT / "fmu_build" / "generate.py"
@@ -84,7 +83,6 @@ def test_top_level_model_is_causal_with_the_fmu_interface_and_defaults(tmp_path,
 
 def test_generated_layout_files_are_up_to_date():
     import importlib.util
-
     import sys
 
     spec = importlib.util.spec_from_file_location("airjet_generate", GENERATE)

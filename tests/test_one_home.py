@@ -12,21 +12,31 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import fmu_path
 from gymnasium import error as gym_error
 
-from airjet_ctrl import (CLOSED_ACTION, N_ACTIONS, VALVE_COMMANDS, AirJetError, FileFormatError, InputError,
-                         LayoutError, PartModel, actions_of_valves, design_axis_gain, valves_of_actions)
+from airjet_ctrl import (
+    CLOSED_ACTION,
+    N_ACTIONS,
+    VALVE_COMMANDS,
+    AirJetError,
+    FileFormatError,
+    InputError,
+    LayoutError,
+    PartModel,
+    actions_of_valves,
+    design_axis_gain,
+    valves_of_actions,
+)
 from airjet_ctrl.learners import LearnerConfig
 from airjet_ctrl.tabular import PolicyFileError
 from co_sim import FMIError, FMUFileError, Plant, PlantClosedError
 from co_sim.cli import UsageError
 from co_sim.core.controllers import make_controller
-from co_sim.interop.envs import ClosedEnvironmentError, ResetNeeded
 from co_sim.core.master import Simulation
 from co_sim.core.tasks import get_task
+from co_sim.interop.envs import ClosedEnvironmentError, ResetNeeded
 from co_sim.studies.training import TrainConfig
-
-from conftest import fmu_path
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -16,14 +16,13 @@ import tempfile
 
 import numpy as np
 import pytest
+from conftest import BUILD, ROOT, fmu_path
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 
 from co_sim import Plant
 from co_sim.core.errors import FMIError, InputError
-
-from conftest import BUILD, ROOT, fmu_path
 
 
 @pytest.fixture

@@ -15,11 +15,11 @@ import zipfile
 
 import numpy as np
 import pytest
+from conftest import ROOT, fmu_path
 from fmpy import read_model_description
 
 from co_sim import REAL_OUTPUTS, Plant
 from co_sim.core.errors import FMIError
-from conftest import ROOT, fmu_path
 
 
 def _harness(tmp_path):

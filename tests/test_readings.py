@@ -7,12 +7,12 @@ import subprocess
 import sys
 
 import pytest
+from conftest import ROOT
 
 from co_sim.core.errors import InputError
 from co_sim.core.master import Simulation
-from co_sim.studies.readings import DEFAULT_READING, READINGS, parse_params, record, resolve
 from co_sim.core.tasks import get_task
-from conftest import ROOT
+from co_sim.studies.readings import DEFAULT_READING, READINGS, parse_params, record, resolve
 
 
 @pytest.mark.parametrize("name", list(READINGS))

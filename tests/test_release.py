@@ -13,11 +13,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import BUILD, ROOT, fmu_path
 from fmpy import read_model_description
+from test_fmu_conformance import FMI2_CS_FUNCTIONS
 
 from co_sim import REAL_OUTPUTS
-from conftest import BUILD, ROOT, fmu_path
-from test_fmu_conformance import FMI2_CS_FUNCTIONS
 
 TOOLS = ("x86_64-w64-mingw32-gcc", "aarch64-linux-gnu-gcc", "qemu-aarch64")
 pytestmark = pytest.mark.skipif(any(shutil.which(t) is None for t in TOOLS),

@@ -11,9 +11,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import BUILD, ROOT, fmu_path
 
 from co_sim import Plant
-from conftest import BUILD, ROOT, fmu_path
 
 
 def _run(params: dict, n: int = 150) -> np.ndarray:

@@ -10,6 +10,7 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import ROOT
 
 from co_sim.core.errors import InputError
 from co_sim.core.master import Episode
@@ -27,7 +28,6 @@ from co_sim.studies.study import (
     study_rows,
     table1_criteria,
 )
-from conftest import ROOT
 
 T = np.round(np.arange(0, 6.0 + 1e-9, 0.01), 2)
 
@@ -168,8 +168,8 @@ def test_a_choice_goes_on_top_of_the_reading_and_is_recorded():
 def test_the_soan_variant_reaches_the_learners():
     from airjet_ctrl import Layout  # noqa: F401  (the layout comes from the FMU below)
     from co_sim.core.master import Simulation
-    from co_sim.studies.table1 import make_local_controller
     from co_sim.core.tasks import get_task
+    from co_sim.studies.table1 import make_local_controller
 
     with Simulation(get_task("conveying-local")) as sim:
         ctl = make_local_controller("soan", sim.layout, choices={"soan_alpha_f": 0.2, "soan_bootstrap": "optimistic"})
@@ -299,8 +299,8 @@ def test_bad_vary_items_are_refused(items, message):
 
 def test_training_start_speeds_are_a_choice_and_at_rest_the_draws_are_unchanged():
     from airjet_ctrl.randomness import CounterStream, episode_key
-    from co_sim.studies.readings import task_for
     from co_sim.core.tasks import get_task
+    from co_sim.studies.readings import task_for
 
     class _Lay:
         area = (0.0, 1.5, 0.0, 19.0)

@@ -134,7 +134,10 @@ def test_crossing_point_interpolates_on_the_segment():
 
 def test_conveying_success_within_the_window():
     task = Conveying()  # target 7.5 +/- 2.5, closed
-    cross = lambda x: task.success(s(x, 15.5), s(x, 14.5), SURFACE)
+
+    def cross(x):
+        return task.success(s(x, 15.5), s(x, 14.5), SURFACE)
+
     assert cross(10.0) and cross(5.0) and cross(7.5)
     assert not cross(10.25) and not cross(4.75)
     assert task.success(s(7.5, 14.0), s(7.5, 13.0), SURFACE) is False  # no crossing: False, not None

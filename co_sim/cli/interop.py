@@ -6,13 +6,12 @@ from pathlib import Path
 
 from .options import SEED, UsageError, add_out, add_reading, finite, out_dir, reading_of
 
+
 def run_partner(args) -> None:
     """``airjet export`` and ``airjet bundle`` (co_sim.interop.export): every check before --out is touched."""
-    from ..interop.export import bundle, export, exportable
-
-    from ..interop.export import BUILTIN
-    from ..studies.readings import DEFAULT_READING
-    from ..core.tasks import get_task
+    from co_sim.core.tasks import get_task
+    from co_sim.interop.export import BUILTIN, bundle, export, exportable
+    from co_sim.studies.readings import DEFAULT_READING
 
     source = args.source if args.command == "export" else args.policy
     params = reading = None
@@ -44,7 +43,7 @@ def modelica_check(rtol: float, limit: float | None) -> int:
     :data:`co_sim.interop.modelica_check.SCENARIOS`, measured at rtol 1e-9), or within ``limit``
     (m, every scenario) when given; 1 otherwise.
     """
-    from ..interop.modelica_check import DEFAULT_RTOL, check, format_table
+    from co_sim.interop.modelica_check import DEFAULT_RTOL, check, format_table
 
     if not (0 < rtol < 1e-2):
         raise UsageError(f"--rtol {rtol}: expected a relative tolerance in (0, 0.01)")
@@ -69,7 +68,7 @@ def run_modelica_check(args) -> int:
 
 
 def run_fmu_info(args) -> None:
-    from ..interop.fmu_info import fmu_info, fmu_where
+    from co_sim.interop.fmu_info import fmu_info, fmu_where
 
     if args.file is None and not args.where:
         raise UsageError("expected an .fmu file (or surface / strip), or --where")
@@ -90,8 +89,8 @@ def add_fmu_info(sub) -> None:
 
 
 def add_export(sub) -> None:
-    from ..core.tasks import TASKS
-    from ..interop.export import BUILTIN, FORMATS
+    from co_sim.core.tasks import TASKS
+    from co_sim.interop.export import BUILTIN, FORMATS
 
     p = sub.add_parser("export", help="a trained policy or a classical controller as C, a controller FMU or an SSP "
                                       "closed loop", description="Export a controller for hardware and FMI tools: "
@@ -112,8 +111,8 @@ def add_export(sub) -> None:
 
 
 def add_bundle(sub) -> None:
-    from ..core.tasks import TASKS
-    from ..interop.export import BUILTIN
+    from co_sim.core.tasks import TASKS
+    from co_sim.interop.export import BUILTIN
     p = sub.add_parser("bundle", help="everything a hardware partner needs for one policy: plant FMUs, controller "
                                       "FMU, SSP closed loop, C sources, README",
                        description="Write a partner bundle for a trained policy (or a built-in controller with "

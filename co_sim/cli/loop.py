@@ -8,9 +8,10 @@ from pathlib import Path
 import numpy as np
 
 from airjet_ctrl import AXIS_X
+from co_sim.core.plant import REAL_OUTPUTS, Plant
 
-from ..core.plant import REAL_OUTPUTS, Plant
 from .options import SEED, UsageError, add_out, add_reading, finite, floats, out_dir, reading_of
+
 
 def demo(out: Path, duration: float, vx0_mm_s: float, force: bool) -> None:
     """Convey a part with a naive open-loop field: y-jets north, x-jets towards x = 7.5 mm."""
@@ -30,7 +31,7 @@ def demo(out: Path, duration: float, vx0_mm_s: float, force: bool) -> None:
             if not (lay.area[0] <= x <= lay.area[1] and lay.area[2] <= y <= lay.area[3]):
                 break  # the centre left the surface
     data = np.array(rows)
-    from ..runs.lifecycle import OutputFolder
+    from co_sim.runs.lifecycle import OutputFolder
 
     with OutputFolder(out, "demo") as folder:  # both files appear together, or neither
         with open(folder.stage / "trajectory.csv", "w", newline="") as f:
@@ -71,7 +72,7 @@ def plot_demo(data, lay, valves, path: Path, vx0_mm_s: float) -> None:
 
 def check_start_values(task, args) -> None:
     """``--y0``, ``--vx0`` and ``--perturb`` against the task's start values (:attr:`Task.start_values`)."""
-    from ..core.tasks import TASKS
+    from co_sim.core.tasks import TASKS
 
     takers = {value: [t.name for t in TASKS.values() if value in t.start_values] for value in ("y0", "vx0")}
     if args.vx0 and "vx0" not in task.start_values:
@@ -92,8 +93,8 @@ def check_start_values(task, args) -> None:
 
 
 def run_simulate(args) -> None:
-    from ..studies.experiments import simulate
-    from ..core.tasks import get_task
+    from co_sim.core.tasks import get_task
+    from co_sim.studies.experiments import simulate
 
     task = get_task(args.task)
     args.vx0 = [v for group in args.vx0 for v in group] if args.vx0 else None
@@ -127,7 +128,7 @@ def run_simulate(args) -> None:
         raise UsageError(f"--vx0 {' '.join(f'{v:g}' for v in args.vx0)}: each speed once (a run per speed)")
     n_runs = len(args.vx0 or [None])
     if args.animate:  # a GIF holds its frames in memory: a run too long for one is refused before it runs
-        from ..studies.animate import GIF_MAX_FRAMES, default_every, frame_instants
+        from co_sim.studies.animate import GIF_MAX_FRAMES, default_every, frame_instants
 
         with Plant(task.fmu) as plant:
             period = plant.period
@@ -157,8 +158,8 @@ def run_demo(args) -> None:
 
 
 def add_simulate(sub) -> None:
-    from ..core.controllers import CONTROLLERS
-    from ..core.tasks import TASKS
+    from co_sim.core.controllers import CONTROLLERS
+    from co_sim.core.tasks import TASKS
 
     p = sub.add_parser("simulate", help="run one controller on one task; write trajectory.csv, summary.json, a PNG",
                        description="Run one controller on one task over the plant FMU. Writes trajectory.csv "

@@ -14,6 +14,7 @@ from pathlib import Path
 from airjet_ctrl import InputError
 from airjet_ctrl.randomness import MAX_SEED
 
+
 class UsageError(InputError):
     """A command-line value is invalid (reported in one line, exit code 2)."""
 
@@ -80,7 +81,7 @@ def real_time_factor(text: str) -> float:
 
 
 def out_dir(path: Path, files: list[str], force: bool) -> Path:
-    from ..runs.lifecycle import check_out
+    from co_sim.runs.lifecycle import check_out
 
     check_out(path)  # not a file, not under one, names not too long, writable: before any computing
     existing = [f for f in files if (path / f).exists()]
@@ -99,7 +100,7 @@ def add_quiet(p) -> None:
 def add_reading(p, choices: bool = True) -> None:
     """``--reading`` and ``--param`` (co_sim.studies.readings): the paper's open choices, named and recorded
     (and ``--choice`` unless ``choices`` is False: the export of a controller uses none)."""
-    from ..studies.readings import DEFAULT_READING, READINGS
+    from co_sim.studies.readings import DEFAULT_READING, READINGS
 
     p.add_argument("--reading", choices=list(READINGS), default=DEFAULT_READING,
                    help="the reading of the paper's open choices (default %(default)s: " +
@@ -109,7 +110,7 @@ def add_reading(p, choices: bool = True) -> None:
                         "recorded in the outputs")
     if not choices:
         return
-    from ..studies.readings import CHOICES
+    from co_sim.studies.readings import CHOICES
 
     p.add_argument("--choice", action="append", default=None, metavar="NAME=VALUE",
                    help="set an open choice outside the FMU on top of the reading (" + ", ".join(CHOICES) +
@@ -118,7 +119,7 @@ def add_reading(p, choices: bool = True) -> None:
 
 def reading_of(args, fmus: list[str]) -> tuple[dict, dict]:
     """The FMU parameters in force and their record, checked against the FMUs before anything is made."""
-    from ..studies.readings import check_against_fmus, record, resolve
+    from co_sim.studies.readings import check_against_fmus, record, resolve
 
     reading, params = resolve(args.reading, args.param, getattr(args, "choice", None))
     check_against_fmus(params, fmus)
@@ -152,7 +153,7 @@ def add_out(p, *, required: bool = True, help: str = "output folder",
 
 def connect_timeout(text: str) -> float:
     """Seconds to wait for a Dask scheduler, in (0, 600] (:class:`co_sim.runs.executor.Executor`)."""
-    from ..runs.executor import MAX_CONNECT_TIMEOUT
+    from co_sim.runs.executor import MAX_CONNECT_TIMEOUT
 
     value = finite(text)
     if not 0 < value <= MAX_CONNECT_TIMEOUT:

@@ -8,11 +8,26 @@ from pathlib import Path
 
 from airjet_ctrl.randomness import MAX_SEED
 
-from .options import (BATCH, SEED, TRIALS, UsageError, add_jobs, add_out, add_quiet, add_reading, add_scheduler,
-                      finite, out_dir, reading_of, real_time_factor, whole)
+from .options import (
+    BATCH,
+    SEED,
+    TRIALS,
+    UsageError,
+    add_jobs,
+    add_out,
+    add_quiet,
+    add_reading,
+    add_scheduler,
+    finite,
+    out_dir,
+    reading_of,
+    real_time_factor,
+    whole,
+)
+
 
 def run_animate(args) -> None:
-    from ..studies.animate import animate
+    from co_sim.studies.animate import animate
 
     if args.still is not None and (args.every is not None or args.speed is not None):
         raise UsageError("--every and --speed: not with --still (one frame)")
@@ -31,9 +46,9 @@ def run_animate(args) -> None:
 
 
 def run_train(args) -> None:
-    from ..studies.experiments import train_and_evaluate
-    from ..core.tasks import get_task
-    from ..studies.training import TrainConfig
+    from co_sim.core.tasks import get_task
+    from co_sim.studies.experiments import train_and_evaluate
+    from co_sim.studies.training import TrainConfig
 
     extra = {}
     if args.lam is not None:
@@ -59,7 +74,7 @@ def run_train(args) -> None:
     if args.seeds and len(seeds) > 1:
         outputs = ["summary.json"] + [f"seed-{s}" for s in seeds]
     params, rec = reading_of(args, [get_task(args.task).fmu])
-    from ..studies.readings import choices_of, task_for, tiling_step
+    from co_sim.studies.readings import choices_of, task_for, tiling_step
 
     step = tiling_step(get_task(args.task), choices_of(rec))
     cfgs = [dataclasses.replace(c, tiling_step_mm=step) for c in cfgs]
@@ -72,7 +87,7 @@ def run_train(args) -> None:
     else:
         out = out_dir(args.out, outputs, args.force)
     if len(cfgs) > 1:
-        from ..studies.experiments import train_and_evaluate_seeds
+        from co_sim.studies.experiments import train_and_evaluate_seeds
 
         summary = train_and_evaluate_seeds(task_for(args.task, rec["choices"]), cfgs, out, resume=args.resume,
                                            progress=not args.quiet, parameters=params, reading=rec)
@@ -91,11 +106,11 @@ def run_train(args) -> None:
 
 
 def run_table1(args) -> None:
-    from ..studies.table1 import table1
+    from co_sim.studies.table1 import table1
 
     if args.runs < 1 or args.episodes < 1:
         raise UsageError("--runs and --episodes: expected positive numbers")
-    from ..studies.table1 import check_size
+    from co_sim.studies.table1 import check_size
 
     check_size(args.runs, args.episodes)
     params, rec = reading_of(args, ["surface"])
@@ -110,8 +125,7 @@ def run_games(args) -> None:
     from dataclasses import replace
 
     from airjet_ctrl.games import PROTOCOL
-
-    from ..studies.games import check_doc, games_bench
+    from co_sim.studies.games import check_doc, games_bench
 
     check_doc(args.doc)
     protocol = PROTOCOL if args.episodes is None else replace(PROTOCOL, episodes=args.episodes)
@@ -124,11 +138,11 @@ def run_games(args) -> None:
 
 
 def run_compare(args) -> None:
-    from ..studies.compare import FULL, QUICK, compare
+    from co_sim.studies.compare import FULL, QUICK, compare
 
     budget = FULL if (args.command == "reproduce" or getattr(args, "full", False)) else QUICK
     params, rec = reading_of(args, ["strip", "surface"])
-    from ..studies.readings import READINGS, SIDE_BY_SIDE, record
+    from co_sim.studies.readings import READINGS, SIDE_BY_SIDE, record
 
     names = args.also_reading
     if names is None:  # the paper's counts: the damping presets side by side
@@ -151,13 +165,13 @@ MAX_STUDY_ROWS = 200
 
 
 def run_readings(args) -> None:
-    from ..studies.study import CLAIMS, STUDY_FULL, STUDY_QUICK, k_grid, parse_vary, study, study_rows
+    from co_sim.studies.study import CLAIMS, STUDY_FULL, STUDY_QUICK, k_grid, parse_vary, study, study_rows
 
     grid = k_grid(args.k_grid)
     vary = parse_vary(args.vary)
     if args.cross and not vary:
         raise UsageError("--cross: crosses the values of --vary; give at least one --vary")
-    from ..studies.readings import parse_choices
+    from co_sim.studies.readings import parse_choices
 
     base = parse_choices(args.choice)
     rows = study_rows(args.readings, grid, vary, args.cross, base)  # names and values checked before --out is made
@@ -168,7 +182,7 @@ def run_readings(args) -> None:
         if c not in CLAIMS:
             raise UsageError(f"--claims {c!r}: expected names among {', '.join(repr(k) for k in CLAIMS)}")
     if args.format == "parquet":
-        from ..runs.outputs import require_parquet
+        from co_sim.runs.outputs import require_parquet
 
         require_parquet()
     out = out_dir(args.out, ["claims.md", "claims.csv", "per_seed.csv", "summary.json", "claims.parquet",
@@ -184,8 +198,8 @@ def run_readings(args) -> None:
 
 
 def run_sweep(args) -> None:
-    from ..runs.outputs import require_parquet
-    from ..studies.sweep import load_sweep, sweep
+    from co_sim.runs.outputs import require_parquet
+    from co_sim.studies.sweep import load_sweep, sweep
 
     load_sweep(args.config)  # the whole file checked before --out is made
     if args.format == "parquet":
@@ -224,7 +238,7 @@ def add_animate(sub) -> None:
 
 
 def add_train(sub) -> None:
-    from ..core.tasks import TASKS
+    from co_sim.core.tasks import TASKS
 
     p = sub.add_parser("train", help="train the semi-decentralized learners (paper, section 4), then evaluate them",
                        description="Train independent learners on a task through the FMU (the paper's settings by "

@@ -35,7 +35,7 @@ from airjet_ctrl.randomness import CounterStream
 
 from .errors import FMIError, InputError
 from .master import TO_OBSERVATION, Episode
-from .plant import Plant, PeriodCall, show_value, find_fmu, fmu_home
+from .plant import PeriodCall, Plant, find_fmu, fmu_home, show_value
 from .tasks import Perturbation, Task
 
 __all__ = ["BatchPlant", "BatchSimulation", "ControllerGroup", "EpisodeSummary", "PerRunControllers"]

@@ -20,10 +20,10 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from airjet_ctrl import conveying_dvf, conveying_field, stabilization_dvf, stabilization_field
-from airjet_ctrl.tabular import column_agents, nozzle_agents
-from airjet_ctrl.tiles import conveying_tiling, stabilization_tiling
 from airjet_ctrl.errors import InputError
 from airjet_ctrl.layout import Layout
+from airjet_ctrl.tabular import column_agents, nozzle_agents
+from airjet_ctrl.tiles import conveying_tiling, stabilization_tiling
 
 __all__ = ["Task", "Stabilization", "Conveying", "ConveyingLocal", "Perturbation", "TASKS", "get_task"]
 

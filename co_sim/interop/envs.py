@@ -26,10 +26,9 @@ from pettingzoo import ParallelEnv
 from airjet_ctrl.controller import N_ACTIONS, VALVE_COMMANDS, valves_of_actions
 from airjet_ctrl.errors import AirJetError, InputError
 from airjet_ctrl.local import N_LOCAL_OBS, local_observations
-
-from ..core.batch import BatchSimulation
-from ..core.master import TO_OBSERVATION, Simulation
-from ..core.tasks import get_task
+from co_sim.core.batch import BatchSimulation
+from co_sim.core.master import TO_OBSERVATION, Simulation
+from co_sim.core.tasks import get_task
 
 __all__ = ["AirJetEnv", "AirJetVectorEnv", "AirJetLocalParallelEnv", "ResetNeeded", "ClosedEnvironmentError", "GYM_IDS",
            "OBSERVATIONS"]

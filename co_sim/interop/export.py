@@ -43,8 +43,7 @@ from airjet_ctrl.controller import VALVE_DTYPE, Controller
 from airjet_ctrl.policy_files import PolicyFileError, controller_kind, file_checksum, read_policy
 from airjet_gen import controllers as gen
 from airjet_gen.controllers import ExportError
-
-from ..core.errors import InputError
+from co_sim.core.errors import InputError
 
 __all__ = ["ExportError", "SampledController", "Exportable", "exportable", "export", "bundle",
            "policy_command_delay",
@@ -109,7 +108,7 @@ class Exportable:
 
 
 def _policy_task(meta: dict, path: Path):
-    from ..core.tasks import TASKS, get_task
+    from co_sim.core.tasks import TASKS, get_task
 
     name = meta.get("task") or (meta.get("train_config") or {}).get("task")
     if name is None and controller_kind(meta) == "local":
@@ -136,10 +135,9 @@ def exportable(source: str, task_name: str | None = None, parameters: dict | Non
     from airjet_ctrl.frozen import freeze
     from airjet_ctrl.local import OptionsController
     from airjet_ctrl.tabular import TabularController
-
-    from ..core.controllers import make_controller
-    from ..core.master import Simulation
-    from ..core.tasks import get_task
+    from co_sim.core.controllers import make_controller
+    from co_sim.core.master import Simulation
+    from co_sim.core.tasks import get_task
 
     if source in BUILTIN:
         if task_name is None:
@@ -284,8 +282,7 @@ def native_closed_loop(ex: Exportable, seed: int = 1, episode: int = 0, duration
     (the task's, the reading's, and the episode's start and failure seed), SI.
     """
     from airjet_ctrl.randomness import CounterStream, episode_key
-
-    from ..core.master import Simulation
+    from co_sim.core.master import Simulation
 
     with Simulation(ex.task, ex.parameters, command_delay=1) as sim:
         ep = sim.run(ex.controller, rng=CounterStream(episode_key(seed, 0, episode)), duration=duration)
@@ -306,7 +303,7 @@ def export(source: str, as_: str, out: Path, *, task: str | None = None, paramet
     The files appear together when all are written (:class:`~co_sim.runs.lifecycle.OutputFolder`);
     a refused source writes nothing.
     """
-    from ..runs.lifecycle import OutputFolder, graceful_stop
+    from co_sim.runs.lifecycle import OutputFolder, graceful_stop
 
     if as_ not in FORMATS:
         raise InputError(f"--as {as_!r}: expected one of {', '.join(FORMATS)}")
@@ -552,8 +549,8 @@ def _guid(fmu: Path) -> str:
 def bundle(policy: str, out: Path, *, task: str | None = None, parameters: dict | None = None, reading: str | None = None,
            seed: int = 1) -> list[Path]:
     """``airjet bundle``: plant FMUs, controller FMU, SSP, C sources and a README for a partner, into ``out``."""
-    from ..runs.lifecycle import OutputFolder, graceful_stop
-    from ..core.plant import fmu_home
+    from co_sim.core.plant import fmu_home
+    from co_sim.runs.lifecycle import OutputFolder, graceful_stop
 
     ex = exportable(policy, task, parameters, reading)
     with graceful_stop(), OutputFolder(out, "bundle") as folder:  # SIGINT / SIGTERM: nothing half-written

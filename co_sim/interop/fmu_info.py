@@ -11,7 +11,7 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
-from ..core.errors import FMUFileError
+from co_sim.core.errors import FMUFileError
 
 __all__ = ["fmu_info", "fmu_where"]
 
@@ -28,7 +28,7 @@ def fmu_where() -> str:
     The first line is ``fmus: <folder>``, the second ``rule: <rule> (<what it means>)``;
     then one line per file (``<name>: <path>`` or ``<name>: missing``).
     """
-    from ..core.plant import fmu_home
+    from co_sim.core.plant import fmu_home
 
     folder, rule = fmu_home()
     lines = [f"fmus: {folder}", f"rule: {rule} ({_RULES.get(rule, rule)})"]
@@ -45,7 +45,7 @@ def fmu_info(path: str | Path) -> str:
     ``path`` is an .fmu file, or ``"surface"`` / ``"strip"`` for the FMU in use (see ``fmu_where``).
     """
     if str(path) in ("surface", "strip") and not Path(path).is_file():
-        from ..core.plant import find_fmu
+        from co_sim.core.plant import find_fmu
 
         path = find_fmu(str(path))
     path = Path(path)

@@ -17,14 +17,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.errors import AirJetError, InputError
-from ..core.plant import Plant
+from co_sim.core.errors import AirJetError, InputError
+from co_sim.core.plant import Plant
 
 __all__ = ["MODELICA_ROOT", "DEFAULT_RTOL", "DEFAULT_ATOL", "SCENARIOS", "Scenario", "ScenarioResult", "check", "run_scenario"]
 
 def _modelica_root() -> Path:
     """The folder holding ``AirJet/``: the checkout's ``modelica/`` from a checkout, else the package's copy."""
-    from ..core.plant import CHECKOUT, is_checkout, package_data
+    from co_sim.core.plant import CHECKOUT, is_checkout, package_data
 
     if is_checkout() and (CHECKOUT / "modelica" / "AirJet").is_dir():
         return CHECKOUT / "modelica"

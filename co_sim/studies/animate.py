@@ -100,7 +100,7 @@ class RecordedRun:
 
 def plant_geometry(task, parameters: dict | None) -> tuple[Layout, int, float, float]:
     """The layout, the part's faces and circumradius (mm) and the period (s) of the task's FMU."""
-    from ..core.plant import Plant
+    from co_sim.core.plant import Plant
 
     with Plant(task.fmu, {**task.fixed, **(parameters or {})}) as plant:
         return plant.layout, int(plant.parameter("N")), float(plant.parameter("R")) * 1e3, plant.period
@@ -121,7 +121,7 @@ _SYMBOL = {"-": -1, "0": 0, "+": 1}
 
 def load_runs(run_dir: Path) -> list[RecordedRun]:
     """Every run of a folder written by ``airjet simulate`` (``trajectory.csv`` and ``summary.json``)."""
-    from ..core.tasks import TASKS
+    from co_sim.core.tasks import TASKS
 
     run_dir = Path(run_dir)
     expected = "a folder written by airjet simulate (trajectory.csv and summary.json)"
@@ -383,8 +383,8 @@ def write_animation(run: RecordedRun, path: Path, *, speed: float = 1.0, every: 
     spans = np.diff(np.r_[run.t[instants], run.t[instants[-1]] + every * run.period])
     frame_s = list(spans / speed)
     drawing = RunDrawing(run)
-    from ..runs.lifecycle import unique_temp
-    from ..runs.progress import progress_bar
+    from co_sim.runs.lifecycle import unique_temp
+    from co_sim.runs.progress import progress_bar
 
     tmp = unique_temp(path)
     try:
@@ -456,7 +456,7 @@ def write_still(run: RecordedRun, path: Path, t: float) -> dict:
     """The frame of the instant nearest ``t`` (s) as a PNG: the animation's own frame, for documents."""
     from PIL import Image
 
-    from ..runs.lifecycle import unique_temp
+    from co_sim.runs.lifecycle import unique_temp
 
     k = _still_instant(run, t)
     drawing = RunDrawing(run)
@@ -508,7 +508,7 @@ def animate(run_dir: Path, out: Path | None = None, *, speed: float = 1.0, every
             raise InputError(f"--out {t}: the folder {t.parent} does not exist")
     for i, t in zip(chosen, targets):  # every file checked before the first is drawn
         _still_instant(runs[i], still) if still is not None else plan_animation(runs[i], t, speed, every)
-    from ..runs.lifecycle import Interrupted, graceful_stop, list_in_marker
+    from co_sim.runs.lifecycle import Interrupted, graceful_stop, list_in_marker
 
     done = []
     try:

@@ -22,6 +22,9 @@ import numpy as np
 
 import airjet_ctrl
 from airjet_ctrl.randomness import CounterStream, episode_key
+from co_sim.core.controllers import make_controller
+from co_sim.core.master import Simulation
+from co_sim.core.tasks import get_task
 
 from .aggregate import (
     conveying_summary,
@@ -31,13 +34,10 @@ from .aggregate import (
     stabilization_vs_paper,
     table1_rows,
 )
-from ..core.controllers import make_controller
 from .experiments import FIG11_PUSHES, FIG12_SPEEDS, evaluate_conveying, evaluate_stabilization, write_json
-from ..core.master import Simulation
-from .plots import pyplot, save_figure, plot_figure15, plot_stabilization, plot_trajectories
+from .plots import plot_figure15, plot_stabilization, plot_trajectories, pyplot, save_figure
 from .readings import choices_of, command_delay_of, record_or_default, task_for, tiling_step
-from .table1 import ALGORITHMS, EVALUATION_EPISODES, PAPER_TABLE1, percent_text, batches, run_group
-from ..core.tasks import get_task
+from .table1 import ALGORITHMS, EVALUATION_EPISODES, PAPER_TABLE1, batches, percent_text, run_group
 from .training import TrainConfig, train
 
 __all__ = ["FULL", "QUICK", "Budget", "aggregate_results", "compare", "render_tables"]
@@ -99,7 +99,7 @@ def job_classical(task_name: str, kind: str, seed: int, n_seeds: int, parameters
             if kind == "pvf":  # figure 6: 15 s, pushes at 0, 5, 10 s
                 ep6 = sim.run(ctl, rng=CounterStream(episode_key(seed, 6)), start={"y0": 6.0}, duration=15.0,
                               perturbations=sim.perturbations([0, 5, 10], kick=kick))
-                from ..core.metrics import stabilization_metrics
+                from co_sim.core.metrics import stabilization_metrics
 
                 out["fig6"] = (_ep_data(ep6), stabilization_metrics(ep6, task.y_g, task.band, [0, 5, 10]))
             return out
@@ -276,7 +276,7 @@ def compare(out: Path, budget: Budget = QUICK, jobs: int | None = None, seed: in
     The files appear together when everything has run (:class:`~co_sim.runs.lifecycle.OutputFolder`);
     on SIGINT / SIGTERM the workers are killed and ``out`` keeps its earlier files.
     """
-    from ..runs.lifecycle import Interrupted, OutputFolder, graceful_stop
+    from co_sim.runs.lifecycle import Interrupted, OutputFolder, graceful_stop
 
     with graceful_stop(), OutputFolder(out, "compare") as folder:
         try:
@@ -405,8 +405,8 @@ def _classical_jobs(budget: Budget, seed: int, parameters: dict | None, choices:
 
 def _run_jobs(work: list[_Job], jobs: int, reading: dict | None, progress: bool) -> dict:
     """Every job on ``jobs`` workers; the results by key, a local batch's runs as ``("local", algo, run)``."""
-    from ..runs.lifecycle import WorkerPool
-    from ..runs.progress import progress_bar
+    from co_sim.runs.lifecycle import WorkerPool
+    from co_sim.runs.progress import progress_bar
 
     results = {}
     name = (reading or {}).get("reading")
@@ -425,7 +425,7 @@ def _run_jobs(work: list[_Job], jobs: int, reading: dict | None, progress: bool)
 def _compare(out: Path, budget: Budget, jobs: int | None, seed: int, parameters: dict | None = None,
              reading: dict | None = None, *, animations: bool = True, progress: bool = True) -> dict:
     """One reading's comparison into ``out``: the runs, the animations, ``tables.md``, the figures, the report."""
-    from ..runs.lifecycle import worker_count
+    from co_sim.runs.lifecycle import worker_count
 
     t_start = time.perf_counter()
     choices = choices_of(reading)
@@ -552,9 +552,9 @@ def _animations(out: Path, results: dict, budget: Budget, seed: int, parameters:
     """
     from airjet_ctrl.local import OptionsController
     from airjet_ctrl.policy_files import write_policy
+    from co_sim.runs.lifecycle import WorkerPool
 
     from .animate import plant_geometry, run_from_episode
-    from ..runs.lifecycle import WorkerPool
 
     todo = []  # (task, controller label, episode)
     for label, key in STABILIZATION_CONTROLLERS.items():
@@ -585,7 +585,7 @@ def _animations(out: Path, results: dict, budget: Budget, seed: int, parameters:
         work.append(((task_name, label, name), _render, (run, str(out / name))))
         outcomes[name] = get_task(task_name).outcome(ep)
     done = []
-    from ..runs.progress import progress_bar
+    from co_sim.runs.progress import progress_bar
 
     with WorkerPool(min(jobs, len(work))) as pool, progress_bar(len(work), "animations", "file",
                                                                  enabled=progress) as bar:

@@ -10,15 +10,15 @@ import numpy as np
 
 import airjet_ctrl
 from airjet_ctrl.randomness import CounterStream, episode_key
+from co_sim.core.controllers import make_controller
+from co_sim.core.master import Episode, Simulation
+from co_sim.core.metrics import conveying_metrics, stabilization_metrics
+from co_sim.core.tasks import Task, get_task
+from co_sim.runs.outputs import write_json
 
-from ..runs.outputs import write_json
 from .aggregate import per_speed_outcome, recent_mean
-from ..core.controllers import make_controller
-from ..core.master import Episode, Simulation
-from ..core.metrics import conveying_metrics, stabilization_metrics
 from .plots import plot_stabilization, plot_trajectories
 from .readings import choices_of, record_or_default
-from ..core.tasks import Task, get_task
 
 __all__ = ["evaluate", "Evaluation", "simulate", "write_trajectories", "write_json", "train_and_evaluate", "train_and_evaluate_seeds",
            "seed_distribution"]
@@ -32,7 +32,7 @@ def write_trajectories(path: Path, runs: dict[str, Episode]) -> None:
     (when every run recorded them): the detectors' readings at the row's instant, one
     character per detector (``1`` covered, ``0`` not).
     """
-    from ..runs.lifecycle import unique_temp
+    from co_sim.runs.lifecycle import unique_temp
 
     tmp = unique_temp(path)
     symbols = np.array(["-", "0", "+"])
@@ -65,7 +65,7 @@ def simulate(task: Task, controller: str, out: Path, *, seed: int = 1, duration:
     The files appear together when the run is complete (:class:`~co_sim.runs.lifecycle.OutputFolder`):
     a failed run (a full disk) leaves the earlier files of ``out`` as they were.
     """
-    from ..runs.lifecycle import OutputFolder, graceful_stop
+    from co_sim.runs.lifecycle import OutputFolder, graceful_stop
 
     with graceful_stop(), OutputFolder(out, "simulate") as folder:
         summary = _simulate(task, controller, folder.stage, seed=seed, duration=duration, vx0=vx0, y0=y0,
@@ -189,7 +189,7 @@ def train_and_evaluate(task: Task, cfg, out: Path, *, resume: bool = False, prog
     ``parameters``: FMU parameters (SI) of the training and the evaluation (the reading in force);
     ``reading``: its record for summary.json (:func:`co_sim.studies.readings.record`).
     """
-    from ..runs.lifecycle import OutputFolder, graceful_stop
+    from co_sim.runs.lifecycle import OutputFolder, graceful_stop
 
     with graceful_stop(), OutputFolder(out, "train") as folder:
         summary = _train_and_evaluate(task, cfg, out, folder.stage, resume=resume, progress=progress,
@@ -216,7 +216,8 @@ def train_and_evaluate_seeds(task: Task, cfgs: list, out: Path, *, resume: bool 
     as ``airjet train`` writes them for one seed); ``out/summary.json`` gives the
     distribution over the seeds of the evaluation's numbers (median, min, max).
     """
-    from ..runs.lifecycle import OutputFolder, graceful_stop
+    from co_sim.runs.lifecycle import OutputFolder, graceful_stop
+
     from .training import train_batch
 
     with graceful_stop(), OutputFolder(out, "train") as folder:

@@ -54,7 +54,7 @@ def render_games(cells: dict, learners: list[str], games: list[str], runs: int, 
 
 
 def _write_doc(doc: Path, table: str) -> None:
-    from ..runs.lifecycle import unique_temp
+    from co_sim.runs.lifecycle import unique_temp
 
     text = doc.read_text()
     if text.count(DOC_BEGIN) != 1 or text.count(DOC_END) != 1 or text.index(DOC_BEGIN) > text.index(DOC_END):
@@ -85,9 +85,9 @@ def games_bench(out: Path, *, runs: int = 200, seed: int = 1, learners: list[str
                 games: list[str] | None = None, protocol: Protocol = PROTOCOL, jobs: int | None = None,
                 doc: Path | None = None, progress: bool = True) -> dict:
     """Run the bench and write its files into ``out`` (all together, at the end); returns the summary."""
-    from ..runs.outputs import write_json
-    from ..runs.lifecycle import Interrupted, OutputFolder, WorkerPool, graceful_stop, worker_count
-    from ..runs.progress import progress_bar
+    from co_sim.runs.lifecycle import Interrupted, OutputFolder, WorkerPool, graceful_stop, worker_count
+    from co_sim.runs.outputs import write_json
+    from co_sim.runs.progress import progress_bar
 
     learners = list(BENCH_LEARNERS) if learners is None else list(learners)
     games = list(GAMES) if games is None else list(games)

@@ -5,8 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from airjet_ctrl import AXIS_X, Layout
-
-from ..core.master import Episode
+from co_sim.core.master import Episode
 
 __all__ = ["plot_stabilization", "plot_trajectories"]
 

@@ -281,7 +281,7 @@ def check_against_fmus(parameters: dict, fmus: list[str]) -> None:
     The message names the parameter and the range the FMU declares, or the FMU's own message for a rule
     its model description cannot state (:func:`co_sim.core.plant.probe_parameters`).
     """
-    from ..core.plant import probe_parameters
+    from co_sim.core.plant import probe_parameters
 
     for fmu in fmus:
         probe_parameters(fmu, parameters)  # the declared ranges, then the FMU's own checks
@@ -321,7 +321,7 @@ def command_delay_of(choices: dict | None) -> int:
 
 def task_for(name: str, choices: dict | None = None):
     """The task of that name as the reading's choices shape it (the stabilization's training start speeds)."""
-    from ..core.tasks import get_task
+    from co_sim.core.tasks import get_task
 
     return get_task(name).shaped(choices_of({"choices": choices}))
 

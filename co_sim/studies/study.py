@@ -44,8 +44,8 @@ import numpy as np
 import airjet_ctrl
 from airjet_ctrl.errors import InputError
 from airjet_ctrl.randomness import CounterStream, episode_key
+from co_sim.runs.executor import Job
 
-from ..runs.executor import Job
 from .readings import CHOICES, READINGS, record
 from .training import LOCAL_CHOICES, SOAN_CHOICES
 
@@ -370,10 +370,11 @@ def claims_table(rows: list[StudyRow], per_row: dict, claims=tuple(CLAIMS)) -> l
 
 def job_classical(parameters: dict, choices: dict, seed: int) -> dict:
     """Figures 6 and 8 (static field) and the dynamic field on both tasks, for one seed."""
-    from ..core.controllers import make_controller
+    from co_sim.core.controllers import make_controller
+    from co_sim.core.master import Simulation
+    from co_sim.core.tasks import get_task
+
     from .experiments import evaluate_conveying, evaluate_stabilization
-    from ..core.master import Simulation
-    from ..core.tasks import get_task
 
     out = {}
     delay = int(choices["command_delay"])
@@ -394,8 +395,9 @@ def job_classical(parameters: dict, choices: dict, seed: int) -> dict:
 
 def job_learned(task_name: str, parameters: dict, choices: dict, seeds: list[int], trials: int) -> dict:
     """Train the seeds of one task in one batch, evaluate each greedy policy: {seed: numbers}."""
+    from co_sim.core.master import Simulation
+
     from .experiments import evaluate
-    from ..core.master import Simulation
     from .readings import task_for, tiling_step
     from .training import TrainConfig, train_batch
 
@@ -511,8 +513,8 @@ def _work(rows: list[StudyRow], seeds: list[int], budget: StudyBudget, claims=tu
 def _run(work: list[Job], jobs: int | None, scheduler: str | None, progress: bool,
          connect_timeout: float = 10.0) -> dict:
     """Every job of ``work`` on the executor: {key: result}; a job that fails twice raises."""
-    from ..runs.executor import Executor
-    from ..runs.progress import progress_bar
+    from co_sim.runs.executor import Executor
+    from co_sim.runs.progress import progress_bar
 
     results = {}
     bar = progress_bar(len(work), "readings study jobs", "job", enabled=progress)
@@ -604,7 +606,7 @@ def render_claims(rows: list[StudyRow], table: list[dict], per_row: dict, budget
              "| claim | criterion | " + " | ".join(labels) + " |", "|---|---|" + "---|" * len(labels)]
     for line in table:
         lines.append(f"| {line['claim']} | {CLAIMS[line['claim']]} | "
-                     + " | ".join(f"{line[l][0]}/{line[l][1]}" for l in labels) + " |")
+                     + " | ".join(f"{line[label][0]}/{line[label][1]}" for label in labels) + " |")
 
     def med(label, get):
         v = []
@@ -707,7 +709,7 @@ def _write_tables(stage: Path, rows: list[StudyRow], table: list[dict], per_row:
             for s in seed_list:
                 w.writerow([_cell(v) if isinstance(v, bool) else v for v in _flat(r, s, per_row[r.label][s])])
     if "parquet" in formats:
-        from ..runs.outputs import write_parquet
+        from co_sim.runs.outputs import write_parquet
 
         lines = [dict(zip(PER_SEED_COLUMNS, _flat(r, s, per_row[r.label][s]))) for r in rows for s in seed_list]
         write_parquet(stage / "per_seed.parquet", lines, PER_SEED_COLUMNS, PER_SEED_TYPES)
@@ -764,8 +766,8 @@ def study(out: Path, *, seeds: int = 5, budget: StudyBudget = STUDY_FULL, readin
         ``("csv", "parquet")``: also ``claims.parquet`` (one row per claim and row: passing seeds,
         seeds) and ``per_seed.parquet`` (per_seed.csv's columns, typed: :data:`PER_SEED_TYPES`).
     """
-    from ..runs.outputs import write_json
-    from ..runs.lifecycle import OutputFolder, graceful_stop
+    from co_sim.runs.lifecycle import OutputFolder, graceful_stop
+    from co_sim.runs.outputs import write_json
 
     if not (isinstance(seeds, int) and 1 <= seeds <= 100):
         raise InputError(f"--seeds {seeds}: expected 1 to 100 training seeds")

@@ -61,11 +61,11 @@ except ModuleNotFoundError:  # Python 3.10: the same parser, from PyPI
 from airjet_ctrl.errors import FileFormatError, InputError
 from airjet_ctrl.learners import LearnerConfig
 from airjet_ctrl.randomness import MAX_SEED, episode_key
+from co_sim.core.tasks import TASKS
+from co_sim.runs.outputs import require_parquet, typed_cell, write_parquet
 
 from .aggregate import mean_or_none, success_percent, sweep_key_means
-from ..runs.outputs import require_parquet, typed_cell, write_parquet
 from .training import SOAN_CHOICES
-from ..core.tasks import TASKS
 
 #: every controller a sweep may run: the tasks' built-in controllers and learners
 CONTROLLER_NAMES = {name for t in TASKS.values() for name in (*t.classical, *t.learners)}
@@ -373,8 +373,8 @@ def _reading_values(setting: dict) -> str:
 
 def _check_fmu_parameters(path, runs: list[dict]) -> None:
     """Every fmu.NAME of every run: a parameter of its task's FMU, its value in the declared range."""
-    from ..core.plant import check_parameters, probe_parameters
-    from ..core.tasks import get_task
+    from co_sim.core.plant import check_parameters, probe_parameters
+    from co_sim.core.tasks import get_task
 
     seen, probed = set(), set()
     for r in runs:
@@ -410,14 +410,13 @@ def batch_key(setting: dict) -> tuple:
 def run_settings(settings: list[dict]) -> list[dict]:
     """Runs that differ in their seed only, trained in one batch; each run's metrics, as :func:`run_setting`'s."""
     from airjet_ctrl.learners import LearnerConfig
+    from co_sim.core.batch import BatchSimulation
+    from co_sim.core.controllers import make_controller
+    from co_sim.core.master import Simulation
+    from co_sim.core.tasks import get_task
 
-    from ..core.batch import BatchSimulation
-    from ..core.controllers import make_controller
     from .experiments import evaluate
-    from ..core.master import Simulation
-    from .training import make_local_controller
-    from ..core.tasks import get_task
-    from .training import TrainConfig, make_learning_controller
+    from .training import TrainConfig, make_learning_controller, make_local_controller
 
     if len({batch_key(s) for s in settings}) != 1:
         raise InputError("run_settings: the settings of one batch may differ in their seed only")
@@ -495,8 +494,8 @@ def sweep(config: Path, out: Path, scheduler: str | None = None, jobs: int | Non
     written, the others marked ``not run``, and :class:`~co_sim.runs.lifecycle.Interrupted` is
     raised with that said.
     """
-    from ..runs.executor import Executor, Job
-    from ..runs.lifecycle import Interrupted, OutputFolder, graceful_stop
+    from co_sim.runs.executor import Executor, Job
+    from co_sim.runs.lifecycle import Interrupted, OutputFolder, graceful_stop
 
     runs, swept = load_sweep(config)
     formats = tuple(dict.fromkeys(formats))
@@ -504,7 +503,7 @@ def sweep(config: Path, out: Path, scheduler: str | None = None, jobs: int | Non
         raise InputError(f"formats {formats!r}: expected csv and optionally parquet")
     if "parquet" in formats:
         require_parquet()
-    from ..runs.progress import progress_bar
+    from co_sim.runs.progress import progress_bar
 
     bar = progress_bar(len(runs), "sweep runs", "run", enabled=progress)
     rows: list[dict | None] = [None] * len(runs)

@@ -22,13 +22,13 @@ import numpy as np
 from airjet_ctrl.learners import LearnerConfig
 from airjet_ctrl.local import OptionsController
 from airjet_ctrl.randomness import episode_key
+from co_sim.core.batch import BatchSimulation
+from co_sim.core.errors import InputError
+from co_sim.core.tasks import get_task
 
 from .aggregate import table1_rows
-from ..core.batch import BatchSimulation
-from ..core.errors import InputError
 from .readings import record_or_default
 from .training import ALGORITHMS, CONFIG, make_local_controller
-from ..core.tasks import get_task
 
 __all__ = ["ALGORITHMS", "PAPER_TABLE1", "make_local_controller", "render_table1", "check_size", "run_one", "run_batch",
            "run_group", "batches", "table1"]
@@ -98,7 +98,8 @@ def run_group(work: list[tuple[str, int]], episodes: int, seed: int = 1, keep_tr
     (:func:`evaluation_keys`; :data:`EVALUATION_EPISODES` for the paper's table): ``greedy_success``
     per episode; the policy is taken before, so the evaluation does not touch it; ``diagnostics``: :func:`block_diagnostics` every :data:`DIAGNOSTIC_BLOCK`
     episodes (``diagnostics``, a list of blocks)."""
-    from ..core.batch import ControllerGroup
+    from co_sim.core.batch import ControllerGroup
+
     from .readings import command_delay_of
 
     hyper = dict(hyper or {})
@@ -226,7 +227,7 @@ def table1(out: Path, runs: int = 5, episodes: int = 400, jobs: int | None = Non
     The files appear together when every run has finished (:class:`~co_sim.runs.lifecycle.OutputFolder`);
     on SIGINT / SIGTERM the workers are killed and ``out`` keeps its earlier files.
     """
-    from ..runs.lifecycle import Interrupted, OutputFolder, WorkerPool, graceful_stop, worker_count
+    from co_sim.runs.lifecycle import Interrupted, OutputFolder, WorkerPool, graceful_stop, worker_count
 
     check_size(runs, episodes)
     with graceful_stop(), OutputFolder(out, "table1") as folder:
@@ -237,7 +238,7 @@ def table1(out: Path, runs: int = 5, episodes: int = 400, jobs: int | None = Non
         bar = None
         try:
             with WorkerPool(min(jobs, len(work))) as pool:
-                from ..runs.progress import progress_bar
+                from co_sim.runs.progress import progress_bar
 
                 bar = progress_bar(3 * runs, "table 1 runs", "run", enabled=progress)
                 choices = (reading or {}).get("choices")
@@ -263,7 +264,8 @@ def table1(out: Path, runs: int = 5, episodes: int = 400, jobs: int | None = Non
 
 def _write_table1(out: Path, results: list, runs: int, episodes: int, seed: int, jobs: int, wall: float,
                   reading: dict | None = None, evaluation: int = EVALUATION_EPISODES) -> dict:
-    from ..runs.outputs import write_json
+    from co_sim.runs.outputs import write_json
+
     from .plots import plot_figure15
 
     results.sort(key=lambda r: (list(ALGORITHMS).index(r["algo"]), r["run"]))

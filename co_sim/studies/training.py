@@ -28,10 +28,10 @@ from airjet_ctrl.learners import HystereticQ, LearnerConfig, QLearners, SOaN, fi
 from airjet_ctrl.local import N_LOCAL_OBS, OptionsController
 from airjet_ctrl.randomness import episode_key
 from airjet_ctrl.tabular import LEARNERS, PolicyFileError, TabularController
+from co_sim.core.batch import BatchSimulation
+from co_sim.core.tasks import TASKS, Task
 
 from .aggregate import recent_mean, success_percent
-from ..core.batch import BatchSimulation
-from ..core.tasks import TASKS, Task
 
 __all__ = ["TrainConfig", "make_learning_controller", "make_local_controller", "ALGORITHMS", "HYSTERETIC_BETA",
            "SOAN_CHOICES", "LOCAL_CHOICES", "soan_options", "train", "train_batch", "TrainResult"]
@@ -196,7 +196,7 @@ def _write_checkpoint(path: Path, ctl: TabularController, cfg: TrainConfig, epis
 
 
 def _save_atomic(ctl: TabularController, path: Path, run: int = 0, **meta) -> None:
-    from ..runs.lifecycle import unique_temp
+    from co_sim.runs.lifecycle import unique_temp
 
     tmp = unique_temp(path)
     try:
@@ -256,7 +256,8 @@ def train_batch(task: Task, cfgs: list[TrainConfig], outs: list[Path], *, resume
     The configurations may differ in their seed only.  Each run's result (tables, history,
     checkpoints, policy) is exactly its result alone.
     """
-    from ..runs.lifecycle import Interrupted
+    from co_sim.runs.lifecycle import Interrupted
+
     from .readings import choices_of
 
     _check_batch(cfgs, outs, finals)
@@ -324,7 +325,7 @@ class _TrainingLog:
 
     def open_bar(self, progress: bool) -> None:
         """The progress bar (None when off) over every run's episodes; the wall clock starts."""
-        from ..runs.progress import progress_bar
+        from co_sim.runs.progress import progress_bar
 
         cfgs, R = self.cfgs, len(self.cfgs)
         total = sum(c.trials for c in cfgs)
@@ -346,7 +347,7 @@ class _TrainingLog:
         h["steps"].append(ep.steps)
         h["success"].append(float(bool(ep.success)) if ep.success is not None else float("nan"))
         if (k + 1) % cfg.checkpoint_every == 0 or k + 1 == cfg.trials:
-            from ..runs.lifecycle import signals_held
+            from co_sim.runs.lifecycle import signals_held
 
             with signals_held():  # a signal now would leave a checkpoint the stop message does not name
                 _write_checkpoint(self.ckpts[r], self.ctl, cfg, k + 1, h, r, self.parameters, self.delay)
@@ -403,7 +404,7 @@ def _write_results(log: _TrainingLog, finals: list[Path], wall: float, parameter
 
 def _write_history(path: Path, h: dict) -> None:
     """``history.csv``: episode, return, steps, success (empty for a task without one), atomically."""
-    from ..runs.lifecycle import unique_temp
+    from co_sim.runs.lifecycle import unique_temp
 
     tmp = unique_temp(path)
     try:

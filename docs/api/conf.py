@@ -21,7 +21,7 @@ for path in (ROOT, HERE / "_ext"):
     if str(path) not in sys.path:
         sys.path.insert(0, str(path))
 
-import airjet_ctrl
+import airjet_ctrl  # noqa: E402 (after the checkout is put on sys.path, as Sphinx configurations do)
 
 project = "AirJet"
 author = "AirJet contributors"
