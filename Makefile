@@ -62,7 +62,10 @@ demo: setup
 	$(VENV)/bin/airjet demo --out out/demo --force
 
 # on every core (pytest-xdist); a test file's tests stay in one process (their module fixtures are shared)
+# lint first (pyproject.toml's [tool.ruff]: line length, import order, no relative import out of its
+# package), then the suite on every core
 test: setup system-deps
+	$(PY) -m ruff check .
 	$(PY) -m pytest -n auto --dist loadfile
 
 bench: setup

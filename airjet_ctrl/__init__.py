@@ -37,7 +37,8 @@ from .vector_fields import StaticVectorField, conveying_field, stabilization_fie
 
 __all__ = [
     "AirJetError", "InputError", "FileFormatError", "LayoutError", "Layout", "AXIS_X", "AXIS_Y",
-    "Controller", "BatchController", "OBS_FIELDS", "OBS_X", "OBS_Y", "OBS_THETA", "OBS_VX", "OBS_VY", "OBS_OMEGA", "VALVE_DTYPE",
+    "Controller", "BatchController", "OBS_FIELDS", "OBS_X", "OBS_Y", "OBS_THETA", "OBS_VX", "OBS_VY", "OBS_OMEGA",
+    "VALVE_DTYPE",
     "VALVE_COMMANDS", "N_ACTIONS", "CLOSED_ACTION", "valves_of_actions", "actions_of_valves",
     "StaticVectorField", "stabilization_field", "conveying_field", "CounterStream", "episode_key",
     "PartModel", "ThrustMap", "AxisLaw", "design_axis_gain", "DynamicVectorField", "stabilization_dvf", "conveying_dvf",

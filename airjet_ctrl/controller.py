@@ -33,7 +33,8 @@ import numpy as np
 from .errors import InputError
 from .randomness import key_of
 
-__all__ = ["Controller", "BatchController", "OBS_X", "OBS_Y", "OBS_THETA", "OBS_VX", "OBS_VY", "OBS_OMEGA", "OBS_FIELDS",
+__all__ = ["Controller", "BatchController", "OBS_X", "OBS_Y", "OBS_THETA", "OBS_VX", "OBS_VY", "OBS_OMEGA",
+           "OBS_FIELDS",
            "VALVE_DTYPE", "VALVE_COMMANDS", "N_ACTIONS", "CLOSED_ACTION", "valves_of_actions",
            "actions_of_valves"]
 

@@ -2,8 +2,8 @@
 
 The paper's section 5: nothing is broadcast.  Each nozzle's controller sees only the five
 binary detectors of its local view (``Layout.view``) and learns with an independent
-learner (Q-learning, hysteretic Q-learning, SOaN, distributed Q-learning or recursive FMQ).  The observation of agent i is the
-5-bit number omega_i = sum_k bit_k 2^k of its view (bit 0: the first detector along +axis;
+learner (Q-learning, hysteretic Q-learning, SOaN, distributed Q-learning or recursive FMQ).  The
+observation of agent i is the 5-bit number omega_i = sum_k bit_k 2^k of its view (bit 0: the first detector along +axis;
 a missing detector reads 0), so 32 observations per agent.  omega_i = 0 (no detector
 covered) is the only non-controlled observation (section 5.2): the part is out of the
 jet's reach.

@@ -282,8 +282,9 @@ class TabularController(BatchController):
             if meta["features"] not in _FEATURES:
                 raise PolicyFileError(f"{path}: features {meta['features']!r}, expected one of {list(_FEATURES)}")
         reject_non_finite(path, data)
-        extra = {k: v for k, v in meta.items() if k not in ("format", "controller", "learner", "config", "tiling", "features",
-                                                             "n_agents", "n_actions", "actions", "checksum")}
+        kept = ("format", "controller", "learner", "config", "tiling", "features", "n_agents", "n_actions", "actions",
+                "checksum")
+        extra = {k: v for k, v in meta.items() if k not in kept}
         return cls(learners, tiling, data["agent_of_nozzle"], meta["features"], learning=learning, meta=extra)
 
 

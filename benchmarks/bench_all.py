@@ -82,7 +82,8 @@ def main() -> None:
         t1, t2, t3 = [], [], []
         for _ in range(args.repeat):
             out = subprocess.run([str(core), str(work / "patterns.bin"), str(args.steps), str(EPISODE),
-                                  repr(START[0]), repr(START[1])], capture_output=True, text=True, check=True).stdout.split()
+                                  repr(START[0]), repr(START[1])], capture_output=True, text=True,
+                                 check=True).stdout.split()
             t1.append(float(out[0]))
             tc, xc, yc = run_c(fmi, plant, work, pats, args.steps)
             t2.append(tc)

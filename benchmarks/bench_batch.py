@@ -276,13 +276,14 @@ def main() -> None:
         if base is not None:
             base.close()
     lines = [f"Command: `python benchmarks/bench_batch.py --batch {R} --repeat {args.repeat}"
-             f"{' --experiments' if args.experiments else ''}{f' --baseline {args.baseline}' if args.baseline else ''}`",
+             f"{' --experiments' if args.experiments else ''}"
+             f"{f' --baseline {args.baseline}' if args.baseline else ''}`",
              "",
              f"Machine: {platform.machine()}, Python {platform.python_version()}; one core per loop; median of "
              f"{args.repeat} interleaved repetitions (min .. max).", "",
              "| measure | median | min .. max |", "|---|---|---|"]
-    lines += [f"| {k} | {m:,.2f} | {lo:,.2f} .. {hi:,.2f} |" if m < 100 else f"| {k} | {m:,.0f} | {lo:,.0f} .. {hi:,.0f} |"
-              for k, (m, lo, hi) in rows.items()]
+    lines += [f"| {k} | {m:,.2f} | {lo:,.2f} .. {hi:,.2f} |" if m < 100
+              else f"| {k} | {m:,.0f} | {lo:,.0f} .. {hi:,.0f} |" for k, (m, lo, hi) in rows.items()]
     lines += ["", "| ratio | value |", "|---|---|"] + [f"| {k} | {v:.2f} |" for k, v in ratios.items()]
     if experiments:
         lines += ["", "| experiment (all cores) | wall time (s) |", "|---|---|"]

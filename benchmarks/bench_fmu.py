@@ -116,7 +116,8 @@ def main() -> None:
             c_times.append(tc)
             py_times.append(tp)
     rows = []
-    for name, ts in (("(a) C harness -> FMI 2.0 functions", c_times), ("(b) Python -> fmpy -> FMU (co_sim.Plant)", py_times)):
+    for name, ts in (("(a) C harness -> FMI 2.0 functions", c_times),
+                     ("(b) Python -> fmpy -> FMU (co_sim.Plant)", py_times)):
         med = statistics.median(ts)
         rows.append(f"| {name} | {1 / med:,.0f} | {1 / max(ts):,.0f} .. {1 / min(ts):,.0f} | {med * 1e6:.1f} |")
     ratio = statistics.median(py_times) / statistics.median(c_times)

@@ -47,7 +47,8 @@ class NumpyPlant:
         oj = (O[None] * j[:, None]).sum(-1)
         main = (d >= 0) & (oj < 0)
         counter = (d < 0) & (oj > 0)
-        vair = np.where(main, V_JET * np.exp(-d * d / C_JET), np.where(counter, -V_COUNTER * np.exp(-d * d / C_COUNTER), 0))
+        vair = np.where(main, V_JET * np.exp(-d * d / C_JET),
+                        np.where(counter, -V_COUNTER * np.exp(-d * d / C_COUNTER), 0))
         u = -O
         v = ((vair[..., None] * j[:, None] - np.array([vx, vy])) * u[None]).sum(-1)
         ok = (hi > lo) & (np.abs(d) <= REACH) & (main | counter) & (v > 0) & ~under[:, None] & (oj != 0)

@@ -29,13 +29,15 @@ __all__ = ["AirJetError", "InputError", "FileFormatError", "FMIError", "FMUFileE
            "Snapshot", "REAL_OUTPUTS", "find_fmu", "Simulation", "Episode", "BatchSimulation", "EpisodeSummary",
            "Task", "Stabilization", "Conveying", "ConveyingLocal", "Perturbation", "TASKS", "get_task",
            "CONTROLLERS", "make_controller", "BatchPlant", "stabilization_metrics", "conveying_metrics",
-           "TrainConfig", "make_learning_controller", "make_local_controller", "train", "plot_stabilization", "plot_trajectories",
+           "TrainConfig", "make_learning_controller", "make_local_controller", "train", "plot_stabilization",
+           "plot_trajectories",
            "AirJetEnv", "AirJetVectorEnv", "AirJetLocalParallelEnv", "SampledController"]
 
 # names of the upper wings, imported when first asked for (``import co_sim`` stays light: no
 # matplotlib, no Gymnasium)
 _UPPER = {"TrainConfig": "studies.training", "make_learning_controller": "studies.training",
-          "train": "studies.training", "make_local_controller": "studies.training", "plot_stabilization": "studies.plots", "plot_trajectories": "studies.plots",
+          "train": "studies.training", "make_local_controller": "studies.training",
+          "plot_stabilization": "studies.plots", "plot_trajectories": "studies.plots",
           "AirJetEnv": "interop.envs", "AirJetVectorEnv": "interop.envs",
           "AirJetLocalParallelEnv": "interop.envs", "SampledController": "interop.export"}
 

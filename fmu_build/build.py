@@ -163,7 +163,8 @@ def main() -> None:
                         help="also build the FMI 3.0 FMUs with scalar valves and sensors (valve_1 ..., for importers "
                              "without array variables) into <out>/fmi3-scalar")
     parser.add_argument("--release", action="store_true",
-                        help="also build release FMUs for linux64 and win64 (and the aarch64 library) into <out>/release")
+                        help="also build release FMUs for linux64 and win64 (and the aarch64 library) into "
+                             "<out>/release")
     args = parser.parse_args()
     platform = (target_platform(args.cc),)  # the FMI 3.0 FMUs' binaries: for the platform --cc compiles for
     build(args.out.resolve(), args.cc, args.sanitize)

@@ -186,8 +186,8 @@ class BatchPlant:
             bad = ~np.isin(valves, (-1, 0, 1))
             if bad.any():
                 r, i = (int(v) for v in np.argwhere(bad)[0])
-                raise InputError(f"BatchPlant.step: valves[{r}, {i}] = {show_value(valves[r, i])}: expected integers in "
-                                 "{-1, 0, 1}, one per nozzle and instance")
+                raise InputError(f"BatchPlant.step: valves[{r}, {i}] = {show_value(valves[r, i])}: expected "
+                                 "integers in {-1, 0, 1}, one per nozzle and instance")
             self._cmd[...] = valves
         if active is None:
             idx = slice(None)

@@ -541,7 +541,8 @@ class Plant:
         elif _number(h) and 0 < h < math.inf:
             t_next = self.time + h
         else:
-            raise InputError(f"step: h = {show_value(h)}: expected a finite number of seconds > 0 (or None: one period)")
+            raise InputError(f"step: h = {show_value(h)}: expected a finite number of seconds > 0 "
+                             "(or None: one period)")
         if self._fast is not None:  # the same three FMI calls, made from C in one crossing
             fn, heads, (period, period_p) = self._fast
             try:  # an array of a dtype the C side checks, of the right shape: copied as it is

@@ -358,7 +358,8 @@ class AirJetVectorEnv(gymnasium.vector.VectorEnv):
 
     # -- the period ------------------------------------------------------------------
     def step(self, actions):
-        """One period of every sub-environment (the ended ones reset instead): obs, rewards, terminations, truncations, infos."""
+        """One period of every sub-environment (the ended ones reset instead): obs, rewards, terminations,
+        truncations, infos."""
         if self._phase != "running":
             self._refuse_step()
         a = _checked_actions(actions, self.action_space.shape, "actions", self._expected)
@@ -585,7 +586,8 @@ def _unsigned(dtype: np.dtype) -> np.dtype:
 
 
 def _is_action(v) -> bool:
-    """Whether ``v`` is one action in {0, 1, 2}: an int, a numpy integer or a 0-d integer array (as Discrete(3).contains)."""
+    """Whether ``v`` is one action in {0, 1, 2}: an int, a numpy integer or a 0-d integer array (as
+    Discrete(3).contains)."""
     if type(v) in _INT_TYPES or (isinstance(v, np.ndarray) and v.shape == () and v.dtype.kind in "iu"):
         return bool(0 <= v < N_ACTIONS)
     return False

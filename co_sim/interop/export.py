@@ -546,8 +546,8 @@ def _guid(fmu: Path) -> str:
     return read_model_description(str(fmu), validate=False).guid
 
 
-def bundle(policy: str, out: Path, *, task: str | None = None, parameters: dict | None = None, reading: str | None = None,
-           seed: int = 1) -> list[Path]:
+def bundle(policy: str, out: Path, *, task: str | None = None, parameters: dict | None = None,
+           reading: str | None = None, seed: int = 1) -> list[Path]:
     """``airjet bundle``: plant FMUs, controller FMU, SSP, C sources and a README for a partner, into ``out``."""
     from co_sim.core.plant import fmu_home
     from co_sim.runs.lifecycle import OutputFolder, graceful_stop

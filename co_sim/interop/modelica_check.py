@@ -20,7 +20,8 @@ import numpy as np
 from co_sim.core.errors import AirJetError, InputError
 from co_sim.core.plant import Plant
 
-__all__ = ["MODELICA_ROOT", "DEFAULT_RTOL", "DEFAULT_ATOL", "SCENARIOS", "Scenario", "ScenarioResult", "check", "run_scenario"]
+__all__ = ["MODELICA_ROOT", "DEFAULT_RTOL", "DEFAULT_ATOL", "SCENARIOS", "Scenario", "ScenarioResult", "check",
+           "run_scenario"]
 
 def _modelica_root() -> Path:
     """The folder holding ``AirJet/``: the checkout's ``modelica/`` from a checkout, else the package's copy."""

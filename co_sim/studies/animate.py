@@ -41,7 +41,8 @@ from airjet_ctrl import AXIS_X, Layout
 from airjet_ctrl.errors import FileFormatError, InputError
 
 __all__ = ["RecordedRun", "RunDrawing", "AnimationError", "load_runs", "run_from_episode", "default_every",
-           "frame_instants", "plan_animation", "write_animation", "write_still", "animate", "ffmpeg_available", "COLOURS"]
+           "frame_instants", "plan_animation", "write_animation", "write_still", "animate", "ffmpeg_available",
+           "COLOURS"]
 
 #: the colours of the drawing (RGB 0-255): what the tests look for in the frames
 COLOURS = {"part": (31, 95, 191), "jet": (214, 39, 40), "closed": (150, 150, 150), "lit": (255, 200, 0),

@@ -185,7 +185,8 @@ def render_tables(agg: dict, budget: Budget) -> str:
     for name, m in agg["stabilization"].items():
         lines.append(_stab_row(name, m, budget.stabilization_trials if name == "Q-learning" else "-"))
     speeds = ", ".join(f"{v:g}" for v in FIG12_SPEEDS)
-    lines += ["", f"## Conveying (surface, from (7.5, 1.5) mm at vx0 = {speeds} mm/s, {budget.eval_seeds} seed(s) each)",
+    lines += ["", f"## Conveying (surface, from (7.5, 1.5) mm at vx0 = {speeds} mm/s, {budget.eval_seeds} seed(s) "
+                  "each)",
               "", "| controller | success | mean crossing error (mm) | mean duration of successes (s) | "
               "training episodes |", "|---|---|---|---|---|"]
     for name, c in agg["conveying"].items():
@@ -381,8 +382,9 @@ def _fmus() -> _Fmus:
 
 def _learned_jobs(out: Path, budget: Budget, seed: int, parameters: dict | None, choices: dict) -> list[_Job]:
     """The two trainings (the longest first, so that every core stays busy)."""
-    return [_Job("conv_learned", job_learned, _LearnedArgs("conveying", budget.conveying_trials, seed, budget.eval_seeds,
-                                                           str(out / "policies" / "conveying"), parameters, choices)),
+    return [_Job("conv_learned", job_learned, _LearnedArgs("conveying", budget.conveying_trials, seed,
+                                                           budget.eval_seeds, str(out / "policies" / "conveying"),
+                                                           parameters, choices)),
             _Job("stab_learned", job_learned, _LearnedArgs("stabilization", budget.stabilization_trials, seed,
                                                            budget.eval_seeds, str(out / "policies" / "stabilization"),
                                                            parameters, choices))]
@@ -470,7 +472,8 @@ def _figures(out: Path, results: dict, budget: Budget, layout_surface) -> None:
     e8 = {f"vx0 = {v:g} mm/s": _Ep(results[("conveying", "pvf")]["conveying"][(v, 0)][0]) for v in FIG12_SPEEDS}
     plot_trajectories(e8, layout_surface, out / "figure8.png", "Static PVF, conveying (cf. the paper's figure 8)")
     plot_stabilization({"Q-learning": _Ep(results["stab_learned"]["fig11"][0])}, 9.5, 0.1, list(FIG11_PUSHES),
-                       out / "figure11.png", f"Q-learning, {budget.stabilization_trials} trials (cf. the paper's figure 11)")
+                       out / "figure11.png",
+                       f"Q-learning, {budget.stabilization_trials} trials (cf. the paper's figure 11)")
     e12 = {f"vx0 = {v:g} mm/s": _Ep(learned_conv[(v, 0)][0]) for v in FIG12_SPEEDS}
     plot_trajectories(e12, layout_surface, out / "figure12.png",
                       f"Q(lambda) + bias, {budget.conveying_trials} trials (cf. the paper's figure 12)")
@@ -479,8 +482,8 @@ def _figures(out: Path, results: dict, budget: Budget, layout_surface) -> None:
                         "dynamic VF": _Ep(results[("stabilization", "dvf")]["fig11"][0]),
                         "Q-learning": _Ep(results["stab_learned"]["fig11"][0])}, 9.5, 0.1, list(FIG11_PUSHES),
                        out / "overlay_stabilization.png", "Stabilization: all controllers, same start and pushes")
-    plot_trajectories({name: _Ep(results[key]["conveying"][(-30.0, 0)][0]) for name, key in CONVEYING_CONTROLLERS.items()},
-                      layout_surface,
+    plot_trajectories({name: _Ep(results[key]["conveying"][(-30.0, 0)][0])
+                       for name, key in CONVEYING_CONTROLLERS.items()}, layout_surface,
                       out / "overlay_conveying.png", "Conveying at vx0 = -30 mm/s: all controllers")
     _plot_learning_curves({label: [results[("local", a, r)]["success"] for r in range(budget.local_runs)]
                            for a, (label, _) in ALGORITHMS.items()}, out / "overlay_conveying_local.png")
@@ -511,7 +514,8 @@ def _write_report(out: Path, budget: Budget, seed: int, fmus: _Fmus, rec: dict, 
               f"conveying Q(lambda) {budget.conveying_trials} trials (paper: 1000), local learners "
               f"{budget.local_runs} runs x {budget.local_episodes} episodes (paper: 5 x 400), conveying "
               f"evaluation {budget.eval_seeds} seed(s) per speed."
-              + (" Reduced counts: use `airjet compare --full` (or `airjet reproduce`) for the paper's." if budget is not FULL else ""),
+              + (" Reduced counts: use `airjet compare --full` (or `airjet reproduce`) for the paper's."
+                 if budget is not FULL else ""),
               "", f"Seed {seed}. FMUs: AirJetStrip {fmus.guid_strip}, AirJetSurface {fmus.guid_surface}. "
               f"airjet {airjet_ctrl.__version__}.", "",
               f"Reading `{rec['reading']}` (`--reading`; the paper's open choices): FMU parameters "

@@ -20,7 +20,8 @@ from .aggregate import per_speed_outcome, recent_mean
 from .plots import plot_stabilization, plot_trajectories
 from .readings import choices_of, record_or_default
 
-__all__ = ["evaluate", "Evaluation", "simulate", "write_trajectories", "write_json", "train_and_evaluate", "train_and_evaluate_seeds",
+__all__ = ["evaluate", "Evaluation", "simulate", "write_trajectories", "write_json", "train_and_evaluate",
+           "train_and_evaluate_seeds",
            "seed_distribution"]
 
 
@@ -95,8 +96,8 @@ def _simulate(task, controller, out, *, seed, duration, vx0, y0, perturb, parame
         if task.figure == 11:
             start = {} if y0 is None else {"y0": y0}
             pushes = sim.perturbations(perturb, kick=choices_of(reading)["kick_mm_s"])
-            ep = sim.run(ctl, rng=CounterStream(episode_key(seed)), start=start, duration=duration, perturbations=pushes,
-                         record_sensors=True)
+            ep = sim.run(ctl, rng=CounterStream(episode_key(seed)), start=start, duration=duration,
+                         perturbations=pushes, record_sensors=True)
             label = f"{shown}, y0 = {ep.start['y0'] * 1e3:.2f} mm"
             runs[label] = ep
             metrics[label] = stabilization_metrics(ep, task.y_g, task.band, perturb)

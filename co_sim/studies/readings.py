@@ -116,13 +116,13 @@ CHOICES: dict[str, Choice] = {c.name: c for c in (
     Choice("soan_bootstrap", _SOAN.target, "", "section 5.3: SOaN 'sways from optimistic to neutral evaluation'; the "
            "optimistic estimate bootstraps from the swung values E ('swung') or from the optimistic ones Qmax "
            "('optimistic', distributed Q-learning's target)", options=("swung", "optimistic")),
-    Choice("soan_new_max", _SOAN.new_max, "", "refs. [19, 22]: what a target above Qmax does to F: counts as one more hit "
-           "('hit') or sets F to 1 ('restart', as recursive FMQ)", options=("hit", "restart")),
+    Choice("soan_new_max", _SOAN.new_max, "", "refs. [19, 22]: what a target above Qmax does to F: counts as one "
+           "more hit ('hit') or sets F to 1 ('restart', as recursive FMQ)", options=("hit", "restart")),
     Choice("soan_evaluation", _SOAN.evaluation, "", "section 5.3: the 'heuristic evaluation of the action values': "
            "E = F Qmax + (1 - F) Q ('interpolate') or Qmax while F >= soan_swing_threshold and Q below it "
            "('swing', the name's swing between optimistic or neutral)", options=("interpolate", "swing")),
-    Choice("soan_swing_threshold", _SOAN.swing_threshold, "", "the frequency at which the 'swing' evaluation passes from neutral to "
-           "optimistic, not given", low=0.0, high=1.0),
+    Choice("soan_swing_threshold", _SOAN.swing_threshold, "", "the frequency at which the 'swing' evaluation "
+           "passes from neutral to optimistic, not given", low=0.0, high=1.0),
     Choice("soan_option", _SOAN.option, "", "sections 5.2-5.3: how an option's transition (eq. 17) counts for SOaN: as "
            "any transition ('count'), leaving F as it is ('skip-frequency'), or leaving F and Qmax as they are "
            "('neutral', only Q learns)", options=("count", "skip-frequency", "neutral")),

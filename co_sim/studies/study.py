@@ -49,8 +49,9 @@ from co_sim.runs.executor import Job
 from .readings import CHOICES, READINGS, record
 from .training import LOCAL_CHOICES, SOAN_CHOICES
 
-__all__ = ["k_grid", "parse_vary", "JOB_OF_CLAIM", "StudyBudget", "STUDY_FULL", "STUDY_QUICK", "STUDY_TINY", "K_GRID", "StudyRow", "study_rows", "CLAIMS",
-           "fig6_criteria", "fig11_criteria", "seed_claims", "claims_table", "study"]
+__all__ = ["k_grid", "parse_vary", "JOB_OF_CLAIM", "StudyBudget", "STUDY_FULL", "STUDY_QUICK", "STUDY_TINY", "K_GRID",
+           "StudyRow", "study_rows", "CLAIMS", "fig6_criteria", "fig11_criteria", "seed_claims", "claims_table",
+           "study"]
 
 
 @dataclass(frozen=True)
@@ -482,8 +483,8 @@ def _hyper(choices: dict, job: str) -> dict:
 
 
 def _work(rows: list[StudyRow], seeds: list[int], budget: StudyBudget, claims=tuple(CLAIMS)) -> list[Job]:
-    """Every job (:class:`~co_sim.runs.executor.Job`: key, fn, args)  the ``claims`` need, the longest first; rows that agree on what a job
-    depends on (:data:`CHOICES_OF_JOB`) share it."""
+    """Every job (:class:`~co_sim.runs.executor.Job`: key, fn, args) the ``claims`` need, the longest first; rows
+    that agree on what a job depends on (:data:`CHOICES_OF_JOB`) share it."""
     kinds = {JOB_OF_CLAIM[c] for c in claims}
     work, seen = [], set()
 
@@ -500,7 +501,8 @@ def _work(rows: list[StudyRow], seeds: list[int], budget: StudyBudget, claims=tu
         if "table1" in kinds:
             for algo in ("q", "hysteretic", "soan"):
                 add(row, f"table1:{algo}", lambda k, algo=algo: [
-                    Job((k, s), job_table1, (p, c, s, budget.local_runs, budget.local_episodes, algo, budget.local_eval))
+                    Job((k, s), job_table1, (p, c, s, budget.local_runs, budget.local_episodes, algo,
+                                             budget.local_eval))
                     for s in seeds])
         if "fig11" in kinds:
             add(row, "fig11", lambda k: [Job(k, job_learned, ("stabilization", p, c, seeds,
@@ -599,8 +601,9 @@ def _cell(v) -> str:
 def render_claims(rows: list[StudyRow], table: list[dict], per_row: dict, budget: StudyBudget, seeds) -> str:
     """``claims.md``: the claims x rows table of passing seeds, then the medians behind each claim."""
     labels = [r.label for r in rows]
-    lines = [f"# The paper's claims under each reading ({budget.name} budget: stabilization {budget.stabilization_trials}"
-             f" trials, conveying {budget.conveying_trials}, table 1 {budget.local_runs} x {budget.local_episodes}; "
+    lines = [f"# The paper's claims under each reading ({budget.name} budget: stabilization "
+             f"{budget.stabilization_trials} trials, conveying {budget.conveying_trials}, table 1 "
+             f"{budget.local_runs} x {budget.local_episodes}; "
              f"seeds {', '.join(map(str, seeds))})", "",
              "Each cell: training seeds meeting the claim's criterion / seeds.", "",
              "| claim | criterion | " + " | ".join(labels) + " |", "|---|---|" + "---|" * len(labels)]

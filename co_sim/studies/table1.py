@@ -96,8 +96,8 @@ def run_group(work: list[tuple[str, int]], episodes: int, seed: int = 1, keep_tr
 
     ``evaluate``: also each run's final greedy policy on this many of the fixed starts
     (:func:`evaluation_keys`; :data:`EVALUATION_EPISODES` for the paper's table): ``greedy_success``
-    per episode; the policy is taken before, so the evaluation does not touch it; ``diagnostics``: :func:`block_diagnostics` every :data:`DIAGNOSTIC_BLOCK`
-    episodes (``diagnostics``, a list of blocks)."""
+    per episode; the policy is taken before, so the evaluation does not touch it; ``diagnostics``:
+    :func:`block_diagnostics` every :data:`DIAGNOSTIC_BLOCK` episodes (``diagnostics``, a list of blocks)."""
     from co_sim.core.batch import ControllerGroup
 
     from .readings import command_delay_of
@@ -174,13 +174,14 @@ def percent_text(v) -> str:
 
 def render_table1(rows: list[dict], *, runs: int, episodes: int, seed: int, wall: float, jobs: int,
                   evaluation: int = EVALUATION_EPISODES) -> str:
-    """``table1.md`` from :func:`co_sim.studies.aggregate.table1_rows`' rows (a std of None, one run, shows as ``-``)."""
+    """``table1.md`` from :func:`co_sim.studies.aggregate.table1_rows`' rows (a std of None, one run, shows as
+    ``-``)."""
     lines = [f"# Table 1: fully decentralized conveying ({runs} runs x {episodes} episodes, seed {seed})", "",
              "| algorithm | ours: mean | ours: std | paper: mean | paper: std | ours - paper (mean) | runs (%) |",
              "|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['algorithm']} | {percent_text(r['mean'])} | {percent_text(r['std'])} | {r['paper_mean']:.0f} % "
-                     f"| {r['paper_std']:.0f} % | {r['difference']:+.1f} | "
+        lines.append(f"| {r['algorithm']} | {percent_text(r['mean'])} | {percent_text(r['std'])} | "
+                     f"{r['paper_mean']:.0f} % | {r['paper_std']:.0f} % | {r['difference']:+.1f} | "
                      + ", ".join(f"{p:.1f}" for p in r["runs"]) + " |")
     lines += ["", "Percentage of the learning episodes (exploration included) whose part crossed the north "
               "border within the middle +/- 2.5 mm; standard deviation over the runs (n - 1)."]

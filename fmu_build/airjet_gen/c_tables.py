@@ -77,7 +77,8 @@ def variables3_c(layout: dict, scalar: bool = False) -> str:
     v3 = variables3(layout, scalar)
     lines = [_header(layout),
              '#include "fmi3_variables.h"', "",
-             "/* FMI 3.0 value reference = index: name, type, causality, first FMI 2.0 scalar, array length (0: scalar) */",
+             "/* FMI 3.0 value reference = index: name, type, causality, first FMI 2.0 scalar, array length "
+             "(0: scalar) */",
              f"const Variable3Info AIRJET_VARIABLES3[{len(v3)}] = {{"]
     caus = {"independent": "AIRJET_INDEPENDENT", **CAUSALITY_C}
     for v in v3:

@@ -587,7 +587,7 @@ def model_description3(controller, token: str, provenance: dict, scalar: bool = 
 {outputs}
   </ModelStructure>
 </fmiModelDescription>
-"""
+"""  # noqa: E501 (the generated model description: one element per line)
 
 
 def vars3_h(controller, token: str, scalar: bool = False) -> str:

@@ -92,9 +92,9 @@ def documentation_html(layout: dict, guid: str, fmi_version: str = "2.0") -> str
     elif fmi_version == "3.0":
         identity = f"FMI 3.0 co-simulation, instantiation token {guid}"
         interface = ("\n<p>The valves are the <code>Int8</code> array <code>valve</code> (set with fmi3SetInt8), the "
-                     "detectors the <code>Boolean</code> array <code>sensor</code> (read with fmi3GetBoolean); element i "
-                     "is nozzle or detector i of the layout. The other variables are scalars, Float64 (fmi3GetFloat64, "
-                     "fmi3SetFloat64), Int32 or Boolean.</p>")
+                     "detectors the <code>Boolean</code> array <code>sensor</code> (read with fmi3GetBoolean); "
+                     "element i is nozzle or detector i of the layout. The other variables are scalars, Float64 "
+                     "(fmi3GetFloat64, fmi3SetFloat64), Int32 or Boolean.</p>")
     else:
         raise ValueError(f"unknown FMI version {fmi_version!r}")
     rows = _rows(layout, fmi_version)
@@ -125,7 +125,7 @@ probability failure_probability, redrawn every failure_period. Every reading is 
 {chr(10).join(rows)}
 </table>
 </body></html>
-"""
+"""  # noqa: E501 (the generated HTML: one table row per line)
 
 
 def model_md(text: str, fmi_version: str = "2.0") -> str:

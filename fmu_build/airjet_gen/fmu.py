@@ -14,7 +14,8 @@ from pathlib import Path
 from . import c_tables, docs, fmi2_xml, fmi3_xml
 from .variables import VERSION, Variable, model_identifier, variables
 
-__all__ = ["FMI3_SOURCES", "MODEL_CORE", "MODEL_HEADERS", "MODEL_SOURCES", "SRC", "fingerprint", "generate", "generate3"]
+__all__ = ["FMI3_SOURCES", "MODEL_CORE", "MODEL_HEADERS", "MODEL_SOURCES", "SRC", "fingerprint", "generate",
+           "generate3"]
 
 HERE = Path(__file__).resolve().parent.parent
 SRC = HERE / "src"

@@ -45,7 +45,7 @@ package {name} "Layout '{layout['name']}': {m} nozzles (generated from {src}: do
 FMU {model_identifier(layout)} is built from. Nozzle i here is the FMU's <code>valve[i]</code>.</p>
 </html>"));
 end {name};
-"""
+"""  # noqa: E501 (the generated Modelica: one declaration per line)
     top_mo = f"""within AirJet;
 model {name} "Causal plant on the '{layout['name']}' layout: {m} valve inputs, state outputs (generated from {src}: do not edit)"
   extends Interfaces.PartialPlant(
@@ -63,7 +63,7 @@ wrapper in the manner of the Modelica Standard Library's <code>DirectMass</code>
 so that a Modelica tool can export it as an FMU.</p>
 </html>"));
 end {name};
-"""
+"""  # noqa: E501 (the generated Modelica: one declaration per line)
     return {f"Layouts/{name}.mo": layout_mo, f"{name}.mo": top_mo}
 
 
