@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from airjet_ctrl import AXIS_X
-from co_sim.core.plant import REAL_OUTPUTS, Plant
+from co_sim.core.plant import REAL_OUTPUTS, Plant, fmu_layout
 
 from .options import SEED, UsageError, add_out, add_reading, finite, floats, out_dir, reading_of
 
@@ -83,11 +83,11 @@ def check_start_values(task, args) -> None:
     if "y0" not in task.start_values and (args.perturb or args.y0 is not None):
         raise UsageError(f"--perturb and --y0 apply to the {' and '.join(takers['y0'])} task only")
     if args.y0 is not None:
-        lo, hi = task.start_range("y0")
+        lo, hi = task.start_range("y0", fmu_layout(task.fmu))
         if not lo < args.y0 < hi:
             raise UsageError(f"--y0 {args.y0}: expected a position on the strip, in ({lo:g}, {hi:g}) mm")
     if args.vx0:
-        lo, hi = task.start_range("vx0")
+        lo, hi = task.start_range("vx0", fmu_layout(task.fmu))
         if any(not (lo <= v <= hi) for v in args.vx0):
             raise UsageError(f"--vx0: expected speeds in [{lo:g}, {hi:g}] mm/s")
 

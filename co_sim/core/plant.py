@@ -34,7 +34,7 @@ from airjet_ctrl.layout import Layout
 
 from .errors import STATUS_NAMES, FMIError, FMUFileError, InputError, PlantClosedError
 
-__all__ = ["Plant", "REAL_OUTPUTS", "Snapshot", "find_fmu", "check_parameters"]
+__all__ = ["Plant", "REAL_OUTPUTS", "Snapshot", "find_fmu", "fmu_layout", "check_parameters"]
 
 #: The real outputs read every period, in this order.
 REAL_OUTPUTS = ("x", "y", "theta", "vx", "vy", "omega", "F_Tx", "F_Ty", "M_T")
@@ -186,6 +186,23 @@ _INT32_DTYPE = np.dtype(np.int32)
 
 
 _PARAMETERS: dict[Path, dict] = {}
+
+
+def fmu_layout(fmu: str | Path) -> Layout:
+    """The layout an FMU carries (``resources/layout.json``), read from the archive without extracting it.
+
+    ``fmu``: a path or ``"surface"`` / ``"strip"`` (:func:`find_fmu`).
+    """
+    import json
+    import zipfile
+
+    path = find_fmu(fmu) if str(fmu) in ("surface", "strip") else Path(fmu)
+    try:
+        with zipfile.ZipFile(path) as z:
+            data = json.loads(z.read("resources/layout.json"))
+    except (OSError, KeyError, zipfile.BadZipFile, ValueError) as exc:
+        raise FMUFileError(f"{path}: no readable resources/layout.json ({exc})") from None
+    return Layout.from_dict(data, source=f"{path}:resources/layout.json")
 
 
 def check_parameters(fmu: str | Path, parameters: Mapping[str, float]) -> None:

@@ -78,8 +78,8 @@ class Task:
     decentralized : bool
         One agent per nozzle on its own detectors (section 5), not a broadcast state.
     start_values : dict
-        The start values a user may give (name -> (low, high), mm or mm/s; the layout may narrow a
-        position, :meth:`start_range`).
+        The start values a user may give: name -> (low, high), mm or mm/s, or None for a position
+        anywhere inside the layout's area along its axis (:meth:`start_range`).
     paper_training : dict or None
         The paper's training settings of the task (:meth:`co_sim.studies.training.TrainConfig.paper`);
         None: the task is trained by the table-1 protocol only.
@@ -97,12 +97,17 @@ class Task:
     start_values: dict = field(default_factory=dict)
     paper_training: dict | None = None
 
-    def start_range(self, value: str, layout: Layout | None = None) -> tuple[float, float]:
-        """The range a given start ``value`` must lie in (mm or mm/s), or an InputError naming the ones that apply."""
+    def start_range(self, value: str, layout: Layout) -> tuple[float, float]:
+        """The range a given start ``value`` must lie in (mm or mm/s) on ``layout``, or an InputError naming the
+        ones that apply."""
         if value not in self.start_values:
             given = ", ".join(self.start_values) or "none"
             raise InputError(f"{value}: not a start value of the {self.name} task (it takes: {given})")
-        return self.start_values[value]
+        given = self.start_values[value]
+        if given is not None:
+            return given
+        x0, x1, y0, y1 = layout.area
+        return (x0, x1) if value.startswith("x") else (y0, y1)
 
     def shaped(self, choices: dict) -> Task:
         """The task as a reading's open choices shape it (default: unchanged)."""
@@ -165,7 +170,7 @@ class Stabilization(Task):
     fixed: dict = field(default_factory=lambda: {"lock_x": True, "lock_theta": True})
     figure: int = 11
     tiling_choice: str = "stabilization_dy_mm"
-    start_values: dict = field(default_factory=lambda: {"y0": (0.0, 19.0)})
+    start_values: dict = field(default_factory=lambda: {"y0": None})
     paper_training: dict | None = field(default_factory=lambda: dict(algo="q", trials=300, lam=0.0, bias=0.0))
     y_g: float = 9.5
     rho: float = 0.5
@@ -174,11 +179,6 @@ class Stabilization(Task):
     vy0_range: tuple[float, float] = (0.0, 0.0)
     """Range of the initial y-speed of a drawn start, mm/s ((0, 0): at rest; the reading's
     ``stabilization_vy0_mm_s``): section 4.5's "random initial state" names y0 only."""
-
-    def start_range(self, value, layout=None):
-        """``y0``: strictly inside the strip's y range (the layout's area when given), mm."""
-        lo, hi = super().start_range(value, layout)
-        return (layout.area[2], layout.area[3]) if layout is not None else (lo, hi)
 
     def shaped(self, choices):
         """The training starts' y-speeds from the reading's ``stabilization_vy0_mm_s`` (0: at rest)."""
@@ -314,7 +314,6 @@ class ConveyingLocal(Conveying):
     """
 
     name: str = "conveying-local"
-    classical: tuple[str, ...] = ()
     learners: tuple[str, ...] = ("q", "hysteretic", "soan")
     decentralized: bool = True
     paper_training: dict | None = None

@@ -282,7 +282,8 @@ def _check_run(path: Path, r: dict) -> None:
     """One run: its task and controller go together, its keys apply to them, its hyper-parameters hold."""
     if "task" not in r:
         raise SweepConfigError(f"{path}: task missing: expected one of {', '.join(TASKS)}")
-    allowed = {*TASKS[r["task"]].classical, *TASKS[r["task"]].learners}
+    task = TASKS[r["task"]]  # a decentralized task's runs are its learners' (the fields are the broadcast tasks')
+    allowed = set(task.learners) if task.decentralized else {*task.classical, *task.learners}
     if r.get("controller") not in allowed:
         raise SweepConfigError(f"{path}: controller {r.get('controller')!r} for {r['task']}: expected one of "
                                f"{', '.join(sorted(allowed))}")
