@@ -39,9 +39,12 @@ also the built-in exception a caller would expect:
 
 | kind | also a | raised when |
 |---|---|---|
-| `airjet_ctrl.InputError` | `ValueError` | an argument, option or parameter is out of its range or form (`co_sim.cli.UsageError` is one) |
-| `airjet_ctrl.FileFormatError` | `ValueError` | a file exists but is not what it should be: `LayoutError`, `PolicyFileError`, `SweepConfigError`, `co_sim.FMUFileError` (also a `FileNotFoundError`) |
-| `co_sim.FMIError` | `RuntimeError` | an FMI function returned an error status; `.function`, `.status` (the FMU's own: 2 discard, 3 error, 4 fatal) and `.log` |
+| `airjet_ctrl.InputError` | `ValueError` | an argument, option or parameter is out of its range or form \
+(`co_sim.cli.UsageError` is one) |
+| `airjet_ctrl.FileFormatError` | `ValueError` | a file exists but is not what it should be: `LayoutError`, \
+`PolicyFileError`, `SweepConfigError`, `co_sim.FMUFileError` (also a `FileNotFoundError`) |
+| `co_sim.FMIError` | `RuntimeError` | an FMI function returned an error status; `.function`, `.status` (the FMU's \
+own: 2 discard, 3 error, 4 fatal) and `.log` |
 | `co_sim.PlantClosedError` | `RuntimeError` | a closed `Plant` is used |
 
 The `airjet` command turns an `AirJetError` into one line and exit code 2; anything else

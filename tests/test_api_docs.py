@@ -71,7 +71,8 @@ def test_fmu_variable_table(built):
     row = re.search(r"<tr[^>]*>(?:(?!</tr>).)*valve\[1\](?:(?!</tr>).)*</tr>",
                     (built / "fmu_variables.html").read_text(encoding="utf-8"), re.DOTALL)
     assert row is not None
-    cells = [html.unescape(re.sub(r"<[^>]+>", "", c)).strip() for c in re.findall(r"<td[^>]*>(.*?)</td>", row[0], re.DOTALL)]
+    cells = [html.unescape(re.sub(r"<[^>]+>", "", c)).strip()
+             for c in re.findall(r"<td[^>]*>(.*?)</td>", row[0], re.DOTALL)]
     assert cells[1:9] == ["valve[1]", "Integer", "input", "discrete", "0", "", "-1", "1"], cells
     assert cells[9].startswith("Valve a of nozzle 1 at (x, y) = (")
 

@@ -45,7 +45,8 @@ def _mount_tmpfs(path: Path, options: str):
 
 @pytest.mark.parametrize("kind", ["a file", "under a file", "/dev/null", "a too long name"])
 def test_bad_out_is_refused_in_one_line_before_computing(tmp_path, kind):
-    """--out that is an existing file, lies under a file, is /dev/null, or has a name over 255 bytes: one line naming --out, exit 2, nothing computed or created."""
+    """--out that is an existing file, lies under a file, is /dev/null, or has a name over 255 bytes: one line naming
+    --out, exit 2, nothing computed or created."""
     (tmp_path / "f").write_text("x")
     out = {"a file": tmp_path / "f", "under a file": tmp_path / "f" / "sub", "/dev/null": Path("/dev/null"),
            "a too long name": tmp_path / ("n" * 300)}[kind]
@@ -58,7 +59,8 @@ def test_bad_out_is_refused_in_one_line_before_computing(tmp_path, kind):
 
 
 def test_read_only_out_is_refused_before_the_run(tmp_path):
-    """--out in a read-only folder (a read-only tmpfs as root, chmod 0o500 otherwise): one line, exit 2, before any computing (table1 of 10^5 episodes refused at once)."""
+    """--out in a read-only folder (a read-only tmpfs as root, chmod 0o500 otherwise): one line, exit 2, before any
+    computing (table1 of 10^5 episodes refused at once)."""
     ro = tmp_path / "ro"
     if os.geteuid() == 0:
         ctx = _mount_tmpfs(ro, "ro,size=64k")
@@ -82,7 +84,8 @@ def _limit_file_size(limit):
 
 
 def test_write_failure_during_simulate_force_keeps_the_earlier_run_whole(tmp_path):
-    """A file-size limit hit during `simulate --force` (ulimit -f, SIGXFSZ ignored): one line, exit 2; the earlier run's trajectory.csv, summary.json and PNG are unchanged and nothing of the new run is left."""
+    """A file-size limit hit during `simulate --force` (ulimit -f, SIGXFSZ ignored): one line, exit 2; the earlier run's
+    trajectory.csv, summary.json and PNG are unchanged and nothing of the new run is left."""
     out = tmp_path / "sim"
     assert _airjet([*SIM, "--out", str(out)]).returncode == 0
     before = {p.name: p.read_bytes() for p in out.iterdir()}
@@ -93,7 +96,8 @@ def test_write_failure_during_simulate_force_keeps_the_earlier_run_whole(tmp_pat
 
 
 def test_full_disk_during_simulate_force_keeps_the_earlier_run_whole(tmp_path):
-    """A full disk (a 400 kB tmpfs) during `simulate --force`: one line, exit 2; the earlier run's files are unchanged and nothing of the new run is left."""
+    """A full disk (a 400 kB tmpfs) during `simulate --force`: one line, exit 2; the earlier run's files are unchanged
+    and nothing of the new run is left."""
     with _mount_tmpfs(tmp_path / "small", "size=400k") as disk:
         out = disk / "sim"
         first = _airjet([*SIM, "--out", str(out)])
@@ -106,7 +110,8 @@ def test_full_disk_during_simulate_force_keeps_the_earlier_run_whole(tmp_path):
 
 
 def test_two_trainings_on_one_out_the_second_is_refused(tmp_path):
-    """Two `train --out SAME` at once: the second gets one line (another airjet process writes there), exit 2, and leaves the first's checkpoint alone; the first goes on (stopped here by SIGINT: its checkpoint is whole)."""
+    """Two `train --out SAME` at once: the second gets one line (another airjet process writes there), exit 2, and
+    leaves the first's checkpoint alone; the first goes on (stopped here by SIGINT: its checkpoint is whole)."""
     from airjet_ctrl.tabular import TabularController
 
     out = tmp_path / "same"
@@ -147,8 +152,8 @@ def test_jobs_far_above_the_cores_is_capped_with_a_note(tmp_path):
     if cores >= 64:
         pytest.skip("this machine has 64 cores or more")
     proc = subprocess.Popen([sys.executable, "-m", "co_sim.cli", "table1", "--runs", "2", "--episodes", "30",
-                             "--jobs", "64", "--eval-episodes", "2", "--no-progress", "--out", str(tmp_path / "t")], cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "--jobs", "64", "--eval-episodes", "2", "--no-progress", "--out", str(tmp_path / "t")],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     most = 0
     while proc.poll() is None:
         with contextlib.suppress(psutil.Error):
@@ -161,7 +166,8 @@ def test_jobs_far_above_the_cores_is_capped_with_a_note(tmp_path):
 
 
 def test_a_large_sweep_is_submitted_in_a_bounded_window(tmp_path, monkeypatch):
-    """A 300-run sweep on 2 workers never has more than 4 runs queued at once (futures made as runs finish, not all first).
+    """A 300-run sweep on 2 workers never has more than 4 runs queued at once (futures made as runs finish, not all
+    first).
 
     The runs differ in alpha, so none shares a batch: 300 work items.
     """
@@ -195,7 +201,8 @@ def _fake_runs(settings):
 
 
 def test_what_a_sigkilled_train_left_is_removed_by_the_next_run(tmp_path):
-    """`airjet train` killed by SIGKILL: the next run in that --out removes its staging folder and temporary files (a live process's are kept)."""
+    """`airjet train` killed by SIGKILL: the next run in that --out removes its staging folder and temporary files (a
+    live process's are kept)."""
     out = tmp_path / "run"
     args = ["train", "--task", "stabilization", "--trials", "100000", "--checkpoint-every", "1", "--quiet"]
     first = subprocess.Popen([sys.executable, "-m", "co_sim.cli", *args, "--out", str(out)], cwd=ROOT,
@@ -222,7 +229,8 @@ def test_what_a_sigkilled_train_left_is_removed_by_the_next_run(tmp_path):
 
 
 def test_a_forced_run_replaces_every_file_of_the_previous_run(tmp_path):
-    """`simulate --force` into a folder of an earlier run: the earlier run's files go, even those the new run does not write (its PNG of another controller)."""
+    """`simulate --force` into a folder of an earlier run: the earlier run's files go, even those the new run does not
+    write (its PNG of another controller)."""
     out = tmp_path / "run"
     assert _airjet([*SIM, "--out", str(out)]).returncode == 0
     assert (out / "stabilization_pvf.png").exists()

@@ -157,7 +157,8 @@ def test_the_batched_shim_equals_separate_plants_bit_for_bit():
 
 
 def test_the_batched_shim_refuses_bad_valves_before_stepping():
-    """`BatchPlant.step` with a command 2 in run 1, or an array of 3 runs for a batch of 2: InputError "valves[1, 3] = 2 ..." / naming the expected shape, before any instance steps (outputs and times unchanged)."""
+    """`BatchPlant.step` with a command 2 in run 1, or an array of 3 runs for a batch of 2: InputError "valves[1, 3] = 2
+    ..." / naming the expected shape, before any instance steps (outputs and times unchanged)."""
     with BatchPlant("strip", 2) as batch:
         for r in range(2):
             batch.reset(r, y0=0.006)
@@ -172,7 +173,8 @@ def test_the_batched_shim_refuses_bad_valves_before_stepping():
 
 
 def test_a_batch_of_one_policy_saves_as_a_one_run_policy(tmp_path):
-    """`save` of a batch controller without `run=`: InputError "... say which run's policy to write"; with run=2, that run's tables as a one-run policy."""
+    """`save` of a batch controller without `run=`: InputError "... say which run's policy to write"; with run=2, that
+    run's tables as a one-run policy."""
     task = get_task("stabilization")
     with BatchSimulation(task, 3) as bsim:
         ctl = _tabular("stabilization", "q", bsim, 3)

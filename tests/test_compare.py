@@ -132,7 +132,8 @@ HAND = Budget("hand", 7, 9, 2, 4, 2)
 def test_aggregate_results_counts_what_each_controller_did():
     agg = aggregate_results(hand_results(), HAND)
     # dynamic VF: 5 + 2 = 7 of 10; errors (5 x 0.25 + 2 x 0.5) / 7 = 2.25 / 7; durations (5 x 1 + 2 x 2) / 7 = 9 / 7
-    assert agg["conveying"]["dynamic VF"] == {"n": 10, "success": 7, "crossing_error": pytest.approx(2.25 / 7, rel=1e-12),
+    assert agg["conveying"]["dynamic VF"] == {"n": 10, "success": 7,
+                                              "crossing_error": pytest.approx(2.25 / 7, rel=1e-12),
                                               "duration": pytest.approx(9 / 7, rel=1e-12)}
     assert agg["conveying"]["static PVF"] == {"n": 10, "success": 0, "crossing_error": None, "duration": None}
     # Q(lambda): 9 of 10, each error 1.0 and duration 0.5

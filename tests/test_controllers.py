@@ -33,7 +33,8 @@ def test_toolbox_imports_neither_fmpy_nor_co_sim():
                 [node.module or ""] if isinstance(node, ast.ImportFrom) else []
             for name in names:
                 assert not name.startswith(("fmpy", "co_sim")), (path.name, name)
-    out = subprocess.run([sys.executable, "-c", "import sys, airjet_ctrl; print('fmpy' in sys.modules, 'co_sim' in sys.modules)"],
+    out = subprocess.run([sys.executable, "-c",
+                          "import sys, airjet_ctrl; print('fmpy' in sys.modules, 'co_sim' in sys.modules)"],
                          capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "False"]
 

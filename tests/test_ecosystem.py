@@ -128,7 +128,8 @@ def _metrics(rows):
 
 
 def test_a_local_worker_killed_mid_sweep_loses_no_run(tmp_path):
-    """A local pool worker killed by SIGKILL at a random moment of a sweep: the sweep finishes, every run has its row, the table equals the undisturbed one, and the rows of the lost batch record their retry (attempts 2)."""
+    """A local pool worker killed by SIGKILL at a random moment of a sweep: the sweep finishes, every run has its row,
+    the table equals the undisturbed one, and the rows of the lost batch record their retry (attempts 2)."""
     import contextlib
     import os
     import random
@@ -161,7 +162,8 @@ def test_a_local_worker_killed_mid_sweep_loses_no_run(tmp_path):
 
 
 def test_a_dask_worker_killed_mid_sweep_loses_no_run(tmp_path):
-    """A Dask LocalCluster worker process killed at a random moment of a batch it runs: the sweep finishes, the table equals the undisturbed one, and the rerun rows record it (attempts above 1)."""
+    """A Dask LocalCluster worker process killed at a random moment of a batch it runs: the sweep finishes, the table
+    equals the undisturbed one, and the rerun rows record it (attempts above 1)."""
     import os
     import random
     import signal

@@ -69,7 +69,8 @@ def _run_parallel_to_the_end(env, limit=5000):
     ("Gymnasium AirJetEnv.step, None", None, r"\(a NoneType\)"),
 ])
 def test_gym_action_outside_the_space_is_refused(genv, case, action, match):
-    """Gymnasium AirJetEnv.step, an action outside MultiDiscrete([3] * M) (-1, 3, a scalar, floats, bools, a wrong shape): InputError naming the action, the entry and the expected form; the plant does not move."""
+    """Gymnasium AirJetEnv.step, an action outside MultiDiscrete([3] * M) (-1, 3, a scalar, floats, bools, a wrong
+    shape): InputError naming the action, the entry and the expected form; the plant does not move."""
     genv.reset(seed=1)
     before = genv._ep.sim.plant.time
     with pytest.raises(InputError, match=match) as err:
@@ -80,7 +81,8 @@ def test_gym_action_outside_the_space_is_refused(genv, case, action, match):
 
 
 def test_gym_actions_in_the_space_are_taken_in_any_integer_form(genv):
-    """Gymnasium AirJetEnv.step, an action in the space as a list, tuple or any integer dtype: accepted, the same step."""
+    """Gymnasium AirJetEnv.step, an action in the space as a list, tuple or any integer dtype: accepted, the same
+    step."""
     forms = [np.full(M, 2, dtype=np.int64), np.full(M, 2, dtype=np.uint8), np.full(M, 2, dtype=np.int8), [2] * M,
              (2,) * M, genv.action_space.sample() * 0 + 2]
     results = []
@@ -106,7 +108,8 @@ def test_gym_step_before_reset_is_refused():
     ("Gymnasium AirJetEnv.step after truncated (the 10 s limit)", {"vx0": 0.0, "vy0": 0.0}, "truncated"),
 ])
 def test_gym_step_after_the_end_is_refused_until_reset(genv, case, start, end):
-    """Gymnasium AirJetEnv.step after terminated or truncated: gymnasium.error.ResetNeeded until reset(); the plant does not move."""
+    """Gymnasium AirJetEnv.step after terminated or truncated: gymnasium.error.ResetNeeded until reset(); the plant does
+    not move."""
     genv.reset(seed=2, options={"start": start})
     terminated, truncated = _run_to_the_end(genv, _closed())
     assert (terminated, truncated) == (end == "terminated", end == "truncated")
@@ -130,7 +133,8 @@ def test_gym_env_passes_gymnasiums_checker():
 
 # -- PettingZoo: agents and actions -------------------------------------------------------
 def test_pz_missing_agents_are_refused(penv):
-    """PettingZoo AirJetLocalParallelEnv.step without some live agents: InputError naming the missing agents; the plant does not move."""
+    """PettingZoo AirJetLocalParallelEnv.step without some live agents: InputError naming the missing agents; the plant
+    does not move."""
     penv.reset(seed=1)
     before = penv._ep.sim.plant.time
     actions = dict.fromkeys(penv.agents, 1)
@@ -144,7 +148,8 @@ def test_pz_missing_agents_are_refused(penv):
 
 
 def test_pz_unknown_agents_are_refused(penv):
-    """PettingZoo AirJetLocalParallelEnv.step with an unknown agent name: InputError naming it; the plant does not move."""
+    """PettingZoo AirJetLocalParallelEnv.step with an unknown agent name: InputError naming it; the plant does not
+    move."""
     penv.reset(seed=1)
     before = penv._ep.sim.plant.time
     actions = dict.fromkeys(penv.agents, 1)
@@ -160,7 +165,8 @@ def test_pz_unknown_agents_are_refused(penv):
      r"'nozzle_7' = True \(bool\).*Discrete\(3\)"),
     ("PettingZoo AirJetLocalParallelEnv.step, an agent's action numpy False", np.bool_(False),
      r"'nozzle_7' = False \(numpy.bool\).*Discrete\(3\)"),
-    ("PettingZoo AirJetLocalParallelEnv.step, an agent's action 1.0", 1.0, r"'nozzle_7' = 1.0 \(float\).*Discrete\(3\)"),
+    ("PettingZoo AirJetLocalParallelEnv.step, an agent's action 1.0", 1.0,
+     r"'nozzle_7' = 1.0 \(float\).*Discrete\(3\)"),
     ("PettingZoo AirJetLocalParallelEnv.step, an agent's action 1.7 (was truncated to 1)", 1.7,
      r"'nozzle_7' = 1.7 \(float\).*Discrete\(3\)"),
     ("PettingZoo AirJetLocalParallelEnv.step, an agent's action -1 (was valve +1)", -1,
@@ -175,7 +181,8 @@ def test_pz_unknown_agents_are_refused(penv):
      r"'nozzle_7' = 1180591620717411303424 \(int\).*Discrete\(3\)"),
 ])
 def test_pz_action_outside_discrete3_is_refused(penv, case, value, match):
-    """PettingZoo AirJetLocalParallelEnv.step, an agent's action outside Discrete(3) (bool, float, negative, 3, str): InputError naming the agent and the value; the plant does not move."""
+    """PettingZoo AirJetLocalParallelEnv.step, an agent's action outside Discrete(3) (bool, float, negative, 3, str):
+    InputError naming the agent and the value; the plant does not move."""
     penv.reset(seed=1)
     before = penv._ep.sim.plant.time
     actions = dict.fromkeys(penv.agents, 1)
@@ -186,7 +193,8 @@ def test_pz_action_outside_discrete3_is_refused(penv, case, value, match):
 
 
 def test_pz_actions_in_discrete3_are_taken_in_any_integer_form(penv):
-    """PettingZoo AirJetLocalParallelEnv.step, actions as Python ints, numpy integers or 0-d integer arrays: accepted, the same step."""
+    """PettingZoo AirJetLocalParallelEnv.step, actions as Python ints, numpy integers or 0-d integer arrays: accepted,
+    the same step."""
     forms = [lambda a: 2, lambda a: np.int64(2), lambda a: np.uint8(2), lambda a: np.array(2, dtype=np.int32),
              lambda a: penv.action_space(a).sample() * 0 + 2]
     results = []
@@ -197,7 +205,8 @@ def test_pz_actions_in_discrete3_are_taken_in_any_integer_form(penv):
 
 
 def test_pz_non_dict_actions_are_refused(penv):
-    """PettingZoo AirJetLocalParallelEnv.step with a list instead of a dict: InputError "expected a dict keyed by agent"."""
+    """PettingZoo AirJetLocalParallelEnv.step with a list instead of a dict: InputError "expected a dict keyed by
+    agent"."""
     penv.reset(seed=1)
     with pytest.raises(InputError, match="dict keyed by agent"):
         penv.step([1] * M)
@@ -205,7 +214,8 @@ def test_pz_non_dict_actions_are_refused(penv):
 
 # -- PettingZoo: call order ---------------------------------------------------------------
 def test_pz_step_before_reset_is_refused():
-    """PettingZoo AirJetLocalParallelEnv.step before the first reset: gymnasium.error.ResetNeeded "call reset() first"."""
+    """PettingZoo AirJetLocalParallelEnv.step before the first reset: gymnasium.error.ResetNeeded "call reset()
+    first"."""
     env = AirJetLocalParallelEnv()
     try:
         with pytest.raises(ResetNeeded, match=r"step\(\) before reset\(\)"):
@@ -217,7 +227,8 @@ def test_pz_step_before_reset_is_refused():
 
 
 def test_pz_step_after_the_end_is_refused_until_reset(penv):
-    """PettingZoo AirJetLocalParallelEnv.step after the episode ended (agents empty), step({}) included: gymnasium.error.ResetNeeded until reset(); the plant does not move."""
+    """PettingZoo AirJetLocalParallelEnv.step after the episode ended (agents empty), step({}) included:
+    gymnasium.error.ResetNeeded until reset(); the plant does not move."""
     penv.reset(seed=3)
     _run_parallel_to_the_end(penv)
     t_end = penv._ep.sim.plant.time
@@ -240,7 +251,8 @@ def test_pz_env_passes_the_parallel_api_test():
 
 # -- both: seeding, close -----------------------------------------------------------------
 def test_gym_reset_with_a_seed_is_deterministic():
-    """Gymnasium AirJetEnv.reset(seed=s): the same first observation and the same trajectory for the same actions, in one instance and in another."""
+    """Gymnasium AirJetEnv.reset(seed=s): the same first observation and the same trajectory for the same actions, in
+    one instance and in another."""
     a, b = AirJetEnv("stabilization"), AirJetEnv("stabilization")
     actions = np.random.default_rng(0).integers(0, 3, size=(200, a.action_space.shape[0]))
 
@@ -265,7 +277,8 @@ def test_gym_reset_with_a_seed_is_deterministic():
 
 
 def test_pz_reset_with_a_seed_is_deterministic():
-    """PettingZoo AirJetLocalParallelEnv.reset(seed=s): the same first observations and the same trajectory for the same actions, in one instance and in another."""
+    """PettingZoo AirJetLocalParallelEnv.reset(seed=s): the same first observations and the same trajectory for the same
+    actions, in one instance and in another."""
     rng = np.random.default_rng(0)
     actions = rng.integers(0, 3, size=(150, M))
 
@@ -299,7 +312,8 @@ def test_pz_reset_with_a_seed_is_deterministic():
     ("PettingZoo AirJetLocalParallelEnv, close() twice, then step() or reset()", AirJetLocalParallelEnv),
 ])
 def test_close_twice_is_fine_and_use_after_close_is_refused(case, make):
-    """Both environments, close() twice: no error; step() or reset() after close: gymnasium.error.ClosedEnvironmentError."""
+    """Both environments, close() twice: no error; step() or reset() after close:
+    gymnasium.error.ClosedEnvironmentError."""
     env = make()
     env.reset(seed=0)
     env.close()
@@ -312,7 +326,8 @@ def test_close_twice_is_fine_and_use_after_close_is_refused(case, make):
 
 
 def test_gym_step_after_a_failed_step_is_refused_until_reset(monkeypatch):
-    """Gymnasium AirJetEnv.step after a step that raised (an FMI error, Ctrl-C): gymnasium.error.ResetNeeded until reset()."""
+    """Gymnasium AirJetEnv.step after a step that raised (an FMI error, Ctrl-C): gymnasium.error.ResetNeeded until
+    reset()."""
     env = AirJetEnv("conveying")
     try:
         env.reset(seed=0)

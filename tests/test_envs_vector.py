@@ -51,7 +51,8 @@ def venv():
     ("stabilization", "detectors", 300, 21),
 ])
 def test_vector_env_equals_sync_vector_env_bit_for_bit(task, observation, steps, seed):
-    """AirJetVectorEnv vs SyncVectorEnv of AirJetEnv (next-step autoreset), random actions: the same observations, rewards, flags and infos at every step, those right after the autoresets included."""
+    """AirJetVectorEnv vs SyncVectorEnv of AirJetEnv (next-step autoreset), random actions: the same observations,
+    rewards, flags and infos at every step, those right after the autoresets included."""
     vec, sync = AirJetVectorEnv(N, task, observation=observation), _sync(task, observation)
     try:
         if isinstance(seed, list):  # a seed per sub-environment
@@ -82,7 +83,8 @@ def test_vector_env_equals_sync_vector_env_bit_for_bit(task, observation, steps,
 
 # -- (b) the documented autoreset ------------------------------------------------------------
 def test_autoreset_after_termination_returns_the_reset_observation():
-    """AirJetVectorEnv, the step after a sub-environment terminated: its action ignored, its reset observation (what a fresh reset from its generator gives), reward 0, flags False, no time_s."""
+    """AirJetVectorEnv, the step after a sub-environment terminated: its action ignored, its reset observation (what a
+    fresh reset from its generator gives), reward 0, flags False, no time_s."""
     seed = 40
     vec, other = AirJetVectorEnv(N, "conveying"), AirJetVectorEnv(N, "conveying")
     single = AirJetEnv("conveying")
@@ -123,7 +125,8 @@ def test_autoreset_after_termination_returns_the_reset_observation():
 
 
 def test_autoreset_after_truncation():
-    """AirJetVectorEnv, a sub-environment truncated at the 10 s limit: truncated at step 1000 (time_s 10), then its autoreset (a new drawn start), reward 0, flags False."""
+    """AirJetVectorEnv, a sub-environment truncated at the 10 s limit: truncated at step 1000 (time_s 10), then its
+    autoreset (a new drawn start), reward 0, flags False."""
     vec = AirJetVectorEnv(1, "conveying")
     try:
         vec.reset(seed=2, options={"start": {"vx0": 0.0, "vy0": 0.0}})  # at rest: it stays on the surface
@@ -143,7 +146,8 @@ def test_autoreset_after_truncation():
 
 
 def test_reset_mask_resets_only_the_masked_sub_environments(venv):
-    """AirJetVectorEnv.reset(options={"reset_mask": mask}): only those sub-environments restart; the others keep their state; a bad mask is refused."""
+    """AirJetVectorEnv.reset(options={"reset_mask": mask}): only those sub-environments restart; the others keep their
+    state; a bad mask is refused."""
     venv.reset(seed=8)
     obs, *_ = venv.step(np.ones((N, M), dtype=np.int64))
     mask = np.array([False, True, False])
@@ -162,7 +166,8 @@ def test_reset_mask_resets_only_the_masked_sub_environments(venv):
 # -- (c) spaces ------------------------------------------------------------------------------
 @pytest.mark.parametrize("observation", OBSERVATIONS)
 def test_spaces_are_the_batched_single_spaces(observation):
-    """AirJetVectorEnv spaces: batch_space of AirJetEnv's for each observation option; every observation (autoresets included) is in observation_space."""
+    """AirJetVectorEnv spaces: batch_space of AirJetEnv's for each observation option; every observation (autoresets
+    included) is in observation_space."""
     vec, single = AirJetVectorEnv(N, "conveying", observation=observation), AirJetEnv("conveying",
                                                                                     observation=observation)
     try:
@@ -198,7 +203,8 @@ def test_spaces_are_the_batched_single_spaces(observation):
 
 
 def test_detectors_are_the_fmus_sensor_bits():
-    """AirJetEnv(observation="detectors"): the FMU's sensor[1..D] bits as int8 0/1; "state+detectors" gives both, the state as with "state"."""
+    """AirJetEnv(observation="detectors"): the FMU's sensor[1..D] bits as int8 0/1; "state+detectors" gives both, the
+    state as with "state"."""
     envs = {o: AirJetEnv("conveying", observation=o) for o in OBSERVATIONS}
     try:
         first = {o: env.reset(seed=6)[0] for o, env in envs.items()}
@@ -221,7 +227,8 @@ def test_detectors_are_the_fmus_sensor_bits():
 ])
 @pytest.mark.parametrize("value", ["detector", "State", None, 3, ["state"]])
 def test_bad_observation_option_is_refused(make, who, value):
-    """AirJetEnv / AirJetVectorEnv(observation=...) not one of "state", "detectors", "state+detectors": InputError naming the argument and the accepted values."""
+    """AirJetEnv / AirJetVectorEnv(observation=...) not one of "state", "detectors", "state+detectors": InputError
+    naming the argument and the accepted values."""
     with pytest.raises(InputError, match=rf"{who}: observation = .*expected one of 'state', 'detectors', "
                                          r"'state\+detectors'"):
         make(value)
@@ -278,7 +285,8 @@ def _with(value, at):
     ("None", None, r"\(a NoneType\)"),
 ])
 def test_vector_actions_outside_the_space_are_refused(venv, case, actions, match):
-    """AirJetVectorEnv.step, actions outside batch_space(MultiDiscrete([3] * M), N): InputError naming the entry; no plant moves."""
+    """AirJetVectorEnv.step, actions outside batch_space(MultiDiscrete([3] * M), N): InputError naming the entry; no
+    plant moves."""
     venv.reset(seed=1)
     before = venv._plant.time.copy()
     with pytest.raises(InputError, match=match) as err:
@@ -289,7 +297,8 @@ def test_vector_actions_outside_the_space_are_refused(venv, case, actions, match
 
 
 def test_vector_actions_in_the_space_are_taken_in_any_integer_form(venv):
-    """AirJetVectorEnv.step, actions as nested lists, tuples, any integer dtype, a list of arrays: accepted, the same step."""
+    """AirJetVectorEnv.step, actions as nested lists, tuples, any integer dtype, a list of arrays: accepted, the same
+    step."""
     forms = [_ones() * 2, _ones(dtype=np.uint8) * 2, _ones(dtype=np.int8) * 2, [[2] * M] * N,
              tuple((2,) * M for _ in range(N)), [np.full(M, 2)] * N, venv.action_space.sample() * 0 + 2]
     results = []
@@ -300,7 +309,8 @@ def test_vector_actions_in_the_space_are_taken_in_any_integer_form(venv):
 
 
 def test_vector_call_order():
-    """AirJetVectorEnv: step before reset raises ResetNeeded; close() twice is fine; step or reset after close raise ClosedEnvironmentError."""
+    """AirJetVectorEnv: step before reset raises ResetNeeded; close() twice is fine; step or reset after close raise
+    ClosedEnvironmentError."""
     env = AirJetVectorEnv(2, "stabilization")
     m = env.single_action_space.shape[0]
     with pytest.raises(ResetNeeded, match=r"AirJetVectorEnv.step\(\) before reset\(\)"):
@@ -335,7 +345,8 @@ def test_vector_step_after_a_failed_step_is_refused_until_reset(venv, monkeypatc
 
 @pytest.mark.parametrize("seed", [-1, 1.5, "1", [1, 2], [1, -2, 3], [1, 2.0, 3], True])
 def test_vector_bad_seed_is_refused(venv, seed):
-    """AirJetVectorEnv.reset(seed=...) not None, an int >= 0 or a list of num_envs seeds: InputError naming the seed; the environments go on."""
+    """AirJetVectorEnv.reset(seed=...) not None, an int >= 0 or a list of num_envs seeds: InputError naming the seed;
+    the environments go on."""
     venv.reset(seed=0)
     before = venv._plant.time.copy()
     with pytest.raises(InputError, match=r"seed = .*expected None, an int >= 0"):
@@ -345,7 +356,8 @@ def test_vector_bad_seed_is_refused(venv, seed):
 
 
 def test_vector_bad_start_option_is_refused_before_any_change(venv):
-    """AirJetVectorEnv.reset(options={"start": {...}}) with an unknown start value: InputError; the environments go on."""
+    """AirJetVectorEnv.reset(options={"start": {...}}) with an unknown start value: InputError; the environments go
+    on."""
     venv.reset(seed=0)
     before = venv._plant.time.copy()
     with pytest.raises(InputError, match="unknown start value"):
@@ -356,7 +368,8 @@ def test_vector_bad_start_option_is_refused_before_any_change(venv):
 
 # -- (f) determinism ---------------------------------------------------------------------------
 def test_vector_env_is_deterministic_by_seed():
-    """AirJetVectorEnv.reset(seed=s): the same trajectory (autoresets included) again and in another instance; another seed, another."""
+    """AirJetVectorEnv.reset(seed=s): the same trajectory (autoresets included) again and in another instance; another
+    seed, another."""
     a, b = AirJetVectorEnv(N, "conveying"), AirJetVectorEnv(N, "conveying")
     actions = np.random.default_rng(0).integers(0, 3, size=(150, N, M))
 

@@ -85,7 +85,8 @@ def trained(tmp_path_factory):
     """A trained SOaN policy file, written by `airjet table1` (one run of 30 episodes)."""
     out = tmp_path_factory.mktemp("table1")
     r = subprocess.run([sys.executable, "-m", "co_sim.cli", "table1", "--runs", "1", "--episodes", "30", "--jobs", "1",
-                        "--eval-episodes", "2", "--no-progress", "--out", str(out / "t")], capture_output=True, text=True, cwd=ROOT)
+                        "--eval-episodes", "2", "--no-progress", "--out", str(out / "t")],
+                       capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0, r.stderr
     return out / "t" / "policies"
 
@@ -403,7 +404,8 @@ def test_each_cells_file_holds_that_nozzles_row_and_the_cell_call_gives_the_peri
 
 
 def test_sigterm_on_bundle_stops_in_one_line_and_leaves_nothing(trained, tmp_path):
-    """SIGTERM to `airjet bundle` while it builds: exit 143, one line "stopped by SIGTERM", nothing left in --out (no staging folder, no half-written file)."""
+    """SIGTERM to `airjet bundle` while it builds: exit 143, one line "stopped by SIGTERM", nothing left in --out (no
+    staging folder, no half-written file)."""
     import signal
     import time
 
@@ -437,7 +439,8 @@ def test_a_built_in_controller_is_exported_for_the_reading_and_parameters_given(
 
 
 def test_export_of_a_policy_refuses_a_reading_or_parameters(trained, tmp_path):
-    """`airjet export POLICY --param K=1`: one line (a policy carries the reading it was trained under), exit 2, no --out."""
+    """`airjet export POLICY --param K=1`: one line (a policy carries the reading it was trained under), exit 2, no
+    --out."""
     out = tmp_path / "out"
     r = subprocess.run([sys.executable, "-m", "co_sim.cli", "export", str(trained / "soan_run0.npz"), "--as", "c",
                         "--param", "K=1", "--out", str(out)], capture_output=True, text=True, cwd=ROOT)

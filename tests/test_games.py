@@ -101,6 +101,7 @@ def test_the_default_soan_finds_the_optimum_of_every_deterministic_and_partially
     from airjet_ctrl.games import DETERMINISTIC, PARTIALLY_STOCHASTIC
 
     assert set(DETERMINISTIC) | set(PARTIALLY_STOCHASTIC) == {"climbing", "penalty-100", "penalty-25", "boutilier-10",
-                                                               "boutilier-100", "chain", "climbing-partially-stochastic",
-                                                               "boutilier-stochastic", "chain-late-noise"}
+                                                               "boutilier-100", "chain",
+                                                               "climbing-partially-stochastic", "boutilier-stochastic",
+                                                               "chain-late-noise"}
     assert play_game(BENCH_LEARNERS["soan"], GAMES[game], 100, 1).mean() >= 0.95

@@ -61,7 +61,8 @@ P = ctypes.c_void_p
 
 
 def test_fmi2_calls_on_a_freed_or_garbage_instance_handle_return_an_error():
-    """fmi2DoStep, fmi2GetReal, fmi2Reset and fmi2FreeInstance on a freed instance handle, or on garbage pointers (0x10, 0xdeadbeef, a live state): fmi2Error (3) each, no crash, no read of the freed memory (ASan)."""
+    """fmi2DoStep, fmi2GetReal, fmi2Reset and fmi2FreeInstance on a freed instance handle, or on garbage pointers (0x10,
+    0xdeadbeef, a live state): fmi2Error (3) each, no crash, no read of the freed memory (ASan)."""
     s = Slave2("a")
     handle = s.fmu.component
     state = s.fmu.getFMUstate()
@@ -84,7 +85,8 @@ def _refused(call, slave, pattern):
 
 
 def test_fmi2_a_freed_state_is_refused_by_every_state_function():
-    """fmi2SetFMUstate, fmi2SerializedFMUstateSize and fmi2FreeFMUstate with a freed FMU state: fmi2Error, log "FMUstate is not a live state of AirJetSurface (freed, ...)", the instance unchanged."""
+    """fmi2SetFMUstate, fmi2SerializedFMUstateSize and fmi2FreeFMUstate with a freed FMU state: fmi2Error, log "FMUstate
+    is not a live state of AirJetSurface (freed, ...)", the instance unchanged."""
     s = Slave2("a")
     try:
         state = s.fmu.getFMUstate()
@@ -103,7 +105,8 @@ def test_fmi2_a_freed_state_is_refused_by_every_state_function():
 
 
 def test_fmi2_a_state_passed_by_value_instead_of_its_address_is_named():
-    """fmi2FreeFMUstate(c, state) and fmi2GetFMUstate(c, state) with the state itself for fmi2FMUstate*: fmi2Error, log "FMUstate points to a state itself, not to a variable holding one (pass &state)", the state still usable."""
+    """fmi2FreeFMUstate(c, state) and fmi2GetFMUstate(c, state) with the state itself for fmi2FMUstate*: fmi2Error, log
+    "FMUstate points to a state itself, not to a variable holding one (pass &state)", the state still usable."""
     s = Slave2("a")
     try:
         state = s.fmu.getFMUstate()
@@ -120,7 +123,8 @@ def test_fmi2_a_state_passed_by_value_instead_of_its_address_is_named():
 
 
 def test_fmi2_a_state_of_another_instance_is_refused_and_moves_only_by_serialization():
-    """fmi2SetFMUstate on instance "b" with a state of instance "a" of the same FMU: fmi2Error, log "FMUstate is a state of instance "a", not of "b"", "b" unchanged; serialized by "a" and deserialized by "b", it is "b"'s."""
+    """fmi2SetFMUstate on instance "b" with a state of instance "a" of the same FMU: fmi2Error, log "FMUstate is a state
+    of instance "a", not of "b"", "b" unchanged; serialized by "a" and deserialized by "b", it is "b"'s."""
     a = Slave2("a")
     b = Slave2("b", a.folder)
     try:
@@ -148,7 +152,8 @@ def test_fmi2_a_state_of_another_instance_is_refused_and_moves_only_by_serializa
 
 
 def test_fmi2_states_are_freed_with_their_instance():
-    """A state of an instance freed since, given to another instance: fmi2Error, log "FMUstate is not a live state", no read of the freed state."""
+    """A state of an instance freed since, given to another instance: fmi2Error, log "FMUstate is not a live state", no
+    read of the freed state."""
     a = Slave2("a")
     b = Slave2("b", a.folder)
     try:
@@ -171,7 +176,8 @@ def _slave3(name: str, folder: str, log: list):
 
 
 def test_fmi3_freed_foreign_and_by_value_handles_are_refused():
-    """FMI 3.0: fmi3DoStep on a freed instance or garbage; fmi3SetFMUState with a freed state or one of another instance; fmi3FreeFMUState with the state itself: fmi3Error each, no crash, the log names the case."""
+    """FMI 3.0: fmi3DoStep on a freed instance or garbage; fmi3SetFMUState with a freed state or one of another
+    instance; fmi3FreeFMUState with the state itself: fmi3Error each, no crash, the log names the case."""
     folder = tempfile.mkdtemp(prefix="airjet-handles3-")
     extract(str(BUILD / "fmi3" / "AirJetSurface.fmu"), folder)
     la, lb = [], []

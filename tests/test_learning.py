@@ -278,7 +278,8 @@ def test_damaged_policy_files_are_refused(tmp_path):
 def test_cli_train_then_simulate_learned(tmp_path):
     from co_sim.cli import main
 
-    assert main(["train", "--task", "stabilization", "--trials", "5", "--no-progress", "--out", str(tmp_path / "t")]) == 0
+    assert main(["train", "--task", "stabilization", "--trials", "5", "--no-progress",
+                 "--out", str(tmp_path / "t")]) == 0
     summary = json.loads((tmp_path / "t" / "summary.json").read_text())
     assert summary["config"]["trials"] == 5 and summary["train_steps"] > 0
     assert (tmp_path / "t" / "figure11.png").exists() and (tmp_path / "t" / "history.csv").exists()
@@ -298,7 +299,8 @@ def test_a_checkpoint_from_before_trace_threshold_resumes(tmp_path):
     meta, arrays = read_policy(tmp_path / "a" / "checkpoint.npz")
     del meta["train_config"]["trace_threshold"]  # as an older AirJet wrote it
     write_policy(tmp_path / "a" / "checkpoint.npz", meta, arrays)
-    with pytest.raises(PolicyFileError, match="checkpoint of other settings .*trials"):  # still compared, field by field
+    # still compared, field by field
+    with pytest.raises(PolicyFileError, match="checkpoint of other settings .*trials"):
         train(task, short(trials=8), tmp_path / "a", resume=True, progress=False)
     resumed = train(task, short(trials=4), tmp_path / "a", resume=True, progress=False)
     assert len(resumed.history["return"]) == 4

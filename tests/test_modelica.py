@@ -117,8 +117,8 @@ def test_package_follows_the_msl_layout():
 
 
 def test_every_parameter_and_variable_has_a_description():
-    decl = re.compile(r'^\s*(?:parameter|input|output|constant)?\s*(?:Units\.\w+|Real|Integer|Boolean)\b(?:[^;"]|"[^"]*")*;',
-                      re.M)
+    decl = re.compile(r'^\s*(?:parameter|input|output|constant)?\s*(?:Units\.\w+|Real|Integer|Boolean)\b'
+                      r'(?:[^;"]|"[^"]*")*;', re.M)
     checked = 0
     for path in _mo_files():
         for match in decl.finditer(path.read_text()):

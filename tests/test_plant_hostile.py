@@ -42,7 +42,8 @@ def surface():
 # -- 1. snapshots: only this plant's own, live ones ------------------------------------------
 
 def test_restore_state_of_an_integer_is_refused_not_a_segfault():
-    """`Plant("strip").restore_state(12345)`: InputError "restore_state: 12345 is not a snapshot of this plant (...)", no segfault."""
+    """`Plant("strip").restore_state(12345)`: InputError "restore_state: 12345 is not a snapshot of this plant (...)",
+    no segfault."""
     code = ("from co_sim import Plant\nfrom co_sim.core.errors import InputError\n"
             "p = Plant('strip'); p.reset()\n"
             "try:\n"
@@ -61,7 +62,8 @@ def test_restore_state_of_an_integer_is_refused_not_a_segfault():
                          ids=["int", "None", "str", "bytes", "float", "c_void_p", "object"])
 @pytest.mark.parametrize("method", ["restore_state", "free_state", "serialize_state"])
 def test_snapshot_methods_refuse_anything_that_is_not_a_snapshot(strip, method, bad):
-    """restore_state / free_state / serialize_state of a non-snapshot (int, None, str, bytes, a raw pointer): InputError naming the method and the value; the plant goes on."""
+    """restore_state / free_state / serialize_state of a non-snapshot (int, None, str, bytes, a raw pointer): InputError
+    naming the method and the value; the plant goes on."""
     with pytest.raises(InputError, match=rf"^{method}: .* is not a snapshot of this plant \(expected a value "
                                          r"returned by save_state or deserialize_state\)$"):
         getattr(strip, method)(bad)
@@ -70,7 +72,8 @@ def test_snapshot_methods_refuse_anything_that_is_not_a_snapshot(strip, method, 
 
 
 def test_snapshot_methods_refuse_a_raw_fmu_state_handle(strip):
-    """A raw FMU-state handle taken through `Plant.call("getFMUstate")`: refused by restore_state (only the plant's Snapshot objects are accepted)."""
+    """A raw FMU-state handle taken through `Plant.call("getFMUstate")`: refused by restore_state (only the plant's
+    Snapshot objects are accepted)."""
     raw = strip.call("getFMUstate")
     with pytest.raises(InputError, match="is not a snapshot of this plant"):
         strip.restore_state(raw)
@@ -79,7 +82,8 @@ def test_snapshot_methods_refuse_a_raw_fmu_state_handle(strip):
 
 @pytest.mark.parametrize("method", ["restore_state", "free_state", "serialize_state"])
 def test_a_freed_snapshot_is_refused(strip, method):
-    """A snapshot used after free_state (restore, free again, serialize): InputError "the snapshot was freed", no use-after-free."""
+    """A snapshot used after free_state (restore, free again, serialize): InputError "the snapshot was freed", no
+    use-after-free."""
     snap = strip.save_state()
     strip.free_state(snap)
     with pytest.raises(InputError, match=rf"^{method}: .*the snapshot was freed by free_state"):
@@ -88,7 +92,8 @@ def test_a_freed_snapshot_is_refused(strip, method):
 
 
 def test_a_snapshot_of_another_plant_is_refused(strip, surface):
-    """A strip plant's snapshot restored into a surface plant (or into another strip plant): InputError "a snapshot of another plant"; the part stays where it was."""
+    """A strip plant's snapshot restored into a surface plant (or into another strip plant): InputError "a snapshot of
+    another plant"; the part stays where it was."""
     snap = strip.save_state()
     before = surface.outputs.copy()
     with pytest.raises(InputError, match=r"^restore_state: .* is a snapshot of another plant \(AirJetStrip"):
@@ -111,7 +116,8 @@ def test_a_snapshot_of_another_plant_is_refused(strip, surface):
 
 
 def test_own_snapshots_still_round_trip(strip):
-    """save_state, restore_state, serialize_state, deserialize_state, free_state of the plant's own snapshots: accepted, same trajectory."""
+    """save_state, restore_state, serialize_state, deserialize_state, free_state of the plant's own snapshots: accepted,
+    same trajectory."""
     valves = np.zeros(strip.layout.n_nozzles, dtype=np.int32)
     valves[::2] = 1
     strip.step(valves)
@@ -168,7 +174,9 @@ class RawSlave:
 
 
 def test_fmi2_set_fmu_state_refuses_a_state_of_another_model():
-    """fmi2SetFMUstate on a surface instance with a strip instance's FMU state: fmi2Error, log "FMUstate is not a live state of AirJetSurface (freed, of another FMU, or not a state)" (the surface's registry does not hold it, so it is not read), the instance unchanged (x, y not 1 m)."""
+    """fmi2SetFMUstate on a surface instance with a strip instance's FMU state: fmi2Error, log "FMUstate is not a live
+    state of AirJetSurface (freed, of another FMU, or not a state)" (the surface's registry does not hold it, so it is
+    not read), the instance unchanged (x, y not 1 m)."""
     strip, surface = RawSlave("strip"), RawSlave("surface")
     try:
         state = strip.fmu.getFMUstate()
@@ -191,7 +199,8 @@ def test_fmi2_set_fmu_state_refuses_a_state_of_another_model():
 
 
 def test_fmi3_set_fmu_state_refuses_a_state_of_another_model():
-    """fmi3SetFMUState on a surface instance with a strip instance's FMU state: fmi3Error, log "FMUState is not a live state of AirJetSurface (freed, of another FMU, ...)", the instance unchanged."""
+    """fmi3SetFMUState on a surface instance with a strip instance's FMU state: fmi3Error, log "FMUState is not a live
+    state of AirJetSurface (freed, of another FMU, ...)", the instance unchanged."""
     from fmpy.fmi3 import FMU3Slave
     slaves, logs = {}, {}
     for name in ("strip", "surface"):
@@ -263,7 +272,8 @@ VALVE_CASES = [
 @pytest.mark.parametrize("case,make,message", VALVE_CASES, ids=[c[0] for c in VALVE_CASES])
 @pytest.mark.parametrize("method", ["step", "set_valves"])
 def test_inexact_valve_commands_are_refused(strip, method, case, make, message):
-    """Plant.step / set_valves with a valve command that is not exactly -1, 0 or +1 per nozzle (0.7, 2**32+1, NaN, a scalar, a wrong shape, a string): InputError naming the index and value; nothing is stepped or written."""
+    """Plant.step / set_valves with a valve command that is not exactly -1, 0 or +1 per nozzle (0.7, 2**32+1, NaN, a
+    scalar, a wrong shape, a string): InputError naming the index and value; nothing is stepped or written."""
     strip.step(_valves(strip, 1))
     t, before = strip.time, strip.outputs.copy()
     with pytest.raises(InputError, match=rf"^{method}: {message}") as info:
@@ -282,7 +292,8 @@ def test_inexact_valve_commands_are_refused(strip, method, case, make, message):
     lambda n: np.ones(2 * n, dtype=np.int64)[::2], lambda n: np.ones(n, dtype=np.float32) * -1,
 ], ids=["int32", "int64", "float zeros", "list", "int8", "bool", "strided", "float32"])
 def test_exact_valve_commands_are_accepted(strip, valves):
-    """Plant.step with integer (or integer-valued) commands in {-1, 0, 1} of shape (M,), in any numeric dtype or a list: accepted, the same as int32."""
+    """Plant.step with integer (or integer-valued) commands in {-1, 0, 1} of shape (M,), in any numeric dtype or a list:
+    accepted, the same as int32."""
     v = valves(strip.layout.n_nozzles)
     strip.step(v)
     got = strip.call("getInteger", [strip.vr(f"valve[{i + 1}]") for i in range(strip.layout.n_nozzles)])
@@ -292,7 +303,8 @@ def test_exact_valve_commands_are_accepted(strip, valves):
 @pytest.mark.parametrize("h", [0.0, -0.01, math.nan, math.inf, "0.01", True],
                          ids=["zero", "negative", "NaN", "inf", "str", "bool"])
 def test_step_size_must_be_finite_and_positive(strip, h):
-    """Plant.step(valves, h) with h zero, negative, NaN, infinite or not a number: InputError "h = ...: expected a finite number of seconds > 0"; the plant's time unchanged."""
+    """Plant.step(valves, h) with h zero, negative, NaN, infinite or not a number: InputError "h = ...: expected a
+    finite number of seconds > 0"; the plant's time unchanged."""
     with pytest.raises(InputError, match=r"^step: h = .*: expected a finite number of seconds > 0"):
         strip.step(_valves(strip), h)
     assert strip.time == 0.0
@@ -324,7 +336,9 @@ PARAMETER_CASES = [
 
 @pytest.mark.parametrize("params,message", PARAMETER_CASES, ids=[repr(c[0]) for c in PARAMETER_CASES])
 def test_out_of_range_parameters_are_refused_before_any_fmi_call(params, message, monkeypatch):
-    """Plant parameters outside the declared range or the 32-bit range, non-finite Reals, Booleans other than True/False/0/1: InputError "parameter NAME = VALUE: expected ..." at construction and at reset, no FMI call, no wrap-around."""
+    """Plant parameters outside the declared range or the 32-bit range, non-finite Reals, Booleans other than
+    True/False/0/1: InputError "parameter NAME = VALUE: expected ..." at construction and at reset, no FMI call, no
+    wrap-around."""
     with pytest.raises(InputError, match=message):
         Plant("strip", params)
     with Plant("strip") as p:
@@ -339,7 +353,8 @@ def test_out_of_range_parameters_are_refused_before_any_fmi_call(params, message
 
 
 def test_in_range_parameters_are_accepted_exactly():
-    """Plant parameters at their declared bounds and integer-valued floats for Integers: accepted and read back unchanged."""
+    """Plant parameters at their declared bounds and integer-valued floats for Integers: accepted and read back
+    unchanged."""
     with Plant("strip", {"max_steps": 100000000, "N": 3.0, "seed": -2**31, "lock_x": 1,
                          "failure_probability": 1.0, "rtol": 0.5}) as p:
         assert p.parameter("max_steps") == 100000000
@@ -352,7 +367,8 @@ def test_in_range_parameters_are_accepted_exactly():
 
 
 def test_fmu_refuses_an_int32_integer_parameter_outside_its_declared_range():
-    """fmi2SetInteger of max_steps = 2147483647 and N = 65 (fit in fmi2Integer, outside the declared range): fmi2Error, log "max_steps = 2147483647 is outside [1, 1e+08]", nothing stored."""
+    """fmi2SetInteger of max_steps = 2147483647 and N = 65 (fit in fmi2Integer, outside the declared range): fmi2Error,
+    log "max_steps = 2147483647 is outside [1, 1e+08]", nothing stored."""
     slave = RawSlave("strip")
     try:
         fmu = slave.fmu
@@ -373,7 +389,8 @@ def test_fmu_refuses_an_int32_integer_parameter_outside_its_declared_range():
 
 
 def test_plant_wraps_fmi_errors_of_raw_integer_sets():
-    """Plant.call("setInteger") with an int32 value outside the declared range: FMIError with the FMU's message (the C side refuses it too)."""
+    """Plant.call("setInteger") with an int32 value outside the declared range: FMIError with the FMU's message (the C
+    side refuses it too)."""
     with Plant("strip") as p:
         with pytest.raises(FMIError, match=r"max_steps = 2147483647 is outside"):
             p.call("setInteger", [p.vr("max_steps")], [2**31 - 1])

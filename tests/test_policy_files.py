@@ -65,8 +65,10 @@ def _two_d_agents(data):
 
 
 CASES = [
-    ("a record that is not a JSON object", lambda m: [1, 2], None, "the policy record is a list, expected a JSON object"),
-    ("a config field of a newer version", _extra_config_field, None, "config field\\(s\\) kappa unknown to this AirJet"),
+    ("a record that is not a JSON object", lambda m: [1, 2], None,
+     "the policy record is a list, expected a JSON object"),
+    ("a config field of a newer version", _extra_config_field, None,
+     "config field\\(s\\) kappa unknown to this AirJet"),
     ("a tiling without sizes", _drop_tiling_sizes, None, "the policy record has no field 'sizes'"),
     ("n_agents of the wrong type", _set("n_agents", "two"), None, "n_agents 'two', n_actions 3: expected a positive"),
     ("another action coding", _set("actions", [0, 1, 2]), None, r"action coding \[0, 1, 2\], expected \[-1, 0, 1\]"),

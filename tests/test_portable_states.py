@@ -33,7 +33,8 @@ def _harness(tmp_path):
 
 
 def test_a_state_continues_on_a_build_with_another_struct_layout(tmp_path):
-    """A state serialized by the surface FMU, restored by the same model built with another struct layout: the same trajectory."""
+    """A state serialized by the surface FMU, restored by the same model built with another struct layout: the same
+    trajectory."""
     path = fmu_path("surface")
     md = read_model_description(str(path))
     with zipfile.ZipFile(path) as z:

@@ -43,8 +43,9 @@ def test_no_bar_in_a_pipe_or_when_quiet(monkeypatch):
 
 
 @pytest.mark.parametrize("command", [
-    ["compare", "--out", "o"], ["reproduce", "--out", "o"], ["readings", "--out", "o"], ["sweep", "f.toml", "--out", "o"],
-    ["table1", "--out", "o"], ["train", "--task", "stabilization", "--out", "o"], ["animate", "run"],
+    ["compare", "--out", "o"], ["reproduce", "--out", "o"], ["readings", "--out", "o"],
+    ["sweep", "f.toml", "--out", "o"], ["table1", "--out", "o"], ["train", "--task", "stabilization", "--out", "o"],
+    ["animate", "run"],
 ])
 def test_every_long_command_takes_quiet(command):
     parser = build_parser()

@@ -100,6 +100,7 @@ def test_a_sweep_over_readings_and_fmu_parameters_records_them_and_applies_them(
     table = list(csv.DictReader(open(tmp_path / "o" / "results.csv")))
     assert [(t["reading"], float(t["fmu.m"])) for t in table] == [(r["reading"], r["fmu.m"]) for r in runs]
     full = json.loads(table[2]["reading_values"])  # the row's reading in full: FMU parameters and choices
-    assert full["parameters"] == {"K": 2.75, "m": 6.6e-6} and full["choices"] == READINGS["strong-damping"].all_choices()
+    assert full["parameters"] == {"K": 2.75, "m": 6.6e-6} and \
+        full["choices"] == READINGS["strong-damping"].all_choices()
     assert [r["mean_return"] for r in rows] == [run_setting(r)["mean_return"] for r in runs]
     assert len({r["steps"] for r in rows}) > 1  # the readings and masses change the runs

@@ -91,7 +91,8 @@ def test_aarch64_library_under_qemu_gives_the_x86_64_trajectory(tmp_path):
                        capture_output=True, text=True, check=True, timeout=600).stdout.split()
     xa, xb = np.array(a[1:], float), np.array(b[1:], float)
     print(f"\nx86_64 final (x, y) = {xa}, aarch64 under qemu = {xb}, "
-          f"{'bit-identical' if np.array_equal(xa, xb) else f'max relative difference {np.abs(xa - xb).max() / np.abs(xa).max():.1e}'}")
+          + ("bit-identical" if np.array_equal(xa, xb)
+             else f"max relative difference {np.abs(xa - xb).max() / np.abs(xa).max():.1e}"))
     assert np.abs(xa - 0.0075).max() > 1e-4  # the part moved
     assert np.allclose(xa, xb, rtol=1e-12, atol=0)
 
@@ -153,7 +154,8 @@ def _state_harness(cc: str, out: Path) -> Path:
 
 @pytest.mark.parametrize("saver, loader", [("x86_64", "aarch64"), ("aarch64", "x86_64")])
 def test_a_state_serialized_on_one_machine_continues_on_the_other(tmp_path, saver, loader):
-    """A state serialized by the x86_64 build, restored by the aarch64 build under qemu (and the reverse), continues on the saving machine's trajectory."""
+    """A state serialized by the x86_64 build, restored by the aarch64 build under qemu (and the reverse), continues on
+    the saving machine's trajectory."""
     md = read_model_description(str(fmu_path("surface")))
     vr = {v.name: v.valueReference for v in md.modelVariables}
     groups = [["x0", "y0"], [f"valve[{i + 1}]" for i in range(96)], list(REAL_OUTPUTS),
@@ -176,7 +178,8 @@ def test_a_state_serialized_on_one_machine_continues_on_the_other(tmp_path, save
     assert moved.returncode == 0, moved.stderr
     a, b = np.array(whole, float), np.array(moved.stdout.split(), float)
     print(f"\nsaved on {saver}, continued on {loader}: "
-          f"{'bit-identical' if np.array_equal(a, b) else f'max relative difference {np.abs(a - b).max() / np.abs(a).max():.1e}'}"
-          f" ({state.stat().st_size} bytes)")
+          + ("bit-identical" if np.array_equal(a, b)
+             else f"max relative difference {np.abs(a - b).max() / np.abs(a).max():.1e}")
+          + f" ({state.stat().st_size} bytes)")
     assert np.abs(a[:2] - 0.0075).max() > 1e-4  # the part moved
     assert np.allclose(a, b, rtol=1e-12, atol=0)

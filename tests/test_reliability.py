@@ -61,7 +61,8 @@ def test_valgrind_memcheck_1000_steps_and_200_instantiate_free_cycles(tmp_path):
     md = read_model_description(str(fmu_path("surface")))
     lib = BUILD / "fmu" / "surface" / "binaries" / "linux64" / "AirJetSurface.so"
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    r = subprocess.run([VALGRIND, "--error-exitcode=99", "--leak-check=full", "--errors-for-leak-kinds=definite,indirect",
+    r = subprocess.run([VALGRIND, "--error-exitcode=99", "--leak-check=full",
+                        "--errors-for-leak-kinds=definite,indirect",
                         str(exe), str(lib), md.guid, str(vr["valve[1]"]), str(vr["x"]), "1000", "200"],
                        capture_output=True, text=True, timeout=600)
     print("\n" + "\n".join(line for line in r.stderr.splitlines() if "ERROR SUMMARY" in line or "definitely" in line
@@ -95,7 +96,8 @@ def test_fmu_tests_pass_under_address_and_undefined_behaviour_sanitizers(tmp_pat
 
 
 def test_training_killed_at_a_random_moment_resumes_to_the_same_tables(tmp_path):
-    """SIGKILL an `airjet train` process while it trains, after a checkpoint; --resume ends with the uninterrupted tables."""
+    """SIGKILL an `airjet train` process while it trains, after a checkpoint; --resume ends with the uninterrupted
+    tables."""
     import csv
     import json
     import signal

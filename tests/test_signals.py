@@ -98,7 +98,8 @@ episodes = 100000
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_signal_on_sweep_keeps_finished_rows(tmp_path, signum):
-    """`airjet sweep` stopped by SIGINT / SIGTERM: within about 2 s, exit 130 / 143, one line; results.csv holds the finished runs' rows and marks the rest "not run"; no worker survives."""
+    """`airjet sweep` stopped by SIGINT / SIGTERM: within about 2 s, exit 130 / 143, one line; results.csv holds the
+    finished runs' rows and marks the rest "not run"; no worker survives."""
     cfg = tmp_path / "s.toml"
     cfg.write_text(SWEEP)
     out = tmp_path / "out"
@@ -120,10 +121,12 @@ def test_signal_on_sweep_keeps_finished_rows(tmp_path, signum):
 
 
 def test_sigint_on_table1_kills_workers_and_keeps_the_earlier_table(tmp_path):
-    """`airjet table1` stopped by SIGINT: exit 130, one line saying nothing was written; the earlier run's files in --out are unchanged, no half-written file, no worker left."""
+    """`airjet table1` stopped by SIGINT: exit 130, one line saying nothing was written; the earlier run's files in
+    --out are unchanged, no half-written file, no worker left."""
     out = tmp_path / "t1"
     first = subprocess.run([sys.executable, "-m", "co_sim.cli", "table1", "--runs", "1", "--episodes", "2",
-                            "--eval-episodes", "2", "--no-progress", "--out", str(out)], cwd=ROOT, capture_output=True, text=True)
+                            "--eval-episodes", "2", "--no-progress", "--out", str(out)],
+                           cwd=ROOT, capture_output=True, text=True)
     assert first.returncode == 0, first.stderr
     before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
     proc = _start(["table1", "--runs", "2", "--episodes", "100000", "--jobs", "2", "--no-progress", "--force",
@@ -141,7 +144,8 @@ def test_sigint_on_table1_kills_workers_and_keeps_the_earlier_table(tmp_path):
 
 
 def test_sigterm_on_compare_kills_workers_and_keeps_the_earlier_report(tmp_path):
-    """`airjet compare` stopped by SIGTERM: exit 143, one line; the earlier REPORT.md and tables.md are unchanged and nothing of the stopped run is left in --out; no worker left."""
+    """`airjet compare` stopped by SIGTERM: exit 143, one line; the earlier REPORT.md and tables.md are unchanged and
+    nothing of the stopped run is left in --out; no worker left."""
     out = tmp_path / "cmp"
     out.mkdir()
     (out / "REPORT.md").write_text("the earlier report\n")
@@ -162,7 +166,8 @@ def test_sigterm_on_compare_kills_workers_and_keeps_the_earlier_report(tmp_path)
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_signal_on_train_leaves_the_checkpoint_and_resume_equals_an_uninterrupted_run(tmp_path, signum):
-    """`airjet train` stopped by SIGINT / SIGTERM after a checkpoint: exit 130 / 143, one line naming the checkpoint's episode and --resume; no policy written; --resume ends with the uninterrupted run's tables and history."""
+    """`airjet train` stopped by SIGINT / SIGTERM after a checkpoint: exit 130 / 143, one line naming the checkpoint's
+    episode and --resume; no policy written; --resume ends with the uninterrupted run's tables and history."""
     from airjet_ctrl.tabular import TabularController
 
     trials, every = 60, 5
@@ -196,7 +201,8 @@ def test_signal_on_train_leaves_the_checkpoint_and_resume_equals_an_uninterrupte
 
 
 def test_sigint_on_train_with_seeds_keeps_every_seeds_checkpoint_and_resume_equals_the_uninterrupted_run(tmp_path):
-    """`airjet train --seeds 4 5` stopped by SIGINT after the checkpoints: exit 130, one line naming each seed's checkpoint and --resume; --resume ends with each seed's uninterrupted tables."""
+    """`airjet train --seeds 4 5` stopped by SIGINT after the checkpoints: exit 130, one line naming each seed's
+    checkpoint and --resume; --resume ends with each seed's uninterrupted tables."""
     from airjet_ctrl.tabular import TabularController
 
     trials, every = 60, 5
@@ -227,7 +233,8 @@ def test_sigint_on_train_with_seeds_keeps_every_seeds_checkpoint_and_resume_equa
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_signal_on_animate_keeps_the_finished_files_and_leaves_no_part(tmp_path, signum):
-    """`airjet animate` stopped by SIGINT / SIGTERM: exit 130 / 143, one line naming the file not written and those finished; no temporary file is left."""
+    """`airjet animate` stopped by SIGINT / SIGTERM: exit 130 / 143, one line naming the file not written and those
+    finished; no temporary file is left."""
     long = tmp_path / "long"
     r = subprocess.run([sys.executable, "-m", "co_sim.cli", "simulate", "--task", "stabilization", "--controller",
                         "pvf", "--duration", "19", "--out", str(long)], cwd=ROOT, capture_output=True, text=True)
@@ -244,7 +251,8 @@ def test_signal_on_animate_keeps_the_finished_files_and_leaves_no_part(tmp_path,
 
 
 def test_sigint_on_games_kills_workers_and_writes_nothing(tmp_path):
-    """`airjet games` stopped by SIGINT: exit 130, one line saying how many cells had finished and that nothing was written; no file, no staging folder, no worker left."""
+    """`airjet games` stopped by SIGINT: exit 130, one line saying how many cells had finished and that nothing was
+    written; no file, no staging folder, no worker left."""
     out = tmp_path / "g"
     proc = _start(["games", "--runs", "50000", "--jobs", "2", "--quiet", "--out", str(out)])
     _wait_until(lambda: out.exists() and len(_children(proc)) >= 2, proc)

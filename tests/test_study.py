@@ -1,5 +1,5 @@
-"""``airjet readings`` (co_sim.studies.study) and the readings' open choices: criteria by hand, a tiny study, the choices
-reaching the controllers."""
+"""``airjet readings`` (co_sim.studies.study) and the readings' open choices: criteria by hand, a tiny study, the
+choices reaching the controllers."""
 
 from __future__ import annotations
 

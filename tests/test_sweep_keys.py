@@ -104,7 +104,8 @@ def test_open_choices_are_keys(tmp_path):
     cfg = tmp_path / "s.toml"
     cfg.write_text('[sweep]\ntask = "stabilization"\ncontroller = "pvf"\nchoice.kick_mm_s = [0, 40]\n')
     runs, swept = load_sweep(cfg)
-    assert swept == ["choice.kick_mm_s"] and [co_sim.studies.sweep.run_choices(r)["kick_mm_s"] for r in runs] == [0.0, 40.0]
+    assert swept == ["choice.kick_mm_s"] and \
+        [co_sim.studies.sweep.run_choices(r)["kick_mm_s"] for r in runs] == [0.0, 40.0]
     rows = sweep(cfg, tmp_path / "o", jobs=1, progress=False)
     assert [r["choice.kick_mm_s"] for r in rows] == [0, 40]
     # the kick is applied: without one the static field's run differs from the pushed one

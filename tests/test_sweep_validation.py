@@ -73,7 +73,8 @@ HEAD = '[sweep]\ntask = "conveying-local"\ncontroller = "q"\n'
      + "]\n", "the grid has 119600 runs; at most 100000"),
 ])
 def test_bad_sweep_values_are_refused_before_any_run(tmp_path, text, message):
-    """A sweep file with a value of the wrong type or range, an empty grid, an unknown key or table, or a grid over 100000 runs: SweepConfigError naming the key, the value and the expected form (no run tried)."""
+    """A sweep file with a value of the wrong type or range, an empty grid, an unknown key or table, or a grid over
+    100000 runs: SweepConfigError naming the key, the value and the expected form (no run tried)."""
     from co_sim.studies.sweep import SweepConfigError, load_sweep
 
     cfg = tmp_path / "s.toml"
@@ -84,7 +85,8 @@ def test_bad_sweep_values_are_refused_before_any_run(tmp_path, text, message):
 
 
 def test_bad_sweep_value_on_the_command_line_is_one_line_and_makes_no_folder(tmp_path):
-    """`airjet sweep` on a file with `episodes = "ten"`: one line naming the key, value and form, exit 2, --out not created."""
+    """`airjet sweep` on a file with `episodes = "ten"`: one line naming the key, value and form, exit 2, --out not
+    created."""
     cfg = tmp_path / "s.toml"
     cfg.write_text(HEAD + 'episodes = "ten"\n')
     r = subprocess.run([sys.executable, "-m", "co_sim.cli", "sweep", str(cfg), "--out", str(tmp_path / "o")],
@@ -113,7 +115,8 @@ def test_learner_hyper_parameters_are_checked_by_the_learners_own_config(tmp_pat
 
 
 def test_unreachable_scheduler_is_one_line_after_the_connect_timeout(tmp_path):
-    """`airjet sweep --scheduler` on a closed port of 127.0.0.1 with --connect-timeout 2: one line naming the address and the timeout, exit 2, within the timeout (plus start-up)."""
+    """`airjet sweep --scheduler` on a closed port of 127.0.0.1 with --connect-timeout 2: one line naming the address
+    and the timeout, exit 2, within the timeout (plus start-up)."""
     pytest.importorskip("dask.distributed")
     with socket.socket() as s:  # a port nobody listens on
         s.bind(("127.0.0.1", 0))

@@ -51,10 +51,11 @@ CLEAN_ENV = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "AIR
 
 
 def _run(cmd, cwd, timeout=600, check=True, env=None) -> subprocess.CompletedProcess:
-    r = subprocess.run([str(c) for c in cmd], check=False, cwd=cwd, env=env or CLEAN_ENV, capture_output=True, text=True,
-                       timeout=timeout)
+    r = subprocess.run([str(c) for c in cmd], check=False, cwd=cwd, env=env or CLEAN_ENV, capture_output=True,
+                       text=True, timeout=timeout)
     if check and r.returncode != 0:
-        raise AssertionError(f"{' '.join(map(str, cmd))} failed ({r.returncode}):\n{r.stdout[-3000:]}\n{r.stderr[-3000:]}")
+        raise AssertionError(f"{' '.join(map(str, cmd))} failed ({r.returncode}):\n"
+                             f"{r.stdout[-3000:]}\n{r.stderr[-3000:]}")
     return r
 
 
@@ -183,7 +184,8 @@ def test_the_installed_fmus_are_those_make_fmus_builds(dist):
         assert installed.read_bytes() == members[DATA + "fmus/" + name]
         assert _guid(installed) == _guid(BUILD / name)
         assert hashlib.sha256(installed.read_bytes()).digest() == hashlib.sha256((BUILD / name).read_bytes()).digest()
-    assert (dist.site / "_data" / "fmus" / "libairjet_step.so").read_bytes() == (BUILD / "libairjet_step.so").read_bytes()
+    assert (dist.site / "_data" / "fmus" / "libairjet_step.so").read_bytes() == \
+        (BUILD / "libairjet_step.so").read_bytes()
     assert (dist.site / "_data" / "layouts" / "surface.json").read_bytes() == \
         (ROOT / "fmu_build" / "layouts" / "surface.json").read_bytes()
 

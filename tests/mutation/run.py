@@ -138,7 +138,8 @@ def main(argv: list[str] | None = None) -> int:
                "MPLBACKEND": "Agg", "PYTHONDONTWRITEBYTECODE": "1"}
         env.pop("PYTHONPATH", None)
         run = subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(args.max_children)],
-                             cwd=work, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, check=False)
+                             cwd=work, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                             check=False)
         tail = run.stdout.strip().splitlines()[-3:]
         print("mutmut:", *tail, sep="\n  ")
         results = verdicts(work, args.targets)
