@@ -177,3 +177,16 @@ def test_examples_import_only_the_face():
                     or isinstance(node, ast.Import) and any(a.name.startswith("co_sim.") for a in node.names):
                 found.append((path.name, node.lineno))
     assert found == []
+
+
+def test_no_function_of_co_sim_runs_over_80_lines_without_a_reason_above_it():
+    """A function longer than 80 lines says why in a ``# long: ...`` comment on the line above its ``def``."""
+    long = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        lines = path.read_text(encoding="utf-8").splitlines()
+        for node in ast.walk(ast.parse("\n".join(lines))):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.end_lineno - node.lineno + 1 > 80:
+                first = min([node.lineno] + [d.lineno for d in node.decorator_list])
+                if not lines[first - 2].strip().startswith("# long:"):
+                    long.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.name}")
+    assert long == []

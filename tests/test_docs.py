@@ -110,6 +110,7 @@ def test_the_two_commands_are_the_makefiles():
     assert "system-deps" in rules["test"][0], "the README says make test installs the cross compilers"
     assert re.search(r"airjet compare\b.*--out out/compare\b", rules["compare"][1]), rules["compare"][1]
     assert re.search(r"-m pytest\b.*-n auto", rules["test"][1]), rules["test"][1]
+    assert re.search(r"-m ruff check\b", rules["test"][1]), "the README says make test lints first"
     assert "'.[test]'" in makefile and "build.py --out build" in makefile, "set-up: .[test] and the FMUs in build/"
     python = re.search(r"Python >= (\d+\.\d+)", README.read_text(encoding="utf-8"))
     requires = re.search(r'requires-python = ">=(\d+\.\d+)"', (ROOT / "pyproject.toml").read_text(encoding="utf-8"))
