@@ -96,8 +96,8 @@ def add_export(sub) -> None:
                                       "closed loop", description="Export a controller for hardware and FMI tools: "
                        "--as c (freestanding C99: per-period and per-cell calls, const tables, provenance), --as fmu "
                        "(FMI 2.0 co-simulation controller FMU, inputs named after the plant's outputs, outputs "
-                       "valve[i]) or --as ssp (SSP 1.0: plant FMU + controller FMU + connections + the 0.01 s step, "
-                       "with AirJet's own trajectory of the same loop). A learned policy is frozen first "
+                       "valve[i]) or --as ssp (SSP 1.0: plant FMU + controller FMU + connections + the plant FMU's "
+                       "step, with AirJet's own trajectory of the same loop). A learned policy is frozen first "
                        "(airjet_ctrl.frozen).")
     p.add_argument("source", help="a policy file (.npz of airjet train or airjet table1's policies/) or a built-in "
                                   "controller: " + "; ".join(f"{k}: {v}" for k, v in BUILTIN.items()))
