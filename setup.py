@@ -1,4 +1,4 @@
-"""The wheel's build step (issue 18): compile the FMUs and the step shim into the package.
+"""The wheel's build step: compile the FMUs and the step shim into the package.
 
 ``python -m build`` (or ``pip install .``) runs ``fmu_build/build.py`` -- the same generator,
 sources and compiler flags as ``make fmus`` -- with the system C compiler (``$CC``, default

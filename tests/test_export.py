@@ -1,4 +1,4 @@
-"""Controllers exported for partners (issue 19): freestanding C, controller FMUs, SSP closed loops, bundles.
+"""Controllers exported for partners: freestanding C, controller FMUs, SSP closed loops, bundles.
 
 * The C gives the Python controller's commands bit for bit on >= 10,000 recorded
   observations of each kind (fully decentralized SOaN, semi-decentralized tabular, static

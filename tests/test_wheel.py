@@ -1,4 +1,4 @@
-"""The package a Python user installs (issue 18): sdist and wheels, installed into a fresh venv.
+"""The package a Python user installs: sdist and wheels, installed into a fresh venv.
 
 ``fmu_build/wheels.py`` (what ``make wheel`` runs) from the checkout: the sdist, the x86_64
 wheel and, with Debian's cross compiler, the aarch64 one (the wheel's build step compiles the

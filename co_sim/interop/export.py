@@ -1,4 +1,4 @@
-"""Controllers for hardware partners: ``airjet export`` and ``airjet bundle`` (issue 19).
+"""Controllers for hardware partners: ``airjet export`` and ``airjet bundle``.
 
 A trained policy (of ``airjet train`` or ``airjet table1``) or a built-in classical
 controller (``pvf``, ``dvf``) of a task becomes:
