@@ -48,12 +48,9 @@ def test_tiny_compare_writes_the_report_and_is_reproducible(tmp_path):
 
 
 def test_compare_shows_the_paper_vs_ours_of_two_readings_side_by_side(tmp_path):
-    from co_sim.studies.readings import READINGS, record
+    from co_sim.studies.readings import READINGS
 
-    strong = READINGS["strong-damping"]
-    summary = compare(tmp_path, TINY, jobs=2, seed=3, also=[(dict(strong.parameters),
-                                                             record(strong, dict(strong.parameters)))],
-                      animations=False)
+    summary = compare(tmp_path, TINY, jobs=2, seed=3, also=[READINGS["strong-damping"].applied()], animations=False)
     report = (tmp_path / "REPORT.md").read_text()
     assert "## Paper vs ours under each reading" in report and "(readings/strong-damping/REPORT.md)" in report
     assert report.index("## Paper vs ours under each reading") < report.index("## Figures")

@@ -18,23 +18,27 @@ from co_sim.studies.readings import DEFAULT_READING, READINGS, parse_params, rec
 @pytest.mark.parametrize("name", list(READINGS))
 def test_each_reading_reaches_both_fmus(name):
     """The preset's values are the FMU's parameters in force, read back through fmi2GetReal."""
-    reading, params = resolve(name)
+    reading = resolve(name)
+    assert reading.parameters_in_force == READINGS[name].parameters
     for task in ("stabilization", "conveying"):
-        with Simulation(get_task(task), params) as sim:
+        with Simulation(get_task(task), reading.parameters_in_force) as sim:
             sim.plant.reset()
             for k, v in reading.parameters.items():
                 assert sim.plant.parameter(k) == pytest.approx(v, rel=0, abs=0)
 
 
 def test_params_go_on_top_of_the_reading_and_reach_the_fmu():
-    reading, params = resolve("strong-damping", ["K=0.275", "m=1e-5", "lock_y=true"])
+    reading = resolve("strong-damping", ["K=0.275", "m=1e-5", "lock_y=true"])
+    params = reading.parameters_in_force
     assert params == {"K": 0.275, "m": 1e-5, "lock_y": True}
     with Simulation(get_task("conveying"), params) as sim:
         sim.plant.reset()
         assert sim.plant.parameter("K") == 0.275 and sim.plant.parameter("m") == 1e-5
         assert sim.plant.parameter("lock_y") is True or sim.plant.parameter("lock_y") == 1
-    rec = record(reading, params)
-    assert rec["reading"] == "strong-damping" and rec["overrides"] == {"K": 0.275, "m": 1e-5, "lock_y": True}
+    rec = reading.record()
+    assert rec == record(READINGS["strong-damping"], params)  # the preset's values, the parameters in force
+    assert rec["reading"] == "strong-damping" and rec["reading_values"] == READINGS["strong-damping"].parameters
+    assert rec["overrides"] == {"K": 0.275, "m": 1e-5, "lock_y": True}
 
 
 def test_the_default_reading_is_the_fmus_own_start_value():
@@ -78,9 +82,11 @@ def test_a_checkpoint_of_other_fmu_parameters_is_refused_on_resume(tmp_path):
 
     task = get_task("stabilization")
     cfg = TrainConfig.paper("stabilization", trials=2, checkpoint_every=1)
-    train(task, cfg, tmp_path, progress=False, parameters={"K": 2.75})
+    from co_sim.studies.readings import default_reading
+
+    train(task, cfg, tmp_path, progress=False, reading=default_reading({"K": 2.75}))
     with pytest.raises(PolicyFileError, match="checkpoint of other FMU parameters"):
-        train(task, cfg, tmp_path, resume=True, progress=False, parameters={"K": 2.75e-3})
+        train(task, cfg, tmp_path, resume=True, progress=False, reading=default_reading({"K": 2.75e-3}))
 
 
 def test_a_sweep_over_readings_and_fmu_parameters_records_them_and_applies_them(tmp_path):

@@ -264,3 +264,27 @@ def test_sigint_on_games_kills_workers_and_writes_nothing(tmp_path):
     assert "stopped by SIGINT" in line and "cells had finished; nothing written" in line, line
     assert took < STOP_WITHIN_S, took
     assert [p for p in out.iterdir()] == [] and _staging(out) == []
+
+
+def test_a_signal_inside_signals_held_is_raised_when_the_block_ends_even_with_another_thread():
+    """A process-directed signal goes to any thread that does not mask it; the held step still ends whole."""
+    import os
+    import threading
+
+    from co_sim.runs.lifecycle import Interrupted, graceful_stop, signals_held
+
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait, daemon=True)  # a thread that does not mask the stop signals
+    other.start()
+    steps = []
+    try:
+        with pytest.raises(Interrupted) as caught:
+            with graceful_stop():
+                with signals_held():
+                    os.kill(os.getpid(), signal.SIGTERM)
+                    time.sleep(0.05)  # the handler has run by now
+                    steps.append("the held step ended")
+                steps.append("after the block")  # never: the signal is raised as the block ends
+    finally:
+        stop.set()
+    assert steps == ["the held step ended"] and caught.value.signum == signal.SIGTERM

@@ -15,7 +15,7 @@ from conftest import ROOT
 from co_sim.core.errors import InputError
 from co_sim.core.master import Episode
 from co_sim.core.metrics import stabilization_metrics
-from co_sim.studies.readings import CHOICES, READINGS, parse_choices, record, resolve
+from co_sim.studies.readings import CHOICES, READINGS, parse_choices, resolve
 from co_sim.studies.study import (
     CLAIMS,
     K_GRID,
@@ -158,8 +158,9 @@ def test_bad_choices_are_refused_with_their_name_and_range(items, message):
 
 
 def test_a_choice_goes_on_top_of_the_reading_and_is_recorded():
-    reading, params = resolve("strong-damping-wide", None, ["kick_mm_s=10", "soan_bootstrap=optimistic"])
-    rec = record(reading, params)
+    reading = resolve("strong-damping-wide", None, ["kick_mm_s=10", "soan_bootstrap=optimistic"])
+    rec = reading.record()
+    assert reading.choice("kick_mm_s") == 10.0 and reading.parameters_in_force == {"K": 2.75}
     assert rec["choices"]["stabilization_dy_mm"] == 1.0 and rec["choices"]["kick_mm_s"] == 10.0
     assert rec["choice_overrides"] == {"kick_mm_s": 10.0, "soan_bootstrap": "optimistic"}
     assert set(rec["choices"]) == set(CHOICES)
@@ -274,7 +275,8 @@ def test_a_varied_beta_reaches_the_hysteretic_learners(monkeypatch):
                         lambda *a, **kw: made.append((a[0], kw.get("beta"), a[2].alpha)) or real(*a, **kw))
     from co_sim.studies.readings import READINGS
 
-    job_table1({}, {**READINGS["weak-damping"].all_choices(), "beta": 0.02, "alpha": 0.3}, 1, 1, 1, evaluation=2)
+    reading = READINGS["weak-damping"].applied(choices={"beta": 0.02, "alpha": 0.3})
+    job_table1(reading, 1, 1, 1, evaluation=2)
     assert sorted(made) == [("hysteretic", 0.02, 0.3), ("q", None, 0.3), ("soan", None, 0.3)]
 
 
@@ -300,13 +302,14 @@ def test_bad_vary_items_are_refused(items, message):
 def test_training_start_speeds_are_a_choice_and_at_rest_the_draws_are_unchanged():
     from airjet_ctrl.randomness import CounterStream, episode_key
     from co_sim.core.tasks import get_task
-    from co_sim.studies.readings import task_for
+    from co_sim.studies.readings import default_reading
 
     class _Lay:
         area = (0.0, 1.5, 0.0, 19.0)
 
-    plain, moving = get_task("stabilization"), task_for("stabilization", {"stabilization_vy0_mm_s": 20.0})
-    assert task_for("stabilization", None) == plain and moving.vy0_range == (-20.0, 20.0)
+    plain = get_task("stabilization")
+    moving = default_reading().applied(choices={"stabilization_vy0_mm_s": 20.0}).task("stabilization")
+    assert default_reading().task("stabilization") == plain and moving.vy0_range == (-20.0, 20.0)
     starts = [moving.start(_Lay(), CounterStream(episode_key(7, k))) for k in range(200)]
     vy = np.array([s["vy0"] for s in starts]) * 1e3
     assert np.all(np.abs(vy) <= 20.0) and vy.min() < -15 and vy.max() > 15

@@ -10,7 +10,7 @@ from airjet_ctrl.errors import InputError
 from co_sim import TASKS, get_task, make_controller
 from co_sim.core.master import Simulation
 from co_sim.core.plant import fmu_layout
-from co_sim.studies.readings import CHOICES, task_for, tiling_step
+from co_sim.studies.readings import CHOICES, READINGS, default_reading
 from co_sim.studies.training import TrainConfig
 
 
@@ -23,10 +23,10 @@ def test_each_task_names_its_figure_and_its_tiling_choice():
 
 
 def test_the_tiling_step_is_the_readings_value_of_the_tasks_choice():
-    choices = {"stabilization_dy_mm": 1.0, "conveying_step_mm": 0.25}
-    assert tiling_step(get_task("stabilization"), choices) == 1.0
-    assert tiling_step(get_task("conveying"), choices) == 0.25
-    assert tiling_step(get_task("stabilization")) == CHOICES["stabilization_dy_mm"].default
+    reading = READINGS["weak-damping"].applied(choices={"stabilization_dy_mm": 1.0, "conveying_step_mm": 0.25})
+    assert reading.tiling_step(get_task("stabilization")) == 1.0
+    assert reading.tiling_step(get_task("conveying")) == 0.25
+    assert default_reading().tiling_step(get_task("stabilization")) == CHOICES["stabilization_dy_mm"].default
 
 
 def test_the_strips_start_position_range_comes_from_its_layout():
@@ -47,9 +47,10 @@ def test_the_paper_training_is_the_tasks_and_the_decentralized_task_has_none():
 
 
 def test_the_reading_shapes_the_stabilizations_start_speeds_only():
-    assert task_for("stabilization", {"stabilization_vy0_mm_s": 20.0}).vy0_range == (-20.0, 20.0)
-    assert task_for("stabilization").vy0_range == (0.0, 0.0)
-    assert task_for("conveying", {"stabilization_vy0_mm_s": 20.0}) == get_task("conveying")
+    moving = default_reading().applied(choices={"stabilization_vy0_mm_s": 20.0})
+    assert moving.task("stabilization").vy0_range == (-20.0, 20.0)
+    assert default_reading().task("stabilization").vy0_range == (0.0, 0.0)
+    assert moving.task("conveying") == get_task("conveying")
 
 
 def test_a_controller_that_does_not_apply_to_the_task_is_refused():

@@ -158,12 +158,9 @@ def test_the_choices_round_trip_through_policy_files_sweeps_and_summaries(tmp_pa
                "soan_evaluation": "swing", "soan_swing_threshold": 0.3, "soan_option": "skip-frequency",
                "soan_f0": 0.9, "soan_qmax_init": "q0", "soan_tol": 1e-5, "soan_alpha_f": 0.2,
                "decision_rule": "on-change", "command_delay": 1}
-    from dataclasses import replace
-
-    from co_sim.studies.readings import READINGS, record
-    reading = replace(READINGS["weak-damping"], choices=choices)
-    summary = table1(tmp_path / "t1", runs=1, episodes=2, jobs=1, progress=False, parameters=reading.parameters,
-                     reading=record(reading, reading.parameters), evaluation=2)
+    from co_sim.studies.readings import READINGS
+    reading = READINGS["weak-damping"].applied(choices=choices)
+    summary = table1(tmp_path / "t1", runs=1, episodes=2, jobs=1, progress=False, reading=reading, evaluation=2)
     assert {k: summary["reading"]["choices"][k] for k in choices} == choices
     recorded = json.loads((tmp_path / "t1" / "summary.json").read_text())["reading"]["choices"]
     assert {k: recorded[k] for k in choices} == choices

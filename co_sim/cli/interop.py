@@ -16,8 +16,8 @@ def run_partner(args) -> None:
     source = args.source if args.command == "export" else args.policy
     params = reading = None
     if source in BUILTIN and args.task is not None:  # the plant a built-in controller is designed for
-        params, rec = reading_of(args, [get_task(args.task).fmu])
-        reading = rec["reading"]
+        in_force = reading_of(args, [get_task(args.task).fmu])
+        params, reading = in_force.parameters_in_force, in_force.name
     elif source not in BUILTIN and (args.reading != DEFAULT_READING or args.param):
         raise UsageError("--reading / --param: a policy file carries the reading it was trained under (its FMU "
                          "parameters go with it); they apply to the built-in controllers (pvf, dvf) only")

@@ -123,7 +123,7 @@ def run_simulate(args) -> None:
             from airjet_ctrl.tabular import TabularController
 
             TabularController.load(args.policy, learning=False)
-    params, rec = reading_of(args, [task.fmu])
+    reading = reading_of(args, [task.fmu])
     if args.vx0 and len(set(args.vx0)) != len(args.vx0):
         raise UsageError(f"--vx0 {' '.join(f'{v:g}' for v in args.vx0)}: each speed once (a run per speed)")
     n_runs = len(args.vx0 or [None])
@@ -144,7 +144,7 @@ def run_simulate(args) -> None:
     out = out_dir(args.out, ["trajectory.csv", "summary.json", f"{task.name}_{args.controller}.png", *animations],
                    args.force)
     summary = simulate(task, args.controller, out, seed=args.seed, duration=args.duration, vx0=args.vx0,
-                       y0=args.y0, perturb=args.perturb or [], policy=args.policy, parameters=params, reading=rec,
+                       y0=args.y0, perturb=args.perturb or [], policy=args.policy, reading=reading,
                        animate=args.animate)
     for label, run in summary["runs"].items():
         shown = {k: (round(v, 4) if isinstance(v, float) else v) for k, v in run["metrics"].items()}

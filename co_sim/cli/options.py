@@ -117,13 +117,15 @@ def add_reading(p, choices: bool = True) -> None:
                         "), e.g. --choice kick_mm_s=10; repeatable; recorded in the outputs")
 
 
-def reading_of(args, fmus: list[str]) -> tuple[dict, dict]:
-    """The FMU parameters in force and their record, checked against the FMUs before anything is made."""
-    from co_sim.studies.readings import check_against_fmus, record, resolve
+def reading_of(args, fmus: list[str]):
+    """The reading in force (``--reading``, ``--param``, ``--choice``: a
+    :class:`~co_sim.studies.readings.Reading`), its FMU parameters checked against the FMUs before anything is
+    made."""
+    from co_sim.studies.readings import check_against_fmus, resolve
 
-    reading, params = resolve(args.reading, args.param, getattr(args, "choice", None))
-    check_against_fmus(params, fmus)
-    return params, record(reading, params)
+    reading = resolve(args.reading, args.param, getattr(args, "choice", None))
+    check_against_fmus(reading.parameters_in_force, fmus)
+    return reading
 
 
 class _PositiveJobs(argparse.Action):

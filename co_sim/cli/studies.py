@@ -73,11 +73,9 @@ def run_train(args) -> None:
     outputs = ["policy.npz", "history.csv", "summary.json", "checkpoint.npz"]
     if args.seeds and len(seeds) > 1:
         outputs = ["summary.json"] + [f"seed-{s}" for s in seeds]
-    params, rec = reading_of(args, [get_task(args.task).fmu])
-    from co_sim.studies.readings import choices_of, task_for, tiling_step
-
-    step = tiling_step(get_task(args.task), choices_of(rec))
-    cfgs = [dataclasses.replace(c, tiling_step_mm=step) for c in cfgs]
+    reading = reading_of(args, [get_task(args.task).fmu])
+    task = reading.task(args.task)
+    cfgs = [dataclasses.replace(c, tiling_step_mm=reading.tiling_step(task)) for c in cfgs]
     cfg = cfgs[0]
     if args.resume:
         if not args.out.is_dir():
@@ -89,17 +87,15 @@ def run_train(args) -> None:
     if len(cfgs) > 1:
         from co_sim.studies.experiments import train_and_evaluate_seeds
 
-        summary = train_and_evaluate_seeds(task_for(args.task, rec["choices"]), cfgs, out, resume=args.resume,
-                                           progress=not args.quiet, parameters=params, reading=rec)
+        summary = train_and_evaluate_seeds(task, cfgs, out, resume=args.resume, progress=not args.quiet,
+                                           reading=reading)
         print(f"trained {len(cfgs)} seeds x {cfg.trials} episodes in one batch in {summary['train_wall_s']:.1f} s "
               f"({summary['train_steps_per_s']:.0f} steps/s)")
         for s, v in summary["per_seed"].items():
             print(f"seed {s}: {v['evaluation_brief']}")
         print(f"wrote {out / 'summary.json'} and {', '.join(str(out / f'seed-{s}') for s in seeds)}")
         return
-    summary = train_and_evaluate(task_for(args.task, rec["choices"]), cfg, out, resume=args.resume,
-                                 progress=not args.quiet,
-                                 parameters=params, reading=rec)
+    summary = train_and_evaluate(task, cfg, out, resume=args.resume, progress=not args.quiet, reading=reading)
     print(f"trained {cfg.trials} episodes in {summary['train_wall_s']:.1f} s "
           f"({summary['train_steps_per_s']:.0f} steps/s); evaluation: {summary['evaluation_brief']}")
     print(f"wrote {out / 'policy.npz'}, {out / 'history.csv'}, {out / 'summary.json'}, {out / summary['figure']}")
@@ -113,10 +109,10 @@ def run_table1(args) -> None:
     from co_sim.studies.table1 import check_size
 
     check_size(args.runs, args.episodes)
-    params, rec = reading_of(args, ["surface"])
+    reading = reading_of(args, ["surface"])
     out = out_dir(args.out, ["table1.md", "table1.csv", "figure15.png", "summary.json"], args.force)
     summary = table1(out, args.runs, args.episodes, args.jobs, args.seed, progress=not args.quiet,
-                     batch=args.batch, parameters=params, reading=rec, evaluation=args.eval_episodes)
+                     batch=args.batch, reading=reading, evaluation=args.eval_episodes)
     print((out / "table1.md").read_text())
     print(f"total wall time {summary['wall_s']:.1f} s; wrote {out / 'table1.md'}, {out / 'figure15.png'}")
 
@@ -141,8 +137,8 @@ def run_compare(args) -> None:
     from co_sim.studies.compare import FULL, QUICK, compare
 
     budget = FULL if (args.command == "reproduce" or getattr(args, "full", False)) else QUICK
-    params, rec = reading_of(args, ["strip", "surface"])
-    from co_sim.studies.readings import READINGS, SIDE_BY_SIDE, record
+    reading = reading_of(args, ["strip", "surface"])
+    from co_sim.studies.readings import READINGS, SIDE_BY_SIDE
 
     names = args.also_reading
     if names is None:  # the paper's counts: the damping presets side by side
@@ -150,11 +146,11 @@ def run_compare(args) -> None:
     for n in names:
         if n not in READINGS:
             raise UsageError(f"--also-reading {n!r}: expected names among {', '.join(READINGS)}")
-    also = [(dict(READINGS[n].parameters), record(READINGS[n], dict(READINGS[n].parameters))) for n in names]
+    also = [READINGS[n].applied() for n in names]
     out = out_dir(args.out, ["REPORT.md", "tables.md", "summary.json", "paper_vs_ours.md", "readings",
                               "animations"], args.force)
     t0 = time.perf_counter()
-    compare(out, budget, args.jobs, args.seed, parameters=params, reading=rec, also=also,
+    compare(out, budget, args.jobs, args.seed, reading=reading, also=also,
             animations=not args.no_animations, progress=not args.quiet)
     print((out / "tables.md").read_text())
     print(f"wrote {out / 'REPORT.md'} ({budget.name} budget) in {time.perf_counter() - t0:.1f} s total wall time")

@@ -82,6 +82,9 @@ def graceful_stop() -> Iterator[None]:
         if fired:  # cleaning up after the first one: do not interrupt the cleaning
             return
         fired.append(signum)
+        if _HELD["depth"]:  # inside signals_held(): raised when the held block ends
+            _HELD["pending"] = signum
+            return
         raise Interrupted(signum)
 
     old = {s: signal.signal(s, handler) for s in _STOP_SIGNALS}
@@ -92,17 +95,32 @@ def graceful_stop() -> Iterator[None]:
             signal.signal(s, h)
 
 
+#: signals_held()'s nesting depth and the stop signal that arrived meanwhile (main thread only)
+_HELD = {"depth": 0, "pending": None}
+
+
 @contextlib.contextmanager
 def signals_held() -> Iterator[None]:
-    """SIGINT and SIGTERM held back (delivered when the block ends): for steps that must not be cut apart."""
+    """SIGINT and SIGTERM held back (raised as :class:`Interrupted` when the block ends): for steps that must not
+    be cut apart.
+
+    The handler of :func:`graceful_stop` notes a signal that arrives inside the block instead of raising it.
+    (Masking the signals with ``pthread_sigmask`` is not enough: a process-directed signal goes to any thread
+    that does not mask it, a progress bar's or a BLAS pool's, and CPython runs its handler in the main thread
+    all the same.)
+    """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
+    _HELD["depth"] += 1
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        _HELD["depth"] -= 1
+        pending = _HELD["pending"] if _HELD["depth"] == 0 else None
+        if pending is not None:
+            _HELD["pending"] = None
+            raise Interrupted(pending)
 
 
 # -- workers ---------------------------------------------------------------------------------------

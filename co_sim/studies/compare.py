@@ -36,7 +36,7 @@ from .aggregate import (
 )
 from .experiments import FIG11_PUSHES, FIG12_SPEEDS, evaluate_conveying, evaluate_stabilization, write_json
 from .plots import plot_figure15, plot_stabilization, plot_trajectories, pyplot, save_figure
-from .readings import choices_of, command_delay_of, record_or_default, task_for, tiling_step
+from .readings import Reading, choices_of, default_reading
 from .table1 import ALGORITHMS, EVALUATION_EPISODES, PAPER_TABLE1, batches, percent_text, run_group
 from .training import TrainConfig, train
 
@@ -87,11 +87,10 @@ def _conveying_eval(sim, ctl, seed: int, n_seeds: int) -> dict:
     return runs
 
 
-def job_classical(task_name: str, kind: str, seed: int, n_seeds: int, parameters: dict | None = None,
-                  choices: dict | None = None) -> dict:
+def job_classical(task_name: str, kind: str, seed: int, n_seeds: int, reading: Reading) -> dict:
     task = get_task(task_name)
-    kick = choices_of({"choices": choices})["kick_mm_s"]
-    with Simulation(task, parameters, command_delay=command_delay_of(choices)) as sim:
+    kick = reading.choice("kick_mm_s")
+    with Simulation(task, reading.parameters_in_force, command_delay=reading.command_delay) as sim:
         ctl = make_controller(kind, sim)
         if task.figure == 11:
             ep, m = evaluate_stabilization(sim, ctl, seed, kick=kick, record_sensors=True)
@@ -106,17 +105,15 @@ def job_classical(task_name: str, kind: str, seed: int, n_seeds: int, parameters
         return {"conveying": _conveying_eval(sim, ctl, seed, n_seeds)}
 
 
-def job_learned(task_name: str, trials: int, seed: int, n_seeds: int, out: str,
-                parameters: dict | None = None, choices: dict | None = None) -> dict:
-    task = task_for(task_name, choices)
-    ch = choices_of({"choices": choices})
-    step = tiling_step(task, choices)
-    cfg = TrainConfig.paper(task_name, trials=trials, seed=seed, checkpoint_every=max(trials, 1), tiling_step_mm=step)
-    res = train(task, cfg, Path(out), progress=False, parameters=parameters, command_delay=command_delay_of(choices))
+def job_learned(task_name: str, trials: int, seed: int, n_seeds: int, out: str, reading: Reading) -> dict:
+    task = reading.task(task_name)
+    cfg = TrainConfig.paper(task_name, trials=trials, seed=seed, checkpoint_every=max(trials, 1),
+                            tiling_step_mm=reading.tiling_step(task))
+    res = train(task, cfg, Path(out), progress=False, reading=reading)
     ctl = res.controller
-    with Simulation(task, parameters, command_delay=command_delay_of(choices)) as sim:
+    with Simulation(task, reading.parameters_in_force, command_delay=reading.command_delay) as sim:
         if task.figure == 11:
-            ep, m = evaluate_stabilization(sim, ctl, seed, kick=ch["kick_mm_s"], record_sensors=True)
+            ep, m = evaluate_stabilization(sim, ctl, seed, kick=reading.choice("kick_mm_s"), record_sensors=True)
             data = {"fig11": (_ep_data(ep, full=True), m)}
         else:
             data = {"conveying": _conveying_eval(sim, ctl, seed, n_seeds)}
@@ -262,17 +259,17 @@ def render_side_by_side(columns: dict[str, list[tuple]]) -> str:
 
 
 def compare(out: Path, budget: Budget = QUICK, jobs: int | None = None, seed: int = 1,
-            parameters: dict | None = None, reading: dict | None = None, also: list[tuple[dict, dict]] = (),
-            *, animations: bool = True, progress: bool = True) -> dict:
+            reading: Reading | None = None, also: list[Reading] = (), *, animations: bool = True,
+            progress: bool = True) -> dict:
     """Run the comparison and write ``REPORT.md``, ``tables.md``, the figures and ``summary.json``.
 
     ``animations``: also one animation per controller and task (``out/animations/*.gif``, the
     same start and seed for every controller of a task), linked from the report.
     ``progress``: a progress bar on a terminal (:func:`co_sim.runs.progress.progress_bar`).
 
-    ``also``: other readings, ``(parameters, record)`` pairs (:func:`co_sim.studies.readings.record`), each
-    compared in full into ``out/readings/<name>/``; the report then shows the "paper vs ours"
-    table of every reading side by side (also ``out/paper_vs_ours.md``).
+    ``reading``: the reading in force (:class:`~co_sim.studies.readings.Reading`; the default one when None).
+    ``also``: other readings, each compared in full into ``out/readings/<name>/``; the report then shows the
+    "paper vs ours" table of every reading side by side (also ``out/paper_vs_ours.md``).
 
     The files appear together when everything has run (:class:`~co_sim.runs.lifecycle.OutputFolder`);
     on SIGINT / SIGTERM the workers are killed and ``out`` keeps its earlier files.
@@ -281,8 +278,8 @@ def compare(out: Path, budget: Budget = QUICK, jobs: int | None = None, seed: in
 
     with graceful_stop(), OutputFolder(out, "compare") as folder:
         try:
-            summary = _compare(folder.stage, budget, jobs, seed, parameters, reading, animations=animations,
-                               progress=progress)
+            summary = _compare(folder.stage, budget, jobs, seed, reading or default_reading(),
+                               animations=animations, progress=progress)
             if also:
                 summary = _side_by_side(folder.stage, summary, budget, jobs, seed, also, progress)
         except Interrupted as exc:
@@ -297,13 +294,13 @@ def _side_by_side(out: Path, summary: dict, budget: Budget, jobs, seed: int, als
     """Compare the other readings into ``out/readings/<name>/`` and put every "paper vs ours" side by side."""
     columns = {summary["reading"]["reading"]: summary["paper_vs_ours"]}
     folders = {}
-    for params, rec in also:
-        name = rec["reading"]
+    for other in also:
+        name = other.name
         while name in columns:
             name += "'"
         sub = out / "readings" / name
         sub.mkdir(parents=True)
-        columns[name] = _compare(sub, budget, jobs, seed, params, rec, animations=False,
+        columns[name] = _compare(sub, budget, jobs, seed, other, animations=False,
                                  progress=progress)["paper_vs_ours"]
         folders[name] = f"readings/{name}/REPORT.md"
     table = render_side_by_side(columns)
@@ -328,8 +325,7 @@ class _LearnedArgs(NamedTuple):
     seed: int
     n_seeds: int  #: seeds per x-speed in the conveying evaluation
     out: str  #: the training's folder
-    parameters: dict | None  #: FMU parameters (SI)
-    choices: dict | None  #: the reading's open choices
+    reading: Reading  #: the reading in force
 
 
 class _ClassicalArgs(NamedTuple):
@@ -339,8 +335,7 @@ class _ClassicalArgs(NamedTuple):
     kind: str  #: ``pvf`` or ``dvf``
     seed: int
     n_seeds: int  #: seeds per x-speed in the conveying evaluation
-    parameters: dict | None
-    choices: dict | None
+    reading: Reading
 
 
 class _LocalArgs(NamedTuple):
@@ -350,8 +345,7 @@ class _LocalArgs(NamedTuple):
     episodes: int  #: learning episodes of each run
     seed: int
     keep_trajectories: list  #: the (algorithm, run) pairs whose paths are kept (figure 15)
-    parameters: dict | None
-    choices: dict | None
+    reading: Reading
     hyper: dict | None
     evaluate: int  #: fixed starts of each run's final greedy policy
 
@@ -380,38 +374,37 @@ def _fmus() -> _Fmus:
     return _Fmus(guid_strip, guid_surface, layout_surface)
 
 
-def _learned_jobs(out: Path, budget: Budget, seed: int, parameters: dict | None, choices: dict) -> list[_Job]:
+def _learned_jobs(out: Path, budget: Budget, seed: int, reading: Reading) -> list[_Job]:
     """The two trainings (the longest first, so that every core stays busy)."""
     return [_Job("conv_learned", job_learned, _LearnedArgs("conveying", budget.conveying_trials, seed,
                                                            budget.eval_seeds, str(out / "policies" / "conveying"),
-                                                           parameters, choices)),
+                                                           reading)),
             _Job("stab_learned", job_learned, _LearnedArgs("stabilization", budget.stabilization_trials, seed,
                                                            budget.eval_seeds, str(out / "policies" / "stabilization"),
-                                                           parameters, choices))]
+                                                           reading))]
 
 
-def _local_jobs(budget: Budget, jobs: int, seed: int, parameters: dict | None, choices: dict) -> list[_Job]:
+def _local_jobs(budget: Budget, jobs: int, seed: int, reading: Reading) -> list[_Job]:
     """The local runs in lockstep batches (as table 1), one per worker; SOaN's run 0 keeps its paths."""
     return [_Job(("local", tuple(group)), run_group,
-                 _LocalArgs(group, budget.local_episodes, seed, [("soan", 0)], parameters, choices, None,
-                            budget.local_eval))
+                 _LocalArgs(group, budget.local_episodes, seed, [("soan", 0)], reading, None, budget.local_eval))
             for group in batches(budget.local_runs, jobs)]
 
 
-def _classical_jobs(budget: Budget, seed: int, parameters: dict | None, choices: dict) -> list[_Job]:
+def _classical_jobs(budget: Budget, seed: int, reading: Reading) -> list[_Job]:
     """Static PVF and dynamic VF on stabilization and conveying."""
     return [_Job((task_name, kind), job_classical,
-                 _ClassicalArgs(task_name, kind, seed, budget.eval_seeds, parameters, choices))
+                 _ClassicalArgs(task_name, kind, seed, budget.eval_seeds, reading))
             for task_name in ("stabilization", "conveying") for kind in ("pvf", "dvf")]
 
 
-def _run_jobs(work: list[_Job], jobs: int, reading: dict | None, progress: bool) -> dict:
+def _run_jobs(work: list[_Job], jobs: int, reading: Reading, progress: bool) -> dict:
     """Every job on ``jobs`` workers; the results by key, a local batch's runs as ``("local", algo, run)``."""
     from co_sim.runs.lifecycle import WorkerPool
     from co_sim.runs.progress import progress_bar
 
     results = {}
-    name = (reading or {}).get("reading")
+    name = reading.name
     with WorkerPool(min(jobs, len(work))) as pool, \
             progress_bar(len(work), "compare runs" + (f" ({name})" if name else ""), "job", enabled=progress) as bar:
         for key, f in pool.run(iter(work)):
@@ -424,23 +417,22 @@ def _run_jobs(work: list[_Job], jobs: int, reading: dict | None, progress: bool)
     return results
 
 
-def _compare(out: Path, budget: Budget, jobs: int | None, seed: int, parameters: dict | None = None,
-             reading: dict | None = None, *, animations: bool = True, progress: bool = True) -> dict:
+def _compare(out: Path, budget: Budget, jobs: int | None, seed: int, reading: Reading, *, animations: bool = True,
+             progress: bool = True) -> dict:
     """One reading's comparison into ``out``: the runs, the animations, ``tables.md``, the figures, the report."""
     from co_sim.runs.lifecycle import worker_count
 
     t_start = time.perf_counter()
-    choices = choices_of(reading)
     (out / "policies").mkdir(exist_ok=True)
     fmus = _fmus()
-    work = _learned_jobs(out, budget, seed, parameters, choices)
+    work = _learned_jobs(out, budget, seed, reading)
     jobs = worker_count(jobs, len(work) + 3 * budget.local_runs + 4)
-    work += _local_jobs(budget, jobs, seed, parameters, choices)
-    work += _classical_jobs(budget, seed, parameters, choices)
+    work += _local_jobs(budget, jobs, seed, reading)
+    work += _classical_jobs(budget, seed, reading)
     results = _run_jobs(work, jobs, reading, progress)
     wall_runs = time.perf_counter() - t_start
     t_anim = time.perf_counter()
-    animated = _animations(out, results, budget, seed, parameters, choices, jobs, progress) if animations else []
+    animated = _animations(out, results, budget, seed, reading, jobs, progress) if animations else []
     wall_animations = time.perf_counter() - t_anim
 
     agg = aggregate_results(results, budget)
@@ -450,7 +442,7 @@ def _compare(out: Path, budget: Budget, jobs: int | None, seed: int, parameters:
 
     wall = time.perf_counter() - t_start
     timing = _timing(results, budget, jobs, wall, wall_runs, animated, wall_animations)
-    rec = record_or_default(reading, parameters)
+    rec = reading.record()
     _write_report(out, budget, seed, fmus, rec, tables, animated, timing)
     summary = {"budget": budget.name, "seed": seed, "jobs": jobs, "wall_s": wall, "reading": rec,
                "paper_vs_ours": [list(r) for r in paper_vs_ours(agg, budget)],
@@ -545,8 +537,8 @@ def _render(run, path: str) -> dict:
     return write_animation(run, Path(path))
 
 
-def _animations(out: Path, results: dict, budget: Budget, seed: int, parameters: dict | None, choices: dict,
-                jobs: int, progress: bool) -> list[dict]:
+def _animations(out: Path, results: dict, budget: Budget, seed: int, reading: Reading, jobs: int,
+                progress: bool) -> list[dict]:
     """One animation per controller and task, the same start and seed for the controllers of a task.
 
     Stabilization: figure 11's run (y0 = 6 mm, pushes at 0, 2, 4 s).  Conveying: figure 12's
@@ -565,9 +557,9 @@ def _animations(out: Path, results: dict, budget: Budget, seed: int, parameters:
         todo.append(("stabilization", label, results[key]["fig11"][0]["episode"]))
     for label, key in CONVEYING_CONTROLLERS.items():
         todo.append(("conveying", label, results[key]["conveying"][ANIMATED_CONVEYING][0]["episode"]))
-    local = task_for("conveying-local", choices)
+    local = reading.task("conveying-local")
     (out / "policies" / "local").mkdir(parents=True, exist_ok=True)
-    with Simulation(local, parameters, command_delay=command_delay_of(choices)) as sim:
+    with Simulation(local, reading.parameters_in_force, command_delay=reading.command_delay) as sim:
         for algo, (label, _) in ALGORITHMS.items():
             meta, arrays = results[("local", algo, 0)]["policy"]
             path = out / "policies" / "local" / f"{algo}_run0.npz"
@@ -583,7 +575,7 @@ def _animations(out: Path, results: dict, budget: Budget, seed: int, parameters:
     for task_name, label, ep in todo:
         task = get_task(task_name)
         if task.fmu not in geometry:
-            geometry[task.fmu] = plant_geometry(task, parameters)
+            geometry[task.fmu] = plant_geometry(task, reading.parameters_in_force)
         run = run_from_episode(ep, task, label, geometry=geometry[task.fmu])
         name = f"animations/{task_name}_{_slug(label.split(' (greedy')[0])}.gif"
         work.append(((task_name, label, name), _render, (run, str(out / name))))

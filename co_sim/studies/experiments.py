@@ -18,7 +18,7 @@ from co_sim.runs.outputs import write_json
 
 from .aggregate import per_speed_outcome, recent_mean
 from .plots import plot_stabilization, plot_trajectories
-from .readings import choices_of, record_or_default
+from .readings import Reading, default_reading
 
 __all__ = ["evaluate", "Evaluation", "simulate", "write_trajectories", "write_json", "train_and_evaluate",
            "train_and_evaluate_seeds",
@@ -54,15 +54,15 @@ def write_trajectories(path: Path, runs: dict[str, Episode]) -> None:
 
 def simulate(task: Task, controller: str, out: Path, *, seed: int = 1, duration: float | None = None,
              vx0: list[float] | None = None, y0: float | None = None, perturb: list[float] = (),
-             parameters: dict | None = None, policy: str | None = None, reading: dict | None = None,
-             animate: bool = False) -> dict:
+             policy: str | None = None, reading: Reading | None = None, animate: bool = False) -> dict:
     """Run one controller on one task and write ``trajectory.csv``, ``summary.json`` and a PNG.
 
     ``animate``: also an animation of each run (``animation.gif``; ``animation_<k>.gif`` for run
     k of several), drawn from the files written, as ``airjet animate`` draws them.
 
     For the conveying tasks, one run per x-speed of ``vx0`` (mm/s); for stabilization one
-    run from ``y0`` (mm), with short pushes at the ``perturb`` times (s).  Returns the summary.
+    run from ``y0`` (mm), with short pushes at the ``perturb`` times (s).  ``reading``: the reading in
+    force (:class:`~co_sim.studies.readings.Reading`; the default one when None).  Returns the summary.
     The files appear together when the run is complete (:class:`~co_sim.runs.lifecycle.OutputFolder`):
     a failed run (a full disk) leaves the earlier files of ``out`` as they were.
     """
@@ -70,7 +70,7 @@ def simulate(task: Task, controller: str, out: Path, *, seed: int = 1, duration:
 
     with graceful_stop(), OutputFolder(out, "simulate") as folder:
         summary = _simulate(task, controller, folder.stage, seed=seed, duration=duration, vx0=vx0, y0=y0,
-                            perturb=perturb, parameters=parameters, policy=policy, reading=reading)
+                            perturb=perturb, policy=policy, reading=reading or default_reading())
         if animate:
             from .animate import animate as draw
 
@@ -81,7 +81,7 @@ def simulate(task: Task, controller: str, out: Path, *, seed: int = 1, duration:
     return summary
 
 
-def _simulate(task, controller, out, *, seed, duration, vx0, y0, perturb, parameters, policy, reading=None) -> dict:
+def _simulate(task, controller, out, *, seed, duration, vx0, y0, perturb, policy, reading: Reading) -> dict:
     shown = controller
     if policy is not None:  # "learned (soan)": the learner of the policy file
         from airjet_ctrl.policy_files import read_policy
@@ -89,13 +89,13 @@ def _simulate(task, controller, out, *, seed, duration, vx0, y0, perturb, parame
         meta = read_policy(policy)[0]
         algo = meta.get("algo") or (meta.get("train_config") or {}).get("algo") or meta.get("learner")
         shown = f"{controller} ({algo})" if algo else controller
-    with Simulation(task, parameters, command_delay=choices_of(reading)["command_delay"]) as sim:
+    with Simulation(task, reading.parameters_in_force, command_delay=reading.command_delay) as sim:
         ctl = make_controller(controller, sim, policy)
         runs: dict[str, Episode] = {}
         metrics: dict[str, dict] = {}
         if task.figure == 11:
             start = {} if y0 is None else {"y0": y0}
-            pushes = sim.perturbations(perturb, kick=choices_of(reading)["kick_mm_s"])
+            pushes = sim.perturbations(perturb, kick=reading.choice("kick_mm_s"))
             ep = sim.run(ctl, rng=CounterStream(episode_key(seed)), start=start, duration=duration,
                          perturbations=pushes, record_sensors=True)
             label = f"{shown}, y0 = {ep.start['y0'] * 1e3:.2f} mm"
@@ -123,7 +123,7 @@ def _simulate(task, controller, out, *, seed, duration, vx0, y0, perturb, parame
     summary = {
         "task": task.name, "controller": controller, "seed": seed, "fmu_guid": guid,
         "airjet_version": airjet_ctrl.__version__, "perturbations_s": list(perturb),
-        "reading": record_or_default(reading, parameters),
+        "reading": reading.record(),
         "runs": {label: {"start_SI": ep.start, "metrics": metrics[label]} for label, ep in runs.items()},
         "figure": png.name,
     }
@@ -184,33 +184,31 @@ def evaluate(sim: Simulation, ctl, seed: int, *, kick: float = 20.0) -> Evaluati
 
 
 def train_and_evaluate(task: Task, cfg, out: Path, *, resume: bool = False, progress: bool = True,
-                       parameters: dict | None = None, reading: dict | None = None) -> dict:
+                       reading: Reading | None = None) -> dict:
     """``airjet train``: train, save, run the greedy policy as in figure 11 or 12, write summary.json and the figure.
 
-    ``parameters``: FMU parameters (SI) of the training and the evaluation (the reading in force);
-    ``reading``: its record for summary.json (:func:`co_sim.studies.readings.record`).
+    ``reading``: the reading in force (:class:`~co_sim.studies.readings.Reading`; the default one when None),
+    of the training and the evaluation, recorded in summary.json.
     """
     from co_sim.runs.lifecycle import OutputFolder, graceful_stop
 
     with graceful_stop(), OutputFolder(out, "train") as folder:
         summary = _train_and_evaluate(task, cfg, out, folder.stage, resume=resume, progress=progress,
-                                      parameters=parameters, reading=reading)
+                                      reading=reading or default_reading())
         folder.commit()
     return summary
 
 
 def _train_and_evaluate(task: Task, cfg, out: Path, stage: Path, *, resume: bool, progress: bool,
-                        parameters: dict | None = None, reading: dict | None = None) -> dict:
+                        reading: Reading) -> dict:
     from .training import train
 
-    result = train(task, cfg, out, resume=resume, progress=progress, final=stage, parameters=parameters,
-                   reading=reading)
-    return _evaluate_trained(task, cfg, result, stage, parameters, reading)
+    result = train(task, cfg, out, resume=resume, progress=progress, final=stage, reading=reading)
+    return _evaluate_trained(task, cfg, result, stage, reading)
 
 
 def train_and_evaluate_seeds(task: Task, cfgs: list, out: Path, *, resume: bool = False,
-                             progress: bool = True, parameters: dict | None = None,
-                             reading: dict | None = None) -> dict:
+                             progress: bool = True, reading: Reading | None = None) -> dict:
     """``airjet train --seeds``: one setting, several seeds trained in one batch, each evaluated.
 
     Seed s goes to ``out/seed-<s>/`` (its policy, checkpoint, history, summary and figure,
@@ -221,21 +219,21 @@ def train_and_evaluate_seeds(task: Task, cfgs: list, out: Path, *, resume: bool 
 
     from .training import train_batch
 
+    reading = reading or default_reading()
     with graceful_stop(), OutputFolder(out, "train") as folder:
         outs = [out / f"seed-{c.seed}" for c in cfgs]
         finals = [folder.stage / f"seed-{c.seed}" for c in cfgs]
         for f in finals:
             f.mkdir(parents=True, exist_ok=True)
-        results = train_batch(task, cfgs, outs, resume=resume, progress=progress, finals=finals,
-                              parameters=parameters, reading=reading)
-        per_seed = {c.seed: _evaluate_trained(task, c, res, final, parameters, reading)
+        results = train_batch(task, cfgs, outs, resume=resume, progress=progress, finals=finals, reading=reading)
+        per_seed = {c.seed: _evaluate_trained(task, c, res, final, reading)
                     for c, res, final in zip(cfgs, results, finals)}
         for o, f in zip(outs, finals):  # the checkpoint stays with its seed's outputs
             ckpt = o / "checkpoint.npz"
             if ckpt.exists():
                 (f / "checkpoint.npz").write_bytes(ckpt.read_bytes())
         summary = {"task": task.name, "seeds": [c.seed for c in cfgs], "config": asdict(cfgs[0]) | {"seed": None},
-                   "airjet_version": airjet_ctrl.__version__, "reading": record_or_default(reading, parameters),
+                   "airjet_version": airjet_ctrl.__version__, "reading": reading.record(),
                    "train_wall_s": results[0].wall_seconds, "train_steps": sum(r.steps for r in results),
                    "train_steps_per_s": sum(r.steps for r in results) / max(results[0].wall_seconds, 1e-9),
                    "distribution": seed_distribution(task.name, per_seed),
@@ -265,13 +263,12 @@ def seed_distribution(task_name: str, per_seed: dict) -> dict:
     return {"speeds_conveyed": spread([float(c) for c in conveyed]), "of_speeds": len(FIG12_SPEEDS)}
 
 
-def _evaluate_trained(task: Task, cfg, result, out: Path, parameters: dict | None = None,
-                      reading: dict | None = None) -> dict:
+def _evaluate_trained(task: Task, cfg, result, out: Path, reading: Reading) -> dict:
     """The greedy policy of a training on figure 11 or 12; writes summary.json and the figure into ``out``."""
     ctl = result.controller
-    with Simulation(task, parameters, command_delay=choices_of(reading)["command_delay"]) as sim:
+    with Simulation(task, reading.parameters_in_force, command_delay=reading.command_delay) as sim:
         if task.figure == 11:
-            ep, m = evaluate_stabilization(sim, ctl, cfg.seed, kick=choices_of(reading)["kick_mm_s"])
+            ep, m = evaluate_stabilization(sim, ctl, cfg.seed, kick=reading.choice("kick_mm_s"))
             png = out / "figure11.png"
             plot_stabilization({f"learned ({cfg.algo}, {cfg.trials} trials)": ep}, task.y_g, task.band,
                                list(FIG11_PUSHES), png, "Greedy policy after learning (cf. the paper's figure 11)")
@@ -294,7 +291,7 @@ def _evaluate_trained(task: Task, cfg, result, out: Path, parameters: dict | Non
     h = result.history
     summary = {
         "task": task.name, "config": asdict(cfg), "fmu_guid": guid, "airjet_version": airjet_ctrl.__version__,
-        "reading": record_or_default(reading, parameters), "train_wall_s": result.wall_seconds,
+        "reading": reading.record(), "train_wall_s": result.wall_seconds,
         "train_steps": result.steps,
         "train_steps_per_s": result.steps / max(result.wall_seconds, 1e-9),
         "mean_return_last_50": recent_mean(h["return"], 50),

@@ -32,15 +32,14 @@ introduction ("the damping of the motion is very weak").  ``airjet readings``
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from airjet_ctrl.errors import InputError
 from airjet_ctrl.learners import SOaNRule
 from airjet_ctrl.local import DEFAULT_DECISION_RULE
 
 __all__ = ["Reading", "Choice", "CHOICES", "READINGS", "DEFAULT_READING", "parse_params", "parse_choices", "resolve",
-           "check_against_fmus", "record", "record_or_default", "choices_of", "SIDE_BY_SIDE", "task_for",
-           "command_delay_of"]
+           "check_against_fmus", "record", "choices_of", "SIDE_BY_SIDE", "default_reading"]
 
 
 @dataclass(frozen=True)
@@ -169,7 +168,15 @@ class Reading:
     sources : dict
         For each parameter, the sentence of the paper it reads and how.
     choices : dict
-        The values of :data:`CHOICES` this reading sets (the others keep their default).
+        The values of :data:`CHOICES` this reading sets (the others keep their default); in force, with
+        ``--choice`` on top (and a study's learner settings beside them).
+    fmu_parameters : dict or None
+        The FMU parameters in force: the reading's with ``--param`` on top (:meth:`applied`); None: the
+        reading's own.
+
+    A reading in force is the one value every layer passes on: the FMU parameters the plants get
+    (:attr:`parameters_in_force`), every open choice (:meth:`all_choices`, :meth:`choice`) and what
+    every output records of it (:meth:`record`).
     """
 
     name: str
@@ -177,10 +184,45 @@ class Reading:
     parameters: dict = field(default_factory=dict)
     sources: dict = field(default_factory=dict)
     choices: dict = field(default_factory=dict)
+    fmu_parameters: dict | None = None
 
     def all_choices(self) -> dict:
         """Every choice of :data:`CHOICES` with this reading's values on the defaults."""
         return {name: self.choices.get(name, c.default) for name, c in CHOICES.items()}
+
+    def choice(self, name: str):
+        """One open choice's value (:data:`CHOICES`, its default when the reading does not set it)."""
+        return self.choices[name] if name in self.choices else CHOICES[name].default
+
+    @property
+    def parameters_in_force(self) -> dict:
+        """The FMU parameters the plants get (SI)."""
+        return dict(self.parameters if self.fmu_parameters is None else self.fmu_parameters)
+
+    def applied(self, parameters: dict | None = None, choices: dict | None = None) -> Reading:
+        """This reading with FMU ``parameters`` and open ``choices`` set on top."""
+        return replace(self, fmu_parameters={**self.parameters_in_force, **(parameters or {})},
+                       choices={**self.choices, **(choices or {})})
+
+    def record(self) -> dict:
+        """What every output records of this reading in force (:func:`record`)."""
+        return record(self, self.parameters_in_force)
+
+    @property
+    def command_delay(self) -> int:
+        """The loop's timing: 0 (the command acts in its own period) or 1 (one period later, as FMI masters)."""
+        return int(self.choice("command_delay"))
+
+    def task(self, name: str):
+        """The task of that name as this reading's choices shape it (:meth:`co_sim.core.tasks.Task.shaped`)."""
+        from co_sim.core.tasks import get_task
+
+        return get_task(name).shaped(self.all_choices())
+
+    def tiling_step(self, task) -> float:
+        """The tiling step (mm) of the task's broadcast-state learners (its
+        :attr:`~co_sim.core.tasks.Task.tiling_choice`)."""
+        return float(self.choice(task.tiling_choice))
 
     def to_dict(self) -> dict:
         return {"name": self.name, "summary": self.summary, "parameters": dict(self.parameters),
@@ -259,20 +301,19 @@ def parse_choices(items: list[str] | None) -> dict:
 
 
 def resolve(reading: str | None, params: list[str] | None = None,
-            choices: list[str] | None = None) -> tuple[Reading, dict]:
-    """The reading of that name (default :data:`DEFAULT_READING`) and the FMU parameters in force: the
-    reading's values with ``--param`` items on top.  ``choices`` (``--choice`` items) are checked
-    and become the returned reading's (a reading of the same name with those choices)."""
+            choices: list[str] | None = None) -> Reading:
+    """The reading of that name (default :data:`DEFAULT_READING`) in force: its FMU parameters with the
+    ``--param`` items on top and its choices with the ``--choice`` items on top, each item checked."""
     name = DEFAULT_READING if reading is None else reading
     if name not in READINGS:
         raise InputError(f"--reading {name!r}: expected one of {', '.join(READINGS)}")
-    r = READINGS[name]
-    extra = parse_choices(choices)
-    if extra:
-        from dataclasses import replace
+    return READINGS[name].applied(parse_params(params), parse_choices(choices))
 
-        r = replace(r, choices={**r.choices, **extra})
-    return r, {**r.parameters, **parse_params(params)}
+
+def default_reading(parameters: dict | None = None) -> Reading:
+    """The default reading in force, with FMU ``parameters`` on top: what a caller of the Python API that names
+    no reading runs under."""
+    return READINGS[DEFAULT_READING].applied(parameters)
 
 
 def check_against_fmus(parameters: dict, fmus: list[str]) -> None:
@@ -300,33 +341,6 @@ def record(reading: Reading, parameters: dict) -> dict:
             "choice_overrides": {k: v for k, v in chosen.items() if preset_choices.get(k) != v}}
 
 
-def record_or_default(rec: dict | None, parameters: dict | None) -> dict:
-    """``rec`` as it is, or (a caller of the Python API that named no reading) the default reading's record with
-    ``parameters`` on top: what every summary.json stores."""
-    if rec is not None:
-        return rec
-    r = READINGS[DEFAULT_READING]
-    return record(r, {**r.parameters, **(parameters or {})})
-
-
 def choices_of(rec: dict | None) -> dict:
     """Every open choice's value of a record (:func:`record`), the defaults for None or an older record."""
     return {name: c.default for name, c in CHOICES.items()} | dict((rec or {}).get("choices") or {})
-
-
-def command_delay_of(choices: dict | None) -> int:
-    """The ``command_delay`` of a reading's choices (0 for None or choices without it): the loop's timing."""
-    return int(choices_of({"choices": choices})["command_delay"])
-
-
-def task_for(name: str, choices: dict | None = None):
-    """The task of that name as the reading's choices shape it (the stabilization's training start speeds)."""
-    from co_sim.core.tasks import get_task
-
-    return get_task(name).shaped(choices_of({"choices": choices}))
-
-
-def tiling_step(task, choices: dict | None = None) -> float:
-    """The tiling step (mm) of the task's broadcast-state learners under a reading's choices (the task's
-    :attr:`~co_sim.core.tasks.Task.tiling_choice`)."""
-    return float(choices_of({"choices": choices})[task.tiling_choice])

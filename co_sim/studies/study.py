@@ -36,7 +36,7 @@ import csv
 import math
 import tempfile
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -46,7 +46,7 @@ from airjet_ctrl.errors import InputError
 from airjet_ctrl.randomness import CounterStream, episode_key
 from co_sim.runs.executor import Job
 
-from .readings import CHOICES, READINGS, record
+from .readings import CHOICES, READINGS, Reading, record
 from .training import LOCAL_CHOICES, SOAN_CHOICES
 
 __all__ = ["k_grid", "parse_vary", "JOB_OF_CLAIM", "StudyBudget", "STUDY_FULL", "STUDY_QUICK", "STUDY_TINY", "K_GRID",
@@ -108,6 +108,11 @@ class StudyRow:
     def key(self) -> tuple:
         """What the runs depend on: two rows of the same key share their runs."""
         return (tuple(sorted(self.parameters.items())), tuple(sorted(self.choices.items())))
+
+    def in_force(self) -> Reading:
+        """The row as the reading in force its jobs run under: its reading with the row's FMU parameters,
+        choices and learner settings (``--vary``)."""
+        return replace(READINGS[self.reading], choices=dict(self.choices), fmu_parameters=dict(self.parameters))
 
 
 #: the learners' hyper-parameters ``--vary`` takes, and the jobs whose learners have each: ``alpha``,
@@ -369,7 +374,7 @@ def claims_table(rows: list[StudyRow], per_row: dict, claims=tuple(CLAIMS)) -> l
 
 # --- the jobs (each a pure function of its arguments, run in a worker) ----------------------
 
-def job_classical(parameters: dict, choices: dict, seed: int) -> dict:
+def job_classical(reading: Reading, seed: int) -> dict:
     """Figures 6 and 8 (static field) and the dynamic field on both tasks, for one seed."""
     from co_sim.core.controllers import make_controller
     from co_sim.core.master import Simulation
@@ -378,13 +383,13 @@ def job_classical(parameters: dict, choices: dict, seed: int) -> dict:
     from .experiments import evaluate_conveying, evaluate_stabilization
 
     out = {}
-    delay = int(choices["command_delay"])
+    parameters, delay, kick = reading.parameters_in_force, reading.command_delay, reading.choice("kick_mm_s")
     with Simulation(get_task("stabilization"), parameters, command_delay=delay) as sim:
         pvf = make_controller("pvf", sim)
         ep = sim.run(pvf, rng=CounterStream(episode_key(seed, 6)), start={"y0": 6.0}, duration=15.0,
-                     perturbations=sim.perturbations([0, 5, 10], kick=choices["kick_mm_s"]))
+                     perturbations=sim.perturbations([0, 5, 10], kick=kick))
         out["fig6"] = fig6_criteria(ep.t, ep.state[:, 1], sim.task.y_g)
-        _, m = evaluate_stabilization(sim, make_controller("dvf", sim), seed, kick=choices["kick_mm_s"])
+        _, m = evaluate_stabilization(sim, make_controller("dvf", sim), seed, kick=kick)
         out["dvf_settling"] = m["settling_time"]
     with Simulation(get_task("conveying"), parameters, command_delay=delay) as sim:
         out["fig8_conveyed"] = sum(m["success"] for _, m in evaluate_conveying(sim, make_controller("pvf", sim),
@@ -394,26 +399,24 @@ def job_classical(parameters: dict, choices: dict, seed: int) -> dict:
     return out
 
 
-def job_learned(task_name: str, parameters: dict, choices: dict, seeds: list[int], trials: int) -> dict:
+def job_learned(task_name: str, reading: Reading, seeds: list[int], trials: int) -> dict:
     """Train the seeds of one task in one batch, evaluate each greedy policy: {seed: numbers}."""
     from co_sim.core.master import Simulation
 
     from .experiments import evaluate
-    from .readings import task_for, tiling_step
     from .training import TrainConfig, train_batch
 
-    task = task_for(task_name, choices)
-    hyper = _hyper(choices, f"fig{task.figure}")
+    task = reading.task(task_name)
+    hyper = _hyper(reading.choices, f"fig{task.figure}")
     cfgs = [TrainConfig.paper(task_name, trials=trials, seed=s, checkpoint_every=trials,
-                              tiling_step_mm=tiling_step(task, choices), **hyper) for s in seeds]
+                              tiling_step_mm=reading.tiling_step(task), **hyper) for s in seeds]
     with tempfile.TemporaryDirectory(prefix="airjet-study-") as tmp:
         outs = [Path(tmp) / f"seed-{s}" for s in seeds]
-        results = train_batch(task, cfgs, outs, progress=False, parameters=parameters,
-                              command_delay=int(choices["command_delay"]))
+        results = train_batch(task, cfgs, outs, progress=False, reading=reading)
     out = {}
-    with Simulation(task, parameters, command_delay=int(choices["command_delay"])) as sim:
+    with Simulation(task, reading.parameters_in_force, command_delay=reading.command_delay) as sim:
         for s, res in zip(seeds, results):
-            ev = evaluate(sim, res.controller, s, kick=choices["kick_mm_s"])
+            ev = evaluate(sim, res.controller, s, kick=reading.choice("kick_mm_s"))
             if task.figure == 11:
                 out[s] = {"fig11": fig11_criteria(ev.runs["fig11"][1])}
             else:
@@ -421,7 +424,7 @@ def job_learned(task_name: str, parameters: dict, choices: dict, seeds: list[int
     return out
 
 
-def job_table1(parameters: dict, choices: dict, seed: int, runs: int, episodes: int, algo: str | None = None,
+def job_table1(reading: Reading, seed: int, runs: int, episodes: int, algo: str | None = None,
                evaluation: int = 100) -> dict:
     """Table 1 for one seed: the runs of one algorithm (``algo``; None: all three) in one batch, each with its
     final greedy evaluation and its diagnostics (:func:`co_sim.studies.table1.run_group`):
@@ -429,10 +432,10 @@ def job_table1(parameters: dict, choices: dict, seed: int, runs: int, episodes: 
     from .table1 import ALGORITHMS, run_group
 
     algos = list(ALGORITHMS) if algo is None else [algo]
-    hyper = _hyper(choices, "table1")
+    hyper = _hyper(reading.choices, "table1")
     if "hysteretic" not in algos:
         hyper.pop("beta", None)
-    done = run_group([(a, r) for a in algos for r in range(runs)], episodes, seed, (), parameters, choices,
+    done = run_group([(a, r) for a in algos for r in range(runs)], episodes, seed, (), reading,
                      hyper=hyper, evaluate=evaluation, diagnostics=True)
     return {"table1_runs": {a: [{k: d[k] for k in ("success", "greedy_success", "diagnostics")}
                                 for r in range(runs) for d in done if d["algo"] == a and d["run"] == r]
@@ -495,20 +498,20 @@ def _work(rows: list[StudyRow], seeds: list[int], budget: StudyBudget, claims=tu
             work.extend(items(key))
 
     for row in rows:
-        p, c = row.parameters, row.choices
+        r = row.in_force()
         if "fig12" in kinds:
-            add(row, "fig12", lambda k: [Job(k, job_learned, ("conveying", p, c, seeds, budget.conveying_trials))])
+            add(row, "fig12", lambda k: [Job(k, job_learned, ("conveying", r, seeds, budget.conveying_trials))])
         if "table1" in kinds:
             for algo in ("q", "hysteretic", "soan"):
                 add(row, f"table1:{algo}", lambda k, algo=algo: [
-                    Job((k, s), job_table1, (p, c, s, budget.local_runs, budget.local_episodes, algo,
+                    Job((k, s), job_table1, (r, s, budget.local_runs, budget.local_episodes, algo,
                                              budget.local_eval))
                     for s in seeds])
         if "fig11" in kinds:
-            add(row, "fig11", lambda k: [Job(k, job_learned, ("stabilization", p, c, seeds,
+            add(row, "fig11", lambda k: [Job(k, job_learned, ("stabilization", r, seeds,
                                                               budget.stabilization_trials))])
         if "classical" in kinds:
-            add(row, "classical", lambda k: [Job((k, s), job_classical, (p, c, s)) for s in seeds])
+            add(row, "classical", lambda k: [Job((k, s), job_classical, (r, s)) for s in seeds])
     return work
 
 

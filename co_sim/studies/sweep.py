@@ -364,6 +364,14 @@ def run_parameters(setting: dict) -> dict:
     return {**reading.parameters, **{k[4:]: v for k, v in setting.items() if k.startswith("fmu.")}}
 
 
+def run_reading(setting: dict):
+    """The reading in force of a run (:class:`~co_sim.studies.readings.Reading`): its reading with the run's
+    FMU parameters (:func:`run_parameters`) and open choices (:func:`run_choices`)."""
+    from .readings import READINGS
+
+    return READINGS[setting.get("reading", "weak-damping")].applied(run_parameters(setting), run_choices(setting))
+
+
 def _reading_values(setting: dict) -> str:
     """The run's reading in full, as JSON for its row: FMU parameters in force and every open choice."""
     import json
@@ -414,7 +422,6 @@ def run_settings(settings: list[dict]) -> list[dict]:
     from co_sim.core.batch import BatchSimulation
     from co_sim.core.controllers import make_controller
     from co_sim.core.master import Simulation
-    from co_sim.core.tasks import get_task
 
     from .experiments import evaluate
     from .training import TrainConfig, make_learning_controller, make_local_controller
@@ -422,27 +429,24 @@ def run_settings(settings: list[dict]) -> list[dict]:
     if len({batch_key(s) for s in settings}) != 1:
         raise InputError("run_settings: the settings of one batch may differ in their seed only")
     first = settings[0]
-    task = get_task(first["task"])
-    parameters = run_parameters(first)
+    reading = run_reading(first)
+    parameters, delay = reading.parameters_in_force, reading.command_delay
     hyper = {k: float(first[k]) for k in HYPER if k in first}
     seeds = [int(s["seed"]) for s in settings]
     episodes, kind = int(first["episodes"]), first["controller"]
     R = len(settings)
-    choices = run_choices(first)
-    from .readings import task_for, tiling_step
-
-    task = task_for(task.name, choices)
+    task = reading.task(first["task"])
     if kind in task.classical:
         histories, steps, controllers = [[] for _ in settings], [0] * R, None
     else:
-        with BatchSimulation(task, R, parameters, command_delay=choices["command_delay"]) as bsim:
+        with BatchSimulation(task, R, parameters, command_delay=delay) as bsim:
             if task.decentralized:
                 extra = {"beta": float(first["beta"])} if "beta" in first else {}
-                ctl = make_local_controller(kind, bsim.layout, LearnerConfig(**hyper), R, choices, **extra)
+                ctl = make_local_controller(kind, bsim.layout, LearnerConfig(**hyper), R, reading.choices, **extra)
             else:
                 extra = {"bias": float(first["bias"])} if "bias" in first else {}
                 ctl = make_learning_controller(TrainConfig.paper(task.name, kind, episodes, seeds[0],
-                                                                 tiling_step_mm=tiling_step(task, choices), **hyper,
+                                                                 tiling_step_mm=reading.tiling_step(task), **hyper,
                                                                  **extra), bsim, R)
             keys = [[episode_key(seed, k) for k in range(episodes)] for seed in seeds]
             histories = bsim.run(ctl, keys, learn=True)
@@ -453,9 +457,9 @@ def run_settings(settings: list[dict]) -> list[dict]:
         returns = [e.total_reward for e in histories[r]]
         successes = [bool(e.success) for e in histories[r]]
         if not task.decentralized:  # the greedy (or fixed) controller on the paper's evaluation
-            with Simulation(task, parameters, command_delay=choices["command_delay"]) as sim:
+            with Simulation(task, parameters, command_delay=delay) as sim:
                 ctl = make_controller(kind, sim) if controllers is None else controllers[r]
-                ev = evaluate(sim, ctl, seed, kick=choices["kick_mm_s"])
+                ev = evaluate(sim, ctl, seed, kick=reading.choice("kick_mm_s"))
                 returns, successes = ev.returns, ev.successes
         out.append({"success_pct": success_percent(successes), "mean_return": mean_or_none(returns),
                     "steps": steps[r]})

@@ -27,7 +27,7 @@ from co_sim.core.errors import InputError
 from co_sim.core.tasks import get_task
 
 from .aggregate import table1_rows
-from .readings import record_or_default
+from .readings import Reading, default_reading
 from .training import ALGORITHMS, CONFIG, make_local_controller
 
 __all__ = ["ALGORITHMS", "PAPER_TABLE1", "make_local_controller", "render_table1", "check_size", "run_one", "run_batch",
@@ -38,12 +38,12 @@ PAPER_TABLE1 = {"q": (63.0, 24.0), "hysteretic": (19.0, 31.0), "soan": (81.0, 6.
 
 
 def run_batch(algo: str, runs: list[int], episodes: int, seed: int = 1, keep_trajectories: tuple = (),
-              parameters: dict | None = None) -> list[dict]:
+              reading: Reading | None = None) -> list[dict]:
     """Learning runs of one algorithm in one batch; per run its per-episode successes (and trajectories when asked).
 
     ``keep_trajectories``: the runs whose episode paths are kept (figure 15).
     """
-    return run_group([(algo, r) for r in runs], episodes, seed, [(algo, r) for r in keep_trajectories], parameters)
+    return run_group([(algo, r) for r in runs], episodes, seed, [(algo, r) for r in keep_trajectories], reading)
 
 
 #: the final greedy policies' evaluation: this many episodes, the same starts and failure seeds for every
@@ -86,12 +86,13 @@ def block_diagnostics(member: OptionsController, run: int, successes: list[bool]
 
 
 def run_group(work: list[tuple[str, int]], episodes: int, seed: int = 1, keep_trajectories=(),
-              parameters: dict | None = None, choices: dict | None = None, hyper: dict | None = None,
+              reading: Reading | None = None, hyper: dict | None = None,
               evaluate: int = 0, diagnostics: bool = False) -> list[dict]:
     """Learning runs of any algorithms, (algo, run) pairs, in one batch (one controller per algorithm side by
     side); per run its per-episode successes (and trajectories for the pairs in ``keep_trajectories``).
-    ``parameters``: FMU parameters (SI), the reading in force; ``choices``: its open choices (SOaN's
-    parts, the decision rule, the command delay); ``hyper``: hyper-parameters on top of the paper's
+    ``reading``: the reading in force (:class:`~co_sim.studies.readings.Reading`; the default one when None):
+    its FMU parameters and its open choices (SOaN's parts, the decision rule, the command delay);
+    ``hyper``: hyper-parameters on top of the paper's
     (``alpha``, ``gamma``, ``epsilon`` of every learner, ``beta`` of hysteretic Q-learning).
 
     ``evaluate``: also each run's final greedy policy on this many of the fixed starts
@@ -100,8 +101,7 @@ def run_group(work: list[tuple[str, int]], episodes: int, seed: int = 1, keep_tr
     :func:`block_diagnostics` every :data:`DIAGNOSTIC_BLOCK` episodes (``diagnostics``, a list of blocks)."""
     from co_sim.core.batch import ControllerGroup
 
-    from .readings import command_delay_of
-
+    reading = reading or default_reading()
     hyper = dict(hyper or {})
     beta = hyper.pop("beta", None)
     config = LearnerConfig(**{**CONFIG.to_dict(), **hyper}) if hyper else CONFIG
@@ -110,10 +110,11 @@ def run_group(work: list[tuple[str, int]], episodes: int, seed: int = 1, keep_tr
     t0 = time.perf_counter()
     keep = {tuple(k) for k in keep_trajectories}
     order = sorted(work, key=lambda ar: list(ALGORITHMS).index(ar[0]))  # each algorithm's runs side by side
-    with BatchSimulation(task, len(order), parameters, command_delay=command_delay_of(choices)) as sim:
+    with BatchSimulation(task, len(order), reading.parameters_in_force, command_delay=reading.command_delay) as sim:
         algos = list(dict.fromkeys(a for a, _ in order))
         ctl = ControllerGroup([make_local_controller(a, sim.layout, config, n_runs=sum(x == a for x, _ in order),
-                                                     choices=choices, beta=beta if a == "hysteretic" else None,
+                                                     choices=reading.choices,
+                                                     beta=beta if a == "hysteretic" else None,
                                                      diagnostics=diagnostics)
                                for a in algos])
         # slot -> (its algorithm's controller, the run's index there)
@@ -155,9 +156,9 @@ def run_group(work: list[tuple[str, int]], episodes: int, seed: int = 1, keep_tr
 
 
 def run_one(algo: str, run: int, episodes: int, seed: int = 1, keep_trajectories: bool = False,
-            parameters: dict | None = None) -> dict:
+            reading: Reading | None = None) -> dict:
     """One learning run (a batch of one); returns per-episode successes (and trajectories when asked)."""
-    return run_batch(algo, [run], episodes, seed, (run,) if keep_trajectories else (), parameters)[0]
+    return run_batch(algo, [run], episodes, seed, (run,) if keep_trajectories else (), reading)[0]
 
 
 def batches(runs: int, jobs: int, batch: int | None = None) -> list[list[tuple[str, int]]]:
@@ -219,11 +220,12 @@ def check_size(runs: int, episodes: int) -> None:
 
 
 def table1(out: Path, runs: int = 5, episodes: int = 400, jobs: int | None = None, seed: int = 1,
-           progress: bool = True, batch: int | None = None, parameters: dict | None = None,
-           reading: dict | None = None, evaluation: int = EVALUATION_EPISODES) -> dict:
+           progress: bool = True, batch: int | None = None, reading: Reading | None = None,
+           evaluation: int = EVALUATION_EPISODES) -> dict:
     """Run every algorithm ``runs`` times in parallel processes; write the table and figure 15.
 
-    ``evaluation``: the fixed starts on which each run's final greedy policy is evaluated (0: none).
+    ``reading``: the reading in force (the default one when None), recorded; ``evaluation``: the fixed
+    starts on which each run's final greedy policy is evaluated (0: none).
 
     The files appear together when every run has finished (:class:`~co_sim.runs.lifecycle.OutputFolder`);
     on SIGINT / SIGTERM the workers are killed and ``out`` keeps its earlier files.
@@ -231,6 +233,7 @@ def table1(out: Path, runs: int = 5, episodes: int = 400, jobs: int | None = Non
     from co_sim.runs.lifecycle import Interrupted, OutputFolder, WorkerPool, graceful_stop, worker_count
 
     check_size(runs, episodes)
+    reading = reading or default_reading()
     with graceful_stop(), OutputFolder(out, "table1") as folder:
         jobs = worker_count(jobs, 3 * runs)
         work = batches(runs, jobs, batch)
@@ -242,9 +245,8 @@ def table1(out: Path, runs: int = 5, episodes: int = 400, jobs: int | None = Non
                 from co_sim.runs.progress import progress_bar
 
                 bar = progress_bar(3 * runs, "table 1 runs", "run", enabled=progress)
-                choices = (reading or {}).get("choices")
-                tasks = ((tuple(group), run_group, (group, episodes, seed, [("soan", 0)], parameters, choices,
-                                                    None, evaluation)) for group in work)
+                tasks = ((tuple(group), run_group, (group, episodes, seed, [("soan", 0)], reading, None, evaluation))
+                         for group in work)
                 for _, f in pool.run(tasks):
                     done = f.result()
                     results.extend(done)
@@ -258,7 +260,7 @@ def table1(out: Path, runs: int = 5, episodes: int = 400, jobs: int | None = Non
             if bar is not None:
                 bar.close()
         summary = _write_table1(folder.stage, results, runs, episodes, seed, jobs, time.perf_counter() - t0,
-                                record_or_default(reading, parameters), evaluation)
+                                reading.record(), evaluation)
         folder.commit()
     return summary
 

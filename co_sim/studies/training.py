@@ -32,6 +32,7 @@ from co_sim.core.batch import BatchSimulation
 from co_sim.core.tasks import TASKS, Task
 
 from .aggregate import recent_mean, success_percent
+from .readings import Reading, choices_of, default_reading
 
 __all__ = ["TrainConfig", "make_learning_controller", "make_local_controller", "ALGORITHMS", "HYSTERETIC_BETA",
            "SOAN_CHOICES", "LOCAL_CHOICES", "soan_options", "train", "train_batch", "TrainResult"]
@@ -130,8 +131,6 @@ LOCAL_CHOICES = ("decision_rule", "command_delay")
 def soan_options(choices: dict | None) -> dict:
     """SOaN's parts (:class:`~airjet_ctrl.learners.SOaNRule` keyword arguments) from a reading's choices
     (:data:`SOAN_CHOICES`; the defaults for None)."""
-    from .readings import choices_of
-
     ch = choices_of({"choices": choices})
     return {part: ch[name] for part, name in SOAN_CHOICES.items()}
 
@@ -147,8 +146,6 @@ def make_local_controller(algo: str, layout, config: LearnerConfig = CONFIG, n_r
     controller's counts (:meth:`~airjet_ctrl.local.OptionsController.take_counts`)."""
     if algo not in ALGORITHMS:
         raise InputError(f"unknown algorithm {algo!r}: expected one of {', '.join(ALGORITHMS)}")
-    from .readings import choices_of
-
     ch = choices_of({"choices": choices})
     kw = soan_options(choices) if algo == "soan" else {}
     if beta is not None:
@@ -230,43 +227,41 @@ def _load_checkpoint(path: Path, cfg: TrainConfig, ctl: TabularController, run: 
 
 
 def train(task: Task, cfg: TrainConfig, out: Path, *, resume: bool = False, progress: bool = True,
-          parameters: dict | None = None, final: Path | None = None, reading: dict | None = None,
-          command_delay: int | None = None) -> TrainResult:
+          final: Path | None = None, reading: Reading | None = None) -> TrainResult:
     """Train the task's agents for ``cfg.trials`` episodes; write the policy, the checkpoint and the history.
 
     The checkpoint goes to ``out``; the policy and the history to ``final`` (default ``out``;
     ``airjet train`` passes its staging folder).  On SIGINT / SIGTERM the
     :class:`~co_sim.runs.lifecycle.Interrupted` raised says which episode the checkpoint holds.
     """
-    return train_batch(task, [cfg], [out], resume=resume, progress=progress, parameters=parameters,
-                       finals=None if final is None else [final], reading=reading, command_delay=command_delay)[0]
+    return train_batch(task, [cfg], [out], resume=resume, progress=progress,
+                       finals=None if final is None else [final], reading=reading)[0]
 
 
 def train_batch(task: Task, cfgs: list[TrainConfig], outs: list[Path], *, resume: bool = False,
-                progress: bool = True, parameters: dict | None = None,
-                finals: list[Path] | None = None, reading: dict | None = None,
-                command_delay: int | None = None) -> list[TrainResult]:
+                progress: bool = True, finals: list[Path] | None = None,
+                reading: Reading | None = None) -> list[TrainResult]:
     """Train several seeds of one setting in one batch; as :func:`train` for each (``outs[r]``, ``finals[r]``).
 
-    ``reading``: the record of the reading in force (:func:`co_sim.studies.readings.record`), kept in each
-    policy file with its FMU parameters (the default reading's when None).  ``command_delay``: the
-    loop's timing (:class:`co_sim.core.master.Simulation`; default the reading's ``command_delay``
-    choice), recorded in the checkpoints and policies.
+    ``reading``: the reading in force (:class:`co_sim.studies.readings.Reading`; the default reading when
+    None): its FMU parameters go to the plants, its ``command_delay`` sets the loop's timing
+    (:class:`co_sim.core.master.Simulation`), and its record is kept in each policy file, the parameters
+    and the delay also in the checkpoints.
 
     The configurations may differ in their seed only.  Each run's result (tables, history,
     checkpoints, policy) is exactly its result alone.
     """
     from co_sim.runs.lifecycle import Interrupted
 
-    from .readings import choices_of
-
     _check_batch(cfgs, outs, finals)
+    reading = reading or default_reading()
+    parameters = reading.parameters_in_force
     R = len(cfgs)
     finals = list(outs) if finals is None else list(finals)
     ckpts = [Path(o) / "checkpoint.npz" for o in outs]
     for o in outs:
         Path(o).mkdir(parents=True, exist_ok=True)
-    delay = int(choices_of(reading)["command_delay"]) if command_delay is None else int(command_delay)
+    delay = reading.command_delay
     with BatchSimulation(task, R, parameters, command_delay=delay) as sim:
         log = _TrainingLog(cfgs, ckpts, make_learning_controller(cfgs[0], sim, n_runs=R), parameters, delay)
         if resume:
@@ -282,7 +277,7 @@ def train_batch(task: Task, cfgs: list[TrainConfig], outs: list[Path], *, resume
         log.close_bar()
         wall = time.perf_counter() - log.t0
     log.ctl.learning = False
-    return _write_results(log, finals, wall, parameters, reading)
+    return _write_results(log, finals, wall, reading)
 
 
 def _check_batch(cfgs: list[TrainConfig], outs: list[Path], finals: list[Path] | None) -> None:
@@ -384,17 +379,14 @@ class _TrainingLog:
         return "; ".join(parts) + ("; run the same command with --resume to go on" if resumable else "")
 
 
-def _write_results(log: _TrainingLog, finals: list[Path], wall: float, parameters: dict | None,
-                   reading: dict | None) -> list[TrainResult]:
+def _write_results(log: _TrainingLog, finals: list[Path], wall: float, reading: Reading) -> list[TrainResult]:
     """Each run's policy and history into ``finals[r]``; its :class:`TrainResult` (``wall``: the batch's, s)."""
-    from .readings import record_or_default
-
     results = []
-    reading_rec = record_or_default(reading, parameters)
+    reading_rec, parameters = reading.record(), reading.parameters_in_force
     for r, cfg in enumerate(log.cfgs):
         h = log.histories[r]
         _save_atomic(log.ctl, Path(finals[r]) / "policy.npz", run=r, train_config=asdict(cfg), episodes=cfg.trials,
-                     fmu_parameters=dict(parameters or {}), reading=reading_rec, command_delay=log.delay,
+                     fmu_parameters=parameters, reading=reading_rec, command_delay=log.delay,
                      history={k: list(map(float, v)) for k, v in h.items()})
         _write_history(Path(finals[r]) / "history.csv", h)
         run_steps = int(sum(h["steps"][log.first[r]:]))  # the steps of this session
