@@ -95,3 +95,18 @@ def surface_core() -> Core:
 @pytest.fixture(scope="session")
 def strip_core() -> Core:
     return Core("strip")
+
+
+#: the test files that take longest (seconds of one worker, measured with ``pytest -n 2 --dist loadfile
+#: --durations=0`` on 2 cores), scheduled first: ``--dist loadfile`` hands the files out in collection order,
+#: and a long file that starts last leaves the other worker idle at the end
+LONGEST_FIRST = ("test_export.py", "test_study.py", "test_wheel.py", "test_modelica_strip.py", "test_reliability.py",
+                 "test_cli.py", "test_signals.py", "test_games.py", "test_compare.py", "test_docs.py",
+                 "test_learning.py", "test_release.py", "test_batch.py", "test_ecosystem.py",
+                 "test_atomic_outputs.py", "test_api_docs.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    """The longest files first (:data:`LONGEST_FIRST`), every other item in its collection order after them."""
+    rank = {name: k for k, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # a stable sort: the order within a file stays

@@ -23,19 +23,25 @@ def session():
 
 @pytest.fixture(scope="module")
 def results(session):
-    return {name: run_scenario(name, session=session) for name in SCENARIOS}
+    """The surface's scenarios, run once for the module (the strip's, the longest rumoca run, has its own
+    file, tests/test_modelica_strip.py, so that the two run on two cores)."""
+    return {name: run_scenario(name, session=session) for name in SCENARIOS if SCENARIOS[name].fmu == "surface"}
 
 
-@pytest.mark.parametrize("name", list(SCENARIOS))
-def test_modelica_and_fmu_agree(results, name):
-    r = results[name]
+def check_agreement(r) -> None:
+    """The Modelica run and the FMU's of one scenario agree within the scenario table's limits."""
     print(f"\n{format_table([r])}")
     assert r.travel > 1e-3  # the scenario does move the object
     # the limits are the scenario table's (co_sim/interop/modelica_check.py, about 10x the measured differences)
-    limits = SCENARIOS[name]
+    limits = SCENARIOS[r.name]
     assert r.max_position_difference <= limits.max_position_difference
     assert r.max_angle_difference <= limits.max_angle_difference
     assert r.within_limits
+
+
+@pytest.mark.parametrize("name", [n for n, s in SCENARIOS.items() if s.fmu == "surface"])
+def test_modelica_and_fmu_agree(results, name):
+    check_agreement(results[name])
 
 
 def test_counter_jet_bounce_really_bounces(results):
@@ -43,12 +49,6 @@ def test_counter_jet_bounce_really_bounces(results):
     vx = np.gradient(r.modelica[:, 0], r.time)
     assert vx[0] > 0 and vx[-1] < 0  # drifts east, comes back west
     assert r.modelica[:, 0].max() < 6.75e-3 - 1e-3  # never reaches over the nozzle
-
-
-def test_strip_field_keeps_x_and_theta_locked(results):
-    r = results["StripVectorField"]
-    assert np.all(r.modelica[:, 0] == r.modelica[0, 0]) and np.all(r.modelica[:, 2] == 0)
-    assert r.modelica[:, 1].max() > 9.5e-3 > r.modelica[:, 1].min()  # it swings across the target
 
 
 @pytest.mark.parametrize("top,fmu", [("Surface", "surface"), ("Strip", "strip")])

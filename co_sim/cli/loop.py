@@ -171,7 +171,9 @@ def add_simulate(sub) -> None:
     p.add_argument("--vx0", type=floats, nargs="+", default=None,
                    help="conveying: initial x-speed(s), mm/s: --vx0 -30, --vx0 -10 -30 -50 or --vx0=-10,-30 "
                         "(default: drawn in the task's range)")
-    p.add_argument("--y0", type=finite, default=None, help="stabilization: initial y, mm (default: drawn in [3, 15])")
+    lo, hi = TASKS["stabilization"].y0_range
+    p.add_argument("--y0", type=finite, default=None, help=f"stabilization: initial y, mm (default: drawn in "
+                                                            f"[{lo:g}, {hi:g}])")
     p.add_argument("--duration", type=finite, default=None, help="time limit, s (default: the task's, 10 s)")
     p.add_argument("--perturb", type=floats, nargs="+", default=None,
                    help="stabilization: times of short pushes, s (--perturb 0,5,10 or --perturb 0 5 10)")
