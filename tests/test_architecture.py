@@ -190,3 +190,17 @@ def test_no_function_of_co_sim_runs_over_80_lines_without_a_reason_above_it():
                 if not lines[first - 2].strip().startswith("# long:"):
                     long.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.name}")
     assert long == []
+
+
+def test_the_face_carries_its_names_and_stays_light():
+    """Every name of ``co_sim.__all__`` resolves; ``import co_sim`` loads neither matplotlib nor Gymnasium."""
+    import subprocess
+    import sys
+
+    code = ("import sys, co_sim\n"
+            "heavy = [m for m in ('matplotlib', 'gymnasium', 'pettingzoo') if m in sys.modules]\n"
+            "missing = [n for n in co_sim.__all__ if getattr(co_sim, n, None) is None]\n"
+            "print(heavy, missing)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "[] []", r.stdout
