@@ -112,6 +112,13 @@ def test_bad_option_value_is_one_line_and_exit_2(tmp_path):
     (["games", "--jobs", "0"], "--jobs 0: expected a positive number of processes"),
     (["games", "--episodes", "0"], "--episodes: '0': expected a whole number in [1, 1000000]"),
     (["table1", "--eval-episodes", "-1"], "--eval-episodes: '-1': expected a whole number in [0, 10000]"),
+    (["readings", "--connect-timeout", "0"], "--connect-timeout: '0': expected seconds in (0, 600]"),
+    (["readings", "--connect-timeout", "nan"], "--connect-timeout: 'nan': expected a finite number"),
+    (["readings", "--jobs", "two"], "--jobs two: expected a positive number of processes"),
+    (["simulate", "--task", "stabilization", "--controller", "pvf", "--y0", "19"],
+     "--y0 19.0: expected a position on the strip, in (0, 19) mm"),
+    (["simulate", "--task", "conveying", "--controller", "pvf", "--vx0", "-501"],
+     "--vx0: expected speeds in [-500, 500] mm/s"),
 ])
 def test_cli_bad_values_are_one_line_errors_with_exit_code_2(tmp_path, argv, message):
     r = subprocess.run([sys.executable, "-m", "co_sim.cli", *argv, "--out", str(tmp_path / "o")],
