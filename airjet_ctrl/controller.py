@@ -116,6 +116,12 @@ class BatchController(Controller):
     """
 
     n_runs: int = 1
+    _native = None  #: the C step of the period (airjet_ctrl.native.attach), or None: the Python path
+
+    @property
+    def path(self) -> str:
+        """Where the period runs: ``"c"`` (:mod:`airjet_ctrl.native`) or ``"python"`` (the reference)."""
+        return "python" if self._native is None else "c"
 
     def reset(self, rng=None) -> None:
         """Start an episode of every run; ``rng`` (a :class:`~airjet_ctrl.randomness.CounterStream`) gives its key."""

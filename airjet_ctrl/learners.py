@@ -340,9 +340,11 @@ class WatkinsQLambda(IndependentLearners):
         decay = config.gamma * config.lam
         live = 1 if decay <= 0 else math.ceil(math.log(config.trace_threshold) / math.log(decay)) + 1
         self._cap = max(2, live + 1)
-        # each pair as its cell in Q.reshape(-1): ((agent * n_states) + s) * n_actions + a
+        # each pair as its cell s * n_actions + a within its agent's table (so a pair never names another
+        # agent's table, and one agent's traces are a cell's own: airjet_ctrl.native)
         self._cell = np.zeros((self._cap, self.n_flat), dtype=np.int64)
         self._e = np.zeros((self._cap, self.n_flat))
+        self._block = self._agents * (n_states * n_actions)
 
     @property
     def live_traces(self) -> int:
@@ -359,17 +361,17 @@ class WatkinsQLambda(IndependentLearners):
         if agents is not None:
             raise InputError("WatkinsQLambda: the traces need every agent's transition (a mask, not agents)")
         cfg = self.config
-        cell = self._rows(s) * self.n_actions + a
+        local = np.asarray(s) * self.n_actions + a
         flat = _flat(self.Q)
-        delta = self._target(self.Q, r, s_next, discount, terminal) - flat.take(cell)
+        delta = self._target(self.Q, r, s_next, discount, terminal) - flat.take(self._block + local)
         step = cfg.alpha * delta
         if mask is not None:
             step = np.where(mask, step, 0.0)
         for buf in (self._cell, self._e):  # the oldest pair leaves (its trace is 0)
             buf[:-1] = buf[1:]
-        self._cell[-1] = cell
+        self._cell[-1] = local
         self._e[-1] = 1.0 if mask is None else mask
-        np.add.at(flat, self._cell.reshape(-1), (step * self._e).reshape(-1))  # oldest first, in index order
+        np.add.at(flat, (self._cell + self._block).reshape(-1), (step * self._e).reshape(-1))  # oldest first
         if terminal is True:
             self._e[...] = 0.0
             return delta
@@ -658,7 +660,7 @@ class SOaN(IndependentLearners):
         for k in ("Qmax", "visited", "F", "last_greedy"):
             self._of_run(getattr(self, k), run)[...] = d[k]
         self.rule = SOaNRule.from_array(d["soan_params"])
-        self.E = self._evaluate(self.F, self.Qmax, self.Q)
+        self.E[...] = self._evaluate(self.F, self.Qmax, self.Q)
 
 
 class RecursiveFMQ(SOaN):

@@ -212,10 +212,14 @@ class OptionsController(BatchController):
 
     def act_batch(self, detectors: np.ndarray, active: np.ndarray | None = None) -> np.ndarray:
         """Valve commands (R, M) from the detectors (R, D); ``active`` (R,) bool: runs that step (default all)."""
+        if self._native is not None:
+            return self._native.act(detectors, active).reshape(self.n_runs, self.n_nozzles)
         return self.act_local_batch(local_observations(detectors, self.view, self._matrix), active)
 
     def learn_batch(self, rewards, next_detectors, terminated, truncated, active=None) -> None:
         """Learn the transition of every (active) run: rewards (R,), next detectors (R, D), flags (R,)."""
+        if self._native is not None:
+            return self._native.learn(rewards, next_detectors, terminated, truncated, active)
         self.learn_local_batch(rewards, local_observations(next_detectors, self.view, self._matrix), terminated,
                                truncated, active)
 
@@ -247,11 +251,11 @@ class OptionsController(BatchController):
                 self.r_bar[agents], self.g_bar[agents] = 0.0, 1.0
             if self.diagnostics:
                 self._count_decisions(o, agents)
-        if active is None:
-            self._o, self._a = o, a
+        if active is None:  # in place: the C step (airjet_ctrl.native) holds pointers to these arrays
+            self._o[...], self._a[...] = o, a
         else:
             flat_active = np.repeat(moving, L.n_agents)
-            self._o, self._a = np.where(flat_active, o, self._o), np.where(flat_active, a, self._a)
+            self._o[...], self._a[...] = np.where(flat_active, o, self._o), np.where(flat_active, a, self._a)
         if self.diagnostics:
             self._counts[:, COUNTS.index("periods")] += moving
         self._started |= moving

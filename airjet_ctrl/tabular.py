@@ -166,25 +166,28 @@ class TabularController(BatchController):
 
     def act_batch(self, obs: np.ndarray, active: np.ndarray | None = None) -> np.ndarray:
         """Valve commands (R, M) for observations (R, 6); ``active`` (R,) bool: runs that step (default all)."""
+        if self._native is not None:
+            return self._native.act(obs, active)
         L = self.learners
         moving = self._all if active is None else np.asarray(active, dtype=bool)
         fresh = ~self._pending & moving
         s_run = self._states(obs) if fresh.any() else None  # pending runs chose in learn(), from this very state
+        # every array is written in place (the C step, airjet_ctrl.native, holds pointers to them)
         if fresh.all():
-            self._a, _ = self._choose(s_run, None if self.learning else 0.0, fresh)
-            self._s = np.repeat(s_run, L.n_agents)
+            self._a[...] = self._choose(s_run, None if self.learning else 0.0, fresh)[0]
+            self._s[...] = np.repeat(s_run, L.n_agents)
         elif fresh.any():
             a, _ = self._choose(s_run, None if self.learning else 0.0, fresh)
             flat = np.repeat(fresh, L.n_agents)
-            self._s = np.where(flat, np.repeat(s_run, L.n_agents), self._s)
-            self._a = np.where(flat, a, self._a)
+            self._s[...] = np.where(flat, np.repeat(s_run, L.n_agents), self._s)
+            self._a[...] = np.where(flat, a, self._a)
         self._pending &= ~moving
         self._started |= moving
         if active is None:
-            self._prev = obs[:, self._pos].astype(float)
+            self._prev[...] = obs[:, self._pos]
             self._has_prev[:] = True
         else:
-            self._prev = np.where(moving[:, None], obs[:, self._pos], self._prev)
+            self._prev[...] = np.where(moving[:, None], obs[:, self._pos], self._prev)
             self._has_prev |= moving
         self._k += moving
         valves = np.zeros((self.n_runs, self.n_nozzles), dtype=VALVE_DTYPE)
@@ -193,6 +196,8 @@ class TabularController(BatchController):
 
     def learn_batch(self, rewards, next_obs, terminated, truncated, active: np.ndarray | None = None) -> None:
         """Learn the transition of every (active) run: rewards (R,), next observations (R, 6), flags (R,)."""
+        if self._native is not None:
+            return self._native.learn(rewards, next_obs, terminated, truncated, active)
         if not self.learning:
             return
         L = self.learners
@@ -215,12 +220,12 @@ class TabularController(BatchController):
             L.update(self._s, self._a, r, s_next, L.config.gamma, False, explored, mask)
         keep = go_on & ~truncated
         if keep.all():
-            self._s, self._a = s_next, a_next
+            self._s[...], self._a[...] = s_next, a_next
         else:
             flat = np.repeat(keep, n)
-            self._s = np.where(flat, s_next, self._s)
-            self._a = np.where(flat, a_next, self._a)
-        self._pending = keep
+            self._s[...] = np.where(flat, s_next, self._s)
+            self._a[...] = np.where(flat, a_next, self._a)
+        self._pending[...] = keep
         ended = stepped & (terminated | truncated)
         if ended.any():
             L.end_episode(np.repeat(ended, n))

@@ -29,6 +29,8 @@ HERE = Path(__file__).resolve().parent
 
 CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
           "-fvisibility=hidden", "-ffp-contract=off"]
+#: the sources of build/libairjet_step.so (fmu_build/src)
+STEP_SOURCES = ["master_step.c", "learn_cell.c", "learn_batch.c"]
 SANITIZE = ["-fsanitize=address,undefined", "-fno-omit-frame-pointer", "-fno-sanitize-recover=undefined"]
 
 
@@ -150,7 +152,8 @@ def build(out: Path, cc: str = "gcc", sanitize: bool = False) -> list[Path]:
         zip_folder(folder, fmu)
         fmus.append(fmu)
         print(f"built {fmu}")
-    compile_library([gen.SRC / "master_step.c"], [include], out / "libairjet_step.so", cc, extra)
+    # the master's crossing and the learners' C step (airjet_ctrl.native) in one library
+    compile_library([gen.SRC / f for f in STEP_SOURCES], [include, gen.SRC], out / "libairjet_step.so", cc, extra)
     return fmus
 
 

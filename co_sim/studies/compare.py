@@ -118,7 +118,8 @@ def job_learned(task_name: str, trials: int, seed: int, n_seeds: int, out: str, 
         else:
             data = {"conveying": _conveying_eval(sim, ctl, seed, n_seeds)}
     data.update({"wall": res.wall_seconds, "trials": trials, "steps": res.steps,
-                 "last_return": recent_mean(res.history["return"], 50)})
+                 "last_return": recent_mean(res.history["return"], 50),
+                 "learner_path": ctl.meta.get("learner_path", "python")})
     return data
 
 
@@ -444,7 +445,10 @@ def _compare(out: Path, budget: Budget, jobs: int | None, seed: int, reading: Re
     timing = _timing(results, budget, jobs, wall, wall_runs, animated, wall_animations)
     rec = reading.record()
     _write_report(out, budget, seed, fmus, rec, tables, animated, timing)
-    summary = {"budget": budget.name, "seed": seed, "jobs": jobs, "wall_s": wall, "reading": rec,
+    # the learner path of every learning job (a trained controller's, or a table-1 run's policy record)
+    paths = sorted({v["learner_path"] if "learner_path" in v else v["policy"][0].get("learner_path", "python")
+                    for v in results.values() if isinstance(v, dict) and ("learner_path" in v or "policy" in v)})
+    summary = {"budget": budget.name, "seed": seed, "jobs": jobs, "wall_s": wall, "reading": rec, "learner_path": paths,
                "paper_vs_ours": [list(r) for r in paper_vs_ours(agg, budget)],
                "fmu_guid": {"strip": fmus.guid_strip, "surface": fmus.guid_surface},
                "animations": [{k: v for k, v in a.items() if k != "episode"} for a in animated],

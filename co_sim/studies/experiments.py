@@ -234,6 +234,7 @@ def train_and_evaluate_seeds(task: Task, cfgs: list, out: Path, *, resume: bool 
                 (f / "checkpoint.npz").write_bytes(ckpt.read_bytes())
         summary = {"task": task.name, "seeds": [c.seed for c in cfgs], "config": asdict(cfgs[0]) | {"seed": None},
                    "airjet_version": airjet_ctrl.__version__, "reading": reading.record(),
+                   "learner_path": results[0].controller.meta.get("learner_path", "python"),
                    "train_wall_s": results[0].wall_seconds, "train_steps": sum(r.steps for r in results),
                    "train_steps_per_s": sum(r.steps for r in results) / max(results[0].wall_seconds, 1e-9),
                    "distribution": seed_distribution(task.name, per_seed),
@@ -291,8 +292,8 @@ def _evaluate_trained(task: Task, cfg, result, out: Path, reading: Reading) -> d
     h = result.history
     summary = {
         "task": task.name, "config": asdict(cfg), "fmu_guid": guid, "airjet_version": airjet_ctrl.__version__,
-        "reading": reading.record(), "train_wall_s": result.wall_seconds,
-        "train_steps": result.steps,
+        "reading": reading.record(), "learner_path": result.controller.meta.get("learner_path", "python"),
+        "train_wall_s": result.wall_seconds, "train_steps": result.steps,
         "train_steps_per_s": result.steps / max(result.wall_seconds, 1e-9),
         "mean_return_last_50": recent_mean(h["return"], 50),
         "evaluation": evaluation, "evaluation_brief": brief, "figure": png.name,

@@ -242,9 +242,10 @@ def table1(out: Path, runs: int = 5, episodes: int = 400, jobs: int | None = Non
         bar = None
         try:
             with WorkerPool(min(jobs, len(work))) as pool:
+                from co_sim.core.learner_path import default_path, progress_note
                 from co_sim.runs.progress import progress_bar
 
-                bar = progress_bar(3 * runs, "table 1 runs", "run", enabled=progress)
+                bar = progress_bar(3 * runs, "table 1 runs" + progress_note(default_path()), "run", enabled=progress)
                 tasks = ((tuple(group), run_group, (group, episodes, seed, [("soan", 0)], reading, None, evaluation))
                          for group in work)
                 for _, f in pool.run(tasks):
@@ -296,6 +297,7 @@ def _write_table1(out: Path, results: list, runs: int, episodes: int, seed: int,
     plot_figure15(soan0["paths"], get_task("conveying-local"), out / "figure15.png")
     summary = {"runs": runs, "episodes": episodes, "seed": seed, "jobs": jobs, "wall_s": wall, "reading": reading,
                "evaluation_episodes": evaluation,
+               "learner_path": sorted({r["policy"][0].get("learner_path", "python") for r in results}),
                "steps": int(sum(r["steps"] for r in results)),
                "table": [{k: v for k, v in r.items() if k != "difference"} for r in rows]}
     write_json(out / "summary.json", summary)

@@ -29,6 +29,7 @@ from airjet_ctrl.local import N_LOCAL_OBS, OptionsController
 from airjet_ctrl.randomness import episode_key
 from airjet_ctrl.tabular import LEARNERS, PolicyFileError, TabularController
 from co_sim.core.batch import BatchSimulation
+from co_sim.core.learner_path import progress_note, put_on_path
 from co_sim.core.tasks import TASKS, Task
 
 from .aggregate import recent_mean, success_percent
@@ -137,13 +138,14 @@ def soan_options(choices: dict | None) -> dict:
 
 def make_local_controller(algo: str, layout, config: LearnerConfig = CONFIG, n_runs: int = 1,
                           choices: dict | None = None, beta: float | None = None,
-                          diagnostics: bool = False) -> OptionsController:
+                          diagnostics: bool = False, path: str | None = None) -> OptionsController:
     """One agent per nozzle on its five detectors, learning with ``algo`` (``n_runs`` runs in a batch).
 
     ``choices``: the reading's open choices (SOaN's parts, :func:`soan_options`; the decision
     rule of every learner; the command delay, recorded); ``beta``: hysteretic Q-learning's rate
     of the decreases (default 0.01, the paper's reference [13]); ``diagnostics``: the
-    controller's counts (:meth:`~airjet_ctrl.local.OptionsController.take_counts`)."""
+    controller's counts (:meth:`~airjet_ctrl.local.OptionsController.take_counts`); ``path``: the learner
+    path (:func:`co_sim.core.learner_path.put_on_path`; the one that ran is ``meta["learner_path"]``)."""
     if algo not in ALGORITHMS:
         raise InputError(f"unknown algorithm {algo!r}: expected one of {', '.join(ALGORITHMS)}")
     ch = choices_of({"choices": choices})
@@ -153,17 +155,20 @@ def make_local_controller(algo: str, layout, config: LearnerConfig = CONFIG, n_r
             raise InputError(f"beta = {beta!r}: a setting of hysteretic Q-learning, not of {algo!r}")
         kw["beta"] = float(beta)
     label = "soan" if algo == "soan" else "hysteretic"
-    return OptionsController(ALGORITHMS[algo][1](layout.n_nozzles, config, n_runs, **kw), layout,
-                             decide=ch["decision_rule"], diagnostics=diagnostics,
-                             meta={"algo": algo, **({label: kw} if kw else {}), "decision_rule": ch["decision_rule"],
-                                   "command_delay": int(ch["command_delay"])})
+    ctl = OptionsController(ALGORITHMS[algo][1](layout.n_nozzles, config, n_runs, **kw), layout,
+                            decide=ch["decision_rule"], diagnostics=diagnostics,
+                            meta={"algo": algo, **({label: kw} if kw else {}), "decision_rule": ch["decision_rule"],
+                                  "command_delay": int(ch["command_delay"])})
+    ctl.meta["learner_path"] = put_on_path(ctl, path)
+    return ctl
 
 
-def make_learning_controller(cfg: TrainConfig, sim, n_runs: int = 1) -> TabularController:
+def make_learning_controller(cfg: TrainConfig, sim, n_runs: int = 1, path: str | None = None) -> TabularController:
     """The agents of the task: the strip's 10 columns (state y) or the surface's 96 nozzles (state x, y).
 
     ``sim``: anything with the task's ``layout`` (a Simulation or a BatchSimulation);
-    ``n_runs``: the batch size (every run starts from the same tables).
+    ``n_runs``: the batch size (every run starts from the same tables); ``path``: the learner path
+    (:func:`co_sim.core.learner_path.put_on_path`; the one that ran is ``meta["learner_path"]``).
     """
     lay, task = sim.layout, TASKS[cfg.task]
     tiling, agents, features = task.learning_tiling(lay, cfg.tiling_step_mm)
@@ -172,8 +177,10 @@ def make_learning_controller(cfg: TrainConfig, sim, n_runs: int = 1) -> TabularC
         q0 = field_bias(actions_of_valves(task.static_field(lay)), tiling.n_states, N_ACTIONS, cfg.bias)
     n_agents = int(agents.max()) + 1
     learners = LEARNERS[cfg.algo](n_agents, tiling.n_states, N_ACTIONS, cfg.learner_config(), q0, n_runs=n_runs)
-    return TabularController(learners, tiling, agents, features,
-                             meta={"task": cfg.task, "layout": lay.name, "train_config": asdict(cfg)})
+    ctl = TabularController(learners, tiling, agents, features,
+                            meta={"task": cfg.task, "layout": lay.name, "train_config": asdict(cfg)})
+    ctl.meta["learner_path"] = put_on_path(ctl, path)
+    return ctl
 
 
 @dataclass
@@ -324,7 +331,7 @@ class _TrainingLog:
 
         cfgs, R = self.cfgs, len(self.cfgs)
         total = sum(c.trials for c in cfgs)
-        label = f"{cfgs[0].task} {cfgs[0].algo}" + (f" x {R} seeds" if R > 1 else "")
+        label = f"{cfgs[0].task} {cfgs[0].algo}" + (f" x {R} seeds" if R > 1 else "") + progress_note(self.ctl.path)
         self.bar = progress_bar(total, label, "ep", enabled=progress, initial=sum(self.first))
         self.t0 = time.perf_counter()
 

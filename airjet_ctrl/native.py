@@ -1,0 +1,297 @@
+"""The learning controllers' period in C: the same numbers as the Python classes, at the plant's speed.
+
+``fmu_build/src/learn_cell.c`` holds one learning cell (one agent's choice and update, C99,
+no heap, no libm) and ``learn_batch.c`` loops it over the agents and runs of a batch, with
+the tile coding, the local observations, the counter-based variates and the options'
+bookkeeping.  Both are built into ``libairjet_step.so`` (``make fmus``; the wheel ships it).
+
+The Python classes (:mod:`airjet_ctrl.learners`, :class:`~airjet_ctrl.tabular.TabularController`,
+:class:`~airjet_ctrl.local.OptionsController`) stay the readable reference: the C step works
+on *their* numpy arrays (tables, traces, bookkeeping) and gives their numbers bit for bit
+(``tests/test_native_learners.py``), so a controller can switch path at any period and its
+``state_dict``, policy files and checkpoints are the same whichever path ran.
+
+This module imports neither fmpy nor co_sim: a controller that drives hardware uses the C
+step from any build of the library (``NativeLibrary(path)``).  :func:`attach` puts a
+controller on the C path; its ``path`` attribute then reads ``"c"``.
+
+What stays on the Python path: the options controller with ``diagnostics`` (its counts), a
+broadcast-state controller of more than :data:`MAX_AGENTS` agents, and learners that are no
+class of this module (:func:`supported` says why).
+"""
+
+from __future__ import annotations
+
+import ctypes
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+from .learners import DistributedQ, HystereticQ, IndependentLearners, QLearners, SOaN, WatkinsQLambda
+
+__all__ = ["NativeLibrary", "NativeError", "attach", "detach", "supported", "LEARN_VERSION", "PATHS"]
+
+#: AIRJET_LEARN_VERSION of fmu_build/src/learn_batch.c that this module's structures mirror
+LEARN_VERSION = 1
+#: the two paths a learning controller runs on (recorded in results as ``learner_path``)
+PATHS = ("c", "python")
+_KIND = {QLearners: 0, HystereticQ: 1, WatkinsQLambda: 2, SOaN: 3, DistributedQ: 4}
+_OPTION = {"count": 0, "skip-frequency": 1, "neutral": 2}
+
+
+class NativeError(InputError):
+    """The C learner library cannot be used (missing, of another version)."""
+
+
+_p = ctypes.c_void_p
+_i32, _f64 = ctypes.c_int32, ctypes.c_double
+
+
+class _Rule(ctypes.Structure):
+    _fields_ = [("kind", _i32), ("n_states", _i32), ("n_actions", _i32), ("alpha", _f64), ("gamma", _f64),
+                ("epsilon", _f64), ("lam", _f64), ("trace_threshold", _f64), ("beta", _f64), ("farsighted", _i32),
+                ("target_swung", _i32), ("new_max_restart", _i32), ("evaluation_swing", _i32), ("option", _i32),
+                ("qmax_init_q0", _i32), ("alpha_f", _f64), ("alpha_max", _f64), ("tol", _f64),
+                ("swing_threshold", _f64)]
+
+
+class _Learners(ctypes.Structure):
+    _fields_ = [("rule", _Rule), ("n_agents", _i32), ("n_runs", _i32), ("Q", _p), ("Qmax", _p), ("F", _p),
+                ("E", _p), ("visited", _p), ("last_greedy", _p), ("policy", _p), ("trace_cell", _p),
+                ("trace_e", _p), ("trace_cap", _i32)]
+
+
+class _Tabular(ctypes.Structure):
+    _fields_ = [("L", _p), ("obs_width", _i32), ("n_pos", _i32), ("pos", _i32 * 2), ("n_axes", _i32),
+                ("low", _f64 * 4), ("scale", _f64 * 4), ("last", _f64 * 4), ("stride", ctypes.c_int64 * 4),
+                ("keys", _p), ("k", _p), ("prev", _p), ("has_prev", _p), ("pending", _p), ("started", _p),
+                ("s", _p), ("a", _p), ("n_nozzles", _i32), ("agent_of_nozzle", _p)]
+
+
+class _Options(ctypes.Structure):
+    _fields_ = [("L", _p), ("on_change", _i32), ("n_detectors", _i32), ("view", _p), ("keys", _p), ("k", _p),
+                ("started", _p), ("o", _p), ("a", _p), ("held", _p), ("option", _p), ("s_bar", _p), ("a_bar", _p),
+                ("r_bar", _p), ("g_bar", _p)]
+
+
+class NativeLibrary:
+    """The C learner step of a built ``libairjet_step.so``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The library (``build/libairjet_step.so``; co_sim finds it with the FMUs).
+
+    Raises
+    ------
+    NativeError
+        The file is missing, not a library, or of another structure version.
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        try:
+            lib = ctypes.CDLL(str(self.path))
+            version = lib.airjet_learn_version()
+        except (OSError, AttributeError) as exc:
+            raise NativeError(f"{self.path}: no C learner step ({exc}); rebuild it with `make fmus`") from None
+        if version != LEARN_VERSION:
+            raise NativeError(f"{self.path}: C learner step version {version}, this airjet_ctrl needs "
+                              f"{LEARN_VERSION}; rebuild it with `make fmus`")
+        self.max_agents = int(lib.airjet_learn_max_agents())
+        for name in ("airjet_tabular_act", "airjet_options_act"):
+            fn = getattr(lib, name)
+            fn.argtypes = [_p, _p, _p, _i32, _p]
+            fn.restype = None
+        for name in ("airjet_tabular_learn", "airjet_options_learn"):
+            fn = getattr(lib, name)
+            fn.argtypes = [_p, _p, _p, _p, _p, _p, _i32]
+            fn.restype = None
+        self.lib = lib
+
+
+def _rule(L: IndependentLearners) -> _Rule:
+    cfg = L.config
+    r = _Rule(kind=_KIND[_learner_class(L)], n_states=L.n_states, n_actions=L.n_actions, alpha=cfg.alpha,
+              gamma=cfg.gamma, epsilon=cfg.epsilon, lam=cfg.lam, trace_threshold=cfg.trace_threshold,
+              beta=float(getattr(L, "beta", cfg.alpha)))
+    if isinstance(L, SOaN):
+        s = L.rule
+        r.farsighted, r.target_swung = s.frequency == "farsighted", s.target == "swung"
+        r.new_max_restart, r.evaluation_swing = s.new_max == "restart", s.evaluation == "swing"
+        r.option, r.qmax_init_q0 = _OPTION[s.option], s.qmax_init == "q0"
+        r.alpha_f, r.alpha_max, r.tol, r.swing_threshold = s.alpha_f, s.alpha_max, s.tol, s.swing_threshold
+    return r
+
+
+def _learner_class(L):
+    for cls in type(L).__mro__:
+        if cls in _KIND:
+            return cls
+    return None
+
+
+def _addr(a: np.ndarray | None) -> int | None:
+    return None if a is None else a.ctypes.data
+
+
+def _check_arrays(owner, names) -> None:
+    for name in names:
+        a = getattr(owner, name)
+        if not (isinstance(a, np.ndarray) and a.flags.c_contiguous and a.flags.writeable):
+            raise NativeError(f"{type(owner).__name__}.{name}: expected a writable C-contiguous array")
+
+
+class _Kernel:
+    """One controller's binding: the C structures pointing at its arrays (kept alive with them)."""
+
+    def __init__(self, lib: NativeLibrary, ctl) -> None:
+        L = ctl.learners
+        self.lib, self.ctl, self.learners = lib, ctl, L
+        _check_arrays(L, ("Q",) + tuple(n for n in ("Qmax", "F", "E", "visited", "last_greedy", "policy", "_cell",
+                                                      "_e") if hasattr(L, n)))
+        self._rule_of = (getattr(L, "rule", None), getattr(L, "beta", None))
+        self.c_learners = _Learners(rule=_rule(L), n_agents=L.n_agents, n_runs=L.n_runs, Q=_addr(L.Q),
+                                    Qmax=_addr(getattr(L, "Qmax", None)), F=_addr(getattr(L, "F", None)),
+                                    E=_addr(getattr(L, "E", None)), visited=_addr(getattr(L, "visited", None)),
+                                    last_greedy=_addr(getattr(L, "last_greedy", None)),
+                                    policy=_addr(getattr(L, "policy", None)),
+                                    trace_cell=_addr(getattr(L, "_cell", None)), trace_e=_addr(getattr(L, "_e", None)),
+                                    trace_cap=int(getattr(L, "_cap", 0)))
+        self.valves = np.zeros((ctl.n_runs, ctl.n_nozzles), dtype=np.int8)
+
+    def sync(self) -> None:
+        """Take a learner's rule again if it changed (``load_state_dict`` reads it from the file)."""
+        L = self.learners
+        now = (getattr(L, "rule", None), getattr(L, "beta", None))
+        if now[0] is not self._rule_of[0] or now[1] != self._rule_of[1]:
+            self.c_learners.rule = _rule(L)
+            self._rule_of = now
+
+
+def _flags(x, n: int) -> np.ndarray:
+    a = np.ascontiguousarray(x, dtype=np.bool_)
+    if a.shape != (n,):
+        raise InputError(f"expected {n} flags (one per run), got shape {a.shape}")
+    return a
+
+
+class _TabularKernel(_Kernel):
+    def __init__(self, lib, ctl) -> None:
+        super().__init__(lib, ctl)
+        t = ctl.tiling
+        low, scale, last, stride = t._arrays
+        _check_arrays(ctl, ("_keys", "_k", "_prev", "_has_prev", "_pending", "_started", "_s", "_a"))
+        self.agent_of_nozzle = np.ascontiguousarray(ctl.agent_of_nozzle, dtype=np.int64)
+        self.c = _Tabular(L=ctypes.addressof(self.c_learners), obs_width=6, n_pos=len(ctl._pos),
+                          n_axes=len(t.sizes), keys=_addr(ctl._keys), k=_addr(ctl._k), prev=_addr(ctl._prev),
+                          has_prev=_addr(ctl._has_prev), pending=_addr(ctl._pending), started=_addr(ctl._started),
+                          s=_addr(ctl._s), a=_addr(ctl._a), n_nozzles=ctl.n_nozzles,
+                          agent_of_nozzle=_addr(self.agent_of_nozzle))
+        for j, p in enumerate(ctl._pos):
+            self.c.pos[j] = p
+        for j in range(len(t.sizes)):
+            self.c.low[j], self.c.scale[j], self.c.last[j], self.c.stride[j] = low[j], scale[j], last[j], stride[j]
+        self._ref = ctypes.byref(self.c)
+
+    def act(self, obs, active) -> np.ndarray:
+        self.sync()
+        obs = np.ascontiguousarray(obs, dtype=float)
+        R = self.ctl.n_runs
+        if obs.shape[0] != R or obs.ndim != 2 or obs.shape[1] < 6:
+            raise InputError(f"act_batch: observations of shape {obs.shape}: expected ({R}, 6)")
+        if obs.shape[1] != 6:
+            obs = np.ascontiguousarray(obs[:, :6])
+        act = None if active is None else _flags(active, R)
+        self.lib.lib.airjet_tabular_act(self._ref, obs.ctypes.data, _addr(act), int(self.ctl.learning),
+                                        self.valves.ctypes.data)
+        return self.valves.copy()
+
+    def learn(self, rewards, next_obs, terminated, truncated, active) -> None:
+        self.sync()
+        R = self.ctl.n_runs
+        obs = np.ascontiguousarray(next_obs, dtype=float)
+        if obs.shape[1] != 6:
+            obs = np.ascontiguousarray(obs[:, :6])
+        r = np.ascontiguousarray(np.broadcast_to(np.asarray(rewards, dtype=float), (R,)))
+        act = None if active is None else _flags(active, R)
+        self.lib.lib.airjet_tabular_learn(self._ref, r.ctypes.data, obs.ctypes.data,
+                                          _flags(terminated, R).ctypes.data, _flags(truncated, R).ctypes.data,
+                                          _addr(act), int(self.ctl.learning))
+
+
+class _OptionsKernel(_Kernel):
+    def __init__(self, lib, ctl) -> None:
+        super().__init__(lib, ctl)
+        _check_arrays(ctl, ("_keys", "_k", "_started", "_o", "_a", "held", "option", "s_bar", "a_bar", "r_bar",
+                            "g_bar"))
+        self.view = np.ascontiguousarray(ctl.view, dtype=np.int64)
+        if self.view.ndim != 2 or self.view.shape[1] != 5:
+            raise NativeError(f"OptionsController.view: shape {self.view.shape}, the C step takes (M, 5)")
+        self.c = _Options(L=ctypes.addressof(self.c_learners), on_change=int(ctl.decide == "on-change"),
+                          n_detectors=ctl.n_detectors, view=_addr(self.view), keys=_addr(ctl._keys), k=_addr(ctl._k),
+                          started=_addr(ctl._started), o=_addr(ctl._o), a=_addr(ctl._a), held=_addr(ctl.held),
+                          option=_addr(ctl.option), s_bar=_addr(ctl.s_bar), a_bar=_addr(ctl.a_bar),
+                          r_bar=_addr(ctl.r_bar), g_bar=_addr(ctl.g_bar))
+        self._ref = ctypes.byref(self.c)
+
+    def _detectors(self, detectors) -> np.ndarray:
+        d = np.ascontiguousarray(detectors, dtype=np.bool_)
+        if d.shape != (self.ctl.n_runs, self.ctl.n_detectors):
+            raise InputError(f"detectors of shape {d.shape}: expected ({self.ctl.n_runs}, {self.ctl.n_detectors})")
+        return d
+
+    def act(self, detectors, active) -> np.ndarray:
+        self.sync()
+        act = None if active is None else _flags(active, self.ctl.n_runs)
+        self.lib.lib.airjet_options_act(self._ref, self._detectors(detectors).ctypes.data, _addr(act),
+                                        int(self.ctl.learning), self.valves.ctypes.data)
+        return self.valves.copy()
+
+    def learn(self, rewards, next_detectors, terminated, truncated, active) -> None:
+        self.sync()
+        R = self.ctl.n_runs
+        r = np.ascontiguousarray(np.broadcast_to(np.asarray(rewards, dtype=float), (R,)))
+        act = None if active is None else _flags(active, R)
+        self.lib.lib.airjet_options_learn(self._ref, r.ctypes.data, self._detectors(next_detectors).ctypes.data,
+                                          _flags(terminated, R).ctypes.data, _flags(truncated, R).ctypes.data,
+                                          _addr(act), int(self.ctl.learning))
+
+
+def supported(ctl, lib: NativeLibrary | None = None) -> str | None:
+    """Why ``ctl`` cannot run on the C path (None: it can)."""
+    from .local import OptionsController
+    from .tabular import TabularController
+
+    L = getattr(ctl, "learners", None)
+    if not isinstance(ctl, (TabularController, OptionsController)):
+        return f"{type(ctl).__name__} is not a learning controller of airjet_ctrl"
+    cls = _learner_class(L)
+    if cls is None or (isinstance(ctl, TabularController) and cls not in (QLearners, WatkinsQLambda)):
+        return f"learner {type(L).__name__} has no C step in this controller"
+    if L.n_actions + 2 > 16 or L.n_actions > 8:
+        return f"{L.n_actions} actions: the C step takes at most 8"
+    if isinstance(ctl, OptionsController) and ctl.diagnostics:
+        return "the options controller's diagnostics (its counts) are counted on the Python path"
+    if isinstance(ctl, TabularController) and lib is not None and L.n_agents > lib.max_agents:
+        return f"{L.n_agents} agents: the C step takes at most {lib.max_agents} per run"
+    return None
+
+
+def attach(ctl, lib: NativeLibrary) -> None:
+    """Put a learning controller on the C path (its ``act_batch`` and ``learn_batch`` then run in C).
+
+    Raises :class:`NativeError` when the controller cannot (:func:`supported`).
+    """
+    from .local import OptionsController
+
+    why = supported(ctl, lib)
+    if why is not None:
+        raise NativeError(f"no C path: {why}")
+    ctl._native = (_OptionsKernel if isinstance(ctl, OptionsController) else _TabularKernel)(lib, ctl)
+
+
+def detach(ctl) -> None:
+    """Put a controller back on the Python path (the reference)."""
+    ctl._native = None

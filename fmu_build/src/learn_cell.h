@@ -1,0 +1,77 @@
+/*
+ * One learning cell: the tables and the update of one independent agent, in C99 with fixed
+ * sizes, no heap and no libm (a cell's firmware compiles it as it is).
+ *
+ * The Python classes of airjet_ctrl.learners are the reference: every function here gives
+ * their numbers bit for bit (the same operations in the same order, compiled with
+ * -ffp-contract=off), which tests/test_native_learners.py checks for every learner and
+ * variant.  learn_batch.c loops these functions over the agents and runs of a batch.
+ */
+#ifndef AIRJET_LEARN_CELL_H
+#define AIRJET_LEARN_CELL_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+/* The learners (airjet_ctrl.learners: kind). */
+enum { AJ_Q = 0, AJ_HYSTERETIC = 1, AJ_QLAMBDA = 2, AJ_SOAN = 3, AJ_DISTRIBUTED_Q = 4 };
+/* SOaNRule.option */
+enum { AJ_OPTION_COUNT = 0, AJ_OPTION_SKIP_FREQUENCY = 1, AJ_OPTION_NEUTRAL = 2 };
+
+/* A learner's settings: LearnerConfig, HystereticQ.beta and SOaNRule, as numbers. */
+typedef struct {
+    int32_t kind;
+    int32_t n_states, n_actions;
+    double alpha, gamma, epsilon, lam, trace_threshold;
+    double beta;            /* hysteretic: rate of the decreases */
+    int32_t farsighted;     /* SOaN frequency: 0 myopic, 1 farsighted */
+    int32_t target_swung;   /* SOaN target: 1 swung (E), 0 optimistic (Qmax) */
+    int32_t new_max_restart;
+    int32_t evaluation_swing;
+    int32_t option;         /* AJ_OPTION_* */
+    int32_t qmax_init_q0;   /* 1: Qmax starts at Q0 (every pair seen) */
+    double alpha_f, alpha_max, tol, swing_threshold;
+} AjRule;
+
+/* One agent's tables: each points at the agent's (n_states x n_actions) block (row-major), or
+ * is NULL where the learner has no such table.  The traces (Watkins Q(lambda)) are the agent's
+ * column of a (cap x stride) buffer: entry t at trace_cell[t * stride], newest last, each the
+ * pair's cell index s * n_actions + a within the agent's block. */
+typedef struct {
+    double *Q, *Qmax, *F, *E;
+    uint8_t *visited;
+    int64_t *last_greedy; /* SOaN: the kept greedy action of each state (-1: none) */
+    int64_t *policy;      /* distributed Q: the policy of each state (-1: none) */
+    int64_t *trace_cell;
+    double *trace_e;
+    size_t trace_stride;
+    int32_t trace_cap;
+} AjCell;
+
+/* One transition of a cell: s, a -> s_next with return r and discount; terminal: no bootstrap;
+ * option: the transition passed through a non-controlled observation (eq. 17; SOaN only). */
+typedef struct {
+    int64_t s, a, s_next;
+    double r, discount;
+    int32_t terminal, option;
+} AjTransition;
+
+/* Epsilon-greedy choice in state s from the variates u[0 .. n_actions + 1] (ties, the
+ * exploration test, the random action); *explored: the action is not a greedy one. */
+int64_t aj_cell_choose(const AjRule *rule, AjCell *cell, int64_t s, const double *u, double epsilon,
+                       int32_t *explored);
+
+/* The update of one transition (every learner but Watkins Q(lambda)); returns the TD error.
+ * stepped = 0: the agent does not learn this period (its pair is written back unchanged, as the
+ * masked Python update does). */
+double aj_cell_update(const AjRule *rule, AjCell *cell, const AjTransition *tr, int32_t stepped);
+
+/* Watkins Q(lambda)'s update of one transition, eq. (11): the trace buffer shifts, every live
+ * pair learns, the traces decay and are cut (terminal, or next_explored: the next action explores). */
+double aj_cell_update_qlambda(const AjRule *rule, AjCell *cell, const AjTransition *tr, int32_t stepped,
+                              int32_t next_explored);
+
+/* Forget the traces (the end of an episode). */
+void aj_cell_end_episode(const AjRule *rule, AjCell *cell);
+
+#endif
