@@ -160,6 +160,7 @@ class _Kernel:
                                     trace_cell=_addr(getattr(L, "_cell", None)), trace_e=_addr(getattr(L, "_e", None)),
                                     trace_cap=int(getattr(L, "_cap", 0)))
         self.valves = np.zeros((ctl.n_runs, ctl.n_nozzles), dtype=np.int8)
+        self._valves = self.valves.ctypes.data
 
     def sync(self) -> None:
         """Take a learner's rule again if it changed (``load_state_dict`` reads it from the file)."""
@@ -170,11 +171,40 @@ class _Kernel:
             self._rule_of = now
 
 
-def _flags(x, n: int) -> np.ndarray:
-    a = np.ascontiguousarray(x, dtype=np.bool_)
-    if a.shape != (n,):
-        raise InputError(f"expected {n} flags (one per run), got shape {a.shape}")
-    return a
+class _Inputs:
+    """A kernel's input buffers, allocated once with their addresses (numpy's ``.ctypes`` costs microseconds a
+    call): each period's arrays are copied in (and checked by shape), then one C call reads them."""
+
+    def __init__(self, R: int, width: int, dtype) -> None:
+        self.R = R
+        self.obs = np.zeros((R, width), dtype=dtype)
+        self.rewards = np.zeros(R)
+        self.flags = {name: np.zeros(R, dtype=np.bool_) for name in ("terminated", "truncated", "active")}
+        self.addr = {"obs": self.obs.ctypes.data, "rewards": self.rewards.ctypes.data,
+                     **{k: v.ctypes.data for k, v in self.flags.items()}}
+
+    def put_obs(self, x, what: str) -> int:
+        x = np.asarray(x)
+        if x.ndim != 2 or x.shape[0] != self.R or x.shape[1] < self.obs.shape[1]:
+            raise InputError(f"{what} of shape {x.shape}: expected ({self.R}, {self.obs.shape[1]})")
+        np.copyto(self.obs, x[:, : self.obs.shape[1]] if x.shape[1] != self.obs.shape[1] else x, casting="unsafe")
+        return self.addr["obs"]
+
+    def put_flags(self, name: str, x) -> int | None:
+        if x is None:
+            return None
+        try:
+            np.copyto(self.flags[name], x, casting="unsafe")
+        except ValueError:
+            raise InputError(f"{name}: expected {self.R} flags (one per run), got shape {np.shape(x)}") from None
+        return self.addr[name]
+
+    def put_rewards(self, x) -> int:
+        try:
+            np.copyto(self.rewards, x, casting="unsafe")
+        except ValueError:
+            raise InputError(f"rewards: expected {self.R} values (one per run), got shape {np.shape(x)}") from None
+        return self.addr["rewards"]
 
 
 class _TabularKernel(_Kernel):
@@ -193,32 +223,23 @@ class _TabularKernel(_Kernel):
             self.c.pos[j] = p
         for j in range(len(t.sizes)):
             self.c.low[j], self.c.scale[j], self.c.last[j], self.c.stride[j] = low[j], scale[j], last[j], stride[j]
-        self._ref = ctypes.byref(self.c)
+        self._ref = ctypes.addressof(self.c)
+        self.inputs = _Inputs(ctl.n_runs, 6, float)
+        self._act, self._learn = lib.lib.airjet_tabular_act, lib.lib.airjet_tabular_learn
 
     def act(self, obs, active) -> np.ndarray:
         self.sync()
-        obs = np.ascontiguousarray(obs, dtype=float)
-        R = self.ctl.n_runs
-        if obs.shape[0] != R or obs.ndim != 2 or obs.shape[1] < 6:
-            raise InputError(f"act_batch: observations of shape {obs.shape}: expected ({R}, 6)")
-        if obs.shape[1] != 6:
-            obs = np.ascontiguousarray(obs[:, :6])
-        act = None if active is None else _flags(active, R)
-        self.lib.lib.airjet_tabular_act(self._ref, obs.ctypes.data, _addr(act), int(self.ctl.learning),
-                                        self.valves.ctypes.data)
+        i = self.inputs
+        self._act(self._ref, i.put_obs(obs, "act_batch: observations"), i.put_flags("active", active),
+                  int(self.ctl.learning), self._valves)
         return self.valves.copy()
 
     def learn(self, rewards, next_obs, terminated, truncated, active) -> None:
         self.sync()
-        R = self.ctl.n_runs
-        obs = np.ascontiguousarray(next_obs, dtype=float)
-        if obs.shape[1] != 6:
-            obs = np.ascontiguousarray(obs[:, :6])
-        r = np.ascontiguousarray(np.broadcast_to(np.asarray(rewards, dtype=float), (R,)))
-        act = None if active is None else _flags(active, R)
-        self.lib.lib.airjet_tabular_learn(self._ref, r.ctypes.data, obs.ctypes.data,
-                                          _flags(terminated, R).ctypes.data, _flags(truncated, R).ctypes.data,
-                                          _addr(act), int(self.ctl.learning))
+        i = self.inputs
+        self._learn(self._ref, i.put_rewards(rewards), i.put_obs(next_obs, "learn_batch: next observations"),
+                    i.put_flags("terminated", terminated), i.put_flags("truncated", truncated),
+                    i.put_flags("active", active), int(self.ctl.learning))
 
 
 class _OptionsKernel(_Kernel):
@@ -234,29 +255,23 @@ class _OptionsKernel(_Kernel):
                           started=_addr(ctl._started), o=_addr(ctl._o), a=_addr(ctl._a), held=_addr(ctl.held),
                           option=_addr(ctl.option), s_bar=_addr(ctl.s_bar), a_bar=_addr(ctl.a_bar),
                           r_bar=_addr(ctl.r_bar), g_bar=_addr(ctl.g_bar))
-        self._ref = ctypes.byref(self.c)
-
-    def _detectors(self, detectors) -> np.ndarray:
-        d = np.ascontiguousarray(detectors, dtype=np.bool_)
-        if d.shape != (self.ctl.n_runs, self.ctl.n_detectors):
-            raise InputError(f"detectors of shape {d.shape}: expected ({self.ctl.n_runs}, {self.ctl.n_detectors})")
-        return d
+        self._ref = ctypes.addressof(self.c)
+        self.inputs = _Inputs(ctl.n_runs, ctl.n_detectors, np.bool_)
+        self._act, self._learn = lib.lib.airjet_options_act, lib.lib.airjet_options_learn
 
     def act(self, detectors, active) -> np.ndarray:
         self.sync()
-        act = None if active is None else _flags(active, self.ctl.n_runs)
-        self.lib.lib.airjet_options_act(self._ref, self._detectors(detectors).ctypes.data, _addr(act),
-                                        int(self.ctl.learning), self.valves.ctypes.data)
+        i = self.inputs
+        self._act(self._ref, i.put_obs(detectors, "act_batch: detectors"), i.put_flags("active", active),
+                  int(self.ctl.learning), self._valves)
         return self.valves.copy()
 
     def learn(self, rewards, next_detectors, terminated, truncated, active) -> None:
         self.sync()
-        R = self.ctl.n_runs
-        r = np.ascontiguousarray(np.broadcast_to(np.asarray(rewards, dtype=float), (R,)))
-        act = None if active is None else _flags(active, R)
-        self.lib.lib.airjet_options_learn(self._ref, r.ctypes.data, self._detectors(next_detectors).ctypes.data,
-                                          _flags(terminated, R).ctypes.data, _flags(truncated, R).ctypes.data,
-                                          _addr(act), int(self.ctl.learning))
+        i = self.inputs
+        self._learn(self._ref, i.put_rewards(rewards), i.put_obs(next_detectors, "learn_batch: next detectors"),
+                    i.put_flags("terminated", terminated), i.put_flags("truncated", truncated),
+                    i.put_flags("active", active), int(self.ctl.learning))
 
 
 def supported(ctl, lib: NativeLibrary | None = None) -> str | None:

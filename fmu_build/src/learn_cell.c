@@ -35,7 +35,7 @@ static double soan_evaluate(const AjRule *rule, double f, double qmax, double q)
     return f >= rule->swing_threshold ? qmax : q;
 }
 
-/* the greedy action in s (ties broken by u_ties, NULL: the first tie) and the tied mask */
+/* the greedy action in s (equal maxima broken by the variates u_ties) and the tied mask */
 static int64_t select_greedy(const AjRule *rule, AjCell *cell, int64_t s, const double *u_ties, uint8_t *tied) {
     const int32_t nA = rule->n_actions;
     const double *v = (rule->kind == AJ_SOAN ? cell->E : cell->Q) + s * nA;
@@ -47,7 +47,7 @@ static int64_t select_greedy(const AjRule *rule, AjCell *cell, int64_t s, const 
         const double floor_ = best - rule->tol;
         int64_t prev = cell->last_greedy[s], greedy;
         for (j = 0; j < nA; j++) tied[j] = v[j] >= floor_;
-        for (j = 0; j < nA; j++) masked[j] = tied[j] ? (u_ties ? u_ties[j] : 1.0) : (u_ties ? -1.0 : 0.0);
+        for (j = 0; j < nA; j++) masked[j] = tied[j] ? u_ties[j] : -1.0;
         fresh = row_argmax(masked, nA);
         greedy = (prev >= 0 && tied[prev]) ? prev : fresh;
         cell->last_greedy[s] = greedy;

@@ -26,7 +26,7 @@ from build import CFLAGS, STEP_SOURCES, fmi2_include  # noqa: E402
 #: (file, text, replacement): each must occur exactly once
 MUTANTS = [
     ("learn_cell.c", "step = (rule->kind == AJ_HYSTERETIC && !(delta >= 0) ? rule->beta : rule->alpha) * delta;",
-     "step = (rule->kind == AJ_HYSTERETIC && !(delta > 0) ? rule->beta : rule->alpha) * delta;"),
+     "step = (rule->kind == AJ_HYSTERETIC && !(delta >= 0) ? rule->alpha : rule->beta) * delta;"),
     ("learn_cell.c", "const double delta = tr->r + boot_q - q0;", "const double delta = tr->r - boot_q - q0;"),
     ("learn_cell.c", "const int32_t hit = !seen || t >= qmax - rule->tol;",
      "const int32_t hit = !seen || t >= qmax + rule->tol;"),

@@ -1,0 +1,154 @@
+"""The learners' C step against the Python reference and against the plant alone, side by side in one run.
+
+Usage::
+
+    python benchmarks/bench_learner_path.py [--episodes 6] [--repeat 3] [--batch 32]
+
+For each loop (SOaN with the options framework on conveying-local, 96 agents; Watkins
+Q(lambda) with the bias on conveying, 96 agents; Q-learning on stabilization, 10 column
+agents), at a batch of R runs and at R = 1, it times the same seeded episodes three ways in
+the same process, one after the other, each repetition from fresh tables:
+
+* ``python``: the learning loop with the controller on the Python path (the reference);
+* ``c``: the same loop on the C path (:mod:`airjet_ctrl.native`);
+* ``replay``: the valve commands the learning run gave, replayed through the same batched
+  loop by a controller that only hands them back: the plant, the task and the loop's own
+  bookkeeping, with no learner.  The learning loop cannot be faster than this.
+
+It checks that both paths give the same returns (they are bit-identical) and prints steps/s
+(median of the repetitions, min-max), the C path's speed-up over Python, and C / replay.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from airjet_ctrl.randomness import episode_key  # noqa: E402
+from co_sim import BatchSimulation, TrainConfig, get_task, make_learning_controller, make_local_controller  # noqa: E402
+
+
+class _OneRun:
+    """The one-run interface (what a batch of one runs through) over the batch methods."""
+
+    def act(self, obs):
+        return self.act_batch(np.asarray(obs)[None])[0]
+
+    def learn(self, reward, next_obs, terminated, truncated) -> None:
+        self.learn_batch(np.array([reward]), np.asarray(next_obs)[None], np.array([terminated]), np.array([truncated]))
+
+
+class _Recorder(_OneRun):
+    """A batch controller's wrapper that keeps every period's valve commands."""
+
+    def reset(self, rng=None) -> None:
+        self.ctl.reset(rng)
+
+    def __init__(self, ctl) -> None:
+        self.ctl, self.valves = ctl, []
+        self.n_runs, self.n_nozzles, self.observation = ctl.n_runs, ctl.n_nozzles, ctl.observation
+
+    def reset_runs(self, runs, keys) -> None:
+        self.ctl.reset_runs(runs, keys)
+
+    def act_batch(self, obs, active=None):
+        v = self.ctl.act_batch(obs, active)
+        self.valves.append(v.copy())
+        return v
+
+    def learn_batch(self, *args) -> None:
+        self.ctl.learn_batch(*args)
+
+
+class _Replay(_OneRun):
+    """Hands back recorded valve commands, one array per period: the loop without a learner."""
+
+    def reset(self, rng=None) -> None:
+        pass
+
+    def __init__(self, valves, like) -> None:
+        self.valves, self.i = valves, 0
+        self.n_runs, self.n_nozzles, self.observation = like.n_runs, like.n_nozzles, like.observation
+
+    def reset_runs(self, runs, keys) -> None:
+        pass
+
+    def act_batch(self, obs, active=None):
+        self.i += 1
+        return self.valves[self.i - 1]
+
+    def learn_batch(self, *args) -> None:
+        pass
+
+
+LOOPS = {
+    "soan, conveying-local (options)": ("conveying-local", "soan"),
+    "q(lambda) + bias, conveying": ("conveying", "qlambda"),
+    "q-learning, stabilization": ("stabilization", "q"),
+}
+
+
+def _controller(task_name: str, algo: str, sim, R: int, path: str):
+    if algo == "soan":
+        return make_local_controller("soan", sim.layout, n_runs=R, path=path)
+    cfg = TrainConfig.paper(task_name, algo=algo)
+    return make_learning_controller(cfg, sim, n_runs=R, path=path)
+
+
+def measure(task_name: str, algo: str, R: int, episodes: int) -> dict:
+    """Steps/s of each way (one repetition) and the returns of both paths."""
+    task = get_task(task_name)
+    keys = [[episode_key(7, r, e) for e in range(episodes)] for r in range(R)]
+    out = {}
+    with BatchSimulation(task, R) as sim:
+        recorded = None
+        for path in ("python", "c"):
+            ctl = _Recorder(_controller(task_name, algo, sim, R, path))
+            assert ctl.ctl.path == path, (path, ctl.ctl.path)
+            t0 = time.perf_counter()
+            res = sim.run(ctl, keys, learn=True)
+            wall = time.perf_counter() - t0
+            steps = sum(e.steps for run in res for e in run)
+            out[path] = steps / wall
+            out[f"{path}_returns"] = [e.total_reward for run in res for e in run]
+            recorded = ctl.valves
+        t0 = time.perf_counter()
+        res = sim.run(_Replay(recorded, ctl), keys, learn=True)
+        wall = time.perf_counter() - t0
+        out["replay"] = sum(e.steps for run in res for e in run) / wall
+        out["replay_returns"] = [e.total_reward for run in res for e in run]
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=6, help="episodes per run (default 6)")
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--batch", type=int, default=32, help="the batch's runs R (default 32)")
+    args = parser.parse_args()
+    print(f"{'loop':34s} {'R':>3s} {'python':>9s} {'c':>9s} {'replay':>9s} {'c/python':>9s} {'c/replay':>9s}")
+    for label, (task_name, algo) in LOOPS.items():
+        for R in (args.batch, 1):
+            reps = [measure(task_name, algo, R, args.episodes if R > 1 else 2 * args.episodes)
+                    for _ in range(args.repeat)]
+            for rep in reps:
+                if not rep["python_returns"] == rep["c_returns"] == rep["replay_returns"]:
+                    sys.exit(f"{label}, R = {R}: the paths' returns differ")
+            med = {k: statistics.median(r[k] for r in reps) for k in ("python", "c", "replay")}
+            span = {k: (min(r[k] for r in reps), max(r[k] for r in reps)) for k in med}
+            print(f"{label:34s} {R:3d} {med['python']:9.0f} {med['c']:9.0f} {med['replay']:9.0f} "
+                  f"{med['c'] / med['python']:9.2f} {med['c'] / med['replay']:9.2f}   "
+                  f"(c {span['c'][0]:.0f}-{span['c'][1]:.0f}, replay {span['replay'][0]:.0f}-{span['replay'][1]:.0f})",
+                  flush=True)
+
+
+if __name__ == "__main__":
+    main()
