@@ -268,3 +268,28 @@ def test_a_foreign_library_is_refused_by_name(tmp_path):
     bogus.write_bytes(b"not a library")
     with pytest.raises(NativeError, match="libnothing.so"):
         NativeLibrary(bogus)
+
+
+def test_table1_gives_the_same_table_on_both_paths_and_records_which_ran(tmp_path):
+    import json
+
+    from co_sim.cli import main
+
+    out = {}
+    for path in ("python", "c"):
+        folder = tmp_path / path
+        assert main(["--learner-path", path, "table1", "--runs", "2", "--episodes", "3", "--eval-episodes", "2",
+                     "--jobs", "1", "--no-progress", "--out", str(folder)]) == 0
+        out[path] = ((folder / "table1.csv").read_text(), json.loads((folder / "summary.json").read_text()))
+    assert out["python"][0] == out["c"][0]
+    assert out["python"][1]["learner_path"] == ["python"] and out["c"][1]["learner_path"] == ["c"]
+    assert out["python"][1]["table"] == out["c"][1]["table"]
+
+
+def test_an_unknown_learner_path_is_refused_by_name(monkeypatch):
+    from co_sim.core.errors import InputError as CoSimInputError
+    from co_sim.core.learner_path import default_path
+
+    monkeypatch.setenv("AIRJET_LEARNER_PATH", "fortran")
+    with pytest.raises(CoSimInputError, match="AIRJET_LEARNER_PATH = 'fortran'"):
+        default_path()

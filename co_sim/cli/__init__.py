@@ -10,9 +10,11 @@ the line is parsed.  Every command registers its runner; :func:`main` calls it.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from airjet_ctrl import AirJetError
+from co_sim.core.learner_path import CHOICES as LEARNER_PATHS
 
 from . import interop, loop, studies
 from .options import Parser, UsageError
@@ -23,6 +25,10 @@ __all__ = ["build_parser", "main", "UsageError"]
 def build_parser() -> argparse.ArgumentParser:
     """The ``airjet`` parser: every subcommand, in the order of ``airjet --help``."""
     parser = Parser(prog="airjet", description="AirJet: control of distributed-air-jet micromanipulators.")
+    parser.add_argument("--learner-path", choices=LEARNER_PATHS, default=None,
+                        help="where the learners' period runs: c (the C step), python (the reference, bit for bit "
+                             "the same numbers, slower) or auto (C where it is built; the default, or "
+                             "$AIRJET_LEARNER_PATH); every result records the path that ran as learner_path")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     for add in (loop.add_simulate, studies.add_animate, studies.add_train, loop.add_demo, studies.add_compare,
                 studies.add_sweep, interop.add_fmu_info, studies.add_games, studies.add_table1, studies.add_readings,
@@ -36,6 +42,9 @@ def main(argv: list[str] | None = None) -> int:
     signal when stopped."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    before = os.environ.get("AIRJET_LEARNER_PATH")
+    if args.learner_path is not None:  # through the environment: the worker processes inherit it
+        os.environ["AIRJET_LEARNER_PATH"] = args.learner_path
     try:
         code = args.handler(args)
     except AirJetError as exc:  # the errors AirJet raises on purpose: one line, exit 2
@@ -45,6 +54,12 @@ def main(argv: list[str] | None = None) -> int:
         signum = getattr(exc, "signum", 2)
         print(f"airjet {args.command}: {getattr(exc, 'message', None) or 'stopped by SIGINT'}", file=sys.stderr)
         return 128 + signum
+    finally:
+        if args.learner_path is not None:
+            if before is None:
+                os.environ.pop("AIRJET_LEARNER_PATH", None)
+            else:
+                os.environ["AIRJET_LEARNER_PATH"] = before
     # anything else is a bug: it raises with its traceback
     return int(code or 0)
 

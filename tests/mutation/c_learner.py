@@ -36,7 +36,7 @@ MUTANTS = [
     ("learn_cell.c", "    action = u[nA] < epsilon ? random_action : greedy;",
      "    action = u[nA + 1] < epsilon ? random_action : greedy;"),
     ("learn_cell.c", "if (tr->terminal || next_explored || e < rule->trace_threshold) e = 0.0;",
-     "if (tr->terminal || e < rule->trace_threshold) e = 0.0;"),
+     "if (tr->terminal || (next_explored && 0) || e < rule->trace_threshold) e = 0.0;"),
     ("learn_cell.c", "    if (raise_ && t > best) cell->policy[tr->s] = tr->a;",
      "    if (raise_ && t >= best) cell->policy[tr->s] = tr->a;"),
     ("learn_cell.c", "            visited = cell->visited[c];", "            visited = 1;"),
@@ -60,7 +60,9 @@ def build(folder: Path, mutant) -> Path:
     out = folder / "libairjet_step.so"
     cmd = ["gcc", *CFLAGS, "-fPIC", "-shared", f"-I{fmi2_include()}", f"-I{folder}",
            *(str(folder / n) for n in STEP_SOURCES), "-o", str(out), "-lm"]
-    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    if done.returncode != 0:
+        sys.exit(f"a mutant does not compile: {mutant}\n{done.stderr[-1500:]}")
     return out
 
 
