@@ -237,8 +237,13 @@ class TabularController(BatchController):
         kw = {"beta": L.beta} if hasattr(L, "beta") else {}
         one = type(L)(L.n_agents, L.n_states, L.n_actions, L.config, **kw)
         one.load_state_dict({k: np.array(v) for k, v in L.state_dict(run).items()})
-        return TabularController(one, self.tiling, self.agent_of_nozzle, self.features,
-                                 learning=self.learning if learning is None else learning, meta=self.meta)
+        ctl = TabularController(one, self.tiling, self.agent_of_nozzle, self.features,
+                                learning=self.learning if learning is None else learning, meta=self.meta)
+        if self._native is not None:  # on the batch's path
+            from .native import attach
+
+            attach(ctl, self._native.lib)
+        return ctl
 
     # -- policies on disk -----------------------------------------------------------
     def save(self, path: str | Path, *, run: int | None = None, **history) -> None:

@@ -34,6 +34,7 @@ from airjet_ctrl.controller import Controller
 from airjet_ctrl.randomness import CounterStream
 
 from .errors import FMIError, InputError
+from .lockstep import native_lockstep
 from .master import TO_OBSERVATION, Episode
 from .plant import PeriodCall, Plant, find_fmu, fmu_home, show_value
 from .tasks import Perturbation, Task
@@ -390,6 +391,8 @@ class BatchSimulation:
         self._snapshots = [OrderedDict() for _ in range(n)]
         self._cache_size = cache_size
         self._single = None  # the single-run master a batch of one uses
+        self.last_loop = None  # "c" or "python": where the last run's periods ran (co_sim.core.lockstep)
+        self.native_loop = True  # False: the Python loop even where the C lockstep could run (the reference)
 
     def close(self) -> None:
         self.plant.close()
@@ -465,8 +468,23 @@ class BatchSimulation:
         k = np.zeros(R, dtype=np.int64)  # each run's period in its episode
         for r in range(R):
             self._begin(lock, k, r)
-        self._periods(lock, k, learn, perturbations)
+        native = None if perturbations or not self.native_loop else native_lockstep(self, lock, k, learn)
+        if native is not None:
+            self._native_periods(lock, k, native)
+        else:
+            self._periods(lock, k, learn, perturbations)
+        self.last_loop = "c" if native is not None else "python"
         return lock.results
+
+    def _native_periods(self, lock: _Lockstep, k: np.ndarray, native) -> None:
+        """The lockstep of :meth:`_periods` in C (:mod:`co_sim.core.lockstep`): Python sees the episode ends."""
+        states = lock.states
+        while lock.active.any():
+            ended = native.run()
+            for r in ended:
+                n = int(k[r])
+                self._end(lock, k, r, bool(native.terminated[r]), bool(native.truncated[r]), states[r, n].copy(),
+                          states[r, n - 1].copy())
 
     def _lockstep(self, controller, episode_keys, n_max: int, *, start, seed_failures: bool, keep: str,
                   on_episode) -> _Lockstep:

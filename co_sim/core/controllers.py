@@ -6,6 +6,7 @@ from airjet_ctrl import Controller, PartModel, StaticVectorField
 from airjet_ctrl.errors import InputError
 
 from .identify import identify_thrust_map
+from .learner_path import on_path
 from .master import Simulation
 
 __all__ = ["CONTROLLERS", "make_controller"]
@@ -33,10 +34,10 @@ def make_controller(kind: str, sim: Simulation, policy: str | None = None) -> Co
         if controller_kind(meta) == "local":  # airjet table1's fully decentralized learners, greedy
             from airjet_ctrl.local import OptionsController
 
-            return OptionsController.load(policy, layout, learning=False)
+            return on_path(OptionsController.load(policy, layout, learning=False))
         from airjet_ctrl.tabular import TabularController
 
-        ctl = TabularController.load(policy, learning=False)
+        ctl = on_path(TabularController.load(policy, learning=False))
         if ctl.n_nozzles != layout.n_nozzles:
             raise PolicyFileError(f"{policy}: a policy for {ctl.n_nozzles} nozzles, not for this FMU's "
                                   f"{layout.n_nozzles}")

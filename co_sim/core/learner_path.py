@@ -19,7 +19,7 @@ from airjet_ctrl.native import PATHS, NativeError, NativeLibrary, attach, detach
 from .errors import InputError
 from .plant import fmu_home
 
-__all__ = ["DEFAULT", "CHOICES", "library", "put_on_path", "default_path", "progress_note"]
+__all__ = ["DEFAULT", "CHOICES", "library", "put_on_path", "on_path", "default_path", "progress_note"]
 
 #: what the user may ask for
 CHOICES = (*PATHS, "auto")
@@ -84,3 +84,10 @@ def progress_note(*paths: str) -> str:
     """What a progress line adds for the paths its controllers run on: ``" (python path)"`` when one is the
     Python path (a command never runs silently slow), else nothing."""
     return " (python path)" if "python" in paths else ""
+
+
+def on_path(controller, path: str | None = None):
+    """``controller`` put on ``path`` (:func:`put_on_path`), for a loaded policy: returned, so a load reads
+    ``on_path(OptionsController.load(...))``."""
+    put_on_path(controller, path)
+    return controller

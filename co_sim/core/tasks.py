@@ -155,6 +155,17 @@ class Task:
         """Whether an episode that ends on this transition succeeded (None: no notion of success)."""
         return None
 
+    def native_terms(self, layout: Layout) -> dict | None:
+        """The constants of this task's reward and end in C (``fmu_build/src/lockstep.c``), or None: a task
+        whose reward has no C version runs its periods in the Python loop."""
+        return None
+
+    def _terms(self, layout: Layout, kind: int, **values) -> dict:
+        bx0, bx1, by0, by1 = self.bounds(layout)
+        ax0, ax1, ay0, ay1 = layout.area
+        return {"task": kind, "bx0": bx0, "bx1": bx1, "by0": by0, "by1": by1, "ax0": ax0, "ax1": ax1, "ay0": ay0,
+                "ay1": ay1, "y_g": 0.0, "rho": 0.0, "x_target": 0.0, **values}
+
 
 @dataclass(frozen=True)
 class Stabilization(Task):
@@ -215,6 +226,11 @@ class Stabilization(Task):
         y, y_prev = _column(s, 1), _column(s_prev, 1)
         held = (lo <= y) & (y <= hi) & (lo <= y_prev) & (y_prev <= hi)
         return _pick(self.terminated(s, layout), -1.0, _pick(held, 1.0, 0.0))
+
+    def native_terms(self, layout):
+        if type(self).reward is not Stabilization.reward or type(self).terminated is not Task.terminated:
+            return None  # a subclass with its own reward: the Python loop
+        return self._terms(layout, 0, y_g=self.y_g, rho=self.rho)
 
     def perturbations(self, times, *, mass: float, period: float, kick: float = 20.0,
                       periods: int = 2) -> list[Perturbation]:
@@ -282,6 +298,12 @@ class Conveying(Task):
         x, y = _column(s, 0), _column(s, 1)
         north = 10.0 * np.exp(-((x - self.x_target(layout)) ** 2) / 2.0)
         return _pick(y >= y1, north, _pick((x < x0) | (x > x1) | (y < y0), -3.0, 0.0))
+
+    def native_terms(self, layout):
+        if (type(self).reward is not Conveying.reward or type(self).terminated is not Task.terminated
+                or type(self).x_target is not Conveying.x_target):
+            return None  # a subclass with its own reward: the Python loop
+        return self._terms(layout, 1, x_target=self.x_target(layout))
 
     def crossing_points(self, s, s_prev, layout) -> np.ndarray:
         """x (mm) where each segment s_prev -> s crosses the north border, NaN where it does not (shape (R,))."""

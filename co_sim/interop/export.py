@@ -44,6 +44,7 @@ from airjet_ctrl.policy_files import PolicyFileError, controller_kind, file_chec
 from airjet_gen import controllers as gen
 from airjet_gen.controllers import ExportError
 from co_sim.core.errors import InputError
+from co_sim.core.learner_path import on_path
 
 __all__ = ["ExportError", "SampledController", "Exportable", "exportable", "export", "bundle",
            "policy_command_delay",
@@ -166,9 +167,9 @@ def exportable(source: str, task_name: str | None = None, parameters: dict | Non
     with Simulation(task, params) as sim:
         layout, plant, period = sim.layout, Path(sim.plant.path), sim.period
     if controller_kind(meta) == "local":
-        learned = OptionsController.load(path, layout)
+        learned = on_path(OptionsController.load(path, layout))
     else:
-        learned = TabularController.load(path)
+        learned = on_path(TabularController.load(path))
         if learned.n_nozzles != layout.n_nozzles:
             raise PolicyFileError(f"{path}: a policy of {learned.n_nozzles} nozzles, the {task.name} plant has "
                                   f"{layout.n_nozzles}")

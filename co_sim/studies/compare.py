@@ -23,6 +23,7 @@ import numpy as np
 import airjet_ctrl
 from airjet_ctrl.randomness import CounterStream, episode_key
 from co_sim.core.controllers import make_controller
+from co_sim.core.learner_path import on_path
 from co_sim.core.master import Simulation
 from co_sim.core.tasks import get_task
 
@@ -569,7 +570,7 @@ def _animations(out: Path, results: dict, budget: Budget, seed: int, reading: Re
             path = out / "policies" / "local" / f"{algo}_run0.npz"
             write_policy(path, {**meta, "task": "conveying-local", "run": 0, "episodes": budget.local_episodes,
                                 "seed": seed}, arrays)
-            ctl = OptionsController.load(path, sim.layout)
+            ctl = on_path(OptionsController.load(path, sim.layout))
             todo.append(("conveying-local", f"{label} (greedy, after learning)",
                          sim.run(ctl, rng=CounterStream(episode_key(seed, 15)), record_sensors=True)))
     (out / "animations").mkdir(exist_ok=True)

@@ -17,7 +17,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "learn_cell.h"
+#include "learn_batch.h"
 
 #define AJ_EXPORT __attribute__((visibility("default")))
 
@@ -27,19 +27,6 @@ AJ_EXPORT int airjet_learn_version(void) { return AIRJET_LEARN_VERSION; }
 /* The most agents of one run the broadcast-state controller's C step takes (its scratch arrays). */
 #define AJ_MAX_AGENTS 4096
 AJ_EXPORT int airjet_learn_max_agents(void) { return AJ_MAX_AGENTS; }
-
-/* A batch's tables (IndependentLearners and its subclasses): flat agent f = run * n_agents + agent
- * owns block f of every table (n_states x n_actions doubles); NULL where the learner has none. */
-typedef struct {
-    AjRule rule;
-    int32_t n_agents, n_runs;
-    double *Q, *Qmax, *F, *E;
-    uint8_t *visited;
-    int64_t *last_greedy, *policy; /* (n_flat x n_states) */
-    int64_t *trace_cell;           /* (trace_cap x n_flat), cells within each agent's block */
-    double *trace_e;
-    int32_t trace_cap;
-} AjLearners;
 
 static AjCell cell_of(const AjLearners *L, size_t f) {
     const size_t block = (size_t)L->rule.n_states * (size_t)L->rule.n_actions;
@@ -82,21 +69,6 @@ static void agent_variates(uint64_t head, size_t agent, int32_t width, double *u
 }
 
 /* -- the broadcast-state controller (TabularController) ------------------------------------- */
-typedef struct {
-    AjLearners *L;
-    int32_t obs_width;             /* columns of an observation row (6) */
-    int32_t n_pos, pos[2];         /* the observation's columns the state codes */
-    int32_t n_axes;                /* 2 * n_pos: positions, then displacements */
-    double low[4], scale[4], last[4];
-    int64_t stride[4];
-    uint64_t *keys;
-    int64_t *k;
-    double *prev;                  /* (R x n_pos) */
-    uint8_t *has_prev, *pending, *started;
-    int64_t *s, *a;                /* (R * A) */
-    int32_t n_nozzles;
-    const int64_t *agent_of_nozzle; /* (M), -1: kept closed */
-} AjTabular;
 
 /* TabularController._states of one run: the tile of (position, displacement since prev) */
 static int64_t tile_state(const AjTabular *c, const double *obs, size_t r) {
@@ -221,19 +193,6 @@ AJ_EXPORT void airjet_tabular_learn(AjTabular *c, const double *rewards, const d
 }
 
 /* -- the fully decentralized controller (OptionsController) --------------------------------- */
-typedef struct {
-    AjLearners *L;
-    int32_t on_change;
-    int32_t n_detectors;
-    const int64_t *view; /* (A x 5), -1: no detector */
-    uint64_t *keys;
-    int64_t *k;
-    uint8_t *started;
-    int64_t *o, *a; /* (R * A): the last period's observation and action */
-    uint8_t *held, *option;
-    int64_t *s_bar, *a_bar;
-    double *r_bar, *g_bar;
-} AjOptions;
 
 /* local.local_observations of agent i from one run's detectors */
 static int64_t omega(const AjOptions *c, const uint8_t *det, size_t i) {

@@ -6,7 +6,7 @@
  */
 #include <stddef.h>
 
-#include "fmi2FunctionTypes.h"
+#include "master_step.h"
 
 __attribute__((visibility("default"))) int airjet_master_step(
     fmi2SetIntegerTYPE *set_integer, fmi2DoStepTYPE *do_step, fmi2GetRealTYPE *get_real, fmi2Component c,
@@ -34,22 +34,6 @@ __attribute__((visibility("default"))) int airjet_master_step(
  * (not an FMI status: nothing was called). */
 #define AIRJET_BAD_COMMAND 100
 
-/* Everything of one plant's period that does not change from one period to the next, filled
- * once by co_sim.Plant: one pointer crosses from Python per period instead of thirteen. */
-typedef struct {
-    fmi2SetIntegerTYPE *set_integer;
-    fmi2DoStepTYPE *do_step;
-    fmi2GetRealTYPE *get_real;
-    fmi2Component c;
-    const fmi2ValueReference *vr_valve;
-    size_t n_valve;
-    fmi2Integer *valves; /* the checked commands, as the FMU takes them */
-    const fmi2ValueReference *vr_real;
-    size_t n_real;
-    fmi2Real *reals;
-    int failed; /* out: which call failed (0, 1, 2), or the index of a bad command */
-    const void *cmd_int32, *cmd_int64, *cmd_double, *cmd_int8; /* the caller's commands, by element type */
-} AirJetPeriod;
 
 /* The version of AirJetPeriod and of the kinds below: co_sim.Plant uses the library only if it
  * knows this version (a library left from an older build is not called with a wrong layout). */

@@ -51,7 +51,7 @@ MUTANTS = [
 
 
 def build(folder: Path, mutant) -> Path:
-    for name in STEP_SOURCES + ["learn_cell.h"]:
+    for name in STEP_SOURCES + sorted(p.name for p in SRC.glob("*.h")):
         text = (SRC / name).read_text()
         if mutant and name == mutant[0]:
             assert text.count(mutant[1]) == 1, f"{name}: the mutant's text must occur once: {mutant[1]!r}"
