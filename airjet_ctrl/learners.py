@@ -324,7 +324,8 @@ class WatkinsQLambda(IndependentLearners):
     """Watkins's Q(lambda), eq. (11), with sparse accumulating traces cut on exploratory actions.
 
     The traces are a buffer of the last ``cap`` (state, action) pairs of every agent with
-    their traces, newest last; a trace below ``trace_threshold`` is set to 0 (it no longer
+    their traces, newest last (one row per agent: an agent's traces are contiguous, as one cell's
+    own; :mod:`airjet_ctrl.native` works on the same rows); a trace below ``trace_threshold`` is set to 0 (it no longer
     counts), and ``cap`` is the age after which every trace is below the threshold, so the
     oldest pair leaves the buffer with a zero trace.  All of an agent's pairs are updated,
     oldest first, in one vectorized call (``np.add.at`` adds in index order, so a pair
@@ -342,20 +343,20 @@ class WatkinsQLambda(IndependentLearners):
         self._cap = max(2, live + 1)
         # each pair as its cell s * n_actions + a within its agent's table (so a pair never names another
         # agent's table, and one agent's traces are a cell's own: airjet_ctrl.native)
-        self._cell = np.zeros((self._cap, self.n_flat), dtype=np.int64)
-        self._e = np.zeros((self._cap, self.n_flat))
+        self._cell = np.zeros((self.n_flat, self._cap), dtype=np.int64)
+        self._e = np.zeros((self.n_flat, self._cap))
         self._block = self._agents * (n_states * n_actions)
 
     @property
     def live_traces(self) -> int:
         """Number of (state, action) pairs of the buffer with a trace above the threshold for some agent."""
-        return int((self._e != 0).any(axis=1).sum())
+        return int((self._e != 0).any(axis=0).sum())
 
     def end_episode(self, agents=None) -> None:
         if agents is None:
             self._e[...] = 0.0
         else:
-            self._e[:, agents] = 0.0
+            self._e[agents] = 0.0
 
     def update(self, s, a, r, s_next, discount, terminal, next_explored=None, mask=None, agents=None, option=None):
         if agents is not None:
@@ -368,18 +369,19 @@ class WatkinsQLambda(IndependentLearners):
         if mask is not None:
             step = np.where(mask, step, 0.0)
         for buf in (self._cell, self._e):  # the oldest pair leaves (its trace is 0)
-            buf[:-1] = buf[1:]
-        self._cell[-1] = local
-        self._e[-1] = 1.0 if mask is None else mask
-        np.add.at(flat, (self._cell + self._block).reshape(-1), (step * self._e).reshape(-1))  # oldest first
+            buf[:, :-1] = buf[:, 1:]
+        self._cell[:, -1] = local
+        self._e[:, -1] = 1.0 if mask is None else mask
+        # every agent's pairs, oldest first (agents never share a cell: the order across agents is free)
+        np.add.at(flat, (self._cell + self._block[:, None]).reshape(-1), (step[:, None] * self._e).reshape(-1))
         if terminal is True:
             self._e[...] = 0.0
             return delta
         self._e *= np.asarray(discount, dtype=float) * cfg.lam
         if terminal is not False:
-            self._e[:, np.asarray(terminal, dtype=bool)] = 0.0
+            self._e[np.asarray(terminal, dtype=bool)] = 0.0
         if next_explored is not None:
-            self._e[:, np.asarray(next_explored, dtype=bool)] = 0.0
+            self._e[np.asarray(next_explored, dtype=bool)] = 0.0
         self._e[self._e < cfg.trace_threshold] = 0.0
         return delta
 

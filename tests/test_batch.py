@@ -270,10 +270,10 @@ def test_traces_of_one_run_do_not_see_another_runs_episode_end():
     L = WatkinsQLambda(2, 4, 3, LearnerConfig(lam=0.9), n_runs=2)
     s, a = np.array([0, 1, 2, 3]), np.array([0, 1, 2, 0])
     L.update(s, a, 1.0, s, 0.9, False)
-    before = L._e[:, 2:].copy()
+    before = L._e[2:].copy()
     mask = np.array([True, True, False, False])
     L.end_episode(mask)
-    assert (L._e[:, :2] == 0).all() and np.array_equal(L._e[:, 2:], before) and before.any()
+    assert (L._e[:2] == 0).all() and np.array_equal(L._e[2:], before) and before.any()
 
 
 # -- the commands' batching ---------------------------------------------------------------

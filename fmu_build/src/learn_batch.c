@@ -31,7 +31,6 @@ AJ_EXPORT int airjet_learn_max_agents(void) { return AJ_MAX_AGENTS; }
 static AjCell cell_of(const AjLearners *L, size_t f) {
     const size_t block = (size_t)L->rule.n_states * (size_t)L->rule.n_actions;
     const size_t rows = (size_t)L->rule.n_states;
-    const size_t n_flat = (size_t)L->n_runs * (size_t)L->n_agents;
     AjCell c;
     c.Q = L->Q + f * block;
     c.Qmax = L->Qmax ? L->Qmax + f * block : NULL;
@@ -40,9 +39,9 @@ static AjCell cell_of(const AjLearners *L, size_t f) {
     c.visited = L->visited ? L->visited + f * block : NULL;
     c.last_greedy = L->last_greedy ? L->last_greedy + f * rows : NULL;
     c.policy = L->policy ? L->policy + f * rows : NULL;
-    c.trace_cell = L->trace_cell ? L->trace_cell + f : NULL;
-    c.trace_e = L->trace_e ? L->trace_e + f : NULL;
-    c.trace_stride = n_flat;
+    c.trace_cell = L->trace_cell ? L->trace_cell + f * (size_t)L->trace_cap : NULL;
+    c.trace_e = L->trace_e ? L->trace_e + f * (size_t)L->trace_cap : NULL;
+    c.trace_stride = 1;
     c.trace_cap = L->trace_cap;
     return c;
 }

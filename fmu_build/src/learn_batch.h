@@ -18,7 +18,7 @@ typedef struct {
     double *Q, *Qmax, *F, *E;
     uint8_t *visited;
     int64_t *last_greedy, *policy; /* (n_flat x n_states) */
-    int64_t *trace_cell;           /* (trace_cap x n_flat), cells within each agent's block */
+    int64_t *trace_cell;           /* (n_flat x trace_cap), cells within each agent's block */
     double *trace_e;
     int32_t trace_cap;
 } AjLearners;
