@@ -12,8 +12,10 @@ the same process, one after the other, each repetition from fresh tables:
 * ``python``: the learning loop with the controller on the Python path (the reference);
 * ``c``: the same loop on the C path (:mod:`airjet_ctrl.native`);
 * ``replay``: the valve commands the learning run gave, replayed through the same batched
-  loop by a controller that only hands them back: the plant, the task and the loop's own
-  bookkeeping, with no learner.  The learning loop cannot be faster than this.
+  loop (the Python one: a replay has no C learner) by a controller that only hands them back:
+  the plant, the task and the loop's bookkeeping, with no learner;
+* ``plant``: the steps of that replay over the time spent inside the batched plant's C call
+  alone (``BatchPlant.step``): the limit, the plant.
 
 It checks that both paths give the same returns (they are bit-identical) and prints steps/s
 (median of the repetitions, min-max), the C path's speed-up over Python, and C / replay.
@@ -120,10 +122,20 @@ def measure(task_name: str, algo: str, R: int, episodes: int) -> dict:
             out[path] = steps / wall
             out[f"{path}_returns"] = [e.total_reward for run in res for e in run]
             recorded = ctl.valves
+        plant_step, in_plant = sim.plant.step, [0.0]
+
+        def timed_step(*a, **kw):  # the time inside the batched plant's C call alone
+            t = time.perf_counter()
+            plant_step(*a, **kw)
+            in_plant[0] += time.perf_counter() - t
+
+        sim.plant.step = timed_step
         t0 = time.perf_counter()
         res = sim.run(_Replay(recorded, ctl), keys, learn=True)
         wall = time.perf_counter() - t0
-        out["replay"] = sum(e.steps for run in res for e in run) / wall
+        sim.plant.step = plant_step
+        steps = sum(e.steps for run in res for e in run)
+        out["replay"], out["plant"] = steps / wall, steps / in_plant[0]
         out["replay_returns"] = [e.total_reward for run in res for e in run]
     return out
 
@@ -134,7 +146,8 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--batch", type=int, default=32, help="the batch's runs R (default 32)")
     args = parser.parse_args()
-    print(f"{'loop':34s} {'R':>3s} {'python':>9s} {'c':>9s} {'replay':>9s} {'c/python':>9s} {'c/replay':>9s}")
+    print(f"{'loop':34s} {'R':>3s} {'python':>9s} {'c':>9s} {'replay':>9s} {'plant':>9s} {'c/python':>9s} "
+          f"{'c/replay':>9s} {'c/plant':>9s}")
     for label, (task_name, algo) in LOOPS.items():
         for R in (args.batch, 1):
             reps = [measure(task_name, algo, R, args.episodes if R > 1 else 2 * args.episodes)
@@ -142,10 +155,10 @@ def main() -> None:
             for rep in reps:
                 if not rep["python_returns"] == rep["c_returns"] == rep["replay_returns"]:
                     sys.exit(f"{label}, R = {R}: the paths' returns differ")
-            med = {k: statistics.median(r[k] for r in reps) for k in ("python", "c", "replay")}
+            med = {k: statistics.median(r[k] for r in reps) for k in ("python", "c", "replay", "plant")}
             span = {k: (min(r[k] for r in reps), max(r[k] for r in reps)) for k in med}
-            print(f"{label:34s} {R:3d} {med['python']:9.0f} {med['c']:9.0f} {med['replay']:9.0f} "
-                  f"{med['c'] / med['python']:9.2f} {med['c'] / med['replay']:9.2f}   "
+            print(f"{label:34s} {R:3d} {med['python']:9.0f} {med['c']:9.0f} {med['replay']:9.0f} {med['plant']:9.0f} "
+                  f"{med['c'] / med['python']:9.2f} {med['c'] / med['replay']:9.2f} {med['c'] / med['plant']:9.2f}   "
                   f"(c {span['c'][0]:.0f}-{span['c'][1]:.0f}, replay {span['replay'][0]:.0f}-{span['replay'][1]:.0f})",
                   flush=True)
 

@@ -235,19 +235,27 @@ def test_resume_after_a_kill_ends_with_the_same_tables(tmp_path, monkeypatch):
     cfg = short(trials=12)
     whole = train(task, cfg, tmp_path / "whole", progress=False).controller.learners.Q
 
-    real_start = Simulation.start_episode  # a training of one seed runs the single-run master
+    # a training of one seed runs the C lockstep (episodes start in BatchSimulation._begin) or, on the Python
+    # path, the single-run master (Simulation.start_episode): each episode starts in exactly one of them
+    from co_sim.core.batch import BatchSimulation
+
+    real = {"sim": Simulation.start_episode, "batch": BatchSimulation._begin}
     calls = {"n": 0}
 
-    def dying_start(self, *args, **kw):
-        calls["n"] += 1
-        if calls["n"] == 10:  # killed at the start of episode 10, after the checkpoint of episode 8
-            raise KeyboardInterrupt
-        return real_start(self, *args, **kw)
+    def dying(which):
+        def start(self, *args, **kw):
+            calls["n"] += 1
+            if calls["n"] == 10:  # killed at the start of episode 10, after the checkpoint of episode 8
+                raise KeyboardInterrupt
+            return real[which](self, *args, **kw)
+        return start
 
-    monkeypatch.setattr(Simulation, "start_episode", dying_start)
+    monkeypatch.setattr(Simulation, "start_episode", dying("sim"))
+    monkeypatch.setattr(BatchSimulation, "_begin", dying("batch"))
     with pytest.raises(KeyboardInterrupt):
         train(task, cfg, tmp_path / "cut", progress=False)
-    monkeypatch.setattr(Simulation, "start_episode", real_start)
+    monkeypatch.setattr(Simulation, "start_episode", real["sim"])
+    monkeypatch.setattr(BatchSimulation, "_begin", real["batch"])
     saved = TabularController.load(tmp_path / "cut" / "checkpoint.npz")
     assert saved.meta["checkpoint_episode"] == 8
     resumed = train(task, cfg, tmp_path / "cut", resume=True, progress=False).controller.learners.Q

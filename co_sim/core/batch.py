@@ -458,17 +458,18 @@ class BatchSimulation:
                              f"got {len(episode_keys)} and {getattr(controller, 'n_runs', None)}")
         if keep not in ("summary", "episode"):
             raise InputError(f"keep = {keep!r}: expected 'summary' or 'episode'")
-        if R == 1:  # one run: the single-run master on this instance (the same episodes bit for bit, faster)
+        n_max = int(round((self.task.max_duration if duration is None else duration) / self.period))
+        lock = self._lockstep(controller, episode_keys, n_max, start=start, seed_failures=seed_failures, keep=keep,
+                              on_episode=on_episode)
+        k = np.zeros(R, dtype=np.int64)  # each run's period in its episode
+        native = None if perturbations or not self.native_loop else native_lockstep(self, lock, k, learn)
+        if R == 1 and native is None:  # one run in Python: the single-run master (the same episodes, faster)
+            self.last_loop = "python"
             return [self._run_one(controller, episode_keys[0], learn=learn, start=start, duration=duration,
                                   perturbations=perturbations, seed_failures=seed_failures, keep=keep,
                                   on_episode=on_episode)]
-        duration = self.task.max_duration if duration is None else duration
-        lock = self._lockstep(controller, episode_keys, int(round(duration / self.period)), start=start,
-                              seed_failures=seed_failures, keep=keep, on_episode=on_episode)
-        k = np.zeros(R, dtype=np.int64)  # each run's period in its episode
         for r in range(R):
             self._begin(lock, k, r)
-        native = None if perturbations or not self.native_loop else native_lockstep(self, lock, k, learn)
         if native is not None:
             self._native_periods(lock, k, native)
         else:
