@@ -153,8 +153,9 @@ class IndependentLearners:
         else:
             q0 = np.asarray(q0, dtype=float)
             if q0.shape == (n_agents, n_states, n_actions) and self.n_runs > 1:
-                q0 = np.tile(q0, (self.n_runs, 1, 1))
-            self.Q = np.array(q0, dtype=float)
+                self.Q = np.tile(q0, (self.n_runs, 1, 1))  # a new array: no second copy (32 conveying runs: 1 GB)
+            else:
+                self.Q = np.array(q0, dtype=float)
         if self.Q.shape != shape:
             raise InputError(f"q0: expected shape {shape}, got {self.Q.shape}")
         self._agents = np.arange(self.n_flat)

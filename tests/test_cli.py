@@ -56,6 +56,7 @@ def test_bad_option_value_is_one_line_and_exit_2(tmp_path):
     (["simulate", "--task", "stabilization", "--controller", "pvf", "--seed", "-1"],
      "--seed: '-1': expected a whole number in [0, 9223372036854775807] (a seed)"),
     (["demo", "--duration", "nan"], "--duration: 'nan': expected a finite number"),
+    (["--learner-path", "fortran", "table1"], "--learner-path: invalid choice: 'fortran'"),
     (["table1", "--runs", "0"], "--runs and --episodes: expected positive numbers"),
     (["table1", "--jobs", "0"], "--jobs 0: expected a positive number of processes"),
     (["compare", "--jobs", "-1"], "--jobs -1: expected a positive number of processes"),

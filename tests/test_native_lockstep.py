@@ -77,3 +77,43 @@ def test_a_controller_on_the_python_path_runs_the_python_loop():
         ctl = make_local_controller("q", sim.layout, n_runs=2, path="python")
         sim.run(ctl, [[episode_key(1, r)] for r in range(2)], learn=True, duration=0.2)
         assert sim.last_loop == "python"
+
+
+SWEEP = """
+[sweep]
+task = "conveying-local"
+episodes = 3
+seed = 2
+
+[[run]]
+controller = "soan"
+seed = 1
+[[run]]
+controller = "soan"
+seed = 3
+[[run]]
+controller = "hysteretic"
+[[run]]
+controller = "qlambda"
+task = "conveying"
+episodes = 2
+"""
+
+
+def test_a_sweep_gives_the_same_rows_on_both_paths(tmp_path, monkeypatch):
+    """The study's and sweep's rows do not depend on the learner path (the C one is the default)."""
+    from co_sim.studies.sweep import read_results, sweep
+
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(SWEEP)
+    rows = {}
+    for path in ("python", "c"):
+        monkeypatch.setenv("AIRJET_LEARNER_PATH", path)
+        sweep(cfg, tmp_path / path, jobs=1, formats=("csv",), progress=False)
+        rows[path] = read_results(tmp_path / path / "results.csv")
+    assert [r["learner_path"] for r in rows["python"]] == ["python"] * 4
+    assert [r["learner_path"] for r in rows["c"]] == ["c"] * 4
+    drop = {"wall_s", "steps_per_s", "attempts", "learner_path"}
+    strip = [{k: v for k, v in r.items() if k not in drop} for r in rows["python"]]
+    assert strip == [{k: v for k, v in r.items() if k not in drop} for r in rows["c"]]
+    assert len(strip) == 4 and all(r["status"] == "ok" for r in strip)

@@ -436,6 +436,7 @@ def run_settings(settings: list[dict]) -> list[dict]:
     episodes, kind = int(first["episodes"]), first["controller"]
     R = len(settings)
     task = reading.task(first["task"])
+    path = "-"  # a fixed controller learns on no path
     if kind in task.classical:
         histories, steps, controllers = [[] for _ in settings], [0] * R, None
     else:
@@ -450,6 +451,7 @@ def run_settings(settings: list[dict]) -> list[dict]:
                                                                  **extra), bsim, R)
             keys = [[episode_key(seed, k) for k in range(episodes)] for seed in seeds]
             histories = bsim.run(ctl, keys, learn=True)
+            path = ctl.path
         steps = [sum(e.steps for e in h) for h in histories]
         controllers = None if task.decentralized else [ctl.run_controller(r) for r in range(R)]
     out = []
@@ -462,7 +464,7 @@ def run_settings(settings: list[dict]) -> list[dict]:
                 ev = evaluate(sim, ctl, seed, kick=reading.choice("kick_mm_s"))
                 returns, successes = ev.returns, ev.successes
         out.append({"success_pct": success_percent(successes), "mean_return": mean_or_none(returns),
-                    "steps": steps[r]})
+                    "steps": steps[r], "learner_path": path})
     return out
 
 
@@ -515,11 +517,11 @@ def sweep(config: Path, out: Path, scheduler: str | None = None, jobs: int | Non
     fmu_keys = sorted({k for r in runs for k in r if k.startswith("fmu.")})
     choice_keys = sorted({k for r in runs for k in r if k.startswith("choice.")})
     keys = sorted(KEYS | {"reading"}) + fmu_keys + choice_keys
-    columns = keys + ["reading_values"] + METRICS + ["status", "attempts"]
+    columns = keys + ["reading_values"] + METRICS + ["learner_path", "status", "attempts"]
 
     def row_of(i: int, result: dict, attempts: int) -> dict:
-        return {**{k: runs[i].get(k) for k in keys}, "reading_values": _reading_values(runs[i]), **result,
-                "status": result.get("status", "ok"), "attempts": attempts}
+        return {**{k: runs[i].get(k) for k in keys}, "reading_values": _reading_values(runs[i]),
+                "learner_path": "-", **result, "status": result.get("status", "ok"), "attempts": attempts}
 
     def job(group: tuple[int, ...]) -> Job:
         return Job(group, run_settings, ([runs[i] for i in group],))
@@ -583,7 +585,8 @@ def column_types(columns: list[str], rows: list[dict] | None = None) -> dict[str
     from .readings import CHOICES
 
     fixed = {"task": "string", "controller": "string", "reading": "string", "reading_values": "string",
-             "status": "string", "soan_bootstrap": "string", "episodes": "int64", "seed": "int64", "steps": "int64",
+             "learner_path": "string", "status": "string", "soan_bootstrap": "string", "episodes": "int64",
+             "seed": "int64", "steps": "int64",
              "attempts": "int64"}
     out = {}
     for c in columns:
