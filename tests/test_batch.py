@@ -312,6 +312,8 @@ def test_table1_batches_give_the_runs_one_at_a_time():
     groups = batches(5, 2)
     assert [len(g) for g in groups] == [8, 7] and sorted(sum(groups, [])) == sorted(
         (a, r) for a in ("q", "hysteretic", "soan") for r in range(5))
+    # a like mix of the algorithms in every batch (their runs cost differently)
+    assert all({a for a, _ in g} == {"q", "hysteretic", "soan"} for g in groups)
     mixed = run_group([("soan", 1), ("q", 0), ("hysteretic", 2)], 3, seed=5)
     for res in mixed:
         alone = run_one(res["algo"], res["run"], 3, seed=5)

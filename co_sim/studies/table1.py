@@ -163,10 +163,12 @@ def run_one(algo: str, run: int, episodes: int, seed: int = 1, keep_trajectories
 
 def batches(runs: int, jobs: int, batch: int | None = None) -> list[list[tuple[str, int]]]:
     """The work of table 1: the 3 x ``runs`` (algorithm, run) pairs in ``jobs`` batches of nearly equal size (or
-    in batches of at most ``batch`` runs); a batch may hold several algorithms."""
+    in batches of at most ``batch`` runs), dealt round-robin so that every batch holds a like mix of the
+    algorithms (their runs cost differently: one batch of Q-learning runs and one of SOaN runs would leave
+    a core idle for a third of the time; an idle slot of a batch costs next to nothing in the C lockstep)."""
     pairs = [(algo, r) for algo in ALGORITHMS for r in range(runs)]
     parts = min(jobs, len(pairs)) if batch is None else -(-len(pairs) // batch)
-    return [[pairs[i] for i in chunk] for chunk in np.array_split(np.arange(len(pairs)), parts) if len(chunk)]
+    return [part for part in (pairs[i::parts] for i in range(parts)) if part]
 
 
 def percent_text(v) -> str:
