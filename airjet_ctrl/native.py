@@ -15,9 +15,10 @@ This module imports neither fmpy nor co_sim: a controller that drives hardware u
 step from any build of the library (``NativeLibrary(path)``).  :func:`attach` puts a
 controller on the C path; its ``path`` attribute then reads ``"c"``.
 
-What stays on the Python path: the options controller with ``diagnostics`` (its counts), a
-broadcast-state controller of more than :data:`MAX_AGENTS` agents, and learners that are no
-class of this module (:func:`supported` says why).
+What stays on the Python path: a broadcast-state controller of more than
+``NativeLibrary.max_agents`` agents per run, and learners that are no class of this module
+(:func:`supported` says why).  The options controller's ``diagnostics`` (its counts) are
+counted in C too.
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ from .learners import DistributedQ, HystereticQ, IndependentLearners, QLearners,
 __all__ = ["NativeLibrary", "NativeError", "attach", "detach", "supported", "LEARN_VERSION", "PATHS"]
 
 #: AIRJET_LEARN_VERSION of fmu_build/src/learn_batch.c that this module's structures mirror
-LEARN_VERSION = 1
+LEARN_VERSION = 2
 #: the two paths a learning controller runs on (recorded in results as ``learner_path``)
 PATHS = ("c", "python")
 _KIND = {QLearners: 0, HystereticQ: 1, WatkinsQLambda: 2, SOaN: 3, DistributedQ: 4}
@@ -72,7 +73,7 @@ class _Tabular(ctypes.Structure):
 class _Options(ctypes.Structure):
     _fields_ = [("L", _p), ("on_change", _i32), ("n_detectors", _i32), ("view", _p), ("keys", _p), ("k", _p),
                 ("started", _p), ("o", _p), ("a", _p), ("held", _p), ("option", _p), ("s_bar", _p), ("a_bar", _p),
-                ("r_bar", _p), ("g_bar", _p)]
+                ("r_bar", _p), ("g_bar", _p), ("counts", _p)]
 
 
 class NativeLibrary:
@@ -254,7 +255,10 @@ class _OptionsKernel(_Kernel):
                           n_detectors=ctl.n_detectors, view=_addr(self.view), keys=_addr(ctl._keys), k=_addr(ctl._k),
                           started=_addr(ctl._started), o=_addr(ctl._o), a=_addr(ctl._a), held=_addr(ctl.held),
                           option=_addr(ctl.option), s_bar=_addr(ctl.s_bar), a_bar=_addr(ctl.a_bar),
-                          r_bar=_addr(ctl.r_bar), g_bar=_addr(ctl.g_bar))
+                          r_bar=_addr(ctl.r_bar), g_bar=_addr(ctl.g_bar),
+                          counts=_addr(ctl._counts) if ctl.diagnostics else None)
+        if ctl.diagnostics:
+            _check_arrays(ctl, ("_counts",))
         self._ref = ctypes.addressof(self.c)
         self.inputs = _Inputs(ctl.n_runs, ctl.n_detectors, np.bool_)
         self._act, self._learn = lib.lib.airjet_options_act, lib.lib.airjet_options_learn
@@ -287,8 +291,6 @@ def supported(ctl, lib: NativeLibrary | None = None) -> str | None:
         return f"learner {type(L).__name__} has no C step in this controller"
     if L.n_actions + 2 > 16 or L.n_actions > 8:
         return f"{L.n_actions} actions: the C step takes at most 8"
-    if isinstance(ctl, OptionsController) and ctl.diagnostics:
-        return "the options controller's diagnostics (its counts) are counted on the Python path"
     if isinstance(ctl, TabularController) and lib is not None and L.n_agents > lib.max_agents:
         return f"{L.n_agents} agents: the C step takes at most {lib.max_agents} per run"
     return None

@@ -50,7 +50,7 @@ def _state_arrays(ctl) -> dict:
     names = [n for n in ("Q", "Qmax", "F", "E", "visited", "last_greedy", "policy", "_cell", "_e") if hasattr(L, n)]
     out = {f"L.{n}": getattr(L, n) for n in names}
     for n in ("_keys", "_k", "_started", "_prev", "_has_prev", "_pending", "_s", "_a", "_o", "held", "option",
-              "s_bar", "a_bar", "r_bar", "g_bar"):
+              "s_bar", "a_bar", "r_bar", "g_bar", "_counts"):
         if hasattr(ctl, n):
             out[n] = getattr(ctl, n)
     return out
@@ -185,7 +185,7 @@ SOAN_VARIANTS = [
 ]
 
 
-def _local(kind: str, R: int, decide: str, variant: dict | None = None):
+def _local(kind: str, R: int, decide: str, variant: dict | None = None, diagnostics: bool = True):
     lay = _layout()
     cfg = LearnerConfig(alpha=0.3, gamma=0.9, epsilon=0.2)
     n = lay.n_nozzles
@@ -194,7 +194,7 @@ def _local(kind: str, R: int, decide: str, variant: dict | None = None):
          "soan": lambda: SOaN(n, N_LOCAL_OBS, 3, cfg, n_runs=R, rule=SOaNRule(**(variant or {}))),
          "distributed-q": lambda: DistributedQ(n, N_LOCAL_OBS, 3, cfg, q0=-5.0, n_runs=R),
          "rfmq": lambda: RecursiveFMQ(n, N_LOCAL_OBS, 3, cfg, n_runs=R)}[kind]()
-    return OptionsController(L, lay, decide=decide)
+    return OptionsController(L, lay, decide=decide, diagnostics=diagnostics)  # its counts compared too
 
 
 @pytest.mark.parametrize("kind", ["q", "hysteretic", "distributed-q", "rfmq"])
@@ -249,16 +249,25 @@ def test_a_loaded_rule_reaches_the_c_step():
 
 def test_what_has_no_c_step_says_why():
     lay = _layout()
-    diag = OptionsController(QLearners(lay.n_nozzles, N_LOCAL_OBS, 3, n_runs=1), lay, diagnostics=True)
-    assert "diagnostics" in supported(diag, LIB)
-    with pytest.raises(NativeError, match="diagnostics"):
-        attach(diag, LIB)
-    assert put_on_path(diag, "auto") == "python"
-    with pytest.raises(NativeError):
-        put_on_path(diag, "c")
     tiling = _small_tiling()
     soan = TabularController(SOaN(lay.n_nozzles, tiling.n_states, 3), tiling, nozzle_agents(lay), "xy")
     assert "no C step" in supported(soan, LIB)
+    with pytest.raises(NativeError, match="no C step"):
+        attach(soan, LIB)
+    assert put_on_path(soan, "auto") == "python"
+    with pytest.raises(NativeError):
+        put_on_path(soan, "c")
+
+
+def test_the_counts_of_the_diagnostics_are_counted_on_the_c_path():
+    py = _local("soan", 5, "on-change")
+    c = copy.deepcopy(py)
+    attach(c, LIB)
+    _drive(py, c, 5, 80, np.random.default_rng(4), _detector_maker(py.layout))
+    counts = [c.take_counts(r) for r in range(5)]
+    assert counts == [py.take_counts(r) for r in range(5)]
+    assert all(n["decisions"] > 0 and n["updates"] > 0 for n in counts)
+    assert any(n["e_differs_from_q"] > 0 for n in counts) and any(n["self_transitions"] > 0 for n in counts)
 
 
 def test_a_foreign_library_is_refused_by_name(tmp_path):

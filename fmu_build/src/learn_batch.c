@@ -22,7 +22,7 @@
 #define AJ_EXPORT __attribute__((visibility("default")))
 
 /* The version of the structures below: airjet_ctrl.native uses the library only if it knows it. */
-#define AIRJET_LEARN_VERSION 1
+#define AIRJET_LEARN_VERSION 2
 AJ_EXPORT int airjet_learn_version(void) { return AIRJET_LEARN_VERSION; }
 /* The most agents of one run the broadcast-state controller's C step takes (its scratch arrays). */
 #define AJ_MAX_AGENTS 4096
@@ -206,6 +206,18 @@ static int64_t omega(const AjOptions *c, const uint8_t *det, size_t i) {
 
 #define CLOSED_ACTION 1
 
+/* np.argmax of a row: the first of equal maxima, the first NaN if any */
+static int64_t first_argmax(const double *v, int32_t n) {
+    int64_t best = 0;
+    int32_t j;
+    if (v[0] != v[0]) return 0;
+    for (j = 1; j < n; j++) {
+        if (v[j] != v[j]) return j;
+        if (v[j] > v[best]) best = j;
+    }
+    return best;
+}
+
 AJ_EXPORT void airjet_options_act(AjOptions *c, const uint8_t *detectors, const uint8_t *active, int32_t learning,
                                   int8_t *valves) {
     const AjLearners *L = c->L;
@@ -236,6 +248,12 @@ AJ_EXPORT void airjet_options_act(AjOptions *c, const uint8_t *detectors, const 
                 }
                 agent_variates(head, i, width, u);
                 act = aj_cell_choose(&L->rule, &cell, o, u, epsilon, &x);
+                if (c->counts) {
+                    c->counts[r * 5 + 1] += 1;
+                    if (cell.E && first_argmax(cell.E + o * L->rule.n_actions, L->rule.n_actions) !=
+                                      first_argmax(cell.Q + o * L->rule.n_actions, L->rule.n_actions))
+                        c->counts[r * 5 + 2] += 1;
+                }
                 c->s_bar[f] = o;
                 c->a_bar[f] = act;
                 if (learning) { /* a new decision, learned when it ends */
@@ -254,6 +272,7 @@ AJ_EXPORT void airjet_options_act(AjOptions *c, const uint8_t *detectors, const 
         if (moving) {
             c->started[r] = 1;
             c->k[r] += 1;
+            if (c->counts) c->counts[r * 5] += 1;
         }
     }
 }
@@ -296,6 +315,10 @@ AJ_EXPORT void airjet_options_learn(AjOptions *c, const double *rewards, const u
                     tr.option = c->option[f] != 0;
                     aj_cell_update(&L->rule, &cell, &tr, 1);
                     c->held[f] = 0;
+                    if (c->counts) {
+                        c->counts[r * 5 + 3] += 1;
+                        c->counts[r * 5 + 4] += tr.s == now && !term;
+                    }
                 }
             }
         }

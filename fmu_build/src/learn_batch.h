@@ -53,6 +53,8 @@ typedef struct {
     uint8_t *held, *option;
     int64_t *s_bar, *a_bar;
     double *r_bar, *g_bar;
+    int64_t *counts; /* (R x 5) or NULL: local.COUNTS per run (periods, decisions, e_differs_from_q, updates,
+                        self_transitions), the controller's diagnostics */
 } AjOptions;
 
 void airjet_tabular_act(AjTabular *c, const double *obs, const uint8_t *active, int32_t learning, int8_t *valves);
