@@ -171,7 +171,10 @@ class CounterStream:
 
     def random(self, size=None):
         """Uniform variates in [0, 1[ (a float for ``size=None``, else an array of that shape)."""
-        count = 1 if size is None else int(np.prod(size))
+        if size is None:  # one variate: the same bits in Python integers (no numpy call: an episode's start)
+            self._n += 1
+            return (_mix_int((self._base + self._n * _GOLDEN) & _M64) >> 11) * _TO_UNIT
+        count = int(np.prod(size))
         idx = np.arange(self._n + 1, self._n + 1 + count, dtype=np.uint64)
         self._n += count
         with np.errstate(over="ignore"):

@@ -217,6 +217,10 @@ def test_a_counter_stream_is_a_pure_function_of_key_and_index():
     draws = CounterStream(9).integers(0, 3, 3000)
     assert set(np.unique(draws)) == {0, 1, 2} and abs(draws.mean() - 1) < 0.1
     assert CounterStream(1).random() != CounterStream(2).random()
+    # one variate at a time (Python integers) is the same sequence as the array draw (numpy), at any key
+    for key in (0, 123, 2**64 - 1):
+        one, many = CounterStream(key), CounterStream(key)
+        assert [one.random() for _ in range(50)] == many.random(50).tolist()
 
 
 @pytest.mark.parametrize("bad", [-1, 1.5, "1", True, None])
