@@ -38,56 +38,39 @@ from airjet_ctrl.randomness import episode_key  # noqa: E402
 from co_sim import BatchSimulation, TrainConfig, get_task, make_learning_controller, make_local_controller  # noqa: E402
 
 
-class _OneRun:
-    """The one-run interface (what a batch of one runs through) over the batch methods."""
+class _Replay:
+    """Hands back the valve commands each run's episodes had, period by period: the loop without a learner."""
+
+    observation = None
+
+    def __init__(self, episodes, like) -> None:
+        self.valves = [[e.valves for e in run] for run in episodes]
+        self.n_runs, self.n_nozzles, self.observation = like.n_runs, like.n_nozzles, like.observation
+        self.episode = [-1] * self.n_runs
+        self.k = [0] * self.n_runs
+
+    def reset_runs(self, runs, keys) -> None:
+        for r in np.atleast_1d(runs):
+            self.episode[int(r)] += 1
+            self.k[int(r)] = 0
+
+    def reset(self, rng=None) -> None:  # a batch of one runs through the single-run master
+        self.reset_runs([0], None)
+
+    def act_batch(self, obs, active=None):
+        out = np.zeros((self.n_runs, self.n_nozzles), dtype=np.int8)
+        for r in range(self.n_runs) if active is None else np.flatnonzero(active):
+            out[r] = self.valves[r][self.episode[r]][self.k[r]]
+            self.k[r] += 1
+        return out
 
     def act(self, obs):
         return self.act_batch(np.asarray(obs)[None])[0]
 
-    def learn(self, reward, next_obs, terminated, truncated) -> None:
-        self.learn_batch(np.array([reward]), np.asarray(next_obs)[None], np.array([terminated]), np.array([truncated]))
-
-
-class _Recorder(_OneRun):
-    """A batch controller's wrapper that keeps every period's valve commands."""
-
-    def reset(self, rng=None) -> None:
-        self.ctl.reset(rng)
-
-    def __init__(self, ctl) -> None:
-        self.ctl, self.valves = ctl, []
-        self.n_runs, self.n_nozzles, self.observation = ctl.n_runs, ctl.n_nozzles, ctl.observation
-
-    def reset_runs(self, runs, keys) -> None:
-        self.ctl.reset_runs(runs, keys)
-
-    def act_batch(self, obs, active=None):
-        v = self.ctl.act_batch(obs, active)
-        self.valves.append(v.copy())
-        return v
-
     def learn_batch(self, *args) -> None:
-        self.ctl.learn_batch(*args)
-
-
-class _Replay(_OneRun):
-    """Hands back recorded valve commands, one array per period: the loop without a learner."""
-
-    def reset(self, rng=None) -> None:
         pass
 
-    def __init__(self, valves, like) -> None:
-        self.valves, self.i = valves, 0
-        self.n_runs, self.n_nozzles, self.observation = like.n_runs, like.n_nozzles, like.observation
-
-    def reset_runs(self, runs, keys) -> None:
-        pass
-
-    def act_batch(self, obs, active=None):
-        self.i += 1
-        return self.valves[self.i - 1]
-
-    def learn_batch(self, *args) -> None:
+    def learn(self, *args) -> None:
         pass
 
 
@@ -111,32 +94,34 @@ def measure(task_name: str, algo: str, R: int, episodes: int) -> dict:
     keys = [[episode_key(7, r, e) for e in range(episodes)] for r in range(R)]
     out = {}
     with BatchSimulation(task, R) as sim:
-        recorded = None
         for path in ("python", "c"):
-            ctl = _Recorder(_controller(task_name, algo, sim, R, path))
-            assert ctl.ctl.path == path, (path, ctl.ctl.path)
+            ctl = _controller(task_name, algo, sim, R, path)
+            assert ctl.path == path, (path, ctl.path)
             t0 = time.perf_counter()
-            res = sim.run(ctl, keys, learn=True)
+            res = sim.run(ctl, keys, learn=True, keep="episode")
             wall = time.perf_counter() - t0
-            steps = sum(e.steps for run in res for e in run)
+            assert sim.last_loop == path, (path, sim.last_loop)  # the C path runs the C lockstep
+            steps = sum(len(e.reward) for run in res for e in run)
             out[path] = steps / wall
             out[f"{path}_returns"] = [e.total_reward for run in res for e in run]
-            recorded = ctl.valves
-        plant_step, in_plant = sim.plant.step, [0.0]
+        in_plant = [0.0]
 
-        def timed_step(*a, **kw):  # the time inside the batched plant's C call alone
+        def timed_step(*a, **kw):  # the time inside the plant's C call alone
             t = time.perf_counter()
             plant_step(*a, **kw)
             in_plant[0] += time.perf_counter() - t
 
-        sim.plant.step = timed_step
+        # a batch of one replays through the single-run master, which steps its one Plant
+        owner = sim.plant if R > 1 else sim.plant.plants[0]
+        plant_step = owner.step
+        owner.step = timed_step
         t0 = time.perf_counter()
-        res = sim.run(_Replay(recorded, ctl), keys, learn=True)
+        rep = sim.run(_Replay(res, ctl), keys, learn=True, keep="episode")
         wall = time.perf_counter() - t0
-        sim.plant.step = plant_step
-        steps = sum(e.steps for run in res for e in run)
+        del owner.step  # the class's method again
+        steps = sum(len(e.reward) for run in rep for e in run)
         out["replay"], out["plant"] = steps / wall, steps / in_plant[0]
-        out["replay_returns"] = [e.total_reward for run in res for e in run]
+        out["replay_returns"] = [e.total_reward for run in rep for e in run]
     return out
 
 

@@ -231,6 +231,10 @@ AJ_EXPORT void airjet_options_act(AjOptions *c, const uint8_t *detectors, const 
         const uint8_t *det = detectors + r * (size_t)c->n_detectors;
         uint64_t head = 0;
         int have_head = 0;
+        if (!moving) { /* a run that does not step: valves closed, nothing else changes (an idle slot is free) */
+            for (i = 0; i < A; i++) valves[r * A + i] = 0;
+            continue;
+        }
         for (i = 0; i < A; i++) {
             const size_t f = r * A + i;
             const int64_t o = omega(c, det, i);
