@@ -163,6 +163,24 @@ class _Kernel:
         self.valves = np.zeros((ctl.n_runs, ctl.n_nozzles), dtype=np.int8)
         self._valves = self.valves.ctypes.data
 
+    what = "observations"  #: what the controller reads, for the messages
+
+    def act(self, obs, active) -> np.ndarray:
+        """The C act of every run (``active``: the runs that step, None: all); the valves (R, M)."""
+        self.sync()
+        i = self.inputs
+        self._act(self._ref, i.put_obs(obs, f"act_batch: {self.what}"), i.put_flags("active", active),
+                  int(self.ctl.learning), self._valves)
+        return self.valves.copy()
+
+    def learn(self, rewards, next_obs, terminated, truncated, active) -> None:
+        """The C learn of every run's transition."""
+        self.sync()
+        i = self.inputs
+        self._learn(self._ref, i.put_rewards(rewards), i.put_obs(next_obs, f"learn_batch: next {self.what}"),
+                    i.put_flags("terminated", terminated), i.put_flags("truncated", truncated),
+                    i.put_flags("active", active), int(self.ctl.learning))
+
     def sync(self) -> None:
         """Take a learner's rule again if it changed (``load_state_dict`` reads it from the file)."""
         L = self.learners
@@ -228,22 +246,10 @@ class _TabularKernel(_Kernel):
         self.inputs = _Inputs(ctl.n_runs, 6, float)
         self._act, self._learn = lib.lib.airjet_tabular_act, lib.lib.airjet_tabular_learn
 
-    def act(self, obs, active) -> np.ndarray:
-        self.sync()
-        i = self.inputs
-        self._act(self._ref, i.put_obs(obs, "act_batch: observations"), i.put_flags("active", active),
-                  int(self.ctl.learning), self._valves)
-        return self.valves.copy()
-
-    def learn(self, rewards, next_obs, terminated, truncated, active) -> None:
-        self.sync()
-        i = self.inputs
-        self._learn(self._ref, i.put_rewards(rewards), i.put_obs(next_obs, "learn_batch: next observations"),
-                    i.put_flags("terminated", terminated), i.put_flags("truncated", truncated),
-                    i.put_flags("active", active), int(self.ctl.learning))
-
 
 class _OptionsKernel(_Kernel):
+    what = "detectors"
+
     def __init__(self, lib, ctl) -> None:
         super().__init__(lib, ctl)
         _check_arrays(ctl, ("_keys", "_k", "_started", "_o", "_a", "held", "option", "s_bar", "a_bar", "r_bar",
@@ -262,20 +268,6 @@ class _OptionsKernel(_Kernel):
         self._ref = ctypes.addressof(self.c)
         self.inputs = _Inputs(ctl.n_runs, ctl.n_detectors, np.bool_)
         self._act, self._learn = lib.lib.airjet_options_act, lib.lib.airjet_options_learn
-
-    def act(self, detectors, active) -> np.ndarray:
-        self.sync()
-        i = self.inputs
-        self._act(self._ref, i.put_obs(detectors, "act_batch: detectors"), i.put_flags("active", active),
-                  int(self.ctl.learning), self._valves)
-        return self.valves.copy()
-
-    def learn(self, rewards, next_detectors, terminated, truncated, active) -> None:
-        self.sync()
-        i = self.inputs
-        self._learn(self._ref, i.put_rewards(rewards), i.put_obs(next_detectors, "learn_batch: next detectors"),
-                    i.put_flags("terminated", terminated), i.put_flags("truncated", truncated),
-                    i.put_flags("active", active), int(self.ctl.learning))
 
 
 def supported(ctl, lib: NativeLibrary | None = None) -> str | None:
