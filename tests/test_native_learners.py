@@ -302,3 +302,11 @@ def test_an_unknown_learner_path_is_refused_by_name(monkeypatch):
     monkeypatch.setenv("AIRJET_LEARNER_PATH", "fortran")
     with pytest.raises(CoSimInputError, match="AIRJET_LEARNER_PATH = 'fortran'"):
         default_path()
+
+
+def test_a_progress_line_says_when_the_python_path_runs(monkeypatch):
+    from co_sim.core.learner_path import default_path, progress_note
+
+    assert progress_note("c") == "" and progress_note("c", "python") == " (python path)"
+    monkeypatch.setenv("AIRJET_LEARNER_PATH", "python")
+    assert progress_note(default_path()) == " (python path)"

@@ -23,7 +23,7 @@ import numpy as np
 import airjet_ctrl
 from airjet_ctrl.randomness import CounterStream, episode_key
 from co_sim.core.controllers import make_controller
-from co_sim.core.learner_path import on_path
+from co_sim.core.learner_path import default_path, on_path, progress_note
 from co_sim.core.master import Simulation
 from co_sim.core.tasks import get_task
 
@@ -408,7 +408,8 @@ def _run_jobs(work: list[_Job], jobs: int, reading: Reading, progress: bool) -> 
     results = {}
     name = reading.name
     with WorkerPool(min(jobs, len(work))) as pool, \
-            progress_bar(len(work), "compare runs" + (f" ({name})" if name else ""), "job", enabled=progress) as bar:
+            progress_bar(len(work), "compare runs" + (f" ({name})" if name else "") + progress_note(default_path()),
+                         "job", enabled=progress) as bar:
         for key, f in pool.run(iter(work)):
             if key[0] == "local":
                 for run in f.result():

@@ -44,6 +44,7 @@ import numpy as np
 import airjet_ctrl
 from airjet_ctrl.errors import InputError
 from airjet_ctrl.randomness import CounterStream, episode_key
+from co_sim.core.learner_path import default_path, progress_note
 from co_sim.runs.executor import Job
 
 from .readings import CHOICES, READINGS, Reading, record
@@ -522,7 +523,7 @@ def _run(work: list[Job], jobs: int | None, scheduler: str | None, progress: boo
     from co_sim.runs.progress import progress_bar
 
     results = {}
-    bar = progress_bar(len(work), "readings study jobs", "job", enabled=progress)
+    bar = progress_bar(len(work), "readings study jobs" + progress_note(default_path()), "job", enabled=progress)
     try:
         with Executor(jobs, len(work), scheduler, connect_timeout) as ex:
             for outcome in ex.run(work, retries=1):

@@ -53,6 +53,8 @@ from pathlib import Path
 
 import numpy as np
 
+from co_sim.core.learner_path import default_path, progress_note
+
 try:
     import tomllib
 except ModuleNotFoundError:  # Python 3.10: the same parser, from PyPI
@@ -512,7 +514,7 @@ def sweep(config: Path, out: Path, scheduler: str | None = None, jobs: int | Non
         require_parquet()
     from co_sim.runs.progress import progress_bar
 
-    bar = progress_bar(len(runs), "sweep runs", "run", enabled=progress)
+    bar = progress_bar(len(runs), "sweep runs" + progress_note(default_path()), "run", enabled=progress)
     rows: list[dict | None] = [None] * len(runs)
     fmu_keys = sorted({k for r in runs for k in r if k.startswith("fmu.")})
     choice_keys = sorted({k for r in runs for k in r if k.startswith("choice.")})
