@@ -123,6 +123,21 @@ class BatchController(Controller):
         """Where the period runs: ``"c"`` (:mod:`airjet_ctrl.native`) or ``"python"`` (the reference)."""
         return "python" if self._native is None else "c"
 
+    # a copy (copy.deepcopy, pickle) gets a C step of its own: the original's points at the original's arrays
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        native = state.pop("_native", None)
+        state["_native_library"] = None if native is None else str(native.lib.path)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        library = state.pop("_native_library", None)
+        self.__dict__.update(state)
+        if library is not None:
+            from .native import NativeLibrary, attach
+
+            attach(self, NativeLibrary(library))
+
     def reset(self, rng=None) -> None:
         """Start an episode of every run; ``rng`` (a :class:`~airjet_ctrl.randomness.CounterStream`) gives its key."""
         self.reset_runs(np.arange(self.n_runs), key_of(rng))

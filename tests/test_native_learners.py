@@ -310,3 +310,18 @@ def test_a_progress_line_says_when_the_python_path_runs(monkeypatch):
     assert progress_note("c") == "" and progress_note("c", "python") == " (python path)"
     monkeypatch.setenv("AIRJET_LEARNER_PATH", "python")
     assert progress_note(default_path()) == " (python path)"
+
+
+def test_a_copy_of_a_controller_on_the_c_path_learns_on_its_own_tables():
+    """copy.deepcopy (and pickle) give the copy its own C step: learning in the copy leaves the original as it was."""
+    import pickle
+
+    original = _local("soan", 2, "every-period")
+    attach(original, LIB)
+    before = {k: np.array(v) for k, v in _state_arrays(original).items()}
+    for copy_ in (copy.deepcopy(original), pickle.loads(pickle.dumps(original))):
+        assert copy_.path == "c" and copy_._native is not original._native
+        reference = _local("soan", 2, "every-period")
+        _drive(reference, copy_, 2, 40, np.random.default_rng(8), _detector_maker(original.layout))
+        after = _state_arrays(original)
+        assert all(np.array_equal(before[k], after[k]) for k in before), "the copy wrote into the original"
