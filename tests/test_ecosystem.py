@@ -114,11 +114,12 @@ def test_training_through_pettingzoo_equals_the_native_loop():
     assert "same tables: True" in r.stdout
 
 
+# long enough that a batch runs for seconds on the C learner path (40 episodes did on the Python path)
 LONG_SWEEP = """
 [sweep]
 task = "conveying-local"
 controller = ["q", "soan"]
-episodes = 40
+episodes = 400
 seed = [1, 2, 3]
 """
 
