@@ -129,6 +129,23 @@ def test_cli_bad_values_are_one_line_errors_with_exit_code_2(tmp_path, argv, mes
     assert not (tmp_path / "o").exists()  # refused before any output folder is made
 
 
+@pytest.mark.parametrize("env,argv,message", [
+    ({"AIRJET_LEARNER_PATH": "fortran"}, ["table1"],
+     "AIRJET_LEARNER_PATH = 'fortran': expected one of c, python, auto"),
+    ({"AIRJET_LEARN_LIBRARY": "/nonexistent/libairjet_step.so"}, ["--learner-path", "c", "table1"],
+     "/nonexistent/libairjet_step.so: no C learner step"),
+])
+def test_a_learner_path_that_cannot_run_is_refused_before_the_command_starts(tmp_path, env, argv, message):
+    """A bad $AIRJET_LEARNER_PATH, or the C path without its library: one line, exit 2, no --out made."""
+    import os
+
+    r = subprocess.run([sys.executable, "-m", "co_sim.cli", *argv, "--out", str(tmp_path / "o")],
+                       capture_output=True, text=True, cwd=tmp_path, env={**os.environ, **env})
+    assert r.returncode == 2, (r.returncode, r.stderr)
+    assert message in r.stderr and "Traceback" not in r.stderr and r.stderr.strip().count("\n") == 0, r.stderr
+    assert not (tmp_path / "o").exists()
+
+
 def test_modelica_check_exit_code_follows_the_per_scenario_limits(monkeypatch, capsys):
     """Exit 1 as soon as one scenario is over its own limit, even far below the old blanket 1e-6 m."""
     import numpy as np

@@ -15,6 +15,7 @@ import sys
 
 from airjet_ctrl import AirJetError
 from co_sim.core.learner_path import CHOICES as LEARNER_PATHS
+from co_sim.core.learner_path import check_path
 
 from . import interop, loop, studies
 from .options import Parser, UsageError
@@ -46,6 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.learner_path is not None:  # through the environment: the worker processes inherit it
         os.environ["AIRJET_LEARNER_PATH"] = args.learner_path
     try:
+        check_path()  # a bad path, or c without its library: refused before the command makes anything
         code = args.handler(args)
     except AirJetError as exc:  # the errors AirJet raises on purpose: one line, exit 2
         print(f"airjet {args.command}: error: {exc}", file=sys.stderr)

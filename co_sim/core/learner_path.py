@@ -19,7 +19,7 @@ from airjet_ctrl.native import PATHS, NativeError, NativeLibrary, attach, detach
 from .errors import InputError
 from .plant import fmu_home
 
-__all__ = ["DEFAULT", "CHOICES", "library", "put_on_path", "on_path", "default_path", "progress_note"]
+__all__ = ["DEFAULT", "CHOICES", "library", "put_on_path", "on_path", "default_path", "progress_note", "check_path"]
 
 #: what the user may ask for
 CHOICES = (*PATHS, "auto")
@@ -91,3 +91,12 @@ def on_path(controller, path: str | None = None):
     ``on_path(OptionsController.load(...))``."""
     put_on_path(controller, path)
     return controller
+
+
+def check_path() -> str:
+    """The path in force (:func:`default_path`), checked before a command starts: an unknown value, or ``c``
+    without a C learner step, raises (:class:`InputError`, :class:`~airjet_ctrl.native.NativeError`)."""
+    path = default_path()
+    if path == "c":
+        library()
+    return path

@@ -32,7 +32,7 @@ class _Member(ctypes.Structure):
     _fields_ = [("kind", _i32), ("first", _i32), ("n", _i32), ("learning", _i32), ("ctl", _p)]
 
 
-class _Lockstep(ctypes.Structure):
+class _CLockstep(ctypes.Structure):
     _fields_ = [("periods", _p), ("rows", _p), ("time", _p), ("t_base", _p), ("plant_k", _p), ("period", _f64),
                 ("t_rows", _p), ("h_rows", _p), ("get_boolean", _p), ("vr_sensor", _p), ("n_detectors", _i32),
                 ("sensor_raw", _p), ("sensors", _p), ("outputs", _p), ("n_outputs", _i32), ("cmd", _p),
@@ -80,7 +80,7 @@ class NativeLockstep:
         for j, (ctl, first) in enumerate(members):
             self._members[j] = _Member(kind=int(isinstance(ctl, OptionsController)), first=first, n=ctl.n_runs,
                                        learning=int(ctl.learning), ctl=ctypes.addressof(ctl._native.c))
-        c = _Lockstep(periods=ctypes.addressof(self._periods), rows=ctypes.addressof(self._rows),
+        c = _CLockstep(periods=ctypes.addressof(self._periods), rows=ctypes.addressof(self._rows),
                       time=plant.time.ctypes.data, t_base=plant._t_base.ctypes.data, plant_k=plant._k.ctypes.data,
                       period=plant.period, t_rows=self._t_rows.ctypes.data, h_rows=self._h_rows.ctypes.data,
                       get_boolean=plant._get_boolean, vr_sensor=plant._sensor_vr.ctypes.data,

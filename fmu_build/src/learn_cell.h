@@ -35,8 +35,8 @@ typedef struct {
 
 /* One agent's tables: each points at the agent's (n_states x n_actions) block (row-major), or
  * is NULL where the learner has no such table.  The traces (Watkins Q(lambda)) are the agent's
- * column of a (cap x stride) buffer: entry t at trace_cell[t * stride], newest last, each the
- * pair's cell index s * n_actions + a within the agent's block. */
+ * trace_cap entries, entry t at trace_cell[t * trace_stride] (1 for the batch's rows of one
+ * agent each), newest last, each the pair's cell index s * n_actions + a within the agent's block. */
 typedef struct {
     double *Q, *Qmax, *F, *E;
     uint8_t *visited;

@@ -1,9 +1,10 @@
-"""Mutants of the learners' C step (``fmu_build/src/learn_cell.c``, ``learn_batch.c``) against its tests.
+"""Mutants of the learners' C step and the lockstep (``fmu_build/src/learn_cell.c``, ``learn_batch.c``,
+``lockstep.c``) against their tests.
 
 Each mutant is one small edit (a sign, a comparison, an index, a constant); it is compiled
-into a library of its own in a temporary folder and ``tests/test_native_learners.py`` runs
-against it (``AIRJET_LEARN_LIBRARY``).  A mutant is killed when the tests fail.  The working
-tree is never written.
+into a library of its own in a temporary folder and the :data:`TESTS` run against it
+(``AIRJET_LEARN_LIBRARY``).  A mutant is killed when the tests fail.  The working tree is
+never written.
 
 Usage::
 
@@ -23,6 +24,8 @@ SRC = ROOT / "fmu_build" / "src"
 sys.path.insert(0, str(ROOT / "fmu_build"))
 from build import CFLAGS, STEP_SOURCES, fmi2_include  # noqa: E402
 
+#: the tests that must kill them
+TESTS = ("test_native_learners.py", "test_native_lockstep.py")
 #: (file, text, replacement): each must occur exactly once
 MUTANTS = [
     ("learn_cell.c", "step = (rule->kind == AJ_HYSTERETIC && !(delta >= 0) ? rule->beta : rule->alpha) * delta;",
@@ -48,6 +51,11 @@ MUTANTS = [
     ("learn_batch.c", "        x[c->n_pos + j] = c->has_prev[r] ? p - c->prev[r * (size_t)c->n_pos + j] : 0.0;",
      "        x[c->n_pos + j] = p - c->prev[r * (size_t)c->n_pos + j];"),
     ("learn_batch.c", "    if (!any) return; /* as the Python method: nothing moves, not even the traces */", ""),
+    ("lockstep.c", "? -3.0 : 0.0;", "? -2.0 : 0.0;"),
+    ("lockstep.c", "L->truncated[r] = !L->terminated[r] && kk + 1 == L->n_max;",
+     "L->truncated[r] = !L->terminated[r] && kk + 2 == L->n_max;"),
+    ("lockstep.c", "L->acting[r] = L->active[r] && (!L->delayed || L->k[r] >= 1);",
+     "L->acting[r] = L->active[r] && (!L->delayed || L->k[r] >= 0);"),
 ]
 
 
@@ -74,7 +82,7 @@ def main() -> int:
             lib = build(Path(tmp), mutant)
             env = {**os.environ, "AIRJET_LEARN_LIBRARY": str(lib)}
             run = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:randomly",
-                                  str(ROOT / "tests" / "test_native_learners.py")], env=env, capture_output=True,
+                                  *(str(ROOT / "tests" / t) for t in TESTS)], env=env, capture_output=True,
                                  text=True, cwd=ROOT)
         failed = run.returncode != 0
         if mutant is None:
