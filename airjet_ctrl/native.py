@@ -31,10 +31,11 @@ import numpy as np
 from .errors import InputError
 from .learners import DistributedQ, HystereticQ, IndependentLearners, QLearners, SOaN, WatkinsQLambda
 
-__all__ = ["NativeLibrary", "NativeError", "attach", "detach", "supported", "LEARN_VERSION", "PATHS"]
+__all__ = ["NativeLibrary", "NativeError", "attach", "detach", "supported", "rule_values", "LearningCell",
+           "CELL_FLAGS", "LEARN_VERSION", "PATHS"]
 
 #: AIRJET_LEARN_VERSION of fmu_build/src/learn_batch.c that this module's structures mirror
-LEARN_VERSION = 2
+LEARN_VERSION = 3
 #: the two paths a learning controller runs on (recorded in results as ``learner_path``)
 PATHS = ("c", "python")
 _KIND = {QLearners: 0, HystereticQ: 1, WatkinsQLambda: 2, SOaN: 3, DistributedQ: 4}
@@ -124,6 +125,125 @@ def _rule(L: IndependentLearners) -> _Rule:
         r.option, r.qmax_init_q0 = _OPTION[s.option], s.qmax_init == "q0"
         r.alpha_f, r.alpha_max, r.tol, r.swing_threshold = s.alpha_f, s.alpha_max, s.tol, s.swing_threshold
     return r
+
+
+def rule_values(L: IndependentLearners) -> dict:
+    """The learner's settings as the C structure ``AjRule`` of ``learn_cell.h`` holds them (field: value, in order)."""
+    r = _rule(L)
+    return {name: getattr(r, name) for name, _ in _Rule._fields_}
+
+
+#: the episode flags of one period call of a learning cell (``AJ_CELL_*`` of ``learning_cell.h``)
+CELL_FLAGS = {"start": 1, "end": 2, "terminal": 4}
+_N_PAIRS, _N_OBS = 32 * 3, 32
+
+
+class _Draw(ctypes.Structure):
+    _fields_ = [("key", ctypes.c_uint64), ("period", ctypes.c_int64), ("head", ctypes.c_uint64), ("have_head", _i32)]
+
+
+class _Decision(ctypes.Structure):
+    _fields_ = [("o", ctypes.c_int64), ("a", ctypes.c_int64), ("s_bar", ctypes.c_int64), ("a_bar", ctypes.c_int64),
+                ("r_bar", _f64), ("g_bar", _f64), ("held", ctypes.c_uint8), ("option", ctypes.c_uint8)]
+
+
+class _Cell(ctypes.Structure):
+    _fields_ = [("rule", _Rule), ("on_change", _i32), ("learning", _i32), ("agent", ctypes.c_uint64),
+                ("key_words", ctypes.c_uint64 * 4), ("n_key_words", _i32), ("episode", ctypes.c_uint64),
+                ("draw", _Draw), ("started", _i32), ("decision", _Decision), ("Q", _f64 * _N_PAIRS),
+                ("Qmax", _f64 * _N_PAIRS), ("F", _f64 * _N_PAIRS), ("E", _f64 * _N_PAIRS),
+                ("visited", ctypes.c_uint8 * _N_PAIRS), ("greedy", ctypes.c_int64 * _N_OBS)]
+
+
+class LearningCell:
+    """One learning cell of the smart surface in C (``fmu_build/src/learning_cell.c``), driven from Python.
+
+    The cell's firmware is this code: one nozzle's agent of a fully decentralized learner
+    (Q-learning, hysteretic, SOaN, distributed Q) on its five detector bits, with the options
+    framework of eqs. (14)-(17), its tables in fixed arrays.  :meth:`period` is one period call:
+    the agent's bits, the broadcast reward of the period that ended, the episode flags
+    (:data:`CELL_FLAGS`); it returns the valve command.
+
+    Parameters
+    ----------
+    lib : NativeLibrary
+        A build of ``libairjet_step.so``.
+    learners : IndependentLearners
+        Its settings (rule, ``config``) and start tables: those of agent ``agent`` of run 0.
+    agent : int
+        The cell's index on the surface (its share of each period's variates).
+    key_words : sequence of int
+        The words that name an episode before its number: the episode's key is
+        ``episode_key(*key_words, episode)`` (:func:`airjet_ctrl.randomness.episode_key`).
+    decide : {"every-period", "on-change"}
+        The decision rule.
+    learning : bool
+        Explore and learn, or act greedily on frozen tables.
+    start : {"learners", "fresh"}
+        The cell's start tables: agent ``agent``'s of ``learners``, or the fresh tables a cell's
+        firmware starts from (``aj_learning_cell_init``: Q = Qmax = 0, F = f0).
+    """
+
+    def __init__(self, lib: NativeLibrary, learners: IndependentLearners, agent: int, key_words=(), *,
+                 decide: str = "every-period", learning: bool = True, start: str = "learners") -> None:
+        if start not in ("learners", "fresh"):
+            raise InputError(f"start = {start!r}: expected 'learners' or 'fresh'")
+        if not hasattr(lib.lib, "airjet_cell_period"):
+            raise NativeError(f"{lib.path}: no learning cell in this library; rebuild it with `make fmus`")
+        if ctypes.sizeof(_Cell) != lib.lib.airjet_cell_size():
+            raise NativeError(f"{lib.path}: a learning cell of {lib.lib.airjet_cell_size()} bytes, this airjet_ctrl "
+                              f"knows {ctypes.sizeof(_Cell)}")
+        if (learners.n_states, learners.n_actions) != (_N_OBS, 3) or _learner_class(learners) not in (
+                QLearners, HystereticQ, SOaN, DistributedQ):
+            raise NativeError(f"a learning cell takes a local learner of 32 observations x 3 actions (Q-learning, "
+                              f"hysteretic, SOaN, distributed Q), not {type(learners).__name__} of "
+                              f"{learners.n_states} x {learners.n_actions}")
+        if not 0 <= agent < learners.n_agents:
+            raise InputError(f"agent = {agent!r}: expected a cell index in [0, {learners.n_agents})")
+        words = [int(w) for w in key_words]
+        if len(words) > 4 or any(w < 0 or w >= 2**64 for w in words):
+            raise InputError(f"key_words = {key_words!r}: expected at most 4 integers in [0, 2^64)")
+        self._lib = lib
+        self.agent = int(agent)
+        self._cell = _Cell()
+        fn = lib.lib.airjet_cell_init
+        fn.argtypes = [_p, _p, _f64, _f64, _i32, _i32, ctypes.c_uint64, _p, _i32]
+        fn.restype = _i32
+        rule = _rule(learners)
+        w = (ctypes.c_uint64 * 4)(*words)
+        f0 = float(learners.rule.f0) if isinstance(learners, SOaN) else 1.0
+        if fn(ctypes.byref(self._cell), ctypes.byref(rule), 0.0, f0, decide == "on-change", bool(learning),
+              self.agent, w, len(words)) != 0:
+            raise NativeError("the learning cell refused its settings")
+        if start == "learners":
+            self._load(learners)
+        self._period = lib.lib.airjet_cell_period
+        self._period.argtypes = [_p, ctypes.c_uint8, _f64, ctypes.c_uint8]
+        self._period.restype = ctypes.c_int8
+
+    def _load(self, L: IndependentLearners) -> None:
+        """Agent ``agent``'s tables of run 0 as the cell's start tables."""
+        i = self.agent
+        c = self._cell
+        c.Q[:] = np.ravel(L.Q[i]).tolist()
+        if isinstance(L, SOaN):
+            c.Qmax[:], c.F[:], c.E[:] = (np.ravel(getattr(L, n)[i]).tolist() for n in ("Qmax", "F", "E"))
+            c.visited[:] = np.ravel(L.visited[i]).astype(np.uint8).tolist()
+            c.greedy[:] = L.last_greedy[i].tolist()
+        elif isinstance(L, DistributedQ):
+            c.greedy[:] = L.policy[i].tolist()
+
+    def period(self, bits: int, reward: float = 0.0, flags: int = 0) -> int:
+        """One period call: the valve command (-1, 0, +1) for the coming period."""
+        return int(self._period(ctypes.byref(self._cell), int(bits) & 31, float(reward), int(flags) & 7))
+
+    def tables(self) -> dict:
+        """Copies of the cell's tables: Q, Qmax, F, E (32, 3), visited (32, 3) bool, greedy (32,) int64."""
+        c = self._cell
+        out = {n: np.array(getattr(c, n)[:]).reshape(_N_OBS, 3) for n in ("Q", "Qmax", "F", "E")}
+        out["visited"] = np.array(c.visited[:], dtype=bool).reshape(_N_OBS, 3)
+        out["greedy"] = np.array(c.greedy[:], dtype=np.int64)
+        return out
 
 
 def _learner_class(L):

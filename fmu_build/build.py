@@ -30,7 +30,7 @@ HERE = Path(__file__).resolve().parent
 CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
           "-fvisibility=hidden", "-ffp-contract=off"]
 #: the sources of build/libairjet_step.so (fmu_build/src)
-STEP_SOURCES = ["master_step.c", "learn_cell.c", "learn_batch.c", "lockstep.c"]
+STEP_SOURCES = ["master_step.c", "learn_cell.c", "learning_cell.c", "learn_batch.c", "lockstep.c"]
 SANITIZE = ["-fsanitize=address,undefined", "-fno-omit-frame-pointer", "-fno-sanitize-recover=undefined"]
 
 

@@ -13,6 +13,14 @@ def run_partner(args) -> None:
     from co_sim.interop.export import BUILTIN, bundle, export, exportable
     from co_sim.studies.readings import DEFAULT_READING
 
+    if args.command == "export" and args.learning:
+        return run_learning_export(args)
+    if args.command == "export" and (args.source is None or args.policy is not None or args.learner is not None
+                                     or args.choice or args.calls is not None):
+        raise UsageError("expected a policy file or a built-in controller (pvf, dvf) to export; --policy, "
+                         "--learner, --choice and --calls go with --learning" if args.source is None else
+                         "--policy, --learner, --choice and --calls go with --learning (the learning cells); "
+                         "a frozen policy is the positional source")
     source = args.source if args.command == "export" else args.policy
     params = reading = None
     if source in BUILTIN and args.task is not None:  # the plant a built-in controller is designed for
@@ -34,6 +42,38 @@ def run_partner(args) -> None:
         files = bundle(source, out, task=args.task, seed=args.seed, parameters=params, reading=reading)
     print(f"wrote {len(files)} files in {out}: " + ", ".join(sorted({str(f.relative_to(out)).split('/')[0]
                                                                       for f in files})))
+
+
+def run_learning_export(args) -> None:
+    """``airjet export --as c --learning``: the learning cells (co_sim.interop.cells), checked before --out is made."""
+    from co_sim.core.plant import fmu_layout
+    from co_sim.core.tasks import get_task
+    from co_sim.interop.cells import continued_controller, export_cells
+    from co_sim.studies.training import make_local_controller
+
+    if args.as_ != "c":
+        raise UsageError(f"--learning --as {args.as_}: the learning cells are exported as C (--as c) only; the "
+                         "learning controller FMU is not built yet")
+    if args.source is not None:
+        raise UsageError(f"--learning: {args.source!r}: a learning export takes no positional source; continue a "
+                         "trained policy with --policy FILE, or start fresh cells of --learner")
+    if args.policy is not None and args.learner is not None:
+        raise UsageError("--policy and --learner: a policy file names its own learner; give one of them")
+    calls = 1000 if args.calls is None else args.calls
+    if not 1 <= calls <= 100_000:
+        raise UsageError(f"--calls {calls}: expected a number of recorded period calls in [1, 100000]")
+    task = get_task("conveying-local")
+    reading = reading_of(args, [task.fmu])
+    layout = fmu_layout(task.fmu)
+    if args.policy is not None:  # a refused file: before --out is made
+        controller, source = continued_controller(args.policy, layout), f"policy {Path(args.policy).name}"
+    else:
+        algo = args.learner or "soan"
+        controller, source = make_local_controller(algo, layout, choices=reading.choices), f"fresh {algo}"
+    out = out_dir(args.out, ["c"], args.force)
+    files = export_cells(out, controller, reading, source=source, seed=args.seed, calls=calls)
+    print(f"wrote {len(files)} files in {out / 'c'}: the learning cells' C, a record of {calls}+ period calls and "
+          "its replay harness (README.md)")
 
 
 def modelica_check(rtol: float, limit: float | None) -> int:
@@ -99,13 +139,25 @@ def add_export(sub) -> None:
                        "valve[i]) or --as ssp (SSP 1.0: plant FMU + controller FMU + connections + the plant FMU's "
                        "step, with AirJet's own trajectory of the same loop). A learned policy is frozen first "
                        "(airjet_ctrl.frozen).")
-    p.add_argument("source", help="a policy file (.npz of airjet train or airjet table1's policies/) or a built-in "
-                                  "controller: " + "; ".join(f"{k}: {v}" for k, v in BUILTIN.items()))
+    p.add_argument("source", nargs="?", default=None,
+                   help="a policy file (.npz of airjet train or airjet table1's policies/) or a built-in controller: "
+                        + "; ".join(f"{k}: {v}" for k, v in BUILTIN.items()) + " (none with --learning)")
     p.add_argument("--as", dest="as_", required=True, choices=list(FORMATS), help="what to write")
     p.add_argument("--task", default=None, choices=list(TASKS),
                    help="the task of a built-in controller (a policy file names its own)")
-    p.add_argument("--seed", type=SEED, default=1, help="--as ssp: seed of the episode's start (default 1)")
-    add_reading(p, choices=False)
+    p.add_argument("--seed", type=SEED, default=1,
+                   help="--as ssp: seed of the episode's start; --learning: seed of the recorded episodes, the "
+                        "words of the cells' episode keys (default 1)")
+    p.add_argument("--learning", action="store_true",
+                   help="with --as c: the learning cells of the fully decentralized controller (conveying-local): "
+                        "the C that learns online on each cell's chip, the same source as the training path's "
+                        "learner, with a recorded run and its replay harness (docs/CELLS.md)")
+    p.add_argument("--learner", default=None, choices=["q", "hysteretic", "soan"],
+                   help="--learning: the cells' learner, fresh tables (default soan)")
+    p.add_argument("--policy", default=None, help="--learning: continue learning from this trained local policy")
+    p.add_argument("--calls", type=int, default=None,
+                   help="--learning: period calls to record for the replay harness (whole episodes; default 1000)")
+    add_reading(p)
     add_out(p)
     p.set_defaults(handler=run_partner)
 

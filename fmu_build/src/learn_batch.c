@@ -18,11 +18,12 @@
 #include <stdint.h>
 
 #include "learn_batch.h"
+#include "learning_cell.h"
 
 #define AJ_EXPORT __attribute__((visibility("default")))
 
 /* The version of the structures below: airjet_ctrl.native uses the library only if it knows it. */
-#define AIRJET_LEARN_VERSION 2
+#define AIRJET_LEARN_VERSION 3
 AJ_EXPORT int airjet_learn_version(void) { return AIRJET_LEARN_VERSION; }
 /* The most agents of one run the broadcast-state controller's C step takes (its scratch arrays). */
 #define AJ_MAX_AGENTS 4096
@@ -44,27 +45,6 @@ static AjCell cell_of(const AjLearners *L, size_t f) {
     c.trace_stride = 1;
     c.trace_cap = L->trace_cap;
     return c;
-}
-
-/* -- counter-based variates (airjet_ctrl.randomness) ---------------------------------------- */
-#define GOLDEN 0x9E3779B97F4A7C15ULL
-#define DOMAIN_PERIOD 0x5D1C0A7E31A5F00DULL
-
-static uint64_t mix64(uint64_t z) {
-    z += GOLDEN;
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
-    return z ^ (z >> 31);
-}
-
-/* the head of (episode key, period): randomness._heads */
-static uint64_t period_head(uint64_t key, int64_t period) { return mix64(key ^ mix64((uint64_t)period ^ DOMAIN_PERIOD)); }
-
-/* agent's `width` variates of the period of `head`: randomness.agent_uniforms */
-static void agent_variates(uint64_t head, size_t agent, int32_t width, double *u) {
-    const uint64_t base = head + (uint64_t)agent * ((uint64_t)width * GOLDEN);
-    int32_t j;
-    for (j = 0; j < width; j++) u[j] = (double)(mix64(base + (uint64_t)(j + 1) * GOLDEN) >> 11) * (1.0 / 9007199254740992.0);
 }
 
 /* -- the broadcast-state controller (TabularController) ------------------------------------- */
@@ -93,14 +73,15 @@ static int64_t tile_state(const AjTabular *c, const double *obs, size_t r) {
 static void choose_run(const AjLearners *L, const uint64_t *keys, const int64_t *k, size_t r, int64_t s,
                        double epsilon, int64_t *a_run, int32_t *explored) {
     const int32_t width = L->rule.n_actions + 2;
-    const uint64_t head = period_head(keys[r], k[r]);
+    AjDraw draw;
     double u[16];
     int32_t i;
+    draw.key = keys[r], draw.period = k[r], draw.have_head = 0;
     for (i = 0; i < L->n_agents; i++) {
         const size_t f = r * (size_t)L->n_agents + (size_t)i;
         AjCell cell = cell_of(L, f);
         int32_t x;
-        agent_variates(head, (size_t)i, width, u);
+        aj_agent_variates(&draw, (uint64_t)i, width, u);
         a_run[i] = aj_cell_choose(&L->rule, &cell, s, u, epsilon, &x);
         if (explored) explored[i] = x;
     }
@@ -204,8 +185,6 @@ static int64_t omega(const AjOptions *c, const uint8_t *det, size_t i) {
     return o;
 }
 
-#define CLOSED_ACTION 1
-
 /* np.argmax of a row: the first of equal maxima, the first NaN if any */
 static int64_t first_argmax(const double *v, int32_t n) {
     int64_t best = 0;
@@ -218,66 +197,54 @@ static int64_t first_argmax(const double *v, int32_t n) {
     return best;
 }
 
+/* agent f's bookkeeping, out of and back into the controller's arrays */
+static AjDecision load_decision(const AjOptions *c, size_t f) {
+    AjDecision d;
+    d.o = c->o[f], d.a = c->a[f], d.s_bar = c->s_bar[f], d.a_bar = c->a_bar[f];
+    d.r_bar = c->r_bar[f], d.g_bar = c->g_bar[f];
+    d.held = c->held[f], d.option = c->option[f];
+    return d;
+}
+
+static void store_decision(AjOptions *c, size_t f, const AjDecision *d) {
+    c->o[f] = d->o, c->a[f] = d->a, c->s_bar[f] = d->s_bar, c->a_bar[f] = d->a_bar;
+    c->r_bar[f] = d->r_bar, c->g_bar[f] = d->g_bar;
+    c->held[f] = d->held, c->option[f] = d->option;
+}
+
 AJ_EXPORT void airjet_options_act(AjOptions *c, const uint8_t *detectors, const uint8_t *active, int32_t learning,
                                   int8_t *valves) {
     const AjLearners *L = c->L;
     const size_t A = (size_t)L->n_agents;
-    const int32_t width = L->rule.n_actions + 2;
-    const double epsilon = learning ? L->rule.epsilon : 0.0;
-    double u[16];
     size_t r, i;
     for (r = 0; r < (size_t)L->n_runs; r++) {
-        const int moving = active ? active[r] != 0 : 1;
         const uint8_t *det = detectors + r * (size_t)c->n_detectors;
-        uint64_t head = 0;
-        int have_head = 0;
-        if (!moving) { /* a run that does not step: valves closed, nothing else changes (an idle slot is free) */
+        AjDraw draw;
+        if (active && !active[r]) { /* a run that does not step: valves closed, nothing else changes (an idle slot is free) */
             for (i = 0; i < A; i++) valves[r * A + i] = 0;
             continue;
         }
+        draw.key = c->keys[r], draw.period = c->k[r], draw.have_head = 0;
         for (i = 0; i < A; i++) {
             const size_t f = r * A + i;
             const int64_t o = omega(c, det, i);
-            const int controlled = o != 0 && moving;
-            const int changed = o != c->o[f] || !c->started[r];
-            const int deciding = controlled && (!c->on_change || changed);
-            int64_t act = CLOSED_ACTION;
-            if (c->on_change && controlled && !changed) act = c->a_bar[f]; /* held */
-            if (deciding) {
-                AjCell cell = cell_of(L, f);
-                int32_t x;
-                if (!have_head) {
-                    head = period_head(c->keys[r], c->k[r]);
-                    have_head = 1;
-                }
-                agent_variates(head, i, width, u);
-                act = aj_cell_choose(&L->rule, &cell, o, u, epsilon, &x);
-                if (c->counts) {
-                    c->counts[r * 5 + 1] += 1;
-                    if (cell.E && first_argmax(cell.E + o * L->rule.n_actions, L->rule.n_actions) !=
-                                      first_argmax(cell.Q + o * L->rule.n_actions, L->rule.n_actions))
-                        c->counts[r * 5 + 2] += 1;
-                }
-                c->s_bar[f] = o;
-                c->a_bar[f] = act;
-                if (learning) { /* a new decision, learned when it ends */
-                    c->held[f] = 1;
-                    c->option[f] = 0;
-                    c->r_bar[f] = 0.0;
-                    c->g_bar[f] = 1.0;
-                }
-            }
-            if (moving) {
-                c->o[f] = o;
-                c->a[f] = act;
+            AjCell cell = cell_of(L, f);
+            AjDecision d = load_decision(c, f);
+            int32_t decided;
+            const int64_t act = aj_cell_option_act(&L->rule, &cell, &d, o, !c->started[r], c->on_change, learning,
+                                                   &draw, (uint64_t)i, &decided);
+            store_decision(c, f, &d);
+            if (decided && c->counts) {
+                c->counts[r * 5 + 1] += 1;
+                if (cell.E && first_argmax(cell.E + o * L->rule.n_actions, L->rule.n_actions) !=
+                                  first_argmax(cell.Q + o * L->rule.n_actions, L->rule.n_actions))
+                    c->counts[r * 5 + 2] += 1;
             }
             valves[f] = (int8_t)(act - 1);
         }
-        if (moving) {
-            c->started[r] = 1;
-            c->k[r] += 1;
-            if (c->counts) c->counts[r * 5] += 1;
-        }
+        c->started[r] = 1;
+        c->k[r] += 1;
+        if (c->counts) c->counts[r * 5] += 1;
     }
 }
 
@@ -286,7 +253,6 @@ AJ_EXPORT void airjet_options_learn(AjOptions *c, const double *rewards, const u
                                     int32_t learning) {
     const AjLearners *L = c->L;
     const size_t A = (size_t)L->n_agents;
-    const double gamma = L->rule.gamma;
     size_t r, i;
     for (r = 0; r < (size_t)L->n_runs; r++) {
         const int stepped = c->started[r] && (active ? active[r] != 0 : 1);
@@ -294,36 +260,22 @@ AJ_EXPORT void airjet_options_learn(AjOptions *c, const double *rewards, const u
         const uint8_t *det = next_detectors + r * (size_t)c->n_detectors;
         if (!stepped) continue;
         if (learning) {
-            const double reward = rewards[r];
             for (i = 0; i < A; i++) {
                 const size_t f = r * A + i;
+                AjCell cell;
+                AjDecision d;
+                AjTransition tr;
                 int64_t now;
-                int ends;
                 if (!c->held[f]) continue;
                 now = omega(c, det, i);
-                /* eq. (16): the decision's return and discount gain this period */
-                c->r_bar[f] = c->r_bar[f] + c->g_bar[f] * reward;
-                c->g_bar[f] = c->g_bar[f] * gamma;
-                c->option[f] = c->option[f] || now == 0;
-                ends = now != 0;
-                if (c->on_change) ends = ends && now != c->o[f];
-                if (ends || term) {
-                    AjCell cell = cell_of(L, f);
-                    AjTransition tr;
-                    tr.s = c->s_bar[f];
-                    tr.a = c->a_bar[f];
-                    tr.r = c->r_bar[f];
-                    tr.s_next = now;
-                    tr.discount = c->g_bar[f];
-                    tr.terminal = term;
-                    tr.option = c->option[f] != 0;
-                    aj_cell_update(&L->rule, &cell, &tr, 1);
-                    c->held[f] = 0;
-                    if (c->counts) {
-                        c->counts[r * 5 + 3] += 1;
-                        c->counts[r * 5 + 4] += tr.s == now && !term;
-                    }
+                cell = cell_of(L, f);
+                d = load_decision(c, f);
+                if (aj_cell_option_learn(&L->rule, &cell, &d, now, rewards[r], term, c->on_change, &tr) &&
+                    c->counts) {
+                    c->counts[r * 5 + 3] += 1;
+                    c->counts[r * 5 + 4] += tr.s == now && !term;
                 }
+                store_decision(c, f, &d);
             }
         }
         if (term || truncated[r]) { /* decisions still held at a time limit are dropped */
@@ -332,3 +284,14 @@ AJ_EXPORT void airjet_options_learn(AjOptions *c, const double *rewards, const u
         }
     }
 }
+
+/* -- one learning cell (learning_cell.c), for the tests and the bindings ----------------- */
+AJ_EXPORT size_t airjet_cell_size(void) { return sizeof(AjLearningCell); }
+AJ_EXPORT int32_t airjet_cell_init(AjLearningCell *cell, const AjRule *rule, double q0, double f0, int32_t on_change,
+                                   int32_t learning, uint64_t agent, const uint64_t *key_words, int32_t n_key_words) {
+    return aj_learning_cell_init(cell, rule, q0, f0, on_change, learning, agent, key_words, n_key_words);
+}
+AJ_EXPORT int8_t airjet_cell_period(AjLearningCell *cell, uint8_t bits, double reward, uint8_t flags) {
+    return aj_learning_cell_period(cell, bits, reward, flags);
+}
+AJ_EXPORT uint64_t airjet_episode_key(const uint64_t *words, int32_t n_words) { return aj_episode_key(words, n_words); }

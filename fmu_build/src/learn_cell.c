@@ -1,8 +1,9 @@
 /*
  * One learning cell (learn_cell.h): epsilon-greedy choice and the updates of Q-learning
  * (eq. 10), hysteretic Q-learning, Watkins Q(lambda) (eq. 11), SOaN in each named variant and
- * distributed Q-learning.  Each function follows the numpy code of airjet_ctrl.learners
- * operation by operation, so that both give the same bits.
+ * distributed Q-learning; the counter-based variates; one agent's bookkeeping in the options
+ * framework.  Each function follows the numpy code of airjet_ctrl.learners, .randomness and
+ * .local operation by operation, so that both give the same bits.
  */
 #include "learn_cell.h"
 
@@ -199,4 +200,87 @@ void aj_cell_end_episode(const AjRule *rule, AjCell *cell) {
     int32_t t;
     if (rule->kind != AJ_QLAMBDA) return;
     for (t = 0; t < cell->trace_cap; t++) cell->trace_e[t * cell->trace_stride] = 0.0;
+}
+
+/* -- counter-based variates ---------------------------------------------------------------- */
+#define AJ_GOLDEN 0x9E3779B97F4A7C15ULL
+#define AJ_DOMAIN_PERIOD 0x5D1C0A7E31A5F00DULL
+#define AJ_KEY_SEED 0x243F6A8885A308D3ULL
+
+uint64_t aj_mix64(uint64_t z) {
+    z += AJ_GOLDEN;
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+    return z ^ (z >> 31);
+}
+
+uint64_t aj_episode_key(const uint64_t *words, int32_t n_words) {
+    uint64_t h = AJ_KEY_SEED;
+    int32_t j;
+    for (j = 0; j < n_words; j++) h = aj_mix64(h ^ aj_mix64(words[j])); /* a word < 2^64: its high part is 0 */
+    return h;
+}
+
+void aj_agent_variates(AjDraw *draw, uint64_t agent, int32_t width, double *u) {
+    uint64_t base;
+    int32_t j;
+    if (!draw->have_head) { /* randomness._heads */
+        draw->head = aj_mix64(draw->key ^ aj_mix64((uint64_t)draw->period ^ AJ_DOMAIN_PERIOD));
+        draw->have_head = 1;
+    }
+    base = draw->head + agent * ((uint64_t)width * AJ_GOLDEN);
+    for (j = 0; j < width; j++)
+        u[j] = (double)(aj_mix64(base + (uint64_t)(j + 1) * AJ_GOLDEN) >> 11) * (1.0 / 9007199254740992.0);
+}
+
+/* -- one agent in the options framework ---------------------------------------------------- */
+int64_t aj_cell_option_act(const AjRule *rule, AjCell *cell, AjDecision *d, int64_t o, int32_t first,
+                           int32_t on_change, int32_t learning, AjDraw *draw, uint64_t agent, int32_t *decided) {
+    const int32_t controlled = o != 0;
+    const int32_t changed = o != d->o || first;
+    int64_t act = AJ_CLOSED_ACTION; /* non-controlled: the valve stays closed (section 5.2) */
+    *decided = controlled && (!on_change || changed);
+    if (on_change && controlled && !changed) act = d->a_bar; /* held */
+    if (*decided) {
+        double u[16];
+        int32_t explored;
+        aj_agent_variates(draw, agent, rule->n_actions + 2, u);
+        act = aj_cell_choose(rule, cell, o, u, learning ? rule->epsilon : 0.0, &explored);
+        d->s_bar = o;
+        d->a_bar = act;
+        if (learning) { /* a new decision, learned when it ends */
+            d->held = 1;
+            d->option = 0;
+            d->r_bar = 0.0;
+            d->g_bar = 1.0;
+        }
+    }
+    d->o = o;
+    d->a = act;
+    return act;
+}
+
+int32_t aj_cell_option_learn(const AjRule *rule, AjCell *cell, AjDecision *d, int64_t now, double reward,
+                             int32_t terminal, int32_t on_change, AjTransition *tr) {
+    AjTransition t;
+    int32_t ends;
+    if (!d->held) return 0;
+    /* eq. (16): the decision's return and discount gain this period */
+    d->r_bar = d->r_bar + d->g_bar * reward;
+    d->g_bar = d->g_bar * rule->gamma;
+    d->option = d->option || now == 0;
+    ends = now != 0;
+    if (on_change) ends = ends && now != d->o;
+    if (!ends && !terminal) return 0;
+    t.s = d->s_bar;
+    t.a = d->a_bar;
+    t.r = d->r_bar;
+    t.s_next = now;
+    t.discount = d->g_bar;
+    t.terminal = terminal;
+    t.option = d->option != 0;
+    aj_cell_update(rule, cell, &t, 1);
+    d->held = 0;
+    if (tr) *tr = t;
+    return 1;
 }

@@ -74,4 +74,52 @@ double aj_cell_update_qlambda(const AjRule *rule, AjCell *cell, const AjTransiti
 /* Forget the traces (the end of an episode). */
 void aj_cell_end_episode(const AjRule *rule, AjCell *cell);
 
+/* -- counter-based variates (airjet_ctrl.randomness) ---------------------------------------- */
+
+/* SplitMix64's finalizer (randomness.mix64) */
+uint64_t aj_mix64(uint64_t z);
+
+/* The key of the episode named by the words (randomness.episode_key; each word < 2^64). */
+uint64_t aj_episode_key(const uint64_t *words, int32_t n_words);
+
+/* The variates of one period of one episode: the head is drawn once, when a first agent decides. */
+typedef struct {
+    uint64_t key;    /* the episode's key */
+    int64_t period;  /* the period within the episode (0 at its first decision) */
+    uint64_t head;
+    int32_t have_head;
+} AjDraw;
+
+/* Agent `agent`'s `width` variates of the period (randomness.agent_uniforms). */
+void aj_agent_variates(AjDraw *draw, uint64_t agent, int32_t width, double *u);
+
+/* -- one agent in the controlled / non-controlled framework (local.OptionsController) ------- */
+
+/* Local observations: omega = b0 + 2 b1 + 4 b2 + 8 b3 + 16 b4 (0: non-controlled). */
+#define AJ_CLOSED_ACTION 1 /* action 1 is the closed valve: command = action - 1 */
+
+/* One agent's bookkeeping of eqs. (15)-(16): the last period's observation and action, and the
+ * decision held (a_bar in s_bar, not yet learned) with its return r_bar and discount g_bar so far;
+ * option: it passed through a non-controlled observation (eq. 17). */
+typedef struct {
+    int64_t o, a;
+    int64_t s_bar, a_bar;
+    double r_bar, g_bar;
+    uint8_t held, option;
+} AjDecision;
+
+/* One agent's act in observation o (local.OptionsController.act_local_batch): first: the
+ * episode's first period; on_change: the decision rule "on-change" (else "every-period").  A
+ * controlled agent that decides draws its variates from draw / agent.  Returns the action;
+ * *decided: a new decision was made. */
+int64_t aj_cell_option_act(const AjRule *rule, AjCell *cell, AjDecision *d, int64_t o, int32_t first,
+                           int32_t on_change, int32_t learning, AjDraw *draw, uint64_t agent, int32_t *decided);
+
+/* One agent's learning after a period (local.OptionsController.learn_local_batch): the reward,
+ * the next observation now, terminal.  Eq. (16) accumulates the held decision's return; it is
+ * learned (eq. 14, or eq. 17 after an option) when it ends.  Returns 1 if it was learned, with
+ * its transition in *tr (if not NULL). */
+int32_t aj_cell_option_learn(const AjRule *rule, AjCell *cell, AjDecision *d, int64_t now, double reward,
+                             int32_t terminal, int32_t on_change, AjTransition *tr);
+
 #endif
