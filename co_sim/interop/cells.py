@@ -28,6 +28,7 @@ from airjet_ctrl.learners import SOaN
 from airjet_ctrl.local import OptionsController, local_observations
 from airjet_ctrl.native import CELL_FLAGS, rule_values
 from airjet_ctrl.randomness import CounterStream, episode_key
+from co_sim.core.master import TO_OBSERVATION
 from airjet_gen import learning_cells as gen
 from airjet_gen.controllers import ExportError
 
@@ -404,3 +405,237 @@ def export_cells(out: Path, controller: OptionsController, reading, *, source: s
         written = sorted(p.relative_to(folder.stage) for p in stage.rglob("*") if p.is_file())
         folder.commit()
     return [out / p for p in written]
+
+
+# -- the learning controller FMU and its closed loop ---------------------------------------------------
+
+
+def _guid(*texts: str) -> str:
+    import hashlib
+    import uuid
+
+    return "{" + str(uuid.UUID(hashlib.sha256("\0".join(texts).encode()).hexdigest()[:32])) + "}"
+
+
+def build_learning_fmu(out: Path, controller: OptionsController, reading, *, continues: bool, seed: int = 1,
+                       max_periods: int | None = None, work: Path | None = None) -> Path:
+    """The learning controller FMU (FMI 2.0) of the cells of ``controller`` (its settings; with ``continues`` its
+    tables too) on the conveying-local task's surface, at ``out`` (a ``.fmu`` path).
+
+    ``seed``: the parameter's start value (episode n draws from ``episode_key(seed, n)``);
+    ``max_periods``: the time limit's start value (default: the task's ``max_duration`` in periods).
+    """
+    import tempfile
+
+    from airjet_gen.learning_cells import build_learning_fmu as build
+    from airjet_gen.learning_cells import fmu_header, learning_model_description
+    from co_sim.core.plant import find_fmu, fmu_layout
+    from co_sim.interop.export import _fmi2_include
+
+    task = reading.task("conveying-local")
+    layout = fmu_layout(task.fmu)
+    period = _plant_period(task.fmu)
+    limit = int(round(task.max_duration / period)) if max_periods is None else int(max_periods)
+    config = _config(controller, continues, {"task": "conveying-local", "reading": reading.name})
+    header = fmu_header(guid="GUID", view=layout.view, n_detectors=layout.n_detectors, area=layout.area,
+                        x_target=task.x_target(layout), seed=seed, max_periods=limit)
+    guid = _guid(*config.values(), header, find_fmu(task.fmu).name)
+    header = header.replace('"GUID"', f'"{guid}"')
+    md = learning_model_description(guid=guid, n_cells=layout.n_nozzles, n_detectors=layout.n_detectors, seed=seed,
+                                    max_periods=limit, period=period,
+                                    provenance={"learner": controller.learners.kind, "decision": controller.decide,
+                                                "reading": reading.name})
+    with tempfile.TemporaryDirectory(prefix="airjet-learning-fmu-") as tmp:
+        return build(out, config, header, md, _fmi2_include(), Path(work or tmp) / "fmu")
+
+
+def _plant_period(fmu: str) -> float:
+    from fmpy import read_model_description
+
+    from co_sim.core.plant import find_fmu
+
+    return float(read_model_description(str(find_fmu(fmu)), validate=False).defaultExperiment.stepSize)
+
+
+def episode_parameters(reading, seed: int, episode: int) -> dict:
+    """The plant's parameters (SI) of episode ``episode`` of AirJet's learning loop: the task's fixed ones, the
+    reading's, the start the task draws and the failure seed (``Simulation._begin``'s draws, in its order)."""
+    from co_sim.core.plant import fmu_layout
+
+    task = reading.task("conveying-local")
+    rng = CounterStream(episode_key(seed, episode))
+    start = task.start(fmu_layout(task.fmu), rng)
+    start["seed"] = int(rng.integers(0, 2**31 - 1))
+    return {**task.fixed, **reading.parameters_in_force, **start}
+
+
+def native_learning(controller: OptionsController, reading, episodes: int, seed: int = 1) -> list[dict]:
+    """AirJet's own learning loop under ``command_delay`` = 1 (the FMI timing): per episode the plant's states after
+    each period (mm, rad, mm/s, rad/s: the master's observation units, the FMU's outputs times TO_OBSERVATION) and
+    the valves it applied.  ``controller`` learns in place."""
+    from co_sim.core.master import Simulation
+
+    out = []
+    with Simulation(reading.task("conveying-local"), reading.parameters_in_force, command_delay=1) as sim:
+        for k in range(episodes):
+            ep = sim.run(controller, rng=CounterStream(episode_key(seed, k)), learn=True)
+            out.append({"state": ep.state[1:], "valves": ep.valves})
+    return out
+
+
+def learning_ssp(out: Path, learning_fmu: Path, reading) -> Path:
+    """The learning loop as SSP 1.0: the plant FMU and the learning controller FMU, connected name to name (valves,
+    detectors, x and y), the plant's reading as its parameter set, stepped every period."""
+    from co_sim.core.plant import find_fmu, fmu_layout
+
+    task = reading.task("conveying-local")
+    layout = fmu_layout(task.fmu)
+    period = _plant_period(task.fmu)
+    return gen_ssp(out, find_fmu(task.fmu), learning_fmu, n_nozzles=layout.n_nozzles, reads="detectors",
+                   n_detectors=layout.n_detectors, plant_parameters={**task.fixed, **reading.parameters_in_force},
+                   stop_time=task.max_duration + 2 * period, period=period, also_reads=("x", "y"))
+
+
+def gen_ssp(*args, **kwargs) -> Path:
+    from airjet_gen.controllers import write_ssp
+
+    return write_ssp(*args, **kwargs)
+
+
+def read_tables(path: Path) -> dict:
+    """The cells' tables in a tables file of the learning FMU (its ``tables_out``): Q, Qmax, F, E (M, 32, 3),
+    visited, greedy (M, 32), and each cell's episode count."""
+    import ctypes
+
+    from airjet_ctrl.native import _Cell
+
+    raw = Path(path).read_bytes()
+    head = np.frombuffer(raw[:16], dtype="<u4")
+    n, size = int(head[2]), int(head[3])
+    if head[0] != 0x414C5354 or size != ctypes.sizeof(_Cell):
+        raise ExportError(f"{path}: not a tables file of this build of the learning FMU")
+    start = len(raw) - n * size
+    cells_ = [_Cell.from_buffer_copy(raw[start + i * size:start + (i + 1) * size]) for i in range(n)]
+    out = {k: np.array([np.array(getattr(c, k)[:]).reshape(32, 3) for c in cells_]) for k in ("Q", "Qmax", "F", "E")}
+    out["visited"] = np.array([np.array(c.visited[:], bool).reshape(32, 3) for c in cells_])
+    out["greedy"] = np.array([np.array(c.greedy[:]) for c in cells_])
+    out["episodes"] = np.array([c.episode for c in cells_])
+    return out
+
+
+def run_learning_libcosim(ssp: Path, reading, episodes: int, work: Path, seed: int = 1) -> tuple[list[dict], Path]:
+    """``episodes`` learning episodes of the SSP in libcosim, one execution each: the plant starts as AirJet's loop
+    starts it (:func:`episode_parameters`) and the cells start from the tables the last episode wrote.
+
+    Returns per episode the plant's states after each period (in the master's observation units, as
+    :func:`native_learning`) and the valves it applied, until the cells were done, and the last tables file."""
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    log_output_level(CosimLogLevel.WARNING)
+    out, previous = [], ""
+    for k in range(episodes):
+        ex = CosimExecution.from_ssp_file(str(ssp))
+        observer = CosimObserver.create_last_value()
+        ex.add_observer(observer)
+        plant, ctrl = ex.slave_index_from_instance_name("plant"), ex.slave_index_from_instance_name("controller")
+        pv = {v.name.decode(): (v.reference, v.type) for v in ex.slave_variables(plant)}
+        cv = {v.name.decode(): v.reference for v in ex.slave_variables(ctrl)}
+        for name, value in episode_parameters(reading, seed, k).items():
+            ref = pv[name][0]
+            if isinstance(value, bool):
+                ex.boolean_initial_value(plant, ref, value)
+            elif isinstance(value, int):
+                ex.integer_initial_value(plant, ref, value)
+            else:
+                ex.real_initial_value(plant, ref, float(value))
+        ex.integer_initial_value(ctrl, cv["seed"], int(seed))
+        tables = work / f"tables_{k}.bin"
+        ex.string_initial_value(ctrl, cv["tables_in"], previous)
+        ex.string_initial_value(ctrl, cv["tables_out"], str(tables))
+        state_vr = [pv[n][0] for n in ("x", "y", "theta", "vx", "vy", "omega")]
+        valve_vr = [pv[f"valve[{i + 1}]"][0] for i in range(sum(1 for n in pv if n.startswith("valve[")))]
+        states, valves = [], []
+        while True:
+            if not ex.step():
+                raise ExportError("libcosim: a step of the learning loop failed")
+            states.append(observer.last_real_values(plant, state_vr))
+            valves.append(observer.last_integer_values(plant, valve_vr))
+            if observer.last_boolean_values(ctrl, [cv["done"]])[0]:
+                break
+        del ex
+        out.append({"state": np.array(states) * TO_OBSERVATION, "valves": np.array(valves, dtype=np.int8)})
+        previous = str(tables)
+    return out, Path(previous)
+
+
+def run_learning_fmpy(plant_fmu: Path, learning_fmu: Path, reading, episodes: int, work: Path,
+                      seed: int = 1) -> tuple[list[dict], Path]:
+    """The learning loop in a Jacobi loop of fmpy's FMU2Slave whose clock counts periods (step k from t_k = k T to
+    t_(k+1), as AirJet's own master), one run of both FMUs per episode, the cells' tables carried by the tables
+    files.
+
+    Returns what :func:`run_learning_libcosim` returns."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    from co_sim.core.plant import fmu_layout
+
+    period = _plant_period("surface")
+    layout = fmu_layout(plant_fmu)
+    md_p = read_model_description(str(plant_fmu), validate=False)
+    md_c = read_model_description(str(learning_fmu), validate=False)
+    pv = {v.name: v for v in md_p.modelVariables}
+    cv = {v.name: v.valueReference for v in md_c.modelVariables}
+    sensors_p = [pv[f"sensor[{j + 1}]"].valueReference for j in range(layout.n_detectors)]
+    sensors_c = [cv[f"sensor[{j + 1}]"] for j in range(layout.n_detectors)]
+    valves_p = [pv[f"valve[{i + 1}]"].valueReference for i in range(layout.n_nozzles)]
+    valves_c = [cv[f"valve[{i + 1}]"] for i in range(layout.n_nozzles)]
+    state_p = [pv[n].valueReference for n in ("x", "y", "theta", "vx", "vy", "omega")]
+    dirs = [extract(str(plant_fmu), unzipdir=str(work / "plant")),
+            extract(str(learning_fmu), unzipdir=str(work / "learning"))]
+    out, previous = [], ""
+    for k in range(episodes):
+        plant = FMU2Slave(guid=md_p.guid, unzipDirectory=dirs[0], modelIdentifier=md_p.coSimulation.modelIdentifier,
+                          instanceName="plant")
+        ctrl = FMU2Slave(guid=md_c.guid, unzipDirectory=dirs[1], modelIdentifier=md_c.coSimulation.modelIdentifier,
+                         instanceName="controller")
+        tables = work / f"fmpy_tables_{k}.bin"
+        try:
+            for fmu in (plant, ctrl):
+                fmu.instantiate()
+                fmu.setupExperiment(startTime=0.0)
+            for name, value in episode_parameters(reading, seed, k).items():
+                var = pv[name]
+                {"Real": plant.setReal, "Integer": plant.setInteger, "Boolean": plant.setBoolean}[var.type](
+                    [var.valueReference], [value])
+            ctrl.setInteger([cv["seed"]], [int(seed)])
+            ctrl.setString([cv["tables_in"], cv["tables_out"]], [previous, str(tables)])
+            for fmu in (plant, ctrl):
+                fmu.enterInitializationMode()
+                fmu.exitInitializationMode()
+            states, valves, step = [], [], 0
+            while True:  # Jacobi: each gets the other's outputs at t_k, then both step
+                det = plant.getBoolean(sensors_p)
+                xy = plant.getReal(state_p[:2])
+                cmd = ctrl.getInteger(valves_c)
+                ctrl.setBoolean(sensors_c, det)
+                ctrl.setReal([cv["x"], cv["y"]], xy)
+                plant.setInteger(valves_p, cmd)
+                t, h = step * period, (step + 1) * period - step * period  # t_k = k T: the steps end on the grid
+                plant.doStep(t, h)
+                ctrl.doStep(t, h)
+                step += 1
+                states.append(plant.getReal(state_p))
+                valves.append(cmd)
+                if ctrl.getBoolean([cv["done"]])[0]:
+                    break
+            for fmu in (plant, ctrl):
+                fmu.terminate()
+        finally:
+            for fmu in (plant, ctrl):
+                fmu.freeInstance()
+        out.append({"state": np.array(states) * TO_OBSERVATION, "valves": np.array(valves, dtype=np.int8)})
+        previous = str(tables)
+    return out, Path(previous)

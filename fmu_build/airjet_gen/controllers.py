@@ -393,9 +393,11 @@ def _parameter(name: str, value) -> str:
 
 
 def system_structure(plant_fmu: str, controller_fmu: str, *, n_nozzles: int, reads: str, n_detectors: int,
-                     plant_parameters: dict, stop_time: float, period: float, name: str = "AirJetClosedLoop") -> str:
+                     plant_parameters: dict, stop_time: float, period: float, name: str = "AirJetClosedLoop",
+                     also_reads: tuple = ()) -> str:
     """The ``SystemStructure.ssd`` of the closed loop: the plant and the controller, connected name to name, stepped
-    every ``period`` (the plant FMU's, s)."""
+    every ``period`` (the plant FMU's, s).  ``also_reads``: plant outputs (Real) a controller of detectors reads
+    besides them (the learning cells' x and y)."""
     period = _period(period)
     watched = [("x", "Real"), ("y", "Real"), ("theta", "Real"), ("vx", "Real"), ("vy", "Real"), ("omega", "Real")]
     plant = [_connector(f"valve[{i + 1}]", "input", "Integer") for i in range(n_nozzles)]
@@ -409,6 +411,8 @@ def system_structure(plant_fmu: str, controller_fmu: str, *, n_nozzles: int, rea
         plant += [_connector(f"sensor[{j + 1}]", "output", "Boolean") for j in range(n_detectors)]
         ctrl += [_connector(f"sensor[{j + 1}]", "input", "Boolean") for j in range(n_detectors)]
         links += [("plant", f"sensor[{j + 1}]", "controller", f"sensor[{j + 1}]") for j in range(n_detectors)]
+        ctrl += [_connector(n, "input", "Real") for n in also_reads]
+        links += [("plant", n, "controller", n) for n in also_reads]
     params = "\n".join(_parameter(k, v) for k, v in sorted(plant_parameters.items()))
     connections = "\n".join(f'      <ssd:Connection startElement="{a}" startConnector="{b}" endElement="{c}" '
                             f'endConnector="{d}"/>' for a, b, c, d in links)
@@ -460,12 +464,12 @@ def system_structure(plant_fmu: str, controller_fmu: str, *, n_nozzles: int, rea
 
 
 def write_ssp(out: Path, plant_fmu: Path, controller_fmu: Path, *, n_nozzles: int, reads: str, n_detectors: int,
-              plant_parameters: dict, stop_time: float, period: float) -> Path:
+              plant_parameters: dict, stop_time: float, period: float, also_reads: tuple = ()) -> Path:
     """The closed loop as an SSP 1.0 archive at ``out``: SystemStructure.ssd and the two FMUs in resources/, stepped
     every ``period`` (the plant FMU's, s)."""
     ssd = system_structure(plant_fmu.name, controller_fmu.name, n_nozzles=n_nozzles, reads=reads,
                            n_detectors=n_detectors, plant_parameters=plant_parameters, stop_time=stop_time,
-                           period=period)
+                           period=period, also_reads=also_reads)
     zip_entries(out, [("SystemStructure.ssd", ssd.encode()), (f"resources/{plant_fmu.name}", plant_fmu.read_bytes()),
                       (f"resources/{controller_fmu.name}", controller_fmu.read_bytes())])
     return out
