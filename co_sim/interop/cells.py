@@ -28,9 +28,9 @@ from airjet_ctrl.learners import SOaN
 from airjet_ctrl.local import OptionsController, local_observations
 from airjet_ctrl.native import CELL_FLAGS, rule_values
 from airjet_ctrl.randomness import CounterStream, episode_key
-from co_sim.core.master import TO_OBSERVATION
 from airjet_gen import learning_cells as gen
 from airjet_gen.controllers import ExportError
+from co_sim.core.master import TO_OBSERVATION
 
 __all__ = ["CellRecord", "record_learning", "continued_controller", "export_learning", "run_replay", "QEMU_BOARDS",
            "ReplayResult"]
