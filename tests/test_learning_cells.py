@@ -276,7 +276,9 @@ def test_airjet_export_learning_writes_the_cells_and_refuses_what_it_cannot(tmp_
     assert set(gen.SHARED_SOURCES) | set(gen.HARNESS) | {"README.md", "cell_record.h"} <= names
     assert "PASS" in (tmp_path / "ok" / "c" / "README.md").read_text()
     for args, message in [
-        (["--as", "fmu", "--learning"], "--as c"),
+        (["--as", "fmu", "--learning", "--calls", "10"], "--calls"),
+        (["--as", "c", "--learning", "--episodes", "3"], "--episodes"),
+        (["--as", "ssp", "--learning", "--episodes", "0"], "--episodes 0"),
         (["pvf", "--as", "c", "--learning"], "no positional source"),
         (["--as", "c", "--learning", "--calls", "0"], "--calls 0"),
         (["--as", "c", "--learning", "--policy", str(tmp_path / "missing.npz")], "missing.npz"),

@@ -84,7 +84,8 @@ def test_fifty_learning_episodes_in_an_fmi_loop_are_airjets_loop_bit_for_bit(lea
 def test_fifty_learning_episodes_in_libcosim_give_airjets_commands(learning, reference, tmp_path):
     _, _, ssp, _ = learning
     runs, L = reference
-    fmi, tables = cells.run_learning_libcosim(ssp, READING, EPISODES, tmp_path)
+    starts = [cells.episode_parameters(READING, 1, k) for k in range(EPISODES)]
+    fmi, tables = cells.run_learning_libcosim(ssp, starts, tmp_path)
     worst = 0.0
     for k, (a, b) in enumerate(zip(fmi, runs)):
         assert len(a["valves"]) == len(b["valves"]) + 1, k
@@ -422,3 +423,26 @@ def test_learning_fmu_call_sequences_never_crash_and_learn_as_the_c_cells(learni
     for name in ("fmi2DoStep", "fmi2SetInteger", "fmi2SetFMUstate", "fmi2DeSerializeFMUstate"):
         assert COVERAGE[name, OK] and COVERAGE[name, ERROR], (name, COVERAGE[name, OK], COVERAGE[name, ERROR])
     assert episode_key(1, 0) != episode_key(0, 0)  # the seed parameter names other episodes (the mirror's words)
+
+
+def test_the_exported_learning_loop_runs_in_libcosim_as_its_readme_says(tmp_path):
+    """`airjet export --as ssp --learning`: the SSP, run episode by episode from episodes.csv, gives reference.npz."""
+    import csv
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parent.parent
+    r = subprocess.run([sys.executable, "-m", "co_sim.cli", "export", "--as", "ssp", "--learning", "--learner",
+                        "hysteretic", "--episodes", "4", "--seed", "5", "--out", str(tmp_path / "o")],
+                       capture_output=True, text=True, cwd=root)
+    assert r.returncode == 0, r.stderr
+    out = tmp_path / "o"
+    with open(out / "episodes.csv") as f:
+        rows = [{k: (int(v) if k == "seed" else float(v)) for k, v in row.items() if k != "episode"}
+                for row in csv.DictReader(f)]
+    ref = np.load(out / "reference.npz")
+    runs, tables = cells.run_learning_libcosim(out / "AirJetLearningLoop.ssp", rows, tmp_path, seed=5)
+    for k, run in enumerate(runs):
+        assert run["valves"][:-1].tobytes() == ref[f"valves_{k}"].tobytes(), k
+    assert np.allclose(cells.read_tables(tables)["Q"], ref["tables_Q"], rtol=1e-11, atol=1e-12)
+    assert "tables_in" in (out / "README.md").read_text()

@@ -16,10 +16,11 @@ def run_partner(args) -> None:
     if args.command == "export" and args.learning:
         return run_learning_export(args)
     if args.command == "export" and (args.source is None or args.policy is not None or args.learner is not None
-                                     or args.choice or args.calls is not None):
+                                     or args.choice or args.calls is not None or args.episodes is not None):
         raise UsageError("expected a policy file or a built-in controller (pvf, dvf) to export; --policy, "
-                         "--learner, --choice and --calls go with --learning" if args.source is None else
-                         "--policy, --learner, --choice and --calls go with --learning (the learning cells); "
+                         "--learner, --choice, --calls and --episodes go with --learning" if args.source is None else
+                         "--policy, --learner, --choice, --calls and --episodes go with --learning (the learning "
+                         "cells); "
                          "a frozen policy is the positional source")
     source = args.source if args.command == "export" else args.policy
     params = reading = None
@@ -48,12 +49,9 @@ def run_learning_export(args) -> None:
     """``airjet export --as c --learning``: the learning cells (co_sim.interop.cells), checked before --out is made."""
     from co_sim.core.plant import fmu_layout
     from co_sim.core.tasks import get_task
-    from co_sim.interop.cells import continued_controller, export_cells
+    from co_sim.interop.cells import LEARNING_FILES, continued_controller, export_cells, export_learning_fmi
     from co_sim.studies.training import make_local_controller
 
-    if args.as_ != "c":
-        raise UsageError(f"--learning --as {args.as_}: the learning cells are exported as C (--as c) only; the "
-                         "learning controller FMU is not built yet")
     if args.source is not None:
         raise UsageError(f"--learning: {args.source!r}: a learning export takes no positional source; continue a "
                          "trained policy with --policy FILE, or start fresh cells of --learner")
@@ -62,6 +60,13 @@ def run_learning_export(args) -> None:
     calls = 1000 if args.calls is None else args.calls
     if not 1 <= calls <= 100_000:
         raise UsageError(f"--calls {calls}: expected a number of recorded period calls in [1, 100000]")
+    if args.calls is not None and args.as_ != "c":
+        raise UsageError(f"--calls: the record of the C export's replay harness (--as c), not of --as {args.as_}")
+    episodes = 50 if args.episodes is None else args.episodes
+    if not 1 <= episodes <= 10_000:
+        raise UsageError(f"--episodes {episodes}: expected a number of episodes in [1, 10000]")
+    if args.episodes is not None and args.as_ != "ssp":
+        raise UsageError("--episodes: the episodes of the SSP's reference (--as ssp)")
     task = get_task("conveying-local")
     reading = reading_of(args, [task.fmu])
     layout = fmu_layout(task.fmu)
@@ -70,10 +75,15 @@ def run_learning_export(args) -> None:
     else:
         algo = args.learner or "soan"
         controller, source = make_local_controller(algo, layout, choices=reading.choices), f"fresh {algo}"
-    out = out_dir(args.out, ["c"], args.force)
-    files = export_cells(out, controller, reading, source=source, seed=args.seed, calls=calls)
-    print(f"wrote {len(files)} files in {out / 'c'}: the learning cells' C, a record of {calls}+ period calls and "
-          "its replay harness (README.md)")
+    if args.as_ == "c":
+        out = out_dir(args.out, ["c"], args.force)
+        files = export_cells(out, controller, reading, source=source, seed=args.seed, calls=calls)
+        print(f"wrote {len(files)} files in {out / 'c'}: the learning cells' C, a record of {calls}+ period calls "
+              "and its replay harness (README.md)")
+        return
+    out = out_dir(args.out, LEARNING_FILES[args.as_], args.force)
+    files = export_learning_fmi(out, controller, reading, args.as_, source=source, seed=args.seed, episodes=episodes)
+    print(f"wrote {len(files)} files in {out}: " + ", ".join(p.name for p in files))
 
 
 def modelica_check(rtol: float, limit: float | None) -> int:
@@ -156,7 +166,10 @@ def add_export(sub) -> None:
                    help="--learning: the cells' learner, fresh tables (default soan)")
     p.add_argument("--policy", default=None, help="--learning: continue learning from this trained local policy")
     p.add_argument("--calls", type=int, default=None,
-                   help="--learning: period calls to record for the replay harness (whole episodes; default 1000)")
+                   help="--learning --as c: period calls to record for the replay harness (whole episodes; "
+                        "default 1000)")
+    p.add_argument("--episodes", type=int, default=None,
+                   help="--learning --as ssp: episodes of the loop's start table and AirJet's reference (default 50)")
     add_reading(p)
     add_out(p)
     p.set_defaults(handler=run_partner)

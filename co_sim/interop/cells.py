@@ -523,9 +523,10 @@ def read_tables(path: Path) -> dict:
     return out
 
 
-def run_learning_libcosim(ssp: Path, reading, episodes: int, work: Path, seed: int = 1) -> tuple[list[dict], Path]:
-    """``episodes`` learning episodes of the SSP in libcosim, one execution each: the plant starts as AirJet's loop
-    starts it (:func:`episode_parameters`) and the cells start from the tables the last episode wrote.
+def run_learning_libcosim(ssp: Path, starts: list[dict], work: Path, seed: int = 1) -> tuple[list[dict], Path]:
+    """Learning episodes of the SSP in libcosim, one execution each: episode k's plant parameters ``starts[k]``
+    (:func:`episode_parameters`, or a row of an export's ``episodes.csv``), the cells' ``seed``, and the tables the
+    episode before wrote.
 
     Returns per episode the plant's states after each period (in the master's observation units, as
     :func:`native_learning`) and the valves it applied, until the cells were done, and the last tables file."""
@@ -535,14 +536,14 @@ def run_learning_libcosim(ssp: Path, reading, episodes: int, work: Path, seed: i
 
     log_output_level(CosimLogLevel.WARNING)
     out, previous = [], ""
-    for k in range(episodes):
+    for k, parameters in enumerate(starts):
         ex = CosimExecution.from_ssp_file(str(ssp))
         observer = CosimObserver.create_last_value()
         ex.add_observer(observer)
         plant, ctrl = ex.slave_index_from_instance_name("plant"), ex.slave_index_from_instance_name("controller")
         pv = {v.name.decode(): (v.reference, v.type) for v in ex.slave_variables(plant)}
         cv = {v.name.decode(): v.reference for v in ex.slave_variables(ctrl)}
-        for name, value in episode_parameters(reading, seed, k).items():
+        for name, value in parameters.items():
             ref = pv[name][0]
             if isinstance(value, bool):
                 ex.boolean_initial_value(plant, ref, value)
@@ -639,3 +640,81 @@ def run_learning_fmpy(plant_fmu: Path, learning_fmu: Path, reading, episodes: in
         out.append({"state": np.array(states) * TO_OBSERVATION, "valves": np.array(valves, dtype=np.int8)})
         previous = str(tables)
     return out, Path(previous)
+
+
+#: what ``airjet export --learning --as fmu|ssp`` writes
+LEARNING_FILES = {"fmu": ["AirJetLearningController.fmu"],
+                  "ssp": ["AirJetLearningController.fmu", "AirJetLearningLoop.ssp", "episodes.csv", "reference.npz",
+                          "README.md"]}
+
+_LOOP_README = """# AirJet's learning loop for any FMI master
+
+Written by `airjet export --as ssp --learning` ({source}, reading {reading}).
+
+| file | what it is |
+|---|---|
+| `AirJetLearningController.fmu` | FMI 2.0 co-simulation: the surface's {n_cells} learning cells ({learner}, \
+decision rule {decide}), whose tables learn during the run |
+| `AirJetLearningLoop.ssp` | SSP 1.0: the plant FMU and the learning FMU, connected name to name (valves, detectors, \
+x, y), stepped every {period:g} s (libcosim: `CosimExecution.from_ssp_file`) |
+| `episodes.csv` | the plant's start of each episode as AirJet's loop draws it (seed {seed}): one row per episode, \
+the plant parameters to set before it |
+| `reference.npz` | AirJet's own loop over those episodes (command_delay = 1): `valves_k`, `state_k` (mm, rad, mm/s, \
+rad/s after each period) of episode k, and the cells' tables after the last |
+
+## One episode is one run
+
+1. Set the plant's parameters from row k of `episodes.csv`; set the learning FMU's `seed` to {seed}, its `tables_in`
+   to the file the previous episode wrote (empty for the first) and `tables_out` to a new file.
+2. Step the loop until the learning FMU's output `done` is true: the centre left the surface (a terminal state) or
+   `max_periods` = {max_periods} periods passed. The cells write `tables_out` when the episode ends.
+
+In a Jacobi master (libcosim, fmpy's SSP runner) the plant applies over period k the command of the sample at
+t_(k-1): AirJet's `command_delay` = 1. The reward (eq. 13) and the episode's end come from the plant's x and y, which
+the learning FMU reads in the same exchange as the detectors, so the cells learn the period that ended before they
+choose the next command, as AirJet's loop does. A master whose clock counts periods (t_k = k T) gives AirJet's loop
+bit for bit: states, commands and tables (`tests/test_learning_fmu.py`); libcosim, whose clock keeps integer
+nanoseconds, gives the same commands, states within 1e-8 mm and tables within a few units in their last places.
+
+The FMU state (`fmi2GetFMUstate`, `fmi2SerializeFMUstate`) holds every cell's tables and the run: a master can
+save and restore learning at any step.
+"""
+
+
+def export_learning_fmi(out: Path, controller: OptionsController, reading, as_: str, *, source: str, seed: int = 1,
+                        episodes: int = 50) -> list[Path]:
+    """``airjet export --as fmu|ssp --learning``: the learning controller FMU, or the learning loop as SSP with the
+    episodes' starts and AirJet's own loop over them (the reference a master's run must give)."""
+    import copy
+    import csv
+
+    from co_sim.runs.lifecycle import OutputFolder, graceful_stop
+
+    if as_ not in LEARNING_FILES:
+        raise ExportError(f"--as {as_!r}: the learning cells are exported as c, fmu or ssp")
+    continues = source.startswith("policy")
+    task = reading.task("conveying-local")
+    period = _plant_period(task.fmu)
+    with graceful_stop(), OutputFolder(out, "export") as folder:
+        stage = folder.stage
+        fmu = build_learning_fmu(stage / "AirJetLearningController.fmu", controller, reading, continues=continues,
+                                 seed=seed)
+        if as_ == "ssp":
+            learning_ssp(stage / "AirJetLearningLoop.ssp", fmu, reading)
+            rows = [{"episode": k, **episode_parameters(reading, seed, k)} for k in range(episodes)]
+            with open(stage / "episodes.csv", "w", newline="") as f:
+                writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+                writer.writeheader()
+                writer.writerows(rows)
+            learner = copy.deepcopy(controller)
+            runs = native_learning(learner, reading, episodes, seed)
+            L = learner.learners
+            arrays = {f"{k}_{i}": r[k] for i, r in enumerate(runs) for k in ("valves", "state")}
+            arrays.update({f"tables_{k}": np.asarray(v) for k, v in _tables(L).items()})
+            np.savez_compressed(stage / "reference.npz", **arrays)
+            (stage / "README.md").write_text(_LOOP_README.format(
+                source=source, reading=reading.name, n_cells=L.n_agents, learner=L.kind, decide=controller.decide,
+                period=period, seed=seed, max_periods=int(round(task.max_duration / period))))
+        written = sorted(p.relative_to(stage) for p in stage.rglob("*") if p.is_file())
+        folder.commit()
+    return [out / p for p in written]

@@ -348,7 +348,7 @@ def learning_model_description(*, guid: str, n_cells: int, n_detectors: int, see
         "A tables file to start the cells from (written by tables_out of an earlier run); empty: fresh or as set",
         "exact")
     var("tables_out", "parameter", "fixed", '<String start=""/>',
-        "Where fmi2Terminate writes the cells' tables (empty: nowhere)", "exact")
+        "Where the cells' tables are written when the episode ends (or at fmi2Terminate); empty: nowhere", "exact")
     desc = quoteattr(f"AirJet learning cells ({n_cells} nozzles, conveying-local): "
                      + "; ".join(f"{k} {v}" for k, v in provenance.items()))
     files = "\n".join(f'      <File name="{n}"/>' for n in LEARNING_FMU_SOURCES)
