@@ -143,14 +143,14 @@ class _Draw(ctypes.Structure):
 
 
 class _Decision(ctypes.Structure):
-    _fields_ = [("o", ctypes.c_int64), ("a", ctypes.c_int64), ("s_bar", ctypes.c_int64), ("a_bar", ctypes.c_int64),
+    _fields_ = [("o", _i32), ("a", _i32), ("s_bar", _i32), ("a_bar", _i32),
                 ("r_bar", _f64), ("g_bar", _f64), ("held", ctypes.c_uint8), ("option", ctypes.c_uint8)]
 
 
 class _Cell(ctypes.Structure):
-    _fields_ = [("rule", _Rule), ("on_change", _i32), ("learning", _i32), ("agent", ctypes.c_uint64),
-                ("key_words", ctypes.c_uint64 * 4), ("n_key_words", _i32), ("episode", ctypes.c_uint64),
-                ("draw", _Draw), ("started", _i32), ("decision", _Decision), ("Q", _f64 * _N_PAIRS),
+    _fields_ = [("rule", _p), ("agent", ctypes.c_uint32), ("on_change", ctypes.c_uint8), ("learning", ctypes.c_uint8),
+                ("started", ctypes.c_uint8), ("n_key_words", ctypes.c_uint8), ("key_words", ctypes.c_uint64 * 2),
+                ("episode", ctypes.c_uint64), ("draw", _Draw), ("decision", _Decision), ("Q", _f64 * _N_PAIRS),
                 ("Qmax", _f64 * _N_PAIRS), ("F", _f64 * _N_PAIRS), ("E", _f64 * _N_PAIRS),
                 ("visited", ctypes.c_uint8 * _N_PAIRS), ("greedy", ctypes.c_int64 * _N_OBS)]
 
@@ -201,16 +201,16 @@ class LearningCell:
         if not 0 <= agent < learners.n_agents:
             raise InputError(f"agent = {agent!r}: expected a cell index in [0, {learners.n_agents})")
         words = [int(w) for w in key_words]
-        if len(words) > 4 or any(w < 0 or w >= 2**64 for w in words):
-            raise InputError(f"key_words = {key_words!r}: expected at most 4 integers in [0, 2^64)")
+        if len(words) > 2 or any(w < 0 or w >= 2**64 for w in words):
+            raise InputError(f"key_words = {key_words!r}: expected at most 2 integers in [0, 2^64)")
         self._lib = lib
         self.agent = int(agent)
         self._cell = _Cell()
         fn = lib.lib.airjet_cell_init
-        fn.argtypes = [_p, _p, _f64, _f64, _i32, _i32, ctypes.c_uint64, _p, _i32]
+        fn.argtypes = [_p, _p, _f64, _f64, _i32, _i32, ctypes.c_uint32, _p, _i32]
         fn.restype = _i32
-        rule = _rule(learners)
-        w = (ctypes.c_uint64 * 4)(*words)
+        self._rule = rule = _rule(learners)  # the cell points at it: kept alive with the cell
+        w = (ctypes.c_uint64 * 2)(*words)
         f0 = float(learners.rule.f0) if isinstance(learners, SOaN) else 1.0
         if fn(ctypes.byref(self._cell), ctypes.byref(rule), 0.0, f0, decide == "on-change", bool(learning),
               self.agent, w, len(words)) != 0:

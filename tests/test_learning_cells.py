@@ -145,7 +145,7 @@ def test_a_cell_refuses_what_it_cannot_hold():
     with pytest.raises(ValueError, match="agent = 96"):
         LearningCell(LIB, L, 96)
     with pytest.raises(ValueError, match="key_words"):
-        LearningCell(LIB, L, 0, (1, 2, 3, 4, 5))
+        LearningCell(LIB, L, 0, (1, 2, 3))
     from airjet_ctrl.learners import WatkinsQLambda
 
     with pytest.raises(NativeError, match="32 observations x 3 actions"):

@@ -199,8 +199,8 @@ static int64_t first_argmax(const double *v, int32_t n) {
 
 /* agent f's bookkeeping, out of and back into the controller's arrays */
 static AjDecision load_decision(const AjOptions *c, size_t f) {
-    AjDecision d;
-    d.o = c->o[f], d.a = c->a[f], d.s_bar = c->s_bar[f], d.a_bar = c->a_bar[f];
+    AjDecision d; /* observations and actions are < 2^31 (32 observations, at most AJ_MAX_ACTIONS actions) */
+    d.o = (int32_t)c->o[f], d.a = (int32_t)c->a[f], d.s_bar = (int32_t)c->s_bar[f], d.a_bar = (int32_t)c->a_bar[f];
     d.r_bar = c->r_bar[f], d.g_bar = c->g_bar[f];
     d.held = c->held[f], d.option = c->option[f];
     return d;
@@ -288,7 +288,7 @@ AJ_EXPORT void airjet_options_learn(AjOptions *c, const double *rewards, const u
 /* -- one learning cell (learning_cell.c), for the tests and the bindings ----------------- */
 AJ_EXPORT size_t airjet_cell_size(void) { return sizeof(AjLearningCell); }
 AJ_EXPORT int32_t airjet_cell_init(AjLearningCell *cell, const AjRule *rule, double q0, double f0, int32_t on_change,
-                                   int32_t learning, uint64_t agent, const uint64_t *key_words, int32_t n_key_words) {
+                                   int32_t learning, uint32_t agent, const uint64_t *key_words, int32_t n_key_words) {
     return aj_learning_cell_init(cell, rule, q0, f0, on_change, learning, agent, key_words, n_key_words);
 }
 AJ_EXPORT int8_t airjet_cell_period(AjLearningCell *cell, uint8_t bits, double reward, uint8_t flags) {

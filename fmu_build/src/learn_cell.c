@@ -40,7 +40,7 @@ static double soan_evaluate(const AjRule *rule, double f, double qmax, double q)
 static int64_t select_greedy(const AjRule *rule, AjCell *cell, int64_t s, const double *u_ties, uint8_t *tied) {
     const int32_t nA = rule->n_actions;
     const double *v = (rule->kind == AJ_SOAN ? cell->E : cell->Q) + s * nA;
-    double masked[8];
+    double masked[AJ_MAX_ACTIONS];
     const double best = row_max(v, nA);
     int32_t j;
     int64_t fresh;
@@ -68,7 +68,7 @@ static int64_t select_greedy(const AjRule *rule, AjCell *cell, int64_t s, const 
 int64_t aj_cell_choose(const AjRule *rule, AjCell *cell, int64_t s, const double *u, double epsilon,
                        int32_t *explored) {
     const int32_t nA = rule->n_actions;
-    uint8_t tied[8];
+    uint8_t tied[AJ_MAX_ACTIONS];
     int64_t greedy = select_greedy(rule, cell, s, u, tied), action, random_action;
     if (epsilon <= 0) {
         *explored = 0;
@@ -242,12 +242,12 @@ int64_t aj_cell_option_act(const AjRule *rule, AjCell *cell, AjDecision *d, int6
     *decided = controlled && (!on_change || changed);
     if (on_change && controlled && !changed) act = d->a_bar; /* held */
     if (*decided) {
-        double u[16];
+        double u[AJ_MAX_ACTIONS + 2];
         int32_t explored;
         aj_agent_variates(draw, agent, rule->n_actions + 2, u);
         act = aj_cell_choose(rule, cell, o, u, learning ? rule->epsilon : 0.0, &explored);
-        d->s_bar = o;
-        d->a_bar = act;
+        d->s_bar = (int32_t)o;
+        d->a_bar = (int32_t)act;
         if (learning) { /* a new decision, learned when it ends */
             d->held = 1;
             d->option = 0;
@@ -255,8 +255,8 @@ int64_t aj_cell_option_act(const AjRule *rule, AjCell *cell, AjDecision *d, int6
             d->g_bar = 1.0;
         }
     }
-    d->o = o;
-    d->a = act;
+    d->o = (int32_t)o;
+    d->a = (int32_t)act;
     return act;
 }
 

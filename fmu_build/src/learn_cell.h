@@ -13,6 +13,9 @@
 #include <stddef.h>
 #include <stdint.h>
 
+/* The most actions a learner has (the variates of a choice: AJ_MAX_ACTIONS + 2). */
+#define AJ_MAX_ACTIONS 8
+
 /* The learners (airjet_ctrl.learners: kind). */
 enum { AJ_Q = 0, AJ_HYSTERETIC = 1, AJ_QLAMBDA = 2, AJ_SOAN = 3, AJ_DISTRIBUTED_Q = 4 };
 /* SOaNRule.option */
@@ -102,8 +105,8 @@ void aj_agent_variates(AjDraw *draw, uint64_t agent, int32_t width, double *u);
  * decision held (a_bar in s_bar, not yet learned) with its return r_bar and discount g_bar so far;
  * option: it passed through a non-controlled observation (eq. 17). */
 typedef struct {
-    int64_t o, a;
-    int64_t s_bar, a_bar;
+    int32_t o, a;
+    int32_t s_bar, a_bar;
     double r_bar, g_bar;
     uint8_t held, option;
 } AjDecision;

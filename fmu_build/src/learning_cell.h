@@ -29,22 +29,21 @@
 #define AJ_CELL_STATES 32 /* local observations omega */
 #define AJ_CELL_ACTIONS 3 /* -1, 0, +1 */
 #define AJ_CELL_PAIRS (AJ_CELL_STATES * AJ_CELL_ACTIONS)
-#define AJ_CELL_MAX_KEY_WORDS 4
+#define AJ_CELL_MAX_KEY_WORDS 2
 
 enum { AJ_CELL_START = 1, AJ_CELL_END = 2, AJ_CELL_TERMINAL = 4 };
 
 typedef struct {
-    /* settings (aj_learning_cell_init) */
-    AjRule rule;
-    int32_t on_change; /* the decision rule: 1 "on-change", 0 "every-period" */
-    int32_t learning;  /* 1: explore and learn; 0: greedy, tables frozen */
-    uint64_t agent;    /* the cell's index on the surface (its share of each period's variates) */
+    /* settings (aj_learning_cell_init); the rule is the caller's (const: in a firmware, in flash) */
+    const AjRule *rule;
+    uint32_t agent;    /* the cell's index on the surface (its share of each period's variates) */
+    uint8_t on_change; /* the decision rule: 1 "on-change", 0 "every-period" */
+    uint8_t learning;  /* 1: explore and learn; 0: greedy, tables frozen */
+    uint8_t started;   /* the episode: acted at least once */
+    uint8_t n_key_words;
     uint64_t key_words[AJ_CELL_MAX_KEY_WORDS]; /* an episode's key: episode_key(words..., episode) */
-    int32_t n_key_words;
     uint64_t episode;  /* the next episode's number */
-    /* the episode */
-    AjDraw draw;       /* the key and the period */
-    int32_t started;   /* acted at least once in this episode */
+    AjDraw draw;       /* the episode's key and the period */
     AjDecision decision;
     /* the tables (those the rule's learner does not use stay untouched) */
     double Q[AJ_CELL_PAIRS], Qmax[AJ_CELL_PAIRS], F[AJ_CELL_PAIRS], E[AJ_CELL_PAIRS];
@@ -53,11 +52,12 @@ typedef struct {
 } AjLearningCell;
 
 /* Settings and tables of a fresh cell: every table at its start (q0 for Q and Qmax, F = f0, E
- * evaluated from them; nothing visited; no kept action), episode 0 next.  key_words: the words that name the episodes
+ * evaluated from them; nothing visited; no kept action), episode 0 next.  The cell keeps the
+ * pointer `rule`: the rule must outlive it.  key_words: the words that name the episodes
  * before the episode's number (AirJet's `train`: the seed; `table1`: the seed and the run).
  * Returns 0, or -1 when the rule is not a cell's (its sizes, the learner, or too many words). */
 int32_t aj_learning_cell_init(AjLearningCell *cell, const AjRule *rule, double q0, double f0, int32_t on_change,
-                              int32_t learning, uint64_t agent, const uint64_t *key_words, int32_t n_key_words);
+                              int32_t learning, uint32_t agent, const uint64_t *key_words, int32_t n_key_words);
 
 /* The cell's tables as learn_cell.c sees them. */
 AjCell aj_learning_cell_tables(AjLearningCell *cell);

@@ -135,13 +135,19 @@ static int fresh(Instance *c) {
 
 /* The settings the parameters give, into every cell (before the run's first call). */
 static void apply_parameters(Instance *c) {
-    const uint64_t words[1] = {(uint64_t)(uint32_t)c->d.seed};
     uint32_t i;
     for (i = 0; i < N_CELLS; i++) {
-        c->d.cells[i].key_words[0] = words[0];
+        c->d.cells[i].key_words[0] = (uint64_t)(uint32_t)c->d.seed;
         c->d.cells[i].n_key_words = 1;
         c->d.cells[i].learning = c->d.learning != 0;
     }
+}
+
+/* Cells copied in from a state or a file point at this build's rule (a pointer from another process is no
+ * address here). */
+static void point_at_rule(Dynamic *d) {
+    uint32_t i;
+    for (i = 0; i < N_CELLS; i++) d->cells[i].rule = &airjet_learning_rule;
 }
 
 /* Check a serialized state (or tables file) for this build; 0 if it fits. */
@@ -247,6 +253,7 @@ static int read_tables(Instance *c) {
     }
     fclose(f);
     memcpy(c->d.cells, d->cells, sizeof c->d.cells); /* the tables and the episode count; the run starts anew */
+    point_at_rule(&c->d);
     c->cb.freeMemory(d);
     return 0;
 }
@@ -544,6 +551,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate s) {
         return fmi2Error;
     }
     memcpy(&c->d, s, sizeof c->d);
+    point_at_rule(&c->d);
     return fmi2OK;
 }
 
