@@ -8,7 +8,7 @@ controller's learning hook.
 
 from __future__ import annotations
 
-from collections import OrderedDict
+from collections import OrderedDict, deque
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -19,19 +19,22 @@ from airjet_ctrl.controller import Controller
 from .plant import Plant
 from .tasks import Perturbation, Task
 
-__all__ = ["Episode", "Simulation", "TO_OBSERVATION", "check_delay", "COMMAND_DELAYS"]
+__all__ = ["Episode", "Simulation", "TO_OBSERVATION", "check_delay", "COMMAND_DELAYS", "SINGLE_RUN_DELAYS"]
 
-#: the command timings a loop runs (periods between a sample and the command's action)
+#: the command timings a loop runs (periods between a sample and the command's action); the batched master and the
+#: readings take 0 and 1, the single-run master also 2 (a broadcast reward one period late: the learning cells'
+#: SSP with its reward FMU, co_sim.interop.cells)
 COMMAND_DELAYS = (0, 1)
+SINGLE_RUN_DELAYS = (0, 1, 2)
 
 
-def check_delay(command_delay) -> int:
-    """``command_delay`` as an int of :data:`COMMAND_DELAYS`, or an InputError naming it."""
+def check_delay(command_delay, allowed: tuple = COMMAND_DELAYS) -> int:
+    """``command_delay`` as an int of ``allowed`` (default :data:`COMMAND_DELAYS`), or an InputError naming it."""
     from .errors import InputError
 
     if isinstance(command_delay, bool) or not isinstance(command_delay, (int, np.integer)) or \
-            int(command_delay) not in COMMAND_DELAYS:
-        raise InputError(f"command_delay = {command_delay!r}: expected 0 or 1 (periods)")
+            int(command_delay) not in allowed:
+        raise InputError(f"command_delay = {command_delay!r}: expected {' or '.join(map(str, allowed))} (periods)")
     return int(command_delay)
 
 #: plant outputs (SI) -> observation units (mm, rad, mm/s, rad/s)
@@ -115,12 +118,14 @@ class Simulation:
         More FMU parameters (SI), e.g. ``{"failure_probability": 0.0}``.
     fmu : str, optional
         Another FMU file for the task's layout.
-    command_delay : {0, 1}
+    command_delay : {0, 1, 2}
         When the command computed from the sample at t_k acts (the reading's ``command_delay``
         choice): over period k (0, AirJet's loop), or over period k + 1 (1: the timing of a
         Jacobi FMI master and of a real cell; the sample at t_0 is not taken, so the valves
-        stay closed over periods 0 and 1, as :class:`co_sim.interop.export.SampledController`).
-        Under 1 a learning controller learns what it sees: the transition from its sample
+        stay closed over periods 0 and 1, as :class:`co_sim.interop.export.SampledController`),
+        or over period k + 2 (2: a cell that waits one period for the broadcast reward, as the
+        learning cells' SSP with a reward FMU runs; valves closed over periods 0 to 2).
+        Under 1 and 2 a learning controller learns what it sees: the transition from its sample
         at t_k, with the command it computed there, to the sample at t_(k+1).
 
     Notes
@@ -133,7 +138,7 @@ class Simulation:
 
     def __init__(self, task: Task, parameters: dict | None = None, *, fmu: str | None = None,
                  cache_size: int = 32, plant: Plant | None = None, command_delay: int = 0) -> None:
-        self.command_delay = check_delay(command_delay)
+        self.command_delay = check_delay(command_delay, SINGLE_RUN_DELAYS)
         self.task = task
         #: ``plant``: an existing plant of the task's FMU and parameters (co_sim.core.batch lends its instance)
         self.plant = Plant(fmu or task.fmu, {**task.fixed, **(parameters or {})}) if plant is None else plant
@@ -243,8 +248,10 @@ class Simulation:
         terminated = truncated = False
         success = crossing = None
         k = 0
-        delayed = self.command_delay == 1
-        pending = np.zeros(controller.n_nozzles, dtype=np.int8)  # delay 1: the command of the last sample
+        delayed = self.command_delay >= 1
+        closed = np.zeros(controller.n_nozzles, dtype=np.int8)
+        # delay d: the commands of the last d samples, oldest first (closed valves before the first sample)
+        pending = deque([closed] * self.command_delay)
         acted = True
         while k < n_max:
             t = k * period
@@ -254,11 +261,11 @@ class Simulation:
                 disturbed = push is not None
             if not delayed:
                 a = controller.act(plant.sensors if uses_detectors else s)
-            else:  # the command of the sample at t_(k-1); the sample at t_0 is not taken
+            else:  # the command of the sample at t_(k-d); the sample at t_0 is not taken
                 acted = k >= 1
-                a = pending
-                if acted:
-                    pending = np.array(controller.act(plant.sensors if uses_detectors else s), dtype=np.int8)
+                a = pending.popleft()
+                pending.append(np.array(controller.act(plant.sensors if uses_detectors else s), dtype=np.int8)
+                               if acted else closed)
             valves[k] = a
             plant.step(a)  # the plant counts periods: t = k T exactly
             s_prev = states[k]

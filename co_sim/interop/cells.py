@@ -502,20 +502,36 @@ def gen_ssp(*args, **kwargs) -> Path:
     return write_ssp(*args, **kwargs)
 
 
-def read_tables(path: Path) -> dict:
-    """The cells' tables in a tables file of the learning FMU (its ``tables_out``): Q, Qmax, F, E (M, 32, 3),
-    visited, greedy (M, 32), and each cell's episode count."""
+def _surface_dynamic(n_cells: int):
+    """The learning FMU's Dynamic (fmi2_learning.c, after fmi2_shell_state.h's header) as a ctypes structure."""
     import ctypes
 
     from airjet_ctrl.native import _Cell
 
+    class _Episode(ctypes.Structure):
+        _fields_ = [("steps", ctypes.c_int64), ("started", ctypes.c_int32), ("done", ctypes.c_int32),
+                    ("reward", ctypes.c_double)]
+
+    class _Dynamic(ctypes.Structure):
+        _fields_ = [("magic", ctypes.c_uint32), ("version", ctypes.c_uint32), ("kind_magic", ctypes.c_uint32),
+                    ("bytes", ctypes.c_uint32), ("ep", _Episode), ("seed", ctypes.c_int32),
+                    ("learning", ctypes.c_int32), ("max_periods", ctypes.c_int32), ("episode", ctypes.c_int32),
+                    ("valves", ctypes.c_int8 * n_cells), ("cells", _Cell * n_cells)]
+
+    return _Dynamic
+
+
+def read_tables(path: Path, n_cells: int = 96) -> dict:
+    """The cells' tables in a tables file of the learning FMU (its ``tables_out``): Q, Qmax, F, E (M, 32, 3),
+    visited, greedy (M, 32), and each cell's episode count."""
+    import ctypes
+
     raw = Path(path).read_bytes()
-    head = np.frombuffer(raw[:16], dtype="<u4")
-    n, size = int(head[2]), int(head[3])
-    if head[0] != 0x414C5354 or size != ctypes.sizeof(_Cell):
-        raise ExportError(f"{path}: not a tables file of this build of the learning FMU")
-    start = len(raw) - n * size
-    cells_ = [_Cell.from_buffer_copy(raw[start + i * size:start + (i + 1) * size]) for i in range(n)]
+    kind = _surface_dynamic(n_cells)
+    head = np.frombuffer(raw[:16], dtype="<u4") if len(raw) >= 16 else np.zeros(4, "<u4")
+    if len(raw) != ctypes.sizeof(kind) or head[0] != 0x414C5354 or head[2] != 0x414C524E or head[3] != len(raw):
+        raise ExportError(f"{path}: not a tables file of this build of the learning FMU ({n_cells} cells)")
+    cells_ = kind.from_buffer_copy(raw).cells
     out = {k: np.array([np.array(getattr(c, k)[:]).reshape(32, 3) for c in cells_]) for k in ("Q", "Qmax", "F", "E")}
     out["visited"] = np.array([np.array(c.visited[:], bool).reshape(32, 3) for c in cells_])
     out["greedy"] = np.array([np.array(c.greedy[:]) for c in cells_])

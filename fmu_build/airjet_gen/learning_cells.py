@@ -396,7 +396,8 @@ def build_learning_fmu(out: Path, config: dict[str, str], header: str, model_des
     srcs = work / "sources"
     write_learning_c(srcs, config)
     (srcs / "airjet_learning_fmu.h").write_text(header)
-    for name in ("fmi2_learning.c", "airjet_cell.c", "airjet_cell.h"):
+    for name in ("fmi2_learning.c", "fmi2_shell.h", "fmi2_shell_state.h", "conveying_episode.h", "airjet_cell.c",
+                 "airjet_cell.h"):
         shutil.copy2(SRC / name, srcs / name)
     for name in ("registry.h", "registry.c"):
         shutil.copy2(PLANT_SRC / name, srcs / name)

@@ -23,21 +23,14 @@
  * fmi2Terminate if it has not), files of the same serialized state, so that any master can run
  * episode after episode, each a run of its own.
  *
- * Every call checks its instance and its arguments; a bad call gets fmi2Error and a log
- * message, never a crash.
+ * The instance, its checks, the FMU states and the tables files are fmi2_shell.h's.
  */
-#include "fmi2Functions.h"
-
 #include "airjet_cell.h"
 #include "airjet_learning_config.h"
 #include "airjet_learning_fmu.h"
+#include "conveying_episode.h"
+#include "fmi2_shell_state.h"
 #include "learning_cell.h"
-#include "registry.h"
-
-#include <math.h>
-#include <stddef.h>
-#include <stdio.h>
-#include <string.h>
 
 #define N_DET AIRJET_LEARNING_N_DETECTORS
 #define N_CELLS AIRJET_LEARNING_N_CELLS
@@ -53,88 +46,38 @@
 #define VR_EPISODE (VR_MAX_PERIODS + 1u)
 #define VR_TABLES_IN (VR_EPISODE + 1u)
 #define VR_TABLES_OUT (VR_TABLES_IN + 1u)
-#define PATH_MAX_ 1024
 
-#define MAGIC 0x414c524eu       /* "ALRN" */
-#define STATE_MAGIC 0x414c5354u /* "ALST" */
-#define STATE_VERSION 1u
-
-typedef enum { S_INSTANTIATED, S_INITIALIZATION, S_STEPPING, S_TERMINATED, S_ERROR } RunState;
-#define BIT(s) (1u << (s))
+#define KIND_GUID AIRJET_LEARNING_GUID
+#define KIND_MAGIC 0x414c524eu /* "ALRN" */
 
 /* What the FMU state and the tables files hold: everything that changes during a run. */
 typedef struct {
-    uint32_t magic, version, n_cells, cell_bytes; /* a check of the layout (this build's) */
+    DYNAMIC_HEADER;
+    AjEpisode ep;
     int32_t seed, learning, max_periods;
-    int32_t episode;   /* this run's episode number (-1: none started yet) */
-    int64_t steps;     /* fmi2DoStep calls of this run */
-    int32_t started, done;
-    double reward;     /* the last period's reward */
+    int32_t episode; /* this run's episode number (-1: none started yet) */
     int8_t valves[N_CELLS];
     AjLearningCell cells[N_CELLS];
 } Dynamic;
 
 typedef struct {
-    unsigned magic;
-    fmi2CallbackFunctions cb;
-    char name[64];
-    int logging;
-    RunState state;
-    double x, y;                  /* inputs, m */
-    uint8_t sensor[N_DET];        /* inputs */
-    char tables_in[PATH_MAX_], tables_out[PATH_MAX_];
-    int written; /* tables_out holds the tables as they are */
-    Dynamic d;
-} Instance;
+    double x, y;           /* m */
+    uint8_t sensor[N_DET];
+} Inputs;
 
-static void logf_(Instance *c, fmi2Status status, const char *message) {
-    if (c != NULL && c->cb.logger != NULL && (c->logging || status >= fmi2Warning))
-        c->cb.logger(c->cb.componentEnvironment, c->name, status, "logStatusError", "%s", message);
-}
+#include "fmi2_shell.h"
 
-static const char *state_name(RunState s) {
-    switch (s) {
-    case S_INSTANTIATED: return "Instantiated";
-    case S_INITIALIZATION: return "Initialization Mode";
-    case S_STEPPING: return "Step Mode";
-    case S_TERMINATED: return "Terminated";
-    default: return "Error";
-    }
-}
-
-static Instance *checked(fmi2Component comp, const char *fn, unsigned allowed) {
-    Instance *c = (Instance *)comp;
-    if (!aj_registry_has(AJ_REG_INSTANCE, comp) || c->magic != MAGIC) return NULL; /* looked up before it is read */
-    if (!(allowed & BIT(c->state))) {
-        char msg[160];
-        snprintf(msg, sizeof msg, "%s: not allowed in state %s", fn, state_name(c->state));
-        logf_(c, fmi2Error, msg);
-        return NULL;
-    }
-    return c;
-}
-
-#define ANY 0x1fu
-#define BEFORE_INIT BIT(S_INSTANTIATED)
-#define SETTABLE (BIT(S_INSTANTIATED) | BIT(S_INITIALIZATION) | BIT(S_STEPPING))
-#define FIXED (BIT(S_INSTANTIATED) | BIT(S_INITIALIZATION)) /* when a fixed parameter may be set */
-
-/* Fresh cells and a run that has not begun (the parameters at their start values). */
-static int fresh(Instance *c) {
+static int kind_fresh(Dynamic *d) { /* fresh cells, the parameters at their start values */
     static const uint64_t no_words[1] = {0};
     uint32_t i;
-    memset(&c->d, 0, sizeof c->d);
-    c->d.magic = STATE_MAGIC, c->d.version = STATE_VERSION, c->d.n_cells = N_CELLS;
-    c->d.cell_bytes = (uint32_t)sizeof(AjLearningCell);
-    c->d.seed = AIRJET_LEARNING_SEED, c->d.learning = 1, c->d.max_periods = AIRJET_LEARNING_MAX_PERIODS;
-    c->d.episode = -1;
+    d->seed = AIRJET_LEARNING_SEED, d->learning = 1, d->max_periods = AIRJET_LEARNING_MAX_PERIODS;
+    d->episode = -1;
     for (i = 0; i < N_CELLS; i++)
-        if (airjet_learning_setup(&c->d.cells[i], i, 1, no_words, 0) != 0) return -1;
+        if (airjet_learning_setup(&d->cells[i], i, 1, no_words, 0) != 0) return -1;
     return 0;
 }
 
-/* The settings the parameters give, into every cell (before the run's first call). */
-static void apply_parameters(Instance *c) {
+static void kind_begin(Instance *c) { /* the parameters into every cell */
     uint32_t i;
     for (i = 0; i < N_CELLS; i++) {
         c->d.cells[i].key_words[0] = (uint64_t)(uint32_t)c->d.seed;
@@ -143,202 +86,38 @@ static void apply_parameters(Instance *c) {
     }
 }
 
-/* Cells copied in from a state or a file point at this build's rule (a pointer from another process is no
- * address here). */
-static void point_at_rule(Dynamic *d) {
+static int kind_fits(const Dynamic *d) { (void)d; return 1; }
+
+static void kind_take_tables(Dynamic *into, const Dynamic *file) { memcpy(into->cells, file->cells, sizeof into->cells); }
+
+/* cells copied in point at this build's rule (a pointer from another process is no address here) */
+static void kind_restored(Dynamic *d) {
     uint32_t i;
     for (i = 0; i < N_CELLS; i++) d->cells[i].rule = &airjet_learning_rule;
 }
 
-/* Check a serialized state (or tables file) for this build; 0 if it fits. */
-static int state_fits(const Dynamic *d) {
-    return d->magic == STATE_MAGIC && d->version == STATE_VERSION && d->n_cells == N_CELLS &&
-           d->cell_bytes == (uint32_t)sizeof(AjLearningCell);
-}
-
-const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
-const char *fmi2GetVersion(void) { return fmi2Version; }
-
-fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
-                              fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
-                              fmi2Boolean visible, fmi2Boolean loggingOn) {
-    Instance *c;
-    (void)fmuResourceLocation;
-    (void)visible;
-    if (functions == NULL || functions->allocateMemory == NULL || functions->freeMemory == NULL) return NULL;
-    if (fmuType != fmi2CoSimulation || fmuGUID == NULL || strcmp(fmuGUID, AIRJET_LEARNING_GUID) != 0) {
-        if (functions->logger != NULL)
-            functions->logger(functions->componentEnvironment, instanceName ? instanceName : "?", fmi2Error,
-                              "logStatusError", "fmi2Instantiate: expected fmi2CoSimulation and GUID %s",
-                              AIRJET_LEARNING_GUID);
-        return NULL;
-    }
-    c = (Instance *)functions->allocateMemory(1, sizeof(Instance));
-    if (c == NULL) return NULL;
-    if (aj_registry_add(AJ_REG_INSTANCE, c) != 0) {
-        functions->freeMemory(c);
-        return NULL;
-    }
-    memset(c, 0, sizeof *c);
-    c->magic = MAGIC;
-    c->cb = *functions;
-    if (instanceName != NULL) strncpy(c->name, instanceName, sizeof c->name - 1);
-    c->logging = loggingOn ? 1 : 0;
-    c->state = S_INSTANTIATED;
-    if (fresh(c) != 0) {
-        aj_registry_remove(AJ_REG_INSTANCE, c);
-        functions->freeMemory(c);
-        return NULL;
-    }
-    return c;
-}
-
-void fmi2FreeInstance(fmi2Component comp) {
-    Instance *c = checked(comp, "fmi2FreeInstance", ANY);
-    if (c != NULL) {
-        fmi2CallbackFreeMemory release = c->cb.freeMemory;
-        aj_registry_remove(AJ_REG_INSTANCE, c);
-        c->magic = 0;
-        release(c);
+static void kind_period(Instance *c) {
+    Dynamic *d = &c->d;
+    uint8_t flags;
+    uint32_t i;
+    if (!episode_step(&d->ep, d->max_periods, c->in.x, c->in.y, &flags)) return;
+    if (flags & AJ_CELL_START) d->episode = (int32_t)d->cells[0].episode;
+    for (i = 0; i < N_CELLS; i++) {
+        const uint8_t bits = airjet_cell_observation(AIRJET_LEARNING_VIEW[i], c->in.sensor);
+        d->valves[i] = aj_learning_cell_period(&d->cells[i], bits, d->ep.reward, flags);
     }
 }
 
-fmi2Status fmi2SetDebugLogging(fmi2Component comp, fmi2Boolean loggingOn, size_t nCategories,
-                               const fmi2String categories[]) {
-    Instance *c = checked(comp, "fmi2SetDebugLogging", ANY);
-    if (c == NULL || (nCategories > 0 && categories == NULL)) return fmi2Error;
-    c->logging = loggingOn ? 1 : 0;
-    return fmi2OK;
-}
-
-fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toleranceDefined, fmi2Real tolerance,
-                               fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
-    (void)toleranceDefined, (void)tolerance, (void)startTime, (void)stopTimeDefined, (void)stopTime;
-    return checked(comp, "fmi2SetupExperiment", BEFORE_INIT) ? fmi2OK : fmi2Error;
-}
-
-fmi2Status fmi2EnterInitializationMode(fmi2Component comp) {
-    Instance *c = checked(comp, "fmi2EnterInitializationMode", BEFORE_INIT);
-    if (c == NULL) return fmi2Error;
-    c->state = S_INITIALIZATION;
-    return fmi2OK;
-}
-
-/* Read a tables file (a serialized state) into the cells; 0, or -1 with a log message. */
-static int read_tables(Instance *c) {
-    Dynamic *d = (Dynamic *)c->cb.allocateMemory(1, sizeof(Dynamic));
-    FILE *f;
-    size_t n;
-    char extra;
-    char msg[PATH_MAX_ + 160];
-    if (d == NULL) {
-        logf_(c, fmi2Error, "tables_in: out of memory");
-        return -1;
-    }
-    f = fopen(c->tables_in, "rb");
-    if (f == NULL) {
-        snprintf(msg, sizeof msg, "tables_in %s: cannot be opened", c->tables_in);
-        logf_(c, fmi2Error, msg);
-        c->cb.freeMemory(d);
-        return -1;
-    }
-    n = fread(d, 1, sizeof *d, f);
-    if (n != sizeof *d || fread(&extra, 1, 1, f) != 0 || !state_fits(d)) {
-        snprintf(msg, sizeof msg, "tables_in %s: not a tables file of this FMU (%lu bytes read, expected %lu)",
-                 c->tables_in, (unsigned long)n, (unsigned long)sizeof *d);
-        logf_(c, fmi2Error, msg);
-        fclose(f);
-        c->cb.freeMemory(d);
-        return -1;
-    }
-    fclose(f);
-    memcpy(c->d.cells, d->cells, sizeof c->d.cells); /* the tables and the episode count; the run starts anew */
-    point_at_rule(&c->d);
-    c->cb.freeMemory(d);
-    return 0;
-}
-
-fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
-    Instance *c = checked(comp, "fmi2ExitInitializationMode", BIT(S_INITIALIZATION));
-    if (c == NULL) return fmi2Error;
-    if (c->tables_in[0] != 0 && read_tables(c) != 0) {
-        c->state = S_ERROR;
-        return fmi2Error;
-    }
-    apply_parameters(c);
-    c->state = S_STEPPING;
-    return fmi2OK;
-}
-
-/* Write the tables file: to a temporary name first, renamed over the target (never half-written). */
-static int write_tables(Instance *c) {
-    char tmp[PATH_MAX_ + 8], msg[PATH_MAX_ + 80];
-    FILE *f;
-    int ok;
-    snprintf(tmp, sizeof tmp, "%s.part", c->tables_out);
-    f = fopen(tmp, "wb");
-    if (f == NULL) {
-        snprintf(msg, sizeof msg, "tables_out %s: cannot be written", c->tables_out);
-        logf_(c, fmi2Error, msg);
-        return -1;
-    }
-    ok = fwrite(&c->d, 1, sizeof c->d, f) == sizeof c->d;
-    ok = (fclose(f) == 0) && ok;
-    if (!ok || rename(tmp, c->tables_out) != 0) {
-        remove(tmp);
-        snprintf(msg, sizeof msg, "tables_out %s: cannot be written", c->tables_out);
-        logf_(c, fmi2Error, msg);
-        return -1;
-    }
-    return 0;
-}
-
-fmi2Status fmi2Terminate(fmi2Component comp) {
-    Instance *c = checked(comp, "fmi2Terminate", BIT(S_STEPPING) | BIT(S_ERROR));
-    if (c == NULL) return fmi2Error;
-    c->state = S_TERMINATED;
-    if (c->tables_out[0] != 0 && !c->written && write_tables(c) != 0) return fmi2Error;
-    c->written = 1;
-    return fmi2OK;
-}
-
-fmi2Status fmi2Reset(fmi2Component comp) {
-    Instance *c = checked(comp, "fmi2Reset", ANY);
-    if (c == NULL) return fmi2Error;
-    if (fresh(c) != 0) return fmi2Error;
-    c->x = c->y = 0.0;
-    memset(c->sensor, 0, sizeof c->sensor);
-    c->tables_in[0] = c->tables_out[0] = 0;
-    c->written = 0;
-    c->state = S_INSTANTIATED;
-    return fmi2OK;
-}
-
-static int bad_refs(Instance *c, const char *fn, const fmi2ValueReference vr[], size_t nvr, const void *values) {
-    if (nvr > 0 && (vr == NULL || values == NULL)) {
-        char msg[128];
-        snprintf(msg, sizeof msg, "%s: NULL value references or values", fn);
-        logf_(c, fmi2Error, msg);
-        return 1;
-    }
-    return 0;
-}
-
-static fmi2Status bad_vr(Instance *c, const char *fn, fmi2ValueReference vr) {
-    char msg[160];
-    snprintf(msg, sizeof msg, "%s: value reference %u is not a variable of this type and causality", fn, vr);
-    logf_(c, fmi2Error, msg);
-    return fmi2Error;
-}
+/* -- values ----------------------------------------------------------------------------------- */
 
 fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
     Instance *c = checked(comp, "fmi2GetReal", ANY);
     size_t i;
     if (c == NULL || bad_refs(c, "fmi2GetReal", vr, nvr, value)) return fmi2Error;
     for (i = 0; i < nvr; ++i) {
-        if (vr[i] == VR_X) value[i] = c->x;
-        else if (vr[i] == VR_Y) value[i] = c->y;
-        else if (vr[i] == VR_REWARD) value[i] = c->d.reward;
+        if (vr[i] == VR_X) value[i] = c->in.x;
+        else if (vr[i] == VR_Y) value[i] = c->in.y;
+        else if (vr[i] == VR_REWARD) value[i] = c->d.ep.reward;
         else return bad_vr(c, "fmi2GetReal", vr[i]);
     }
     return fmi2OK;
@@ -363,8 +142,8 @@ fmi2Status fmi2GetBoolean(fmi2Component comp, const fmi2ValueReference vr[], siz
     size_t i;
     if (c == NULL || bad_refs(c, "fmi2GetBoolean", vr, nvr, value)) return fmi2Error;
     for (i = 0; i < nvr; ++i) {
-        if (vr[i] >= VR_SENSOR0 && vr[i] - VR_SENSOR0 < N_DET) value[i] = c->sensor[vr[i] - VR_SENSOR0];
-        else if (vr[i] == VR_DONE) value[i] = c->d.done ? fmi2True : fmi2False;
+        if (vr[i] >= VR_SENSOR0 && vr[i] - VR_SENSOR0 < N_DET) value[i] = c->in.sensor[vr[i] - VR_SENSOR0];
+        else if (vr[i] == VR_DONE) value[i] = c->d.ep.done ? fmi2True : fmi2False;
         else if (vr[i] == VR_LEARNING) value[i] = c->d.learning ? fmi2True : fmi2False;
         else return bad_vr(c, "fmi2GetBoolean", vr[i]);
     }
@@ -372,15 +151,7 @@ fmi2Status fmi2GetBoolean(fmi2Component comp, const fmi2ValueReference vr[], siz
 }
 
 fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
-    Instance *c = checked(comp, "fmi2GetString", ANY);
-    size_t i;
-    if (c == NULL || bad_refs(c, "fmi2GetString", vr, nvr, value)) return fmi2Error;
-    for (i = 0; i < nvr; ++i) {
-        if (vr[i] == VR_TABLES_IN) value[i] = c->tables_in;
-        else if (vr[i] == VR_TABLES_OUT) value[i] = c->tables_out;
-        else return bad_vr(c, "fmi2GetString", vr[i]);
-    }
-    return fmi2OK;
+    return get_paths(comp, vr, nvr, value, VR_TABLES_IN, VR_TABLES_OUT);
 }
 
 fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
@@ -390,8 +161,8 @@ fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
     for (i = 0; i < nvr; ++i)
         if (vr[i] != VR_X && vr[i] != VR_Y) return bad_vr(c, "fmi2SetReal", vr[i]);
     for (i = 0; i < nvr; ++i) {
-        if (vr[i] == VR_X) c->x = value[i];
-        else c->y = value[i];
+        if (vr[i] == VR_X) c->in.x = value[i];
+        else c->in.y = value[i];
     }
     return fmi2OK;
 }
@@ -433,213 +204,11 @@ fmi2Status fmi2SetBoolean(fmi2Component comp, const fmi2ValueReference vr[], siz
     }
     for (i = 0; i < nvr; ++i) {
         if (vr[i] == VR_LEARNING) c->d.learning = value[i] ? 1 : 0;
-        else c->sensor[vr[i] - VR_SENSOR0] = value[i] ? 1u : 0u;
+        else c->in.sensor[vr[i] - VR_SENSOR0] = value[i] ? 1u : 0u;
     }
     return fmi2OK;
 }
 
 fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {
-    Instance *c = checked(comp, "fmi2SetString", FIXED);
-    size_t i;
-    if (c == NULL || bad_refs(c, "fmi2SetString", vr, nvr, value)) return fmi2Error;
-    for (i = 0; i < nvr; ++i) {
-        if (vr[i] != VR_TABLES_IN && vr[i] != VR_TABLES_OUT) return bad_vr(c, "fmi2SetString", vr[i]);
-        if (value[i] == NULL || strlen(value[i]) >= PATH_MAX_) {
-            logf_(c, fmi2Error, "fmi2SetString: tables_in / tables_out: expected a path of fewer than 1024 bytes");
-            return fmi2Error;
-        }
-    }
-    for (i = 0; i < nvr; ++i) strcpy(vr[i] == VR_TABLES_IN ? c->tables_in : c->tables_out, value[i]);
-    return fmi2OK;
+    return set_paths(comp, vr, nvr, value, VR_TABLES_IN, VR_TABLES_OUT);
 }
-
-/* -- one period ---------------------------------------------------------------------------- */
-
-/* Conveying's reward, eq. (13), and end, of the centre at (x, y), mm (co_sim.core.tasks.Conveying) */
-static double reward_of(double x, double y) {
-    if (y >= AIRJET_AREA_Y1) {
-        const double d = x - AIRJET_X_TARGET;
-        return 10.0 * exp(-(d * d) / 2.0);
-    }
-    return (x < AIRJET_AREA_X0 || x > AIRJET_AREA_X1 || y < AIRJET_AREA_Y0) ? -3.0 : 0.0;
-}
-
-static int left_the_surface(double x, double y) {
-    return !(AIRJET_AREA_X0 <= x && x <= AIRJET_AREA_X1 && AIRJET_AREA_Y0 <= y && y <= AIRJET_AREA_Y1);
-}
-
-static void period(Instance *c) {
-    Dynamic *d = &c->d;
-    const double x = c->x * 1e3, y = c->y * 1e3; /* the plant's outputs in the task's units, mm */
-    uint8_t flags = 0;
-    uint32_t i;
-    d->steps += 1;
-    if (d->steps == 1 || d->done) return; /* the first step's inputs are no sample */
-    if (!d->started) {
-        if (left_the_surface(x, y) || d->steps - 1 >= (int64_t)d->max_periods) { /* ended before any cell acted */
-            d->done = 1;
-            return;
-        }
-        flags = AJ_CELL_START;
-        d->started = 1;
-        d->episode = (int32_t)d->cells[0].episode;
-        d->reward = 0.0;
-    } else {
-        const int terminal = left_the_surface(x, y);
-        const int limit = !terminal && d->steps - 1 >= (int64_t)d->max_periods;
-        d->reward = reward_of(x, y);
-        if (terminal || limit) {
-            flags = (uint8_t)(AJ_CELL_END | (terminal ? AJ_CELL_TERMINAL : 0));
-            d->done = 1;
-        }
-    }
-    for (i = 0; i < N_CELLS; i++) {
-        const uint8_t bits = airjet_cell_observation(AIRJET_LEARNING_VIEW[i], c->sensor);
-        d->valves[i] = aj_learning_cell_period(&d->cells[i], bits, d->reward, flags);
-    }
-}
-
-fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
-                      fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
-    Instance *c = checked(comp, "fmi2DoStep", BIT(S_STEPPING));
-    (void)currentCommunicationPoint;
-    (void)noSetFMUStatePriorToCurrentPoint;
-    if (c == NULL) return fmi2Error;
-    if (!(communicationStepSize > 0.0)) {
-        logf_(c, fmi2Error, "fmi2DoStep: communicationStepSize must be > 0");
-        return fmi2Error;
-    }
-    {
-        const int was_done = c->d.done;
-        period(c);
-        if (!c->d.done) {
-            c->written = 0; /* the tables changed */
-        } else if (!was_done) { /* the episode ended in this step: its tables, once */
-            if (c->tables_out[0] != 0 && write_tables(c) != 0) return fmi2Error;
-            c->written = 1;
-        }
-    }
-    return fmi2OK;
-}
-
-/* -- FMU states: the whole Dynamic part -------------------------------------------------------- */
-
-fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *s) {
-    Instance *c = checked(comp, "fmi2GetFMUstate", ANY);
-    Dynamic *d;
-    if (c == NULL || s == NULL) return fmi2Error;
-    d = (*s != NULL && aj_registry_has(AJ_REG_STATE, *s)) ? (Dynamic *)*s : NULL;
-    if (d == NULL) { /* a new state (a pointer the registry does not know is never reused) */
-        d = (Dynamic *)c->cb.allocateMemory(1, sizeof(Dynamic));
-        if (d == NULL) return fmi2Error;
-        if (aj_registry_add(AJ_REG_STATE, d) != 0) {
-            c->cb.freeMemory(d);
-            logf_(c, fmi2Error, "fmi2GetFMUstate: too many FMU states alive");
-            return fmi2Error;
-        }
-    }
-    memcpy(d, &c->d, sizeof *d);
-    *s = d;
-    return fmi2OK;
-}
-
-fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate s) {
-    Instance *c = checked(comp, "fmi2SetFMUstate", ANY);
-    if (c == NULL) return fmi2Error;
-    if (s == NULL || !aj_registry_has(AJ_REG_STATE, s) || !state_fits((const Dynamic *)s)) {
-        logf_(c, fmi2Error, "fmi2SetFMUstate: not an FMU state of this FMU");
-        return fmi2Error;
-    }
-    memcpy(&c->d, s, sizeof c->d);
-    point_at_rule(&c->d);
-    return fmi2OK;
-}
-
-fmi2Status fmi2FreeFMUstate(fmi2Component comp, fmi2FMUstate *s) {
-    Instance *c = checked(comp, "fmi2FreeFMUstate", ANY);
-    if (c == NULL || s == NULL) return fmi2Error;
-    if (*s == NULL) return fmi2OK;
-    if (!aj_registry_has(AJ_REG_STATE, *s)) {
-        logf_(c, fmi2Error, "fmi2FreeFMUstate: not an FMU state of this FMU");
-        return fmi2Error;
-    }
-    aj_registry_remove(AJ_REG_STATE, *s);
-    c->cb.freeMemory(*s);
-    *s = NULL;
-    return fmi2OK;
-}
-
-fmi2Status fmi2SerializedFMUstateSize(fmi2Component comp, fmi2FMUstate s, size_t *n) {
-    Instance *c = checked(comp, "fmi2SerializedFMUstateSize", ANY);
-    if (c == NULL || n == NULL || s == NULL || !aj_registry_has(AJ_REG_STATE, s)) return fmi2Error;
-    *n = sizeof(Dynamic);
-    return fmi2OK;
-}
-
-fmi2Status fmi2SerializeFMUstate(fmi2Component comp, fmi2FMUstate s, fmi2Byte b[], size_t n) {
-    Instance *c = checked(comp, "fmi2SerializeFMUstate", ANY);
-    if (c == NULL || s == NULL || b == NULL || !aj_registry_has(AJ_REG_STATE, s)) return fmi2Error;
-    if (n < sizeof(Dynamic)) {
-        logf_(c, fmi2Error, "fmi2SerializeFMUstate: the buffer is smaller than fmi2SerializedFMUstateSize");
-        return fmi2Error;
-    }
-    memcpy(b, s, sizeof(Dynamic));
-    return fmi2OK;
-}
-
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte b[], size_t n, fmi2FMUstate *s) {
-    Instance *c = checked(comp, "fmi2DeSerializeFMUstate", ANY);
-    Dynamic *d;
-    if (c == NULL || b == NULL || s == NULL) return fmi2Error;
-    if (n != sizeof(Dynamic)) {
-        logf_(c, fmi2Error, "fmi2DeSerializeFMUstate: not a serialized state of this FMU (its size)");
-        return fmi2Error;
-    }
-    d = (Dynamic *)c->cb.allocateMemory(1, sizeof(Dynamic));
-    if (d == NULL) return fmi2Error;
-    memcpy(d, b, sizeof *d);
-    if (!state_fits(d)) {
-        c->cb.freeMemory(d);
-        logf_(c, fmi2Error, "fmi2DeSerializeFMUstate: not a serialized state of this FMU (its header)");
-        return fmi2Error;
-    }
-    if (aj_registry_add(AJ_REG_STATE, d) != 0) {
-        c->cb.freeMemory(d);
-        return fmi2Error;
-    }
-    *s = d;
-    return fmi2OK;
-}
-
-/* -- what this FMU does not do ------------------------------------------------------------------ */
-
-static fmi2Status unsupported(fmi2Component comp, const char *fn) {
-    Instance *c = checked(comp, fn, ANY);
-    if (c != NULL) {
-        char msg[128];
-        snprintf(msg, sizeof msg, "%s: not supported by this FMU", fn);
-        logf_(c, fmi2Error, msg);
-    }
-    return fmi2Error;
-}
-
-fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
-                                        const fmi2ValueReference z[], size_t nz, const fmi2Real dv[], fmi2Real dz[])
-{ (void)u; (void)nu; (void)z; (void)nz; (void)dv; (void)dz; return unsupported(c, "fmi2GetDirectionalDerivative"); }
-fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                       const fmi2Integer order[], const fmi2Real value[])
-{ (void)vr; (void)nvr; (void)order; (void)value; return unsupported(c, "fmi2SetRealInputDerivatives"); }
-fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                        const fmi2Integer order[], fmi2Real value[])
-{ (void)vr; (void)nvr; (void)order; (void)value; return unsupported(c, "fmi2GetRealOutputDerivatives"); }
-fmi2Status fmi2CancelStep(fmi2Component c) { return unsupported(c, "fmi2CancelStep"); }
-fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *v)
-{ (void)s; (void)v; return unsupported(c, "fmi2GetStatus"); }
-fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *v)
-{ (void)s; (void)v; return unsupported(c, "fmi2GetRealStatus"); }
-fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *v)
-{ (void)s; (void)v; return unsupported(c, "fmi2GetIntegerStatus"); }
-fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *v)
-{ (void)s; (void)v; return unsupported(c, "fmi2GetBooleanStatus"); }
-fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *v)
-{ (void)s; (void)v; return unsupported(c, "fmi2GetStringStatus"); }
