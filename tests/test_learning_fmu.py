@@ -446,3 +446,68 @@ def test_the_exported_learning_loop_runs_in_libcosim_as_its_readme_says(tmp_path
         assert run["valves"][:-1].tobytes() == ref[f"valves_{k}"].tobytes(), k
     assert np.allclose(cells.read_tables(tables)["Q"], ref["tables_Q"], rtol=1e-11, atol=1e-12)
     assert "tables_in" in (out / "README.md").read_text()
+
+
+@pytest.fixture(scope="module")
+def per_cell(learning):
+    ctl, _, _, tmp = learning
+    cell = cells.build_learning_fmu(tmp / "AirJetLearningCell.fmu", ctl, READING, continues=False,
+                                    kind="AirJetLearningCell")
+    reward = cells.build_learning_fmu(tmp / "AirJetReward.fmu", ctl, READING, continues=False, kind="AirJetReward")
+    return cell, reward, cells.per_cell_ssp(tmp / "cells.ssp", cell, reward, READING)
+
+
+def test_one_fmu_per_cell_in_libcosim_learns_as_airjets_loop_with_the_rewards_period(learning, per_cell, tmp_path):
+    """98 FMUs (the plant, the reward, 96 cells) in libcosim, 50 episodes: the commands of AirJet's loop under
+    command_delay = 2 (the reward FMU's output lags the detectors by a period in a Jacobi master) every period."""
+    ctl = copy.deepcopy(learning[0])
+    runs = cells.native_learning(ctl, READING, EPISODES, command_delay=2)
+    starts = [cells.episode_parameters(READING, 1, k) for k in range(EPISODES)]
+    fmi, tables = cells.run_per_cell_libcosim(per_cell[2], starts, tmp_path)
+    worst = 0.0
+    for k, (a, b) in enumerate(zip(fmi, runs)):
+        # the cells make the episode's last call two steps after the plant's last period of it
+        assert len(a["valves"]) == len(b["valves"]) + 2, k
+        assert a["valves"][:-2].tobytes() == b["valves"].tobytes(), f"episode {k}: commands"
+        worst = max(worst, float(np.abs(a["state"][:-2] - b["state"]).max()))
+    assert worst < 1e-8, worst  # libcosim's nanosecond clock, as for the one-FMU loop
+    t = cells.read_cell_tables(tables)
+    L = ctl.learners
+    assert (t["episodes"] == EPISODES).all() and (t["visited"] == L.visited[: L.n_agents]).all()
+    for name in ("Q", "Qmax", "E"):
+        assert np.allclose(t[name], getattr(L, name)[: L.n_agents], rtol=1e-11, atol=1e-12), name
+    assert (t["greedy"] == L.last_greedy[: L.n_agents]).all()
+
+
+def test_the_per_cell_fmus_refuse_what_they_cannot_be(per_cell, tmp_path):
+    cell, reward, _ = per_cell
+    folder = extract(str(cell), unzipdir=str(tmp_path / "c"))
+    vr = _vrs(cell)
+    s = _slave(cell, folder)
+    with pytest.raises(Exception, match="fmi2SetInteger"):
+        s.setInteger([vr["cell"]], [96])  # the surface has cells 0 .. 95
+    with pytest.raises(Exception, match="fmi2SetInteger"):
+        s.setInteger([vr["flags"]], [8])
+    s.setInteger([vr["cell"]], [95])
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    with pytest.raises(Exception, match="fmi2SetInteger"):
+        s.setInteger([vr["cell"]], [3])  # fixed: not while stepping
+    s.terminate()
+    s.freeInstance()
+    folder = extract(str(reward), unzipdir=str(tmp_path / "r"))
+    vr = _vrs(reward)
+    r = _slave(reward, folder)
+    with pytest.raises(Exception, match="fmi2SetInteger"):
+        r.setInteger([vr["max_periods"]], [0])
+    r.enterInitializationMode()
+    r.exitInitializationMode()
+    calls = []
+    for k, y in enumerate([0.0075, 0.0075, 0.0075, 0.0160]):  # the centre leaves the surface northwards
+        r.setReal([vr["x"], vr["y"]], [0.0075, y])
+        r.doStep(k * 0.01, 0.01)
+        calls.append((r.getBoolean([vr["call"]])[0], r.getInteger([vr["flags"]])[0], r.getReal([vr["reward"]])[0]))
+    assert calls == [(False, 0, 0.0), (True, CELL_FLAGS["start"], 0.0), (True, 0, 0.0),
+                     (True, CELL_FLAGS["end"] | CELL_FLAGS["terminal"], 10.0)]
+    r.terminate()
+    r.freeInstance()

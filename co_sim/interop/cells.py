@@ -418,35 +418,193 @@ def _guid(*texts: str) -> str:
 
 
 def build_learning_fmu(out: Path, controller: OptionsController, reading, *, continues: bool, seed: int = 1,
-                       max_periods: int | None = None, work: Path | None = None) -> Path:
-    """The learning controller FMU (FMI 2.0) of the cells of ``controller`` (its settings; with ``continues`` its
-    tables too) on the conveying-local task's surface, at ``out`` (a ``.fmu`` path).
+                       max_periods: int | None = None, kind: str = "AirJetLearningController") -> Path:
+    """A learning loop's FMU (FMI 2.0) at ``out`` (a ``.fmu`` path), for the cells of ``controller`` (its settings;
+    with ``continues`` its tables too) on the conveying-local task's surface.
 
+    ``kind``: ``AirJetLearningController`` (the surface's cells in one FMU), ``AirJetLearningCell`` (one cell: its
+    ``cell`` parameter says which) or ``AirJetReward`` (eq. 13 and the episode's clock, for the cells).
     ``seed``: the parameter's start value (episode n draws from ``episode_key(seed, n)``);
     ``max_periods``: the time limit's start value (default: the task's ``max_duration`` in periods).
     """
     import tempfile
 
-    from airjet_gen.learning_cells import build_learning_fmu as build
-    from airjet_gen.learning_cells import fmu_header, learning_model_description
+    from airjet_gen import learning_cells as lc
     from co_sim.core.plant import find_fmu, fmu_layout
     from co_sim.interop.export import _fmi2_include
 
+    if kind not in lc.KINDS:
+        raise ExportError(f"kind {kind!r}: expected one of {', '.join(lc.KINDS)}")
     task = reading.task("conveying-local")
     layout = fmu_layout(task.fmu)
     period = _plant_period(task.fmu)
     limit = int(round(task.max_duration / period)) if max_periods is None else int(max_periods)
     config = _config(controller, continues, {"task": "conveying-local", "reading": reading.name})
-    header = fmu_header(guid="GUID", view=layout.view, n_detectors=layout.n_detectors, area=layout.area,
-                        x_target=task.x_target(layout), seed=seed, max_periods=limit)
-    guid = _guid(*config.values(), header, find_fmu(task.fmu).name)
+    header = lc.fmu_header(guid="GUID", area=layout.area, x_target=task.x_target(layout), seed=seed,
+                           max_periods=limit)
+    view = lc.view_header(layout.view, layout.n_detectors)
+    guid = _guid(kind, *config.values(), header, view, find_fmu(task.fmu).name)
     header = header.replace('"GUID"', f'"{guid}"')
-    md = learning_model_description(guid=guid, n_cells=layout.n_nozzles, n_detectors=layout.n_detectors, seed=seed,
-                                    max_periods=limit, period=period,
-                                    provenance={"learner": controller.learners.kind, "decision": controller.decide,
-                                                "reading": reading.name})
+    headers = {"airjet_learning_fmu.h": header, "airjet_learning_view.h": view,
+               "airjet_fmu_guid.h": f'#define AIRJET_FMU_GUID "{guid}"\n'}
+    about = {"learner": controller.learners.kind, "decision": controller.decide, "reading": reading.name}
+    md = {"AirJetLearningController": lambda: lc.learning_model_description(
+              guid=guid, n_cells=layout.n_nozzles, n_detectors=layout.n_detectors, seed=seed, max_periods=limit,
+              period=period, provenance=about),
+          "AirJetLearningCell": lambda: lc.cell_model_description(guid=guid, n_cells=layout.n_nozzles, seed=seed,
+                                                                  period=period, provenance=about),
+          "AirJetReward": lambda: lc.reward_model_description(guid=guid, max_periods=limit, period=period)}[kind]()
     with tempfile.TemporaryDirectory(prefix="airjet-learning-fmu-") as tmp:
-        return build(out, config, header, md, _fmi2_include(), Path(work or tmp) / "fmu")
+        return lc.build_kind_fmu(out, kind, config, headers, md, _fmi2_include(), Path(tmp) / "fmu")
+
+
+def per_cell_ssp(out: Path, cell_fmu: Path, reward_fmu: Path, reading) -> Path:
+    """The decentralized learning loop as SSP 1.0, one FMU per cell: the plant, the reward FMU (x, y in; call,
+    flags, reward out) and one learning cell FMU per nozzle (``cell`` = its index; its five bits connected to its
+    view's detectors, its valve to the plant's), stepped every period."""
+    from airjet_gen.archive import zip_entries
+    from airjet_gen.controllers import _connector, _parameter
+    from co_sim.core.plant import find_fmu, fmu_layout
+
+    task = reading.task("conveying-local")
+    layout = fmu_layout(task.fmu)
+    period = _plant_period(task.fmu)
+    plant_fmu = find_fmu(task.fmu)
+    M, D = layout.n_nozzles, layout.n_detectors
+    links = [("plant", "x", "reward", "x"), ("plant", "y", "reward", "y")]
+    cells_xml = []
+    for i in range(M):
+        name = f"cell_{i}"
+        links += [("reward", n, name, n) for n in ("reward", "call", "flags")]
+        links += [("plant", f"sensor[{int(d) + 1}]", name, f"bit[{b + 1}]") for b, d in enumerate(layout.view[i])
+                  if d >= 0]
+        links.append((name, "valve", "plant", f"valve[{i + 1}]"))
+        conns = [_connector(f"bit[{b + 1}]", "input", "Boolean") for b in range(5)]
+        conns += [_connector("reward", "input", "Real"), _connector("call", "input", "Boolean"),
+                  _connector("flags", "input", "Integer"), _connector("valve", "output", "Integer")]
+        kind = 'type="application/x-fmu-sharedlibrary"'
+        cells_xml.append(f"""      <ssd:Component name="{name}" source="resources/{cell_fmu.name}" {kind}>
+        <ssd:Connectors>
+{chr(10).join(conns)}
+        </ssd:Connectors>
+        <ssd:ParameterBindings>
+          <ssd:ParameterBinding>
+            <ssd:ParameterValues>
+              <ssv:ParameterSet version="1.0" name="cell">
+                <ssv:Parameters>
+{_parameter("cell", i)}
+                </ssv:Parameters>
+              </ssv:ParameterSet>
+            </ssd:ParameterValues>
+          </ssd:ParameterBinding>
+        </ssd:ParameterBindings>
+      </ssd:Component>""")
+    plant_conns = [_connector(f"valve[{i + 1}]", "input", "Integer") for i in range(M)]
+    plant_conns += [_connector(n, "output", "Real") for n in ("x", "y", "theta", "vx", "vy", "omega")]
+    plant_conns += [_connector(f"sensor[{j + 1}]", "output", "Boolean") for j in range(D)]
+    reward_conns = [_connector("x", "input", "Real"), _connector("y", "input", "Real"),
+                    _connector("reward", "output", "Real"), _connector("call", "output", "Boolean"),
+                    _connector("flags", "output", "Integer"), _connector("done", "output", "Boolean")]
+    params = "\n".join(_parameter(k, v) for k, v in sorted({**task.fixed, **reading.parameters_in_force}.items()))
+    connections = "\n".join(f'      <ssd:Connection startElement="{a}" startConnector="{b}" endElement="{c}" '
+                             f'endConnector="{d}"/>' for a, b, c, d in links)
+    ssd = f"""<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
+  xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"
+  xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+  xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations" version="1.0" name="AirJetLearningCells"
+  generationTool="AirJet co_sim.interop.cells">
+  <ssd:System name="AirJetLearningCells" description="An AirJet plant, its reward and one learning FMU per cell">
+    <ssd:Elements>
+      <ssd:Component name="plant" source="resources/{plant_fmu.name}" type="application/x-fmu-sharedlibrary">
+        <ssd:Connectors>
+{chr(10).join(plant_conns)}
+        </ssd:Connectors>
+        <ssd:ParameterBindings>
+          <ssd:ParameterBinding>
+            <ssd:ParameterValues>
+              <ssv:ParameterSet version="1.0" name="start">
+                <ssv:Parameters>
+{params}
+                </ssv:Parameters>
+              </ssv:ParameterSet>
+            </ssd:ParameterValues>
+          </ssd:ParameterBinding>
+        </ssd:ParameterBindings>
+      </ssd:Component>
+      <ssd:Component name="reward" source="resources/{reward_fmu.name}" type="application/x-fmu-sharedlibrary">
+        <ssd:Connectors>
+{chr(10).join(reward_conns)}
+        </ssd:Connectors>
+      </ssd:Component>
+{chr(10).join(cells_xml)}
+    </ssd:Elements>
+    <ssd:Connections>
+{connections}
+    </ssd:Connections>
+  </ssd:System>
+  <ssd:DefaultExperiment startTime="0.0" stopTime="{float(task.max_duration + 3 * period)!r}">
+    <ssd:Annotations>
+      <ssc:Annotation type="com.opensimulationplatform">
+        <osp:Algorithm>
+          <osp:FixedStepAlgorithm baseStepSize="{period!r}"/>
+        </osp:Algorithm>
+      </ssc:Annotation>
+    </ssd:Annotations>
+  </ssd:DefaultExperiment>
+</ssd:SystemStructureDescription>
+"""
+    zip_entries(out, [("SystemStructure.ssd", ssd.encode()), (f"resources/{plant_fmu.name}", plant_fmu.read_bytes()),
+                      (f"resources/{reward_fmu.name}", reward_fmu.read_bytes()),
+                      (f"resources/{cell_fmu.name}", cell_fmu.read_bytes())])
+    return out
+
+
+def run_per_cell_libcosim(ssp: Path, starts: list[dict], work: Path, seed: int = 1) -> tuple[list[dict], list[Path]]:
+    """Learning episodes of the one-FMU-per-cell SSP in libcosim, one execution each (as
+    :func:`run_learning_libcosim`), each cell's tables carried by its own tables files; the run of an episode
+    ends when the cells have made its last call.  Returns per episode the plant's states and applied valves, and
+    the cells' last tables files."""
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    log_output_level(CosimLogLevel.WARNING)
+    out, previous = [], None
+    for k, parameters in enumerate(starts):
+        ex = CosimExecution.from_ssp_file(str(ssp))
+        observer = CosimObserver.create_last_value()
+        ex.add_observer(observer)
+        plant = ex.slave_index_from_instance_name("plant")
+        pv = {v.name.decode(): v.reference for v in ex.slave_variables(plant)}
+        names = sorted((i.name.decode() for i in ex.slave_infos() if i.name.decode().startswith("cell_")),
+                       key=lambda n: int(n.split("_")[1]))
+        index = {n: ex.slave_index_from_instance_name(n) for n in names}
+        cv = {v.name.decode(): v.reference for v in ex.slave_variables(index[names[0]])}
+        for name, value in parameters.items():
+            if isinstance(value, int) and not isinstance(value, bool):
+                ex.integer_initial_value(plant, pv[name], value)
+            else:
+                ex.real_initial_value(plant, pv[name], float(value))
+        tables = [work / f"cell_{i}_{k}.bin" for i in range(len(names))]
+        for i, n in enumerate(names):
+            ex.integer_initial_value(index[n], cv["seed"], int(seed))
+            ex.string_initial_value(index[n], cv["tables_in"], "" if previous is None else str(previous[i]))
+            ex.string_initial_value(index[n], cv["tables_out"], str(tables[i]))
+        state_vr = [pv[n] for n in ("x", "y", "theta", "vx", "vy", "omega")]
+        valve_vr = [pv[f"valve[{i + 1}]"] for i in range(len(names))]
+        states, valves = [], []
+        while True:
+            if not ex.step():
+                raise ExportError("libcosim: a step of the per-cell learning loop failed")
+            states.append(observer.last_real_values(plant, state_vr))
+            valves.append(observer.last_integer_values(plant, valve_vr))
+            if observer.last_boolean_values(index[names[0]], [cv["done"]])[0]:
+                break
+        del ex
+        out.append({"state": np.array(states) * TO_OBSERVATION, "valves": np.array(valves, dtype=np.int8)})
+        previous = tables
+    return out, previous
 
 
 def _plant_period(fmu: str) -> float:
@@ -469,14 +627,16 @@ def episode_parameters(reading, seed: int, episode: int) -> dict:
     return {**task.fixed, **reading.parameters_in_force, **start}
 
 
-def native_learning(controller: OptionsController, reading, episodes: int, seed: int = 1) -> list[dict]:
-    """AirJet's own learning loop under ``command_delay`` = 1 (the FMI timing): per episode the plant's states after
+def native_learning(controller: OptionsController, reading, episodes: int, seed: int = 1,
+                    command_delay: int = 1) -> list[dict]:
+    """AirJet's own learning loop under ``command_delay`` (1: the FMI timing; 2: a reward FMU's): per episode the
+    plant's states after
     each period (mm, rad, mm/s, rad/s: the master's observation units, the FMU's outputs times TO_OBSERVATION) and
     the valves it applied.  ``controller`` learns in place."""
     from co_sim.core.master import Simulation
 
     out = []
-    with Simulation(reading.task("conveying-local"), reading.parameters_in_force, command_delay=1) as sim:
+    with Simulation(reading.task("conveying-local"), reading.parameters_in_force, command_delay=command_delay) as sim:
         for k in range(episodes):
             ep = sim.run(controller, rng=CounterStream(episode_key(seed, k)), learn=True)
             out.append({"state": ep.state[1:], "valves": ep.valves})
@@ -532,6 +692,36 @@ def read_tables(path: Path, n_cells: int = 96) -> dict:
     if len(raw) != ctypes.sizeof(kind) or head[0] != 0x414C5354 or head[2] != 0x414C524E or head[3] != len(raw):
         raise ExportError(f"{path}: not a tables file of this build of the learning FMU ({n_cells} cells)")
     cells_ = kind.from_buffer_copy(raw).cells
+    out = {k: np.array([np.array(getattr(c, k)[:]).reshape(32, 3) for c in cells_]) for k in ("Q", "Qmax", "F", "E")}
+    out["visited"] = np.array([np.array(c.visited[:], bool).reshape(32, 3) for c in cells_])
+    out["greedy"] = np.array([np.array(c.greedy[:]) for c in cells_])
+    out["episodes"] = np.array([c.episode for c in cells_])
+    return out
+
+
+def read_cell_tables(paths: list[Path]) -> dict:
+    """The tables in the tables files of the learning cell FMUs (one per cell, in cell order), as
+    :func:`read_tables` returns them."""
+    import ctypes
+
+    from airjet_ctrl.native import _Cell
+
+    class _Episode(ctypes.Structure):
+        _fields_ = [("steps", ctypes.c_int64), ("started", ctypes.c_int32), ("done", ctypes.c_int32),
+                    ("reward", ctypes.c_double)]
+
+    class _CellDynamic(ctypes.Structure):
+        _fields_ = [("magic", ctypes.c_uint32), ("version", ctypes.c_uint32), ("kind_magic", ctypes.c_uint32),
+                    ("bytes", ctypes.c_uint32), ("ep", _Episode), ("cell", ctypes.c_int32), ("seed", ctypes.c_int32),
+                    ("learning", ctypes.c_int32), ("held_bits", ctypes.c_uint8), ("valve", ctypes.c_int8),
+                    ("state", _Cell)]
+
+    cells_ = []
+    for path in paths:
+        raw = Path(path).read_bytes()
+        if len(raw) != ctypes.sizeof(_CellDynamic) or np.frombuffer(raw[8:12], "<u4")[0] != 0x414C434C:
+            raise ExportError(f"{path}: not a tables file of this build of the learning cell FMU")
+        cells_.append(_CellDynamic.from_buffer_copy(raw).state)
     out = {k: np.array([np.array(getattr(c, k)[:]).reshape(32, 3) for c in cells_]) for k in ("Q", "Qmax", "F", "E")}
     out["visited"] = np.array([np.array(c.visited[:], bool).reshape(32, 3) for c in cells_])
     out["greedy"] = np.array([np.array(c.greedy[:]) for c in cells_])

@@ -28,6 +28,7 @@
 #include "airjet_cell.h"
 #include "airjet_learning_config.h"
 #include "airjet_learning_fmu.h"
+#include "airjet_learning_view.h"
 #include "conveying_episode.h"
 #include "fmi2_shell_state.h"
 #include "learning_cell.h"

@@ -32,6 +32,11 @@
 #include "fmi2_shell_state.h"
 
 #define PATH_MAX_ 1024
+#if defined(__GNUC__)
+#define SHELL_MAY_BE_UNUSED __attribute__((unused)) /* a kind without tables files has no paths */
+#else
+#define SHELL_MAY_BE_UNUSED
+#endif
 
 typedef enum { S_INSTANTIATED, S_INITIALIZATION, S_STEPPING, S_TERMINATED, S_ERROR } RunState;
 #define BIT(s) (1u << (s))
@@ -276,7 +281,7 @@ static fmi2Status bad_vr(Instance *c, const char *fn, fmi2ValueReference vr) {
 }
 
 /* fmi2SetString of the tables paths (vr_in, vr_out: their value references) */
-static fmi2Status set_paths(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[],
+SHELL_MAY_BE_UNUSED static fmi2Status set_paths(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[],
                             fmi2ValueReference vr_in, fmi2ValueReference vr_out) {
     Instance *c = checked(comp, "fmi2SetString", FIXED);
     size_t i;
@@ -292,7 +297,7 @@ static fmi2Status set_paths(fmi2Component comp, const fmi2ValueReference vr[], s
     return fmi2OK;
 }
 
-static fmi2Status get_paths(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2String value[],
+SHELL_MAY_BE_UNUSED static fmi2Status get_paths(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2String value[],
                             fmi2ValueReference vr_in, fmi2ValueReference vr_out) {
     Instance *c = checked(comp, "fmi2GetString", ANY);
     size_t i;
