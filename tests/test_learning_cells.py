@@ -279,6 +279,8 @@ def test_airjet_export_learning_writes_the_cells_and_refuses_what_it_cannot(tmp_
         (["--as", "fmu", "--learning", "--calls", "10"], "--calls"),
         (["--as", "c", "--learning", "--episodes", "3"], "--episodes"),
         (["--as", "ssp", "--learning", "--episodes", "0"], "--episodes 0"),
+        (["--as", "fmu", "--learning", "--per-cell"], "--per-cell"),
+        (["pvf", "--as", "c", "--per-cell"], "--learning"),
         (["pvf", "--as", "c", "--learning"], "no positional source"),
         (["--as", "c", "--learning", "--calls", "0"], "--calls 0"),
         (["--as", "c", "--learning", "--policy", str(tmp_path / "missing.npz")], "missing.npz"),
@@ -295,3 +297,24 @@ def test_the_generator_refuses_a_learner_that_is_no_cell():
         gen.config_sources({"kind": 2, "n_states": 32, "n_actions": 3}, f0=1.0, on_change=False, n_cells=1)
     with pytest.raises(ExportError, match="32 observations x 3 actions"):
         gen.config_sources({"kind": 0, "n_states": 10, "n_actions": 3}, f0=1.0, on_change=False, n_cells=1)
+
+
+def test_airjet_bundle_learning_gives_a_cell_designer_everything(tmp_path):
+    """`airjet bundle --learning`: the C with its harness, both learning loops, and a README with the budget."""
+    r = subprocess.run([sys.executable, "-m", "co_sim.cli", "bundle", "--learning", "--learner", "q", "--out",
+                        str(tmp_path / "b")], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    b = tmp_path / "b"
+    for name in ("c/learn_cell.c", "c/cell_record.h", "c/cortex_m_start.c", "c/README.md",
+                 "fmu/AirJetLearningController.fmu", "fmu/AirJetLearningLoop.ssp", "fmu/reference.npz",
+                 "cells/AirJetLearningCell.fmu", "cells/AirJetReward.fmu", "cells/AirJetLearningCells.ssp"):
+        assert (b / name).is_file(), name
+    assert (b / "c" / "learn_cell.c").read_bytes() == (PLANT_SRC / "learn_cell.c").read_bytes()
+    readme = (b / "README.md").read_text()
+    assert "inputs and output" in readme and "Checking a port" in readme
+    if HAS_CORTEX_M:  # the budget was measured, and the replay passed on both cores
+        assert readme.count("| PASS |") == 2, readme
+    assert not list(b.rglob("build-*")), "the harness's build folders were left in the bundle"
+    r = subprocess.run([sys.executable, "-m", "co_sim.cli", "bundle", "--out", str(tmp_path / "n")],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 2 and "--policy" in r.stderr and not (tmp_path / "n").exists()

@@ -13,14 +13,19 @@ def run_partner(args) -> None:
     from co_sim.interop.export import BUILTIN, bundle, export, exportable
     from co_sim.studies.readings import DEFAULT_READING
 
-    if args.command == "export" and args.learning:
+    if args.learning:
         return run_learning_export(args)
+    if args.command == "bundle" and (args.policy is None or args.learner is not None):
+        raise UsageError("bundle: expected --policy FILE (a policy file or a built-in controller); --learner goes "
+                         "with --learning" if args.policy is None else "bundle: --learner goes with --learning")
     if args.command == "export" and (args.source is None or args.policy is not None or args.learner is not None
-                                     or args.choice or args.calls is not None or args.episodes is not None):
+                                     or args.choice or args.calls is not None or args.episodes is not None
+                                     or args.per_cell):
         raise UsageError("expected a policy file or a built-in controller (pvf, dvf) to export; --policy, "
-                         "--learner, --choice, --calls and --episodes go with --learning" if args.source is None else
-                         "--policy, --learner, --choice, --calls and --episodes go with --learning (the learning "
-                         "cells); "
+                         "--learner, --choice, --calls, --episodes and --per-cell go with --learning"
+                         if args.source is None else
+                         "--policy, --learner, --choice, --calls, --episodes and --per-cell go with --learning (the "
+                         "learning cells); "
                          "a frozen policy is the positional source")
     source = args.source if args.command == "export" else args.policy
     params = reading = None
@@ -49,12 +54,21 @@ def run_learning_export(args) -> None:
     """``airjet export --as c --learning``: the learning cells (co_sim.interop.cells), checked before --out is made."""
     from co_sim.core.plant import fmu_layout
     from co_sim.core.tasks import get_task
-    from co_sim.interop.cells import LEARNING_FILES, continued_controller, export_cells, export_learning_fmi
+    from co_sim.interop.cells import (
+        LEARNING_FILES,
+        bundle_cells,
+        continued_controller,
+        export_cells,
+        export_learning_fmi,
+    )
     from co_sim.studies.training import make_local_controller
 
-    if args.source is not None:
+    bundle = args.command == "bundle"
+    if not bundle and args.source is not None:
         raise UsageError(f"--learning: {args.source!r}: a learning export takes no positional source; continue a "
                          "trained policy with --policy FILE, or start fresh cells of --learner")
+    if bundle:  # the bundle writes every form; the export's form options do not apply
+        args.as_, args.calls, args.episodes, args.per_cell = "bundle", None, None, False
     if args.policy is not None and args.learner is not None:
         raise UsageError("--policy and --learner: a policy file names its own learner; give one of them")
     calls = 1000 if args.calls is None else args.calls
@@ -67,6 +81,8 @@ def run_learning_export(args) -> None:
         raise UsageError(f"--episodes {episodes}: expected a number of episodes in [1, 10000]")
     if args.episodes is not None and args.as_ != "ssp":
         raise UsageError("--episodes: the episodes of the SSP's reference (--as ssp)")
+    if args.per_cell and args.as_ != "ssp":
+        raise UsageError(f"--per-cell: the loop of one FMU per cell is an SSP (--as ssp), not --as {args.as_}")
     task = get_task("conveying-local")
     reading = reading_of(args, [task.fmu])
     layout = fmu_layout(task.fmu)
@@ -75,14 +91,21 @@ def run_learning_export(args) -> None:
     else:
         algo = args.learner or "soan"
         controller, source = make_local_controller(algo, layout, choices=reading.choices), f"fresh {algo}"
+    if bundle:
+        out = out_dir(args.out, ["README.md", "c", "fmu", "cells"], args.force)
+        files = bundle_cells(out, controller, reading, source=source, seed=args.seed)
+        print(f"wrote {len(files)} files in {out}: c/ (the cell's C and its replay harness), fmu/ and cells/ "
+              "(the learning loops as SSP), README.md")
+        return
     if args.as_ == "c":
         out = out_dir(args.out, ["c"], args.force)
         files = export_cells(out, controller, reading, source=source, seed=args.seed, calls=calls)
         print(f"wrote {len(files)} files in {out / 'c'}: the learning cells' C, a record of {calls}+ period calls "
               "and its replay harness (README.md)")
         return
-    out = out_dir(args.out, LEARNING_FILES[args.as_], args.force)
-    files = export_learning_fmi(out, controller, reading, args.as_, source=source, seed=args.seed, episodes=episodes)
+    as_ = "ssp-per-cell" if args.per_cell else args.as_
+    out = out_dir(args.out, LEARNING_FILES[as_], args.force)
+    files = export_learning_fmi(out, controller, reading, as_, source=source, seed=args.seed, episodes=episodes)
     print(f"wrote {len(files)} files in {out}: " + ", ".join(p.name for p in files))
 
 
@@ -170,6 +193,9 @@ def add_export(sub) -> None:
                         "default 1000)")
     p.add_argument("--episodes", type=int, default=None,
                    help="--learning --as ssp: episodes of the loop's start table and AirJet's reference (default 50)")
+    p.add_argument("--per-cell", action="store_true",
+                   help="--learning --as ssp: one FMU per cell and a reward FMU (the decentralized loop; AirJet's "
+                        "command_delay = 2) instead of the surface's one learning FMU")
     add_reading(p)
     add_out(p)
     p.set_defaults(handler=run_partner)
@@ -183,8 +209,15 @@ def add_bundle(sub) -> None:
                        description="Write a partner bundle for a trained policy (or a built-in controller with "
                                    "--task): the plant FMUs (FMI 2.0 and 3.0), the controller FMU, the closed loop "
                                    "as SSP with AirJet's own trajectory of it, the freestanding C and a README.")
-    p.add_argument("--policy", required=True, help="a policy file, or a built-in controller: " + ", ".join(BUILTIN))
+    p.add_argument("--policy", default=None, help="a policy file, or a built-in controller: " + ", ".join(BUILTIN)
+                   + "; with --learning: a trained local policy the cells continue from (default: fresh cells)")
     p.add_argument("--task", default=None, choices=list(TASKS), help="the task of a built-in controller")
+    p.add_argument("--learning", action="store_true",
+                   help="the learning cells for a cell designer: their C with the replay harness (c/), the learning "
+                        "loops as SSP (fmu/: the surface's learning FMU; cells/: one FMU per cell) and a README with "
+                        "the cell's measured memory and time on Cortex-M (docs/CELLS.md)")
+    p.add_argument("--learner", default=None, choices=["q", "hysteretic", "soan"],
+                   help="--learning: the cells' learner, fresh tables (default soan)")
     p.add_argument("--seed", type=SEED, default=1, help="seed of the closed loop's episode start (default 1)")
     add_reading(p, choices=False)
     add_out(p)
