@@ -17,7 +17,9 @@ one-instruction-per-block execution trace): median, mean, 99th percentile, large
 from fresh tables, in AirJet's own loop (``Simulation``, command_delay = 1, the C learner path),
 in a Jacobi loop of fmpy's FMU2Slave over the learning controller FMU, and in libcosim from the
 SSP: periods per second (median of ``--repeat``, min-max), and each master's ratio to AirJet's loop.
-The fmpy and libcosim runs include their per-episode instantiation (one run per episode).
+The fmpy and libcosim runs include their per-episode instantiation (one run per episode).  Then the
+first 100 learning periods of an episode in libcosim for the surface's learning FMU and for the
+loop of one FMU per cell (98 FMUs), stepping only, with the time to make the execution apart.
 """
 
 from __future__ import annotations
@@ -80,6 +82,27 @@ def _time(fn, repeat: int) -> tuple[float, float, float, int]:
     return statistics.median(rates), min(rates), max(rates), periods
 
 
+def _stepping(ssp: Path, repeat: int, n: int = 100) -> tuple[float, float, float, float]:
+    """libcosim: the time to make the execution from the SSP, and periods/s over its first ``n`` steps."""
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+
+    log_output_level(CosimLogLevel.WARNING)
+    setups, rates = [], []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        ex = CosimExecution.from_ssp_file(str(ssp))
+        t1 = time.perf_counter()
+        for _ in range(n):
+            if not ex.step():
+                raise RuntimeError("libcosim: a step failed")
+        t2 = time.perf_counter()
+        del ex
+        setups.append(t1 - t0)
+        rates.append(n / (t2 - t1))
+    return statistics.median(setups), statistics.median(rates), min(rates), max(rates)
+
+
 def master(episodes: int, repeat: int) -> None:
     start = make_local_controller("soan", fmu_layout("surface"), choices=READING.choices)
     with tempfile.TemporaryDirectory() as tmp:
@@ -103,12 +126,25 @@ def master(episodes: int, repeat: int) -> None:
         rows = [("AirJet's loop (Simulation, C learner)", _time(native, repeat)),
                 ("fmpy FMU2Slave Jacobi loop, learning FMU", _time(fmpy_loop, repeat)),
                 ("libcosim, from the SSP", _time(libcosim, repeat))]
+        cell = cells.build_learning_fmu(tmp / "AirJetLearningCell.fmu", start, READING, continues=False,
+                                        kind="AirJetLearningCell")
+        reward = cells.build_learning_fmu(tmp / "AirJetReward.fmu", start, READING, continues=False,
+                                          kind="AirJetReward")
+        per_cell = cells.per_cell_ssp(tmp / "cells.ssp", cell, reward, READING)
+        stepping = [("libcosim, the surface's learning FMU (1 + 1 FMUs)", _stepping(ssp, repeat)),
+                    ("libcosim, one FMU per cell (98 FMUs)", _stepping(per_cell, repeat))]
     base = rows[0][1][0]
     print(f"\n{episodes} learning episodes of the 96 cells (SOaN, conveying-local), median of {repeat}:\n")
     print("| master | periods | periods/s (min-max) | / AirJet's loop |")
     print("|---|---:|---:|---:|")
     for name, (med, lo, hi, n) in rows:
         print(f"| {name} | {n:,} | {med:,.0f} ({lo:,.0f}-{hi:,.0f}) | {med / base:.3f} |")
+    print("\nThe first 100 learning periods of an episode in libcosim, after its execution was made "
+          "(`from_ssp_file`, timed apart), median of the repetitions:\n")
+    print("| SSP | execution made, s | periods/s stepping (min-max) | / AirJet's loop |")
+    print("|---|---:|---:|---:|")
+    for name, (setup, med, lo, hi) in stepping:
+        print(f"| {name} | {setup:.3f} | {med:,.0f} ({lo:,.0f}-{hi:,.0f}) | {med / base:.3f} |")
 
 
 def main() -> None:

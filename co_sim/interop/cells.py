@@ -462,57 +462,20 @@ def build_learning_fmu(out: Path, controller: OptionsController, reading, *, con
         return lc.build_kind_fmu(out, kind, config, headers, md, _fmi2_include(), Path(tmp) / "fmu")
 
 
-def per_cell_ssp(out: Path, cell_fmu: Path, reward_fmu: Path, reading) -> Path:
-    """The decentralized learning loop as SSP 1.0, one FMU per cell: the plant, the reward FMU (x, y in; call,
-    flags, reward out) and one learning cell FMU per nozzle (``cell`` = its index; its five bits connected to its
-    view's detectors, its valve to the plant's), stepped every period."""
-    from airjet_gen.archive import zip_entries
-    from airjet_gen.controllers import _connector, _parameter
-    from co_sim.core.plant import find_fmu, fmu_layout
-
-    task = reading.task("conveying-local")
-    layout = fmu_layout(task.fmu)
-    period = _plant_period(task.fmu)
-    plant_fmu = find_fmu(task.fmu)
-    M, D = layout.n_nozzles, layout.n_detectors
-    links = [("plant", "x", "reward", "x"), ("plant", "y", "reward", "y")]
-    cells_xml = []
-    for i in range(M):
-        name = f"cell_{i}"
-        links += [("reward", n, name, n) for n in ("reward", "call", "flags")]
-        links += [("plant", f"sensor[{int(d) + 1}]", name, f"bit[{b + 1}]") for b, d in enumerate(layout.view[i])
-                  if d >= 0]
-        links.append((name, "valve", "plant", f"valve[{i + 1}]"))
-        conns = [_connector(f"bit[{b + 1}]", "input", "Boolean") for b in range(5)]
-        conns += [_connector("reward", "input", "Real"), _connector("call", "input", "Boolean"),
-                  _connector("flags", "input", "Integer"), _connector("valve", "output", "Integer")]
-        kind = 'type="application/x-fmu-sharedlibrary"'
-        cells_xml.append(f"""      <ssd:Component name="{name}" source="resources/{cell_fmu.name}" {kind}>
-        <ssd:Connectors>
-{chr(10).join(conns)}
-        </ssd:Connectors>
-        <ssd:ParameterBindings>
+_SSD_BINDING = """        <ssd:ParameterBindings>
           <ssd:ParameterBinding>
             <ssd:ParameterValues>
-              <ssv:ParameterSet version="1.0" name="cell">
+              <ssv:ParameterSet version="1.0" name="{name}">
                 <ssv:Parameters>
-{_parameter("cell", i)}
+{parameters}
                 </ssv:Parameters>
               </ssv:ParameterSet>
             </ssd:ParameterValues>
           </ssd:ParameterBinding>
         </ssd:ParameterBindings>
-      </ssd:Component>""")
-    plant_conns = [_connector(f"valve[{i + 1}]", "input", "Integer") for i in range(M)]
-    plant_conns += [_connector(n, "output", "Real") for n in ("x", "y", "theta", "vx", "vy", "omega")]
-    plant_conns += [_connector(f"sensor[{j + 1}]", "output", "Boolean") for j in range(D)]
-    reward_conns = [_connector("x", "input", "Real"), _connector("y", "input", "Real"),
-                    _connector("reward", "output", "Real"), _connector("call", "output", "Boolean"),
-                    _connector("flags", "output", "Integer"), _connector("done", "output", "Boolean")]
-    params = "\n".join(_parameter(k, v) for k, v in sorted({**task.fixed, **reading.parameters_in_force}.items()))
-    connections = "\n".join(f'      <ssd:Connection startElement="{a}" startConnector="{b}" endElement="{c}" '
-                             f'endConnector="{d}"/>' for a, b, c, d in links)
-    ssd = f"""<?xml version="1.0" encoding="UTF-8"?>
+"""
+
+_PER_CELL_SSD = """<?xml version="1.0" encoding="UTF-8"?>
 <ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
   xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"
   xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"
@@ -520,34 +483,13 @@ def per_cell_ssp(out: Path, cell_fmu: Path, reward_fmu: Path, reading) -> Path:
   generationTool="AirJet co_sim.interop.cells">
   <ssd:System name="AirJetLearningCells" description="An AirJet plant, its reward and one learning FMU per cell">
     <ssd:Elements>
-      <ssd:Component name="plant" source="resources/{plant_fmu.name}" type="application/x-fmu-sharedlibrary">
-        <ssd:Connectors>
-{chr(10).join(plant_conns)}
-        </ssd:Connectors>
-        <ssd:ParameterBindings>
-          <ssd:ParameterBinding>
-            <ssd:ParameterValues>
-              <ssv:ParameterSet version="1.0" name="start">
-                <ssv:Parameters>
-{params}
-                </ssv:Parameters>
-              </ssv:ParameterSet>
-            </ssd:ParameterValues>
-          </ssd:ParameterBinding>
-        </ssd:ParameterBindings>
-      </ssd:Component>
-      <ssd:Component name="reward" source="resources/{reward_fmu.name}" type="application/x-fmu-sharedlibrary">
-        <ssd:Connectors>
-{chr(10).join(reward_conns)}
-        </ssd:Connectors>
-      </ssd:Component>
-{chr(10).join(cells_xml)}
+{components}
     </ssd:Elements>
     <ssd:Connections>
 {connections}
     </ssd:Connections>
   </ssd:System>
-  <ssd:DefaultExperiment startTime="0.0" stopTime="{float(task.max_duration + 3 * period)!r}">
+  <ssd:DefaultExperiment startTime="0.0" stopTime="{stop!r}">
     <ssd:Annotations>
       <ssc:Annotation type="com.opensimulationplatform">
         <osp:Algorithm>
@@ -558,6 +500,55 @@ def per_cell_ssp(out: Path, cell_fmu: Path, reward_fmu: Path, reading) -> Path:
   </ssd:DefaultExperiment>
 </ssd:SystemStructureDescription>
 """
+
+
+def _component(name: str, fmu: str, connectors: list[str], parameters: dict | None = None, set_name: str = "") -> str:
+    """An SSD component: its FMU in resources/, its connectors, and a parameter set bound to it."""
+    from airjet_gen.controllers import _parameter
+
+    binding = "" if not parameters else _SSD_BINDING.format(
+        name=set_name, parameters="\n".join(_parameter(k, v) for k, v in sorted(parameters.items())))
+    return (f'      <ssd:Component name="{name}" source="resources/{fmu}" type="application/x-fmu-sharedlibrary">\n'
+            f'        <ssd:Connectors>\n' + "\n".join(connectors) + "\n        </ssd:Connectors>\n" + binding
+            + "      </ssd:Component>")
+
+
+def per_cell_ssp(out: Path, cell_fmu: Path, reward_fmu: Path, reading) -> Path:
+    """The decentralized learning loop as SSP 1.0, one FMU per cell: the plant, the reward FMU (x, y in; call,
+    flags, reward out) and one learning cell FMU per nozzle (``cell`` = its index; its five bits connected to its
+    view's detectors, its valve to the plant's), stepped every period."""
+    from airjet_gen.archive import zip_entries
+    from airjet_gen.controllers import _connector
+    from co_sim.core.plant import find_fmu, fmu_layout
+
+    task = reading.task("conveying-local")
+    layout = fmu_layout(task.fmu)
+    period = _plant_period(task.fmu)
+    plant_fmu = find_fmu(task.fmu)
+    M, D = layout.n_nozzles, layout.n_detectors
+    cell_connectors = [_connector(f"bit[{b + 1}]", "input", "Boolean") for b in range(5)]
+    cell_connectors += [_connector("reward", "input", "Real"), _connector("call", "input", "Boolean"),
+                        _connector("flags", "input", "Integer"), _connector("valve", "output", "Integer")]
+    plant = [_connector(f"valve[{i + 1}]", "input", "Integer") for i in range(M)]
+    plant += [_connector(n, "output", "Real") for n in ("x", "y", "theta", "vx", "vy", "omega")]
+    plant += [_connector(f"sensor[{j + 1}]", "output", "Boolean") for j in range(D)]
+    reward = [_connector("x", "input", "Real"), _connector("y", "input", "Real"),
+              _connector("reward", "output", "Real"), _connector("call", "output", "Boolean"),
+              _connector("flags", "output", "Integer"), _connector("done", "output", "Boolean")]
+    components = [_component("plant", plant_fmu.name, plant, {**task.fixed, **reading.parameters_in_force}, "start"),
+                  _component("reward", reward_fmu.name, reward)]
+    links = [("plant", "x", "reward", "x"), ("plant", "y", "reward", "y")]
+    for i in range(M):
+        name = f"cell_{i}"
+        components.append(_component(name, cell_fmu.name, cell_connectors, {"cell": i}, "cell"))
+        links += [("reward", n, name, n) for n in ("reward", "call", "flags")]
+        links += [("plant", f"sensor[{int(d) + 1}]", name, f"bit[{b + 1}]") for b, d in enumerate(layout.view[i])
+                  if d >= 0]
+        links.append((name, "valve", "plant", f"valve[{i + 1}]"))
+    connections = "\n".join(f'      <ssd:Connection startElement="{a}" startConnector="{b}" endElement="{c}" '
+                             f'endConnector="{d}"/>' for a, b, c, d in links)
+    ssd = _PER_CELL_SSD.format(components="\n".join(components), connections=connections, period=period,
+                               stop=float(task.max_duration + 3 * period))
     zip_entries(out, [("SystemStructure.ssd", ssd.encode()), (f"resources/{plant_fmu.name}", plant_fmu.read_bytes()),
                       (f"resources/{reward_fmu.name}", reward_fmu.read_bytes()),
                       (f"resources/{cell_fmu.name}", cell_fmu.read_bytes())])
