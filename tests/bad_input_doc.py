@@ -88,14 +88,15 @@ SECTIONS = [
     ("Exported controllers (`airjet export`, `airjet bundle`, the controller FMUs)",
      "A corrupted or foreign policy is refused in one line before `--out` is made; a bad call to a "
      "controller FMU gets an error status and a log message, never a crash.",
-     ["test_export.py"]),
+     ["test_export.py", "test_learning_fmu.py"]),
 ]
 
 _EXPECTED_PARAMS = ("message", "match", "error", "expected")
 #: files that test more than bad input: only their parametrized cases with a message are rows
 _CASES_ONLY = {"test_layouts.py", "test_learning.py", "test_fmi3_instance.py"}
 #: files that test more than bad input: only the tests whose name holds the word are rows
-_ONLY_NAMED = {"test_batch.py": ("refuse", "saves_as_a_one_run"), "test_ecosystem.py": ("killed", "failing")}
+_ONLY_NAMED = {"test_batch.py": ("refuse", "saves_as_a_one_run"), "test_ecosystem.py": ("killed", "failing"),
+               "test_learning_fmu.py": ("refuse", "never_crash")}
 
 
 class _Collector:

@@ -94,6 +94,17 @@ def test_bad_option_value_is_one_line_and_exit_2(tmp_path):
     (["export", "qlearning", "--as", "fmu"], "qlearning: expected a policy file (.npz of airjet train or airjet "
                                              "table1) or one of pvf, dvf"),
     (["bundle", "--policy", "dvf"], "dvf: a built-in controller needs --task"),
+    (["bundle"], "bundle: expected --policy FILE (a policy file or a built-in controller)"),
+    (["export", "--as", "c", "--learner", "q"], "--policy, --learner, --choice, --calls, --episodes and --per-cell go "
+                                                "with --learning"),
+    (["export", "pvf", "--as", "c", "--learning"], "--learning: 'pvf': a learning export takes no positional source"),
+    (["export", "--as", "c", "--learning", "--policy", "missing.npz"], "policy file missing.npz does not exist"),
+    (["export", "--as", "c", "--learning", "--policy", "p.npz", "--learner", "q"],
+     "--policy and --learner: a policy file names its own learner"),
+    (["export", "--as", "c", "--learning", "--calls", "0"], "--calls 0: expected a number of recorded period calls"),
+    (["export", "--as", "fmu", "--learning", "--calls", "10"], "--calls: the record of the C export's replay harness"),
+    (["export", "--as", "c", "--learning", "--episodes", "3"], "--episodes: the episodes of the SSP's reference"),
+    (["export", "--as", "fmu", "--learning", "--per-cell"], "--per-cell: the loop of one FMU per cell is an SSP"),
     (["table1", "--choice", "command_delay=2"], "--choice command_delay=2: outside [0, 1] periods"),
     (["table1", "--choice", "command_delay=0.5"], "--choice command_delay=0.5: expected a whole number in [0, 1]"),
     (["train", "--task", "stabilization", "--choice", "decision_rule=sometimes"],

@@ -158,6 +158,7 @@ def test_the_fmu_state_holds_the_tables(learning, tmp_path):
 
 
 def test_tables_files_that_do_not_fit_are_refused(learning, tmp_path):
+    """Learning FMU, `tables_in` missing, truncated, one byte too long or foreign: fmi2Error at initialization."""
     _, fmu, _, _ = learning
     folder = extract(str(fmu), unzipdir=str(tmp_path / "x"))
     vr = _vrs(fmu)
@@ -416,6 +417,8 @@ def _machine(fmu: Path, ctl):
 
 
 def test_learning_fmu_call_sequences_never_crash_and_learn_as_the_c_cells(learning):
+    """Learning FMU, hostile call sequences (states, handles, value references, FMU states cut short): an error
+    status, never a crash; its commands stay those of 96 C cells."""
     ctl, fmu, _, _ = learning
     run_state_machine_as_test(_machine(fmu, ctl), settings=settings(
         max_examples=60, stateful_step_count=40, deadline=None, derandomize=True,
@@ -480,6 +483,8 @@ def test_one_fmu_per_cell_in_libcosim_learns_as_airjets_loop_with_the_rewards_pe
 
 
 def test_the_per_cell_fmus_refuse_what_they_cannot_be(per_cell, tmp_path):
+    """Learning cell FMU, `cell` off the surface, `flags` over 7, a fixed parameter while stepping; reward FMU,
+    `max_periods` 0: fmi2Error."""
     cell, reward, _ = per_cell
     folder = extract(str(cell), unzipdir=str(tmp_path / "c"))
     vr = _vrs(cell)
@@ -511,3 +516,14 @@ def test_the_per_cell_fmus_refuse_what_they_cannot_be(per_cell, tmp_path):
                      (True, CELL_FLAGS["end"] | CELL_FLAGS["terminal"], 10.0)]
     r.terminate()
     r.freeInstance()
+
+
+def test_the_first_learning_episode_in_fmpys_ssp_runner_gives_airjets_commands(learning, reference):
+    """fmpy's ``simulate_ssp`` (its parameter sets take no String: one episode, from fresh tables)."""
+    _, _, ssp, _ = learning
+    runs, _ = reference
+    n = len(runs[0]["valves"])
+    r = cells.run_learning_fmpy_ssp(ssp, cells.episode_parameters(READING, 1, 0), n)
+    assert r["valves"].tobytes() == runs[0]["valves"].tobytes()
+    assert np.abs(r["state"] - runs[0]["state"]).max() < 1e-8  # its clock adds the step to a float
+    assert np.isin(runs[0]["valves"], (-1, 1)).any()

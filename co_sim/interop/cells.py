@@ -1042,3 +1042,24 @@ def bundle_cells(out: Path, controller: OptionsController, reading, *, source: s
         written = sorted(p.relative_to(stage) for p in stage.rglob("*") if p.is_file())
         folder.commit()
     return [out / p for p in written]
+
+
+def run_learning_fmpy_ssp(ssp: Path, parameters: dict, periods: int, seed: int = 1) -> dict:
+    """One learning episode of the surface's learning SSP in fmpy's SSP runner (``simulate_ssp``), from fresh tables:
+    the plant's parameters ``parameters`` (:func:`episode_parameters`), ``periods`` steps.  Its parameter sets take no
+    String, so the runner cannot chain episodes through the tables files: one episode, the first.
+
+    Returns the plant's states after each step (observation units) and the valves it applied."""
+    from fmpy.ssp.simulation import simulate_ssp
+    from fmpy.ssp.ssd import Parameter, ParameterSet
+
+    period = _plant_period("surface")
+    pset = ParameterSet(name="start", parameters=[Parameter(name=f"plant.{k}", value=v) for k, v in parameters.items()]
+                        + [Parameter(name="controller.seed", value=int(seed))])
+    result = simulate_ssp(str(ssp), stop_time=(periods - 0.5) * period, step_size=period, parameter_set=pset)
+    names = ("x", "y", "theta", "vx", "vy", "omega")
+    state = np.column_stack([result[f"plant.{n}"] for n in names])[:periods]
+    # a row holds the connectors after the step's exchange: the plant's valve inputs of the *next* step
+    sent = np.column_stack([result[f"plant.valve[{i + 1}]"] for i in range(96)])
+    valves = np.vstack([np.zeros((1, 96)), sent])[:periods]
+    return {"state": state * TO_OBSERVATION, "valves": valves.astype(np.int8)}
