@@ -121,8 +121,25 @@ def test_delay_1_applies_each_command_one_period_after_its_sample_as_the_fmi_mas
     with Simulation(task) as sim:  # AirJet's loop with the controller run as a Jacobi master runs its FMU
         native = sim.run(SampledController(Probe(sim.layout.n_nozzles)), rng=CounterStream(episode_key(4, 0)))
     assert np.array_equal(native.valves, ep.valves) and np.array_equal(native.state, ep.state)
-    with pytest.raises(InputError, match="command_delay = 2"):
-        Simulation(task, command_delay=2)
+    with pytest.raises(InputError, match="command_delay = 3: expected 0 or 1 or 2"):
+        Simulation(task, command_delay=3)
+    with pytest.raises(InputError, match="command_delay = 2: expected 0 or 1"):
+        BatchSimulation(task, 2, command_delay=2)  # the batched master takes the readings' 0 and 1
+
+
+def test_delay_2_applies_each_command_two_periods_after_its_sample():
+    """The single-run master's command_delay = 2 (a reward FMU's period: the per-cell learning loop): period k gets
+    the command of the sample at t_(k-2), closed over periods 0 to 2, and the controller learns what it sees."""
+    task = get_task("conveying-local")
+    with Simulation(task, command_delay=2) as sim:
+        probe = Probe(sim.layout.n_nozzles)
+        ep = sim.run(probe, rng=CounterStream(episode_key(4, 0)), record_sensors=True)
+        n = len(ep.valves)
+        assert len(probe.samples) == n - 1 and not ep.valves[:3].any()
+        for k in range(3, n):
+            assert np.array_equal(probe.samples[k - 2 - 1], ep.sensors[k - 2])
+            assert np.array_equal(ep.valves[k], Probe(sim.layout.n_nozzles).act(ep.sensors[k - 2]))
+        assert ep.valves[3:].any(), "the probe never opened a valve: the test tests nothing"
 
 
 LEARNERS = {"q": lambda n, R: QLearners(n, 32, 3, LearnerConfig(epsilon=0.05), n_runs=R),

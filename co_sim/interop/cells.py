@@ -48,7 +48,7 @@ class CellRecord:
     rewards: np.ndarray    #: (N,) the broadcast reward of the period that ended (0 at a start)
     flags: np.ndarray      #: (N,) uint8: CELL_FLAGS
     commands: np.ndarray   #: (N, M) int8: the reference's commands (0 at an end)
-    key_words: tuple       #: an episode's key: episode_key(*key_words, episode)
+    key_words: tuple       #: an episode's key: ``episode_key(*key_words, episode)``
     tables: dict           #: the reference's final tables: Q, Qmax, F, E, visited (M, 32, 3), greedy (M, 32)
     provenance: dict = field(default_factory=dict)
 
