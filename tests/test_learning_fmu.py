@@ -527,3 +527,71 @@ def test_the_first_learning_episode_in_fmpys_ssp_runner_gives_airjets_commands(l
     assert r["valves"].tobytes() == runs[0]["valves"].tobytes()
     assert np.abs(r["state"] - runs[0]["state"]).max() < 1e-8  # its clock adds the step to a float
     assert np.isin(runs[0]["valves"], (-1, 1)).any()
+
+
+def test_fifty_learning_episodes_of_the_fmi3_learning_fmu_are_airjets_loop_bit_for_bit(learning, reference, tmp_path):
+    """FMI 3.0: the learning FMU (sensor and valve arrays) with the plant's FMI 3.0 build, fmpy's FMU3Slave."""
+    ctl, _, _, tmp = learning
+    plant3 = Path(find_fmu("surface")).parent / "fmi3" / "AirJetSurface.fmu"
+    if not plant3.exists():
+        pytest.skip(f"{plant3}: the plant's FMI 3.0 build is not there (make fmus builds it)")
+    fmu3 = cells.build_learning_fmu(tmp / "AirJetLearningController3.fmu", ctl, READING, continues=False,
+                                    kind="AirJetLearningController3")
+    from fmpy.validation import validate_fmu
+
+    assert validate_fmu(str(fmu3)) == []
+    runs, L = reference
+    starts = [cells.episode_parameters(READING, 1, k) for k in range(EPISODES)]
+    fmi, tables = cells.run_learning_fmi3(plant3, fmu3, starts, tmp_path)
+    for k, (a, b) in enumerate(zip(fmi, runs)):
+        assert a["valves"][:-1].tobytes() == b["valves"].tobytes(), f"episode {k}: commands"
+        assert a["state"][:-1].tobytes() == b["state"].tobytes(), f"episode {k}: states"
+    t = cells.read_tables(tables)
+    assert _tables_equal(t, L) == dict.fromkeys(("Q", "Qmax", "F", "E", "visited"), 0)
+
+
+def test_the_fmi3_fmu_state_holds_the_tables(learning, tmp_path):
+    """FMI 3.0: a run's state out, serialized, into a fresh instance, continued: the run that was not interrupted."""
+    from fmpy.fmi3 import FMU3Slave
+
+    ctl, _, _, tmp = learning
+    fmu3 = cells.build_learning_fmu(tmp_path / "l3.fmu", ctl, READING, continues=False,
+                                    kind="AirJetLearningController3")
+    md = read_model_description(str(fmu3), validate=False)
+    folder = extract(str(fmu3), unzipdir=str(tmp_path / "x"))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+
+    def slave(name):
+        s = FMU3Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName=name)
+        s.instantiate()
+        s.enterInitializationMode(startTime=0.0)
+        s.exitInitializationMode()
+        return s
+
+    def drive(s, rng, steps, start=0):
+        out = []
+        for k in range(start, start + steps):
+            s.setBoolean([vr["sensor"]], [bool(b) for b in rng.random(100) < 0.2])
+            s.setFloat64([vr["x"], vr["y"]], [0.0075 + 0.001 * math.sin(k), 0.0075])
+            s.doStep(k * 0.01, 0.01)
+            out.append(list(s.getInt8([vr["valve"]], nValues=96)))
+        return out
+
+    whole = slave("whole")
+    straight = drive(whole, np.random.default_rng(3), 60)
+    again, rng = slave("again"), np.random.default_rng(3)
+    head = drive(again, rng, 30)
+    state = again.getFMUState()
+    blob = again.serializeFMUState(state)
+    again.freeFMUState(state)
+    fresh = slave("fresh")
+    restored = fresh.deserializeFMUState(blob)
+    fresh.setFMUState(restored)
+    fresh.freeFMUState(restored)
+    assert head + drive(fresh, rng, 30, start=30) == straight
+    assert any(any(v != 0 for v in row) for row in straight)
+    assert fresh.getFloat64([vr["time"]])[0] == pytest.approx(0.6)
+    for s in (whole, again, fresh):
+        s.terminate()
+        s.freeInstance()

@@ -426,8 +426,9 @@ def build_learning_fmu(out: Path, controller: OptionsController, reading, *, con
     """A learning loop's FMU (FMI 2.0) at ``out`` (a ``.fmu`` path), for the cells of ``controller`` (its settings;
     with ``continues`` its tables too) on the conveying-local task's surface.
 
-    ``kind``: ``AirJetLearningController`` (the surface's cells in one FMU), ``AirJetLearningCell`` (one cell: its
-    ``cell`` parameter says which) or ``AirJetReward`` (eq. 13 and the episode's clock, for the cells).
+    ``kind``: ``AirJetLearningController`` (the surface's cells in one FMU), ``AirJetLearningController3`` (the
+    same, FMI 3.0), ``AirJetLearningCell`` (one cell: its ``cell`` parameter says which) or ``AirJetReward``
+    (eq. 13 and the episode's clock, for the cells).
     ``seed``: the parameter's start value (episode n draws from ``episode_key(seed, n)``);
     ``max_periods``: the time limit's start value (default: the task's ``max_duration`` in periods).
     """
@@ -437,8 +438,8 @@ def build_learning_fmu(out: Path, controller: OptionsController, reading, *, con
     from co_sim.core.plant import find_fmu, fmu_layout
     from co_sim.interop.export import _fmi2_include
 
-    if kind not in lc.KINDS:
-        raise ExportError(f"kind {kind!r}: expected one of {', '.join(lc.KINDS)}")
+    if kind not in (*lc.KINDS, "AirJetLearningController3"):
+        raise ExportError(f"kind {kind!r}: expected one of {', '.join(lc.KINDS)}, AirJetLearningController3")
     task = reading.task("conveying-local")
     layout = fmu_layout(task.fmu)
     period = _plant_period(task.fmu)
@@ -452,6 +453,11 @@ def build_learning_fmu(out: Path, controller: OptionsController, reading, *, con
     headers = {"airjet_learning_fmu.h": header, "airjet_learning_view.h": view,
                "airjet_fmu_guid.h": f'#define AIRJET_FMU_GUID "{guid}"\n'}
     about = {"learner": controller.learners.kind, "decision": controller.decide, "reading": reading.name}
+    if kind == "AirJetLearningController3":  # FMI 3.0: arrays, its own stubs
+        md3 = lc.learning_model_description3(token=guid, n_cells=layout.n_nozzles, n_detectors=layout.n_detectors,
+                                             seed=seed, max_periods=limit, period=period, provenance=about)
+        with tempfile.TemporaryDirectory(prefix="airjet-learning-fmu-") as tmp:
+            return lc.build_learning_fmu3(out, config, headers, md3, _fmi2_include(), Path(tmp) / "fmu")
     md = {"AirJetLearningController": lambda: lc.learning_model_description(
               guid=guid, n_cells=layout.n_nozzles, n_detectors=layout.n_detectors, seed=seed, max_periods=limit,
               period=period, provenance=about),
@@ -683,7 +689,9 @@ def read_tables(path: Path, n_cells: int = 96) -> dict:
     raw = Path(path).read_bytes()
     kind = _surface_dynamic(n_cells)
     head = np.frombuffer(raw[:16], dtype="<u4") if len(raw) >= 16 else np.zeros(4, "<u4")
-    if len(raw) != ctypes.sizeof(kind) or head[0] != 0x414C5354 or head[2] != 0x414C524E or head[3] != len(raw):
+    # the FMI 2.0 ("ALRN") and FMI 3.0 ("AL33") learning FMUs share the layout
+    if len(raw) != ctypes.sizeof(kind) or head[0] != 0x414C5354 or head[2] not in (0x414C524E, 0x414C3333) \
+            or head[3] != len(raw):
         raise ExportError(f"{path}: not a tables file of this build of the learning FMU ({n_cells} cells)")
     cells_ = kind.from_buffer_copy(raw).cells
     out = {k: np.array([np.array(getattr(c, k)[:]).reshape(32, 3) for c in cells_]) for k in ("Q", "Qmax", "F", "E")}
@@ -843,9 +851,9 @@ def run_learning_fmpy(plant_fmu: Path, learning_fmu: Path, reading, episodes: in
 
 
 #: what ``airjet export --learning --as fmu|ssp`` writes (``ssp-per-cell``: ``--as ssp --per-cell``)
-LEARNING_FILES = {"fmu": ["AirJetLearningController.fmu"],
-                  "ssp": ["AirJetLearningController.fmu", "AirJetLearningLoop.ssp", "episodes.csv", "reference.npz",
-                          "README.md"],
+LEARNING_FILES = {"fmu": ["AirJetLearningController.fmu", "fmi3"],
+                  "ssp": ["AirJetLearningController.fmu", "fmi3", "AirJetLearningLoop.ssp", "episodes.csv",
+                          "reference.npz", "README.md"],
                   "ssp-per-cell": ["AirJetLearningCell.fmu", "AirJetReward.fmu", "AirJetLearningCells.ssp",
                                    "episodes.csv", "reference.npz", "README.md"]}
 
@@ -857,6 +865,8 @@ Written by `airjet export --as ssp --learning` ({source}, reading {reading}).
 |---|---|
 | `AirJetLearningController.fmu` | FMI 2.0 co-simulation: the surface's {n_cells} learning cells ({learner}, \
 decision rule {decide}), whose tables learn during the run |
+| `fmi3/AirJetLearningController.fmu` | the same cells, FMI 3.0 co-simulation (sensor and valve as arrays: they \
+connect to the plant's FMI 3.0 build) |
 | `AirJetLearningLoop.ssp` | SSP 1.0: the plant FMU and the learning FMU, connected name to name (valves, detectors, \
 x, y), stepped every {period:g} s (libcosim: `CosimExecution.from_ssp_file`) |
 | `episodes.csv` | the plant's start of each episode as AirJet's loop draws it (seed {seed}): one row per episode, \
@@ -948,6 +958,9 @@ def _write_learning_fmi(stage: Path, controller: OptionsController, reading, as_
     else:
         fmu = build_learning_fmu(stage / "AirJetLearningController.fmu", controller, reading,
                                  continues=continues, seed=seed)
+        (stage / "fmi3").mkdir()
+        build_learning_fmu(stage / "fmi3" / "AirJetLearningController.fmu", controller, reading, continues=continues,
+                           seed=seed, kind="AirJetLearningController3")
     if as_ == "ssp":
         learning_ssp(stage / "AirJetLearningLoop.ssp", fmu, reading)
     if as_ != "fmu":
@@ -1063,3 +1076,65 @@ def run_learning_fmpy_ssp(ssp: Path, parameters: dict, periods: int, seed: int =
     sent = np.column_stack([result[f"plant.valve[{i + 1}]"] for i in range(96)])
     valves = np.vstack([np.zeros((1, 96)), sent])[:periods]
     return {"state": state * TO_OBSERVATION, "valves": valves.astype(np.int8)}
+
+
+def run_learning_fmi3(plant_fmu: Path, learning_fmu: Path, starts: list[dict], work: Path,
+                      seed: int = 1) -> tuple[list[dict], Path]:
+    """The surface's FMI 3.0 learning FMU with the plant's FMI 3.0 build (valve and sensor arrays) in a Jacobi loop
+    of fmpy's FMU3Slave whose clock counts periods, one run per episode, the tables carried by the tables files.
+
+    Returns what :func:`run_learning_libcosim` returns."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi3 import FMU3Slave
+
+    md_p = read_model_description(str(plant_fmu), validate=False)
+    md_c = read_model_description(str(learning_fmu), validate=False)
+    pv = {v.name: v for v in md_p.modelVariables}
+    cv = {v.name: v.valueReference for v in md_c.modelVariables}
+    period = float(md_p.defaultExperiment.stepSize)
+    m, d = int(pv["valve"].dimensions[0].start), int(pv["sensor"].dimensions[0].start)
+    state_vr = [pv[n].valueReference for n in ("x", "y", "theta", "vx", "vy", "omega")]
+    dirs = [extract(str(plant_fmu), unzipdir=str(work / "plant3")),
+            extract(str(learning_fmu), unzipdir=str(work / "learning3"))]
+    out, previous = [], ""
+    for k, parameters in enumerate(starts):
+        plant = FMU3Slave(guid=md_p.guid, unzipDirectory=dirs[0],
+                          modelIdentifier=md_p.coSimulation.modelIdentifier, instanceName="plant")
+        ctrl = FMU3Slave(guid=md_c.guid, unzipDirectory=dirs[1],
+                         modelIdentifier=md_c.coSimulation.modelIdentifier, instanceName="controller")
+        tables = work / f"fmi3_tables_{k}.bin"
+        try:
+            for fmu in (plant, ctrl):
+                fmu.instantiate()
+                fmu.enterInitializationMode(startTime=0.0)
+            setter = {"Float64": plant.setFloat64, "Int32": plant.setInt32, "Boolean": plant.setBoolean}
+            for name, value in parameters.items():
+                setter[pv[name].type]([pv[name].valueReference], [value])
+            ctrl.setInt32([cv["seed"]], [int(seed)])
+            ctrl.setString([cv["tables_in"], cv["tables_out"]], [previous, str(tables)])
+            for fmu in (plant, ctrl):
+                fmu.exitInitializationMode()
+            states, valves, step = [], [], 0
+            while True:
+                det = plant.getBoolean([pv["sensor"].valueReference], nValues=d)
+                xy = plant.getFloat64(state_vr[:2])
+                cmd = ctrl.getInt8([cv["valve"]], nValues=m)
+                ctrl.setBoolean([cv["sensor"]], det)
+                ctrl.setFloat64([cv["x"], cv["y"]], xy)
+                plant.setInt8([pv["valve"].valueReference], list(cmd))
+                t, h = step * period, (step + 1) * period - step * period
+                plant.doStep(t, h)
+                ctrl.doStep(t, h)
+                step += 1
+                states.append(plant.getFloat64(state_vr))
+                valves.append(list(cmd))
+                if ctrl.getBoolean([cv["done"]])[0]:
+                    break
+            for fmu in (plant, ctrl):
+                fmu.terminate()
+        finally:
+            for fmu in (plant, ctrl):
+                fmu.freeInstance()
+        out.append({"state": np.array(states) * TO_OBSERVATION, "valves": np.array(valves, dtype=np.int8)})
+        previous = str(tables)
+    return out, Path(previous)

@@ -454,6 +454,111 @@ static const int16_t AIRJET_LEARNING_VIEW[{len(view)}][5] = {{
 """
 
 
+def learning_model_description3(*, token: str, n_cells: int, n_detectors: int, seed: int, max_periods: int,
+                                period: float, provenance: dict) -> str:
+    """The surface's learning controller FMU's FMI 3.0 ``modelDescription.xml`` (fmi3_learning.c's variables)."""
+    from xml.sax.saxutils import quoteattr
+
+    q = quoteattr
+    falses, zeros = " ".join(["false"] * n_detectors), " ".join(["0"] * n_cells)
+    rows = [
+        '    <Float64 name="x" valueReference="0" causality="input" variability="continuous" unit="m" start="0.0" '
+        'description="The plant output x: the centre\'s x, m"/>',
+        '    <Float64 name="y" valueReference="1" causality="input" variability="continuous" unit="m" start="0.0" '
+        'description="The plant output y: the centre\'s y, m"/>',
+        '    <Float64 name="reward" valueReference="2" causality="output" variability="discrete" initial="exact" '
+        'start="0.0" description="The reward of the last period, eq. (13) of the paper, from x and y"/>',
+        f'    <Boolean name="sensor" valueReference="3" causality="input" variability="discrete" start="{falses}" '
+        f'description="The plant output sensor: the detectors covered"><Dimension start="{n_detectors}"/></Boolean>',
+        '    <Boolean name="done" valueReference="4" causality="output" variability="discrete" initial="exact" '
+        'start="false" description="The episode has ended: valves closed, tables frozen"/>',
+        '    <Boolean name="learning" valueReference="5" causality="parameter" variability="fixed" start="true" '
+        'description="Explore and learn (true) or act greedily on the tables (false)"/>',
+        f'    <Int8 name="valve" valueReference="6" causality="output" variability="discrete" initial="exact" min="-1" '
+        f'max="1" start="{zeros}" description="Commands of the plant input valve: -1, 0 (closed), +1">'
+        f'<Dimension start="{n_cells}"/></Int8>',
+        f'    <Int32 name="seed" valueReference="7" causality="parameter" variability="fixed" min="0" start="{seed}" '
+        f'description="The episodes\' key word: episode n draws from episode_key(seed, n)"/>',
+        f'    <Int32 name="max_periods" valueReference="8" causality="parameter" variability="fixed" min="1" '
+        f'start="{max_periods}" description="The episode\'s time limit, periods"/>',
+        '    <Int32 name="episode" valueReference="9" causality="output" variability="discrete" initial="exact" '
+        'start="-1" description="This run\'s episode number, -1 until the first call"/>',
+        f'    <String name="tables_in" valueReference="10" causality="parameter" variability="fixed" '
+        f'description={q(_TABLES_IN)}><Start value=""/></String>',
+        f'    <String name="tables_out" valueReference="11" causality="parameter" variability="fixed" '
+        f'description={q(_TABLES_OUT)}><Start value=""/></String>',
+        '    <Float64 name="time" valueReference="12" causality="independent" variability="continuous" unit="s" '
+        'description="Simulation time"/>',
+    ]
+    outputs = "\n".join(f'    <Output valueReference="{vr}" dependencies=""/>' for vr in (2, 4, 6, 9))
+    desc = q(f"AirJet learning cells ({n_cells} nozzles, conveying-local, FMI 3.0): "
+             + "; ".join(f"{k} {v}" for k, v in provenance.items()))
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="3.0" modelName="{LEARNING_IDENTIFIER}" instantiationToken="{token}" description={desc}
+  author="AirJet project" generationTool="AirJet airjet_gen.learning_cells" variableNamingConvention="structured">
+  <CoSimulation modelIdentifier="{LEARNING_IDENTIFIER}" canHandleVariableCommunicationStepSize="true"
+    canGetAndSetFMUState="true" canSerializeFMUState="true" providesDirectionalDerivatives="false"
+    providesAdjointDerivatives="false" hasEventMode="false" providesIntermediateUpdate="false"
+    canReturnEarlyAfterIntermediateUpdate="false" needsExecutionTool="false"
+    canBeInstantiatedOnlyOncePerProcess="false"/>
+  <UnitDefinitions>
+    <Unit name="m"><BaseUnit m="1"/></Unit>
+    <Unit name="s"><BaseUnit s="1"/></Unit>
+  </UnitDefinitions>
+  <LogCategories>
+    <Category name="logStatusError" description="Errors: bad arguments, calls in the wrong state, tables files"/>
+  </LogCategories>
+  <DefaultExperiment startTime="0.0" stepSize="{float(period)!r}"/>
+  <ModelVariables>
+{chr(10).join(rows)}
+  </ModelVariables>
+  <ModelStructure>
+{outputs}
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+
+#: the FMI 3.0 functions fmi3_shell.h and fmi3_learning.c implement (the others: generated stubs)
+FMI3_LEARNING_IMPLEMENTED = {
+    "fmi3GetVersion", "fmi3SetDebugLogging", "fmi3InstantiateModelExchange", "fmi3InstantiateCoSimulation",
+    "fmi3InstantiateScheduledExecution", "fmi3FreeInstance", "fmi3EnterInitializationMode",
+    "fmi3ExitInitializationMode", "fmi3Terminate", "fmi3Reset", "fmi3DoStep", "fmi3GetFMUState", "fmi3SetFMUState",
+    "fmi3FreeFMUState", "fmi3SerializedFMUStateSize", "fmi3SerializeFMUState", "fmi3DeserializeFMUState",
+    "fmi3GetFloat64", "fmi3SetFloat64", "fmi3GetBoolean", "fmi3SetBoolean", "fmi3GetInt8", "fmi3GetInt32",
+    "fmi3SetInt32", "fmi3GetString", "fmi3SetString",
+}
+
+
+def build_learning_fmu3(out: Path, config: dict[str, str], headers: dict[str, str], model_description: str,
+                        include: Path, work: Path, cc: str = "gcc") -> Path:
+    """The surface's learning controller FMU for FMI 3.0 co-simulation (this machine's binary and the sources)."""
+    from .archive import zip_folder
+    from .c_tables import fmi3_stubs_c
+    from .controllers import FMI3_HEADERS, host_platform3
+
+    srcs = work / "sources"
+    write_learning_c(srcs, config)
+    for name, text in headers.items():
+        (srcs / name).write_text(text)
+    for name in ("fmi3_learning.c", *_SHELL):
+        shutil.copy2(SRC / name, srcs / name)
+    for name in ("registry.h", "registry.c"):
+        shutil.copy2(PLANT_SRC / name, srcs / name)
+    for name in FMI3_HEADERS:
+        shutil.copy2(include / name, srcs / name)
+    (srcs / "fmi3_learning_stubs.c").write_text(fmi3_stubs_c(include / "fmi3FunctionTypes.h",
+                                                             FMI3_LEARNING_IMPLEMENTED))
+    (work / "modelDescription.xml").write_text(model_description)
+    binary = work / "binaries" / host_platform3() / f"{LEARNING_IDENTIFIER}.so"
+    binary.parent.mkdir(parents=True, exist_ok=True)
+    names = ("fmi3_learning.c", "fmi3_learning_stubs.c", "learn_cell.c", "learning_cell.c",
+             "airjet_learning_config.c", "airjet_cell.c", "registry.c")
+    _run([cc, *CFLAGS, "-fPIC", "-shared", f"-I{srcs}", *[str(srcs / n) for n in names], "-o", str(binary), "-lm"])
+    zip_folder(work, out)
+    return out
+
+
 #: the FMUs of the learning loops: identifier -> the kind's C file and the C files it compiles with
 KINDS = {
     "AirJetLearningController": ("fmi2_learning.c", ("learn_cell.c", "learning_cell.c", "airjet_learning_config.c",
@@ -462,7 +567,8 @@ KINDS = {
                                            "registry.c")),
     "AirJetReward": ("fmi2_reward.c", ("registry.c",)),
 }
-_SHELL = ("fmi2_shell.h", "fmi2_shell_state.h", "conveying_episode.h", "airjet_cell.c", "airjet_cell.h")
+_SHELL = ("learning_shell.h", "fmi2_shell.h", "fmi3_shell.h", "fmi2_shell_state.h", "learning_surface.h",
+          "conveying_episode.h", "airjet_cell.c", "airjet_cell.h")
 
 
 def build_kind_fmu(out: Path, identifier: str, config: dict[str, str], headers: dict[str, str],

@@ -134,7 +134,7 @@ fmi2Status fmi2GetBoolean(fmi2Component comp, const fmi2ValueReference vr[], siz
 }
 
 fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
-    return get_paths(comp, vr, nvr, value, VR_TABLES_IN, VR_TABLES_OUT);
+    return get_paths2(comp, vr, nvr, value, VR_TABLES_IN, VR_TABLES_OUT);
 }
 
 fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
@@ -200,5 +200,5 @@ fmi2Status fmi2SetBoolean(fmi2Component comp, const fmi2ValueReference vr[], siz
 }
 
 fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {
-    return set_paths(comp, vr, nvr, value, VR_TABLES_IN, VR_TABLES_OUT);
+    return set_paths2(comp, vr, nvr, value, VR_TABLES_IN, VR_TABLES_OUT);
 }

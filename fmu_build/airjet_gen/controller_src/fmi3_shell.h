@@ -1,0 +1,223 @@
+/*
+ * The FMI 3.0 co-simulation functions of AirJet's learning FMUs over learning_shell.h (read its header
+ * comment for what a kind's file defines): instantiation (co-simulation only, no event mode), the state
+ * machine, fmi3DoStep, the FMU states.  The kind's file defines the value functions it has; the other
+ * FMI 3.0 functions are generated stubs that log and fail (airjet3_unsupported).
+ */
+#ifndef AIRJET_FMI3_SHELL_H
+#define AIRJET_FMI3_SHELL_H
+
+#include "fmi3Functions.h"
+
+#include <stdlib.h>
+
+#define SHELL_CALLBACKS                                                                                             \
+    fmi3InstanceEnvironment env;                                                                                    \
+    fmi3LogMessageCallback logger;                                                                                  \
+    fmi3Float64 time; /* the independent variable: where the last step ended */
+#include "learning_shell.h"
+
+static void shell_log(Instance *c, int status, const char *message) {
+    if (c->logger != NULL) c->logger(c->env, (fmi3Status)status, "logStatusError", message);
+}
+
+static void *shell_alloc(Instance *c, size_t bytes) { (void)c; return calloc(1, bytes); }
+static void shell_free(Instance *c, void *p) { (void)c; free(p); }
+
+fmi3Status airjet3_unsupported(fmi3Instance instance, const char *function);
+fmi3Status airjet3_unsupported(fmi3Instance instance, const char *function) {
+    Instance *c = checked(instance, function, ANY);
+    if (c != NULL) {
+        char msg[128];
+        snprintf(msg, sizeof msg, "%s: not supported by this FMU", function);
+        logf_(c, fmi3Error, msg);
+    }
+    return fmi3Error;
+}
+
+const char *fmi3GetVersion(void) { return fmi3Version; }
+
+static void refuse(fmi3InstanceEnvironment env, fmi3LogMessageCallback log, const char *message) {
+    if (log != NULL) log(env, fmi3Error, "logStatusError", message);
+}
+
+fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String instantiationToken,
+                                          fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
+                                          fmi3InstanceEnvironment instanceEnvironment,
+                                          fmi3LogMessageCallback logMessage) {
+    (void)instanceName, (void)instantiationToken, (void)resourcePath, (void)visible, (void)loggingOn;
+    refuse(instanceEnvironment, logMessage, "fmi3InstantiateModelExchange: this FMU supports co-simulation only");
+    return NULL;
+}
+
+fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3String instantiationToken,
+                                               fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
+                                               fmi3InstanceEnvironment instanceEnvironment,
+                                               fmi3LogMessageCallback logMessage, fmi3ClockUpdateCallback clockUpdate,
+                                               fmi3LockPreemptionCallback lockPreemption,
+                                               fmi3UnlockPreemptionCallback unlockPreemption) {
+    (void)instanceName, (void)instantiationToken, (void)resourcePath, (void)visible, (void)loggingOn;
+    (void)clockUpdate, (void)lockPreemption, (void)unlockPreemption;
+    refuse(instanceEnvironment, logMessage, "fmi3InstantiateScheduledExecution: this FMU supports co-simulation only");
+    return NULL;
+}
+
+fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken,
+                                         fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
+                                         fmi3Boolean eventModeUsed, fmi3Boolean earlyReturnAllowed,
+                                         const fmi3ValueReference requiredIntermediateVariables[],
+                                         size_t nRequiredIntermediateVariables,
+                                         fmi3InstanceEnvironment instanceEnvironment, fmi3LogMessageCallback logMessage,
+                                         fmi3IntermediateUpdateCallback intermediateUpdate) {
+    Instance *c;
+    (void)resourcePath, (void)visible, (void)earlyReturnAllowed, (void)requiredIntermediateVariables;
+    (void)nRequiredIntermediateVariables, (void)intermediateUpdate;
+    if (instantiationToken == NULL || strcmp(instantiationToken, KIND_GUID) != 0 || eventModeUsed) {
+        refuse(instanceEnvironment, logMessage,
+               "fmi3InstantiateCoSimulation: expected instantiation token " KIND_GUID " and no event mode");
+        return NULL;
+    }
+    c = (Instance *)calloc(1, sizeof(Instance));
+    if (c == NULL) return NULL;
+    if (aj_registry_add(AJ_REG_INSTANCE, c) != 0) {
+        free(c);
+        return NULL;
+    }
+    c->magic = KIND_MAGIC;
+    c->env = instanceEnvironment;
+    c->logger = logMessage;
+    if (instanceName != NULL) strncpy(c->name, instanceName, sizeof c->name - 1);
+    c->logging = loggingOn ? 1 : 0;
+    c->state = S_INSTANTIATED;
+    if (instance_fresh(c) != 0) {
+        aj_registry_remove(AJ_REG_INSTANCE, c);
+        free(c);
+        return NULL;
+    }
+    return c;
+}
+
+void fmi3FreeInstance(fmi3Instance instance) {
+    Instance *c = checked(instance, "fmi3FreeInstance", ANY);
+    if (c != NULL) {
+        aj_registry_remove(AJ_REG_INSTANCE, c);
+        c->magic = 0;
+        free(c);
+    }
+}
+
+fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories,
+                               const fmi3String categories[]) {
+    Instance *c = checked(instance, "fmi3SetDebugLogging", ANY);
+    if (c == NULL || (nCategories > 0 && categories == NULL)) return fmi3Error;
+    c->logging = loggingOn ? 1 : 0;
+    return fmi3OK;
+}
+
+fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean toleranceDefined, fmi3Float64 tolerance,
+                                       fmi3Float64 startTime, fmi3Boolean stopTimeDefined, fmi3Float64 stopTime) {
+    Instance *c = checked(instance, "fmi3EnterInitializationMode", BEFORE_INIT);
+    (void)toleranceDefined, (void)tolerance, (void)startTime, (void)stopTimeDefined, (void)stopTime;
+    if (c == NULL) return fmi3Error;
+    c->state = S_INITIALIZATION;
+    return fmi3OK;
+}
+
+fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
+    Instance *c = checked(instance, "fmi3ExitInitializationMode", BIT(S_INITIALIZATION));
+    return c == NULL ? fmi3Error : (fmi3Status)shell_exit_initialization(c);
+}
+
+fmi3Status fmi3Terminate(fmi3Instance instance) {
+    Instance *c = checked(instance, "fmi3Terminate", BIT(S_STEPPING) | BIT(S_ERROR));
+    return c == NULL ? fmi3Error : (fmi3Status)shell_terminate(c);
+}
+
+fmi3Status fmi3Reset(fmi3Instance instance) {
+    Instance *c = checked(instance, "fmi3Reset", ANY);
+    if (c == NULL) return fmi3Error;
+    c->time = 0.0;
+    return (fmi3Status)shell_reset(c);
+}
+
+fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoint,
+                      fmi3Float64 communicationStepSize, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
+                      fmi3Boolean *eventHandlingNeeded, fmi3Boolean *terminateSimulation, fmi3Boolean *earlyReturn,
+                      fmi3Float64 *lastSuccessfulTime) {
+    Instance *c = checked(instance, "fmi3DoStep", BIT(S_STEPPING));
+    int status;
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (c == NULL) return fmi3Error;
+    if (eventHandlingNeeded == NULL || terminateSimulation == NULL || earlyReturn == NULL ||
+        lastSuccessfulTime == NULL) {
+        logf_(c, fmi3Error, "fmi3DoStep: NULL output arguments");
+        return fmi3Error;
+    }
+    status = shell_step(c, communicationStepSize);
+    *eventHandlingNeeded = fmi3False;
+    *terminateSimulation = fmi3False;
+    *earlyReturn = fmi3False;
+    *lastSuccessfulTime = status == SHELL_OK ? currentCommunicationPoint + communicationStepSize
+                                              : currentCommunicationPoint;
+    if (status == SHELL_OK) c->time = *lastSuccessfulTime;
+    return (fmi3Status)status;
+}
+
+/* the values' count of the value references (arrays count their elements); 0 with a log message for a
+ * reference that is not a variable of the function's type (count_of gives 0 for those) */
+static size_t values_of(Instance *c, const char *fn, const fmi3ValueReference vr[], size_t nvr, size_t nValues,
+                        size_t (*count_of)(fmi3ValueReference)) {
+    size_t i, total = 0;
+    for (i = 0; i < nvr; ++i) {
+        const size_t k = count_of(vr[i]);
+        if (k == 0) {
+            bad_vr(c, fn, vr[i]);
+            return 0;
+        }
+        total += k;
+    }
+    if (total != nValues) {
+        char msg[160];
+        snprintf(msg, sizeof msg, "%s: nValues = %lu, the references hold %lu values", fn, (unsigned long)nValues,
+                 (unsigned long)total);
+        logf_(c, fmi3Error, msg);
+        return 0;
+    }
+    return total;
+}
+
+/* -- FMU states ---------------------------------------------------------------------------------- */
+
+fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *s) {
+    Instance *c = checked(instance, "fmi3GetFMUState", ANY);
+    return (c == NULL || s == NULL) ? fmi3Error : (fmi3Status)state_get(c, "fmi3GetFMUState", s);
+}
+
+fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState s) {
+    Instance *c = checked(instance, "fmi3SetFMUState", ANY);
+    return c == NULL ? fmi3Error : (fmi3Status)state_set(c, "fmi3SetFMUState", s);
+}
+
+fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *s) {
+    Instance *c = checked(instance, "fmi3FreeFMUState", ANY);
+    return (c == NULL || s == NULL) ? fmi3Error : (fmi3Status)state_free(c, "fmi3FreeFMUState", s);
+}
+
+fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState s, size_t *n) {
+    Instance *c = checked(instance, "fmi3SerializedFMUStateSize", ANY);
+    if (c == NULL || n == NULL || own_state(s) == NULL) return fmi3Error;
+    *n = sizeof(Dynamic);
+    return fmi3OK;
+}
+
+fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState s, fmi3Byte b[], size_t n) {
+    Instance *c = checked(instance, "fmi3SerializeFMUState", ANY);
+    return c == NULL ? fmi3Error : (fmi3Status)state_serialize(c, "fmi3SerializeFMUState", s, b, n);
+}
+
+fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte b[], size_t n, fmi3FMUState *s) {
+    Instance *c = checked(instance, "fmi3DeserializeFMUState", ANY);
+    return c == NULL ? fmi3Error : (fmi3Status)state_deserialize(c, "fmi3DeserializeFMUState", b, n, s);
+}
+
+#endif

@@ -1,0 +1,355 @@
+/*
+ * What the learning FMUs (the surface's cells, one cell, the reward) share whatever their FMI version:
+ * the instance, its state machine and checks, the FMU states' blob and the tables files.
+ * fmi2_shell.h and fmi3_shell.h put the FMI 2.0 and 3.0 functions over it.
+ *
+ * A kind's file defines, before it includes the FMI shell:
+ *
+ *   KIND_GUID, KIND_MAGIC        its instantiation token (GUID) and the instance's magic word;
+ *   Dynamic                      what changes during a run: FMU states and tables files hold it whole;
+ *                                it begins with DYNAMIC_HEADER (fmi2_shell_state.h) and has `AjEpisode ep`;
+ *   Inputs                       the inputs the master sets (not in the FMU state);
+ *
+ * and after it these hooks:
+ *
+ *   kind_fresh(Dynamic *)        a fresh run and fresh tables (0, or -1);
+ *   kind_begin(Instance *)       the parameters into the run, when initialization ends;
+ *   kind_period(Instance *)      one step;
+ *   kind_fits(const Dynamic *)   a state or a tables file of this build;
+ *   kind_take_tables(Dynamic *into, const Dynamic *file)   the tables of a file, the run kept;
+ *   kind_restored(Dynamic *)     after a state was copied in (pointers of this process);
+ *
+ * and the value functions of its FMI version, with the helpers here.  Every call checks its
+ * instance and its arguments; a bad call gets an error status and a log message, never a crash.
+ * The API shell defines shell_log, shell_alloc and shell_free (its callbacks, or the C library's).
+ */
+#ifndef AIRJET_LEARNING_SHELL_H
+#define AIRJET_LEARNING_SHELL_H
+
+#include "fmi2_shell_state.h"
+#include "registry.h"
+
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <string.h>
+
+#define PATH_MAX_ 1024
+#if defined(__GNUC__)
+#define SHELL_MAY_BE_UNUSED __attribute__((unused)) /* a kind without tables files has no paths */
+#else
+#define SHELL_MAY_BE_UNUSED
+#endif
+
+/* the statuses, in FMI 2.0's and 3.0's order */
+enum { SHELL_OK = 0, SHELL_WARNING = 1, SHELL_ERROR = 3 };
+
+typedef enum { S_INSTANTIATED, S_INITIALIZATION, S_STEPPING, S_TERMINATED, S_ERROR } RunState;
+#define BIT(s) (1u << (s))
+#define ANY 0x1fu
+#define BEFORE_INIT BIT(S_INSTANTIATED)
+#define SETTABLE (BIT(S_INSTANTIATED) | BIT(S_INITIALIZATION) | BIT(S_STEPPING))
+#define FIXED (BIT(S_INSTANTIATED) | BIT(S_INITIALIZATION)) /* when a fixed parameter may be set */
+
+typedef struct {
+    unsigned magic;
+    SHELL_CALLBACKS /* the API shell's: its callbacks and environment */
+    char name[64];
+    int logging;
+    RunState state;
+    Inputs in;
+    char tables_in[PATH_MAX_], tables_out[PATH_MAX_];
+    int written; /* tables_out holds the tables as they are */
+    Dynamic d;
+} Instance;
+
+static void shell_log(Instance *c, int status, const char *message);
+static void *shell_alloc(Instance *c, size_t bytes); /* zeroed */
+static void shell_free(Instance *c, void *p);
+
+static int kind_fresh(Dynamic *d);
+static void kind_begin(Instance *c);
+static void kind_period(Instance *c);
+static int kind_fits(const Dynamic *d);
+static void kind_take_tables(Dynamic *into, const Dynamic *file);
+static void kind_restored(Dynamic *d);
+
+static void logf_(Instance *c, int status, const char *message) {
+    if (c != NULL && (c->logging || status >= SHELL_WARNING)) shell_log(c, status, message);
+}
+
+static const char *state_name(RunState s) {
+    switch (s) {
+    case S_INSTANTIATED: return "Instantiated";
+    case S_INITIALIZATION: return "Initialization Mode";
+    case S_STEPPING: return "Step Mode";
+    case S_TERMINATED: return "Terminated";
+    default: return "Error";
+    }
+}
+
+static Instance *checked(void *comp, const char *fn, unsigned allowed) {
+    Instance *c = (Instance *)comp;
+    if (!aj_registry_has(AJ_REG_INSTANCE, comp) || c->magic != KIND_MAGIC) return NULL; /* looked up before read */
+    if (!(allowed & BIT(c->state))) {
+        char msg[160];
+        snprintf(msg, sizeof msg, "%s: not allowed in state %s", fn, state_name(c->state));
+        logf_(c, SHELL_ERROR, msg);
+        return NULL;
+    }
+    return c;
+}
+
+static void dynamic_header(Dynamic *d) {
+    d->magic = STATE_MAGIC, d->version = STATE_VERSION, d->kind_magic = KIND_MAGIC, d->bytes = (uint32_t)sizeof *d;
+}
+
+static int fits(const Dynamic *d) {
+    return d->magic == STATE_MAGIC && d->version == STATE_VERSION && d->kind_magic == KIND_MAGIC &&
+           d->bytes == (uint32_t)sizeof *d && kind_fits(d);
+}
+
+/* Fresh tables and a run that has not begun (the header, then the kind's). */
+static int instance_fresh(Instance *c) {
+    memset(&c->d, 0, sizeof c->d);
+    dynamic_header(&c->d);
+    return kind_fresh(&c->d);
+}
+
+/* Read a tables file (a serialized state) into the tables; 0, or -1 with a log message. */
+static int read_tables(Instance *c) {
+    Dynamic *d = (Dynamic *)shell_alloc(c, sizeof(Dynamic));
+    FILE *f;
+    size_t n;
+    char extra;
+    char msg[PATH_MAX_ + 160];
+    if (d == NULL) {
+        logf_(c, SHELL_ERROR, "tables_in: out of memory");
+        return -1;
+    }
+    f = fopen(c->tables_in, "rb");
+    if (f == NULL) {
+        snprintf(msg, sizeof msg, "tables_in %s: cannot be opened", c->tables_in);
+        logf_(c, SHELL_ERROR, msg);
+        shell_free(c, d);
+        return -1;
+    }
+    n = fread(d, 1, sizeof *d, f);
+    if (n != sizeof *d || fread(&extra, 1, 1, f) != 0 || !fits(d)) {
+        snprintf(msg, sizeof msg, "tables_in %s: not a tables file of this FMU (%lu bytes read, expected %lu)",
+                 c->tables_in, (unsigned long)n, (unsigned long)sizeof *d);
+        logf_(c, SHELL_ERROR, msg);
+        fclose(f);
+        shell_free(c, d);
+        return -1;
+    }
+    fclose(f);
+    kind_take_tables(&c->d, d); /* the tables and the episode count; the run starts anew */
+    kind_restored(&c->d);
+    shell_free(c, d);
+    return 0;
+}
+
+/* Write the tables file: to a temporary name first, renamed over the target (never half-written). */
+static int write_tables(Instance *c) {
+    char tmp[PATH_MAX_ + 8], msg[PATH_MAX_ + 80];
+    FILE *f;
+    int ok;
+    snprintf(tmp, sizeof tmp, "%s.part", c->tables_out);
+    f = fopen(tmp, "wb");
+    if (f == NULL) {
+        snprintf(msg, sizeof msg, "tables_out %s: cannot be written", c->tables_out);
+        logf_(c, SHELL_ERROR, msg);
+        return -1;
+    }
+    ok = fwrite(&c->d, 1, sizeof c->d, f) == sizeof c->d;
+    ok = (fclose(f) == 0) && ok;
+    if (!ok || rename(tmp, c->tables_out) != 0) {
+        remove(tmp);
+        snprintf(msg, sizeof msg, "tables_out %s: cannot be written", c->tables_out);
+        logf_(c, SHELL_ERROR, msg);
+        return -1;
+    }
+    return 0;
+}
+
+/* -- the transitions, for either FMI version -------------------------------------------------- */
+
+static int shell_exit_initialization(Instance *c) {
+    if (c->tables_in[0] != 0 && read_tables(c) != 0) {
+        c->state = S_ERROR;
+        return SHELL_ERROR;
+    }
+    kind_begin(c);
+    c->state = S_STEPPING;
+    return SHELL_OK;
+}
+
+static int shell_terminate(Instance *c) {
+    c->state = S_TERMINATED;
+    if (c->tables_out[0] != 0 && !c->written && write_tables(c) != 0) return SHELL_ERROR;
+    c->written = 1;
+    return SHELL_OK;
+}
+
+static int shell_reset(Instance *c) {
+    if (instance_fresh(c) != 0) return SHELL_ERROR;
+    memset(&c->in, 0, sizeof c->in);
+    c->tables_in[0] = c->tables_out[0] = 0;
+    c->written = 0;
+    c->state = S_INSTANTIATED;
+    return SHELL_OK;
+}
+
+static int shell_step(Instance *c, double h) {
+    const int was_done = c->d.ep.done;
+    if (!(h > 0.0)) {
+        logf_(c, SHELL_ERROR, "DoStep: communicationStepSize must be > 0");
+        return SHELL_ERROR;
+    }
+    kind_period(c);
+    if (!c->d.ep.done) {
+        c->written = 0; /* the tables changed */
+    } else if (!was_done) { /* the episode ended in this step: its tables, once */
+        if (c->tables_out[0] != 0 && write_tables(c) != 0) return SHELL_ERROR;
+        c->written = 1;
+    }
+    return SHELL_OK;
+}
+
+static int bad_refs(Instance *c, const char *fn, const void *vr, size_t nvr, const void *values) {
+    if (nvr > 0 && (vr == NULL || values == NULL)) {
+        char msg[128];
+        snprintf(msg, sizeof msg, "%s: NULL value references or values", fn);
+        logf_(c, SHELL_ERROR, msg);
+        return 1;
+    }
+    return 0;
+}
+
+static int bad_vr(Instance *c, const char *fn, unsigned vr) {
+    char msg[160];
+    snprintf(msg, sizeof msg, "%s: value reference %u is not a variable of this type and causality", fn, vr);
+    logf_(c, SHELL_ERROR, msg);
+    return SHELL_ERROR;
+}
+
+/* set the tables paths (vr_in, vr_out: their value references) */
+SHELL_MAY_BE_UNUSED static int set_paths(Instance *c, const char *fn, const unsigned *vr, size_t nvr,
+                                         const char *const *value, unsigned vr_in, unsigned vr_out) {
+    size_t i;
+    for (i = 0; i < nvr; ++i) {
+        if (vr[i] != vr_in && vr[i] != vr_out) return bad_vr(c, fn, vr[i]);
+        if (value[i] == NULL || strlen(value[i]) >= PATH_MAX_) {
+            char msg[160];
+            snprintf(msg, sizeof msg, "%s: tables_in / tables_out: expected a path of fewer than 1024 bytes", fn);
+            logf_(c, SHELL_ERROR, msg);
+            return SHELL_ERROR;
+        }
+    }
+    for (i = 0; i < nvr; ++i) strcpy(vr[i] == vr_in ? c->tables_in : c->tables_out, value[i]);
+    return SHELL_OK;
+}
+
+SHELL_MAY_BE_UNUSED static int get_paths(Instance *c, const char *fn, const unsigned *vr, size_t nvr,
+                                         const char **value, unsigned vr_in, unsigned vr_out) {
+    size_t i;
+    for (i = 0; i < nvr; ++i) {
+        if (vr[i] == vr_in) value[i] = c->tables_in;
+        else if (vr[i] == vr_out) value[i] = c->tables_out;
+        else return bad_vr(c, fn, vr[i]);
+    }
+    return SHELL_OK;
+}
+
+/* -- FMU states: the whole Dynamic part -------------------------------------------------------- */
+
+static const Dynamic *own_state(const void *s) {
+    return (s != NULL && aj_registry_has(AJ_REG_STATE, s) && fits((const Dynamic *)s)) ? (const Dynamic *)s : NULL;
+}
+
+static int state_get(Instance *c, const char *fn, void **s) {
+    Dynamic *d = (*s != NULL && aj_registry_has(AJ_REG_STATE, *s)) ? (Dynamic *)*s : NULL;
+    if (d != NULL && d->kind_magic != KIND_MAGIC) d = NULL; /* another kind's: not overwritten */
+    if (d == NULL) { /* a new state (a pointer the registry does not know is never reused) */
+        d = (Dynamic *)shell_alloc(c, sizeof(Dynamic));
+        if (d == NULL) return SHELL_ERROR;
+        if (aj_registry_add(AJ_REG_STATE, d) != 0) {
+            char msg[96];
+            shell_free(c, d);
+            snprintf(msg, sizeof msg, "%s: too many FMU states alive", fn);
+            logf_(c, SHELL_ERROR, msg);
+            return SHELL_ERROR;
+        }
+    }
+    memcpy(d, &c->d, sizeof *d);
+    *s = d;
+    return SHELL_OK;
+}
+
+static int state_set(Instance *c, const char *fn, const void *s) {
+    const Dynamic *d = own_state(s);
+    if (d == NULL) {
+        char msg[96];
+        snprintf(msg, sizeof msg, "%s: not an FMU state of this FMU", fn);
+        logf_(c, SHELL_ERROR, msg);
+        return SHELL_ERROR;
+    }
+    memcpy(&c->d, d, sizeof c->d);
+    kind_restored(&c->d);
+    return SHELL_OK;
+}
+
+static int state_free(Instance *c, const char *fn, void **s) {
+    if (*s == NULL) return SHELL_OK;
+    if (own_state(*s) == NULL) {
+        char msg[96];
+        snprintf(msg, sizeof msg, "%s: not an FMU state of this FMU", fn);
+        logf_(c, SHELL_ERROR, msg);
+        return SHELL_ERROR;
+    }
+    aj_registry_remove(AJ_REG_STATE, *s);
+    shell_free(c, *s);
+    *s = NULL;
+    return SHELL_OK;
+}
+
+static int state_serialize(Instance *c, const char *fn, const void *s, unsigned char *b, size_t n) {
+    if (own_state(s) == NULL || b == NULL) return SHELL_ERROR;
+    if (n < sizeof(Dynamic)) {
+        char msg[128];
+        snprintf(msg, sizeof msg, "%s: the buffer is smaller than the serialized state's size", fn);
+        logf_(c, SHELL_ERROR, msg);
+        return SHELL_ERROR;
+    }
+    memcpy(b, s, sizeof(Dynamic));
+    return SHELL_OK;
+}
+
+static int state_deserialize(Instance *c, const char *fn, const unsigned char *b, size_t n, void **s) {
+    Dynamic *d;
+    char msg[128];
+    if (b == NULL || s == NULL) return SHELL_ERROR;
+    if (n != sizeof(Dynamic)) {
+        snprintf(msg, sizeof msg, "%s: not a serialized state of this FMU (its size)", fn);
+        logf_(c, SHELL_ERROR, msg);
+        return SHELL_ERROR;
+    }
+    d = (Dynamic *)shell_alloc(c, sizeof(Dynamic));
+    if (d == NULL) return SHELL_ERROR;
+    memcpy(d, b, sizeof *d);
+    if (!fits(d)) {
+        shell_free(c, d);
+        snprintf(msg, sizeof msg, "%s: not a serialized state of this FMU (its header)", fn);
+        logf_(c, SHELL_ERROR, msg);
+        return SHELL_ERROR;
+    }
+    if (aj_registry_add(AJ_REG_STATE, d) != 0) {
+        shell_free(c, d);
+        return SHELL_ERROR;
+    }
+    *s = d;
+    return SHELL_OK;
+}
+
+#endif
