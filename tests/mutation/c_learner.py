@@ -1,5 +1,5 @@
-"""Mutants of the learners' C step and the lockstep (``fmu_build/src/learn_cell.c``, ``learn_batch.c``,
-``lockstep.c``) against their tests.
+"""Mutants of the learners' C step, the learning cell and the lockstep (``fmu_build/src/learn_cell.c``,
+``learning_cell.c``, ``learn_batch.c``, ``lockstep.c``) against their tests.
 
 Each mutant is one small edit (a sign, a comparison, an index, a constant); it is compiled
 into a library of its own in a temporary folder and the :data:`TESTS` run against it
@@ -9,6 +9,7 @@ never written.
 Usage::
 
     python tests/mutation/c_learner.py            # every mutant; exit 1 if one survives
+    python tests/mutation/c_learner.py 10 18      # mutants 10 and 18 only (their numbers in the output)
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ sys.path.insert(0, str(ROOT / "fmu_build"))
 from build import CFLAGS, STEP_SOURCES, fmi2_include  # noqa: E402
 
 #: the tests that must kill them
-TESTS = ("test_native_learners.py", "test_native_lockstep.py")
+TESTS = ("test_native_learners.py", "test_native_lockstep.py", "test_learning_cells.py")
 #: (file, text, replacement): each must occur exactly once
 MUTANTS = [
     ("learn_cell.c", "step = (rule->kind == AJ_HYSTERETIC && !(delta >= 0) ? rule->beta : rule->alpha) * delta;",
@@ -44,13 +45,17 @@ MUTANTS = [
     ("learn_cell.c", "    if (raise_ && t > best) cell->policy[tr->s] = tr->a;",
      "    if (raise_ && t >= best) cell->policy[tr->s] = tr->a;"),
     ("learn_cell.c", "            visited = cell->visited[c];", "            visited = 1;"),
-    ("learn_batch.c", "                c->g_bar[f] = c->g_bar[f] * gamma;", "                c->g_bar[f] = gamma;"),
+    ("learn_cell.c", "    d->g_bar = d->g_bar * rule->gamma;", "    d->g_bar = rule->gamma;"),
     ("learn_batch.c", "        if (d >= 0 && det[d]) o += (int64_t)1 << b;",
      "        if (d > 0 && det[d]) o += (int64_t)1 << b;"),
-    ("learn_batch.c", "                if (c->on_change) ends = ends && now != c->o[f];", ""),
+    ("learn_cell.c", "    if (on_change) ends = ends && now != d->o;", ""),
     ("learn_batch.c", "        x[c->n_pos + j] = c->has_prev[r] ? p - c->prev[r * (size_t)c->n_pos + j] : 0.0;",
      "        x[c->n_pos + j] = p - c->prev[r * (size_t)c->n_pos + j];"),
     ("learn_batch.c", "    if (!any) return; /* as the Python method: nothing moves, not even the traces */", ""),
+    ("learn_cell.c", "h = aj_mix64(h ^ aj_mix64(words[j]));", "h = aj_mix64(h + aj_mix64(words[j]));"),
+    ("learning_cell.c", "aj_mix64(cell->episode++));", "aj_mix64(cell->episode));"),
+    ("learning_cell.c", "    cell->draw.period += 1;", "    cell->draw.period += 2;"),
+    ("learning_cell.c", "terminal = end && (flags & AJ_CELL_TERMINAL) != 0;", "terminal = 0;"),
     ("lockstep.c", "? -3.0 : 0.0;", "? -2.0 : 0.0;"),
     ("lockstep.c", "L->truncated[r] = !L->terminated[r] && kk + 1 == L->n_max;",
      "L->truncated[r] = !L->terminated[r] && kk + 2 == L->n_max;"),
@@ -76,8 +81,11 @@ def build(folder: Path, mutant) -> Path:
 
 
 def main() -> int:
+    only = {int(a) for a in sys.argv[1:]}
     survivors = 0
     for i, mutant in enumerate([None, *MUTANTS]):
+        if only and i and i not in only:
+            continue
         with tempfile.TemporaryDirectory(prefix="airjet-mutant-") as tmp:
             lib = build(Path(tmp), mutant)
             env = {**os.environ, "AIRJET_LEARN_LIBRARY": str(lib)}
@@ -93,7 +101,8 @@ def main() -> int:
             continue
         survivors += not failed
         print(f"mutant {i:2d} {'killed  ' if failed else 'SURVIVED'} {mutant[0]}: {mutant[1].strip()[:70]}")
-    print(f"{len(MUTANTS) - survivors} of {len(MUTANTS)} mutants killed")
+    tried = len(only) if only else len(MUTANTS)
+    print(f"{tried - survivors} of {tried} mutants killed")
     return 1 if survivors else 0
 
 
