@@ -26,6 +26,8 @@ from pathlib import Path
 import numpy as np
 
 from .controllers import CFLAGS, PLANT_SRC, SRC, ExportError, object_sizes
+from .controllers import _array as _c_array
+from .controllers import _c_double as _double
 
 __all__ = ["SHARED_SOURCES", "HARNESS", "TARGETS", "config_sources", "record_source", "write_learning_c",
            "compile_target", "cell_sizes"]
@@ -50,21 +52,6 @@ TARGETS = {
 #: AjRule's fields that are integers (the others are doubles)
 _INT_FIELDS = {"kind", "n_states", "n_actions", "farsighted", "target_swung", "new_max_restart", "evaluation_swing",
                "option", "qmax_init_q0"}
-
-
-def _double(v) -> str:
-    v = float(v)
-    if not np.isfinite(v):
-        raise ExportError(f"a learning cell's value is {v}: only finite numbers can be exported")
-    return v.hex()
-
-
-def _array(ctype: str, name: str, values, per_line: int = 12) -> str:
-    flat = np.asarray(values).ravel()
-    items = [_double(v) for v in flat] if ctype == "double" else [str(int(v)) for v in flat]
-    items = items or ["0"]
-    lines = [", ".join(items[i:i + per_line]) for i in range(0, len(items), per_line)]
-    return f"static const {ctype} {name}[{len(items)}] = {{\n    " + ",\n    ".join(lines) + "\n};\n"
 
 
 def _check_rule(rule: dict) -> None:
@@ -145,7 +132,7 @@ const AjRule airjet_learning_rule = {{
                 raise ExportError(f"start table {name}: shape {values.shape}, expected {want}")
             for i in range(n_cells):
                 c += f"#if !defined(AIRJET_CELL_ONLY) || AIRJET_CELL_ONLY == {i}\n"
-                c += _array(ctype, f"start_{name}_{i}", values[i]) + "#endif\n"
+                c += _c_array(ctype, f"start_{name}_{i}", values[i]) + "#endif\n"
         c += ("\nstatic void start_tables(AjLearningCell *cell, uint32_t index) {\n    int32_t j;\n"
               "    switch (index) {\n")
         for i in range(n_cells):
@@ -193,14 +180,14 @@ def record_source(record, cell: int) -> str:
 """
     words = ", ".join(f"{int(w)}ULL" for w in record.key_words) or "0ULL"
     out += f"static const uint64_t airjet_record_key_words[{max(len(record.key_words), 1)}] = {{{words}}};\n"
-    out += _array("uint8_t", "airjet_record_bits", np.asarray(record.bits)[:, cell])
-    out += _array("double", "airjet_record_reward", record.rewards)
-    out += _array("uint8_t", "airjet_record_flags", record.flags)
-    out += _array("int8_t", "airjet_record_command", np.asarray(record.commands)[:, cell])
+    out += _c_array("uint8_t", "airjet_record_bits", np.asarray(record.bits)[:, cell])
+    out += _c_array("double", "airjet_record_reward", record.rewards)
+    out += _c_array("uint8_t", "airjet_record_flags", record.flags)
+    out += _c_array("int8_t", "airjet_record_command", np.asarray(record.commands)[:, cell])
     for name in ("Q", "Qmax", "F", "E"):
-        out += _array("double", f"airjet_record_{name}", np.asarray(t[name])[cell])
-    out += _array("uint8_t", "airjet_record_visited", np.asarray(t["visited"])[cell])
-    out += _array("int64_t", "airjet_record_greedy", np.asarray(t["greedy"])[cell])
+        out += _c_array("double", f"airjet_record_{name}", np.asarray(t[name])[cell])
+    out += _c_array("uint8_t", "airjet_record_visited", np.asarray(t["visited"])[cell])
+    out += _c_array("int64_t", "airjet_record_greedy", np.asarray(t["greedy"])[cell])
     return out + "\n#endif\n"
 
 
