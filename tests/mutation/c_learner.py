@@ -48,7 +48,7 @@ MUTANTS = [
     ("learn_cell.c", "    d->g_bar = d->g_bar * rule->gamma;", "    d->g_bar = rule->gamma;"),
     ("learn_batch.c", "        if (d >= 0 && det[d]) o += (int64_t)1 << b;",
      "        if (d > 0 && det[d]) o += (int64_t)1 << b;"),
-    ("learn_cell.c", "    if (on_change) ends = ends && now != d->o;", ""),
+    ("learn_cell.c", "    if (on_change) ends = ends && now != d->o;", "    if (on_change) ends = ends && 1;"),
     ("learn_batch.c", "        x[c->n_pos + j] = c->has_prev[r] ? p - c->prev[r * (size_t)c->n_pos + j] : 0.0;",
      "        x[c->n_pos + j] = p - c->prev[r * (size_t)c->n_pos + j];"),
     ("learn_batch.c", "    if (!any) return; /* as the Python method: nothing moves, not even the traces */", ""),
