@@ -284,6 +284,12 @@ class TabularController(BatchController):
             if not (isinstance(n_agents, int) and n_agents >= 1 and n_actions == N_ACTIONS):
                 raise PolicyFileError(f"{path}: n_agents {n_agents!r}, n_actions {n_actions!r}: expected a "
                                       f"positive integer and {N_ACTIONS}")
+            # the record's sizes against the tables the file holds, before anything of that size is allocated
+            want = (n_agents, tiling.n_states, n_actions)
+            if "Q" not in data or tuple(np.shape(data["Q"])) != want:
+                raise PolicyFileError(f"{path}: Q has shape {np.shape(data.get('Q'))}; the record's sizes "
+                                      f"(n_agents {n_agents}, the tiling's {tiling.n_states} states, {n_actions} "
+                                      f"actions) need {want}")
             learners = LEARNERS[meta["learner"]](n_agents, tiling.n_states, n_actions, config)
             learners.load_state_dict(data)
             agents = np.asarray(data["agent_of_nozzle"])

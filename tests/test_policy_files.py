@@ -75,6 +75,10 @@ CASES = [
     ("features out of the known ones", _set("features", "z"), None, "features 'z', expected one of"),
     ("tables of NaN", None, _nan_q, "table Q holds 10086 non-finite value"),  # 2 agents x 1681 states x 3
     ("a 2-D agent map", None, _two_d_agents, "agent_of_nozzle: expected a 1-D integer array"),
+    # sizes read from the file are held against the tables it holds before anything is allocated (10^12 agents
+    # once asked numpy for 35.8 PiB)
+    ("a record claiming 10^12 agents", _set("n_agents", 10**12), None,
+     r"Q has shape \(2, 1681, 3\); the record's sizes \(n_agents 1000000000000"),
 ]
 
 
@@ -99,3 +103,17 @@ def test_the_cli_refuses_a_nan_policy_in_one_line_before_making_its_folder(tmp_p
                         "learned", "--policy", str(bad), "--out", str(tmp_path / "o")], capture_output=True, text=True)
     assert r.returncode == 2 and "non-finite" in r.stderr and r.stderr.strip().count("\n") == 0, r.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_a_policy_file_given_as_a_checkpoint_is_refused_in_one_line(tmp_path):
+    """`airjet train --resume` on a policy file copied in as DIR/checkpoint.npz: one line naming the file, exit 2."""
+    out = tmp_path / "t"
+    args = [sys.executable, "-m", "co_sim.cli", "train", "--task", "stabilization", "--trials", "2", "--seed", "1",
+            "--no-progress", "--out", str(out)]
+    assert subprocess.run(args, capture_output=True, text=True).returncode == 0
+    (out / "checkpoint.npz").write_bytes((out / "policy.npz").read_bytes())
+    r = subprocess.run([*args, "--resume"], capture_output=True, text=True)
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    assert r.stderr.strip().splitlines() == [f"airjet train: error: {out / 'checkpoint.npz'}: a policy file, not a "
+                                             "checkpoint (it records no checkpoint_episode); train writes its "
+                                             "checkpoint as DIR/checkpoint.npz: run without --resume"]

@@ -214,6 +214,16 @@ def _save_atomic(ctl: TabularController, path: Path, run: int = 0, **meta) -> No
 def _load_checkpoint(path: Path, cfg: TrainConfig, ctl: TabularController, run: int = 0,
                      parameters: dict | None = None, command_delay: int = 0) -> tuple[int, dict]:
     saved = TabularController.load(path, learning=True)
+    episode = saved.meta.get("checkpoint_episode")
+    if episode is None:  # a policy file copied in as a checkpoint: no episode count, no history
+        raise PolicyFileError(f"{path}: a policy file, not a checkpoint (it records no checkpoint_episode); "
+                              "train writes its checkpoint as DIR/checkpoint.npz: run without --resume")
+    if isinstance(episode, bool) or not isinstance(episode, int) or not 0 <= episode <= cfg.trials:
+        raise PolicyFileError(f"{path}: checkpoint_episode = {episode!r}: expected a whole number in "
+                              f"[0, {cfg.trials}] (the trials)")
+    history = saved.meta.get("history", {})
+    if not isinstance(history, dict) or any(not isinstance(v, list) or len(v) != episode for v in history.values()):
+        raise PolicyFileError(f"{path}: history: expected lists of {episode} values, one per episode trained")
     theirs_p = saved.meta.get("fmu_parameters", {})
     if theirs_p != dict(parameters or {}):
         raise PolicyFileError(f"{path}: checkpoint of other FMU parameters ({theirs_p} vs {dict(parameters or {})}); "
@@ -229,8 +239,7 @@ def _load_checkpoint(path: Path, cfg: TrainConfig, ctl: TabularController, run: 
         raise PolicyFileError(f"{path}: checkpoint of other settings ({', '.join(diff)} differ); "
                               "run without --resume or with the same settings")
     ctl.learners.load_state_dict(saved.learners.state_dict(), run=run)
-    history = {k: list(v) for k, v in saved.meta.get("history", {}).items()}
-    return int(saved.meta["checkpoint_episode"]), history
+    return episode, {k: list(v) for k, v in history.items()}
 
 
 def train(task: Task, cfg: TrainConfig, out: Path, *, resume: bool = False, progress: bool = True,
