@@ -129,6 +129,10 @@ CASES += [
     ("Integer parameter above its declared maximum (fits int32)", set_int("max_steps", 2**31 - 1),
      r"max_steps = 2147483647 is outside \[1, 1e\+08\]"),
     ("Integer parameter at the int32 minimum", set_int("N", -2**31), r"N = -2147483648 is outside \[3, 64\]"),
+    # issue 32: a start the part cannot hold is refused when it is set, not inside fmi2DoStep
+    ("a start speed the air cannot give the part (raw fmi2SetReal)", set_real("vx0", 1e300),
+     r"vx0 = 1e\+300 is outside \[-10, 10\]"),
+    ("a start spin over 10^4 rad/s (raw fmi2SetReal)", set_real("omega0", -2e4), r"omega0 = -20000 is outside"),
 ]
 
 @pytest.mark.parametrize("case,action,message", CASES, ids=[c[0] for c in CASES])

@@ -131,6 +131,11 @@ def test_bad_option_value_is_one_line_and_exit_2(tmp_path):
      "--y0 19.0: expected a position on the strip, in (0, 19) mm"),
     (["simulate", "--task", "conveying", "--controller", "pvf", "--vx0", "-501"],
      "--vx0: expected speeds in [-500, 500] mm/s"),
+    # issue 32: refused before --out is made, from the FMU's own numbers (its period, its declared ranges)
+    (["demo", "--vx0", "1e300"], "--vx0 1e+300: expected a speed in [-10000, 10000] mm/s (the plant FMU's range"),
+    (["demo", "--duration", "0.001"], "--duration 0.001: expected at least one sample period of the plant, 0.01 s"),
+    (["simulate", "--task", "conveying", "--controller", "pvf", "--duration", "0.001"],
+     "--duration 0.001: expected at least one sample period of the plant, 0.01 s"),
 ])
 def test_cli_bad_values_are_one_line_errors_with_exit_code_2(tmp_path, argv, message):
     r = subprocess.run([sys.executable, "-m", "co_sim.cli", *argv, "--out", str(tmp_path / "o")],

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from airjet_ctrl import AXIS_X
-from co_sim.core.plant import REAL_OUTPUTS, Plant, fmu_layout
+from co_sim.core.plant import REAL_OUTPUTS, Plant, check_duration, fmu_layout, parameter_range
 
 from .options import SEED, UsageError, add_out, add_reading, finite, floats, out_dir, reading_of
 
@@ -17,6 +17,13 @@ def demo(out: Path, duration: float, vx0_mm_s: float, force: bool) -> None:
     """Convey a part with a naive open-loop field: y-jets north, x-jets towards x = 7.5 mm."""
     if not (0 < duration <= 60):
         raise UsageError(f"--duration {duration}: expected a number of seconds in (0, 60]")
+    check_duration(duration, "surface")
+    # the start against the FMU's declared range, before --out is made (a speed of 1e300 mm/s once made the
+    # folder, then failed inside fmi2DoStep)
+    lo, hi = parameter_range("surface", "vx0")
+    if not lo <= vx0_mm_s * 1e-3 <= hi:
+        raise UsageError(f"--vx0 {vx0_mm_s:g}: expected a speed in [{lo * 1e3:g}, {hi * 1e3:g}] mm/s (the plant "
+                         "FMU's range of vx0)")
     out = out_dir(out, ["trajectory.csv", "demo.png"], force)
     with Plant("surface") as plant:
         lay = plant.layout
@@ -101,6 +108,8 @@ def run_simulate(args) -> None:
     args.perturb = [v for group in args.perturb for v in group] if args.perturb else []
     if args.duration is not None and not (0 < args.duration <= 600):
         raise UsageError(f"--duration {args.duration}: expected seconds in (0, 600]")
+    if args.duration is not None:
+        check_duration(args.duration, task.fmu)
     check_start_values(task, args)
     duration = task.max_duration if args.duration is None else args.duration
     bad = [t for t in args.perturb if not (0 <= t < duration)]

@@ -34,7 +34,8 @@ from airjet_ctrl.layout import Layout
 
 from .errors import STATUS_NAMES, FMIError, FMUFileError, InputError, PlantClosedError
 
-__all__ = ["Plant", "REAL_OUTPUTS", "Snapshot", "find_fmu", "fmu_layout", "check_parameters"]
+__all__ = ["Plant", "REAL_OUTPUTS", "Snapshot", "find_fmu", "fmu_layout", "fmu_period", "check_duration",
+           "check_parameters", "parameter_range"]
 
 #: The real outputs read every period, in this order.
 REAL_OUTPUTS = ("x", "y", "theta", "vx", "vy", "omega", "F_Tx", "F_Ty", "M_T")
@@ -186,6 +187,38 @@ _INT32_DTYPE = np.dtype(np.int32)
 
 
 _PARAMETERS: dict[Path, dict] = {}
+
+
+def fmu_period(fmu: str | Path) -> float:
+    """An FMU's sample period, s: its DefaultExperiment stepSize (``fmu``: a path or ``"surface"`` / ``"strip"``)."""
+    path = find_fmu(fmu) if str(fmu) in ("surface", "strip") else Path(fmu)
+    if path not in _PERIODS:
+        md = read_model_description(str(path), validate=False)
+        step = md.defaultExperiment.stepSize if md.defaultExperiment is not None else None
+        if step is None:
+            raise FMUFileError(f"{path}: no DefaultExperiment stepSize (the sample period)")
+        _PERIODS[path] = float(step)
+    return _PERIODS[path]
+
+
+_PERIODS: dict[Path, float] = {}
+
+
+def parameter_range(fmu: str | Path, name: str) -> tuple[float, float]:
+    """The declared [min, max] of a Real parameter of the FMU, SI (-inf / inf where none is declared)."""
+    path = find_fmu(str(fmu))
+    if path not in _PARAMETERS:
+        md = read_model_description(str(path), validate=False)
+        _PARAMETERS[path] = {v.name: v for v in md.modelVariables if v.causality == "parameter"}
+    var = _PARAMETERS[path][name]
+    return (float(var.min) if var.min is not None else -math.inf, float(var.max) if var.max is not None else math.inf)
+
+
+def check_duration(duration: float, fmu: str | Path, option: str = "--duration") -> None:
+    """Refuse a run shorter than one sample period of the FMU (InputError naming ``option`` and the period)."""
+    period = fmu_period(fmu)
+    if not duration >= period:
+        raise InputError(f"{option} {duration:g}: expected at least one sample period of the plant, {period:g} s")
 
 
 def fmu_layout(fmu: str | Path) -> Layout:

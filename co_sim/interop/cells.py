@@ -31,6 +31,7 @@ from airjet_ctrl.randomness import CounterStream, episode_key
 from airjet_gen import learning_cells as gen
 from airjet_gen.controllers import ExportError
 from co_sim.core.master import TO_OBSERVATION
+from co_sim.core.plant import fmu_period
 
 __all__ = ["CellRecord", "record_learning", "continued_controller", "export_learning", "run_replay", "QEMU_BOARDS",
            "ReplayResult"]
@@ -442,7 +443,7 @@ def build_learning_fmu(out: Path, controller: OptionsController, reading, *, con
         raise ExportError(f"kind {kind!r}: expected one of {', '.join(lc.KINDS)}, AirJetLearningController3")
     task = reading.task("conveying-local")
     layout = fmu_layout(task.fmu)
-    period = _plant_period(task.fmu)
+    period = fmu_period(task.fmu)
     limit = int(round(task.max_duration / period)) if max_periods is None else int(max_periods)
     config = _config(controller, continues, {"task": "conveying-local", "reading": reading.name})
     header = lc.fmu_header(guid="GUID", area=layout.area, x_target=task.x_target(layout), seed=seed,
@@ -529,7 +530,7 @@ def per_cell_ssp(out: Path, cell_fmu: Path, reward_fmu: Path, reading) -> Path:
 
     task = reading.task("conveying-local")
     layout = fmu_layout(task.fmu)
-    period = _plant_period(task.fmu)
+    period = fmu_period(task.fmu)
     plant_fmu = find_fmu(task.fmu)
     M, D = layout.n_nozzles, layout.n_detectors
     cell_connectors = [_connector(f"bit[{b + 1}]", "input", "Boolean") for b in range(5)]
@@ -608,14 +609,6 @@ def run_per_cell_libcosim(ssp: Path, starts: list[dict], work: Path, seed: int =
     return out, previous
 
 
-def _plant_period(fmu: str) -> float:
-    from fmpy import read_model_description
-
-    from co_sim.core.plant import find_fmu
-
-    return float(read_model_description(str(find_fmu(fmu)), validate=False).defaultExperiment.stepSize)
-
-
 def episode_parameters(reading, seed: int, episode: int) -> dict:
     """The plant's parameters (SI) of episode ``episode`` of AirJet's learning loop: the task's fixed ones, the
     reading's, the start the task draws and the failure seed (``Simulation._begin``'s draws, in its order)."""
@@ -650,7 +643,7 @@ def learning_ssp(out: Path, learning_fmu: Path, reading) -> Path:
 
     task = reading.task("conveying-local")
     layout = fmu_layout(task.fmu)
-    period = _plant_period(task.fmu)
+    period = fmu_period(task.fmu)
     return gen_ssp(out, find_fmu(task.fmu), learning_fmu, n_nozzles=layout.n_nozzles, reads="detectors",
                    n_detectors=layout.n_detectors, plant_parameters={**task.fixed, **reading.parameters_in_force},
                    stop_time=task.max_duration + 2 * period, period=period, also_reads=("x", "y"))
@@ -791,7 +784,7 @@ def run_learning_fmpy(plant_fmu: Path, learning_fmu: Path, reading, episodes: in
 
     from co_sim.core.plant import fmu_layout
 
-    period = _plant_period("surface")
+    period = fmu_period("surface")
     layout = fmu_layout(plant_fmu)
     md_p = read_model_description(str(plant_fmu), validate=False)
     md_c = read_model_description(str(learning_fmu), validate=False)
@@ -948,7 +941,7 @@ def _write_learning_fmi(stage: Path, controller: OptionsController, reading, as_
     stage.mkdir(parents=True, exist_ok=True)
     continues = source.startswith("policy")
     task = reading.task("conveying-local")
-    period = _plant_period(task.fmu)
+    period = fmu_period(task.fmu)
     if as_ == "ssp-per-cell":
         cell = build_learning_fmu(stage / "AirJetLearningCell.fmu", controller, reading, continues=continues,
                                   seed=seed, kind="AirJetLearningCell")
@@ -1050,7 +1043,7 @@ def bundle_cells(out: Path, controller: OptionsController, reading, *, source: s
         _write_learning_fmi(stage / "cells", controller, reading, "ssp-per-cell", source=source, seed=seed,
                             episodes=episodes)
         (stage / "README.md").write_text(_BUNDLE_README.format(
-            source=source, reading=reading.name, period=_plant_period(reading.task("conveying-local").fmu),
+            source=source, reading=reading.name, period=fmu_period(reading.task("conveying-local").fmu),
             budget=_budget(stage / "c")))
         written = sorted(p.relative_to(stage) for p in stage.rglob("*") if p.is_file())
         folder.commit()
@@ -1066,7 +1059,7 @@ def run_learning_fmpy_ssp(ssp: Path, parameters: dict, periods: int, seed: int =
     from fmpy.ssp.simulation import simulate_ssp
     from fmpy.ssp.ssd import Parameter, ParameterSet
 
-    period = _plant_period("surface")
+    period = fmu_period("surface")
     pset = ParameterSet(name="start", parameters=[Parameter(name=f"plant.{k}", value=v) for k, v in parameters.items()]
                         + [Parameter(name="controller.seed", value=int(seed))])
     result = simulate_ssp(str(ssp), stop_time=(periods - 0.5) * period, step_size=period, parameter_set=pset)

@@ -87,6 +87,13 @@ class Variable:
         return "discrete"
 
 
+#: the largest start speed, m/s: the air cannot drive the part much faster than the main jet (5.5 m/s); a start
+#: above twice that is no state of this model (a reading: fmu_build/MODEL.md, "Ranges")
+MAX_START_SPEED = 10.0
+#: the largest start spin, rad/s
+MAX_START_SPIN = 1e4
+
+
 def variables(layout: dict) -> list[Variable]:
     """The FMU's variables in value-reference order (vr = position in the list)."""
     area = layout["area"]
@@ -113,12 +120,18 @@ def variables(layout: dict) -> list[Variable]:
         Variable("failure_period", "Real", P, "Failures are redrawn on a fixed time grid of this period", "failure_period", 0.01, "s", positive=True),
         Variable("seed", "Integer", P, "Seed of the failure draws and of the nozzle gains", "seed", 0, None),
         Variable("gain_dispersion", "Real", P, "Standard deviation of each nozzle's relative jet-speed gain (0: identical nozzles)", "gain_dispersion", 0.0, None, min=0.0, max=1.0),
+        # the start speeds' bounds (fmu_build/MODEL.md, "Ranges"): a speed the air cannot give the part (about twice
+        # the main jet's 5.5 m/s), a spin of 10^4 rad/s.  The positions stay unbounded: the strip's tasks lock x at
+        # a centre line outside its layout's area, and a part may start off the surface (it then leaves at once)
         Variable("x0", "Real", P, "Initial x of the object's centre G", "x0", x_mid, "m"),
         Variable("y0", "Real", P, "Initial y of the object's centre G", "y0", y_mid, "m"),
         Variable("theta0", "Real", P, "Initial orientation of the object", "theta0", 0.0, "rad"),
-        Variable("vx0", "Real", P, "Initial x-speed of the object (ignored when lock_x)", "vx0", 0.0, "m/s"),
-        Variable("vy0", "Real", P, "Initial y-speed of the object (ignored when lock_y)", "vy0", 0.0, "m/s"),
-        Variable("omega0", "Real", P, "Initial angular speed of the object (ignored when lock_theta)", "omega0", 0.0, "rad/s"),
+        Variable("vx0", "Real", P, "Initial x-speed of the object (ignored when lock_x)", "vx0", 0.0, "m/s",
+                 min=-MAX_START_SPEED, max=MAX_START_SPEED),
+        Variable("vy0", "Real", P, "Initial y-speed of the object (ignored when lock_y)", "vy0", 0.0, "m/s",
+                 min=-MAX_START_SPEED, max=MAX_START_SPEED),
+        Variable("omega0", "Real", P, "Initial angular speed of the object (ignored when lock_theta)", "omega0", 0.0,
+                 "rad/s", min=-MAX_START_SPIN, max=MAX_START_SPIN),
         Variable("lock_x", "Boolean", P, "Lock the x degree of freedom (x stays x0, vx = 0)", "lock_x", 0),
         Variable("lock_y", "Boolean", P, "Lock the y degree of freedom (y stays y0, vy = 0)", "lock_y", 0),
         Variable("lock_theta", "Boolean", P, "Lock the rotation (theta stays theta0, omega = 0)", "lock_theta", 0),
