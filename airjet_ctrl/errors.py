@@ -15,6 +15,9 @@ kind                          built-in base                   raised when
 ``co_sim.FMIError``           ``RuntimeError``                an FMI function returned an error
                                                               status (it carries the status)
 ``co_sim.PlantClosedError``   ``RuntimeError``                a closed plant is used
+:class:`MachineError`         ``OSError``                     the machine refused: a full disk, a
+                                                              file-size limit, an unwritable or
+                                                              missing temporary folder
 ``airjet_gen.ExportError``    ``ValueError``                  a controller cannot be exported
                                                               as asked (format, size, platform)
 ============================  ==============================  =================================
@@ -22,7 +25,7 @@ kind                          built-in base                   raised when
 Anything else escaping AirJet is a bug, and the command line shows its traceback.
 """
 
-__all__ = ["AirJetError", "InputError", "FileFormatError", "LayoutError"]
+__all__ = ["AirJetError", "InputError", "FileFormatError", "LayoutError", "MachineError", "MACHINE_ERRNOS"]
 
 
 class AirJetError(Exception):
@@ -42,3 +45,14 @@ class FileFormatError(AirJetError, ValueError):
 
 class LayoutError(FileFormatError):
     """A layout file or layout data is malformed; the message names the field."""
+
+
+class MachineError(AirJetError, OSError):
+    """The machine refused what AirJet asked of it (a full disk, a file-size limit, an unwritable or missing
+    temporary folder); the message names the file and the cause, and nothing is left half-written."""
+
+
+#: the errno values of an OSError that are the machine's refusal, not AirJet's bug: no space, a file too large, a
+#: quota, a read-only file system, no permission, too many open files
+MACHINE_ERRNOS = frozenset(getattr(__import__("errno"), n) for n in (
+    "ENOSPC", "EFBIG", "EDQUOT", "EROFS", "EACCES", "EPERM", "EMFILE", "ENFILE") if hasattr(__import__("errno"), n))

@@ -188,3 +188,48 @@ def test_modelica_check_exit_code_follows_the_per_scenario_limits(monkeypatch, c
     assert cli.main(["modelica-check", "--limit", "1e-6"]) == 0  # an explicit blanket limit still works
     assert cli.main(["modelica-check", "--rtol", "1e-6"]) == 2  # limits measured at 1e-9 only
     assert "pass --limit M" in capsys.readouterr().err
+
+
+def _temp_leftovers(tmpdir) -> set:
+    import glob
+    import os
+
+    return set(glob.glob(os.path.join(str(tmpdir), "airjet-*")))
+
+
+def test_the_machine_refusing_the_fmus_extraction_is_one_line(tmp_path):
+    """`airjet demo` under a file-size limit smaller than the FMU's binary: one line naming the FMU and the cause,
+    exit 2, no --out, no extraction folder left (it was an OSError traceback, the folders left behind)."""
+    import os
+    import resource
+
+    tmpdir = tmp_path / "tmp"
+    tmpdir.mkdir()
+
+    def limit():  # in the child only: 20 KB per file
+        resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, 20_000))
+
+    r = subprocess.run([sys.executable, "-m", "co_sim.cli", "demo", "--out", str(tmp_path / "o")], capture_output=True,
+                       text=True, env={**os.environ, "TMPDIR": str(tmpdir)}, preexec_fn=limit)
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and "cannot be extracted into" in r.stderr, r.stderr
+    assert "File too large" in r.stderr
+    assert not (tmp_path / "o").exists() and not _temp_leftovers(tmpdir)
+
+
+def test_an_output_the_machine_refuses_is_one_line_and_leaves_no_out(tmp_path):
+    """`airjet simulate` whose outputs meet a file-size limit (the FMU extracts; its trajectory does not fit): one
+    line, exit 2, nothing half-written, and the --out this run made removed (it was left empty)."""
+    import os
+    import resource
+
+    def limit():  # 110 KB per file: above the FMU's largest file (its binary, 99 KB), below the trajectory (136 KB)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (110_000, 110_000))
+
+    r = subprocess.run([sys.executable, "-m", "co_sim.cli", "simulate", "--task", "stabilization", "--controller",
+                        "pvf", "--y0", "6", "--duration", "10", "--out", str(tmp_path / "o")], capture_output=True,
+                       text=True, env=os.environ.copy(), preexec_fn=limit)
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and "cannot write" in r.stderr, r.stderr
+    assert "File too large" in r.stderr and "nothing of this run was kept" in r.stderr
+    assert not (tmp_path / "o").exists()  # the --out this run made, empty: removed

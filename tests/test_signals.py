@@ -263,7 +263,7 @@ def test_sigint_on_games_kills_workers_and_writes_nothing(tmp_path):
     line = _one_line(err)
     assert "stopped by SIGINT" in line and "cells had finished; nothing written" in line, line
     assert took < STOP_WITHIN_S, took
-    assert [p for p in out.iterdir()] == [] and _staging(out) == []
+    assert not out.exists()  # nothing written: the --out this run made is removed with its staging folder
 
 
 def test_a_signal_inside_signals_held_is_raised_when_the_block_ends_even_with_another_thread():

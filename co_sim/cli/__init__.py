@@ -14,11 +14,12 @@ import os
 import sys
 
 from airjet_ctrl import AirJetError
+from airjet_ctrl.errors import MACHINE_ERRNOS
 from co_sim.core.learner_path import CHOICES as LEARNER_PATHS
 from co_sim.core.learner_path import check_path
 
 from . import interop, loop, studies
-from .options import Parser, UsageError
+from .options import Parser, UsageError, remove_empty_outs
 
 __all__ = ["build_parser", "main", "UsageError"]
 
@@ -50,9 +51,19 @@ def main(argv: list[str] | None = None) -> int:
         check_path()  # a bad path, or c without its library: refused before the command makes anything
         code = args.handler(args)
     except AirJetError as exc:  # the errors AirJet raises on purpose: one line, exit 2
+        remove_empty_outs()
         print(f"airjet {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # the machine's refusals (a full disk, a file-size limit, no permission): one line, exit 2
+        if exc.errno not in MACHINE_ERRNOS:
+            raise
+        remove_empty_outs()
+        where = f": {exc.filename}" if exc.filename else ""
+        print(f"airjet {args.command}: error: the machine refused{where}: {exc.strerror} (a full disk, a file-size "
+              "limit, a quota or a folder it may not write)", file=sys.stderr)
+        return 2
     except KeyboardInterrupt as exc:  # SIGINT / SIGTERM (co_sim.runs.lifecycle.Interrupted): one line, 128 + signal
+        remove_empty_outs()
         signum = getattr(exc, "signum", 2)
         print(f"airjet {args.command}: {getattr(exc, 'message', None) or 'stopped by SIGINT'}", file=sys.stderr)
         return 128 + signum

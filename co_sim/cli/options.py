@@ -80,6 +80,10 @@ def real_time_factor(text: str) -> float:
     return value
 
 
+#: the --out folders this process made (out_dir): a command that fails removes the ones still empty
+MADE_OUT: list[Path] = []
+
+
 def out_dir(path: Path, files: list[str], force: bool) -> Path:
     from co_sim.runs.lifecycle import check_out
 
@@ -87,8 +91,20 @@ def out_dir(path: Path, files: list[str], force: bool) -> Path:
     existing = [f for f in files if (path / f).exists()]
     if existing and not force:
         raise UsageError(f"--out {path}: {existing[0]} exists; choose another folder or pass --force")
+    if not path.exists():
+        MADE_OUT.append(path)
     path.mkdir(parents=True, exist_ok=True)
     return path
+
+
+def remove_empty_outs() -> None:
+    """The --out folders this command made and left empty (it failed before writing anything): removed."""
+    while MADE_OUT:
+        path = MADE_OUT.pop()
+        try:
+            path.rmdir()  # only an empty folder
+        except OSError:
+            pass
 
 
 def add_quiet(p) -> None:

@@ -331,6 +331,27 @@ def _convert(name: str, var, value):
     raise InputError(f"parameter {name}: variables of type {type_} cannot be set")  # pragma: no cover
 
 
+def _extract(path: Path) -> str:
+    """``path`` extracted into a new temporary folder (``airjet-fmu-*``), removed again if anything fails; the
+    machine's refusals (a full disk, a file-size limit, an unwritable TMPDIR) as one :class:`MachineError`."""
+    from airjet_ctrl.errors import MACHINE_ERRNOS, MachineError
+
+    folder, done = None, False
+    try:
+        folder = tempfile.mkdtemp(prefix="airjet-fmu-")
+        extract(str(path), folder)
+        done = True
+        return folder
+    except OSError as exc:
+        if exc.errno not in MACHINE_ERRNOS and not isinstance(exc, FileNotFoundError):
+            raise
+        raise MachineError(f"{path}: cannot be extracted into {tempfile.gettempdir()}: {exc.strerror or exc} (a full "
+                           "disk, a file-size limit or an unwritable temporary folder; TMPDIR names another)") from None
+    finally:
+        if folder is not None and not done:  # a half-extracted folder (or an interrupted one) is not left behind
+            shutil.rmtree(folder, ignore_errors=True)
+
+
 class Snapshot:
     """A saved state of one :class:`Plant` (an FMU state), opaque.
 
@@ -408,13 +429,10 @@ class Plant:
         # ``extracted``: a folder where this FMU is already extracted (co_sim.core.batch shares one among
         # its instances, so they share one loaded library); it is then not removed at close
         self._owns_dir = extracted is None
-        self._dir = tempfile.mkdtemp(prefix="airjet-fmu-") if extracted is None else str(extracted)
         if extracted is None:
-            try:
-                extract(str(self.path), self._dir)
-            except BaseException:
-                shutil.rmtree(self._dir, ignore_errors=True)
-                raise
+            self._dir = _extract(self.path)
+        else:
+            self._dir = str(extracted)
         self.layout = Layout.from_json(Path(self._dir) / "resources" / "layout.json")
         self._vars = {v.name: v for v in self.model_description.modelVariables}
         self._vr = {name: v.valueReference for name, v in self._vars.items()}
