@@ -95,9 +95,9 @@ def test_fmu_tests_pass_under_address_and_undefined_behaviour_sanitizers(tmp_pat
     assert "runtime error" not in r.stderr and "AddressSanitizer" not in r.stderr
 
 
-def test_training_killed_at_a_random_moment_resumes_to_the_same_tables(tmp_path):
-    """SIGKILL an `airjet train` process while it trains, after a checkpoint; --resume ends with the uninterrupted
-    tables."""
+def test_training_killed_at_a_checkpoint_boundary_resumes_to_the_same_tables(tmp_path):
+    """SIGKILL an `airjet train` process right after it wrote a given checkpoint (the child's own signal: its atomic
+    checkpoint file), not after a sleep; --resume ends with the uninterrupted tables."""
     import csv
     import json
     import signal
@@ -105,7 +105,7 @@ def test_training_killed_at_a_random_moment_resumes_to_the_same_tables(tmp_path)
 
     from airjet_ctrl.tabular import TabularController
 
-    trials, every = 60, 5
+    trials, every, target = 60, 5, 10
     airjet = str(Path(sys.executable).parent / "airjet")
     args = ["train", "--task", "stabilization", "--trials", str(trials), "--checkpoint-every", str(every),
             "--seed", "4", "--no-progress"]
@@ -114,17 +114,16 @@ def test_training_killed_at_a_random_moment_resumes_to_the_same_tables(tmp_path)
     with open(tmp_path / "whole" / "history.csv") as f:
         whole_steps = [int(row["steps"]) for row in csv.DictReader(f)]
     assert len(whole_steps) == trials and sum(whole_steps) == whole_summary["train_steps"]
-    # the kill comes at a random moment in the first half of the training time left after the first
-    # checkpoint, as measured on the uninterrupted run: well before training ends, on a slow or a fast machine
-    delay = float(np.random.default_rng().uniform(0.0, 0.5)) * whole_summary["train_wall_s"] * (1 - every / trials)
     cut = tmp_path / "cut"
     proc = subprocess.Popen([airjet, *args, "--out", str(cut)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     ckpt = cut / "checkpoint.npz"
     deadline = time.time() + 120
-    while not ckpt.exists() and time.time() < deadline and proc.poll() is None:
-        time.sleep(0.01)
-    assert ckpt.exists(), "no checkpoint was written"
-    time.sleep(delay)
+    # the child says where it is by its checkpoint (written atomically: a read sees a whole file): the kill comes
+    # as soon as it has written episode `target`'s, 50 episodes before the training's end
+    while time.time() < deadline and proc.poll() is None:
+        if ckpt.exists() and TabularController.load(ckpt).meta["checkpoint_episode"] >= target:
+            break
+        time.sleep(0.002)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     # the process was still running when it was killed, and training had not ended
@@ -132,7 +131,7 @@ def test_training_killed_at_a_random_moment_resumes_to_the_same_tables(tmp_path)
     for final in ("policy.npz", "history.csv", "summary.json"):
         assert not (cut / final).exists(), f"{final} was written before the kill"
     killed_at = TabularController.load(ckpt).meta["checkpoint_episode"]
-    assert every <= killed_at < trials and killed_at % every == 0, killed_at
+    assert target <= killed_at < trials and killed_at % every == 0, killed_at
     r = subprocess.run([airjet, *args, "--out", str(cut), "--resume"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     # the resumed run trained exactly the episodes after the checkpoint: its own step count is theirs
@@ -141,7 +140,7 @@ def test_training_killed_at_a_random_moment_resumes_to_the_same_tables(tmp_path)
     assert TabularController.load(ckpt).meta["checkpoint_episode"] == trials
     whole = TabularController.load(tmp_path / "whole" / "policy.npz").learners.Q
     resumed = TabularController.load(cut / "policy.npz").learners.Q
-    print(f"\nkilled {delay:.2f} s after the first checkpoint, at the checkpoint of episode {killed_at}; "
+    print(f"\nkilled after the checkpoint of episode {killed_at} (waited for {target}); "
           f"resumed to {trials} ({resumed_summary['train_steps']} of {whole_summary['train_steps']} steps)")
     assert np.array_equal(whole, resumed)
     assert (cut / "history.csv").read_text() == (tmp_path / "whole" / "history.csv").read_text()
