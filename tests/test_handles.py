@@ -210,3 +210,44 @@ def test_fmi3_freed_foreign_and_by_value_handles_are_refused():
             assert do(bad, 0.0, 0.01, 1, *(ctypes.byref(f) for f in flags)) == 3
     finally:
         b.freeInstance()
+
+
+def test_the_registry_holds_4096_live_instances_and_refuses_the_next_in_one_message(tmp_path):
+    """The plant FMU in one process: 4096 live instances (AJ_REGISTRY_CAPACITY, the documented limit), the 4097th
+    refused by fmi2Instantiate (NULL, one error message: the limit is part of the interface, fmu_build/MODEL.md), and a
+    freed one makes room again."""
+    import ctypes
+
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+
+    from co_sim.core.plant import find_fmu
+
+    path = find_fmu("surface")
+    md = read_model_description(str(path), validate=False)
+    folder = extract(str(path), unzipdir=str(tmp_path / "x"))
+    messages = []  # (status, category): the text is a vararg ("%s", message) a ctypes callback cannot read
+    logger = fmi2CallbackLoggerTYPE(lambda env, name, status, cat, msg: messages.append((status, cat.decode())))
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = logger
+    callbacks.allocateMemory, callbacks.freeMemory = defaultCallbacks.allocateMemory, defaultCallbacks.freeMemory
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier="AirJetSurface", instanceName="probe")
+    new, free = slave.dll.fmi2Instantiate, slave.dll.fmi2FreeInstance
+    new.restype, free.argtypes = ctypes.c_void_p, [ctypes.c_void_p]
+    args = (b"i", 1, md.guid.encode(), b"", ctypes.byref(callbacks), 0, 0)
+    live = []
+    try:
+        for _ in range(4096):
+            handle = new(*args)
+            assert handle, f"instance {len(live) + 1} refused: {messages[-1:]}"
+            live.append(handle)
+        before = len(messages)
+        assert new(*args) is None
+        assert messages[before:] == [(3, "logStatusError")]  # one fmi2Error message: "... 4096 instances ... alive"
+        free(live.pop())
+        handle = new(*args)
+        assert handle
+        live.append(handle)
+    finally:
+        for handle in live:
+            free(handle)
