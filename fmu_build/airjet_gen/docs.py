@@ -26,6 +26,8 @@ FMI3_NAMES = {
     "fmi2DeSerializeFMUstate": "fmi3DeserializeFMUState",
     "fmi2FreeInstance": "fmi3FreeInstance",
     "fmi2SetDebugLogging": "fmi3SetDebugLogging",
+    "fmi2Instantiate": "fmi3InstantiateCoSimulation",
+    "fmi2GetFMUstate": "fmi3GetFMUState",
 }
 FMI3_MODEL_MD_NOTE = """
 This copy describes the FMI 3.0 co-simulation FMU: its valves are the `Int8` array `valve`,
