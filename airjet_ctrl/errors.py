@@ -53,6 +53,8 @@ class MachineError(AirJetError, OSError):
 
 
 #: the errno values of an OSError that are the machine's refusal, not AirJet's bug: no space, a file too large, a
-#: quota, a read-only file system, no permission, too many open files
+#: quota, a read-only file system, no permission, too many open files; and a path the system cannot take (a name
+#: too long, a file where a folder should be, a loop of links)
 MACHINE_ERRNOS = frozenset(getattr(__import__("errno"), n) for n in (
-    "ENOSPC", "EFBIG", "EDQUOT", "EROFS", "EACCES", "EPERM", "EMFILE", "ENFILE") if hasattr(__import__("errno"), n))
+    "ENOSPC", "EFBIG", "EDQUOT", "EROFS", "EACCES", "EPERM", "EMFILE", "ENFILE", "ENAMETOOLONG", "ENOTDIR", "ELOOP",
+    "EISDIR") if hasattr(__import__("errno"), n))

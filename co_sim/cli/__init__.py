@@ -58,9 +58,10 @@ def main(argv: list[str] | None = None) -> int:
         if exc.errno not in MACHINE_ERRNOS:
             raise
         remove_empty_outs()
-        where = f": {exc.filename}" if exc.filename else ""
+        name = str(exc.filename) if exc.filename else ""
+        where = f": {name[:80]}..." if len(name) > 80 else (f": {name}" if name else "")
         print(f"airjet {args.command}: error: the machine refused{where}: {exc.strerror} (a full disk, a file-size "
-              "limit, a quota or a folder it may not write)", file=sys.stderr)
+              "limit, a quota, a folder it may not write, or a path it cannot take)", file=sys.stderr)
         return 2
     except KeyboardInterrupt as exc:  # SIGINT / SIGTERM (co_sim.runs.lifecycle.Interrupted): one line, 128 + signal
         remove_empty_outs()

@@ -1,0 +1,208 @@
+"""The `airjet` command fuzzed as the FMU is: argument lists drawn from each subcommand's own parser.
+
+Every subcommand's options are read from its argparse parser (so a new option is fuzzed the day it
+is added). An example draws a subcommand, a few of its options, and for each a value: one of its
+choices, a number at an edge (0, -1, huge, nan, inf, a fraction), an empty or unicode string, or a
+path that exists or not, a folder, or a file of a kind the commands read (a policy, a checkpoint, a
+sweep TOML, a run folder, an FMU), valid, truncated or of another kind.  It runs in this process
+(``co_sim.cli.main``) against a fresh ``--out``, and must:
+
+* exit 0, or exit 2 with exactly one line on stderr (argparse's usage errors are two lines: its usage
+  and its one error line), or 130/143 on a signal;
+* print no traceback (an exception escaping ``main`` fails the example);
+* leave nothing in ``--out`` after an exit 2, and no ``airjet-*`` folder or file in the temporary
+  directory after any run.
+
+A run that passes every check starts real work; a budget (``RUN_BUDGET_S``, SIGALRM) cuts it, and it
+counts as "ran". ``--jobs`` is always 1 (worker pools are fuzzed by tests/test_signals.py and
+test_executor.py), and ``sweep`` with a scheduler address is not drawn (no network).
+
+``AIRJET_FUZZ_EXAMPLES=20000 pytest tests/test_cli_fuzz.py -s`` draws the nightly size instead of CI's 150
+(derandomized: the same examples on every machine) and prints the counts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import os
+import signal
+import tempfile
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from co_sim.cli import build_parser, main
+
+RUN_BUDGET_S = 1.5
+OUTCOMES: Counter = Counter()
+#: options the fuzzer leaves alone: --out (it is the run's), --jobs (always 1), help, --force (always given)
+SKIPPED = {"--out", "--jobs", "-h", "--help", "--force", "--scheduler", "--connect-timeout"}
+NUMBERS = ["0", "-1", "1", "2", "0.5", "-0.001", "1e300", "-1e300", "nan", "inf", "-inf", "3", "10", "1000000",
+           "2.5", "0x10", "1_000"]
+STRINGS = ["", " ", "é✓", "x" * 300, "a=b", "K=1", "K=nan", "=", "--", "-", "🙂"]
+
+
+class _Budget(Exception):
+    """The run passed its checks and started real work: cut."""
+
+
+def _subcommands() -> dict[str, argparse.ArgumentParser]:
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return dict(sub.choices)
+
+
+SUBCOMMANDS = _subcommands()
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    """Files of the kinds the commands read, valid and hostile."""
+    import shutil
+
+    from airjet_ctrl.learners import LearnerConfig, QLearners
+    from airjet_ctrl.tabular import TabularController, nozzle_agents
+    from airjet_ctrl.tiles import stabilization_tiling
+    from co_sim.core.plant import find_fmu, fmu_layout
+
+    d = tmp_path_factory.mktemp("fuzzfiles")
+    tiling = stabilization_tiling()
+    layout = fmu_layout("strip")
+    agents = nozzle_agents(layout) if False else np.arange(layout.n_nozzles) % 10
+    ctl = TabularController(QLearners(10, tiling.n_states, 3, LearnerConfig()), tiling, agents, "y",
+                            meta={"task": "stabilization"})
+    ctl.save(d / "policy.npz")
+    raw = (d / "policy.npz").read_bytes()
+    (d / "truncated.npz").write_bytes(raw[: len(raw) // 2])
+    (d / "garbage.npz").write_bytes(os.urandom(2000))
+    (d / "sweep.toml").write_text('[sweep]\ntask = "stabilization"\nalgo = ["q"]\ntrials = [1]\nseeds = [1]\n')
+    (d / "bad.toml").write_text("[sweep\nthis is = not toml")
+    (d / "empty").mkdir()
+    run = d / "run"
+    run.mkdir()
+    (run / "trajectory.csv").write_text("t,x\n0,nan\n")
+    shutil.copy2(find_fmu("strip"), d / "strip.fmu")
+    (d / "broken.fmu").write_bytes(raw[:100])
+    return [str(p) for p in sorted(d.iterdir())] + [str(d / "missing.npz"), str(d / "no" / "such" / "dir")]
+
+
+def _option_values(action: argparse.Action, paths: list[str]):
+    choices = [str(c) for c in action.choices] if action.choices else []
+    pool = choices * 3 + NUMBERS + STRINGS + paths
+    return st.sampled_from(pool)
+
+
+@st.composite
+def command_lines(draw, paths):
+    name = draw(st.sampled_from(sorted(n for n in SUBCOMMANDS if n not in ("sweep",)) + ["sweep"]))
+    parser = SUBCOMMANDS[name]
+    argv = [name]
+    actions = [a for a in parser._actions if not set(a.option_strings) & SKIPPED and a.dest != "help"]
+    positionals = [a for a in actions if not a.option_strings]
+    options = [a for a in actions if a.option_strings]
+    for a in positionals:
+        if draw(st.booleans()) or a.nargs not in ("?", "*"):
+            argv.append(draw(_option_values(a, paths)))
+    for a in draw(st.lists(st.sampled_from(options), max_size=4, unique_by=lambda a: a.dest)) if options else []:
+        argv.append(a.option_strings[0])
+        if a.nargs == 0:  # a flag
+            continue
+        count = 1 if a.nargs in (None, "?") else draw(st.integers(1, 3))
+        argv += [draw(_option_values(a, paths)) for _ in range(count)]
+    if any(a.dest == "jobs" for a in parser._actions):
+        argv += ["--jobs", "1"]
+    return argv
+
+
+def _temp_leftovers() -> set:
+    tmp = Path(tempfile.gettempdir())
+    return {p.name for p in tmp.glob("airjet-*")} | {p.name for p in tmp.glob("tmp*airjet*")}
+
+
+def _run(argv: list[str], out: Path) -> tuple[int, str, str]:
+    """``main(argv + --out out)`` in this process, cut after RUN_BUDGET_S: (exit code, stdout, stderr)."""
+    stdout, stderr = io.StringIO(), io.StringIO()
+    parser = SUBCOMMANDS[argv[0]]
+    takes_out = any("--out" in a.option_strings for a in parser._actions)
+    full = [*argv, *(["--out", str(out)] if takes_out else []),
+            *(["--force"] if any("--force" in a.option_strings for a in parser._actions) else [])]
+
+    def cut(signum, frame):
+        raise _Budget
+
+    old = signal.signal(signal.SIGALRM, cut)
+    signal.setitimer(signal.ITIMER_REAL, RUN_BUDGET_S)
+    try:
+        with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+            try:
+                code = main(full)
+            except SystemExit as exc:  # argparse's usage errors and --help
+                code = exc.code if isinstance(exc.code, int) else 2
+    except _Budget:
+        code = "ran"
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+    return code, stdout.getvalue(), stderr.getvalue()
+
+
+def _stop_children() -> None:
+    """A run cut by the budget may have started worker processes: they go, with what they held."""
+    import psutil
+
+    for child in psutil.Process().children(recursive=True):
+        with contextlib.suppress(psutil.Error):
+            child.kill()
+    psutil.wait_procs(psutil.Process().children(recursive=True), timeout=5)
+
+
+def _check(argv, code, err, out: Path) -> None:
+    assert "Traceback" not in err, (argv, err)
+    if code == "ran":
+        OUTCOMES["ran past its checks (cut)"] += 1
+        return
+    assert code in (0, 2, 130, 143), (argv, code, err)
+    if code == 2:
+        lines = err.strip().splitlines()
+        # one line of ours, or argparse's usage line(s) and its one error line
+        assert len(lines) == 1 or lines[-1].startswith("airjet"), (argv, err)
+        assert len(lines) == 1 or lines[0].startswith("usage:"), (argv, err)
+        assert not out.exists() or not any(out.iterdir()), (argv, sorted(p.name for p in out.iterdir()))
+        OUTCOMES["refused (exit 2)"] += 1
+    else:
+        OUTCOMES[f"exit {code}"] += 1
+
+
+#: CI's examples, or AIRJET_FUZZ_EXAMPLES of them (the nightly size: 20000)
+EXAMPLES = int(os.environ.get("AIRJET_FUZZ_EXAMPLES", "150"))
+PROFILE = settings(max_examples=EXAMPLES, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
+
+
+@pytest.mark.filterwarnings("ignore")
+def test_the_airjet_command_fuzzed_never_tracebacks_leaks_or_leaves_an_out(files, tmp_path):
+    before = _temp_leftovers()
+    counter = iter(range(10**9))
+
+    @PROFILE
+    @given(argv=command_lines(files))
+    def run(argv):
+        nonlocal before
+        out = tmp_path / f"o{next(counter)}"
+        code, _, err = _run(argv, out)
+        _check(argv, code, err, out)
+        if code == "ran":  # cut by SIGALRM, which no command handles: its workers stopped, its leftovers forgiven
+            _stop_children()
+            before = _temp_leftovers()
+            return
+        left = _temp_leftovers() - before
+        assert not left, (argv, left)
+
+    run()
+    print(f"\nairjet fuzzed: {sum(OUTCOMES.values())} examples: " + ", ".join(f"{k} {v}" for k, v in OUTCOMES.items()))
+    assert OUTCOMES["refused (exit 2)"] > 0
