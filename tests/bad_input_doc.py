@@ -196,7 +196,29 @@ def render(rows: dict[str, list[tuple[str, str]]]) -> str:
             out.append("")
             total += len(rows[f])
     out.append(f"{total} cases, each a test.")
+    out += ["", FUZZER]
     return "\n".join(out) + "\n"
+
+
+#: what the command's fuzzer checks (tests/test_cli_fuzz.py): beyond the cases above, the classes they stand for
+FUZZER = """## Beyond the cases: the fuzzers
+
+A list of cases cannot close a class. Three fuzzers draw hostile input instead, and their properties
+hold for every example:
+
+- **The `airjet` command** (`tests/test_cli_fuzz.py`, hypothesis, derandomized; 150 examples in CI,
+  `AIRJET_FUZZ_EXAMPLES=20000` for the nightly size). Argument lists are drawn from every
+  subcommand's own argparse parser (a new option is fuzzed the day it is added): a subcommand, up to
+  four of its options, each with one of its choices, an edge number (0, -1, 1e300, nan, inf, 0x10,
+  1_000), an empty, unicode or 300-character string, or a path that exists or not, a folder, or a file
+  of a kind the commands read (a policy, truncated, random bytes, a sweep TOML, valid or broken, a run
+  folder, an FMU, whole or broken). Every run exits 0, or 2 with one line (argparse's usage errors: its
+  usage and one error line), prints no traceback, leaves nothing in `--out` after an exit 2 and no
+  `airjet-*` file or folder in the temporary directory. A run that passes every check and starts real
+  work is cut after 1.5 s and counted as such; `--jobs` is 1 and no scheduler address is drawn.
+- **The FMUs' raw functions** (`tests/test_fmu_fuzz.py`, `tests/test_fmu3_fuzz.py`) and **the controller
+  FMUs** (`tests/test_controller_fuzz.py`, and `tests/test_learning_fmu.py` for the learning one, learning
+  on): hostile call orders, handles, value references and states; a status, never a crash."""
 
 
 def main() -> int:
