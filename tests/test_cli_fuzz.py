@@ -11,7 +11,9 @@ sweep TOML, a run folder, an FMU), valid, truncated or of another kind.  It runs
   and its one error line), or 130/143 on a signal;
 * print no traceback (an exception escaping ``main`` fails the example);
 * leave nothing in ``--out`` after an exit 2, and no ``airjet-*`` folder or file in the temporary
-  directory after any run.
+  directory after any run;
+* never allocate past ``MEMORY_BOUND`` (8 GiB of address space, set with RLIMIT_AS as ``ulimit -v`` does:
+  past it an allocation fails, and the failure is a traceback).
 
 A run that passes every check starts real work; a budget (``RUN_BUDGET_S``, SIGALRM) cuts it, and it
 counts as "ran". ``--jobs`` is always 1 (worker pools are fuzzed by tests/test_signals.py and
@@ -40,6 +42,8 @@ from hypothesis import strategies as st
 from co_sim.cli import build_parser, main
 
 RUN_BUDGET_S = 1.5
+#: the address space the fuzzed commands run in (ulimit -v): a size read from a file and trusted meets it
+MEMORY_BOUND = 8 * 2**30
 OUTCOMES: Counter = Counter()
 #: options the fuzzer leaves alone: --out (it is the run's), --jobs (always 1), help, --force (always given)
 SKIPPED = {"--out", "--jobs", "-h", "--help", "--force", "--scheduler", "--connect-timeout"}
@@ -67,18 +71,23 @@ def files(tmp_path_factory):
     import shutil
 
     from airjet_ctrl.learners import LearnerConfig, QLearners
-    from airjet_ctrl.tabular import TabularController, nozzle_agents
+    from airjet_ctrl.tabular import TabularController
     from airjet_ctrl.tiles import stabilization_tiling
     from co_sim.core.plant import find_fmu, fmu_layout
 
     d = tmp_path_factory.mktemp("fuzzfiles")
     tiling = stabilization_tiling()
     layout = fmu_layout("strip")
-    agents = nozzle_agents(layout) if False else np.arange(layout.n_nozzles) % 10
+    agents = np.arange(layout.n_nozzles) % 10
     ctl = TabularController(QLearners(10, tiling.n_states, 3, LearnerConfig()), tiling, agents, "y",
                             meta={"task": "stabilization"})
     ctl.save(d / "policy.npz")
     raw = (d / "policy.npz").read_bytes()
+    from airjet_ctrl.policy_files import read_policy, write_policy
+
+    meta, data = read_policy(d / "policy.npz")
+    write_policy(d / "huge.npz", {**meta, "n_agents": 10**12}, data)  # sizes that disagree with its tables
+    (d / "checkpoint.npz").write_bytes(raw)  # a policy where a checkpoint is expected
     (d / "truncated.npz").write_bytes(raw[: len(raw) // 2])
     (d / "garbage.npz").write_bytes(os.urandom(2000))
     (d / "sweep.toml").write_text('[sweep]\ntask = "stabilization"\nalgo = ["q"]\ntrials = [1]\nseeds = [1]\n')
@@ -203,6 +212,14 @@ def test_the_airjet_command_fuzzed_never_tracebacks_leaks_or_leaves_an_out(files
         left = _temp_leftovers() - before
         assert not left, (argv, left)
 
-    run()
+    import resource
+
+    limit = resource.getrlimit(resource.RLIMIT_AS)
+    # an allocation past MEMORY_BOUND (a size from a file, trusted) fails as a MemoryError, which is a traceback
+    resource.setrlimit(resource.RLIMIT_AS, (MEMORY_BOUND, limit[1]))
+    try:
+        run()
+    finally:
+        resource.setrlimit(resource.RLIMIT_AS, limit)
     print(f"\nairjet fuzzed: {sum(OUTCOMES.values())} examples: " + ", ".join(f"{k} {v}" for k, v in OUTCOMES.items()))
     assert OUTCOMES["refused (exit 2)"] > 0
