@@ -132,6 +132,8 @@ def test_bad_option_value_is_one_line_and_exit_2(tmp_path):
     (["simulate", "--task", "conveying", "--controller", "pvf", "--vx0", "-501"],
      "--vx0: expected speeds in [-500, 500] mm/s"),
     # issue 32: refused before --out is made, from the FMU's own numbers (its period, its declared ranges)
+    (["games", "--doc", str(Path(__file__).resolve().parent.parent / "build" / "AirJetSurface.fmu")],
+     "not a UTF-8 text file (expected a Markdown page"),  # found by tests/test_cli_fuzz.py: a traceback before
     (["demo", "--vx0", "1e300"], "--vx0 1e+300: expected a speed in [-10000, 10000] mm/s (the plant FMU's range"),
     (["demo", "--duration", "0.001"], "--duration 0.001: expected at least one sample period of the plant, 0.01 s"),
     (["simulate", "--task", "conveying", "--controller", "pvf", "--duration", "0.001"],

@@ -56,14 +56,14 @@ def render_games(cells: dict, learners: list[str], games: list[str], runs: int, 
 def _write_doc(doc: Path, table: str) -> None:
     from co_sim.runs.lifecycle import unique_temp
 
-    text = doc.read_text()
+    text = doc.read_text(encoding="utf-8")
     if text.count(DOC_BEGIN) != 1 or text.count(DOC_END) != 1 or text.index(DOC_BEGIN) > text.index(DOC_END):
         raise InputError(f"--doc {doc}: expected one {DOC_BEGIN} line before one {DOC_END} line")
     head, rest = text.split(DOC_BEGIN)
     _, tail = rest.split(DOC_END)
     tmp = unique_temp(doc)
     try:
-        tmp.write_text(f"{head}{DOC_BEGIN}\n{table}{DOC_END}{tail}")
+        tmp.write_text(f"{head}{DOC_BEGIN}\n{table}{DOC_END}{tail}", encoding="utf-8")
         tmp.replace(doc)
     finally:
         tmp.unlink(missing_ok=True)
@@ -74,9 +74,12 @@ def check_doc(doc: Path | None) -> None:
     if doc is None:
         return
     try:
-        text = Path(doc).read_text()
+        text = Path(doc).read_text(encoding="utf-8")
     except OSError as exc:
         raise InputError(f"--doc {doc}: cannot read it ({exc.strerror})") from None
+    except UnicodeDecodeError:  # a binary file (found by tests/test_cli_fuzz.py: an FMU given as --doc)
+        raise InputError(f"--doc {doc}: not a UTF-8 text file (expected a Markdown page such as docs/GAMES.md)") \
+            from None
     if text.count(DOC_BEGIN) != 1 or text.count(DOC_END) != 1 or text.index(DOC_BEGIN) > text.index(DOC_END):
         raise InputError(f"--doc {doc}: expected one {DOC_BEGIN} line before one {DOC_END} line")
 
