@@ -193,8 +193,19 @@ EXAMPLES = int(os.environ.get("AIRJET_FUZZ_EXAMPLES", "150"))
 PROFILE = settings(max_examples=EXAMPLES, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
 
 
+@pytest.fixture
+def own_tmpdir(tmp_path, monkeypatch):
+    """A temporary directory of this test alone (other tests and processes share the machine's): what a run leaves
+    there is its own."""
+    folder = tmp_path / "tmpdir"
+    folder.mkdir()
+    monkeypatch.setenv("TMPDIR", str(folder))
+    monkeypatch.setattr(tempfile, "tempdir", str(folder))
+    return folder
+
+
 @pytest.mark.filterwarnings("ignore")
-def test_the_airjet_command_fuzzed_never_tracebacks_leaks_or_leaves_an_out(files, tmp_path):
+def test_the_airjet_command_fuzzed_never_tracebacks_leaks_or_leaves_an_out(files, tmp_path, own_tmpdir):
     before = _temp_leftovers()
     counter = iter(range(10**9))
 
