@@ -5,7 +5,6 @@ from __future__ import annotations
 import csv
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
@@ -133,8 +132,6 @@ def test_bad_option_value_is_one_line_and_exit_2(tmp_path):
     (["simulate", "--task", "conveying", "--controller", "pvf", "--vx0", "-501"],
      "--vx0: expected speeds in [-500, 500] mm/s"),
     # issue 32: refused before --out is made, from the FMU's own numbers (its period, its declared ranges)
-    (["games", "--doc", str(Path(__file__).resolve().parent.parent / "build" / "AirJetSurface.fmu")],
-     "not a UTF-8 text file (expected a Markdown page"),  # found by tests/test_cli_fuzz.py: a traceback before
     (["demo", "--vx0", "1e300"], "--vx0 1e+300: expected a speed in [-10000, 10000] mm/s (the plant FMU's range"),
     (["demo", "--duration", "0.001"], "--duration 0.001: expected at least one sample period of the plant, 0.01 s"),
     (["simulate", "--task", "conveying", "--controller", "pvf", "--duration", "0.001"],
@@ -236,3 +233,15 @@ def test_an_output_the_machine_refuses_is_one_line_and_leaves_no_out(tmp_path):
     assert len(r.stderr.strip().splitlines()) == 1 and "cannot write" in r.stderr, r.stderr
     assert "File too large" in r.stderr and "nothing of this run was kept" in r.stderr
     assert not (tmp_path / "o").exists()  # the --out this run made, empty: removed
+
+
+def test_games_doc_on_a_binary_file_is_one_line(tmp_path):
+    """`airjet games --doc` on a binary file (an FMU): one line, exit 2, no --out (found by tests/test_cli_fuzz.py:
+    a UnicodeDecodeError traceback before)."""
+    binary = tmp_path / "doc.fmu"
+    binary.write_bytes(bytes(range(256)) * 8)
+    r = subprocess.run([sys.executable, "-m", "co_sim.cli", "games", "--doc", str(binary), "--out", str(tmp_path / "o")],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    assert r.stderr.strip().count("\n") == 0 and "not a UTF-8 text file" in r.stderr
+    assert not (tmp_path / "o").exists()
