@@ -240,8 +240,8 @@ def test_games_doc_on_a_binary_file_is_one_line(tmp_path):
     a UnicodeDecodeError traceback before)."""
     binary = tmp_path / "doc.fmu"
     binary.write_bytes(bytes(range(256)) * 8)
-    r = subprocess.run([sys.executable, "-m", "co_sim.cli", "games", "--doc", str(binary), "--out", str(tmp_path / "o")],
-                       capture_output=True, text=True)
+    r = subprocess.run([sys.executable, "-m", "co_sim.cli", "games", "--doc", str(binary), "--out",
+                        str(tmp_path / "o")], capture_output=True, text=True)
     assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
     assert r.stderr.strip().count("\n") == 0 and "not a UTF-8 text file" in r.stderr
     assert not (tmp_path / "o").exists()
