@@ -25,6 +25,8 @@ kind                          built-in base                   raised when
 Anything else escaping AirJet is a bug, and the command line shows its traceback.
 """
 
+import errno
+
 __all__ = ["AirJetError", "InputError", "FileFormatError", "LayoutError", "MachineError", "MACHINE_ERRNOS"]
 
 
@@ -55,6 +57,6 @@ class MachineError(AirJetError, OSError):
 #: the errno values of an OSError that are the machine's refusal, not AirJet's bug: no space, a file too large, a
 #: quota, a read-only file system, no permission, too many open files; and a path the system cannot take (a name
 #: too long, a file where a folder should be, a loop of links)
-MACHINE_ERRNOS = frozenset(getattr(__import__("errno"), n) for n in (
+MACHINE_ERRNOS = frozenset(getattr(errno, n) for n in (
     "ENOSPC", "EFBIG", "EDQUOT", "EROFS", "EACCES", "EPERM", "EMFILE", "ENFILE", "ENAMETOOLONG", "ENOTDIR", "ELOOP",
-    "EISDIR") if hasattr(__import__("errno"), n))
+    "EISDIR") if hasattr(errno, n))

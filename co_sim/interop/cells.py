@@ -639,20 +639,15 @@ def native_learning(controller: OptionsController, reading, episodes: int, seed:
 def learning_ssp(out: Path, learning_fmu: Path, reading) -> Path:
     """The learning loop as SSP 1.0: the plant FMU and the learning controller FMU, connected name to name (valves,
     detectors, x and y), the plant's reading as its parameter set, stepped every period."""
+    from airjet_gen.controllers import write_ssp
     from co_sim.core.plant import find_fmu, fmu_layout
 
     task = reading.task("conveying-local")
     layout = fmu_layout(task.fmu)
     period = fmu_period(task.fmu)
-    return gen_ssp(out, find_fmu(task.fmu), learning_fmu, n_nozzles=layout.n_nozzles, reads="detectors",
-                   n_detectors=layout.n_detectors, plant_parameters={**task.fixed, **reading.parameters_in_force},
-                   stop_time=task.max_duration + 2 * period, period=period, also_reads=("x", "y"))
-
-
-def gen_ssp(*args, **kwargs) -> Path:
-    from airjet_gen.controllers import write_ssp
-
-    return write_ssp(*args, **kwargs)
+    return write_ssp(out, find_fmu(task.fmu), learning_fmu, n_nozzles=layout.n_nozzles, reads="detectors",
+                     n_detectors=layout.n_detectors, plant_parameters={**task.fixed, **reading.parameters_in_force},
+                     stop_time=task.max_duration + 2 * period, period=period, also_reads=("x", "y"))
 
 
 def _surface_dynamic(n_cells: int):
