@@ -12,11 +12,12 @@ and the viscous coefficient.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from .controller import CLOSED_ACTION, N_ACTIONS, OBS_VX, OBS_VY, OBS_X, OBS_Y, VALVE_COMMANDS, VALVE_DTYPE, Controller
-from .errors import InputError
+from .errors import FileFormatError, InputError
 from .layout import AXIS_X, Layout
 
 __all__ = ["PartModel", "ThrustMap", "AxisLaw", "design_axis_gain", "DynamicVectorField", "stabilization_dvf",
@@ -124,9 +125,42 @@ class ThrustMap:
 
     @classmethod
     def load(cls, path) -> ThrustMap:
-        """Read a map written by :meth:`save`."""
+        """Read a map written by :meth:`save`, checked whole (:meth:`why_refused` says why one is refused).
+
+        Raises
+        ------
+        FileFormatError
+            Not an ``.npz`` of ``along``, ``lateral`` and ``force``; tables of other sizes than a map's, offsets not
+            ascending, or values not finite.
+        """
+        from .policy_files import table_headers
+
+        if not Path(path).is_file():
+            raise FileFormatError(f"{path}: no such file; expected a thrust map (.npz of ThrustMap.save)")
+        shapes = {k: v[0] for k, v in table_headers(path, FileFormatError, "thrust map").items()}  # nothing read yet
+        missing = sorted({"along", "lateral", "force"} - set(shapes))
+        if missing:
+            raise FileFormatError(f"{path}: no table {', '.join(missing)}; expected a thrust map of ThrustMap.save")
+        na, nl = (shapes[k][0] if len(shapes[k]) == 1 else 0 for k in ("along", "lateral"))
+        if min(na, nl) < 2 or shapes["force"] != (2, na, nl, 2):
+            raise FileFormatError(f"{path}: tables of shapes {', '.join(f'{k} {v}' for k, v in shapes.items())}; "
+                                  "expected along (A,), lateral (L,) with A, L >= 2, and force (2, A, L, 2)")
         with np.load(path, allow_pickle=False) as z:
-            return cls(z["along"], z["lateral"], z["force"])
+            along, lateral, force = (np.asarray(z[k], dtype=float) for k in ("along", "lateral", "force"))
+        if not all(np.isfinite(t).all() for t in (along, lateral, force)):
+            raise FileFormatError(f"{path}: a table holds nan or inf; expected finite offsets (mm) and thrusts (N)")
+        if (np.diff(along) <= 0).any() or (np.diff(lateral) <= 0).any():
+            raise FileFormatError(f"{path}: along and lateral must be strictly ascending offsets (mm)")
+        return cls(along, lateral, force)
+
+    @classmethod
+    def why_refused(cls, path) -> str | None:
+        """Why :meth:`load` refuses the thrust map file ``path`` (its error's message), or None if it accepts it."""
+        try:
+            cls.load(path)
+        except FileFormatError as exc:
+            return str(exc)
+        return None
 
 
 @dataclass(frozen=True)

@@ -8,12 +8,14 @@ as the paper writes them; origin at the south-west corner, x east, y north.
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from .errors import LayoutError
+from .readers import read_text
 
 __all__ = ["Layout", "AXIS_X", "AXIS_Y"]
 
@@ -75,6 +77,8 @@ class Layout:
             box = tuple(float(b) for b in raw)
         except (TypeError, ValueError) as exc:
             raise LayoutError(f"{source}: 'area' must hold numbers x_min, x_max, y_min, y_max") from exc
+        if not (all(math.isfinite(b) for b in box) and box[0] < box[1] and box[2] < box[3]):
+            raise LayoutError(f"{source}: 'area' {box}: expected finite x_min < x_max and y_min < y_max (mm)")
         nozzles = need(data, "nozzles", "the layout")
         detectors = need(data, "detectors", "the layout")
         if not isinstance(nozzles, list) or not nozzles:
@@ -89,6 +93,8 @@ class Layout:
                 xy.append((float(raw[0]), float(raw[1])))
             except (TypeError, ValueError) as exc:
                 raise LayoutError(f"{source}: {where}: x and y must be numbers (mm)") from exc
+            if not all(math.isfinite(c) for c in xy[-1]):
+                raise LayoutError(f"{source}: {where}: x and y must be finite (mm), got {xy[-1]}")
             a = need(nz, "axis", where)
             if a not in _AXES:
                 raise LayoutError(f"{source}: {where}: axis must be 'x' or 'y', got {a!r}")
@@ -106,6 +112,8 @@ class Layout:
                 det.append((float(raw[0]), float(raw[1])))
             except (TypeError, ValueError) as exc:
                 raise LayoutError(f"{source}: detector {j + 1}: x and y must be numbers (mm)") from exc
+            if not all(math.isfinite(c) for c in det[-1]):
+                raise LayoutError(f"{source}: detector {j + 1}: x and y must be finite (mm), got {det[-1]}")
         return cls(
             name=str(data.get("name", "")),
             area=box,
@@ -116,13 +124,21 @@ class Layout:
         )
 
     @classmethod
+    def why_refused(cls, path: str | Path) -> str | None:
+        """Why :meth:`from_json` refuses the layout file ``path`` (its error's message), or None if it accepts it."""
+        try:
+            cls.from_json(path)
+        except LayoutError as exc:
+            return str(exc)
+        return None
+
+    @classmethod
     def from_json(cls, path: str | Path) -> Layout:
         """Read a layout file (``layouts/*.json`` or an FMU's ``resources/layout.json``)."""
         path = Path(path)
+        text = read_text(path, LayoutError, "a layout file (JSON)")
         try:
-            data = json.loads(path.read_text())
-        except OSError as exc:
-            raise LayoutError(f"{path}: cannot read the layout file ({exc.strerror})") from exc
+            data = json.loads(text)
         except json.JSONDecodeError as exc:
             raise LayoutError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno})") from exc
         return cls.from_dict(data, source=str(path))

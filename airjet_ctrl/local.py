@@ -38,7 +38,15 @@ from .controller import CLOSED_ACTION, N_ACTIONS, VALVE_COMMANDS, BatchControlle
 from .errors import InputError
 from .layout import Layout
 from .learners import DistributedQ, HystereticQ, IndependentLearners, LearnerConfig, QLearners, RecursiveFMQ, SOaN
-from .policy_files import PolicyFileError, controller_kind, read_policy, record_errors, reject_non_finite, write_policy
+from .policy_files import (
+    PolicyFileError,
+    controller_kind,
+    read_policy,
+    record_errors,
+    reject_non_finite,
+    show,
+    write_policy,
+)
 from .randomness import agent_uniforms
 
 __all__ = ["local_observations", "observation_matrix", "view_fingerprint", "OptionsController", "N_LOCAL_OBS",
@@ -354,8 +362,8 @@ class OptionsController(BatchController):
         if controller_kind(meta) != "local":
             raise PolicyFileError(f"{path}: a {controller_kind(meta)} controller's policy, not a fully decentralized "
                                   "(local) one: load it with airjet_ctrl.tabular.TabularController.load")
-        if meta.get("learner") not in LOCAL_LEARNERS:
-            raise PolicyFileError(f"{path}: unknown learner {meta.get('learner')!r}, expected one of "
+        if not isinstance(meta.get("learner"), str) or meta["learner"] not in LOCAL_LEARNERS:
+            raise PolicyFileError(f"{path}: unknown learner {show(meta.get('learner'))}, expected one of "
                                   f"{', '.join(LOCAL_LEARNERS)}")
         if meta.get("layout") != layout.name or meta.get("view_fingerprint") != view_fingerprint(layout.view,
                                                                                                  layout.n_detectors):
@@ -379,6 +387,6 @@ class OptionsController(BatchController):
                                                              "n_states", "n_actions", "actions", "checksum",
                                                              "layout", "view_fingerprint")}
         decide = meta.get("decision_rule", "every-period")  # files written before the choice: every period
-        if decide not in DECISION_RULES:
-            raise PolicyFileError(f"{path}: decision_rule {decide!r}: expected one of {', '.join(DECISION_RULES)}")
+        if not isinstance(decide, str) or decide not in DECISION_RULES:
+            raise PolicyFileError(f"{path}: decision_rule {show(decide)}: expected one of {', '.join(DECISION_RULES)}")
         return cls(learners, layout, learning=learning, meta=extra, decide=decide)

@@ -14,6 +14,8 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import math
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -21,11 +23,13 @@ import numpy as np
 from .controller import VALVE_COMMANDS
 from .errors import FileFormatError
 
-__all__ = ["POLICY_FORMAT", "PolicyFileError", "checksum", "write_policy", "read_policy", "controller_kind",
-           "file_checksum",
-           "record_errors", "reject_non_finite"]
+__all__ = ["POLICY_FORMAT", "MAX_POLICY_BYTES", "PolicyFileError", "checksum", "write_policy", "read_policy",
+           "table_headers", "show", "controller_kind", "file_checksum", "record_errors", "reject_non_finite"]
 
 POLICY_FORMAT = "airjet-policy/1"
+#: the most a policy file's tables and record may hold, uncompressed (bytes).  The largest policy AirJet writes
+#: (Q(lambda) on the conveying task's tiling) holds 32 MB; a file claiming more is refused before anything is read
+MAX_POLICY_BYTES = 2**30
 #: the kinds of controller a policy file can hold
 KINDS = ("tabular", "local")
 
@@ -72,11 +76,13 @@ def read_policy(path: str | Path) -> tuple[dict, dict]:
         match the checksum, or another action coding.
     """
     path = Path(path)
+    if not path.is_file():
+        raise PolicyFileError(f"policy file {path} does not exist" if not path.exists() else
+                              f"{path}: not a file; expected a policy file (.npz)")
+    table_headers(path)  # every table's size from its header, against the bytes the file holds: nothing allocated yet
     try:
         with np.load(path, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}
-    except FileNotFoundError:
-        raise PolicyFileError(f"policy file {path} does not exist") from None
     except Exception as exc:
         raise PolicyFileError(f"{path}: not a readable .npz policy file ({exc.__class__.__name__})") from exc
     try:
@@ -92,9 +98,65 @@ def read_policy(path: str | Path) -> tuple[dict, dict]:
     if meta.get("actions") != VALVE_COMMANDS.tolist():
         raise PolicyFileError(f"{path}: action coding {meta.get('actions')!r}, expected {VALVE_COMMANDS.tolist()}")
     kind = meta.get("controller", "tabular")
-    if kind not in KINDS:
-        raise PolicyFileError(f"{path}: controller {kind!r}, expected one of {', '.join(KINDS)}")
+    if not isinstance(kind, str) or kind not in KINDS:
+        raise PolicyFileError(f"{path}: controller {show(kind)}, expected one of {', '.join(KINDS)}")
     return meta, data
+
+
+def table_headers(path: str | Path, error: type[FileFormatError] = PolicyFileError,
+                  what: str = "policy") -> dict[str, tuple[tuple[int, ...], np.dtype]]:
+    """Each table's shape and dtype, read from its ``.npy`` header alone, checked before any table is read.
+
+    A header's shape times its item size must be the bytes the archive holds for it, the dtype
+    plain numbers (no objects), and the whole at most :data:`MAX_POLICY_BYTES`: so a file that
+    claims 10^12 agents is refused here, with a message, instead of asking for 35 PiB.
+
+    Raises
+    ------
+    PolicyFileError
+        (or ``error``, for a file of another kind, ``what``): not a zip archive, a member that is not an ``.npy``
+        table, a header that does not match its bytes, an object table, or too many bytes.
+    """
+    path = Path(path)
+    tables = {}
+    try:
+        with zipfile.ZipFile(path) as z:
+            members = z.infolist()
+            total = sum(m.file_size for m in members)
+            if total > MAX_POLICY_BYTES:
+                raise error(f"{path}: the tables claim {total} bytes; a {what} file holds at most "
+                            f"{MAX_POLICY_BYTES} (AirJet's largest holds 32 MB)")
+            for m in members:
+                name = m.filename[:-4] if m.filename.endswith(".npy") else None
+                if name is None:
+                    raise error(f"{path}: member {m.filename[:60]!r} is not an .npy table; expected an "
+                                "archive written by numpy.savez")
+                with z.open(m) as f:
+                    version = np.lib.format.read_magic(f)
+                    read = {(1, 0): np.lib.format.read_array_header_1_0,
+                            (2, 0): np.lib.format.read_array_header_2_0}.get(version)
+                    if read is None:
+                        raise error(f"{path}: table {name}: .npy version {version}, expected 1.0 or 2.0")
+                    shape, _, dtype = read(f)
+                    held = m.file_size - f.tell()
+                if dtype.hasobject:
+                    raise error(f"{path}: table {name} holds Python objects; a {what} file holds numbers only")
+                claimed = math.prod(shape) * dtype.itemsize
+                if claimed != held:
+                    raise error(f"{path}: table {name}: its header claims shape {shape} of {dtype} "
+                                f"({claimed} bytes), but the file holds {held}: truncated or forged")
+                tables[name] = (tuple(shape), dtype)
+    except error:
+        raise
+    except Exception as exc:  # not a zip, a broken member, a header numpy cannot parse
+        raise error(f"{path}: not a readable .npz {what} file ({exc.__class__.__name__})") from None
+    return tables
+
+
+def show(value) -> str:
+    """A value read from a file as a message shows it: its repr, cut to 60 characters."""
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def controller_kind(meta: dict) -> str:

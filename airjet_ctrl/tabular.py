@@ -33,6 +33,7 @@ from .policy_files import (
     read_policy,
     record_errors,
     reject_non_finite,
+    show,
     write_policy,
 )
 from .randomness import agent_uniforms
@@ -270,9 +271,10 @@ class TabularController(BatchController):
         if controller_kind(meta) != "tabular":
             raise PolicyFileError(f"{path}: a {controller_kind(meta)} controller's policy, not a semi-decentralized "
                                   "(tabular) one: load it with airjet_ctrl.local.OptionsController.load")
-        if meta.get("learner") not in LEARNERS:
-            raise PolicyFileError(f"{path}: unknown learner {meta.get('learner')!r}")
         with record_errors(path):  # every field of the record, in the form save() writes it
+            if not isinstance(meta.get("learner"), str) or meta["learner"] not in LEARNERS:
+                raise PolicyFileError(f"{path}: unknown learner {show(meta.get('learner'))}; expected one of "
+                                      f"{', '.join(LEARNERS)}")
             tiling = TileCoding.from_dict(meta["tiling"])
             known = {f.name for f in dataclasses.fields(LearnerConfig)}
             unknown = sorted(set(meta["config"]) - known)

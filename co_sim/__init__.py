@@ -17,14 +17,6 @@ The wings below it, each importing only the wings under it:
 - :mod:`co_sim.cli`: the ``airjet`` command, on top.
 """
 
-from .core.batch import BatchPlant, BatchSimulation, EpisodeSummary
-from .core.controllers import CONTROLLERS, make_controller
-from .core.errors import AirJetError, FileFormatError, FMIError, FMUFileError, InputError, PlantClosedError
-from .core.master import Episode, Simulation
-from .core.metrics import conveying_metrics, stabilization_metrics
-from .core.plant import REAL_OUTPUTS, Plant, Snapshot, find_fmu
-from .core.tasks import TASKS, Conveying, ConveyingLocal, Perturbation, Stabilization, Task, get_task
-
 __all__ = ["AirJetError", "InputError", "FileFormatError", "FMIError", "FMUFileError", "PlantClosedError", "Plant",
            "Snapshot", "REAL_OUTPUTS", "find_fmu", "Simulation", "Episode", "BatchSimulation", "EpisodeSummary",
            "Task", "Stabilization", "Conveying", "ConveyingLocal", "Perturbation", "TASKS", "get_task",
@@ -33,20 +25,30 @@ __all__ = ["AirJetError", "InputError", "FileFormatError", "FMIError", "FMUFileE
            "plot_trajectories",
            "AirJetEnv", "AirJetVectorEnv", "AirJetLocalParallelEnv", "SampledController"]
 
-# names of the upper wings, imported when first asked for (``import co_sim`` stays light: no
-# matplotlib, no Gymnasium)
-_UPPER = {"TrainConfig": "studies.training", "make_learning_controller": "studies.training",
-          "train": "studies.training", "make_local_controller": "studies.training",
-          "plot_stabilization": "studies.plots", "plot_trajectories": "studies.plots",
-          "AirJetEnv": "interop.envs", "AirJetVectorEnv": "interop.envs",
-          "AirJetLocalParallelEnv": "interop.envs", "SampledController": "interop.export"}
+# every name is imported when first asked for (``import co_sim`` costs nothing: no numpy, no fmpy, no matplotlib,
+# no Gymnasium), from the wing that holds it
+_HOME = {
+    **dict.fromkeys(["BatchPlant", "BatchSimulation", "EpisodeSummary"], "core.batch"),
+    **dict.fromkeys(["CONTROLLERS", "make_controller"], "core.controllers"),
+    **dict.fromkeys(["AirJetError", "FileFormatError", "FMIError", "FMUFileError", "InputError", "PlantClosedError"],
+                    "core.errors"),
+    **dict.fromkeys(["Episode", "Simulation"], "core.master"),
+    **dict.fromkeys(["conveying_metrics", "stabilization_metrics"], "core.metrics"),
+    **dict.fromkeys(["REAL_OUTPUTS", "Plant", "Snapshot", "find_fmu"], "core.plant"),
+    **dict.fromkeys(["TASKS", "Conveying", "ConveyingLocal", "Perturbation", "Stabilization", "Task", "get_task"],
+                    "core.tasks"),
+    **dict.fromkeys(["TrainConfig", "make_learning_controller", "train", "make_local_controller"], "studies.training"),
+    **dict.fromkeys(["plot_stabilization", "plot_trajectories"], "studies.plots"),
+    **dict.fromkeys(["AirJetEnv", "AirJetVectorEnv", "AirJetLocalParallelEnv"], "interop.envs"),
+    "SampledController": "interop.export",
+}
 
 
 def __getattr__(name: str):
-    if name in _UPPER:
+    if name in _HOME:
         import importlib
 
-        value = getattr(importlib.import_module(f".{_UPPER[name]}", __name__), name)
+        value = getattr(importlib.import_module(f".{_HOME[name]}", __name__), name)
         globals()[name] = value
         return value
     raise AttributeError(f"module 'co_sim' has no attribute {name!r}")

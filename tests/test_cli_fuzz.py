@@ -29,13 +29,14 @@ import argparse
 import contextlib
 import io
 import os
+import shutil
 import signal
 import tempfile
 from collections import Counter
 from pathlib import Path
 
-import numpy as np
 import pytest
+from hostile_files import hostile_files, make_valid_files
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -67,48 +68,31 @@ SUBCOMMANDS = _subcommands()
 
 @pytest.fixture(scope="module")
 def files(tmp_path_factory):
-    """Files of the kinds the commands read, valid and hostile."""
-    import shutil
-
-    from airjet_ctrl.learners import LearnerConfig, QLearners
-    from airjet_ctrl.tabular import TabularController
-    from airjet_ctrl.tiles import stabilization_tiling
-    from co_sim.core.plant import find_fmu, fmu_layout
-
+    """(paths, valid files): one valid file of every kind the commands read, and paths that are not files of any."""
     d = tmp_path_factory.mktemp("fuzzfiles")
-    tiling = stabilization_tiling()
-    layout = fmu_layout("strip")
-    agents = np.arange(layout.n_nozzles) % 10
-    ctl = TabularController(QLearners(10, tiling.n_states, 3, LearnerConfig()), tiling, agents, "y",
-                            meta={"task": "stabilization"})
-    ctl.save(d / "policy.npz")
-    raw = (d / "policy.npz").read_bytes()
-    from airjet_ctrl.policy_files import read_policy, write_policy
-
-    meta, data = read_policy(d / "policy.npz")
-    write_policy(d / "huge.npz", {**meta, "n_agents": 10**12}, data)  # sizes that disagree with its tables
-    (d / "checkpoint.npz").write_bytes(raw)  # a policy where a checkpoint is expected
-    (d / "truncated.npz").write_bytes(raw[: len(raw) // 2])
+    valid = make_valid_files(d)
     (d / "garbage.npz").write_bytes(os.urandom(2000))
-    (d / "sweep.toml").write_text('[sweep]\ntask = "stabilization"\nalgo = ["q"]\ntrials = [1]\nseeds = [1]\n')
-    (d / "bad.toml").write_text("[sweep\nthis is = not toml")
     (d / "empty").mkdir()
-    run = d / "run"
-    run.mkdir()
-    (run / "trajectory.csv").write_text("t,x\n0,nan\n")
-    shutil.copy2(find_fmu("strip"), d / "strip.fmu")
-    (d / "broken.fmu").write_bytes(raw[:100])
-    return [str(p) for p in sorted(d.iterdir())] + [str(d / "missing.npz"), str(d / "no" / "such" / "dir")]
+    return [str(p) for p in sorted(d.iterdir())] + [str(d / "missing.npz"), str(d / "no" / "such" / "dir")], valid
+
+
+#: drawn where a value goes: a file of a kind the commands read, drawn anew (tests/hostile_files.py)
+HOSTILE_FILE = "<a hostile file>"
 
 
 def _option_values(action: argparse.Action, paths: list[str]):
     choices = [str(c) for c in action.choices] if action.choices else []
-    pool = choices * 3 + NUMBERS + STRINGS + paths
+    pool = choices * 3 + NUMBERS + STRINGS + paths + [HOSTILE_FILE] * 6
     return st.sampled_from(pool)
 
 
+def _value(draw, action, paths, valid, folder) -> str:
+    value = draw(_option_values(action, paths))
+    return str(draw(hostile_files(valid, folder))[1]) if value == HOSTILE_FILE else value
+
+
 @st.composite
-def command_lines(draw, paths):
+def command_lines(draw, paths, valid, folder):
     name = draw(st.sampled_from(sorted(n for n in SUBCOMMANDS if n not in ("sweep",)) + ["sweep"]))
     parser = SUBCOMMANDS[name]
     argv = [name]
@@ -117,13 +101,13 @@ def command_lines(draw, paths):
     options = [a for a in actions if a.option_strings]
     for a in positionals:
         if draw(st.booleans()) or a.nargs not in ("?", "*"):
-            argv.append(draw(_option_values(a, paths)))
+            argv.append(_value(draw, a, paths, valid, folder))
     for a in draw(st.lists(st.sampled_from(options), max_size=4, unique_by=lambda a: a.dest)) if options else []:
         argv.append(a.option_strings[0])
         if a.nargs == 0:  # a flag
             continue
         count = 1 if a.nargs in (None, "?") else draw(st.integers(1, 3))
-        argv += [draw(_option_values(a, paths)) for _ in range(count)]
+        argv += [_value(draw, a, paths, valid, folder) for _ in range(count)]
     if any(a.dest == "jobs" for a in parser._actions):
         argv += ["--jobs", "1"]
     return argv
@@ -208,14 +192,17 @@ def own_tmpdir(tmp_path, monkeypatch):
 def test_the_airjet_command_fuzzed_never_tracebacks_leaks_or_leaves_an_out(files, tmp_path, own_tmpdir):
     before = _temp_leftovers()
     counter = iter(range(10**9))
+    paths, valid = files
+    drawn = tmp_path / "drawn"
 
     @PROFILE
-    @given(argv=command_lines(files))
+    @given(argv=command_lines(paths, valid, drawn))
     def run(argv):
         nonlocal before
         out = tmp_path / f"o{next(counter)}"
         code, _, err = _run(argv, out)
         _check(argv, code, err, out)
+        shutil.rmtree(drawn, ignore_errors=True)
         if code == "ran":  # cut by SIGALRM, which no command handles: its workers stopped, its leftovers forgiven
             _stop_children()
             before = _temp_leftovers()

@@ -89,7 +89,7 @@ def test_unreadable_layout_file(tmp_path):
     (tmp_path / "x.json").write_text("{not json")
     with pytest.raises(LayoutError, match="not valid JSON"):
         Layout.from_json(tmp_path / "x.json")
-    with pytest.raises(LayoutError, match="cannot read the layout file"):
+    with pytest.raises(LayoutError, match="no such file; expected a layout file"):
         Layout.from_json(tmp_path / "missing.json")
 
 

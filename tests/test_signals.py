@@ -288,3 +288,53 @@ def test_a_signal_inside_signals_held_is_raised_when_the_block_ends_even_with_an
     finally:
         stop.set()
     assert steps == ["the held step ended"] and caught.value.signum == signal.SIGTERM
+
+
+#: the command lines stopped at any moment (each small: a stop lands in the imports, the checks or the work)
+ANY_MOMENT = {
+    "simulate": ["simulate", "--task", "stabilization", "--controller", "pvf", "--duration", "3"],
+    "demo": ["demo", "--duration", "1.5"],
+    "export": ["export", "pvf", "--as", "fmu", "--task", "stabilization"],
+    "train": ["train", "--task", "stabilization", "--trials", "6"],
+}
+#: the delays after the start at which the signal is sent, s.  A signal in the interpreter's own start (its site
+#: packages, before the first line of ``co_sim.cli`` runs: 40 ms on an idle machine, 0.1 s seen under load) is
+#: Python's and not AirJet's; it is not drawn
+DELAYS = (0.25, 0.4, 0.55, 0.8, 1.2, 1.8)
+#: the address space each stopped command runs in (ulimit -v)
+MEMORY_BOUND = 8 * 2**30
+
+
+def _moments(n: int) -> list[tuple[str, int, float]]:
+    every = [(c, s, d) for c in ANY_MOMENT for s in (signal.SIGINT, signal.SIGTERM) for d in DELAYS]
+    order = np.random.default_rng(20261221).permutation(len(every))
+    return [every[i] for i in order[:n]]
+
+
+@pytest.mark.parametrize("command, signum, delay", _moments(int(__import__("os").environ.get(
+    "AIRJET_STOP_MOMENTS", "10"))))
+def test_a_command_stopped_at_any_moment_exits_128_plus_the_signal_with_one_line_and_leaves_nothing(
+        tmp_path, command, signum, delay):
+    import os
+    import resource
+
+    tmpdir, out = tmp_path / "tmp", tmp_path / "out"
+    tmpdir.mkdir()
+
+    def bounded():
+        resource.setrlimit(resource.RLIMIT_AS, (MEMORY_BOUND, MEMORY_BOUND))
+
+    proc = _start([*ANY_MOMENT[command], "--out", str(out)], env={**os.environ, "TMPDIR": str(tmpdir)},
+                  preexec_fn=bounded)
+    time.sleep(delay)
+    proc.send_signal(signum)
+    _, err = proc.communicate(timeout=60)
+    assert "Traceback" not in err, err
+    assert proc.returncode in (0, 128 + signum), (proc.returncode, err)
+    if proc.returncode:
+        assert len(err.strip().splitlines()) == 1 and err.startswith("airjet"), err
+        assert f"stopped by {signal.Signals(signum).name}" in err, err
+        left = sorted(p.name for p in out.iterdir()) if out.exists() else []
+        # a stopped train keeps its checkpoint (and says so); nothing else is kept, nothing half-written
+        assert set(left) <= ({"checkpoint.npz"} if command == "train" else set()), left
+    assert not list(tmpdir.iterdir()), sorted(p.name for p in tmpdir.iterdir())

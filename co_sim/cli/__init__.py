@@ -2,81 +2,83 @@
 
 One module per wing: :mod:`~co_sim.cli.loop` (demo, simulate), :mod:`~co_sim.cli.studies` (animate,
 train, table1, games, compare, reproduce, readings, sweep), :mod:`~co_sim.cli.interop` (export, bundle,
-fmu-info, modelica-check), and :mod:`~co_sim.cli.options`: the shared options (``--out``/``--force``,
+fmu-info, modelica-check, check), and :mod:`~co_sim.cli.options`: the shared options (``--out``/``--force``,
 ``--jobs``, ``--scheduler``/``--connect-timeout``, ``--reading``), each declared and checked once, when
-the line is parsed.  Every command registers its runner; :func:`main` calls it.
+the line is parsed.  Every command registers its runner; :func:`main` calls it
+(:mod:`~co_sim.cli.command` holds the parser and the runner).
+
+This module imports nothing heavy: :func:`main` makes SIGINT and SIGTERM stop the command (exit
+130 / 143, one line, nothing left half-made) before it imports numpy, fmpy or the wings, so a stop
+during those 0.3 s of imports is a stop like any other.
 """
 
 from __future__ import annotations
 
-import argparse
-import os
+import signal
 import sys
-
-from airjet_ctrl import AirJetError
-from airjet_ctrl.errors import MACHINE_ERRNOS
-from co_sim.core.learner_path import CHOICES as LEARNER_PATHS
-from co_sim.core.learner_path import check_path
-
-from . import interop, loop, studies
-from .options import Parser, UsageError, remove_empty_outs
+import threading
 
 __all__ = ["build_parser", "main", "UsageError"]
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The ``airjet`` parser: every subcommand, in the order of ``airjet --help``."""
-    parser = Parser(prog="airjet", description="AirJet: control of distributed-air-jet micromanipulators.")
-    parser.add_argument("--learner-path", choices=LEARNER_PATHS, default=None,
-                        help="where the learners' period runs: c (the C step), python (the reference, bit for bit "
-                             "the same numbers, slower) or auto (C where it is built; the default, or "
-                             "$AIRJET_LEARNER_PATH); every result records the path that ran as learner_path")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
-    for add in (loop.add_simulate, studies.add_animate, studies.add_train, loop.add_demo, studies.add_compare,
-                studies.add_sweep, interop.add_fmu_info, studies.add_games, studies.add_table1, studies.add_readings,
-                interop.add_export, interop.add_bundle, interop.add_modelica_check):
-        add(sub)
-    return parser
+class Stopped(KeyboardInterrupt):
+    """A stop signal that arrived before the command's own handlers (:func:`co_sim.runs.lifecycle.graceful_stop`).
+
+    A subclass, not KeyboardInterrupt itself: CPython marks a bare KeyboardInterrupt that ends a string ``exec``
+    (as a dataclass's generated ``__init__`` being made at import) as unhandled, even when it is caught, and
+    ``python -m`` then exits by SIGINT whatever the exit code (``run_eval_code_obj`` compares the exact type).
+    """
+
+    def __init__(self, signum: int):
+        self.signum, self.message = signum, f"stopped by {signal.Signals(signum).name}"
+        super().__init__(self.message)
+
+
+_FIRED: list[int] = []
+
+
+def _stop(signum, frame):
+    """The first stop signal as the :class:`Stopped` that :func:`co_sim.cli.command.main` turns into 128 + the
+    signal; the next ones are ignored, so that they do not cut the cleaning up short."""
+    if _FIRED:
+        return
+    _FIRED.append(signum)
+    raise Stopped(signum)
+
+
+def _said_stop(signum: int) -> int:
+    print(f"airjet: stopped by {signal.Signals(signum).name}", file=sys.stderr)
+    return 128 + signum
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run one ``airjet`` command: 0 on success, 2 with one line on stderr for a refused input, 128 + the
-    signal when stopped."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    before = os.environ.get("AIRJET_LEARNER_PATH")
-    if args.learner_path is not None:  # through the environment: the worker processes inherit it
-        os.environ["AIRJET_LEARNER_PATH"] = args.learner_path
+    signal when stopped (SIGINT, SIGTERM), at any moment after the call."""
+    held = threading.current_thread() is threading.main_thread()
+    _FIRED.clear()
+    old = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)} if held else {}
     try:
-        check_path()  # a bad path, or c without its library: refused before the command makes anything
-        code = args.handler(args)
-    except AirJetError as exc:  # the errors AirJet raises on purpose: one line, exit 2
-        remove_empty_outs()
-        print(f"airjet {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:  # the machine's refusals (a full disk, a file-size limit, no permission): one line, exit 2
-        if exc.errno not in MACHINE_ERRNOS:
+        try:
+            from .command import main as run
+        except BaseException:
+            # a stop during the imports: a library may have turned it into another error (numpy's import makes it
+            # an ImportError); nothing was made yet
+            if _FIRED:
+                return _said_stop(_FIRED[0])
             raise
-        remove_empty_outs()
-        name = str(exc.filename) if exc.filename else ""
-        where = f": {name[:80]}..." if len(name) > 80 else (f": {name}" if name else "")
-        print(f"airjet {args.command}: error: the machine refused{where}: {exc.strerror} (a full disk, a file-size "
-              "limit, a quota, a folder it may not write, or a path it cannot take)", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt as exc:  # SIGINT / SIGTERM (co_sim.runs.lifecycle.Interrupted): one line, 128 + signal
-        remove_empty_outs()
-        signum = getattr(exc, "signum", 2)
-        print(f"airjet {args.command}: {getattr(exc, 'message', None) or 'stopped by SIGINT'}", file=sys.stderr)
-        return 128 + signum
+        if _FIRED:  # a library's import caught the stop and went on: it still stops the command
+            return _said_stop(_FIRED[0])
+        return run(argv)
+    except KeyboardInterrupt as exc:  # stopped while the line was parsed: nothing was made
+        return _said_stop(getattr(exc, "signum", signal.SIGINT))
     finally:
-        if args.learner_path is not None:
-            if before is None:
-                os.environ.pop("AIRJET_LEARNER_PATH", None)
-            else:
-                os.environ["AIRJET_LEARNER_PATH"] = before
-    # anything else is a bug: it raises with its traceback
-    return int(code or 0)
+        for s, h in old.items():
+            signal.signal(s, h)
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+def __getattr__(name: str):
+    if name in ("build_parser", "UsageError"):
+        from . import command
+
+        return getattr(command, name)
+    raise AttributeError(f"module 'co_sim.cli' has no attribute {name!r}")

@@ -161,6 +161,38 @@ def add_fmu_info(sub) -> None:
     p.set_defaults(handler=run_fmu_info)
 
 
+def run_check(args) -> None:
+    """``airjet check``: each file's verdict on stdout (the reason of the reader that would refuse it); exit 2 with
+    one line if any is refused."""
+    from co_sim.studies.files import guess_kind, why_refused
+
+    refused = 0
+    for path in args.files:
+        kind = args.kind or guess_kind(path)
+        reason = why_refused(path, kind, fmu=args.fmu)
+        print(f"{path}: {kind}: " + ("accepted" if reason is None else f"refused: {reason}"), flush=True)
+        refused += reason is not None
+    if refused:
+        raise UsageError(f"{refused} of {len(args.files)} file(s) refused (the reasons are above, on stdout)")
+
+
+def add_check(sub) -> None:
+    from co_sim.studies.files import KINDS
+
+    p = sub.add_parser("check", help="say whether AirJet accepts a file (policy, checkpoint, sweep, run folder, "
+                                     "layout, thrust map, FMU) and, if not, why",
+                       description="Check files as the commands that read them would, with the same reader and the "
+                       "same message: " + "; ".join(f"{k}: {v}" for k, v in KINDS.items()) + ". Nothing is written. "
+                       "Exit 0 if every file is accepted, 2 if any is refused.")
+    p.add_argument("files", nargs="+", type=Path, help="the files (a run: its folder)")
+    p.add_argument("--kind", choices=list(KINDS), default=None,
+                   help="the kind of every file (default: told from each one's name and tables)")
+    p.add_argument("--fmu", default=None,
+                   help="a policy or checkpoint: the FMU whose layout it must fit (a path, surface or strip; default: "
+                        "that of the task its record names)")
+    p.set_defaults(handler=run_check)
+
+
 def add_export(sub) -> None:
     from co_sim.core.tasks import TASKS
     from co_sim.interop.export import BUILTIN, FORMATS

@@ -117,21 +117,10 @@ def run_simulate(args) -> None:
         raise UsageError(f"--perturb {bad[0]:g}: expected push times in [0, {duration:g}) s (the run's duration)")
     if (args.controller == "learned") != (args.policy is not None):
         raise UsageError("--policy FILE goes with --controller learned, and only with it")
-    if args.policy is not None:  # read and checked whole before any output folder is made
-        from airjet_ctrl.policy_files import PolicyFileError, controller_kind, read_policy
+    if args.policy is not None:  # read and checked whole against the task's layout before any output folder is made
+        from airjet_ctrl.policies import load_policy
 
-        meta = read_policy(args.policy)[0]
-        if meta.get("task") != task.name:
-            raise PolicyFileError(f"{args.policy}: a policy for task {meta.get('task')!r}, not for {task.name!r}")
-        if controller_kind(meta) == "local":  # loaded whole, as the run will: tables, sizes, layout, values
-            from airjet_ctrl.local import OptionsController
-
-            with Plant(task.fmu) as plant:
-                OptionsController.load(args.policy, plant.layout)
-        else:
-            from airjet_ctrl.tabular import TabularController
-
-            TabularController.load(args.policy, learning=False)
+        load_policy(args.policy, fmu_layout(task.fmu), task=task.name)
     reading = reading_of(args, [task.fmu])
     if args.vx0 and len(set(args.vx0)) != len(args.vx0):
         raise UsageError(f"--vx0 {' '.join(f'{v:g}' for v in args.vx0)}: each speed once (a run per speed)")

@@ -22,26 +22,12 @@ def make_controller(kind: str, sim: Simulation, policy: str | None = None) -> Co
     """A built-in controller for the simulation's task and layout (``learned``: the greedy policy of a file)."""
     task, layout = sim.task, sim.layout
     if kind == "learned":
-        from airjet_ctrl.policy_files import PolicyFileError, controller_kind, read_policy
+        from airjet_ctrl.policies import load_policy
 
         if policy is None:
             raise InputError("--controller learned needs --policy FILE (a policy file of airjet train or of "
                              "airjet table1's policies/)")
-        meta, _ = read_policy(policy)
-        trained_for = meta.get("task")
-        if trained_for != task.name:
-            raise PolicyFileError(f"{policy}: a policy for task {trained_for!r}, not for {task.name!r}")
-        if controller_kind(meta) == "local":  # airjet table1's fully decentralized learners, greedy
-            from airjet_ctrl.local import OptionsController
-
-            return on_path(OptionsController.load(policy, layout, learning=False))
-        from airjet_ctrl.tabular import TabularController
-
-        ctl = on_path(TabularController.load(policy, learning=False))
-        if ctl.n_nozzles != layout.n_nozzles:
-            raise PolicyFileError(f"{policy}: a policy for {ctl.n_nozzles} nozzles, not for this FMU's "
-                                  f"{layout.n_nozzles}")
-        return ctl
+        return on_path(load_policy(policy, layout, task=task.name, learning=False))
     if kind in CONTROLLERS and kind not in task.classical:
         raise InputError(f"controller {kind!r} does not apply to the {task.name} task (its built-in controllers: "
                          f"{', '.join(task.classical) or 'none'}, and learned)")

@@ -21,6 +21,8 @@ import os
 import shutil
 import tempfile
 import weakref
+import zipfile
+import zlib
 from collections import deque
 from collections.abc import Mapping
 from pathlib import Path
@@ -227,11 +229,14 @@ def fmu_layout(fmu: str | Path) -> Layout:
     ``fmu``: a path or ``"surface"`` / ``"strip"`` (:func:`find_fmu`).
     """
     import json
-    import zipfile
 
     path = find_fmu(fmu) if str(fmu) in ("surface", "strip") else Path(fmu)
+    from airjet_ctrl.readers import MAX_TEXT_BYTES
+
     try:
         with zipfile.ZipFile(path) as z:
+            if z.getinfo("resources/layout.json").file_size > MAX_TEXT_BYTES:
+                raise ValueError(f"more than {MAX_TEXT_BYTES} bytes")
             data = json.loads(z.read("resources/layout.json"))
     except (OSError, KeyError, zipfile.BadZipFile, ValueError) as exc:
         raise FMUFileError(f"{path}: no readable resources/layout.json ({exc})") from None
@@ -331,17 +336,32 @@ def _convert(name: str, var, value):
     raise InputError(f"parameter {name}: variables of type {type_} cannot be set")  # pragma: no cover
 
 
+#: the most an FMU's files may claim extracted, bytes: a larger claim (a zip bomb) is refused before extraction
+MAX_FMU_BYTES = 2**30
+
+
 def _extract(path: Path) -> str:
     """``path`` extracted into a new temporary folder (``airjet-fmu-*``), removed again if anything fails; the
     machine's refusals (a full disk, a file-size limit, an unwritable TMPDIR) as one :class:`MachineError`."""
+
     from airjet_ctrl.errors import MACHINE_ERRNOS, MachineError
 
+    try:
+        with zipfile.ZipFile(path) as z:
+            claimed = sum(m.file_size for m in z.infolist())
+    except (OSError, zipfile.BadZipFile, ValueError) as exc:
+        raise FMUFileError(f"{path}: not an FMU (a zip archive): {exc}") from None
+    if claimed > MAX_FMU_BYTES:
+        raise FMUFileError(f"{path}: its files claim {claimed} bytes extracted; an FMU AirJet extracts holds at most "
+                           f"{MAX_FMU_BYTES} (AirJet's own hold about 1 MB)")
     folder, done = None, False
     try:
         folder = tempfile.mkdtemp(prefix="airjet-fmu-")
         extract(str(path), folder)
         done = True
         return folder
+    except (zipfile.BadZipFile, zlib.error, EOFError) as exc:  # a damaged member: a bad CRC, header or stream
+        raise FMUFileError(f"{path}: a damaged FMU archive ({exc})") from None
     except OSError as exc:
         if exc.errno not in MACHINE_ERRNOS and not isinstance(exc, FileNotFoundError):
             raise

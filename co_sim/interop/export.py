@@ -40,6 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from airjet_ctrl.controller import VALVE_DTYPE, Controller
+from airjet_ctrl.policies import load_policy
 from airjet_ctrl.policy_files import PolicyFileError, controller_kind, file_checksum, read_policy
 from airjet_gen import controllers as gen
 from airjet_gen.controllers import ExportError
@@ -134,8 +135,6 @@ def exportable(source: str, task_name: str | None = None, parameters: dict | Non
         ``source`` is neither a file nor a built-in name, or a built-in without ``task_name``.
     """
     from airjet_ctrl.frozen import freeze
-    from airjet_ctrl.local import OptionsController
-    from airjet_ctrl.tabular import TabularController
     from co_sim.core.controllers import make_controller
     from co_sim.core.master import Simulation
     from co_sim.core.tasks import get_task
@@ -166,13 +165,7 @@ def exportable(source: str, task_name: str | None = None, parameters: dict | Non
         params.update(parameters)
     with Simulation(task, params) as sim:
         layout, plant, period = sim.layout, Path(sim.plant.path), sim.period
-    if controller_kind(meta) == "local":
-        learned = on_path(OptionsController.load(path, layout))
-    else:
-        learned = on_path(TabularController.load(path))
-        if learned.n_nozzles != layout.n_nozzles:
-            raise PolicyFileError(f"{path}: a policy of {learned.n_nozzles} nozzles, the {task.name} plant has "
-                                  f"{layout.n_nozzles}")
+    learned = on_path(load_policy(path, layout, task=task.name))
     training = {k: meta[k] for k in ("algo", "learner", "run", "episodes", "seed", "train_config", "config",
                                      "decision_rule") if k in meta}
     delay = policy_command_delay(meta)

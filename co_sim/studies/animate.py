@@ -39,6 +39,7 @@ import numpy as np
 
 from airjet_ctrl import AXIS_X, Layout
 from airjet_ctrl.errors import FileFormatError, InputError
+from airjet_ctrl.readers import read_text
 
 __all__ = ["RecordedRun", "RunDrawing", "AnimationError", "load_runs", "run_from_episode", "default_every",
            "frame_instants", "plan_animation", "write_animation", "write_still", "animate", "ffmpeg_available",
@@ -118,12 +119,44 @@ def run_from_episode(ep, task, controller: str, label: str = "", parameters: dic
 
 
 _SYMBOL = {"-": -1, "0": 0, "+": 1}
+#: the largest trajectory.csv a run folder may hold, bytes (600 s of the surface, its sensors included, is ~20 MB)
+MAX_TRAJECTORY_BYTES = 256 * 2**20
+
+
+def why_refused(run_dir: Path) -> str | None:
+    """Why :func:`load_runs` refuses the run folder ``run_dir`` (its error's message), or None if it accepts it."""
+    from airjet_ctrl.errors import AirJetError
+
+    try:
+        load_runs(run_dir)
+    except AirJetError as exc:
+        return str(exc)
+    return None
+
+
+def _read_summary(where: Path):
+    """The task, the controller's name and the FMU parameters of a run, from its summary.json, checked."""
+    from co_sim.core.tasks import TASKS
+
+    text = read_text(where, AnimationError, "the summary.json of airjet simulate")
+    try:
+        summary = json.loads(text)
+        task_name, controller = summary["task"], summary["controller"]
+        reading = summary.get("reading") or {}
+        parameters = (reading.get("fmu_parameters") or {}) if isinstance(reading, dict) else None
+    except (ValueError, KeyError, TypeError) as exc:
+        raise AnimationError(f"{where}: not a summary of airjet simulate ({exc!r})") from None
+    if not isinstance(task_name, str) or task_name not in TASKS:
+        raise AnimationError(f"{where}: unknown task {str(task_name)[:40]!r}; expected one of {', '.join(TASKS)}")
+    if not isinstance(controller, str):
+        raise AnimationError(f"{where}: controller {str(controller)[:40]!r}: expected its name")
+    if not isinstance(parameters, dict) or not all(isinstance(k, str) for k in parameters):
+        raise AnimationError(f"{where}: reading.fmu_parameters: expected a table of the FMU's parameters")
+    return TASKS[task_name], controller, parameters
 
 
 def load_runs(run_dir: Path) -> list[RecordedRun]:
     """Every run of a folder written by ``airjet simulate`` (``trajectory.csv`` and ``summary.json``)."""
-    from co_sim.core.tasks import TASKS
-
     run_dir = Path(run_dir)
     expected = "a folder written by airjet simulate (trajectory.csv and summary.json)"
     if not run_dir.is_dir():
@@ -131,17 +164,12 @@ def load_runs(run_dir: Path) -> list[RecordedRun]:
     for name in ("trajectory.csv", "summary.json"):
         if not (run_dir / name).is_file():
             raise AnimationError(f"{run_dir}: no {name}; expected {expected}")
-    try:
-        summary = json.loads((run_dir / "summary.json").read_text())
-        task_name, controller = summary["task"], summary["controller"]
-        parameters = (summary.get("reading") or {}).get("fmu_parameters") or {}
-    except (ValueError, KeyError, TypeError, UnicodeDecodeError) as exc:
-        raise AnimationError(f"{run_dir / 'summary.json'}: not a summary of airjet simulate ({exc!r})") from None
-    if task_name not in TASKS:
-        raise AnimationError(f"{run_dir / 'summary.json'}: unknown task {task_name!r}")
-    task = TASKS[task_name]
+    task, controller, parameters = _read_summary(run_dir / "summary.json")
     layout, sides, radius, period = plant_geometry(task, parameters)
     path = run_dir / "trajectory.csv"
+    if path.stat().st_size > MAX_TRAJECTORY_BYTES:
+        raise AnimationError(f"{path}: {path.stat().st_size} bytes; a trajectory of airjet simulate (at most 600 s) "
+                             f"holds at most {MAX_TRAJECTORY_BYTES}")
     rows: dict[str, list] = {}
     try:
         with open(path, newline="") as f:

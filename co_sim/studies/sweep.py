@@ -60,9 +60,10 @@ try:
 except ModuleNotFoundError:  # Python 3.10: the same parser, from PyPI
     import tomli as tomllib
 
-from airjet_ctrl.errors import FileFormatError, InputError
+from airjet_ctrl.errors import AirJetError, FileFormatError, InputError
 from airjet_ctrl.learners import LearnerConfig
 from airjet_ctrl.randomness import MAX_SEED, episode_key
+from airjet_ctrl.readers import read_text
 from co_sim.core.tasks import TASKS
 from co_sim.runs.outputs import require_parquet, typed_cell, write_parquet
 
@@ -120,7 +121,7 @@ def _check_value(path, where: str, key: str, v) -> None:
     if key == "reading":
         from .readings import READINGS
 
-        if v not in READINGS:
+        if not isinstance(v, str) or v not in READINGS:
             bad(f"one of {', '.join(READINGS)}")
         return
     if key.startswith("choice.") or key in CHOICE_ALIASES:
@@ -141,7 +142,7 @@ def _check_value(path, where: str, key: str, v) -> None:
     if key not in KEYS:
         raise SweepConfigError(f"{path}: {where}unknown key {key!r} (= {v!r}); known: {', '.join(sorted(KEYS))}")
     if key == "task":
-        if v not in TASKS:
+        if not isinstance(v, str) or v not in TASKS:
             bad(f"one of {', '.join(TASKS)}")
     elif key == "controller":
         if not isinstance(v, str) or v not in CONTROLLER_NAMES:
@@ -203,6 +204,15 @@ def _check_table(path, where: str, table, allow_lists: bool) -> None:
             _check_value(path, where, key, value)
 
 
+def why_refused(path: Path) -> str | None:
+    """Why :func:`load_sweep` refuses the sweep file ``path`` (its error's message), or None if it accepts it."""
+    try:
+        load_sweep(path)
+    except AirJetError as exc:
+        return str(exc)
+    return None
+
+
 def load_sweep(path: Path) -> tuple[list[dict], list[str]]:
     """The runs of a sweep file and the names of the swept keys.
 
@@ -222,12 +232,9 @@ def load_sweep(path: Path) -> tuple[list[dict], list[str]]:
 
 def _read_tables(path: Path) -> tuple[dict, list, list]:
     """The file's [sweep] table, its [[run]] tables and its [[grid]] tables, each value checked."""
+    text = read_text(path, SweepConfigError, "a sweep file (TOML)")
     try:
-        data = tomllib.loads(Path(path).read_text())
-    except OSError as exc:
-        raise SweepConfigError(f"{path}: cannot read the sweep file ({exc.strerror})") from None
-    except UnicodeDecodeError:
-        raise SweepConfigError(f"{path}: not a text file (expected TOML)") from None
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SweepConfigError(f"{path}: not valid TOML ({exc})") from None
     unknown_tables = sorted(set(data) - {"sweep", "run", "grid"})

@@ -211,35 +211,89 @@ def _save_atomic(ctl: TabularController, path: Path, run: int = 0, **meta) -> No
             left.unlink(missing_ok=True)
 
 
-def _load_checkpoint(path: Path, cfg: TrainConfig, ctl: TabularController, run: int = 0,
-                     parameters: dict | None = None, command_delay: int = 0) -> tuple[int, dict]:
-    saved = TabularController.load(path, learning=True)
-    episode = saved.meta.get("checkpoint_episode")
-    if episode is None:  # a policy file copied in as a checkpoint: no episode count, no history
+def read_checkpoint(path: Path, cfg: TrainConfig | None = None, *, parameters: dict | None = None,
+                    command_delay: int | None = None) -> tuple[TabularController, int, dict]:
+    """A checkpoint of :func:`train` checked whole: (its controller, the episodes it holds, their history).
+
+    The checks: a policy file (:func:`airjet_ctrl.policies.load_policy`'s), that records a checkpoint
+    (``checkpoint_episode``, a whole number in [0, the trials]), a history of that many numbers per
+    series, its training settings, FMU parameters and ``command_delay`` of the right types, and, when
+    given, equal to ``cfg``, ``parameters`` and ``command_delay`` (the run it is to resume).
+
+    Raises
+    ------
+    PolicyFileError
+        The message names the file and the field.
+    """
+    from airjet_ctrl.policies import load_policy
+
+    saved = load_policy(path, task=None if cfg is None else cfg.task, learning=True)
+    if not isinstance(saved, TabularController):
+        raise PolicyFileError(f"{path}: a fully decentralized policy, not a checkpoint of airjet train")
+    meta = saved.meta
+    theirs = meta.get("train_config")
+    if "checkpoint_episode" not in meta:  # a policy file copied in as a checkpoint: no episode count, no history
         raise PolicyFileError(f"{path}: a policy file, not a checkpoint (it records no checkpoint_episode); "
                               "train writes its checkpoint as DIR/checkpoint.npz: run without --resume")
-    if isinstance(episode, bool) or not isinstance(episode, int) or not 0 <= episode <= cfg.trials:
+    if not isinstance(theirs, dict) or set(theirs) - {f.name for f in dataclasses.fields(TrainConfig)}:
+        raise PolicyFileError(f"{path}: train_config: expected the record of airjet train's settings, got "
+                              f"{str(theirs)[:60]}")
+    # a checkpoint written before TrainConfig had trace_threshold used its default
+    theirs = {"trace_threshold": TrainConfig.trace_threshold, **theirs}
+    trials = theirs.get("trials")
+    episode = meta["checkpoint_episode"]
+    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 0:
+        raise PolicyFileError(f"{path}: train_config trials = {trials!r}: expected a whole number >= 0")
+    if isinstance(episode, bool) or not isinstance(episode, int) or not 0 <= episode <= trials:
         raise PolicyFileError(f"{path}: checkpoint_episode = {episode!r}: expected a whole number in "
-                              f"[0, {cfg.trials}] (the trials)")
-    history = saved.meta.get("history", {})
-    if not isinstance(history, dict) or any(not isinstance(v, list) or len(v) != episode for v in history.values()):
-        raise PolicyFileError(f"{path}: history: expected lists of {episode} values, one per episode trained")
-    theirs_p = saved.meta.get("fmu_parameters", {})
-    if theirs_p != dict(parameters or {}):
-        raise PolicyFileError(f"{path}: checkpoint of other FMU parameters ({theirs_p} vs {dict(parameters or {})}); "
+                              f"[0, {trials}] (the trials)")
+    history = meta.get("history", {})
+    if not isinstance(history, dict) or any(
+            not isinstance(v, list) or len(v) != episode
+            or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v) for v in history.values()):
+        raise PolicyFileError(f"{path}: history: expected lists of {episode} numbers, one per episode trained")
+    theirs_p = meta.get("fmu_parameters", {})
+    if not isinstance(theirs_p, dict) or not all(isinstance(v, (int, float)) for v in theirs_p.values()):
+        raise PolicyFileError(f"{path}: fmu_parameters: expected a table of parameter values, got {str(theirs_p)[:60]}")
+    theirs_d = meta.get("command_delay", 0)  # a checkpoint written before the choice: AirJet's loop
+    if theirs_d not in (0, 1, 2, 3) or isinstance(theirs_d, bool):
+        raise PolicyFileError(f"{path}: command_delay = {theirs_d!r}: expected 0, 1, 2 or 3 periods")
+    if parameters is not None and theirs_p != dict(parameters):
+        raise PolicyFileError(f"{path}: checkpoint of other FMU parameters ({theirs_p} vs {dict(parameters)}); "
                               "resume with the same --reading and --param")
-    theirs_d = int(saved.meta.get("command_delay", 0))  # a checkpoint written before the choice: AirJet's loop
-    if theirs_d != int(command_delay):
+    if command_delay is not None and theirs_d != int(command_delay):
         raise PolicyFileError(f"{path}: checkpoint trained with command_delay = {theirs_d}, not {command_delay}; "
                               f"resume with --choice command_delay={theirs_d}")
-    # a checkpoint written before TrainConfig had trace_threshold used its default
-    theirs = {"trace_threshold": TrainConfig.trace_threshold, **(saved.meta.get("train_config") or {})}
-    if theirs != asdict(cfg):
+    if cfg is not None and theirs != asdict(cfg):
         diff = sorted(k for k in set(theirs) | set(asdict(cfg)) if theirs.get(k) != asdict(cfg).get(k))
         raise PolicyFileError(f"{path}: checkpoint of other settings ({', '.join(diff)} differ); "
                               "run without --resume or with the same settings")
+    return saved, episode, {k: list(v) for k, v in history.items()}
+
+
+def why_refused_checkpoint(path: Path, cfg: TrainConfig | None = None, *, parameters: dict | None = None,
+                           command_delay: int | None = None) -> str | None:
+    """Why :func:`read_checkpoint` refuses ``path`` (for the run of ``cfg``, ``parameters``, ``command_delay``
+    when given), or None if it accepts it."""
+    from airjet_ctrl.errors import AirJetError
+
+    try:
+        read_checkpoint(path, cfg, parameters=parameters, command_delay=command_delay)
+    except AirJetError as exc:
+        return str(exc)
+    return None
+
+
+def _load_checkpoint(path: Path, cfg: TrainConfig, ctl: TabularController, run: int = 0,
+                     parameters: dict | None = None, command_delay: int = 0) -> tuple[int, dict]:
+    """Run ``run`` of ``ctl`` from the checkpoint at ``path`` (:func:`read_checkpoint`): the episodes and history."""
+    saved, episode, history = read_checkpoint(path, cfg, parameters=dict(parameters or {}),
+                                              command_delay=command_delay)
+    if not np.array_equal(saved.agent_of_nozzle, ctl.agent_of_nozzle):
+        raise PolicyFileError(f"{path}: its agents are not the ones this training maps the nozzles to "
+                              "(another layout or tiling)")
     ctl.learners.load_state_dict(saved.learners.state_dict(), run=run)
-    return episode, {k: list(v) for k, v in history.items()}
+    return episode, history
 
 
 def train(task: Task, cfg: TrainConfig, out: Path, *, resume: bool = False, progress: bool = True,

@@ -32,6 +32,7 @@ from airjet_ctrl.errors import AirJetError
 
 from .archive import zip_entries, zip_folder
 from .c_tables import fmi3_stubs_c
+from .toolchain import run_tool
 
 HERE = Path(__file__).resolve().parent
 #: the controller's hand-written C (package data of airjet_gen)
@@ -273,7 +274,7 @@ def compile_c(folder: Path, output: Path, cc: str = "gcc", *, extra: list[str] =
         cmd.append("-lm")
     else:
         cmd.insert(1, "-c")
-    result = subprocess.run(cmd, capture_output=True, text=True)
+    result = run_tool(cmd)
     if result.returncode != 0:
         raise ExportError(f"compilation failed:\n{' '.join(cmd)}\n{result.stderr}")
     return result
@@ -347,7 +348,7 @@ def model_description(controller, guid: str, provenance: dict, *, period: float)
 def _shared_library(cc: str, includes: list[str], sources: list[Path], binary: Path) -> None:
     """An FMU's binary from its sources, with :data:`CFLAGS`; ExportError with the compiler's message on failure."""
     cmd = [cc, *CFLAGS, "-fPIC", "-shared", *includes, *map(str, sources), "-o", str(binary), "-lm"]
-    result = subprocess.run(cmd, capture_output=True, text=True)
+    result = run_tool(cmd)
     if result.returncode != 0:
         raise ExportError(f"compilation of {binary.name} failed:\n{' '.join(cmd)}\n{result.stderr}")
 
@@ -478,7 +479,7 @@ def write_ssp(out: Path, plant_fmu: Path, controller_fmu: Path, *, n_nozzles: in
 def object_sizes(objects: list[Path], cc: str) -> dict[str, dict[str, int]]:
     """``size`` (text, data, bss bytes) of compiled objects, with the binutils of the compiler ``cc``."""
     tool = cc[: -len("gcc")] + "size" if cc.endswith("gcc") else "size"
-    result = subprocess.run([tool, *map(str, objects)], capture_output=True, text=True, check=True)
+    result = run_tool([tool, *map(str, objects)], check=True)
     out = {}
     for line in result.stdout.splitlines()[1:]:
         text, data, bss, _dec, _hex, name = line.split(maxsplit=5)
@@ -506,7 +507,7 @@ def cell_firmware(controller, out: Path, cell: int = 0, cc: str = CORTEX_M[0], f
     for name in ("airjet_cell.c", "cell_table.c"):
         obj = out / name.replace(".c", ".o")
         cmd = [cc, *[f for f in CFLAGS if f != "-O2"], *flags, f"-I{out}", "-c", str(out / name), "-o", str(obj)]
-        result = subprocess.run(cmd, capture_output=True, text=True)
+        result = run_tool(cmd)
         if result.returncode != 0:
             raise ExportError(f"compilation failed:\n{' '.join(cmd)}\n{result.stderr}")
         objects.append(obj)

@@ -20,7 +20,6 @@ This module needs numpy only; the caller (``co_sim.interop.cells``) gives it the
 from __future__ import annotations
 
 import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +27,7 @@ import numpy as np
 from .controllers import CFLAGS, PLANT_SRC, SRC, ExportError, object_sizes
 from .controllers import _array as _c_array
 from .controllers import _c_double as _double
+from .toolchain import run_tool
 
 __all__ = ["SHARED_SOURCES", "HARNESS", "TARGETS", "config_sources", "record_source", "write_learning_c",
            "compile_target", "cell_sizes"]
@@ -211,7 +211,7 @@ def write_learning_c(out: Path, config: dict[str, str], record: str | None = Non
 
 
 def _run(cmd: list[str]) -> None:
-    result = subprocess.run(cmd, capture_output=True, text=True)
+    result = run_tool(cmd)
     if result.returncode != 0:
         raise ExportError(f"compilation failed:\n{' '.join(cmd)}\n{result.stderr}")
 

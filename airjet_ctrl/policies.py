@@ -1,0 +1,85 @@
+"""A policy file as the controller it holds: read, checked whole against the layout it will drive, then built.
+
+This is the one reader of policy files for the command line and the API alike:
+:func:`load_policy` returns the controller, :func:`why_refused` the reason it would refuse the
+file (or None).  The checks, in the order they run (nothing of a size read from the file is
+allocated before its size is checked):
+
+1. the archive: every table's header against the bytes it holds, at most
+   :data:`~airjet_ctrl.policy_files.MAX_POLICY_BYTES` (:func:`~airjet_ctrl.policy_files.table_headers`);
+2. the record: format, checksum of the tables, action coding, kind of controller
+   (:func:`~airjet_ctrl.policy_files.read_policy`);
+3. the task it was trained for, when the caller names one;
+4. the sizes against the layout: a semi-decentralized policy maps each of the layout's nozzles to an
+   agent, a fully decentralized one has one agent per nozzle and was learned on the layout's local views;
+5. every field of the record and every table against the record's sizes, and no NaN or inf
+   (:meth:`TabularController.load <airjet_ctrl.tabular.TabularController.load>`,
+   :meth:`OptionsController.load <airjet_ctrl.local.OptionsController.load>`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .errors import AirJetError, InputError
+from .layout import Layout
+from .policy_files import PolicyFileError, controller_kind, read_policy
+
+__all__ = ["load_policy", "why_refused"]
+
+
+def load_policy(path: str | Path, layout: Layout | None = None, *, task: str | None = None,
+                learning: bool = False):
+    """The controller a policy file holds, checked whole (see the module) before it is built.
+
+    Parameters
+    ----------
+    path : str or Path
+        A policy file of ``airjet train`` or ``airjet table1`` (``.npz``).
+    layout : Layout, optional
+        The layout the controller will drive (an FMU's ``resources/layout.json``). Needed for a fully
+        decentralized (``local``) policy; for a semi-decentralized one, its nozzle count is checked when given.
+    task : str, optional
+        The task the controller will run (``"stabilization"``, ``"conveying"``): a policy of another task is refused.
+    learning : bool
+        Build the controller learning (its tables go on changing) or greedy.
+
+    Returns
+    -------
+    TabularController or OptionsController
+
+    Raises
+    ------
+    PolicyFileError
+        The file is missing, damaged, foreign, of another task, or does not fit ``layout``; the message says which.
+    InputError
+        A ``local`` policy without ``layout``.
+    """
+    path = Path(path)
+    meta, _ = read_policy(path)
+    if task is not None and meta.get("task") != task:
+        raise PolicyFileError(f"{path}: a policy for task {meta.get('task')!r}, not for {task!r}")
+    if controller_kind(meta) == "local":
+        from .local import OptionsController
+
+        if layout is None:
+            raise InputError(f"load_policy({path}): a fully decentralized policy is checked against the layout it "
+                             "will drive: pass layout= (an FMU's, co_sim.core.plant.fmu_layout)")
+        return OptionsController.load(path, layout, learning=learning)
+    from .tabular import TabularController
+
+    ctl = TabularController.load(path, learning=learning)
+    if layout is not None and ctl.n_nozzles != layout.n_nozzles:
+        raise PolicyFileError(f"{path}: a policy for {ctl.n_nozzles} nozzles, not for the {layout.name or 'given'} "
+                              f"layout's {layout.n_nozzles}")
+    return ctl
+
+
+def why_refused(path: str | Path, layout: Layout | None = None, *, task: str | None = None) -> str | None:
+    """Why :func:`load_policy` refuses ``path`` for ``layout`` and ``task`` (its error's message), or None if it
+    accepts it. Nothing is written; ``airjet check`` prints this."""
+    try:
+        load_policy(path, layout, task=task)
+    except AirJetError as exc:
+        return str(exc)
+    return None

@@ -1,0 +1,39 @@
+"""What every file reader of AirJet shares: text read only up to a stated size, and the reason a file is refused.
+
+Each kind of file AirJet reads has one reader, and next to it one ``why_refused`` that returns the
+message the reader would raise (or None): the command line (``airjet check``) and the API call the
+same function. The readers of ``airjet_ctrl`` (policy files, layouts, thrust maps) are here and in
+:mod:`airjet_ctrl.policies`; those of the co-simulation (checkpoints, sweeps, run folders, FMUs) are
+gathered with them by :mod:`co_sim.interop.files`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .errors import FileFormatError
+
+__all__ = ["MAX_TEXT_BYTES", "read_text"]
+
+#: the most a text file AirJet reads may hold (a layout, a sweep TOML, a run's summary), bytes: AirJet's largest,
+#: the surface's layout, is 25 kB
+MAX_TEXT_BYTES = 16 * 2**20
+
+
+def read_text(path: str | Path, error: type[FileFormatError], what: str, limit: int = MAX_TEXT_BYTES) -> str:
+    """The text of ``path``, refused as ``error`` (naming ``what`` the file should be) if it is missing, not a
+    file, larger than ``limit`` bytes (checked before reading) or not UTF-8."""
+    path = Path(path)
+    try:
+        size = path.stat().st_size
+        if not path.is_file():
+            raise error(f"{path}: not a file; expected {what}")
+        if size > limit:
+            raise error(f"{path}: {size} bytes; {what} holds at most {limit}")
+        return path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise error(f"{path}: no such file; expected {what}") from None
+    except UnicodeDecodeError:
+        raise error(f"{path}: not a UTF-8 text file; expected {what}") from None
+    except OSError as exc:
+        raise error(f"{path}: cannot be read ({exc.strerror}); expected {what}") from None

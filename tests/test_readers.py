@@ -1,0 +1,275 @@
+"""Every file reader checks its file whole before use, and says why it refuses one (co_sim.studies.files).
+
+Tiers: hand-made hostile files of each kind (each refused for the reason its test names, where
+the reader before this round crashed, trusted a size or accepted a non-finite value); ``airjet
+check`` on them; and a fuzzer over the readers themselves: files of every kind, valid, truncated,
+with bytes flipped, a field replaced by a hostile value or a table by one of another size, read
+under an address-space bound (``ulimit -v``): a reader accepts the file or refuses it with its
+one error kind; nothing else escapes, and a file its ``why_refused`` accepts loads.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import resource
+import shutil
+import struct
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hostile_files import hostile_files, make_valid_files, write_policy_file
+from hypothesis import HealthCheck, given, settings
+
+from airjet_ctrl.dynamic_vf import ThrustMap
+from airjet_ctrl.errors import AirJetError, FileFormatError
+from airjet_ctrl.layout import Layout
+from airjet_ctrl.policies import load_policy
+from airjet_ctrl.policies import why_refused as policy_why
+from airjet_ctrl.policy_files import PolicyFileError, read_policy, write_policy
+from co_sim.core.errors import FMUFileError
+from co_sim.core.plant import Plant, find_fmu, fmu_layout
+from co_sim.studies.animate import load_runs
+from co_sim.studies.files import KINDS, guess_kind, why_refused
+from co_sim.studies.training import TrainConfig, read_checkpoint
+
+ROOT = Path(__file__).resolve().parent.parent
+#: the address space the readers run in when fuzzed: a size read from a file and trusted meets it
+MEMORY_BOUND = 4 * 2**30
+
+
+@pytest.fixture(scope="module")
+def valid(tmp_path_factory) -> dict[str, Path]:
+    """One valid file of every kind."""
+    files = make_valid_files(tmp_path_factory.mktemp("valid"))
+    assert set(files) == set(KINDS)
+    return files
+
+
+def test_every_valid_file_is_accepted_and_its_kind_told_from_it(valid):
+    for kind, path in valid.items():
+        assert guess_kind(path) == kind
+        assert why_refused(path) is None, (kind, why_refused(path))
+
+
+# ---- hand-made hostile files, one per class the readers got wrong before --------------------------------------------
+
+
+def _forge_header(path: Path, member: str, shape: tuple) -> None:
+    """Rewrite ``member``'s .npy header to claim ``shape``, keeping its data bytes (a forged size)."""
+    with zipfile.ZipFile(path) as z:
+        members = {m: z.read(m) for m in z.namelist()}
+    raw = members[member]
+    f = io.BytesIO(raw)
+    version = np.lib.format.read_magic(f)
+    _, fortran, dtype = np.lib.format.read_array_header_1_0(f) if version == (1, 0) else \
+        np.lib.format.read_array_header_2_0(f)
+    data = raw[f.tell():]
+    out = io.BytesIO()
+    np.lib.format.write_array_header_1_0(out, {"descr": np.lib.format.dtype_to_descr(dtype),
+                                               "fortran_order": fortran, "shape": shape})
+    members[member] = out.getvalue() + data
+    with zipfile.ZipFile(path, "w") as z:
+        for name, blob in members.items():
+            z.writestr(name, blob)
+
+
+def test_a_table_whose_header_claims_a_trillion_agents_is_refused_from_its_header(tmp_path):
+    path = tmp_path / "forged.npz"
+    write_policy_file(path)
+    _forge_header(path, "Q.npy", (10**12, 1681, 3))
+    reason = policy_why(path)
+    assert "header claims shape (1000000000000, 1681, 3)" in reason and "truncated or forged" in reason
+
+
+def test_a_member_that_is_not_a_table_and_an_archive_too_big_are_refused(tmp_path):
+    path = tmp_path / "extra.npz"
+    write_policy_file(path)
+    with zipfile.ZipFile(path, "a") as z:
+        z.writestr("notes.txt", "hello")
+    assert "member 'notes.txt' is not an .npy table" in policy_why(path)
+    big = tmp_path / "claims.npz"
+    write_policy_file(big)
+    _claim_size(big, 3 * 2**30)
+    assert "the tables claim" in policy_why(big) and "at most 1073741824" in policy_why(big)
+
+
+def _claim_size(path: Path, size: int) -> None:
+    """Patch the zip's central directory so its first member claims ``size`` bytes extracted (a zip bomb's claim)."""
+    raw = bytearray(path.read_bytes())
+    at = raw.index(b"PK\x01\x02")
+    raw[at + 24:at + 28] = struct.pack("<I", size)
+    path.write_bytes(bytes(raw))
+
+
+def test_an_fmu_claiming_gigabytes_extracted_is_refused_before_extraction(tmp_path, monkeypatch):
+    import tempfile
+
+    path = tmp_path / "bomb.fmu"
+    path.write_bytes(find_fmu("strip").read_bytes())
+    _claim_size(path, 3 * 2**30)
+    folder = tmp_path / "tmp"
+    folder.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(folder))
+    with pytest.raises(FMUFileError, match="claim 3221"):
+        Plant(path)
+    assert not any(folder.iterdir())  # nothing was extracted
+
+
+def _edit_record(src: Path, dst: Path, **fields) -> None:
+    meta, data = read_policy(src)
+    write_policy(dst, {**meta, **fields}, data)
+
+
+@pytest.mark.parametrize("field, value, says", [
+    ("command_delay", "x", "command_delay = 'x'"),
+    ("command_delay", 7, "command_delay = 7"),
+    ("train_config", [1, 2], "train_config"),
+    ("history", {"success": ["a", "b"]}, "history"),
+    ("fmu_parameters", [1], "fmu_parameters"),
+    ("checkpoint_episode", 3.5, "checkpoint_episode = 3.5"),
+])
+def test_a_checkpoint_with_a_field_of_another_type_is_refused_naming_it(valid, tmp_path, field, value, says):
+    path = tmp_path / "checkpoint.npz"
+    _edit_record(valid["checkpoint"], path, **{field: value})
+    with pytest.raises(PolicyFileError, match=says.replace("(", r"\(").replace("[", r"\[")):
+        read_checkpoint(path)
+
+
+def test_a_checkpoint_of_a_policy_of_another_task_or_layout_is_refused(valid, tmp_path):
+    path = tmp_path / "checkpoint.npz"
+    _edit_record(valid["checkpoint"], path, task="conveying")
+    assert "not for 'stabilization'" in read_checkpoint_reason(path, TrainConfig.paper("stabilization", trials=4))
+    assert "for 38 nozzles, not for the surface layout's 96" in why_refused(valid["checkpoint"], fmu="surface")
+
+
+def read_checkpoint_reason(path, cfg) -> str:
+    with pytest.raises(PolicyFileError) as info:
+        read_checkpoint(path, cfg)
+    return str(info.value)
+
+
+def test_a_policy_for_another_layout_is_refused_by_the_one_reader(valid):
+    reason = policy_why(valid["policy"], fmu_layout("surface"), task="stabilization")
+    assert "a policy for 38 nozzles, not for the surface layout's 96" in reason
+    assert "a policy for task 'stabilization', not for 'conveying'" in policy_why(valid["policy"], task="conveying")
+
+
+@pytest.mark.parametrize("edit, says", [
+    (lambda s: {**s, "reading": ["weak"]}, "reading.fmu_parameters"),
+    (lambda s: {**s, "task": ["stabilization"]}, "unknown task"),
+    (lambda s: {**s, "controller": 3}, "controller '3'"),
+    (lambda s: {**s, "reading": {"fmu_parameters": {"m": "heavy"}}}, "parameter m = 'heavy'"),
+])
+def test_a_run_folder_whose_summary_has_a_field_of_another_type_is_refused(valid, tmp_path, edit, says):
+    import shutil
+
+    run = tmp_path / "run"
+    shutil.copytree(valid["run"], run)
+    summary = json.loads((run / "summary.json").read_text())
+    (run / "summary.json").write_text(json.dumps(edit(summary)))
+    assert says in why_refused(run)
+
+
+def test_a_layout_with_a_non_finite_position_or_an_empty_area_is_refused(valid, tmp_path):
+    data = json.loads(valid["layout"].read_text())
+    bad = tmp_path / "nan.json"
+    data["nozzles"][3]["x"] = float("nan")
+    bad.write_text(json.dumps(data))
+    assert "nozzle 4: x and y must be finite" in Layout.why_refused(bad)
+    data = json.loads(valid["layout"].read_text())
+    data["area"]["x_max"] = data["area"]["x_min"]
+    bad.write_text(json.dumps(data))
+    assert "expected finite x_min < x_max" in Layout.why_refused(bad)
+
+
+def test_a_text_file_larger_than_its_kind_holds_is_refused_before_it_is_read(tmp_path):
+    from airjet_ctrl.readers import MAX_TEXT_BYTES
+
+    big = tmp_path / "big.toml"
+    with open(big, "wb") as f:
+        f.truncate(MAX_TEXT_BYTES + 1)  # sparse: costs no disk
+    assert f"holds at most {MAX_TEXT_BYTES}" in why_refused(big)
+
+
+@pytest.mark.parametrize("arrays, says", [
+    ({"along": np.arange(3.0), "lateral": np.arange(3.0)}, "no table force"),
+    ({"along": np.arange(3.0), "lateral": np.arange(2.0), "force": np.ones((2, 3, 3, 2))}, "expected along (A,)"),
+    ({"along": np.array([0.0, 2, 1]), "lateral": np.arange(2.0), "force": np.ones((2, 3, 2, 2))}, "ascending"),
+    ({"along": np.arange(3.0), "lateral": np.arange(2.0), "force": np.full((2, 3, 2, 2), np.inf)}, "nan or inf"),
+])
+def test_a_thrust_map_that_is_not_one_is_refused_naming_what_is_wrong(tmp_path, arrays, says):
+    path = tmp_path / "map.npz"
+    np.savez(path, **arrays)
+    assert says in ThrustMap.why_refused(path)
+
+
+# ---- airjet check -------------------------------------------------------------------------------------------------
+
+
+def _airjet(*argv: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "co_sim.cli", *argv], capture_output=True, text=True, cwd=ROOT,
+                          timeout=120)
+
+
+def test_airjet_check_says_each_files_verdict_and_exits_2_with_one_line_if_any_is_refused(valid, tmp_path):
+    truncated = tmp_path / "policy.npz"
+    truncated.write_bytes(valid["policy"].read_bytes()[:500])
+    ok = _airjet("check", *map(str, valid.values()))
+    assert ok.returncode == 0 and ok.stdout.count(": accepted") == len(valid), ok
+    bad = _airjet("check", str(valid["policy"]), str(truncated))
+    assert bad.returncode == 2 and bad.stderr.strip().splitlines() == [
+        "airjet check: error: 1 of 2 file(s) refused (the reasons are above, on stdout)"], bad
+    lines = bad.stdout.strip().splitlines()
+    assert lines[0].endswith("policy: accepted")
+    # the same reason the API gives, word for word
+    assert lines[1] == f"{truncated}: policy: refused: {policy_why(truncated)}"
+    mismatch = _airjet("check", str(valid["policy"]), "--fmu", "surface")
+    assert mismatch.returncode == 2 and "not for the surface layout's 96" in mismatch.stdout
+
+
+# ---- the readers fuzzed ---------------------------------------------------------------------------------------------
+
+@pytest.mark.filterwarnings("ignore")
+def test_the_readers_fuzzed_accept_or_refuse_with_their_error_and_nothing_else(valid, tmp_path):
+    examples = int(os.environ.get("AIRJET_FUZZ_EXAMPLES", "200"))
+    counts = {"accepted": 0, "refused": 0}
+
+    @settings(max_examples=examples, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
+    @given(case=hostile_files(valid, tmp_path))
+    def run(case):
+        kind, path = case
+        reason = why_refused(path, kind)  # anything but an AirJetError escaping is a failure of the example
+        assert reason is None or (isinstance(reason, str) and reason and "\n" not in reason), reason
+        if reason is None:  # accepted: the reader that uses it loads it too
+            counts["accepted"] += 1
+            {"policy": lambda: load_policy(path, fmu_layout("strip")), "checkpoint": lambda: read_checkpoint(path),
+             "run": lambda: load_runs(path), "layout": lambda: Layout.from_json(path),
+             "thrust-map": lambda: ThrustMap.load(path)}.get(kind, lambda: None)()
+        else:
+            counts["refused"] += 1
+        shutil.rmtree(path.parent)
+
+    limit = resource.getrlimit(resource.RLIMIT_AS)
+    resource.setrlimit(resource.RLIMIT_AS, (MEMORY_BOUND, limit[1]))
+    try:
+        run()
+    finally:
+        resource.setrlimit(resource.RLIMIT_AS, limit)
+    print(f"\nreaders fuzzed: {examples} examples: {counts}")
+    assert counts["accepted"] > 0 and counts["refused"] > 0
+
+
+def test_a_refused_file_raises_the_readers_one_error_kind(valid, tmp_path):
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"PK\x03\x04garbage")
+    for reader in (lambda: load_policy(bad), lambda: read_checkpoint(bad), lambda: ThrustMap.load(bad)):
+        with pytest.raises(FileFormatError):
+            reader()
+    with pytest.raises(AirJetError):
+        Plant(bad)
