@@ -241,3 +241,45 @@ def test_a_forced_run_replaces_every_file_of_the_previous_run(tmp_path):
     (out / "mine.txt").write_text("not a run's")  # a file no run listed stays
     assert _airjet([*SIM, "--force", "--out", str(out)]).returncode == 0
     assert (out / "mine.txt").read_text() == "not a run's" and not (out / "stabilization_dvf.png").exists()
+
+
+#: a failing run of each kind that makes temporary files: the FMU's extraction (one plant, a batch), an export's
+#: compilation, an animation; each with its temporary directory full, or its --out on a full disk
+FULL = {
+    "simulate, TMPDIR full": (SIM, "tmp"),
+    "train, TMPDIR full": (["train", "--task", "stabilization", "--trials", "2", "--no-progress"], "tmp"),
+    "export, TMPDIR full": (["export", "pvf", "--as", "fmu", "--task", "stabilization"], "tmp"),
+    "animate, TMPDIR full": (["animate", "RUN"], "tmp"),
+    "train, --out full": (["train", "--task", "stabilization", "--trials", "2", "--no-progress"], "out"),
+    "export, --out full": (["export", "pvf", "--as", "fmu", "--task", "stabilization"], "out"),
+    "animate, --out full": (["animate", "RUN"], "out"),
+}
+
+
+@pytest.fixture(scope="module")
+def recorded_run(tmp_path_factory):
+    run = tmp_path_factory.mktemp("recorded") / "run"
+    assert _airjet([*SIM[:-1], "3", "--out", str(run)]).returncode == 0  # 3 s: an animation larger than the disk
+    return run
+
+
+@pytest.mark.parametrize("case", list(FULL))
+def test_a_full_disk_under_each_kind_of_temporary_file_gives_one_line_and_leaves_nothing(tmp_path, recorded_run,
+                                                                                         case):
+    """The temporary directory (or --out's disk) a 160 kB tmpfs: the run fails with one line naming the machine's
+    refusal, exit 2; the temporary directory holds nothing after it, and --out nothing of it."""
+    args, small = FULL[case]
+    args = [str(recorded_run) if a == "RUN" else a for a in args]
+    with _mount_tmpfs(tmp_path / "small", "size=160k") as disk:
+        tmpdir = disk / "tmp" if small == "tmp" else tmp_path / "tmp"
+        tmpdir.mkdir()
+        out = (tmp_path if small == "tmp" else disk) / ("out.gif" if args[0] == "animate" else "out")
+        before = sorted(p.name for p in tmpdir.iterdir())
+        r = _airjet([*args, "--out", str(out)], env={**os.environ, "TMPDIR": str(tmpdir)})
+        line = _one_line_exit_2(r)
+        assert "No space left on device" in line or "refused" in line, line
+        assert sorted(p.name for p in tmpdir.iterdir()) == before, sorted(p.name for p in tmpdir.iterdir())
+        if small == "out":  # the full disk holds nothing of the run: no --out, no staging folder, no part file
+            assert not list(disk.iterdir()), sorted(p.name for p in disk.rglob("*"))
+        else:
+            assert not out.exists() or not any(out.iterdir()), sorted(p.name for p in out.rglob("*"))

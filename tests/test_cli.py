@@ -245,3 +245,19 @@ def test_games_doc_on_a_binary_file_is_one_line(tmp_path):
     assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
     assert r.stderr.strip().count("\n") == 0 and "not a UTF-8 text file" in r.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_an_error_of_several_lines_as_a_compilers_reaches_stderr_as_one_line(monkeypatch, tmp_path, capsys):
+    """ExportError carries the compiler's output (several lines): stderr still gets exactly one line, exit 2."""
+    import co_sim.interop.export as export
+    from airjet_gen.controllers import ExportError
+
+    def failing(*a, **k):
+        raise ExportError("compilation failed:\ngcc -O2 x.c\nx.c:1: error: expected ';'\n")
+
+    monkeypatch.setattr(export, "exportable", failing)
+    code = main(["export", "pvf", "--as", "c", "--task", "stabilization", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.splitlines() == [
+        "airjet export: error: compilation failed: | gcc -O2 x.c | x.c:1: error: expected ';'"], err
+    assert not (tmp_path / "o").exists()

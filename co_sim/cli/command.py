@@ -39,6 +39,13 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def one_line(message: str, limit: int = 2000) -> str:
+    """A message as the one line stderr carries: its lines joined by `` | `` (a compiler's output, say), cut at
+    ``limit`` characters."""
+    text = " | ".join(line.strip() for line in message.splitlines() if line.strip())
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run one ``airjet`` command: 0 on success, 2 with one line on stderr for a refused input, 128 + the
     signal when stopped."""
@@ -52,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
         code = args.handler(args)
     except AirJetError as exc:  # the errors AirJet raises on purpose: one line, exit 2
         remove_empty_outs()
-        print(f"airjet {args.command}: error: {exc}", file=sys.stderr)
+        print(f"airjet {args.command}: error: {one_line(str(exc))}", file=sys.stderr)
         return 2
     except OSError as exc:  # the machine's refusals (a full disk, a file-size limit, no permission): one line, exit 2
         if exc.errno not in MACHINE_ERRNOS:

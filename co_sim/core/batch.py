@@ -21,14 +21,12 @@ from __future__ import annotations
 
 import ctypes
 import shutil
-import tempfile
 from collections import OrderedDict
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from fmpy import extract
 
 from airjet_ctrl.controller import Controller
 from airjet_ctrl.randomness import CounterStream
@@ -36,7 +34,7 @@ from airjet_ctrl.randomness import CounterStream
 from .errors import FMIError, InputError
 from .lockstep import native_lockstep
 from .master import TO_OBSERVATION, Episode
-from .plant import PeriodCall, Plant, find_fmu, fmu_home, show_value
+from .plant import PeriodCall, Plant, _extract, find_fmu, fmu_home, show_value
 from .tasks import Perturbation, Task
 
 __all__ = ["BatchPlant", "BatchSimulation", "ControllerGroup", "EpisodeSummary", "PerRunControllers"]
@@ -91,10 +89,10 @@ class BatchPlant:
         if not (isinstance(n, (int, np.integer)) and not isinstance(n, bool) and n >= 1):
             raise InputError(f"BatchPlant: n = {n!r}: expected a positive number of instances")
         path = find_fmu(str(fmu))
-        self._dir = tempfile.mkdtemp(prefix="airjet-batch-")
+        self._dir = None
         self.plants: list[Plant] = []
         try:
-            extract(str(path), self._dir)
+            self._dir = _extract(path, prefix="airjet-batch-")
             for r in range(n):
                 self.plants.append(Plant(path, parameters, tolerance=tolerance, instance_name=f"plant{r}",
                                          extracted=self._dir))
@@ -249,7 +247,8 @@ class BatchPlant:
         for p in self.plants:
             p.close()
         self.plants = []
-        shutil.rmtree(self._dir, ignore_errors=True)
+        if self._dir is not None:
+            shutil.rmtree(self._dir, ignore_errors=True)
 
     def __enter__(self) -> BatchPlant:
         return self

@@ -340,9 +340,10 @@ def _convert(name: str, var, value):
 MAX_FMU_BYTES = 2**30
 
 
-def _extract(path: Path) -> str:
-    """``path`` extracted into a new temporary folder (``airjet-fmu-*``), removed again if anything fails; the
-    machine's refusals (a full disk, a file-size limit, an unwritable TMPDIR) as one :class:`MachineError`."""
+def _extract(path: Path, prefix: str = "airjet-fmu-") -> str:
+    """``path`` extracted into a new temporary folder (``prefix*``), removed again if anything fails; the
+    machine's refusals (a full disk, a file-size limit, an unwritable TMPDIR) as one :class:`MachineError`, an
+    archive that claims more than :data:`MAX_FMU_BYTES` or is damaged as an :class:`FMUFileError`."""
 
     from airjet_ctrl.errors import MACHINE_ERRNOS, MachineError
 
@@ -356,7 +357,7 @@ def _extract(path: Path) -> str:
                            f"{MAX_FMU_BYTES} (AirJet's own hold about 1 MB)")
     folder, done = None, False
     try:
-        folder = tempfile.mkdtemp(prefix="airjet-fmu-")
+        folder = tempfile.mkdtemp(prefix=prefix)
         extract(str(path), folder)
         done = True
         return folder
