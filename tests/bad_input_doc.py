@@ -74,10 +74,12 @@ SECTIONS = [
     ("The environments (Gymnasium, PettingZoo)",
      "Actions are checked against the action spaces; calls out of the APIs' order are refused.",
      ["test_envs_strict.py", "test_envs_vector.py"]),
-    ("Policy, checkpoint and layout files",
-     "A damaged or foreign file is refused whole with a `FileFormatError` naming the file and the "
-     "field; nothing is half-loaded.",
-     ["test_policy_files.py", "test_learning.py", "test_layouts.py"]),
+    ("Files: policies, checkpoints, sweeps, run folders, layouts, thrust maps, FMUs",
+     "Each kind of file has one reader, which checks it whole (every size against the bytes the file holds "
+     "and the layout it will drive, before anything of that size is allocated) and refuses it with a "
+     "`FileFormatError` naming the file and the field; nothing is half-loaded. Next to each reader, one "
+     "`why_refused` returns that message (`co_sim.studies.files`), and `airjet check FILE...` prints it.",
+     ["test_readers.py", "test_policy_files.py", "test_learning.py", "test_layouts.py"]),
     ("Sweeps under faults (a failing run, a killed worker)",
      "No run is lost: a failed batch is run again (each run alone), a lost worker is replaced, and the row "
      "records its attempts.",
@@ -203,19 +205,35 @@ def render(rows: dict[str, list[tuple[str, str]]]) -> str:
 #: what the command's fuzzer checks (tests/test_cli_fuzz.py): beyond the cases above, the classes they stand for
 FUZZER = """## Beyond the cases: the fuzzers
 
-A list of cases cannot close a class. Three fuzzers draw hostile input instead, and their properties
-hold for every example:
+A list of cases cannot close a class. Four fuzzers draw hostile input instead, and their properties
+hold for every example. The files they draw come from one stock (`tests/hostile_files.py`): one valid
+file of every kind the commands read (a policy, a checkpoint, a sweep TOML, a run folder, a layout, a
+thrust map, an FMU), copied and then kept, truncated at a drawn byte, with up to eight bytes
+overwritten, with a word of its text replaced by a hostile value (nan, -1, 1e300, a string, a list, a
+table, null, 99999999999), or, for policies and checkpoints, with one field of the record (or of a
+table in it) replaced by None, -1, 10^12, nan, a string, a list or a table, or one table replaced by
+one of another shape or dtype, the checksum made anew so that only the record's own checks can refuse it.
 
+- **The readers** (`tests/test_readers.py`; 200 examples in CI, `AIRJET_FUZZ_EXAMPLES=20000` on demand),
+  under an address-space bound of 4 GiB (`ulimit -v`): each file's `why_refused` returns None or one line,
+  and nothing but the reader's own error escapes; a file it accepts loads.
 - **The `airjet` command** (`tests/test_cli_fuzz.py`, hypothesis, derandomized; 150 examples in CI,
-  `AIRJET_FUZZ_EXAMPLES=20000` for the nightly size). Argument lists are drawn from every
-  subcommand's own argparse parser (a new option is fuzzed the day it is added): a subcommand, up to
-  four of its options, each with one of its choices, an edge number (0, -1, 1e300, nan, inf, 0x10,
-  1_000), an empty, unicode or 300-character string, or a path that exists or not, a folder, or a file
-  of a kind the commands read (a policy, truncated, random bytes, a sweep TOML, valid or broken, a run
-  folder, an FMU, whole or broken). Every run exits 0, or 2 with one line (argparse's usage errors: its
-  usage and one error line), prints no traceback, leaves nothing in `--out` after an exit 2 and no
-  `airjet-*` file or folder in the temporary directory. A run that passes every check and starts real
-  work is cut after 1.5 s and counted as such; `--jobs` is 1 and no scheduler address is drawn.
+  `AIRJET_FUZZ_EXAMPLES=20000` for the nightly size), in the fuzzer's process under an address-space
+  bound of 8 GiB. Argument lists are drawn from every subcommand's own argparse parser (a new option is
+  fuzzed the day it is added): a subcommand, up to four of its options, each with one of its choices, an
+  edge number (0, -1, 1e300, nan, inf, 0x10, 1_000), an empty, unicode or 300-character string, a path
+  that exists or not, a folder, or a file drawn from the stock. Every run exits 0, or 2 with one line
+  (argparse's usage errors: its usage and one error line), prints no traceback, leaves nothing in
+  `--out` after an exit 2 and no `airjet-*` file or folder in the temporary directory. A run that passes
+  every check and starts real work is cut after 1.5 s and counted as such; `--jobs` is 1 and no
+  scheduler address is drawn.
+- **Stops at any moment** (`tests/test_signals.py`, `test_a_command_stopped_at_any_moment...`): a real
+  `airjet` process (simulate, demo, export, train), each under `ulimit -v` 8 GiB and a temporary
+  directory of its own, gets SIGINT or SIGTERM at a drawn moment from 0.25 s to 1.8 s after its start
+  (in the imports, the checks or the work; 10 of the 48 moments in CI, `AIRJET_STOP_MOMENTS=48` for all):
+  it exits 0 (done first) or 128 + the signal with one line, no traceback, nothing in `--out` (a stopped
+  `train` keeps its checkpoint) and nothing in its temporary directory. A signal in the interpreter's own
+  start, before the first line of `co_sim.cli` runs (40 ms idle), is Python's.
 - **The FMUs' raw functions** (`tests/test_fmu_fuzz.py`, `tests/test_fmu3_fuzz.py`) and **the controller
   FMUs** (`tests/test_controller_fuzz.py`, and `tests/test_learning_fmu.py` for the learning one, learning
   on): hostile call orders, handles, value references and states; a status, never a crash."""

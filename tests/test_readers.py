@@ -45,13 +45,14 @@ MEMORY_BOUND = 4 * 2**30
 
 @pytest.fixture(scope="module")
 def valid(tmp_path_factory) -> dict[str, Path]:
-    """One valid file of every kind."""
+    """one valid file of every kind."""
     files = make_valid_files(tmp_path_factory.mktemp("valid"))
     assert set(files) == set(KINDS)
     return files
 
 
 def test_every_valid_file_is_accepted_and_its_kind_told_from_it(valid):
+    """a valid file of each kind: accepted by its `why_refused`, its kind told from its name and tables."""
     for kind, path in valid.items():
         assert guess_kind(path) == kind
         assert why_refused(path) is None, (kind, why_refused(path))
@@ -61,7 +62,7 @@ def test_every_valid_file_is_accepted_and_its_kind_told_from_it(valid):
 
 
 def _forge_header(path: Path, member: str, shape: tuple) -> None:
-    """Rewrite ``member``'s .npy header to claim ``shape``, keeping its data bytes (a forged size)."""
+    """rewrite ``member``'s .npy header to claim ``shape``, keeping its data bytes (a forged size)."""
     with zipfile.ZipFile(path) as z:
         members = {m: z.read(m) for m in z.namelist()}
     raw = members[member]
@@ -80,6 +81,8 @@ def _forge_header(path: Path, member: str, shape: tuple) -> None:
 
 
 def test_a_table_whose_header_claims_a_trillion_agents_is_refused_from_its_header(tmp_path):
+    """a policy whose Q table's header claims 10^12 agents (its bytes hold 10): refused from the header, nothing
+    allocated."""
     path = tmp_path / "forged.npz"
     write_policy_file(path)
     _forge_header(path, "Q.npy", (10**12, 1681, 3))
@@ -88,6 +91,8 @@ def test_a_table_whose_header_claims_a_trillion_agents_is_refused_from_its_heade
 
 
 def test_a_member_that_is_not_a_table_and_an_archive_too_big_are_refused(tmp_path):
+    """a policy archive with a member that is not an .npy table, or claiming 3 GiB: refused naming the member or the
+    bytes."""
     path = tmp_path / "extra.npz"
     write_policy_file(path)
     with zipfile.ZipFile(path, "a") as z:
@@ -100,7 +105,7 @@ def test_a_member_that_is_not_a_table_and_an_archive_too_big_are_refused(tmp_pat
 
 
 def _claim_size(path: Path, size: int) -> None:
-    """Patch the zip's central directory so its first member claims ``size`` bytes extracted (a zip bomb's claim)."""
+    """patch the zip's central directory so its first member claims ``size`` bytes extracted (a zip bomb's claim)."""
     raw = bytearray(path.read_bytes())
     at = raw.index(b"PK\x01\x02")
     raw[at + 24:at + 28] = struct.pack("<I", size)
@@ -108,6 +113,7 @@ def _claim_size(path: Path, size: int) -> None:
 
 
 def test_an_fmu_claiming_gigabytes_extracted_is_refused_before_extraction(tmp_path, monkeypatch):
+    """an FMU whose archive claims 3 GiB extracted (a zip bomb): `FMUFileError` before extraction, nothing extracted."""
     import tempfile
 
     path = tmp_path / "bomb.fmu"
@@ -126,22 +132,23 @@ def _edit_record(src: Path, dst: Path, **fields) -> None:
     write_policy(dst, {**meta, **fields}, data)
 
 
-@pytest.mark.parametrize("field, value, says", [
-    ("command_delay", "x", "command_delay = 'x'"),
-    ("command_delay", 7, "command_delay = 7"),
-    ("train_config", [1, 2], "train_config"),
-    ("history", {"success": ["a", "b"]}, "history"),
-    ("fmu_parameters", [1], "fmu_parameters"),
-    ("checkpoint_episode", 3.5, "checkpoint_episode = 3.5"),
+@pytest.mark.parametrize("field, value, message", [
+    pytest.param("command_delay", "x", "command_delay = 'x'", id="a checkpoint's command_delay a string"),
+    pytest.param("command_delay", 7, "command_delay = 7", id="a checkpoint's command_delay 7 periods"),
+    pytest.param("train_config", [1, 2], "train_config", id="a checkpoint's settings a list"),
+    pytest.param("history", {"success": ["a", "b"]}, "history", id="a checkpoint's history of strings"),
+    pytest.param("fmu_parameters", [1], "fmu_parameters", id="a checkpoint's FMU parameters a list"),
+    pytest.param("checkpoint_episode", 3.5, "checkpoint_episode = 3.5", id="a checkpoint's episode 3.5"),
 ])
-def test_a_checkpoint_with_a_field_of_another_type_is_refused_naming_it(valid, tmp_path, field, value, says):
+def test_a_checkpoint_with_a_field_of_another_type_is_refused_naming_it(valid, tmp_path, field, value, message):
     path = tmp_path / "checkpoint.npz"
     _edit_record(valid["checkpoint"], path, **{field: value})
-    with pytest.raises(PolicyFileError, match=says.replace("(", r"\(").replace("[", r"\[")):
+    with pytest.raises(PolicyFileError, match=message.replace("(", r"\(").replace("[", r"\[")):
         read_checkpoint(path)
 
 
 def test_a_checkpoint_of_a_policy_of_another_task_or_layout_is_refused(valid, tmp_path):
+    """a checkpoint of another task, or for the strip's 38 nozzles checked against the surface: refused naming both."""
     path = tmp_path / "checkpoint.npz"
     _edit_record(valid["checkpoint"], path, task="conveying")
     assert "not for 'stabilization'" in read_checkpoint_reason(path, TrainConfig.paper("stabilization", trials=4))
@@ -155,28 +162,31 @@ def read_checkpoint_reason(path, cfg) -> str:
 
 
 def test_a_policy_for_another_layout_is_refused_by_the_one_reader(valid):
+    """a policy for the strip loaded for the surface, or for another task: refused by `load_policy` naming both."""
     reason = policy_why(valid["policy"], fmu_layout("surface"), task="stabilization")
     assert "a policy for 38 nozzles, not for the surface layout's 96" in reason
     assert "a policy for task 'stabilization', not for 'conveying'" in policy_why(valid["policy"], task="conveying")
 
 
-@pytest.mark.parametrize("edit, says", [
-    (lambda s: {**s, "reading": ["weak"]}, "reading.fmu_parameters"),
-    (lambda s: {**s, "task": ["stabilization"]}, "unknown task"),
-    (lambda s: {**s, "controller": 3}, "controller '3'"),
-    (lambda s: {**s, "reading": {"fmu_parameters": {"m": "heavy"}}}, "parameter m = 'heavy'"),
+@pytest.mark.parametrize("edit, message", [
+    pytest.param(lambda s: {**s, "reading": ["weak"]}, "reading.fmu_parameters", id="a run's reading a list"),
+    pytest.param(lambda s: {**s, "task": ["stabilization"]}, "unknown task", id="a run's task a list"),
+    pytest.param(lambda s: {**s, "controller": 3}, "controller '3'", id="a run's controller a number"),
+    pytest.param(lambda s: {**s, "reading": {"fmu_parameters": {"m": "heavy"}}}, "parameter m = 'heavy'",
+                 id="a run's FMU parameter a string"),
 ])
-def test_a_run_folder_whose_summary_has_a_field_of_another_type_is_refused(valid, tmp_path, edit, says):
+def test_a_run_folder_whose_summary_has_a_field_of_another_type_is_refused(valid, tmp_path, edit, message):
     import shutil
 
     run = tmp_path / "run"
     shutil.copytree(valid["run"], run)
     summary = json.loads((run / "summary.json").read_text())
     (run / "summary.json").write_text(json.dumps(edit(summary)))
-    assert says in why_refused(run)
+    assert message in why_refused(run)
 
 
 def test_a_layout_with_a_non_finite_position_or_an_empty_area_is_refused(valid, tmp_path):
+    """a layout with a nozzle at x = nan, or an area of zero width: refused naming the nozzle or the area."""
     data = json.loads(valid["layout"].read_text())
     bad = tmp_path / "nan.json"
     data["nozzles"][3]["x"] = float("nan")
@@ -189,6 +199,7 @@ def test_a_layout_with_a_non_finite_position_or_an_empty_area_is_refused(valid, 
 
 
 def test_a_text_file_larger_than_its_kind_holds_is_refused_before_it_is_read(tmp_path):
+    """a sweep file of 16 MiB + 1 byte: refused from its size before it is read."""
     from airjet_ctrl.readers import MAX_TEXT_BYTES
 
     big = tmp_path / "big.toml"
@@ -197,16 +208,20 @@ def test_a_text_file_larger_than_its_kind_holds_is_refused_before_it_is_read(tmp
     assert f"holds at most {MAX_TEXT_BYTES}" in why_refused(big)
 
 
-@pytest.mark.parametrize("arrays, says", [
-    ({"along": np.arange(3.0), "lateral": np.arange(3.0)}, "no table force"),
-    ({"along": np.arange(3.0), "lateral": np.arange(2.0), "force": np.ones((2, 3, 3, 2))}, "expected along (A,)"),
-    ({"along": np.array([0.0, 2, 1]), "lateral": np.arange(2.0), "force": np.ones((2, 3, 2, 2))}, "ascending"),
-    ({"along": np.arange(3.0), "lateral": np.arange(2.0), "force": np.full((2, 3, 2, 2), np.inf)}, "nan or inf"),
+@pytest.mark.parametrize("arrays, message", [
+    pytest.param({"along": np.arange(3.0), "lateral": np.arange(3.0)}, "no table force",
+                 id="a thrust map without force"),
+    pytest.param({"along": np.arange(3.0), "lateral": np.arange(2.0), "force": np.ones((2, 3, 3, 2))},
+                 "expected along (A,)", id="a thrust map of mismatched shapes"),
+    pytest.param({"along": np.array([0.0, 2, 1]), "lateral": np.arange(2.0), "force": np.ones((2, 3, 2, 2))},
+                 "ascending", id="a thrust map with offsets not ascending"),
+    pytest.param({"along": np.arange(3.0), "lateral": np.arange(2.0), "force": np.full((2, 3, 2, 2), np.inf)},
+                 "nan or inf", id="a thrust map of inf"),
 ])
-def test_a_thrust_map_that_is_not_one_is_refused_naming_what_is_wrong(tmp_path, arrays, says):
+def test_a_thrust_map_that_is_not_one_is_refused_naming_what_is_wrong(tmp_path, arrays, message):
     path = tmp_path / "map.npz"
     np.savez(path, **arrays)
-    assert says in ThrustMap.why_refused(path)
+    assert message in ThrustMap.why_refused(path)
 
 
 # ---- airjet check -------------------------------------------------------------------------------------------------
@@ -218,6 +233,8 @@ def _airjet(*argv: str) -> subprocess.CompletedProcess:
 
 
 def test_airjet_check_says_each_files_verdict_and_exits_2_with_one_line_if_any_is_refused(valid, tmp_path):
+    """`airjet check` on files of every kind, one truncated: each verdict on stdout (the API's reason word for word),
+    one line on stderr, exit 2."""
     truncated = tmp_path / "policy.npz"
     truncated.write_bytes(valid["policy"].read_bytes()[:500])
     ok = _airjet("check", *map(str, valid.values()))
@@ -237,6 +254,8 @@ def test_airjet_check_says_each_files_verdict_and_exits_2_with_one_line_if_any_i
 
 @pytest.mark.filterwarnings("ignore")
 def test_the_readers_fuzzed_accept_or_refuse_with_their_error_and_nothing_else(valid, tmp_path):
+    """the readers fuzzed (files of every kind from tests/hostile_files.py, under ulimit -v 4 GiB): accepted and
+    loadable, or refused in one line; nothing else escapes."""
     examples = int(os.environ.get("AIRJET_FUZZ_EXAMPLES", "200"))
     counts = {"accepted": 0, "refused": 0}
 
@@ -266,6 +285,8 @@ def test_the_readers_fuzzed_accept_or_refuse_with_their_error_and_nothing_else(v
 
 
 def test_a_refused_file_raises_the_readers_one_error_kind(valid, tmp_path):
+    """random bytes given as a policy, a checkpoint, a thrust map or an FMU: each reader's own error kind, nothing
+    else."""
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"PK\x03\x04garbage")
     for reader in (lambda: load_policy(bad), lambda: read_checkpoint(bad), lambda: ThrustMap.load(bad)):

@@ -315,6 +315,8 @@ def _moments(n: int) -> list[tuple[str, int, float]]:
     "AIRJET_STOP_MOMENTS", "10"))))
 def test_a_command_stopped_at_any_moment_exits_128_plus_the_signal_with_one_line_and_leaves_nothing(
         tmp_path, command, signum, delay):
+    """SIGINT or SIGTERM at a drawn moment of simulate, demo, export or train (under ulimit -v 8 GiB): exit 0 or
+    128 + the signal with one line, no traceback, nothing in --out (train keeps its checkpoint), nothing in TMPDIR."""
     import os
     import resource
 
