@@ -214,11 +214,11 @@ table, null, 99999999999), or, for policies and checkpoints, with one field of t
 table in it) replaced by None, -1, 10^12, nan, a string, a list or a table, or one table replaced by
 one of another shape or dtype, the checksum made anew so that only the record's own checks can refuse it.
 
-- **The readers** (`tests/test_readers.py`; 200 examples in CI, `AIRJET_FUZZ_EXAMPLES=20000` on demand),
+- **The readers** (`tests/test_readers.py`; 200 examples in CI, 20,000 with `--hypothesis-profile nightly`),
   under an address-space bound of 4 GiB (`ulimit -v`): each file's `why_refused` returns None or one line,
   and nothing but the reader's own error escapes; a file it accepts loads.
 - **The `airjet` command** (`tests/test_cli_fuzz.py`, hypothesis, derandomized; 150 examples in CI,
-  `AIRJET_FUZZ_EXAMPLES=20000` for the nightly size), in the fuzzer's process under an address-space
+  20,000 with `--hypothesis-profile nightly`), in the fuzzer's process under an address-space
   bound of 8 GiB. Argument lists are drawn from every subcommand's own argparse parser (a new option is
   fuzzed the day it is added): a subcommand, up to four of its options, each with one of its choices, an
   edge number (0, -1, 1e300, nan, inf, 0x10, 1_000), an empty, unicode or 300-character string, a path

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy import read_model_description
+from hypothesis import settings
 
 ROOT = Path(__file__).resolve().parent.parent
 BUILD = Path(os.environ.get("AIRJET_FMU_DIR", ROOT / "build"))
@@ -23,6 +24,22 @@ def _ensure_built() -> None:
 
 
 _ensure_built()
+
+
+#: the fuzzers' on-demand size (tests/test_cli_fuzz.py, tests/test_readers.py): ``pytest --hypothesis-profile nightly``
+NIGHTLY_EXAMPLES = 20000
+settings.register_profile("nightly", max_examples=NIGHTLY_EXAMPLES, deadline=None)
+
+
+@pytest.fixture
+def fuzz_examples(request):
+    """``size(ci)``: how many examples a fuzzer draws: ``AIRJET_FUZZ_EXAMPLES`` if set, NIGHTLY_EXAMPLES under
+    ``--hypothesis-profile nightly``, else ``ci``."""
+    def size(ci: int) -> int:
+        if os.environ.get("AIRJET_FUZZ_EXAMPLES"):
+            return int(os.environ["AIRJET_FUZZ_EXAMPLES"])
+        return NIGHTLY_EXAMPLES if request.config.getoption("hypothesis_profile", None) == "nightly" else ci
+    return size
 
 
 def fmu_path(layout: str) -> Path:

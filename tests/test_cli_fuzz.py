@@ -19,8 +19,8 @@ A run that passes every check starts real work; a budget (``RUN_BUDGET_S``, SIGA
 counts as "ran". ``--jobs`` is always 1 (worker pools are fuzzed by tests/test_signals.py and
 test_executor.py), and ``sweep`` with a scheduler address is not drawn (no network).
 
-``AIRJET_FUZZ_EXAMPLES=20000 pytest tests/test_cli_fuzz.py -s`` draws the nightly size instead of CI's 150
-(derandomized: the same examples on every machine) and prints the counts.
+``pytest tests/test_cli_fuzz.py -s --hypothesis-profile nightly`` (or ``AIRJET_FUZZ_EXAMPLES=N``) draws the
+nightly size, 20,000, instead of CI's 150 (derandomized: the same examples on every machine) and prints the counts.
 """
 
 from __future__ import annotations
@@ -172,9 +172,8 @@ def _check(argv, code, err, out: Path) -> None:
         OUTCOMES[f"exit {code}"] += 1
 
 
-#: CI's examples, or AIRJET_FUZZ_EXAMPLES of them (the nightly size: 20000)
-EXAMPLES = int(os.environ.get("AIRJET_FUZZ_EXAMPLES", "150"))
-PROFILE = settings(max_examples=EXAMPLES, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
+#: CI's examples (``--hypothesis-profile nightly`` or AIRJET_FUZZ_EXAMPLES=N for more: tests/conftest.py)
+CI_EXAMPLES = 150
 
 
 @pytest.fixture
@@ -189,13 +188,15 @@ def own_tmpdir(tmp_path, monkeypatch):
 
 
 @pytest.mark.filterwarnings("ignore")
-def test_the_airjet_command_fuzzed_never_tracebacks_leaks_or_leaves_an_out(files, tmp_path, own_tmpdir):
+def test_the_airjet_command_fuzzed_never_tracebacks_leaks_or_leaves_an_out(files, tmp_path, own_tmpdir,
+                                                                          fuzz_examples):
+    examples = fuzz_examples(CI_EXAMPLES)
     before = _temp_leftovers()
     counter = iter(range(10**9))
     paths, valid = files
     drawn = tmp_path / "drawn"
 
-    @PROFILE
+    @settings(max_examples=examples, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
     @given(argv=command_lines(paths, valid, drawn))
     def run(argv):
         nonlocal before

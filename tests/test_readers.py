@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import io
 import json
-import os
 import resource
 import shutil
 import struct
@@ -253,10 +252,10 @@ def test_airjet_check_says_each_files_verdict_and_exits_2_with_one_line_if_any_i
 # ---- the readers fuzzed ---------------------------------------------------------------------------------------------
 
 @pytest.mark.filterwarnings("ignore")
-def test_the_readers_fuzzed_accept_or_refuse_with_their_error_and_nothing_else(valid, tmp_path):
+def test_the_readers_fuzzed_accept_or_refuse_with_their_error_and_nothing_else(valid, tmp_path, fuzz_examples):
     """the readers fuzzed (files of every kind from tests/hostile_files.py, under ulimit -v 4 GiB): accepted and
     loadable, or refused in one line; nothing else escapes."""
-    examples = int(os.environ.get("AIRJET_FUZZ_EXAMPLES", "200"))
+    examples = fuzz_examples(200)  # --hypothesis-profile nightly: 20,000
     counts = {"accepted": 0, "refused": 0}
 
     @settings(max_examples=examples, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
