@@ -156,11 +156,9 @@ class ThrustMap:
     @classmethod
     def why_refused(cls, path) -> str | None:
         """Why :meth:`load` refuses the thrust map file ``path`` (its error's message), or None if it accepts it."""
-        try:
-            cls.load(path)
-        except FileFormatError as exc:
-            return str(exc)
-        return None
+        from .readers import refusal
+
+        return refusal(cls.load, path)
 
 
 @dataclass(frozen=True)

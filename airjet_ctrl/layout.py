@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import LayoutError
-from .readers import read_text
+from .readers import read_text, refusal
 
 __all__ = ["Layout", "AXIS_X", "AXIS_Y"]
 
@@ -126,11 +126,7 @@ class Layout:
     @classmethod
     def why_refused(cls, path: str | Path) -> str | None:
         """Why :meth:`from_json` refuses the layout file ``path`` (its error's message), or None if it accepts it."""
-        try:
-            cls.from_json(path)
-        except LayoutError as exc:
-            return str(exc)
-        return None
+        return refusal(cls.from_json, path)
 
     @classmethod
     def from_json(cls, path: str | Path) -> Layout:

@@ -21,9 +21,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .errors import AirJetError, InputError
+from .errors import InputError
 from .layout import Layout
 from .policy_files import PolicyFileError, controller_kind, read_policy
+from .readers import refusal
 
 __all__ = ["load_policy", "why_refused"]
 
@@ -78,8 +79,4 @@ def load_policy(path: str | Path, layout: Layout | None = None, *, task: str | N
 def why_refused(path: str | Path, layout: Layout | None = None, *, task: str | None = None) -> str | None:
     """Why :func:`load_policy` refuses ``path`` for ``layout`` and ``task`` (its error's message), or None if it
     accepts it. Nothing is written; ``airjet check`` prints this."""
-    try:
-        load_policy(path, layout, task=task)
-    except AirJetError as exc:
-        return str(exc)
-    return None
+    return refusal(load_policy, path, layout, task=task)

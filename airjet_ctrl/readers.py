@@ -9,11 +9,12 @@ gathered with them by :mod:`co_sim.interop.files`.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
-from .errors import FileFormatError
+from .errors import AirJetError, FileFormatError
 
-__all__ = ["MAX_TEXT_BYTES", "read_text"]
+__all__ = ["MAX_TEXT_BYTES", "read_text", "refusal"]
 
 #: the most a text file AirJet reads may hold (a layout, a sweep TOML, a run's summary), bytes: AirJet's largest,
 #: the surface's layout, is 25 kB
@@ -37,3 +38,13 @@ def read_text(path: str | Path, error: type[FileFormatError], what: str, limit: 
         raise error(f"{path}: not a UTF-8 text file; expected {what}") from None
     except OSError as exc:
         raise error(f"{path}: cannot be read ({exc.strerror}); expected {what}") from None
+
+
+def refusal(read: Callable, *args, **kwargs) -> str | None:
+    """The message of the :class:`~airjet_ctrl.errors.AirJetError` that ``read(*args, **kwargs)`` raises, or None
+    if it returns: what every ``why_refused`` is, over its reader."""
+    try:
+        read(*args, **kwargs)
+    except AirJetError as exc:
+        return str(exc)
+    return None

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import os
+import resource
 import subprocess
 import sys
 from pathlib import Path
@@ -40,6 +42,18 @@ def fuzz_examples(request):
             return int(os.environ["AIRJET_FUZZ_EXAMPLES"])
         return NIGHTLY_EXAMPLES if request.config.getoption("hypothesis_profile", None) == "nightly" else ci
     return size
+
+
+@contextlib.contextmanager
+def address_space(bound: int):
+    """This process's address space bounded to ``bound`` bytes inside the block (RLIMIT_AS, as ``ulimit -v``): an
+    allocation past it fails, as a MemoryError (a traceback, for a size read from a file and trusted)."""
+    limit = resource.getrlimit(resource.RLIMIT_AS)
+    resource.setrlimit(resource.RLIMIT_AS, (bound, limit[1]))
+    try:
+        yield
+    finally:
+        resource.setrlimit(resource.RLIMIT_AS, limit)
 
 
 def fmu_path(layout: str) -> Path:

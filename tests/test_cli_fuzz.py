@@ -36,6 +36,7 @@ from collections import Counter
 from pathlib import Path
 
 import pytest
+from conftest import address_space
 from hostile_files import hostile_files, make_valid_files
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -211,14 +212,7 @@ def test_the_airjet_command_fuzzed_never_tracebacks_leaks_or_leaves_an_out(files
         left = _temp_leftovers() - before
         assert not left, (argv, left)
 
-    import resource
-
-    limit = resource.getrlimit(resource.RLIMIT_AS)
-    # an allocation past MEMORY_BOUND (a size from a file, trusted) fails as a MemoryError, which is a traceback
-    resource.setrlimit(resource.RLIMIT_AS, (MEMORY_BOUND, limit[1]))
-    try:
+    with address_space(MEMORY_BOUND):
         run()
-    finally:
-        resource.setrlimit(resource.RLIMIT_AS, limit)
     print(f"\nairjet fuzzed: {sum(OUTCOMES.values())} examples: " + ", ".join(f"{k} {v}" for k, v in OUTCOMES.items()))
     assert OUTCOMES["refused (exit 2)"] > 0

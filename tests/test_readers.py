@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import io
 import json
-import resource
 import shutil
 import struct
 import subprocess
@@ -22,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import address_space
 from hostile_files import hostile_files, make_valid_files, write_policy_file
 from hypothesis import HealthCheck, given, settings
 
@@ -273,12 +273,8 @@ def test_the_readers_fuzzed_accept_or_refuse_with_their_error_and_nothing_else(v
             counts["refused"] += 1
         shutil.rmtree(path.parent)
 
-    limit = resource.getrlimit(resource.RLIMIT_AS)
-    resource.setrlimit(resource.RLIMIT_AS, (MEMORY_BOUND, limit[1]))
-    try:
+    with address_space(MEMORY_BOUND):
         run()
-    finally:
-        resource.setrlimit(resource.RLIMIT_AS, limit)
     print(f"\nreaders fuzzed: {examples} examples: {counts}")
     assert counts["accepted"] > 0 and counts["refused"] > 0
 

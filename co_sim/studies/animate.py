@@ -39,7 +39,7 @@ import numpy as np
 
 from airjet_ctrl import AXIS_X, Layout
 from airjet_ctrl.errors import FileFormatError, InputError
-from airjet_ctrl.readers import read_text
+from airjet_ctrl.readers import read_text, refusal
 
 __all__ = ["RecordedRun", "RunDrawing", "AnimationError", "load_runs", "run_from_episode", "default_every",
            "frame_instants", "plan_animation", "write_animation", "write_still", "animate", "ffmpeg_available",
@@ -125,13 +125,7 @@ MAX_TRAJECTORY_BYTES = 256 * 2**20
 
 def why_refused(run_dir: Path) -> str | None:
     """Why :func:`load_runs` refuses the run folder ``run_dir`` (its error's message), or None if it accepts it."""
-    from airjet_ctrl.errors import AirJetError
-
-    try:
-        load_runs(run_dir)
-    except AirJetError as exc:
-        return str(exc)
-    return None
+    return refusal(load_runs, run_dir)
 
 
 def _read_summary(where: Path):

@@ -28,6 +28,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from airjet_ctrl.errors import AirJetError, InputError
+from airjet_ctrl.readers import refusal
 
 __all__ = ["KINDS", "guess_kind", "why_refused", "why_refused_fmu"]
 
@@ -69,12 +70,11 @@ def why_refused_fmu(path: str | Path) -> str | None:
     """Why :class:`~co_sim.core.plant.Plant` refuses the FMU ``path`` (instantiated, then freed), or None."""
     from co_sim.core.plant import Plant
 
-    try:
+    def open_and_free():
         with Plant(str(path)):
             pass
-    except AirJetError as exc:
-        return str(exc)
-    return None
+
+    return refusal(open_and_free)
 
 
 def _policy_layout(path: Path, fmu: str | None):

@@ -60,10 +60,10 @@ try:
 except ModuleNotFoundError:  # Python 3.10: the same parser, from PyPI
     import tomli as tomllib
 
-from airjet_ctrl.errors import AirJetError, FileFormatError, InputError
+from airjet_ctrl.errors import FileFormatError, InputError
 from airjet_ctrl.learners import LearnerConfig
 from airjet_ctrl.randomness import MAX_SEED, episode_key
-from airjet_ctrl.readers import read_text
+from airjet_ctrl.readers import read_text, refusal
 from co_sim.core.tasks import TASKS
 from co_sim.runs.outputs import require_parquet, typed_cell, write_parquet
 
@@ -206,11 +206,7 @@ def _check_table(path, where: str, table, allow_lists: bool) -> None:
 
 def why_refused(path: Path) -> str | None:
     """Why :func:`load_sweep` refuses the sweep file ``path`` (its error's message), or None if it accepts it."""
-    try:
-        load_sweep(path)
-    except AirJetError as exc:
-        return str(exc)
-    return None
+    return refusal(load_sweep, path)
 
 
 def load_sweep(path: Path) -> tuple[list[dict], list[str]]:

@@ -275,13 +275,9 @@ def why_refused_checkpoint(path: Path, cfg: TrainConfig | None = None, *, parame
                            command_delay: int | None = None) -> str | None:
     """Why :func:`read_checkpoint` refuses ``path`` (for the run of ``cfg``, ``parameters``, ``command_delay``
     when given), or None if it accepts it."""
-    from airjet_ctrl.errors import AirJetError
+    from airjet_ctrl.readers import refusal
 
-    try:
-        read_checkpoint(path, cfg, parameters=parameters, command_delay=command_delay)
-    except AirJetError as exc:
-        return str(exc)
-    return None
+    return refusal(read_checkpoint, path, cfg, parameters=parameters, command_delay=command_delay)
 
 
 def _load_checkpoint(path: Path, cfg: TrainConfig, ctl: TabularController, run: int = 0,
