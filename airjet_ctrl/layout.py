@@ -75,7 +75,7 @@ class Layout:
         raw = [need(area, k, "'area'") for k in ("x_min", "x_max", "y_min", "y_max")]
         try:
             box = tuple(float(b) for b in raw)
-        except (TypeError, ValueError) as exc:
+        except (TypeError, ValueError, OverflowError) as exc:
             raise LayoutError(f"{source}: 'area' must hold numbers x_min, x_max, y_min, y_max") from exc
         if not (all(math.isfinite(b) for b in box) and box[0] < box[1] and box[2] < box[3]):
             raise LayoutError(f"{source}: 'area' {box}: expected finite x_min < x_max and y_min < y_max (mm)")
@@ -91,12 +91,12 @@ class Layout:
             raw = (need(nz, "x", where), need(nz, "y", where))
             try:
                 xy.append((float(raw[0]), float(raw[1])))
-            except (TypeError, ValueError) as exc:
+            except (TypeError, ValueError, OverflowError) as exc:
                 raise LayoutError(f"{source}: {where}: x and y must be numbers (mm)") from exc
             if not all(math.isfinite(c) for c in xy[-1]):
                 raise LayoutError(f"{source}: {where}: x and y must be finite (mm), got {xy[-1]}")
             a = need(nz, "axis", where)
-            if a not in _AXES:
+            if not isinstance(a, str) or a not in _AXES:
                 raise LayoutError(f"{source}: {where}: axis must be 'x' or 'y', got {a!r}")
             axis.append(_AXES[a])
             v = need(nz, "view", where)
@@ -110,7 +110,7 @@ class Layout:
             raw = (need(d, "x", f"detector {j + 1}"), need(d, "y", f"detector {j + 1}"))
             try:
                 det.append((float(raw[0]), float(raw[1])))
-            except (TypeError, ValueError) as exc:
+            except (TypeError, ValueError, OverflowError) as exc:
                 raise LayoutError(f"{source}: detector {j + 1}: x and y must be numbers (mm)") from exc
             if not all(math.isfinite(c) for c in det[-1]):
                 raise LayoutError(f"{source}: detector {j + 1}: x and y must be finite (mm), got {det[-1]}")
@@ -137,4 +137,7 @@ class Layout:
             data = json.loads(text)
         except json.JSONDecodeError as exc:
             raise LayoutError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno})") from exc
+        except (ValueError, RecursionError) as exc:  # an integer of 5000 digits; nesting deeper than Python's stack
+            raise LayoutError(f"{path}: not a layout JSON AirJet reads ({exc.__class__.__name__}: "
+                              f"{str(exc)[:100]})") from None
         return cls.from_dict(data, source=str(path))

@@ -40,6 +40,7 @@ from dataclasses import asdict, dataclass, fields
 import numpy as np
 
 from .errors import InputError
+from .readers import finite_number
 
 __all__ = ["LearnerConfig", "IndependentLearners", "QLearners", "HystereticQ", "SOaN", "SOaNRule", "WatkinsQLambda",
            "DistributedQ", "RecursiveFMQ", "field_bias", "SOAN_PARTS"]
@@ -265,11 +266,25 @@ class IndependentLearners:
         return array[run * self.n_agents:(run + 1) * self.n_agents]
 
     def load_state_dict(self, d: dict, run: int | None = None) -> None:
-        """Load arrays of :meth:`state_dict` (into every run, or into run ``run``)."""
-        dest = self._of_run(self.Q, run)
-        if d["Q"].shape != dest.shape:
-            raise InputError(f"Q: expected shape {dest.shape}, got {d['Q'].shape}")
-        dest[...] = d["Q"]
+        """Load arrays of :meth:`state_dict` (into every run, or into run ``run``), each checked (:meth:`_load`)."""
+        self._load(d, "Q", self.Q, run)
+
+    def _load(self, d: dict, name: str, table: np.ndarray, run: int | None, actions: bool = False,
+              unit: bool = False) -> None:
+        """``d[name]`` into ``table`` (run ``run``'s rows), refused (InputError naming it) unless it has their shape,
+        finite values, and, for ``actions``, whole numbers in [-1, n_actions) (-1: none yet), for ``unit``, values
+        in [0, 1]: so that a forged file cannot index past a table, nor put a frequency outside its range."""
+        dest = self._of_run(table, run)
+        src = np.asarray(d[name])
+        if src.shape != dest.shape:
+            raise InputError(f"{name}: expected shape {dest.shape}, got {src.shape}")
+        if src.dtype.kind not in "biuf" or (src.dtype.kind == "f" and not np.isfinite(src).all()):
+            raise InputError(f"{name}: expected finite numbers, got {src.dtype} values")
+        if actions and src.size and (src.dtype.kind == "f" or src.min() < -1 or src.max() >= self.n_actions):
+            raise InputError(f"{name}: expected actions, whole numbers in [-1, {self.n_actions})")
+        if unit and src.size and (src.min() < 0 or src.max() > 1):
+            raise InputError(f"{name}: expected values in [0, 1]")
+        dest[...] = src
 
 
 class QLearners(IndependentLearners):
@@ -318,7 +333,10 @@ class HystereticQ(QLearners):
 
     def load_state_dict(self, d: dict, run=None) -> None:
         super().load_state_dict(d, run)
-        self.beta = float(np.asarray(d["beta"]).item())  # 0-d (or (1,) in files of an earlier writer)
+        beta = np.asarray(d["beta"])
+        if beta.size != 1 or beta.dtype.kind not in "iuf" or not 0 < float(beta.item()) <= self.config.alpha:
+            raise InputError(f"beta = {beta.ravel()[:3]}: expected one value in ]0, alpha = {self.config.alpha}]")
+        self.beta = float(beta.item())  # 0-d (or (1,) in files of an earlier writer)
 
 
 class WatkinsQLambda(IndependentLearners):
@@ -456,7 +474,7 @@ class SOaNRule:
                                    ("tol", self.tol >= 0, ">= 0"), ("f0", 0 <= self.f0 <= 1, "in [0, 1]"),
                                    ("swing_threshold", 0 <= self.swing_threshold <= 1, "in [0, 1]")):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not ok:
+            if not finite_number(v) or not ok:
                 raise InputError(f"SOaN {name} = {v!r}: expected a value {expected}")
 
     def to_dict(self) -> dict:
@@ -660,9 +678,14 @@ class SOaN(IndependentLearners):
 
     def load_state_dict(self, d: dict, run=None) -> None:
         super().load_state_dict(d, run)
-        for k in ("Qmax", "visited", "F", "last_greedy"):
-            self._of_run(getattr(self, k), run)[...] = d[k]
-        self.rule = SOaNRule.from_array(d["soan_params"])
+        self._load(d, "Qmax", self.Qmax, run)
+        self._load(d, "visited", self.visited, run)
+        self._load(d, "F", self.F, run, unit=True)
+        self._load(d, "last_greedy", self.last_greedy, run, actions=True)
+        params = np.asarray(d["soan_params"])
+        if params.dtype.kind not in "iuf" or not np.isfinite(params).all():
+            raise InputError(f"soan_params: expected finite numbers, got {params.ravel()[:11]}")
+        self.rule = SOaNRule.from_array(params)
         self.E[...] = self._evaluate(self.F, self.Qmax, self.Q)
 
 
@@ -752,4 +775,4 @@ class DistributedQ(IndependentLearners):
 
     def load_state_dict(self, d: dict, run=None) -> None:
         super().load_state_dict(d, run)
-        self._of_run(self.policy, run)[...] = d["policy"]
+        self._load(d, "policy", self.policy, run, actions=True)

@@ -381,8 +381,8 @@ class OptionsController(BatchController):
                                       f"{meta['n_actions']} actions; expected {layout.n_nozzles} x {N_LOCAL_OBS} x "
                                       f"{N_ACTIONS}")
             learners = LOCAL_LEARNERS[meta["learner"]](layout.n_nozzles, N_LOCAL_OBS, N_ACTIONS, config)
+            reject_non_finite(path, data)  # before any table is taken in
             learners.load_state_dict(data)
-        reject_non_finite(path, data)
         extra = {k: v for k, v in meta.items() if k not in ("format", "controller", "learner", "config", "n_agents",
                                                              "n_states", "n_actions", "actions", "checksum",
                                                              "layout", "view_fingerprint")}

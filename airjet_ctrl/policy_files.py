@@ -87,7 +87,7 @@ def read_policy(path: str | Path) -> tuple[dict, dict]:
         raise PolicyFileError(f"{path}: not a readable .npz policy file ({exc.__class__.__name__})") from exc
     try:
         meta = json.loads(str(data.pop("meta")))
-    except (KeyError, ValueError):
+    except (KeyError, ValueError, RecursionError):
         raise PolicyFileError(f"{path}: no policy record ('meta') in the file") from None
     if not isinstance(meta, dict):
         raise PolicyFileError(f"{path}: the policy record is a {type(meta).__name__}, expected a JSON object")
@@ -118,6 +118,9 @@ def table_headers(path: str | Path, error: type[FileFormatError] = PolicyFileErr
         table, a header that does not match its bytes, an object table, or too many bytes.
     """
     path = Path(path)
+    if not path.is_file():  # a folder, a FIFO (which would block), a device (/dev/zero: endless)
+        raise error(f"{path}: not a regular file; expected a {what} file (.npz)" if path.exists() else
+                    f"{what} file {path} does not exist")
     tables = {}
     try:
         with zipfile.ZipFile(path) as z:
@@ -173,8 +176,8 @@ def record_errors(path):
     except PolicyFileError:
         raise
     except KeyError as exc:
-        raise PolicyFileError(f"{path}: the policy record has no field {exc.args[0]!r}") from None
-    except (TypeError, ValueError, AttributeError) as exc:
+        raise PolicyFileError(f"{path}: the policy record has no field {str(exc.args[0])[:60]!r}") from None
+    except (TypeError, ValueError, AttributeError, OverflowError, IndexError) as exc:
         raise PolicyFileError(f"{path}: tables or record do not fit the recorded sizes and types ({exc})") from None
 
 

@@ -9,12 +9,14 @@ gathered with them by :mod:`co_sim.interop.files`.
 
 from __future__ import annotations
 
+import math
+import numbers
 from collections.abc import Callable
 from pathlib import Path
 
 from .errors import AirJetError, FileFormatError
 
-__all__ = ["MAX_TEXT_BYTES", "read_text", "refusal"]
+__all__ = ["MAX_TEXT_BYTES", "finite_number", "read_text", "refusal"]
 
 #: the most a text file AirJet reads may hold (a layout, a sweep TOML, a run's summary), bytes: AirJet's largest,
 #: the surface's layout, is 25 kB
@@ -48,3 +50,14 @@ def refusal(read: Callable, *args, **kwargs) -> str | None:
     except AirJetError as exc:
         return str(exc)
     return None
+
+
+def finite_number(value) -> bool:
+    """A real number, not a bool, that a float holds finitely (an integer of 400 digits is not: ``float`` of it
+    overflows, and ``math.isfinite`` of it raises instead of answering)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False

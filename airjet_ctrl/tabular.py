@@ -293,13 +293,13 @@ class TabularController(BatchController):
                                       f"(n_agents {n_agents}, the tiling's {tiling.n_states} states, {n_actions} "
                                       f"actions) need {want}")
             learners = LEARNERS[meta["learner"]](n_agents, tiling.n_states, n_actions, config)
+            reject_non_finite(path, data)  # before any table is taken in
             learners.load_state_dict(data)
             agents = np.asarray(data["agent_of_nozzle"])
             if agents.ndim != 1 or agents.dtype.kind not in "iu" or agents.min() < -1 or agents.max() >= n_agents:
                 raise PolicyFileError(f"{path}: agent_of_nozzle: expected a 1-D integer array in [-1, {n_agents})")
             if meta["features"] not in _FEATURES:
                 raise PolicyFileError(f"{path}: features {meta['features']!r}, expected one of {list(_FEATURES)}")
-        reject_non_finite(path, data)
         kept = ("format", "controller", "learner", "config", "tiling", "features", "n_agents", "n_actions", "actions",
                 "checksum")
         extra = {k: v for k, v in meta.items() if k not in kept}

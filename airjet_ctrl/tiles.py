@@ -15,13 +15,17 @@ beyond an axis's range fall in its first or last cell.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .errors import InputError
 
-__all__ = ["TileCoding", "stabilization_tiling", "conveying_tiling"]
+__all__ = ["TileCoding", "stabilization_tiling", "conveying_tiling", "MAX_STATES"]
+
+#: the most states a tiling may have: the learners' C indexes a state with 32 bits
+MAX_STATES = 2**31 - 1
 
 
 @dataclass(frozen=True)
@@ -53,6 +57,10 @@ class TileCoding:
             raise InputError("tiling: names, low, high and sizes must have the same non-zero length")
         if any(h <= lo for lo, h in zip(self.low, self.high)) or any(s < 1 for s in self.sizes):
             raise InputError("tiling: every axis needs high > low and at least one cell")
+        if not all(math.isfinite(v) for v in (*self.low, *self.high)):
+            raise InputError(f"tiling: low {self.low} and high {self.high}: expected finite numbers")
+        if math.prod(self.sizes) > MAX_STATES:  # exact (Python ints): a product past int64 does not wrap around
+            raise InputError(f"tiling: sizes {self.sizes} make {math.prod(self.sizes)} states; at most {MAX_STATES}")
         # plain floats: the per-period index is a few scalar operations, no numpy call
         object.__setattr__(self, "_scale", tuple(s / (h - lo) for lo, h, s in zip(self.low, self.high, self.sizes)))
         stride = [1] * n
@@ -66,7 +74,7 @@ class TileCoding:
     @property
     def n_states(self) -> int:
         """Number of discrete states ``|S|``."""
-        return int(np.prod(self.sizes))
+        return math.prod(self.sizes)
 
     def cells(self, features) -> tuple[int, ...]:
         """Cell of each axis for one feature vector."""
@@ -104,8 +112,25 @@ class TileCoding:
 
     @classmethod
     def from_dict(cls, d: dict) -> TileCoding:
-        return cls(tuple(d["names"]), tuple(float(v) for v in d["low"]), tuple(float(v) for v in d["high"]),
-                   tuple(int(v) for v in d["sizes"]))
+        """A tiling from its record (:meth:`to_dict`), every field checked: names strings, low and high finite
+        numbers, sizes whole numbers (no 41.5 read as 41); InputError naming the field otherwise."""
+        def numbers(key, whole):
+            values = d[key]
+            ok = isinstance(values, list) and all(
+                isinstance(v, (int, float)) and not isinstance(v, bool)
+                and (not whole or isinstance(v, int) or v.is_integer()) for v in values)
+            if not ok:
+                raise InputError(f"tiling: {key} = {str(values)[:60]}: expected a list of "
+                                 + ("whole numbers" if whole else "numbers"))
+            try:
+                return tuple(int(v) if whole else float(v) for v in values)
+            except OverflowError:
+                raise InputError(f"tiling: {key}: a number too large for a float") from None
+
+        names = d["names"]
+        if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+            raise InputError(f"tiling: names = {str(names)[:60]}: expected a list of strings")
+        return cls(tuple(names), numbers("low", False), numbers("high", False), numbers("sizes", True))
 
 
 def stabilization_tiling(y_range=(0.0, 19.0), max_step: float = 0.6) -> TileCoding:

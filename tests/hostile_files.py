@@ -48,7 +48,7 @@ def make_valid_files(d: Path) -> dict[str, Path]:
 
     ctl = write_policy_file(d / "policy.npz")
     cfg = TrainConfig.paper("stabilization", trials=4)
-    _write_checkpoint(d / "checkpoint.npz", ctl, cfg, 2, {"success": [0.0, 1.0]})
+    _write_checkpoint(d / "checkpoint.npz", ctl, cfg, 2, {"return": [-3.0, 1.5], "steps": [200, 41], "success": [0, 1]})
     (d / "sweep.toml").write_text(SWEEP)
     with zipfile.ZipFile(find_fmu("strip")) as z:
         (d / "layout.json").write_bytes(z.read("resources/layout.json"))

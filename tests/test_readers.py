@@ -135,7 +135,11 @@ def _edit_record(src: Path, dst: Path, **fields) -> None:
     pytest.param("command_delay", "x", "command_delay = 'x'", id="a checkpoint's command_delay a string"),
     pytest.param("command_delay", 7, "command_delay = 7", id="a checkpoint's command_delay 7 periods"),
     pytest.param("train_config", [1, 2], "train_config", id="a checkpoint's settings a list"),
-    pytest.param("history", {"success": ["a", "b"]}, "history", id="a checkpoint's history of strings"),
+    pytest.param("history", {"return": ["a", "b"], "steps": [1, 2], "success": [0, 1]}, "history",
+                 id="a checkpoint's history of strings"),
+    pytest.param("history", {}, "history: expected return, steps, success", id="a checkpoint's history empty"),
+    pytest.param("history", {"return": [1e308 * 10, 1], "steps": [1, 2], "success": [0, 1]}, "history",
+                 id="a checkpoint's history of inf"),
     pytest.param("fmu_parameters", [1], "fmu_parameters", id="a checkpoint's FMU parameters a list"),
     pytest.param("checkpoint_episode", 3.5, "checkpoint_episode = 3.5", id="a checkpoint's episode 3.5"),
 ])

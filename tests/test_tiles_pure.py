@@ -6,6 +6,7 @@ import math
 
 import pytest
 
+from airjet_ctrl.errors import InputError
 from airjet_ctrl.tiles import TileCoding, conveying_tiling, stabilization_tiling
 
 # axis a: [0, 10) in 5 cells of 2; axis b: [-1, 1) in 4 cells of 0.5; strides (4, 1)
@@ -70,9 +71,13 @@ def test_equality_hash_and_dict_round_trip():
     assert T2 != TileCoding(("a", "c"), (0.0, -1.0), (10.0, 1.0), (5, 4))
     assert T2 != T2.to_dict()
     assert T2.to_dict() == {"names": ["a", "b"], "low": [0.0, -1.0], "high": [10.0, 1.0], "sizes": [5, 4]}
-    back = TileCoding.from_dict({"names": ["x"], "low": [0], "high": ["2"], "sizes": [4.0]})
+    back = TileCoding.from_dict({"names": ["x"], "low": [0], "high": [2], "sizes": [4.0]})
     assert (back.names, back.low, back.high, back.sizes) == (("x",), (0.0,), (2.0,), (4,))
     assert type(back.low[0]) is float and type(back.high[0]) is float and type(back.sizes[0]) is int
+    # a record's field of another type is refused, not read as something else: a string, 41.5 cells, an overflow
+    for bad in ({"high": ["2"]}, {"sizes": [41.5]}, {"low": [10**400]}, {"sizes": [2**62, 2**62]}, {"names": [1]}):
+        with pytest.raises(InputError, match="tiling"):
+            TileCoding.from_dict({"names": ["x", "y"], "low": [0, 0], "high": [2, 2], "sizes": [4, 4], **bad})
     assert TileCoding.from_dict(T2.to_dict()) == T2
 
 

@@ -33,6 +33,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2LastSuccessfulTime
 
 from airjet_ctrl.layout import Layout
+from airjet_ctrl.readers import finite_number
 
 from .errors import STATUS_NAMES, FMIError, FMUFileError, InputError, PlantClosedError
 
@@ -233,13 +234,17 @@ def fmu_layout(fmu: str | Path) -> Layout:
     path = find_fmu(fmu) if str(fmu) in ("surface", "strip") else Path(fmu)
     from airjet_ctrl.readers import MAX_TEXT_BYTES
 
+    if not path.is_file():  # a folder, a FIFO (which would block), a device (/dev/zero: endless)
+        raise FMUFileError(f"{path}: not a regular file; expected an FMU (.fmu)" if path.exists() else
+                           f"FMU {path} does not exist")
     try:
         with zipfile.ZipFile(path) as z:
             if z.getinfo("resources/layout.json").file_size > MAX_TEXT_BYTES:
                 raise ValueError(f"more than {MAX_TEXT_BYTES} bytes")
             data = json.loads(z.read("resources/layout.json"))
-    except (OSError, KeyError, zipfile.BadZipFile, ValueError) as exc:
-        raise FMUFileError(f"{path}: no readable resources/layout.json ({exc})") from None
+    except (OSError, KeyError, ValueError, RecursionError, *ARCHIVE_ERRORS) as exc:
+        raise FMUFileError(f"{path}: no readable resources/layout.json ({exc.__class__.__name__}: "
+                           f"{str(exc)[:200]})") from None
     return Layout.from_dict(data, source=f"{path}:resources/layout.json")
 
 
@@ -323,19 +328,22 @@ def _convert(name: str, var, value):
     if type_ == "Integer":
         lo = max(int(var.min), _INT32[0]) if var.min is not None else _INT32[0]
         hi = min(int(var.max), _INT32[1]) if var.max is not None else _INT32[1]
-        ok = _number(value) and math.isfinite(value) and value == int(value) and lo <= int(value) <= hi
+        ok = finite_number(value) and value == int(value) and lo <= int(value) <= hi
         if not ok:
             raise InputError(f"parameter {name} = {show_value(value)}: expected an Integer in [{lo}, {hi}]")
         return int(value)
     if type_ == "Real":
         lo = float(var.min) if var.min is not None else -math.inf
         hi = float(var.max) if var.max is not None else math.inf
-        if not (_number(value) and math.isfinite(value) and lo <= value <= hi):
+        if not (finite_number(value) and lo <= value <= hi):
             raise InputError(f"parameter {name} = {show_value(value)}: expected a finite Real{_range_text(lo, hi)}")
         return float(value)
     raise InputError(f"parameter {name}: variables of type {type_} cannot be set")  # pragma: no cover
 
 
+#: what zipfile raises for a damaged archive (besides OSError): a bad header or CRC, a broken deflate stream, a
+#: truncated member, an encrypted member (RuntimeError), an unknown compression method
+ARCHIVE_ERRORS = (zipfile.BadZipFile, zlib.error, EOFError, RuntimeError, NotImplementedError)
 #: the most an FMU's files may claim extracted, bytes: a larger claim (a zip bomb) is refused before extraction
 MAX_FMU_BYTES = 2**30
 
@@ -361,8 +369,8 @@ def _extract(path: Path, prefix: str = "airjet-fmu-") -> str:
         extract(str(path), folder)
         done = True
         return folder
-    except (zipfile.BadZipFile, zlib.error, EOFError) as exc:  # a damaged member: a bad CRC, header or stream
-        raise FMUFileError(f"{path}: a damaged FMU archive ({exc})") from None
+    except ARCHIVE_ERRORS as exc:  # a damaged member: a bad CRC, header or stream; encrypted; an unknown method
+        raise FMUFileError(f"{path}: a damaged FMU archive ({exc.__class__.__name__}: {exc})") from None
     except OSError as exc:
         if exc.errno not in MACHINE_ERRNOS and not isinstance(exc, FileNotFoundError):
             raise

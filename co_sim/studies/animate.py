@@ -138,8 +138,9 @@ def _read_summary(where: Path):
         task_name, controller = summary["task"], summary["controller"]
         reading = summary.get("reading") or {}
         parameters = (reading.get("fmu_parameters") or {}) if isinstance(reading, dict) else None
-    except (ValueError, KeyError, TypeError) as exc:
-        raise AnimationError(f"{where}: not a summary of airjet simulate ({exc!r})") from None
+    except (ValueError, KeyError, TypeError, RecursionError) as exc:
+        raise AnimationError(f"{where}: not a summary of airjet simulate ({exc.__class__.__name__}: "
+                             f"{str(exc)[:100]})") from None
     if not isinstance(task_name, str) or task_name not in TASKS:
         raise AnimationError(f"{where}: unknown task {str(task_name)[:40]!r}; expected one of {', '.join(TASKS)}")
     if not isinstance(controller, str):
@@ -174,9 +175,14 @@ def load_runs(run_dir: Path) -> list[RecordedRun]:
                 raise AnimationError(f"{path}: column(s) {', '.join(missing)} missing; expected the columns of "
                                      f"airjet simulate: {', '.join(need)} (and sensors)")
             for line, r in enumerate(reader, 2):
+                if None in r or None in r.values():  # a row longer or shorter than the header
+                    raise AnimationError(f"{path}, line {line}: not the {len(reader.fieldnames)} fields of the "
+                                         "header")
                 rows.setdefault(r["run"], []).append((line, r))
     except UnicodeDecodeError:
         raise AnimationError(f"{path}: not a text file (expected the CSV of airjet simulate)") from None
+    except csv.Error as exc:  # a field over the csv module's limit (131,072 characters), a NUL byte
+        raise AnimationError(f"{path}: not the CSV of airjet simulate ({exc})") from None
     if not rows:
         raise AnimationError(f"{path}: no rows")
     runs = []

@@ -37,6 +37,7 @@ from dataclasses import dataclass, field, replace
 from airjet_ctrl.errors import InputError
 from airjet_ctrl.learners import SOaNRule
 from airjet_ctrl.local import DEFAULT_DECISION_RULE
+from airjet_ctrl.readers import finite_number
 
 __all__ = ["Reading", "Choice", "CHOICES", "READINGS", "DEFAULT_READING", "parse_params", "parse_choices", "resolve",
            "check_against_fmus", "record", "choices_of", "SIDE_BY_SIDE", "default_reading"]
@@ -79,7 +80,7 @@ class Choice:
             if value not in self.options:
                 raise InputError(f"{where} {self.name}={value!r}: expected one of {', '.join(self.options)}")
             return value
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        if not finite_number(value):
             raise InputError(f"{where} {self.name}={value!r}: expected a number in [{self.low:g}, {self.high:g}] "
                              f"{self.unit}")
         if not self.low <= value <= self.high:

@@ -63,7 +63,7 @@ except ModuleNotFoundError:  # Python 3.10: the same parser, from PyPI
 from airjet_ctrl.errors import FileFormatError, InputError
 from airjet_ctrl.learners import LearnerConfig
 from airjet_ctrl.randomness import MAX_SEED, episode_key
-from airjet_ctrl.readers import read_text, refusal
+from airjet_ctrl.readers import finite_number, read_text, refusal
 from co_sim.core.tasks import TASKS
 from co_sim.runs.outputs import require_parquet, typed_cell, write_parquet
 
@@ -171,8 +171,8 @@ def learner_value(key: str, v) -> float:
     :class:`~airjet_ctrl.learners.LearnerConfig`; ``bias`` in [0, 100]; ``beta`` in ]0, 1] (and at
     most the run's alpha, checked with the run).
     """
-    if isinstance(v, bool) or not (_is_int(v) or isinstance(v, float)) or not math.isfinite(v):
-        raise InputError(f"{key} = {v!r}: expected a finite number")
+    if not finite_number(v):
+        raise InputError(f"{key} = {str(v)[:40]}: expected a finite number")
     if key in HYPER:
         LearnerConfig(**{key: float(v)})  # the learners' own range checks, not a copy of them
     elif key == "bias":
@@ -233,6 +233,9 @@ def _read_tables(path: Path) -> tuple[dict, list, list]:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SweepConfigError(f"{path}: not valid TOML ({exc})") from None
+    except (ValueError, RecursionError) as exc:  # an integer of 5000 digits; nesting deeper than Python's stack
+        raise SweepConfigError(f"{path}: not a sweep file AirJet reads ({exc.__class__.__name__}: "
+                               f"{str(exc)[:100]})") from None
     unknown_tables = sorted(set(data) - {"sweep", "run", "grid"})
     if unknown_tables:
         raise SweepConfigError(f"{path}: unknown top-level key(s) {', '.join(unknown_tables)}; expected a [sweep] "

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import math
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -27,6 +28,7 @@ from airjet_ctrl.errors import InputError
 from airjet_ctrl.learners import HystereticQ, LearnerConfig, QLearners, SOaN, field_bias
 from airjet_ctrl.local import N_LOCAL_OBS, OptionsController
 from airjet_ctrl.randomness import episode_key
+from airjet_ctrl.readers import finite_number
 from airjet_ctrl.tabular import LEARNERS, PolicyFileError, TabularController
 from co_sim.core.batch import BatchSimulation
 from co_sim.core.learner_path import progress_note, put_on_path
@@ -211,6 +213,11 @@ def _save_atomic(ctl: TabularController, path: Path, run: int = 0, **meta) -> No
             left.unlink(missing_ok=True)
 
 
+#: what a training's history records, one value per episode: its return, its periods, its success (0 or 1; nan
+#: where the task does not judge an episode)
+HISTORY = ("return", "steps", "success")
+
+
 def read_checkpoint(path: Path, cfg: TrainConfig | None = None, *, parameters: dict | None = None,
                     command_delay: int | None = None) -> tuple[TabularController, int, dict]:
     """A checkpoint of :func:`train` checked whole: (its controller, the episodes it holds, their history).
@@ -248,12 +255,14 @@ def read_checkpoint(path: Path, cfg: TrainConfig | None = None, *, parameters: d
         raise PolicyFileError(f"{path}: checkpoint_episode = {episode!r}: expected a whole number in "
                               f"[0, {trials}] (the trials)")
     history = meta.get("history", {})
-    if not isinstance(history, dict) or any(
+    if not isinstance(history, dict) or set(history) != set(HISTORY) or any(
             not isinstance(v, list) or len(v) != episode
-            or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v) for v in history.values()):
-        raise PolicyFileError(f"{path}: history: expected lists of {episode} numbers, one per episode trained")
+            or not all(finite_number(x) or (isinstance(x, float) and math.isnan(x)) for x in v)
+            for v in history.values()):
+        raise PolicyFileError(f"{path}: history: expected {', '.join(HISTORY)}: lists of {episode} numbers (finite, "
+                              "or nan where an episode is not judged), one per episode trained")
     theirs_p = meta.get("fmu_parameters", {})
-    if not isinstance(theirs_p, dict) or not all(isinstance(v, (int, float)) for v in theirs_p.values()):
+    if not isinstance(theirs_p, dict) or not all(finite_number(v) for v in theirs_p.values()):
         raise PolicyFileError(f"{path}: fmu_parameters: expected a table of parameter values, got {str(theirs_p)[:60]}")
     theirs_d = meta.get("command_delay", 0)  # a checkpoint written before the choice: AirJet's loop
     if theirs_d not in (0, 1, 2, 3) or isinstance(theirs_d, bool):
@@ -367,7 +376,7 @@ class _TrainingLog:
                  parameters: dict | None, delay: int) -> None:
         R = len(cfgs)
         self.cfgs, self.ckpts, self.ctl, self.parameters, self.delay = cfgs, ckpts, ctl, parameters, delay
-        self.histories: list[dict] = [{"return": [], "steps": [], "success": []} for _ in range(R)]
+        self.histories: list[dict] = [{k: [] for k in HISTORY} for _ in range(R)]
         self.first = [0] * R
         self.saved_at: list[int | None] = [None] * R
         self.bar = None
