@@ -22,6 +22,7 @@ import numpy as np
 
 from .controller import VALVE_COMMANDS
 from .errors import FileFormatError
+from .readers import finite_number
 
 __all__ = ["POLICY_FORMAT", "MAX_POLICY_BYTES", "PolicyFileError", "checksum", "write_policy", "read_policy",
            "table_headers", "show", "controller_kind", "file_checksum", "record_errors", "reject_non_finite"]
@@ -100,7 +101,51 @@ def read_policy(path: str | Path) -> tuple[dict, dict]:
     kind = meta.get("controller", "tabular")
     if not isinstance(kind, str) or kind not in KINDS:
         raise PolicyFileError(f"{path}: controller {show(kind)}, expected one of {', '.join(KINDS)}")
+    _check_provenance(path, meta)
     return meta, data
+
+
+def _parameters_ok(values) -> bool:
+    """A table of FMU parameter values: names, and numbers (finite) or booleans."""
+    return isinstance(values, dict) and all(isinstance(k, str) and (isinstance(v, bool) or finite_number(v))
+                                            for k, v in values.items())
+
+
+def _check_provenance(path: Path, meta: dict) -> None:
+    """The record's fields of provenance, which the commands read besides the tables (the task, the reading and its
+    FMU parameters, the command timing, the training settings): each of its type when present."""
+    def bad(field, expected):  # value: the field's, set just before
+        raise PolicyFileError(f"{path}: {field} = {show(value)}: expected {expected}")
+
+    for field in ("task", "learner", "algo", "layout", "decision_rule", "view_fingerprint"):
+        value = meta.get(field)
+        if field in meta and not isinstance(value, str):
+            bad(field, "a name (a string)")
+    for field in ("train_config", "reading"):
+        value = meta.get(field)
+        if field in meta and not isinstance(value, dict):
+            bad(field, "a table (a JSON object)")
+    value = meta.get("command_delay", 0)
+    if isinstance(value, bool) or value not in (0, 1, 2, 3):
+        bad("command_delay", "0, 1, 2 or 3 periods")
+    reading = meta.get("reading") or {}
+    for field, value in (("fmu_parameters", meta.get("fmu_parameters", {})),
+                         ("reading.fmu_parameters", reading.get("fmu_parameters", {}))):
+        if value and not _parameters_ok(value):
+            bad(field, "a table of FMU parameter names and finite values")
+    value = reading.get("reading")
+    if value is not None and not isinstance(value, str):
+        bad("reading.reading", "the reading's name")
+    value = reading.get("choices", {})
+    if not isinstance(value, dict):
+        bad("reading.choices", "a table of the reading's open choices")
+    value = (reading.get("choices") or {}).get("command_delay", 0)
+    if isinstance(value, bool) or value not in (0, 1, 2, 3):
+        bad("reading.choices.command_delay", "0, 1, 2 or 3 periods")
+    for field in ("run", "episodes", "seed"):
+        value = meta.get(field)
+        if field in meta and (isinstance(value, bool) or not isinstance(value, int) or value < 0):
+            bad(field, "a whole number >= 0")
 
 
 def table_headers(path: str | Path, error: type[FileFormatError] = PolicyFileError,
@@ -108,7 +153,8 @@ def table_headers(path: str | Path, error: type[FileFormatError] = PolicyFileErr
     """Each table's shape and dtype, read from its ``.npy`` header alone, checked before any table is read.
 
     A header's shape times its item size must be the bytes the archive holds for it, the dtype
-    plain numbers (no objects), and the whole at most :data:`MAX_POLICY_BYTES`: so a file that
+    plain numbers (booleans, integers, reals: no objects, complex, strings, dates or records), and the whole
+    at most :data:`MAX_POLICY_BYTES`: so a file that
     claims 10^12 agents is refused here, with a message, instead of asking for 35 PiB.
 
     Raises
@@ -142,8 +188,10 @@ def table_headers(path: str | Path, error: type[FileFormatError] = PolicyFileErr
                         raise error(f"{path}: table {name}: .npy version {version}, expected 1.0 or 2.0")
                     shape, _, dtype = read(f)
                     held = m.file_size - f.tell()
-                if dtype.hasobject:
-                    raise error(f"{path}: table {name} holds Python objects; a {what} file holds numbers only")
+                record = name == "meta" and dtype.kind == "U" and shape == ()  # the JSON record, one string
+                if (dtype.kind not in "biuf" or dtype.fields is not None) and not record:  # objects, complex, dates
+                    raise error(f"{path}: table {name} holds {dtype} values; a {what} file holds numbers only "
+                                "(booleans, integers, reals)")
                 claimed = math.prod(shape) * dtype.itemsize
                 if claimed != held:
                     raise error(f"{path}: table {name}: its header claims shape {shape} of {dtype} "

@@ -67,8 +67,9 @@ def main(argv: list[str] | None = None) -> int:
         remove_empty_outs()
         name = str(exc.filename) if exc.filename else ""
         where = f": {name[:80]}..." if len(name) > 80 else (f": {name}" if name else "")
-        print(f"airjet {args.command}: error: the machine refused{where}: {exc.strerror} (a full disk, a file-size "
-              "limit, a quota, a folder it may not write, or a path it cannot take)", file=sys.stderr)
+        print(one_line(f"airjet {args.command}: error: the machine refused{where}: {exc.strerror} (a full disk, a "
+                       "file-size limit, a quota, a folder it may not write, or a path it cannot take)"),
+              file=sys.stderr)
         return 2
     except KeyboardInterrupt as exc:  # SIGINT / SIGTERM (co_sim.runs.lifecycle.Interrupted): one line, 128 + signal
         remove_empty_outs()

@@ -341,6 +341,41 @@ def _convert(name: str, var, value):
     raise InputError(f"parameter {name}: variables of type {type_} cannot be set")  # pragma: no cover
 
 
+def _check_variables(path: Path, model_variables: list, layout: Layout) -> None:
+    """The model description against AirJet's interface and the layout it carries: unique names; one ``valve[i]``
+    (an Integer input) per nozzle and one ``sensor[j]`` (a Boolean output) per detector of the layout, no more, no
+    fewer; value references of 32 bits; every parameter's declared start, min and max numbers. FMUFileError naming
+    the first that is not."""
+    variables = {v.name: v for v in model_variables}
+    if len(variables) != len(model_variables):
+        seen: set[str] = set()
+        twice = next(v.name for v in model_variables if v.name in seen or seen.add(v.name))
+        raise FMUFileError(f"{path}: variable {twice!r} is declared twice")
+    for what, count, type_, causality in (("valve", layout.n_nozzles, "Integer", "input"),
+                                          ("sensor", layout.n_detectors, "Boolean", "output")):
+        names = [n for n in variables if n.startswith(f"{what}[")]
+        if len(names) != count or set(names) != {f"{what}[{i + 1}]" for i in range(count)}:
+            raise FMUFileError(f"{path}: {len(names)} {what} variables, but its layout ({layout.name}) has {count} "
+                               f"{'nozzles' if what == 'valve' else 'detectors'}")
+        odd = next((n for n in names if (variables[n].type, variables[n].causality) != (type_, causality)), None)
+        if odd is not None:
+            raise FMUFileError(f"{path}: {odd} is a {variables[odd].type} {variables[odd].causality}; AirJet's "
+                               f"{what}s are {type_} {causality}s")
+    for name, var in variables.items():
+        vr = var.valueReference
+        if isinstance(vr, bool) or not isinstance(vr, int) or not 0 <= vr < 2**32:
+            raise FMUFileError(f"{path}: variable {name}: valueReference {show_value(vr)}: expected 0 .. 2^32 - 1")
+        if var.causality == "parameter" and var.type in ("Real", "Integer"):
+            for attr in ("start", "min", "max"):
+                value = getattr(var, attr, None)
+                try:
+                    ok = value is None or math.isfinite(float(value)) or attr != "start"
+                except (TypeError, ValueError, OverflowError):
+                    ok = False
+                if not ok:
+                    raise FMUFileError(f"{path}: parameter {name}: {attr} = {show_value(value)}: expected a number")
+
+
 #: what zipfile raises for a damaged archive (besides OSError): a bad header or CRC, a broken deflate stream, a
 #: truncated member, an encrypted member (RuntimeError), an unknown compression method
 ARCHIVE_ERRORS = (zipfile.BadZipFile, zlib.error, EOFError, RuntimeError, NotImplementedError)
@@ -458,12 +493,24 @@ class Plant:
         # ``extracted``: a folder where this FMU is already extracted (co_sim.core.batch shares one among
         # its instances, so they share one loaded library); it is then not removed at close
         self._owns_dir = extracted is None
+        self._fmu = None
+        if self.model_description.coSimulation is None:
+            raise FMUFileError(f"{self.path}: not a co-simulation FMU (its model description has no <CoSimulation>)")
         if extracted is None:
             self._dir = _extract(self.path)
         else:
             self._dir = str(extracted)
+        try:  # whatever refuses the FMU from here on, its extraction goes with it
+            self._open(parameters, tolerance, instance_name, log_size)
+        except BaseException:
+            self.close()
+            raise
+
+    def _open(self, parameters, tolerance, instance_name: str, log_size: int) -> None:
+        """The rest of the construction: the layout against the model description, the buffers, the instance."""
         self.layout = Layout.from_json(Path(self._dir) / "resources" / "layout.json")
         self._vars = {v.name: v for v in self.model_description.modelVariables}
+        _check_variables(self.path, self.model_description.modelVariables, self.layout)
         self._vr = {name: v.valueReference for name, v in self._vars.items()}
         self.default_parameters = dict(parameters or {})
         self._check_parameter_names(self.default_parameters)
@@ -494,9 +541,18 @@ class Plant:
         if addLoggerProxy is not None:
             addLoggerProxy(ctypes.byref(self._callbacks))
         ident = self.model_description.coSimulation.modelIdentifier
-        self._fmu = FMU2Slave(guid=self.model_description.guid, unzipDirectory=self._dir,
-                              modelIdentifier=ident, instanceName=instance_name)
-        self._fmu.instantiate(callbacks=self._callbacks, loggingOn=False)
+        try:  # fmpy raises plain exceptions: no binary for this platform, a library that does not load, ...
+            fmu = FMU2Slave(guid=self.model_description.guid, unzipDirectory=self._dir,
+                            modelIdentifier=ident, instanceName=instance_name)
+        except Exception as exc:
+            raise FMUFileError(f"{self.path}: its binary for this platform cannot be loaded ({exc})") from None
+        try:
+            fmu.instantiate(callbacks=self._callbacks, loggingOn=False)
+        except Exception as exc:  # fmi2Instantiate returned NULL: another GUID, a resources folder it refuses
+            fmu.freeLibrary()
+            raise FMUFileError(f"{self.path}: fmi2Instantiate refused it ({exc}; "
+                               f"{' '.join(list(self.log)[-1:]) or 'no message'})") from None
+        self._fmu = fmu
         # the library's own functions (fmpy's public ``dll``, whose argument types fmpy set):
         # called directly in the hot path, without fmpy's per-call Python wrapper
         dll = self._fmu.dll
@@ -522,8 +578,8 @@ class Plant:
             step = float(step)
         except (TypeError, ValueError):
             step = float("nan")
-        if not step > 0:  # NaN too
-            raise FMUFileError(f"{self.path}: the model description gives no positive DefaultExperiment "
+        if not 0 < step < math.inf:  # NaN too
+            raise FMUFileError(f"{self.path}: the model description gives no positive finite DefaultExperiment "
                                f"stepSize (got {getattr(experiment, 'stepSize', None)!r}); it is the sample period")
         return step
 
@@ -787,7 +843,7 @@ class Plant:
                 self._fmu.freeInstance()
             finally:
                 self._fmu = None
-                _LOGS.pop(self._log_key, None)
+        _LOGS.pop(getattr(self, "_log_key", None), None)
         if getattr(self, "_owns_dir", False) and getattr(self, "_dir", None):
             shutil.rmtree(self._dir, ignore_errors=True)
             self._dir = None
