@@ -79,7 +79,7 @@ def read_policy(path: str | Path) -> tuple[dict, dict]:
     path = Path(path)
     if not path.is_file():
         raise PolicyFileError(f"policy file {path} does not exist" if not path.exists() else
-                              f"{path}: not a file; expected a policy file (.npz)")
+                              f"{path}: not a regular file; expected a policy file (.npz)")
     table_headers(path)  # every table's size from its header, against the bytes the file holds: nothing allocated yet
     try:
         with np.load(path, allow_pickle=False) as z:

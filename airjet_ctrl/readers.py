@@ -30,7 +30,7 @@ def read_text(path: str | Path, error: type[FileFormatError], what: str, limit: 
     try:
         size = path.stat().st_size
         if not path.is_file():
-            raise error(f"{path}: not a file; expected {what}")
+            raise error(f"{path}: not a regular file; expected {what}")
         if size > limit:
             raise error(f"{path}: {size} bytes; {what} holds at most {limit}")
         return path.read_text(encoding="utf-8")

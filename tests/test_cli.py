@@ -261,3 +261,10 @@ def test_an_error_of_several_lines_as_a_compilers_reaches_stderr_as_one_line(mon
     assert code == 2 and err.splitlines() == [
         "airjet export: error: compilation failed: | gcc -O2 x.c | x.c:1: error: expected ';'"], err
     assert not (tmp_path / "o").exists()
+
+
+def test_a_file_name_with_a_newline_that_the_machine_refuses_is_still_one_line(tmp_path, capsys):
+    """a name of 300 characters with a newline in it (the system refuses it: too long): one line, exit 2."""
+    code = main(["check", str(tmp_path / ("ab\ncd" + "x" * 300 + ".npz"))])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.splitlines()) == 1 and "Traceback" not in err, err

@@ -114,6 +114,24 @@ def command_lines(draw, paths, valid, folder):
     return argv
 
 
+def _import_everything() -> None:
+    """Every module the commands import lazily, imported before the fuzzing: a run cut by the budget (an exception
+    raised at any line, which a real process would not survive) must not cut an import in half and leave a
+    partially initialized module (python-control's, say) to the examples after it."""
+    import importlib
+    import pkgutil
+
+    for name in ("control", "matplotlib.pyplot", "scipy.linalg", "scipy.signal", "tqdm", "psutil"):
+        importlib.import_module(name)
+    for package in ("airjet_ctrl", "co_sim", "airjet_gen"):
+        root = importlib.import_module(package)
+        for info in pkgutil.walk_packages(root.__path__, f"{package}."):
+            if info.name.endswith("__main__"):  # running it is the command itself
+                continue
+            with contextlib.suppress(ImportError):  # an optional extra (gymnasium, pettingzoo, dask) not installed
+                importlib.import_module(info.name)
+
+
 def _temp_leftovers() -> set:
     tmp = Path(tempfile.gettempdir())
     return {p.name for p in tmp.glob("airjet-*")} | {p.name for p in tmp.glob("tmp*airjet*")}
@@ -212,6 +230,7 @@ def test_the_airjet_command_fuzzed_never_tracebacks_leaks_or_leaves_an_out(files
         left = _temp_leftovers() - before
         assert not left, (argv, left)
 
+    _import_everything()
     with address_space(MEMORY_BOUND):
         run()
     print(f"\nairjet fuzzed: {sum(OUTCOMES.values())} examples: " + ", ".join(f"{k} {v}" for k, v in OUTCOMES.items()))

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import io
 import json
+import os
 import shutil
 import struct
 import subprocess
@@ -293,3 +294,159 @@ def test_a_refused_file_raises_the_readers_one_error_kind(valid, tmp_path):
             reader()
     with pytest.raises(AirJetError):
         Plant(bad)
+
+
+# ---- the classes a hostile review found (2026-12-21): each case crashed, hung, tracebacked or was accepted -------
+
+
+def _forged(valid, tmp_path, name, meta=None, tables=None) -> Path:
+    """The valid policy (or, for name starting "local", a SOaN policy of the surface) with record fields and tables
+    replaced, the checksum made anew."""
+    meta0, data0 = read_policy(valid["policy"])
+    write_policy(tmp_path / name, {**meta0, **(meta or {})}, {**data0, **(tables or {})})
+    return tmp_path / name
+
+
+@pytest.mark.parametrize("meta, tables, message", [
+    pytest.param({"tiling": {"names": ["y", "dy"], "low": [0, -1], "high": [19, 1], "sizes": [2**62 + 1, 4]}},
+                 {"Q": np.zeros((10, 4, 3))}, "make 18446744073709551620 states",
+                 id="a tiling whose state count wraps around in int64 to 4"),
+    pytest.param({"tiling": {"names": ["y", "dy"], "low": [0, -1], "high": [19, 1], "sizes": [41.5, 41]}}, None,
+                 "sizes = [41.5, 41]: expected a list of whole numbers", id="a tiling of 41.5 cells"),
+    pytest.param({"tiling": {"names": ["y", "dy"], "low": [10**400, -1], "high": [19, 1], "sizes": [41, 41]}},
+                 None, "a number too large for a float", id="a tiling bound of 400 digits"),
+    pytest.param({"task": ["stabilization"]}, None, "task = ['stabilization']: expected a name",
+                 id="a record's task a list"),
+    pytest.param({"reading": {"fmu_parameters": {"K": 10**400}}}, None, "reading.fmu_parameters",
+                 id="a record's FMU parameter of 400 digits"),
+    pytest.param({"command_delay": float("inf")}, None, "command_delay = inf", id="a record's command_delay inf"),
+    pytest.param({"train_config": [1]}, None, "train_config = [1]: expected a table", id="a record's settings a list"),
+    pytest.param(None, {"Q": np.zeros((10, 1681, 3), complex)}, "holds complex128 values",
+                 id="complex Q (numpy's ComplexWarning on stderr before)"),
+    pytest.param(None, {"Q": np.zeros((10, 1681, 3), "U3")}, "holds <U3 values", id="Q of strings"),
+])
+def test_a_forged_policy_of_each_class_the_review_found_is_refused(valid, tmp_path, meta, tables, message):
+    path = _forged(valid, tmp_path, "forged.npz", meta, tables)
+    assert message in policy_why(path, fmu_layout("strip"))
+
+
+def test_local_policies_with_actions_or_rule_values_out_of_range_are_refused(tmp_path):
+    """a SOaN policy whose last greedy actions are 99, whose rule holds inf, or a distributed-Q policy of actions 99
+    (an out-of-bounds read in the C step before): refused naming the table."""
+    from airjet_ctrl.learners import DistributedQ
+    from airjet_ctrl.local import N_LOCAL_OBS, OptionsController
+    from co_sim.studies.training import make_local_controller
+
+    layout = fmu_layout("surface")
+    make_local_controller("soan", layout).save(tmp_path / "soan.npz")
+    OptionsController(DistributedQ(layout.n_nozzles, N_LOCAL_OBS, 3), layout).save(tmp_path / "distributed-q.npz")
+    for algo in ("soan", "distributed-q"):
+        assert policy_why(tmp_path / f"{algo}.npz", layout) is None
+    meta, data = read_policy(tmp_path / "soan.npz")
+    write_policy(tmp_path / "lg.npz", meta, {**data, "last_greedy": np.full_like(data["last_greedy"], 99)})
+    params = data["soan_params"].astype(float)
+    params[4] = np.inf
+    write_policy(tmp_path / "rule.npz", meta, {**data, "soan_params": params})
+    meta, data = read_policy(tmp_path / "distributed-q.npz")
+    write_policy(tmp_path / "pol.npz", meta, {**data, "policy": np.full_like(data["policy"], 99)})
+    assert "last_greedy: expected actions, whole numbers in [-1, 3)" in policy_why(tmp_path / "lg.npz", layout)
+    assert "table soan_params holds 1 non-finite value" in policy_why(tmp_path / "rule.npz", layout)
+    assert "policy: expected actions, whole numbers in [-1, 3)" in policy_why(tmp_path / "pol.npz", layout)
+
+
+@pytest.mark.parametrize("text, message", [
+    pytest.param("[" * 100000 + "]" * 100000, "RecursionError", id="a layout nested 100,000 deep"),
+    pytest.param('{"area": {"x_min": 1' + "0" * 400 + ', "x_max": 1, "y_min": 0, "y_max": 1}}',
+                 "'area' must hold numbers", id="a layout bound of 400 digits (OverflowError before)"),
+    pytest.param('{"area": {"x_min": ' + "9" * 5000 + "}}", "ValueError", id="a layout integer of 5000 digits"),
+])
+def test_a_layout_nested_too_deep_or_with_numbers_no_float_holds_is_refused(tmp_path, text, message):
+    path = tmp_path / "layout.json"
+    path.write_text(text)
+    assert message in Layout.why_refused(path)
+
+
+def test_a_layout_axis_of_another_type_and_a_sweep_nested_too_deep_are_refused(valid, tmp_path):
+    """a nozzle's axis a list (a TypeError before); a sweep file nested 50,000 deep (a 3000-line RecursionError)."""
+    data = json.loads(valid["layout"].read_text())
+    data["nozzles"][0]["axis"] = []
+    (tmp_path / "axis.json").write_text(json.dumps(data))
+    assert "nozzle 1: axis must be 'x' or 'y'" in Layout.why_refused(tmp_path / "axis.json")
+    (tmp_path / "deep.toml").write_text("a = " + "[" * 50000 + "]" * 50000)
+    assert "RecursionError" in why_refused(tmp_path / "deep.toml")
+    (tmp_path / "big.toml").write_text(f'[sweep]\ntask = "stabilization"\ncontroller = "q"\nalpha = {"9" * 5000}\n')
+    assert "not a sweep file AirJet reads" in why_refused(tmp_path / "big.toml")
+
+
+def test_a_fifo_or_a_device_given_as_a_file_is_refused_without_reading_it(valid, tmp_path):
+    """a FIFO named .npz (which blocked airjet check forever) and /dev/zero behind a .npz name or as --fmu (which
+    filled memory): refused as not a regular file, at once."""
+    fifo = tmp_path / "fifo.npz"
+    os.mkfifo(fifo)
+    zero = tmp_path / "zero.npz"
+    zero.symlink_to("/dev/zero")
+    for path in (fifo, zero):
+        assert "not a regular file" in why_refused(path)
+    assert "not a regular file" in why_refused(valid["policy"], fmu="/dev/zero")
+
+
+def test_a_run_folder_with_rows_of_other_lengths_or_a_huge_field_is_refused(valid, tmp_path):
+    """trajectory.csv with a short row (its run label None: an AttributeError in animate before) or a field over
+    csv's 131,072-character limit (a csv.Error traceback before)."""
+    for name, edit in (("short", lambda lines: lines[:2] + ["1,2,3"] + lines[3:]),
+                       ("huge", lambda lines: lines[:2] + [lines[2] + "x" * 200000] + lines[3:])):
+        run = tmp_path / name
+        shutil.copytree(valid["run"], run)
+        lines = (run / "trajectory.csv").read_text().splitlines()
+        (run / "trajectory.csv").write_text("\n".join(edit(lines)) + "\n")
+        reason = why_refused(run)
+        assert ("line 3: not the" in reason) if name == "short" else ("field larger than field limit" in reason)
+
+
+def _rezip(src: Path, dst: Path, edit_md=None, drop=(), extra=()) -> Path:
+    with zipfile.ZipFile(src) as z:
+        members = {m: z.read(m) for m in z.namelist() if m not in drop}
+    if edit_md is not None:
+        members["modelDescription.xml"] = edit_md(members["modelDescription.xml"].decode()).encode()
+    with zipfile.ZipFile(dst, "w", zipfile.ZIP_DEFLATED) as z:
+        for name, blob in [*members.items(), *extra]:
+            z.writestr(name, blob)
+    return dst
+
+
+@pytest.mark.parametrize("edit, message", [
+    pytest.param(lambda s: s.replace('<ScalarVariable name="K" ', '<ScalarVariable name="valve[1]" '),
+                 "variable 'valve[1]' is declared twice", id="an FMU declaring valve[1] twice"),
+    pytest.param(lambda s: s.replace('modelIdentifier="AirJetStrip"', 'modelIdentifier="Other"', 1),
+                 "cannot be loaded", id="an FMU whose binary is not its modelIdentifier's (fmpy's Exception before)"),
+    pytest.param(lambda s: s.replace('valueReference="32"', 'valueReference="99999999999"', 1),
+                 "expected 0 .. 2^32 - 1", id="a value reference past 32 bits (an OverflowError before)"),
+    pytest.param(lambda s: s.replace('stepSize="0.01"', 'stepSize="inf"'), "positive finite DefaultExperiment",
+                 id="an FMU of period inf (accepted before)"),
+    pytest.param(lambda s: s.replace('<ScalarVariable name="valve[38]"', '<ScalarVariable name="valve[99]"'),
+                 "valve variables, but its layout (strip) has 38", id="valves that are not the layout's"),
+])
+def test_an_fmu_whose_model_description_does_not_fit_airjet_is_refused_and_its_extraction_removed(
+        tmp_path, monkeypatch, edit, message):
+    import tempfile
+
+    folder = tmp_path / "tmp"
+    folder.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(folder))
+    path = _rezip(find_fmu("strip"), tmp_path / "odd.fmu", edit_md=edit)
+    assert message in why_refused(path)
+    assert not list(folder.iterdir())
+
+
+def test_an_fmu_with_an_encrypted_member_is_refused_as_damaged(tmp_path):
+    """a member flagged encrypted (zipfile's RuntimeError before) or of an unknown compression method
+    (NotImplementedError before): FMUFileError, nothing left extracted."""
+    path = _rezip(find_fmu("strip"), tmp_path / "enc.fmu", extra=[("documentation/x.txt", b"secret")])
+    raw = bytearray(path.read_bytes())
+    name = b"documentation/x.txt"
+    for sig, flag_at in ((b"PK\x03\x04", 6), (b"PK\x01\x02", 8)):  # the local and the central header of the member
+        at = next(i for i in range(len(raw)) if raw.startswith(sig, i)
+                  and raw[i + (30 if sig == b"PK\x03\x04" else 46):].startswith(name))
+        raw[at + flag_at] |= 1  # the "encrypted" bit
+    path.write_bytes(bytes(raw))
+    assert "a damaged FMU archive (RuntimeError" in why_refused(path)
