@@ -217,7 +217,7 @@ one of another shape or dtype, the checksum made anew so that only the record's 
 - **The readers** (`tests/test_readers.py`; 200 examples in CI, 20,000 with `--hypothesis-profile nightly`),
   under an address-space bound of 4 GiB (`ulimit -v`): each file's `why_refused` returns None or one line,
   and nothing but the reader's own error escapes; a file it accepts loads.
-- **The `airjet` command** (`tests/test_cli_fuzz.py`, hypothesis, derandomized; 150 examples in CI,
+- **The `airjet` command** (`tests/test_cli_fuzz.py`, hypothesis, derandomized; 300 examples in CI,
   20,000 with `--hypothesis-profile nightly`), in the fuzzer's process under an address-space
   bound of 8 GiB. Argument lists are drawn from every subcommand's own argparse parser (a new option is
   fuzzed the day it is added): a subcommand, up to four of its options, each with one of its choices, an

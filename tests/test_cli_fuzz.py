@@ -20,7 +20,7 @@ counts as "ran". ``--jobs`` is always 1 (worker pools are fuzzed by tests/test_s
 test_executor.py), and ``sweep`` with a scheduler address is not drawn (no network).
 
 ``pytest tests/test_cli_fuzz.py -s --hypothesis-profile nightly`` (or ``AIRJET_FUZZ_EXAMPLES=N``) draws the
-nightly size, 20,000, instead of CI's 150 (derandomized: the same examples on every machine) and prints the counts.
+nightly size, 20,000, instead of CI's 300 (derandomized: the same examples on every machine) and prints the counts.
 """
 
 from __future__ import annotations
@@ -192,7 +192,7 @@ def _check(argv, code, err, out: Path) -> None:
 
 
 #: CI's examples (``--hypothesis-profile nightly`` or AIRJET_FUZZ_EXAMPLES=N for more: tests/conftest.py)
-CI_EXAMPLES = 150
+CI_EXAMPLES = 300
 
 
 @pytest.fixture
