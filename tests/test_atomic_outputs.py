@@ -253,6 +253,10 @@ FULL = {
     "train, --out full": (["train", "--task", "stabilization", "--trials", "2", "--no-progress"], "out"),
     "export, --out full": (["export", "pvf", "--as", "fmu", "--task", "stabilization"], "out"),
     "animate, --out full": (["animate", "RUN"], "out"),
+    "simulate, file-size limit": (SIM, "fsize"),
+    "train, file-size limit": (["train", "--task", "stabilization", "--trials", "2", "--no-progress"], "fsize"),
+    "export, file-size limit": (["export", "pvf", "--as", "fmu", "--task", "stabilization"], "fsize"),
+    "animate, file-size limit": (["animate", "RUN"], "fsize"),
 }
 
 
@@ -266,10 +270,21 @@ def recorded_run(tmp_path_factory):
 @pytest.mark.parametrize("case", list(FULL))
 def test_a_full_disk_under_each_kind_of_temporary_file_gives_one_line_and_leaves_nothing(tmp_path, recorded_run,
                                                                                          case):
-    """The temporary directory (or --out's disk) a 160 kB tmpfs: the run fails with one line naming the machine's
-    refusal, exit 2; the temporary directory holds nothing after it, and --out nothing of it."""
+    """The temporary directory (or --out's disk) a 160 kB tmpfs, or a file-size limit of 64 kB (ulimit -f): the run
+    fails with one line naming the machine's refusal, exit 2; the temporary directory holds nothing after it, and
+    --out nothing of it."""
     args, small = FULL[case]
     args = [str(recorded_run) if a == "RUN" else a for a in args]
+    if small == "fsize":
+        tmpdir, out = tmp_path / "tmp", tmp_path / ("out.gif" if args[0] == "animate" else "out")
+        tmpdir.mkdir()
+        r = _airjet([*args, "--out", str(out)], env={**os.environ, "TMPDIR": str(tmpdir)},
+                    preexec_fn=_limit_file_size(64_000))
+        line = _one_line_exit_2(r)
+        assert "File too large" in line, line
+        assert not list(tmpdir.iterdir()), sorted(p.name for p in tmpdir.iterdir())
+        assert not out.exists() or (out.is_dir() and not any(out.iterdir())), out
+        return
     with _mount_tmpfs(tmp_path / "small", "size=160k") as disk:
         tmpdir = disk / "tmp" if small == "tmp" else tmp_path / "tmp"
         tmpdir.mkdir()
@@ -283,3 +298,12 @@ def test_a_full_disk_under_each_kind_of_temporary_file_gives_one_line_and_leaves
             assert not list(disk.iterdir()), sorted(p.name for p in disk.rglob("*"))
         else:
             assert not out.exists() or not any(out.iterdir()), sorted(p.name for p in out.rglob("*"))
+
+
+def test_a_read_only_temporary_directory_is_passed_over_and_the_run_completes(tmp_path):
+    """TMPDIR a read-only tmpfs: Python's tempfile passes over it to the next writable candidate (/tmp), the run
+    completes (exit 0) and nothing is written there."""
+    with _mount_tmpfs(tmp_path / "ro", "ro,size=64k") as ro:
+        r = _airjet([*SIM, "--out", str(tmp_path / "out")], env={**os.environ, "TMPDIR": str(ro)})
+        assert r.returncode == 0, r.stderr
+        assert not list(ro.iterdir())
