@@ -22,7 +22,7 @@ import numpy as np
 
 from .controller import VALVE_COMMANDS
 from .errors import FileFormatError
-from .readers import finite_number
+from .readers import finite_number, show
 
 __all__ = ["POLICY_FORMAT", "MAX_POLICY_BYTES", "PolicyFileError", "checksum", "write_policy", "read_policy",
            "table_headers", "show", "controller_kind", "file_checksum", "record_errors", "reject_non_finite"]
@@ -202,12 +202,6 @@ def table_headers(path: str | Path, error: type[FileFormatError] = PolicyFileErr
     except Exception as exc:  # not a zip, a broken member, a header numpy cannot parse
         raise error(f"{path}: not a readable .npz {what} file ({exc.__class__.__name__})") from None
     return tables
-
-
-def show(value) -> str:
-    """A value read from a file as a message shows it: its repr, cut to 60 characters."""
-    text = repr(value)
-    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def controller_kind(meta: dict) -> str:

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from .errors import AirJetError, FileFormatError
 
-__all__ = ["MAX_TEXT_BYTES", "finite_number", "read_text", "refusal"]
+__all__ = ["MAX_TEXT_BYTES", "finite_number", "read_text", "refusal", "show"]
 
 #: the most a text file AirJet reads may hold (a layout, a sweep TOML, a run's summary), bytes: AirJet's largest,
 #: the surface's layout, is 25 kB
@@ -61,3 +61,13 @@ def finite_number(value) -> bool:
         return math.isfinite(value)
     except OverflowError:
         return False
+
+
+def show(value, limit: int = 60) -> str:
+    """A value read from a file or an option as a message shows it: its repr, cut to ``limit`` characters (an
+    integer too long for ``repr``, over 4300 digits, by its length)."""
+    try:
+        text = repr(value)
+    except ValueError:
+        return f"<an integer of about {value.bit_length() * 30103 // 100000} digits>"
+    return text if len(text) <= limit else text[:limit - 3] + "..."

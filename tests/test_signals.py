@@ -340,3 +340,17 @@ def test_a_command_stopped_at_any_moment_exits_128_plus_the_signal_with_one_line
         # a stopped train keeps its checkpoint (and says so); nothing else is kept, nothing half-written
         assert set(left) <= ({"checkpoint.npz"} if command == "train" else set()), left
     assert not list(tmpdir.iterdir()), sorted(p.name for p in tmpdir.iterdir())
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_a_stop_that_comes_once_the_command_is_done_leaves_its_exit_code(signum):
+    """SIGINT or SIGTERM while Python exits after a finished command (sent by an atexit hook): the exit code is the
+    command's, 0, not a death by the signal (Python's default handlers, restored, did that before)."""
+    from conftest import fmu_path
+
+    code = (f"import atexit, os, sys; atexit.register(lambda: os.kill(os.getpid(), {int(signum)})); "
+            f"sys.argv = ['airjet', 'check', {str(fmu_path('strip'))!r}]; "
+            "from co_sim.cli import program; program()")
+    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and r.stdout.strip().endswith("fmu: accepted"), (r.returncode, r.stdout, r.stderr)
+    assert r.stderr == ""

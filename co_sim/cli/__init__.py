@@ -18,7 +18,7 @@ import signal
 import sys
 import threading
 
-__all__ = ["build_parser", "main", "UsageError"]
+__all__ = ["build_parser", "main", "program", "UsageError"]
 
 
 class Stopped(KeyboardInterrupt):
@@ -51,9 +51,13 @@ def _said_stop(signum: int) -> int:
     return 128 + signum
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, *, _after=None) -> int:
     """Run one ``airjet`` command: 0 on success, 2 with one line on stderr for a refused input, 128 + the
-    signal when stopped (SIGINT, SIGTERM), at any moment after the call."""
+    signal when stopped (SIGINT, SIGTERM), at any moment after the call.
+
+    The signal handlers in force before the call are restored after it (``_after``: :func:`program`'s
+    instead: the handler for a stop that comes once the command is done).
+    """
     held = threading.current_thread() is threading.main_thread()
     _FIRED.clear()
     old = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)} if held else {}
@@ -73,7 +77,14 @@ def main(argv: list[str] | None = None) -> int:
         return _said_stop(getattr(exc, "signum", signal.SIGINT))
     finally:
         for s, h in old.items():
-            signal.signal(s, h)
+            signal.signal(s, h if _after is None else _after)
+
+
+def program() -> None:
+    """The ``airjet`` program (its console script, and ``python -m co_sim.cli``): :func:`main`, then exit with its
+    code. A stop that arrives once the command is done, while Python exits, is ignored: the command's outputs
+    are whole and its exit code stands (else Python's default handlers would end it by the signal)."""
+    raise SystemExit(main(sys.argv[1:], _after=signal.SIG_IGN))
 
 
 def __getattr__(name: str):

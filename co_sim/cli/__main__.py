@@ -1,5 +1,5 @@
 """``python -m co_sim.cli``: the ``airjet`` command."""
 
-from . import main
+from . import program
 
-raise SystemExit(main())
+program()

@@ -63,7 +63,7 @@ except ModuleNotFoundError:  # Python 3.10: the same parser, from PyPI
 from airjet_ctrl.errors import FileFormatError, InputError
 from airjet_ctrl.learners import LearnerConfig
 from airjet_ctrl.randomness import MAX_SEED, episode_key
-from airjet_ctrl.readers import finite_number, read_text, refusal
+from airjet_ctrl.readers import finite_number, read_text, refusal, show
 from co_sim.core.tasks import TASKS
 from co_sim.runs.outputs import require_parquet, typed_cell, write_parquet
 
@@ -172,7 +172,7 @@ def learner_value(key: str, v) -> float:
     most the run's alpha, checked with the run).
     """
     if not finite_number(v):
-        raise InputError(f"{key} = {str(v)[:40]}: expected a finite number")
+        raise InputError(f"{key} = {show(v)}: expected a finite number")
     if key in HYPER:
         LearnerConfig(**{key: float(v)})  # the learners' own range checks, not a copy of them
     elif key == "bias":
