@@ -268,3 +268,22 @@ def test_a_file_name_with_a_newline_that_the_machine_refuses_is_still_one_line(t
     code = main(["check", str(tmp_path / ("ab\ncd" + "x" * 300 + ".npz"))])
     err = capsys.readouterr().err
     assert code == 2 and len(err.splitlines()) == 1 and "Traceback" not in err, err
+
+
+def test_an_error_a_stop_caused_is_the_stop():
+    """an error whose cause is the stop (CPython's RuntimeError from a class's __set_name__, numpy's ImportError):
+    the stop, so the command exits 128 + the signal with one line; an error of its own is not."""
+    import signal
+
+    from co_sim.cli.command import stop_behind
+    from co_sim.runs.stops import Interrupted
+
+    stop = Interrupted(signal.SIGTERM)
+    try:
+        try:
+            raise stop
+        except Interrupted as exc:
+            raise RuntimeError("Error calling __set_name__") from exc
+    except RuntimeError as wrapped:
+        assert stop_behind(wrapped) is stop
+    assert stop_behind(ValueError("a bug")) is None

@@ -316,7 +316,8 @@ def _moments(n: int) -> list[tuple[str, int, float]]:
 def test_a_command_stopped_at_any_moment_exits_128_plus_the_signal_with_one_line_and_leaves_nothing(
         tmp_path, command, signum, delay):
     """SIGINT or SIGTERM at a drawn moment of simulate, demo, export or train (under ulimit -v 8 GiB): exit 0 or
-    128 + the signal with one line, no traceback, nothing in --out (train keeps its checkpoint), nothing in TMPDIR."""
+    128 + the signal with one line, no traceback, nothing half-written in --out (nothing, the checkpoint of train,
+    or a run committed before the stop came), nothing in TMPDIR."""
     import os
     import resource
 
@@ -337,8 +338,11 @@ def test_a_command_stopped_at_any_moment_exits_128_plus_the_signal_with_one_line
         assert len(err.strip().splitlines()) == 1 and err.startswith("airjet"), err
         assert f"stopped by {signal.Signals(signum).name}" in err, err
         left = sorted(p.name for p in out.iterdir()) if out.exists() else []
-        # a stopped train keeps its checkpoint (and says so); nothing else is kept, nothing half-written
-        assert set(left) <= ({"checkpoint.npz"} if command == "train" else set()), left
+        # nothing half-written: --out holds nothing, or (a stop that came after the commit) the whole run with its
+        # marker; a stopped train keeps its checkpoint (and says so)
+        if ".airjet-complete" not in left:
+            assert set(left) <= ({"checkpoint.npz"} if command == "train" else set()), left
+        assert not [n for n in left if n.startswith(".airjet-tmp-")], left
     assert not list(tmpdir.iterdir()), sorted(p.name for p in tmpdir.iterdir())
 
 

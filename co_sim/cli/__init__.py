@@ -18,32 +18,25 @@ import signal
 import sys
 import threading
 
+from co_sim.runs.stops import Interrupted, send_again, swallowed_here
+
 __all__ = ["build_parser", "main", "program", "UsageError"]
-
-
-class Stopped(KeyboardInterrupt):
-    """A stop signal that arrived before the command's own handlers (:func:`co_sim.runs.lifecycle.graceful_stop`).
-
-    A subclass, not KeyboardInterrupt itself: CPython marks a bare KeyboardInterrupt that ends a string ``exec``
-    (as a dataclass's generated ``__init__`` being made at import) as unhandled, even when it is caught, and
-    ``python -m`` then exits by SIGINT whatever the exit code (``run_eval_code_obj`` compares the exact type).
-    """
-
-    def __init__(self, signum: int):
-        self.signum, self.message = signum, f"stopped by {signal.Signals(signum).name}"
-        super().__init__(self.message)
 
 
 _FIRED: list[int] = []
 
 
 def _stop(signum, frame):
-    """The first stop signal as the :class:`Stopped` that :func:`co_sim.cli.command.main` turns into 128 + the
-    signal; the next ones are ignored, so that they do not cut the cleaning up short."""
+    """The first stop signal as the :class:`~co_sim.runs.stops.Interrupted` that :func:`co_sim.cli.command.main`
+    turns into 128 + the signal (sent again later where it would be dropped); the next ones are ignored, so that
+    they do not cut the cleaning up short."""
     if _FIRED:
         return
+    if swallowed_here(frame):
+        send_again(signum)
+        return
     _FIRED.append(signum)
-    raise Stopped(signum)
+    raise Interrupted(signum)
 
 
 def _said_stop(signum: int) -> int:

@@ -46,6 +46,25 @@ def one_line(message: str, limit: int = 2000) -> str:
     return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
+def stop_behind(exc: BaseException) -> KeyboardInterrupt | None:
+    """The stop (SIGINT, SIGTERM) that caused ``exc``, if one is among its causes and contexts: Python and some
+    libraries turn an exception raised inside them into one of their own (CPython 3.11 a ``RuntimeError`` from a
+    class's ``__set_name__``, numpy an ``ImportError``), and the stop is then that error's cause."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
+
+
+def _stopped(command: str, stop: KeyboardInterrupt) -> int:
+    remove_empty_outs()
+    print(f"airjet {command}: {getattr(stop, 'message', None) or 'stopped by SIGINT'}", file=sys.stderr)
+    return 128 + getattr(stop, "signum", 2)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run one ``airjet`` command: 0 on success, 2 with one line on stderr for a refused input, 128 + the
     signal when stopped."""
@@ -72,10 +91,12 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return 2
     except KeyboardInterrupt as exc:  # SIGINT / SIGTERM (co_sim.runs.lifecycle.Interrupted): one line, 128 + signal
-        remove_empty_outs()
-        signum = getattr(exc, "signum", 2)
-        print(f"airjet {args.command}: {getattr(exc, 'message', None) or 'stopped by SIGINT'}", file=sys.stderr)
-        return 128 + signum
+        return _stopped(args.command, exc)
+    except Exception as exc:  # a library turned the stop into an error of its own (a class made when it came)
+        stop = stop_behind(exc)
+        if stop is None:
+            raise
+        return _stopped(args.command, stop)
     finally:
         if args.learner_path is not None:
             if before is None:

@@ -855,6 +855,15 @@ class Plant:
         self.close()
 
     def __del__(self) -> None:  # pragma: no cover - best effort
+        import sys
+
+        if sys.is_finalizing():  # Python is exiting: the FMU's logger callback could no longer enter it (a fatal
+            try:  # error, "PyThreadState_Get"); the process's end frees the instance, and its folder goes here
+                if self._owns_dir and self._dir:
+                    shutil.rmtree(self._dir, ignore_errors=True)
+            except Exception:
+                pass
+            return
         try:
             self.close()
         except Exception:

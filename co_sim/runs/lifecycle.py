@@ -41,6 +41,8 @@ from pathlib import Path
 
 from airjet_ctrl.errors import InputError
 
+from .stops import Interrupted, send_again, swallowed_here
+
 __all__ = ["Interrupted", "OutputError", "OutputFolder", "WorkerPool", "available_cores", "check_out",
            "graceful_stop", "list_in_marker", "unique_temp", "worker_count", "MARKER"]
 
@@ -50,26 +52,6 @@ _STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 # -- signals ---------------------------------------------------------------------------------------
-class Interrupted(KeyboardInterrupt):
-    """SIGINT or SIGTERM arrived; ``detail`` says what was kept and how to go on."""
-
-    def __init__(self, signum: int = signal.SIGINT, detail: str = ""):
-        self.signum, self.detail = int(signum), detail
-        super().__init__(self.message)
-
-    @property
-    def exit_code(self) -> int:
-        return 128 + self.signum
-
-    @property
-    def message(self) -> str:
-        name = signal.Signals(self.signum).name
-        return f"stopped by {name}" + (f"; {self.detail}" if self.detail else "")
-
-    def __str__(self) -> str:
-        return self.message
-
-
 @contextlib.contextmanager
 def graceful_stop() -> Iterator[None]:
     """SIGINT / SIGTERM raise :class:`Interrupted` (main thread only; elsewhere a no-op)."""
@@ -80,6 +62,9 @@ def graceful_stop() -> Iterator[None]:
 
     def handler(signum, frame):
         if fired:  # cleaning up after the first one: do not interrupt the cleaning
+            return
+        if swallowed_here(frame):  # raised here, it would be printed and dropped: once this callback is over
+            send_again(signum)
             return
         fired.append(signum)
         if _HELD["depth"]:  # inside signals_held(): raised when the held block ends
