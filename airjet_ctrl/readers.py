@@ -19,7 +19,7 @@ from .errors import AirJetError, FileFormatError
 __all__ = ["MAX_TEXT_BYTES", "finite_number", "read_text", "refusal", "show"]
 
 #: the most a text file AirJet reads may hold (a layout, a sweep TOML, a run's summary), bytes: AirJet's largest,
-#: the surface's layout, is 25 kB
+#: the surface's layout, is 9.8 kB
 MAX_TEXT_BYTES = 16 * 2**20
 
 

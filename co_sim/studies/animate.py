@@ -119,7 +119,8 @@ def run_from_episode(ep, task, controller: str, label: str = "", parameters: dic
 
 
 _SYMBOL = {"-": -1, "0": 0, "+": 1}
-#: the largest trajectory.csv a run folder may hold, bytes (600 s of the surface, its sensors included, is ~20 MB)
+#: the largest trajectory.csv a run folder may hold, bytes: a row of the surface, its sensors included, is 290 bytes,
+#: so a run of 600 s (the longest --duration) is 17 MB, and this holds 15 of them (simulate --vx0 runs several)
 MAX_TRAJECTORY_BYTES = 256 * 2**20
 
 
