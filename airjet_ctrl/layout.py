@@ -114,8 +114,11 @@ class Layout:
                 raise LayoutError(f"{source}: detector {j + 1}: x and y must be numbers (mm)") from exc
             if not all(math.isfinite(c) for c in det[-1]):
                 raise LayoutError(f"{source}: detector {j + 1}: x and y must be finite (mm), got {det[-1]}")
+        name = data.get("name", "")
+        if not isinstance(name, str):
+            raise LayoutError(f"{source}: 'name' must be a string, got {type(name).__name__}")
         return cls(
-            name=str(data.get("name", "")),
+            name=name,
             area=box,
             nozzle_xy=np.array(xy, dtype=float),
             nozzle_axis=np.array(axis, dtype=np.int8),

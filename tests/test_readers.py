@@ -450,3 +450,22 @@ def test_an_fmu_with_an_encrypted_member_is_refused_as_damaged(tmp_path):
         raw[at + flag_at] |= 1  # the "encrypted" bit
     path.write_bytes(bytes(raw))
     assert "a damaged FMU archive (RuntimeError" in why_refused(path)
+
+
+def test_a_run_whose_times_do_not_increase_and_a_layout_named_by_a_table_are_refused(valid, tmp_path):
+    """trajectory.csv with t_s = nan or going back (accepted before), a layout whose name is a table (read as its
+    repr before): refused naming the field."""
+    import csv
+
+    for name, t in (("tnan", "nan"), ("tback", "0")):
+        run = tmp_path / name
+        shutil.copytree(valid["run"], run)
+        with open(run / "trajectory.csv", newline="") as f:
+            rows = list(csv.reader(f))
+        rows[3][rows[0].index("t_s")] = t
+        with open(run / "trajectory.csv", "w", newline="") as f:
+            csv.writer(f).writerows(rows)
+        assert "t_s must be finite and increase" in why_refused(run), name
+    data = json.loads(valid["layout"].read_text())
+    (tmp_path / "named.json").write_text(json.dumps({**data, "name": {"x": 1}}))
+    assert "'name' must be a string" in Layout.why_refused(tmp_path / "named.json")

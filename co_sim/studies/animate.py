@@ -216,6 +216,8 @@ def load_runs(run_dir: Path) -> list[RecordedRun]:
             raise AnimationError(f"{path}: run {label!r}: sensors on {len(sensors)} of {n + 1} rows")
         if not all(math.isfinite(x) for row in state for x in row):
             raise AnimationError(f"{path}: run {label!r}: a state that is not finite")
+        if not all(math.isfinite(x) for x in t) or any(b <= a for a, b in zip(t, t[1:])):
+            raise AnimationError(f"{path}: run {label!r}: t_s must be finite and increase from row to row")
         runs.append(RecordedRun(task, controller, label, np.array(t), np.array(state),
                                 np.array(valves, np.int8).reshape(n, layout.n_nozzles),
                                 np.array(sensors, bool) if sensors else None, layout, sides, radius, period))
