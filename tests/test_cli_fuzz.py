@@ -149,6 +149,7 @@ def _run(argv: list[str], out: Path) -> tuple[int, str, str]:
         raise _Budget
 
     old = signal.signal(signal.SIGALRM, cut)
+    cwd = os.getcwd()
     signal.setitimer(signal.ITIMER_REAL, RUN_BUDGET_S)
     try:
         with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
@@ -161,6 +162,7 @@ def _run(argv: list[str], out: Path) -> tuple[int, str, str]:
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, old)
+        os.chdir(cwd)  # a cut is an exception at any line: inside fmpy's load it leaves the process in the FMU's folder
     return code, stdout.getvalue(), stderr.getvalue()
 
 

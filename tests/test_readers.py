@@ -469,3 +469,19 @@ def test_a_run_whose_times_do_not_increase_and_a_layout_named_by_a_table_are_ref
     data = json.loads(valid["layout"].read_text())
     (tmp_path / "named.json").write_text(json.dumps({**data, "name": {"x": 1}}))
     assert "'name' must be a string" in Layout.why_refused(tmp_path / "named.json")
+
+
+def test_a_stop_inside_fmpys_load_leaves_the_working_directory_as_it_was(tmp_path, monkeypatch):
+    """fmpy works in the FMU's binaries folder while it loads the library; a stop (or any error) then left the
+    process there, in a folder the plant then removed (the next os.getcwd() failed: seen in CI after the fuzzer)."""
+    import co_sim.core.plant as plant
+
+    def stopped_inside(*args, **kwargs):
+        os.chdir(tmp_path)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(plant, "FMU2Slave", stopped_inside)
+    cwd = os.getcwd()
+    with pytest.raises(KeyboardInterrupt):
+        Plant("strip")
+    assert os.getcwd() == cwd

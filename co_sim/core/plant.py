@@ -541,11 +541,14 @@ class Plant:
         if addLoggerProxy is not None:
             addLoggerProxy(ctypes.byref(self._callbacks))
         ident = self.model_description.coSimulation.modelIdentifier
+        cwd = os.getcwd()
         try:  # fmpy raises plain exceptions: no binary for this platform, a library that does not load, ...
             fmu = FMU2Slave(guid=self.model_description.guid, unzipDirectory=self._dir,
                             modelIdentifier=ident, instanceName=instance_name)
         except Exception as exc:
             raise FMUFileError(f"{self.path}: its binary for this platform cannot be loaded ({exc})") from None
+        finally:  # fmpy works in the library's folder while it loads it: a stop then must not leave the process there
+            os.chdir(cwd)
         try:
             fmu.instantiate(callbacks=self._callbacks, loggingOn=False)
         except Exception as exc:  # fmi2Instantiate returned NULL: another GUID, a resources folder it refuses
