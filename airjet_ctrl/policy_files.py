@@ -77,10 +77,8 @@ def read_policy(path: str | Path) -> tuple[dict, dict]:
         match the checksum, or another action coding.
     """
     path = Path(path)
-    if not path.is_file():
-        raise PolicyFileError(f"policy file {path} does not exist" if not path.exists() else
-                              f"{path}: not a regular file; expected a policy file (.npz)")
-    table_headers(path)  # every table's size from its header, against the bytes the file holds: nothing allocated yet
+    # a regular file, and every table's size from its header against the bytes the file holds: nothing allocated yet
+    table_headers(path)
     try:
         with np.load(path, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}
