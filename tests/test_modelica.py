@@ -77,8 +77,8 @@ def test_top_level_model_is_causal_with_the_fmu_interface_and_defaults(tmp_path,
     # every physical parameter, initial state and lock of the FMU exists in Modelica
     modelica_only_missing = set(fmu_params) - set(model.parameters.names)
     assert modelica_only_missing == {"failure_probability", "failure_period", "seed", "gain_dispersion",
-                                     "rtol", "atol", "max_steps", "event_location"}
-    assert shared == len(fmu_params) - 8
+                                     "numerics", "position_tolerance", "rtol", "atol", "max_steps"}
+    assert shared == len(fmu_params) - 9
 
 
 def test_generated_layout_files_are_up_to_date():

@@ -1,24 +1,28 @@
 /*
  * Eqs. (6)-(7): the object's motion under thrust, viscous force and the
- * external disturbance, integrated between two communication instants with an
- * adaptive Dormand-Prince 5(4) pair (the method of MATLAB's ode45, which the
- * seed paper uses between samples).
+ * external disturbance, integrated between two communication instants with the
+ * Dormand-Prince 5(4) pair, under one of two numerics (the parameter numerics,
+ * fmu_build/MODEL.md "Integration between communication points"):
+ *
+ * - switch-located (0, the default): the FMU's own trajectory.  Each trial step is
+ *   taken with the thrust's switches frozen as they are at its start (ThrustPattern,
+ *   thrust.c): a nozzle within reach or not, its centre covered or not, each vertex
+ *   beyond an edge of its opening or not, each wet face on the main jet's side or the
+ *   counter-jet's, within the reach, pushed.  The right-hand side is then smooth
+ *   within the step, so the embedded error estimate is sound, and the error norm is
+ *   absolute (position_tolerance, in m of position; a velocity error counts times
+ *   ERROR_HORIZON), so a part far from the origin is integrated as accurately as one
+ *   near it.  At the step's end the switches are compared; a flip whose jump matters
+ *   at the tolerance is located on the step's dense output and the step ends just
+ *   after it, where the integration goes on with the new switches; the others are
+ *   stepped over, their jump taken into the next right-hand side.  An importer's
+ *   tolerance can only tighten position_tolerance.
+ * - paper-ode45 (1): MATLAB ode45's method and defaults (rtol 1e-3, atol 1e-6 and
+ *   its error norm), the switches stepped over: the numerics the paper names ("between
+ *   step the integration method is ODE45") and AirJet's default before issue 39.
  *
  * The failure pattern is piecewise constant on a time grid of period
- * failure_period, so the integration restarts at each cell edge.  Inside a
- * cell the thrust still jumps where a switch of eqs. (3)-(4) flips (a nozzle's
- * centre becomes covered or uncovered, a wet face's point P crosses d = 0 or
- * the reach), and its slope jumps where a face's end crosses an edge of a
- * nozzle's opening.  By default the step-size control absorbs them, as it
- * always has.  With the parameter event_location (experimental) the
- * integrator locates them: each trial step is taken with the switches
- * frozen as they are at its start (ThrustPattern, thrust.c), so the
- * right-hand side is smooth within the step and the error estimate sound; the
- * switches are checked at the step's end; the flips whose jump matters at the
- * tolerance are located on the step's dense output (regula falsi, Illinois),
- * and the step is taken again from its start to just after the earliest one,
- * where the integration restarts with the new switches; the others are stepped
- * over, their jump taken into the next right-hand side.
+ * failure_period, so the integration restarts at each cell edge.
  */
 #include <float.h>
 #include <math.h>
@@ -27,9 +31,8 @@
 
 #include "model.h"
 
-static void rhs_mode(const ModelData *md, const double s[AIRJET_N_STATES], long cell,
-                     const ThrustPattern *mode, ThrustPattern *seen, double ds[AIRJET_N_STATES]) {
-    Wrench w = airjet_thrust_mode(md, s, cell, mode, seen, -1);
+/* The acceleration (eq. 7) under thrust w at state s. */
+static void motion(const ModelData *md, const double s[AIRJET_N_STATES], Wrench w, double ds[AIRJET_N_STATES]) {
     const double c = md->K * md->eta; /* eq. (6) */
     ds[0] = md->lock_x ? 0.0 : s[3];
     ds[1] = md->lock_y ? 0.0 : s[4];
@@ -37,6 +40,12 @@ static void rhs_mode(const ModelData *md, const double s[AIRJET_N_STATES], long 
     ds[3] = md->lock_x ? 0.0 : (w.Fx + md->disturbance_fx - c * s[3]) / md->m;
     ds[4] = md->lock_y ? 0.0 : (w.Fy + md->disturbance_fy - c * s[4]) / md->m;
     ds[5] = md->lock_theta ? 0.0 : w.Mz / md->J;
+}
+
+/* The derivative at s with the switches of `mode` (NULL: of the state), recording the state's in `seen`. */
+static void rhs_mode(const ModelData *md, const double s[AIRJET_N_STATES], long cell,
+                     const ThrustPattern *mode, ThrustPattern *seen, double ds[AIRJET_N_STATES]) {
+    motion(md, s, airjet_thrust_mode(md, s, cell, mode, seen, -1), ds);
 }
 
 void airjet_rhs(const ModelData *md, const double s[AIRJET_N_STATES], long cell,
@@ -92,7 +101,8 @@ static void dense_eval(const Dense *D, double th, double out[NS]) {
         out[i] = D->y[i] + D->h * th * (D->q[0][i] + th * (D->q[1][i] + th * (D->q[2][i] + th * D->q[3][i])));
 }
 
-/* 1 if a switch of nozzle i frozen in `mode` has another value in `seen`. */
+/* 1 if a switch of nozzle i frozen in `mode` has another value in `seen`, the mode's continuation at
+ * a later state (airjet_thrust_frozen). */
 static int nozzle_changed(const ThrustPattern *mode, const ThrustPattern *seen, int i) {
     if (mode->active[i] != seen->active[i]) return 1;
     if (!mode->active[i]) return 0;
@@ -100,30 +110,30 @@ static int nozzle_changed(const ThrustPattern *mode, const ThrustPattern *seen, 
     if (mode->covered[i]) return 0;
     if (mode->below[i] != seen->below[i] || mode->above[i] != seen->above[i] || mode->order[i] != seen->order[i])
         return 1;
-    const uint64_t wet = mode->wet[i] & seen->wet[i];
-    return (wet & ((mode->main[i] ^ seen->main[i]) | (mode->in_reach[i] ^ seen->in_reach[i]) |
-                   (mode->push[i] ^ seen->push[i]))) != 0;
+    /* the faces wet in the mode: their switches in the mode's continuation (defined on the frozen span,
+     * whether the face is still wet or not) */
+    const uint64_t wet = mode->wet[i];
+    return (wet & ((mode->main[i] ^ seen->cmain[i]) | (mode->in_reach[i] ^ seen->creach[i]) |
+                   (mode->push[i] ^ seen->cpush[i]))) != 0;
 }
 
 /* Event location: the located instant (fraction of the step) is at most a step's 1e-10 after the
  * switch's (the end of the final bracket, where the switch has its new value). */
 #define EVENT_TOL 1e-10
-/* A step planned to end just after a flip seen in an earlier step ends this fraction later
- * (the flip moves a little with the switches flipped before it). */
-#define EVENT_MARGIN 0.01
 
-/* Narrow the first flip of switch (kind, i, n), frozen at `old`, over the step, down to
- * [0, *best]: *best becomes its located instant if it flips before *best. */
-static void locate_one(const ModelData *md, const Dense *D, const double yn[NS], int kind, int i, int n,
-                       int old, double *best) {
+/* Narrow a flip of switch (kind, i, n), frozen at `old`, between the step's start and the fraction
+ * `seen` of the step (its state ys_seen on the dense output), down to [0, *best]: *best becomes its
+ * located instant if it flips before *best. */
+static void locate_one(const ModelData *md, const Dense *D, const double ys_seen[NS], double seen,
+                       const ThrustPattern *mode, int kind, int i, int n, int old, double *best) {
     double ys[NS], glo, ghi, g;
-    double lo = 0, hi = 1;
-    int v = airjet_switch_value(md, yn, kind, i, n, &ghi);
-    if (v < 0 || v == old) return; /* not flipped at the end after all */
-    if (airjet_switch_value(md, D->y, kind, i, n, &glo) != old) return; /* not frozen as the state has it */
-    if (*best <= 1) { /* only a flip before the earliest one found so far matters */
+    double lo = 0, hi = seen;
+    int v = airjet_switch_value(md, ys_seen, mode, kind, i, n, &ghi);
+    if (v < 0 || v == old) return; /* not flipped there after all */
+    if (airjet_switch_value(md, D->y, mode, kind, i, n, &glo) != old) return; /* not frozen as the state has it */
+    if (*best < seen) { /* only a flip before the earliest one found so far matters */
         dense_eval(D, *best, ys);
-        v = airjet_switch_value(md, ys, kind, i, n, &g);
+        v = airjet_switch_value(md, ys, mode, kind, i, n, &g);
         if (v < 0 || v == old) return;
         hi = *best, ghi = g;
     }
@@ -132,7 +142,7 @@ static void locate_one(const ModelData *md, const Dense *D, const double yn[NS],
         double th = lo + (hi - lo) * glo / (glo - ghi); /* regula falsi on g */
         if (it >= 100 || !(th > lo && th < hi)) th = 0.5 * (lo + hi);
         dense_eval(D, th, ys);
-        v = airjet_switch_value(md, ys, kind, i, n, &g);
+        v = airjet_switch_value(md, ys, mode, kind, i, n, &g);
         if (v < 0 || v == old) {
             lo = th, glo = g;
             if (side < 0) ghi *= 0.5; /* Illinois: the end kept twice weighs half */
@@ -146,34 +156,35 @@ static void locate_one(const ModelData *md, const Dense *D, const double yn[NS],
     *best = hi;
 }
 
-/* The earliest flip in the step of a frozen switch of nozzle i, narrowed into *best. */
-static void locate_nozzle(const ModelData *md, const Dense *D, const double yn[NS], const ThrustPattern *mode,
-                          const ThrustPattern *seen, int i, double *best) {
+/* The earliest flip of a frozen switch of nozzle i before the fraction `at` of the step, where the
+ * state is yn and the mode's continuation `seen`, narrowed into *best. */
+static void locate_nozzle(const ModelData *md, const Dense *D, const double yn[NS], double at,
+                          const ThrustPattern *mode, const ThrustPattern *seen, int i, double *best) {
     if (mode->active[i] != seen->active[i] || mode->covered[i] != seen->covered[i]) {
         /* the nozzle came into or left the reach band, or its centre got covered or uncovered:
          * the state does not record the rest of its switches, so try each frozen one */
-        locate_one(md, D, yn, AIRJET_SWITCH_ACTIVE, i, 0, mode->active[i], best);
+        locate_one(md, D, yn, at, mode, AIRJET_SWITCH_ACTIVE, i, 0, mode->active[i], best);
         if (!mode->active[i]) return;
-        locate_one(md, D, yn, AIRJET_SWITCH_COVERED, i, 0, mode->covered[i], best);
+        locate_one(md, D, yn, at, mode, AIRJET_SWITCH_COVERED, i, 0, mode->covered[i], best);
         if (mode->covered[i]) return;
         const int nf = md->N < 3 ? 3 : md->N > AIRJET_MAX_FACES ? AIRJET_MAX_FACES : md->N;
         for (int n = 0; n < nf; n++) {
             const uint64_t bit = (uint64_t)1 << n;
-            locate_one(md, D, yn, AIRJET_SWITCH_BELOW, i, n, (mode->below[i] & bit) != 0, best);
-            locate_one(md, D, yn, AIRJET_SWITCH_ABOVE, i, n, (mode->above[i] & bit) != 0, best);
-            locate_one(md, D, yn, AIRJET_SWITCH_ORDER, i, n, (mode->order[i] & bit) != 0, best);
+            locate_one(md, D, yn, at, mode, AIRJET_SWITCH_BELOW, i, n, (mode->below[i] & bit) != 0, best);
+            locate_one(md, D, yn, at, mode, AIRJET_SWITCH_ABOVE, i, n, (mode->above[i] & bit) != 0, best);
+            locate_one(md, D, yn, at, mode, AIRJET_SWITCH_ORDER, i, n, (mode->order[i] & bit) != 0, best);
             if (!(mode->wet[i] & bit)) continue;
-            locate_one(md, D, yn, AIRJET_SWITCH_MAIN, i, n, (mode->main[i] & bit) != 0, best);
-            locate_one(md, D, yn, AIRJET_SWITCH_REACH, i, n, (mode->in_reach[i] & bit) != 0, best);
-            locate_one(md, D, yn, AIRJET_SWITCH_PUSH, i, n, (mode->push[i] & bit) != 0, best);
+            locate_one(md, D, yn, at, mode, AIRJET_SWITCH_MAIN, i, n, (mode->main[i] & bit) != 0, best);
+            locate_one(md, D, yn, at, mode, AIRJET_SWITCH_REACH, i, n, (mode->in_reach[i] & bit) != 0, best);
+            locate_one(md, D, yn, at, mode, AIRJET_SWITCH_PUSH, i, n, (mode->push[i] & bit) != 0, best);
         }
         return;
     }
-    const uint64_t wet = mode->wet[i] & seen->wet[i];
+    const uint64_t wet = mode->wet[i];
     const uint64_t db = mode->below[i] ^ seen->below[i], da = mode->above[i] ^ seen->above[i];
     const uint64_t dor = mode->order[i] ^ seen->order[i];
-    const uint64_t dm = wet & (mode->main[i] ^ seen->main[i]), dr = wet & (mode->in_reach[i] ^ seen->in_reach[i]);
-    const uint64_t dp = wet & (mode->push[i] ^ seen->push[i]);
+    const uint64_t dm = wet & (mode->main[i] ^ seen->cmain[i]), dr = wet & (mode->in_reach[i] ^ seen->creach[i]);
+    const uint64_t dp = wet & (mode->push[i] ^ seen->cpush[i]);
     const struct {
         uint64_t diff, frozen;
         int kind;
@@ -182,20 +193,8 @@ static void locate_nozzle(const ModelData *md, const Dense *D, const double yn[N
               {dr, mode->in_reach[i], AIRJET_SWITCH_REACH}, {dp, mode->push[i], AIRJET_SWITCH_PUSH}};
     for (size_t k = 0; k < sizeof(sw) / sizeof(sw[0]); k++)
         for (int n = 0; n < AIRJET_MAX_FACES; n++)
-            if (sw[k].diff >> n & 1) locate_one(md, D, yn, sw[k].kind, i, n, (int)(sw[k].frozen >> n & 1), best);
+            if (sw[k].diff >> n & 1) locate_one(md, D, yn, at, mode, sw[k].kind, i, n, (int)(sw[k].frozen >> n & 1), best);
 }
-
-/*
- * Which switches to locate.  Stepping over a flip at fraction th of a step of size h leaves the
- * error of having used the frozen switches over the rest of the step: in the velocity the
- * integral of the jump da of the acceleration over span = (1 - th) h, in the position its
- * double integral.  From da just after the flip, halfway to the step's end and at the end
- * (Simpson's rule for the first, the largest for the second), in units of the tolerance:
- *     max(span (|da+| + 4 |da_mid| + |da1|) / 6 / tol_v, span^2 / 2 max|da| / tol_x).
- * The earliest flip is located when the sum over the nozzles whose switches flipped exceeds
- * EVENT_TAU; the others are stepped over, their jump taken into the next right-hand side.
- */
-#define EVENT_TAU 0.5
 
 /* The jump of the acceleration (x, y, theta) from a jump of the thrust. */
 static void accel_jump(const ModelData *md, Wrench frozen, Wrench state, double da[3]) {
@@ -204,195 +203,123 @@ static void accel_jump(const ModelData *md, Wrench frozen, Wrench state, double 
     da[2] = md->lock_theta ? 0.0 : (state.Mz - frozen.Mz) / md->J;
 }
 
-static double jump_measure(const double da_flip[3], const double da_mid[3], const double da_end[3],
-                           const double yn[NS], double span, double rtol, double atol) {
-    double est = 0;
-    for (int k = 0; k < 3; k++) {
-        const double sv = fmax(atol, rtol * fabs(yn[k + 3])), sp = fmax(atol, rtol * fabs(yn[k]));
-        const double a = fabs(da_flip[k]), m = fabs(da_mid[k]), b = fabs(da_end[k]);
-        est = fmax(est, fmax(span * (a + 4 * m + b) / 6 / sv, 0.5 * span * span * fmax(a, fmax(m, b)) / sp));
-    }
-    return est;
+/* The stage of a step with every switch frozen in `mode` (the fast path; `cont`: see airjet_thrust_frozen). */
+static void rhs_frozen(const ModelData *md, const double s[AIRJET_N_STATES], long cell, const ThrustPattern *mode,
+                       ThrustPattern *cont, double ds[AIRJET_N_STATES]) {
+    motion(md, s, airjet_thrust_frozen(md, s, cell, mode, cont), ds);
 }
 
-/* Integrate inside one failure cell from md->time to t_end (no cell edge inside). */
-static int integrate_cell(ModelData *md, double t_end, long cell, int *steps, char *msg,
-                          size_t len) {
+/* The Dormand-Prince stages 2-7 of a step of size h from y (k[0] = f(y) given): yn, the new
+ * state, and its derivative in k[6].  `mode`: the switches frozen over the step (NULL: the
+ * state's own at every stage, as ode45); `seen`: where the mode's continuation at yn is recorded. */
+static void dopri_step(const ModelData *md, const double y[NS], double h, long cell, const ThrustPattern *mode,
+                       ThrustPattern *seen, double k[7][NS], double yn[NS]) {
+    double yt[NS];
+    for (int i = 0; i < NS; i++) yt[i] = y[i] + h * A21 * k[0][i];
+    if (mode) rhs_frozen(md, yt, cell, mode, NULL, k[1]); else rhs_mode(md, yt, cell, NULL, NULL, k[1]);
+    for (int i = 0; i < NS; i++) yt[i] = y[i] + h * (A31 * k[0][i] + A32 * k[1][i]);
+    if (mode) rhs_frozen(md, yt, cell, mode, NULL, k[2]); else rhs_mode(md, yt, cell, NULL, NULL, k[2]);
+    for (int i = 0; i < NS; i++) yt[i] = y[i] + h * (A41 * k[0][i] + A42 * k[1][i] + A43 * k[2][i]);
+    if (mode) rhs_frozen(md, yt, cell, mode, NULL, k[3]); else rhs_mode(md, yt, cell, NULL, NULL, k[3]);
+    for (int i = 0; i < NS; i++)
+        yt[i] = y[i] + h * (A51 * k[0][i] + A52 * k[1][i] + A53 * k[2][i] + A54 * k[3][i]);
+    if (mode) rhs_frozen(md, yt, cell, mode, NULL, k[4]); else rhs_mode(md, yt, cell, NULL, NULL, k[4]);
+    for (int i = 0; i < NS; i++)
+        yt[i] = y[i] + h * (A61 * k[0][i] + A62 * k[1][i] + A63 * k[2][i] + A64 * k[3][i] + A65 * k[4][i]);
+    if (mode) rhs_frozen(md, yt, cell, mode, NULL, k[5]); else rhs_mode(md, yt, cell, NULL, NULL, k[5]);
+    for (int i = 0; i < NS; i++)
+        yn[i] = y[i] + h * (B1 * k[0][i] + B3 * k[2][i] + B4 * k[3][i] + B5 * k[4][i] + B6 * k[5][i]);
+    if (mode) rhs_frozen(md, yn, cell, mode, seen, k[6]); else rhs_mode(md, yn, cell, NULL, NULL, k[6]);
+}
+
+/* The embedded error estimate of component i. */
+static double dopri_error(double k[7][NS], double h, int i) {
+    return h * (E1 * k[0][i] + E3 * k[2][i] + E4 * k[3][i] + E5 * k[4][i] + E6 * k[5][i] + E7 * k[6][i]);
+}
+
+/* 1 if the trial state or its derivative is not finite (fmax drops a NaN, so the error norm alone can
+ * look fine while they are not), with the message. */
+static int not_finite(const ModelData *md, double err, const double yn[NS], double k[7][NS], double h,
+                      double t, char *msg, size_t len) {
+    int finite = isfinite(err);
+    for (int i = 0; i < NS; i++) finite = finite && isfinite(yn[i]) && isfinite(k[6][i]);
+    if (finite) return 0;
+    snprintf(msg, len,
+             "integrator: the state became non-finite in a step of h = %g s from t = %.17g s "
+             "(right-hand side at the step's start: dvx/dt = %g, dvy/dt = %g m/s^2, domega/dt = %g "
+             "rad/s^2; disturbance_fx = %g N, disturbance_fy = %g N): an input or parameter drives "
+             "the model out of the floating-point range",
+             h, t, k[0][3], k[0][4], k[0][5], md->disturbance_fx, md->disturbance_fy);
+    return 1;
+}
+
+/* The state in a failure message: where it happened. */
+static void describe_state(const double y[NS], char *out, size_t len) {
+    snprintf(out, len, "(x, y, theta) = (%.9g mm, %.9g mm, %.9g rad), (vx, vy, omega) = (%.9g mm/s, %.9g mm/s, "
+             "%.9g rad/s)", 1e3 * y[0], 1e3 * y[1], y[2], 1e3 * y[3], 1e3 * y[4], y[5]);
+}
+
+/* The step's bounds: 1 (with the message) past max_steps or below the resolution of time. */
+static int step_bounds(const ModelData *md, int steps, double h, double t, double t_end, const double y[NS],
+                       char *msg, size_t len) {
+    char where[256];
+    if (steps > md->max_steps) {
+        describe_state(y, where, sizeof(where));
+        snprintf(msg, len, "integrator: more than max_steps = %d steps before t = %.9g s, stopped at t = %.17g s, %s",
+                 md->max_steps, t_end, t, where);
+        return 1;
+    }
+    if (h <= 16 * DBL_EPSILON * fmax(fabs(t), 1.0)) {
+        describe_state(y, where, sizeof(where));
+        snprintf(msg, len, "integrator: step size underflow (h = %g s) at t = %.17g s, %s", h, t, where);
+        return 1;
+    }
+    return 0;
+}
+
+/* The step-size factor after an accepted step of error norm err (ode45's controller). */
+static double step_factor(double err, int last_rejected) {
+    double fac = err > 0 ? 0.9 * pow(err, -0.2) : 5.0;
+    fac = fmin(5.0, fmax(0.2, fac));
+    return last_rejected ? fmin(1.0, fac) : fac;
+}
+
+/* paper-ode45: ode45's error norm max_i |e_i| / max(atol, rtol max(|y_i|, |yn_i|)), the switches stepped
+ * over.  Inside one failure cell from md->time to t_end (no cell edge inside). */
+static int integrate_ode45(ModelData *md, double t_end, long cell, int *steps, char *msg, size_t len) {
     double *y = md->s;
-    double k1[NS], k2[NS], k3[NS], k4[NS], k5[NS], k6[NS], k7[NS], yt[NS], yn[NS];
+    double k[7][NS], yn[NS];
     double t = md->time;
     const double span = t_end - t;
-    /* h_prop: the step-size controller's proposal, kept across calls in md->h */
     double h_prop = md->h > 0 ? md->h : fmin(span, 1e-3);
-    const double rtol = md->rtol_used, atol = md->atol;
+    const double rtol = md->tol_used, atol = md->atol;
     int last_rejected = 0;
-    int event_step = 0;   /* 1: the step being tried ends just after an event */
-    double h_resume = 0;  /* the step proposal before that event */
-    double planned[AIRJET_N_NOZZLES]; /* instants of the flips still ahead that the last cut step saw */
-    int n_planned = 0;
-    /* event location: the switches frozen over a step (mode) and those seen at its end */
-    const int events = md->event_location;
-    ThrustPattern patterns[2];
-    ThrustPattern *mode = events ? &patterns[0] : NULL, *seen = events ? &patterns[1] : NULL;
 
-    rhs_mode(md, y, cell, NULL, mode, k1);
+    rhs_mode(md, y, cell, NULL, NULL, k[0]);
     md->n_rhs += 1;
     while (t < t_end) {
-        if (++*steps > md->max_steps) {
-            snprintf(msg, len,
-                     "integrator: more than max_steps = %d steps between t = %.9g s and %.9g s",
-                     md->max_steps, t, t_end);
-            return 1;
-        }
         double h = h_prop;
         int last = 0;
         if (t + h >= t_end || t_end - (t + h) <= 1e-12 * span) {
             h = t_end - t;
             last = 1;
         }
-        if (h <= 16 * DBL_EPSILON * fmax(fabs(t), 1.0)) {
-            snprintf(msg, len, "integrator: step size underflow (h = %g s) at t = %.17g s", h, t);
-            return 1;
-        }
-        for (int i = 0; i < NS; i++) yt[i] = y[i] + h * A21 * k1[i];
-        rhs_mode(md, yt, cell, mode, NULL, k2);
-        for (int i = 0; i < NS; i++) yt[i] = y[i] + h * (A31 * k1[i] + A32 * k2[i]);
-        rhs_mode(md, yt, cell, mode, NULL, k3);
-        for (int i = 0; i < NS; i++) yt[i] = y[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]);
-        rhs_mode(md, yt, cell, mode, NULL, k4);
-        for (int i = 0; i < NS; i++)
-            yt[i] = y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]);
-        rhs_mode(md, yt, cell, mode, NULL, k5);
-        for (int i = 0; i < NS; i++)
-            yt[i] = y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] +
-                                A65 * k5[i]);
-        rhs_mode(md, yt, cell, mode, NULL, k6);
-        for (int i = 0; i < NS; i++)
-            yn[i] = y[i] + h * (B1 * k1[i] + B3 * k3[i] + B4 * k4[i] + B5 * k5[i] + B6 * k6[i]);
-        rhs_mode(md, yn, cell, mode, seen, k7);
+        if (step_bounds(md, ++*steps, h, t, t_end, y, msg, len)) return 1;
+        dopri_step(md, y, h, cell, NULL, NULL, k, yn);
         md->n_rhs += 6;
-
-        /* error norm of ode45: max_i |e_i| / max(atol, rtol max(|y_i|, |yn_i|)) */
         double err = 0;
-        for (int i = 0; i < NS; i++) {
-            double e = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] +
-                            E7 * k7[i]);
-            double sc = fmax(atol, rtol * fmax(fabs(y[i]), fabs(yn[i])));
-            err = fmax(err, fabs(e) / sc);
-        }
-        /* fmax drops a NaN, so err alone can look fine while the trial state is not:
-         * check the new state and its right-hand side themselves */
-        int finite = isfinite(err);
-        for (int i = 0; i < NS; i++) finite = finite && isfinite(yn[i]) && isfinite(k7[i]);
-        if (!finite) {
-            snprintf(msg, len,
-                     "integrator: the state became non-finite in a step of h = %g s from t = %.17g s "
-                     "(right-hand side at the step's start: dvx/dt = %g, dvy/dt = %g m/s^2, domega/dt = %g "
-                     "rad/s^2; disturbance_fx = %g N, disturbance_fy = %g N): an input or parameter drives "
-                     "the model out of the floating-point range",
-                     h, t, k1[3], k1[4], k1[5], md->disturbance_fx, md->disturbance_fy);
-            return 1;
-        }
+        for (int i = 0; i < NS; i++)
+            err = fmax(err, fabs(dopri_error(k, h, i)) / fmax(atol, rtol * fmax(fabs(y[i]), fabs(yn[i]))));
+        if (not_finite(md, err, yn, k, h, t, msg, len)) return 1;
         if (err <= 1.0) {
-            double fac = err > 0 ? 0.9 * pow(err, -0.2) : 5.0;
-            fac = fmin(5.0, fmax(0.2, fac));
-            if (last_rejected) fac = fmin(1.0, fac);
+            const double fac = step_factor(err, last_rejected);
             last_rejected = 0;
-            /* frozen switches that flipped within the step: step over those whose jump does not
-             * matter (their jump goes into the next right-hand side), else take the step again,
-             * from its start, to just after the earliest flip that matters */
-            int changed = 0, restart = event_step;
-            double dk[3] = {0, 0, 0};
-            if (events) {
-                double est[AIRJET_N_NOZZLES], th[AIRJET_N_NOZZLES], total = 0;
-                int n_changed = 0;
-                Dense D;
-                int dense_made = 0;
-                for (int i = 0; i < AIRJET_N_NOZZLES; i++) {
-                    est[i] = 0, th[i] = 2;
-                    if (!nozzle_changed(mode, seen, i)) continue;
-                    double da_end[3];
-                    accel_jump(md, seen->w[i], airjet_thrust_mode(md, yn, cell, NULL, NULL, i), da_end);
-                    for (int k = 0; k < 3; k++) dk[k] += da_end[k];
-                    n_changed++;
-                    /* where the earliest switch of the nozzle flipped, and the jump there and
-                     * halfway to the step's end (a jump may have come and gone by then) */
-                    if (!dense_made) {
-                        const double *k[7] = {k1, k2, k3, k4, k5, k6, k7};
-                        dense_make(&D, y, h, k);
-                        dense_made = 1;
-                    }
-                    locate_nozzle(md, &D, yn, mode, seen, i, &th[i]);
-                    if (th[i] > 1) continue; /* nothing flipped after all */
-                    double ys[NS], da_flip[3], da_mid[3];
-                    dense_eval(&D, th[i], ys);
-                    accel_jump(md, airjet_thrust_mode(md, ys, cell, mode, NULL, i),
-                               airjet_thrust_mode(md, ys, cell, NULL, NULL, i), da_flip);
-                    dense_eval(&D, 0.5 * (th[i] + 1), ys);
-                    accel_jump(md, airjet_thrust_mode(md, ys, cell, mode, NULL, i),
-                               airjet_thrust_mode(md, ys, cell, NULL, NULL, i), da_mid);
-                    est[i] = jump_measure(da_flip, da_mid, da_end, yn, (1 - th[i]) * h, rtol, atol);
-                    total += est[i];
-                }
-                changed = n_changed > 0;
-                double th_event = 2;
-                if (total > EVENT_TAU) {
-                    /* the flips that matter, in time order: the first is the event; the next
-                     * ones plan the steps after it */
-                    n_planned = 0;
-                    for (int i = 0; i < AIRJET_N_NOZZLES; i++)
-                        if (th[i] <= 1 && est[i] > EVENT_TAU / n_changed) {
-                            int j = n_planned++;
-                            for (; j > 0 && planned[j - 1] > t + th[i] * h; j--) planned[j] = planned[j - 1];
-                            planned[j] = t + th[i] * h;
-                            th_event = fmin(th_event, th[i]);
-                        }
-                }
-                if (th_event <= 1 && (1 - th_event) * h > 2 * EVENT_TOL * h) {
-                    /* again from t, to just after the flip, with the switches still frozen */
-                    md->n_events += 1;
-                    if (!event_step) h_resume = h_prop;
-                    h_prop = (th_event + EVENT_TOL) * h;
-                    event_step = 1;
-                    continue;
-                }
-                if (th_event <= 1) restart = 1; /* the flip that matters is at the step's end */
-            }
             md->n_accepted += 1;
             t = last ? t_end : t + h;
             memcpy(y, yn, sizeof(yn));
             /* a step shortened to land on t_end says nothing against h_prop */
             h_prop = (last && fac >= 1.0) ? fmax(h_prop, h * fac) : h * fac;
-            if (event_step) { /* a step cut at an event says nothing against the step before it */
-                h_prop = fmax(h_prop, h_resume);
-                event_step = 0;
-            }
-            if (restart) { /* just after an event: start again with the switches of the state */
-                rhs_mode(md, y, cell, NULL, mode, k1);
-                md->n_rhs += 1;
-                /* the next flip the last cut step saw: end the next step just after it */
-                int next = 0;
-                while (next < n_planned && planned[next] <= t + EVENT_TOL * h) next++;
-                if (next < n_planned) {
-                    const double dt = planned[next] - t;
-                    if (dt < h_prop) {
-                        h_resume = h_prop;
-                        h_prop = dt * (1 + EVENT_MARGIN) + EVENT_TOL * h;
-                        event_step = 1;
-                    }
-                    next++;
-                }
-                memmove(planned, planned + next, (size_t)(n_planned - next) * sizeof(planned[0]));
-                n_planned -= next;
-                continue;
-            }
-            memcpy(k1, k7, sizeof(k7)); /* first same as last */
-            if (changed) /* with the jumps of the switches stepped over */
-                for (int k = 0; k < 3; k++) k1[k + 3] += dk[k];
-            if (events) { /* the switches of the new state decide from here on */
-                ThrustPattern *tmp = mode;
-                mode = seen, seen = tmp;
-            }
+            memcpy(k[0], k[6], sizeof(k[6])); /* first same as last */
         } else {
             md->n_rejected += 1;
             h_prop = h * fmax(0.2, 0.9 * pow(err, -0.2));
@@ -402,6 +329,153 @@ static int integrate_cell(ModelData *md, double t_end, long cell, int *steps, ch
     md->h = h_prop;
     md->time = t_end;
     return 0;
+}
+
+/*
+ * switch-located: the error norm.  Positions and the orientation (times R, an arc on the object's
+ * rim) count as they are, velocities times ERROR_HORIZON: a velocity error e moves the part by
+ * e ERROR_HORIZON over that time, the scale on which a controller samples and corrects (ten periods).
+ */
+#ifndef ERROR_HORIZON
+#define ERROR_HORIZON 0.1
+#endif
+
+static double located_norm(const ModelData *md, const double e[NS]) {
+    const double pos = fmax(fmax(fabs(e[0]), fabs(e[1])), md->R * fabs(e[2]));
+    const double vel = fmax(fmax(fabs(e[3]), fabs(e[4])), md->R * fabs(e[5]));
+    return fmax(pos, ERROR_HORIZON * vel);
+}
+
+/* A flip is located, and the step ends just after it, when stepping over it would cost more than EVENT_TAU
+ * times the tolerance; smaller flips are stepped over, their jump taken into the next right-hand side. */
+#ifndef EVENT_TAU
+#define EVENT_TAU 0.25
+#endif
+/* A flip less than this after the step's start (s) is stepped over: the jump acts a nanosecond too
+ * long at most, and an integration that slides along a switch or chatters across it cannot stall there. */
+#ifndef EVENT_MIN_ADVANCE
+#define EVENT_MIN_ADVANCE 1e-9
+#endif
+
+/* A bound on the error of stepping over a flip (in the norm's metres) whose jump of the acceleration
+ * stays within da over the step of size h: the velocity falls short by at most da h, the position by
+ * da h^2 / 2. */
+static double flip_error(const ModelData *md, const double da[3], double h) {
+    double e[NS];
+    for (int c = 0; c < 3; c++) {
+        e[c + 3] = fabs(da[c]) * h;
+        e[c] = 0.5 * fabs(da[c]) * h * h;
+    }
+    return located_norm(md, e);
+}
+
+/* The earliest flip that matters, as a fraction of the step (> 1: none; else yn is moved to the state
+ * just after it), among the frozen switches of the open nozzles that flipped within the step (mode at
+ * its start, cont its continuation at its end).  The switches are compared at the step's middle too, on
+ * the dense output, so that a switch that flips and flips back within one step (a part turning around
+ * just beyond a jet's edge) is not missed; *n_changed counts the nozzles whose switches changed. */
+static double first_flip(const ModelData *md, const ThrustPattern *mode, const ThrustPattern *cont, long cell,
+                         const double y[NS], double yn[NS], double h, double k[7][NS], double tol,
+                         int *n_changed) {
+    double th_first = 2, ymid[NS];
+    Dense D;
+    const double *kk[7] = {k[0], k[1], k[2], k[3], k[4], k[5], k[6]};
+    dense_make(&D, y, h, kk);
+    dense_eval(&D, 0.5, ymid);
+    ThrustPattern mid;
+    airjet_thrust_frozen(md, ymid, cell, mode, &mid);
+    for (int i = 0; i < AIRJET_N_NOZZLES; i++) {
+        if (md->valve[i] == 0) continue;
+        const int at_end = nozzle_changed(mode, cont, i), at_mid = nozzle_changed(mode, &mid, i);
+        if (!at_end && !at_mid) continue;
+        *n_changed += at_end;
+        /* where the flip was seen first (the middle, then the end): a flip whose jump there, doubled over
+         * the whole step, costs less than the threshold is stepped over without locating it */
+        for (int where = 0; where < 2; where++) {
+            if (!(where == 0 ? at_mid : at_end)) continue;
+            const ThrustPattern *seen = where == 0 ? &mid : cont;
+            const double *ys = where == 0 ? ymid : yn;
+            double da[3], bound[3];
+            accel_jump(md, seen->w[i], airjet_thrust_mode(md, ys, cell, NULL, NULL, i), da);
+            for (int c = 0; c < 3; c++) bound[c] = 2 * da[c];
+            if (flip_error(md, bound, h) <= EVENT_TAU * tol) continue;
+            double th = 2;
+            locate_nozzle(md, &D, ys, where == 0 ? 0.5 : 1.0, mode, seen, i, &th);
+            if (th > 1) continue;
+            if (th < th_first && th * h > EVENT_MIN_ADVANCE) th_first = th;
+            break;
+        }
+    }
+    if (th_first <= 1) dense_eval(&D, th_first, yn); /* the state just after the flip */
+    return th_first;
+}
+
+/* switch-located, inside one failure cell from md->time to t_end (no cell edge inside). */
+static int integrate_located(ModelData *md, double t_end, long cell, int *steps, char *msg, size_t len) {
+    double *y = md->s;
+    double k[7][NS], yn[NS];
+    double t = md->time;
+    const double span = t_end - t;
+    double h_prop = md->h > 0 ? md->h : fmin(span, 1e-3);
+    const double tol = md->tol_used;
+    int last_rejected = 0;
+    /* the switches frozen over a step (mode, recorded at its start) and their continuation at its end */
+    ThrustPattern patterns[2];
+    ThrustPattern *mode = &patterns[0], *cont = &patterns[1];
+
+    rhs_mode(md, y, cell, NULL, mode, k[0]);
+    md->n_rhs += 1;
+    while (t < t_end) {
+        double h = h_prop;
+        int last = 0;
+        if (t + h >= t_end || t_end - (t + h) <= 1e-12 * span) {
+            h = t_end - t;
+            last = 1;
+        }
+        if (step_bounds(md, ++*steps, h, t, t_end, y, msg, len)) return 1;
+        dopri_step(md, y, h, cell, mode, cont, k, yn);
+        md->n_rhs += 6;
+        double e[NS];
+        for (int i = 0; i < NS; i++) e[i] = dopri_error(k, h, i);
+        const double err = located_norm(md, e) / tol;
+        if (not_finite(md, err, yn, k, h, t, msg, len)) return 1;
+        if (err > 1.0) {
+            md->n_rejected += 1;
+            h_prop = h * fmax(0.2, 0.9 * pow(err, -0.2));
+            last_rejected = 1;
+            continue;
+        }
+        const double fac = step_factor(err, last_rejected);
+        last_rejected = 0;
+        md->n_accepted += 1;
+        int n_changed = 0;
+        const double th = first_flip(md, mode, cont, cell, y, yn, h, k, tol, &n_changed);
+        if (th <= 1) { /* the step ends just after the flip (yn moved there) */
+            t += th * h;
+            md->n_events += 1;
+            h_prop = h * fac;
+        } else {
+            t = last ? t_end : t + h;
+            h_prop = (last && fac >= 1.0) ? fmax(h_prop, h * fac) : h * fac;
+        }
+        memcpy(y, yn, sizeof(yn));
+        if (n_changed || th <= 1) { /* on from here with the state's own switches */
+            rhs_mode(md, y, cell, NULL, cont, k[0]);
+            md->n_rhs += 1;
+            ThrustPattern *tmp = mode;
+            mode = cont, cont = tmp;
+        } else {
+            memcpy(k[0], k[6], sizeof(k[6])); /* first same as last: the switches are the mode's */
+        }
+    }
+    md->h = h_prop;
+    md->time = t_end;
+    return 0;
+}
+
+static int integrate_cell(ModelData *md, double t_end, long cell, int *steps, char *msg, size_t len) {
+    return md->numerics == AIRJET_NUMERICS_PAPER_ODE45 ? integrate_ode45(md, t_end, cell, steps, msg, len)
+                                                         : integrate_located(md, t_end, cell, steps, msg, len);
 }
 
 int airjet_advance(ModelData *md, double t_end, char *msg, size_t len) {

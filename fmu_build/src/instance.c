@@ -172,11 +172,13 @@ AjStatus aj_exit_initialization_mode(Instance *c, const char *function) {
         AJ_LOG_ERROR(c, "%s: %s.", function, msg);
         return aj_fail(c);
     }
-    c->md.rtol_used = c->tolerance_defined ? c->tolerance : c->md.rtol;
+    c->md.tol_used = airjet_tolerance_in_use(&c->md, c->tolerance_defined, c->tolerance);
     c->state = AJ_STEP_MODE;
     aj_log(c, AJ_OK, LOG_EVENTS,
-           "initialized at t = %g s: (x, y, theta) = (%g mm, %g mm, %g rad), rtol = %g, atol = %g", c->md.time,
-           1e3 * c->md.s[0], 1e3 * c->md.s[1], c->md.s[2], c->md.rtol_used, c->md.atol);
+           "initialized at t = %g s: (x, y, theta) = (%g mm, %g mm, %g rad), numerics %s, tolerance in use %g%s",
+           c->md.time, 1e3 * c->md.s[0], 1e3 * c->md.s[1], c->md.s[2],
+           c->md.numerics == AIRJET_NUMERICS_PAPER_ODE45 ? "paper-ode45" : "switch-located", c->md.tol_used,
+           c->md.numerics == AIRJET_NUMERICS_PAPER_ODE45 ? " (rtol)" : " m");
     return AJ_OK;
 }
 
@@ -664,7 +666,7 @@ AjStatus aj_serialize_state(Instance *c, const char *function, void *state, unsi
     p = put_f64(p, s->start_time);
     p = put_f64(p, md.time);
     p = put_f64(p, md.h);
-    p = put_f64(p, md.rtol_used);
+    p = put_f64(p, md.tol_used);
     p = put_u32(p, (uint32_t)md.outputs_valid);
     p = put_f64(p, md.n_accepted);
     p = put_f64(p, md.n_rejected);
@@ -770,7 +772,7 @@ AjStatus aj_deserialize_state(Instance *c, const char *function, const unsigned 
     tmp.start_time = get_f64(&p);
     tmp.md.time = get_f64(&p);
     tmp.md.h = get_f64(&p);
-    tmp.md.rtol_used = get_f64(&p);
+    tmp.md.tol_used = get_f64(&p);
     tmp.md.outputs_valid = (int)(int32_t)get_u32(&p);
     tmp.md.n_accepted = get_f64(&p);
     tmp.md.n_rejected = get_f64(&p);

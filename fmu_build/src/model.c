@@ -37,7 +37,14 @@ void airjet_set_defaults(ModelData *md) {
     }
     airjet_set_initial_state(md);
     airjet_update_derived(md);
-    md->rtol_used = md->rtol;
+    md->tol_used = airjet_tolerance_in_use(md, 0, 0);
+}
+
+double airjet_tolerance_in_use(const ModelData *md, int tolerance_defined, double tolerance) {
+    if (md->numerics == AIRJET_NUMERICS_PAPER_ODE45)
+        return tolerance_defined ? fmin(md->rtol, tolerance) : md->rtol;
+    return tolerance_defined ? fmin(md->position_tolerance, tolerance * AIRJET_TOLERANCE_LENGTH)
+                             : md->position_tolerance;
 }
 
 int airjet_check_value(unsigned vr, double value, char *msg, size_t len) {
@@ -121,7 +128,7 @@ int airjet_initialize(ModelData *md, double start_time, char *msg, size_t len) {
     md->time = start_time;
     airjet_set_initial_state(md);
     md->h = 0;
-    md->rtol_used = md->rtol; /* the FMI layer may override it with the experiment's tolerance */
+    md->tol_used = airjet_tolerance_in_use(md, 0, 0); /* the FMI layer tightens it with the experiment's */
     md->n_accepted = md->n_rejected = md->n_rhs = md->n_events = 0;
     airjet_update_derived(md);
     return 0;
@@ -138,7 +145,7 @@ unsigned long long airjet_checksum(const unsigned char *p, size_t n) {
 
 int airjet_check_state(const ModelData *md, char *msg, size_t len) {
     if (airjet_check_values(md, msg, len)) return 1;
-    if (!isfinite(md->time) || !isfinite(md->h) || md->h < 0 || !(md->rtol_used > 0 && md->rtol_used < 1)) {
+    if (!isfinite(md->time) || !isfinite(md->h) || md->h < 0 || !(md->tol_used > 0 && md->tol_used < 1)) {
         snprintf(msg, len, "invalid time, step size or tolerance");
         return 1;
     }

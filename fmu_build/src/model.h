@@ -19,6 +19,11 @@
 #include "config.h"
 
 #define AIRJET_MAX_FACES 64
+/* the parameter numerics: the FMU's own integration (dynamics.c), or the paper's ode45 */
+#define AIRJET_NUMERICS_SWITCH_LOCATED 0
+#define AIRJET_NUMERICS_PAPER_ODE45 1
+/* an importer's tolerance t (relative, FMI) tightens position_tolerance to t times this length (m) */
+#define AIRJET_TOLERANCE_LENGTH 1e-3
 #define AIRJET_N_STATES 6
 #define AIRJET_MSG_LEN 512
 
@@ -59,9 +64,10 @@ typedef struct {
     double gain_dispersion;
     double x0, y0, theta0, vx0, vy0, omega0;
     int lock_x, lock_y, lock_theta;
-    double rtol, atol;
+    int numerics; /* AIRJET_NUMERICS_*: how eq. (7) is integrated between communication points (dynamics.c) */
+    double position_tolerance; /* switch-located: the local error bound of one step (m) */
+    double rtol, atol;         /* paper-ode45: ode45's tolerances */
     int max_steps;
-    int event_location; /* 1: the integrator locates the thrust's switches (dynamics.c) */
 
     /* inputs */
     int valve[AIRJET_N_NOZZLES];
@@ -74,7 +80,9 @@ typedef struct {
     /* integrator memory: the next step size to try (s); part of the state so
      * that a restored run continues bit-identically */
     double h;
-    double rtol_used;
+    /* the tolerance in use: position_tolerance (m) or rtol, each tightened by the importer's
+     * tolerance when that is smaller (airjet_tolerance_in_use) */
+    double tol_used;
 
 
     /* derived at initialization from the parameters */
@@ -105,11 +113,21 @@ typedef struct {
  * reach, and pushed (v > 0).  Recorded by airjet_thrust_mode at a state; given back to it as a
  * frozen mode, it decides those switches, so that the thrust is a smooth function of the state
  * over an integrator step.  `w`: each nozzle's thrust at the state (with the switches used).
+ *
+ * Recorded at a state under a frozen mode, `cmain`, `creach` and `cpush` hold, for the faces wet
+ * in the mode, the same three switches of the mode's smooth continuation (P on the frozen wet
+ * span): a face that flips to the counter-jet's side and then leaves the opening within one step
+ * is dry at the step's end, where its own switches are undefined, but its continuation says it
+ * flipped (dynamics.c compares the mode with these).
  */
 typedef struct {
     unsigned char active[AIRJET_N_NOZZLES], covered[AIRJET_N_NOZZLES];
     uint64_t below[AIRJET_N_NOZZLES], above[AIRJET_N_NOZZLES], order[AIRJET_N_NOZZLES];
     uint64_t wet[AIRJET_N_NOZZLES], main[AIRJET_N_NOZZLES], in_reach[AIRJET_N_NOZZLES], push[AIRJET_N_NOZZLES];
+    uint64_t cmain[AIRJET_N_NOZZLES], creach[AIRJET_N_NOZZLES], cpush[AIRJET_N_NOZZLES];
+    uint64_t acts[AIRJET_N_NOZZLES]; /* the faces that push the object (reached, on their side, v > 0, not failed) */
+    short acting[AIRJET_N_NOZZLES];  /* the nozzles with a face that acts, ascending ... */
+    int n_acting;                    /* ... and their number */
     Wrench w[AIRJET_N_NOZZLES];
 } ThrustPattern;
 
@@ -149,6 +167,9 @@ AIRJET_TEST_EXPORT int airjet_initialize(ModelData *md, double start_time, char 
 AIRJET_TEST_EXPORT void airjet_update_derived(ModelData *md);
 /* The state (x, y, theta, vx, vy, omega) from the initial-state parameters. */
 void airjet_set_initial_state(ModelData *md);
+/* The integrator's tolerance for the numerics of md, with an importer's tolerance (FMI's
+ * fmi2SetupExperiment, FMI 3.0's fmi3EnterInitializationMode) when it is defined: it can only tighten. */
+AIRJET_TEST_EXPORT double airjet_tolerance_in_use(const ModelData *md, int tolerance_defined, double tolerance);
 /* Check one value against the variable's type and bounds before storing it. */
 int airjet_check_value(unsigned vr, double value, char *msg, size_t len);
 double *airjet_real_ref(ModelData *md, unsigned vr);
@@ -168,11 +189,20 @@ AIRJET_TEST_EXPORT Wrench airjet_thrust(const ModelData *md, const double s[AIRJ
  * the switches of the state s recorded there; `only` >= 0: the thrust of nozzle `only` alone. */
 Wrench airjet_thrust_mode(const ModelData *md, const double s[AIRJET_N_STATES], long cell,
                           const ThrustPattern *mode, ThrustPattern *seen, int only);
+/* The same with every switch frozen in `mode`, visiting only what the mode lets act (the integrator's
+ * stages); equal bit for bit to airjet_thrust_mode(md, s, cell, mode, NULL, -1).  With `cont`, the
+ * switches of the mode's continuation at s and each nozzle's frozen thrust are recorded there. */
+AIRJET_TEST_EXPORT Wrench airjet_thrust_frozen(const ModelData *md, const double s[AIRJET_N_STATES], long cell,
+                                               const ThrustPattern *mode, ThrustPattern *cont);
+/* The thrust of nozzle i alone at s with the state's switches less that with the switches of `mode`. */
+Wrench airjet_nozzle_jump(const ModelData *md, const double s[AIRJET_N_STATES], long cell, const ThrustPattern *mode,
+                          int i);
 /* One switch of nozzle i (kind AIRJET_SWITCH_*, n: its vertex or face) at state s: returns its
  * value as airjet_thrust_mode decides it (0 or 1; -1: undefined there) and sets *g to a
- * continuous function of the state that is >= 0 where the value is 1 (up to round-off). */
-int airjet_switch_value(const ModelData *md, const double s[AIRJET_N_STATES], int kind, int i, int n,
-                        double *g);
+ * continuous function of the state that is >= 0 where the value is 1 (up to round-off).  With a
+ * mode, a face's MAIN, REACH and PUSH are those of the mode's continuation (P on the frozen span). */
+int airjet_switch_value(const ModelData *md, const double s[AIRJET_N_STATES], const ThrustPattern *mode, int kind,
+                        int i, int n, double *g);
 /* 1 if the point (px, py) (m) lies inside the object's polygon in state s. */
 AIRJET_TEST_EXPORT int airjet_covers(const ModelData *md, const double s[AIRJET_N_STATES],
                                      double px, double py);
