@@ -10,6 +10,12 @@ Prints one line per item: the SHA-256 of each FMU's ``modelDescription.xml`` and
 raw bytes of trajectories simulated with fmpy (both FMI versions, two valve patterns,
 failures on).  Any change of a bit shows as a diff.
 
+``--numerics NAME`` runs the trajectories under that numerics (the FMU parameter ``numerics``;
+default: the FMU's own).  Issue 39 made switch-located the default, which changed every
+trajectory on purpose: ``--numerics paper-ode45`` on a build after it gives the trajectories the
+default gave before it, bit for bit (a build without the parameter runs its only numerics, so the
+same command serves both sides of the diff).
+
 ``--mask-identity`` hashes each model description with its identity masked: the GUID /
 instantiation token (a hash of the C sources, so any change of a source changes it) and
 the list of source files (``SourceFiles``).  What is left is the interface: variables,
@@ -45,11 +51,15 @@ def main() -> None:
     parser.add_argument("--build", type=Path, default=Path("build"))
     parser.add_argument("--mask-identity", action="store_true",
                         help="hash the model descriptions with the GUID/token and the source list masked")
+    parser.add_argument("--numerics", choices=("switch-located", "paper-ode45"),
+                        help="the numerics of the trajectories (default: the FMU's own)")
     args = parser.parse_args()
     fmus = sorted(args.build.glob("*.fmu")) + sorted((args.build / "fmi3").glob("*.fmu"))
+    has_numerics = {}
     for fmu in fmus:
         with zipfile.ZipFile(fmu) as z:
             xml = z.read("modelDescription.xml")
+            has_numerics[fmu] = b'name="numerics"' in xml
             print(f"{fmu.relative_to(args.build)} modelDescription.xml "
                   f"{_sha(masked(xml) if args.mask_identity else xml)}")
     cases = {
@@ -63,6 +73,8 @@ def main() -> None:
         for pattern in ("east", "alternate"):
             valves = np.ones(n, dtype=int) if pattern == "east" else np.array([(-1) ** i for i in range(n)])
             values = dict(start)
+            if args.numerics and has_numerics[fmu]:
+                values["numerics"] = ("switch-located", "paper-ode45").index(args.numerics)
             if fmi3:
                 values["valve"] = [int(v) for v in valves]
             else:

@@ -151,11 +151,10 @@ def front_table(build: Path, durations: list[float], repeats: int) -> None:
 def dvf_table(build: Path) -> None:
     """The DVF's closed loop on the strip under each numerics, against the reference numerics."""
     os.environ["AIRJET_FMU_DIR"] = str(build)
+    from airjet_ctrl.randomness import CounterStream
     from co_sim.core.controllers import make_controller
     from co_sim.core.master import Simulation
     from co_sim.core.tasks import get_task
-
-    from airjet_ctrl.randomness import CounterStream
 
     task = get_task("stabilization")
 
@@ -164,7 +163,7 @@ def dvf_table(build: Path) -> None:
             ctl = make_controller("dvf", sim)
             ep = sim.run(ctl, rng=CounterStream(7), start={"y0": 6.0}, duration=10.0,
                          perturbations=sim.perturbations([0.0, 2.0, 4.0]))
-            return ep.states[:, 1]  # y, mm
+            return ep.state[:, 1]  # y, mm
 
     ref = run(REFERENCE)
     print("\nDVF stabilization, strip, y0 = 6 mm, pushes at 0, 2, 4 s, 10 s, failures off, closed loop: "
@@ -211,9 +210,11 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3, help="runs per point for the wall time's median")
     parser.add_argument("--no-importer", action="store_true", help="skip the importer's tolerance check")
     parser.add_argument("--no-dvf", action="store_true", help="skip the DVF closed loop")
+    parser.add_argument("--no-front", action="store_true", help="skip the accuracy-cost front")
     args = parser.parse_args()
     build = args.build.resolve()
-    front_table(build, [1.0, 10.0] if args.long else [1.0], args.repeats)
+    if not args.no_front:
+        front_table(build, [1.0, 10.0] if args.long else [1.0], args.repeats)
     if not args.no_dvf:
         dvf_table(build)
     if not args.no_importer:

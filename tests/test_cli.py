@@ -75,7 +75,7 @@ def test_bad_option_value_is_one_line_and_exit_2(tmp_path):
     (["simulate", "--task", "stabilization", "--controller", "pvf", "--param", "K=-1"],
      "parameter K = -1: expected a finite Real >= 0"),
     (["simulate", "--task", "stabilization", "--controller", "pvf", "--param", "m=-1"],
-     "AirJetStrip.fmu refuses K = 0.00275, m = -1: [Error] fmi2SetReal: m = -1 must be > 0"),
+     "AirJetStrip.fmu refuses K = 0.00275, m = -1, numerics = 0: [Error] fmi2SetReal: m = -1 must be > 0"),
     (["readings", "--vary", "fmu.m=1e-6,0"], "--vary fmu.m: AirJetStrip.fmu refuses m = 0: [Error] fmi2SetReal: m = 0 "
                                             "must be > 0"),
     (["readings", "--vary", "beta=2"], "--vary beta = 2.0: expected a number in ]0, 1]"),

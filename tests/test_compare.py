@@ -57,7 +57,7 @@ def test_compare_shows_the_paper_vs_ours_of_two_readings_side_by_side(tmp_path):
     table = (tmp_path / "paper_vs_ours.md").read_text()
     assert "| quantity | paper | ours, `weak-damping` | ours, `strong-damping` |" in table
     sub = json.loads((tmp_path / "readings" / "strong-damping" / "summary.json").read_text())
-    assert sub["reading"]["fmu_parameters"] == {"K": 2.75}
+    assert sub["reading"]["fmu_parameters"] == {"K": 2.75, "numerics": 0}
     # each column is that reading's own "paper vs ours": the offset row of each reading's figure 11
     side = summary["side_by_side"]
     assert side["strong-damping"] == sub["paper_vs_ours"] and side["weak-damping"] == summary["paper_vs_ours"]

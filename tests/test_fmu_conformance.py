@@ -207,8 +207,8 @@ def test_fmi3_model_description_names_only_fmi3_functions(layout):
         xml = z.read("modelDescription.xml").decode()
     assert "fmi2" not in xml
     assert 'description="Accepted and rejected integrator steps of each fmi3DoStep"' in xml
-    assert "fmi3EnterInitializationMode's tolerance overrides it" in xml
+    assert "fmi3EnterInitializationMode's tolerance t tightens it" in xml
     assert "Most integrator steps one fmi3DoStep may take before it fails" in xml
     with zipfile.ZipFile(fmu_path(layout)) as z:  # the FMI 2.0 XML keeps FMI 2.0's names
         xml2 = z.read("modelDescription.xml").decode()
-    assert "fmi2SetupExperiment's tolerance overrides it" in xml2 and "fmi3" not in xml2
+    assert "fmi2SetupExperiment's tolerance t tightens it" in xml2 and "fmi3" not in xml2

@@ -199,12 +199,12 @@ def test_the_importers_tolerance_gives_the_same_10_s_trajectory():
 def test_libcosim_gives_the_fmpy_trajectory_over_10_s():
     libcosimpy = pytest.importorskip("libcosimpy")
     del libcosimpy
+    from fmpy import read_model_description
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimManipulator import CosimManipulator
     from libcosimpy.CosimObserver import CosimObserver
     from libcosimpy.CosimSlave import CosimLocalSlave
-    from fmpy import read_model_description
 
     log_output_level(CosimLogLevel.WARNING)
     path = str(fmu_path("strip"))

@@ -160,7 +160,7 @@ def test_bad_choices_are_refused_with_their_name_and_range(items, message):
 def test_a_choice_goes_on_top_of_the_reading_and_is_recorded():
     reading = resolve("strong-damping-wide", None, ["kick_mm_s=10", "soan_bootstrap=optimistic"])
     rec = reading.record()
-    assert reading.choice("kick_mm_s") == 10.0 and reading.parameters_in_force == {"K": 2.75}
+    assert reading.choice("kick_mm_s") == 10.0 and reading.parameters_in_force == {"K": 2.75, "numerics": 0}
     assert rec["choices"]["stabilization_dy_mm"] == 1.0 and rec["choices"]["kick_mm_s"] == 10.0
     assert rec["choice_overrides"] == {"kick_mm_s": 10.0, "soan_bootstrap": "optimistic"}
     assert set(rec["choices"]) == set(CHOICES)

@@ -15,6 +15,7 @@ conveying-local    surface   section 5.4: from the centre at -1 mm/s, eq. (13)
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -296,7 +297,7 @@ class Conveying(Task):
     def reward(self, s, s_prev, layout):
         x0, x1, y0, y1 = layout.area
         x, y = _column(s, 0), _column(s, 1)
-        north = 10.0 * np.exp(-((x - self.x_target(layout)) ** 2) / 2.0)
+        north = 10.0 * _exp(-((x - self.x_target(layout)) ** 2) / 2.0)
         return _pick(y >= y1, north, _pick((x < x0) | (x > x1) | (y < y0), -3.0, 0.0))
 
     def native_terms(self, layout):
@@ -347,6 +348,12 @@ class ConveyingLocal(Conveying):
 def _column(s: np.ndarray, j: int):
     """Field j of one state (a Python float: the scalar path costs no numpy call) or of a batch (an array)."""
     return float(s[j]) if s.ndim == 1 else s[:, j]
+
+
+def _exp(v):
+    """The C library's exp of one value or of each of a batch: the C lockstep's (lockstep.c) to the bit, where
+    numpy's vectorized exp may differ by an ulp."""
+    return math.exp(v) if isinstance(v, float) else np.array([math.exp(e) for e in v.tolist()])
 
 
 def _pick(cond, a, b):

@@ -160,8 +160,9 @@ def run_scenario(example: str, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT
     valves = np.array([data[f"plant.valve[{i + 1}]"][0] for i in range(n_valves)]).astype(np.int32)
 
     t0 = time.perf_counter()
+    # the FMU's own numerics (switch-located) at the tolerance an importer's rtol gives it (rtol x 1 mm)
     with Plant(SCENARIOS[example].fmu, {**params, "failure_probability": 0.0, "gain_dispersion": 0.0,
-                                    "rtol": rtol, "atol": atol}) as plant:
+                                    "position_tolerance": rtol * 1e-3}) as plant:
         plant.reset()
         rows = [plant.outputs[:3].copy()]
         for _ in range(len(t) - 1):

@@ -39,8 +39,8 @@ from airjet_ctrl.learners import SOaNRule
 from airjet_ctrl.local import DEFAULT_DECISION_RULE
 from airjet_ctrl.readers import finite_number
 
-__all__ = ["Reading", "Choice", "CHOICES", "READINGS", "DEFAULT_READING", "parse_params", "parse_choices", "resolve",
-           "check_against_fmus", "record", "choices_of", "SIDE_BY_SIDE", "default_reading"]
+__all__ = ["Reading", "Choice", "CHOICES", "NUMERICS", "numerics_of", "READINGS", "DEFAULT_READING", "parse_params",
+           "parse_choices", "resolve", "check_against_fmus", "record", "choices_of", "SIDE_BY_SIDE", "default_reading"]
 
 
 @dataclass(frozen=True)
@@ -93,6 +93,8 @@ class Choice:
         return float(value)
 
 
+#: the plant's numerics, in the order of the FMU parameter ``numerics``'s values (0, 1)
+NUMERICS = ("switch-located", "paper-ode45")
 #: SOaN's default parts (one home: the learner's own defaults)
 _SOAN = SOaNRule()
 #: every open choice outside the FMU's parameters, with this project's default reading
@@ -143,6 +145,11 @@ CHOICES: dict[str, Choice] = {c.name: c for c in (
            "SSP runner or libcosim, and a real cell's computation time; the first sample is not taken, so the "
            "valves stay closed over the first two periods); for every learning and evaluation run",
            low=0, high=1, integer=True),
+    Choice("numerics", NUMERICS[0], "", "section 2.2: 'between step the integration method is ODE45', with no "
+           "tolerance: switch-located (the FMU's own trajectory within 1 um of the model's exact solution over 1 s, "
+           "the thrust's switches located) or paper-ode45 (MATLAB ode45's method and defaults rtol 1e-3, atol 1e-6, "
+           "the switches stepped over: tens of um; AirJet's default before issue 39); the FMU parameter numerics "
+           "(fmu_build/MODEL.md, 'Integration between communication points')", options=NUMERICS),
     Choice("surface_layout", "surface", "", "figure 3 (not in the text): pitch, size, which nozzles blow along "
            "which axis, the corners; a layout file of fmu_build/layouts (the FMU must be built from it)",
            options=("surface",)),
@@ -197,13 +204,28 @@ class Reading:
 
     @property
     def parameters_in_force(self) -> dict:
-        """The FMU parameters the plants get (SI)."""
-        return dict(self.parameters if self.fmu_parameters is None else self.fmu_parameters)
+        """The FMU parameters the plants get (SI), the ``numerics`` choice's among them."""
+        own = self.parameters if self.fmu_parameters is None else self.fmu_parameters
+        return {**own, "numerics": NUMERICS.index(self.choice("numerics"))}
 
     def applied(self, parameters: dict | None = None, choices: dict | None = None) -> Reading:
-        """This reading with FMU ``parameters`` and open ``choices`` set on top."""
-        return replace(self, fmu_parameters={**self.parameters_in_force, **(parameters or {})},
-                       choices={**self.choices, **(choices or {})})
+        """This reading with FMU ``parameters`` and open ``choices`` set on top.
+
+        The FMU parameter ``numerics`` (0 or 1) is the choice ``numerics`` by its index in :data:`NUMERICS`:
+        given as a parameter it sets the choice; given both ways, the two must agree."""
+        parameters, choices = dict(parameters or {}), dict(choices or {})
+        if "numerics" in parameters:
+            value = parameters.pop("numerics")
+            if isinstance(value, bool) or value not in range(len(NUMERICS)):
+                raise InputError(f"--param numerics={value!r}: expected 0 ({NUMERICS[0]}) or 1 ({NUMERICS[1]}), "
+                                 "or --choice numerics=NAME")
+            if choices.get("numerics", NUMERICS[value]) != NUMERICS[value]:
+                raise InputError(f"--param numerics={value} ({NUMERICS[value]}) and --choice numerics="
+                                 f"{choices['numerics']} disagree: give one of them")
+            choices["numerics"] = NUMERICS[value]
+        own = {k: v for k, v in (self.parameters if self.fmu_parameters is None else self.fmu_parameters).items()
+               if k != "numerics"}
+        return replace(self, fmu_parameters={**own, **parameters}, choices={**self.choices, **choices})
 
     def record(self) -> dict:
         """What every output records of this reading in force (:func:`record`)."""
@@ -337,9 +359,17 @@ def record(reading: Reading, parameters: dict) -> dict:
     chosen = reading.all_choices()
     return {"reading": reading.name, "reading_values": dict(reading.parameters),
             "fmu_parameters": dict(parameters),
-            "overrides": {k: v for k, v in parameters.items() if reading.parameters.get(k, object()) != v},
+            "overrides": {k: v for k, v in parameters.items()
+                          if k != "numerics" and reading.parameters.get(k, object()) != v},
             "choices": chosen,
             "choice_overrides": {k: v for k, v in chosen.items() if preset_choices.get(k) != v}}
+
+
+def numerics_of(fmu_parameters: dict | None) -> str:
+    """The numerics (:data:`NUMERICS`) of a record's FMU parameters; a record without the parameter was made
+    before issue 39, under the FMU's old default: paper-ode45."""
+    value = (fmu_parameters or {}).get("numerics", NUMERICS.index("paper-ode45"))
+    return NUMERICS[int(value)] if value in range(len(NUMERICS)) and not isinstance(value, bool) else str(value)
 
 
 def choices_of(rec: dict | None) -> dict:

@@ -35,7 +35,7 @@ from co_sim.core.learner_path import progress_note, put_on_path
 from co_sim.core.tasks import TASKS, Task
 
 from .aggregate import recent_mean, success_percent
-from .readings import Reading, choices_of, default_reading
+from .readings import Reading, choices_of, default_reading, numerics_of
 
 __all__ = ["TrainConfig", "make_learning_controller", "make_local_controller", "ALGORITHMS", "HYSTERETIC_BETA",
            "SOAN_CHOICES", "LOCAL_CHOICES", "soan_options", "train", "train_batch", "TrainResult"]
@@ -267,6 +267,9 @@ def read_checkpoint(path: Path, cfg: TrainConfig | None = None, *, parameters: d
     theirs_d = meta.get("command_delay", 0)  # a checkpoint written before the choice: AirJet's loop
     if theirs_d not in (0, 1, 2, 3) or isinstance(theirs_d, bool):
         raise PolicyFileError(f"{path}: command_delay = {theirs_d!r}: expected 0, 1, 2 or 3 periods")
+    if parameters is not None and numerics_of(theirs_p) != numerics_of(parameters):
+        raise PolicyFileError(f"{path}: checkpoint trained under numerics {numerics_of(theirs_p)}, not "
+                              f"{numerics_of(parameters)}; resume with --choice numerics={numerics_of(theirs_p)}")
     if parameters is not None and theirs_p != dict(parameters):
         raise PolicyFileError(f"{path}: checkpoint of other FMU parameters ({theirs_p} vs {dict(parameters)}); "
                               "resume with the same --reading and --param")

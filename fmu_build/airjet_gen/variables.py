@@ -136,15 +136,16 @@ def variables(layout: dict) -> list[Variable]:
         Variable("lock_y", "Boolean", P, "Lock the y degree of freedom (y stays y0, vy = 0)", "lock_y", 0),
         Variable("lock_theta", "Boolean", P, "Lock the rotation (theta stays theta0, omega = 0)", "lock_theta", 0),
         Variable("numerics", "Integer", P, "How eq. (7) is integrated between communication points: 0 switch-located "
-                 "(the FMU's own trajectory: the thrust's switches located, local error within position_tolerance), "
-                 "1 paper-ode45 (MATLAB ode45's method and defaults rtol 1e-3, atol 1e-6, switches stepped over). "
-                 "An importer's tolerance can only tighten either (MODEL.md)", "numerics", 0, None, min=0, max=1),
+                 "(the FMU's own trajectory, within 1 um of the exact solution over 1 s: the thrust's switches "
+                 "located, local error within position_tolerance), 1 paper-ode45 (MATLAB ode45's method and defaults "
+                 "rtol 1e-3, atol 1e-6, switches stepped over). fmi2SetupExperiment's tolerance can only tighten "
+                 "either, never loosen it (MODEL.md)", "numerics", 0, None, min=0, max=1),
         Variable("position_tolerance", "Real", P, "switch-located: bound on one integrator step's local error, in m of "
-                 "position (a velocity error counts times 0.1 s); an importer's tolerance t tightens it to "
+                 "position (a velocity error counts times 0.1 s); fmi2SetupExperiment's tolerance t tightens it to "
                  "t x 1 mm when that is smaller, never loosens it", "position_tolerance", 1e-10, "m",
                  min=1e-16, max=1e-3),
-        Variable("rtol", "Real", P, "paper-ode45: relative tolerance (ode45's default 1e-3); an importer's tolerance "
-                 "tightens it when smaller, never loosens it", "rtol", 1e-3, None, min=1e-14, max=0.5),
+        Variable("rtol", "Real", P, "paper-ode45: relative tolerance (ode45's default 1e-3); fmi2SetupExperiment's "
+                 "tolerance tightens it when smaller, never loosens it", "rtol", 1e-3, None, min=1e-14, max=0.5),
         Variable("atol", "Real", P, "paper-ode45: absolute tolerance on every state in SI units (ode45's default 1e-6)",
                  "atol", 1e-6, None, min=1e-16, max=1.0),
         Variable("max_steps", "Integer", P, "Most integrator steps one fmi2DoStep may take before it fails", "max_steps", 100000, None, min=1, max=100000000),

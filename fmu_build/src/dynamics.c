@@ -478,14 +478,16 @@ static int integrate_cell(ModelData *md, double t_end, long cell, int *steps, ch
                                                          : integrate_located(md, t_end, cell, steps, msg, len);
 }
 
-int airjet_advance(ModelData *md, double t_end, char *msg, size_t len) {
+/* switch-located: the integration's clock, in ticks of 2^-36 s (15 ps; whole ticks up to t = 2^16 s).  A
+ * communication point is rounded to it, so masters whose clocks differ in the last bits (libcosim's integer
+ * nanoseconds, a sum of floats, k times the period) give the same trajectory: a switch located to 1e-10 of a
+ * step would otherwise move with each ulp of a step's span.  The part moves less than 1e-12 m in half a
+ * tick; the FMU's time stays the master's. */
+#define CLOCK_TICKS_PER_SECOND 68719476736.0 /* 2^36 */
+static double clock_tick(double t) { return nearbyint(t * CLOCK_TICKS_PER_SECOND) / CLOCK_TICKS_PER_SECOND; }
+
+static int advance_cells(ModelData *md, double t_end, char *msg, size_t len) {
     int steps = 0;
-    md->outputs_valid = 0;
-    if (t_end - md->time <= 16 * DBL_EPSILON * fmax(fabs(md->time), 1.0)) {
-        /* below the resolution of time: the state cannot change measurably */
-        md->time = t_end;
-        return 0;
-    }
     if (md->failure_probability <= 0) return integrate_cell(md, t_end, 0, &steps, msg, len);
     while (md->time < t_end) {
         const long cell = airjet_cell_of(md->time, md->failure_period);
@@ -493,5 +495,23 @@ int airjet_advance(ModelData *md, double t_end, char *msg, size_t len) {
         if (edge >= t_end || t_end - edge <= 1e-9 * md->failure_period) edge = t_end;
         if (integrate_cell(md, edge, cell, &steps, msg, len)) return 1;
     }
+    return 0;
+}
+
+int airjet_advance(ModelData *md, double t_end, char *msg, size_t len) {
+    md->outputs_valid = 0;
+    if (t_end - md->time <= 16 * DBL_EPSILON * fmax(fabs(md->time), 1.0)) {
+        /* below the resolution of time: the state cannot change measurably */
+        md->time = t_end;
+        return 0;
+    }
+    if (md->numerics == AIRJET_NUMERICS_PAPER_ODE45) return advance_cells(md, t_end, msg, len);
+    const double t_start = md->time, t_end_tick = clock_tick(t_end);
+    md->time = clock_tick(t_start);
+    if (t_end_tick > md->time && advance_cells(md, t_end_tick, msg, len)) {
+        md->time = t_start;
+        return 1;
+    }
+    md->time = t_end;
     return 0;
 }
