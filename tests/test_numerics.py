@@ -158,6 +158,26 @@ def test_the_default_is_within_1_um_of_the_reference_over_1_s(core):
     assert err_paper > 10e-6  # the reading kept is the loose one it was
 
 
+def test_a_switch_that_flips_and_flips_back_within_a_step_is_not_missed(strip_core):
+    """The strip under its static field, 10 s: the part oscillates about y = 9.5 mm and turns around just
+    beyond jets' edges, so some switches flip and flip back within one step, where the switches at the
+    step's end equal those at its start.  The integrator compares them at the step's middle too: at
+    position_tolerance 1e-9 m within 1 um of the reference (measured 0.062 um; 19.8 um when only the
+    step's end is compared)."""
+    core = strip_core
+    lib = core.lib
+    lib.airjet_test_events.argtypes, lib.airjet_test_events.restype = [ctypes.c_void_p], ctypes.c_double
+    lay = json.loads((ROOT / "fmu_build" / "layouts" / "strip.json").read_text())
+    area = lay["area"]
+    start = {"lock_x": 1, "lock_theta": 1, "x0": 0.5 * (area["x_min"] + area["x_max"]) * 1e-3, "y0": 6e-3,
+             "failure_probability": 0.0}
+    valves = [int(np.sign(9.5 - n["y"])) if n["axis"] == "y" else 1 for n in lay["nozzles"]]
+    ref, _ = run(core, {**start, **REFERENCE}, valves, 1000)
+    ours, _ = run(core, {**start, "position_tolerance": 1e-9}, valves, 1000)
+    assert np.ptp(ref[500:, 1]) > 0.2e-3  # still oscillating in the second half
+    assert np.abs(ours[:, :2] - ref[:, :2]).max() < 1e-6
+
+
 def test_a_step_of_0_01_equals_two_of_0_005(core):
     """The trajectory is the FMU's, not the importer's communication grid's: stepping every 5 ms
     instead of 10 ms moves it by far less than the accuracy (1 um)."""

@@ -102,7 +102,11 @@ def test_closed_valves_decay_exponentially_in_a_straight_line_with_constant_spin
     assert x == pytest.approx(7.5e-3 + vx0 * tau * (1 - decay), rel=1e-7)
     assert (y - 7.5e-3) / (x - 7.5e-3) == pytest.approx(vy0 / vx0, rel=1e-9)  # straight line
     assert np.all(w == w0)
-    assert th == pytest.approx(0.2 + w0 * t, rel=1e-12)
+    # the switch-located clock resolves 2^-36 s (fmu_build/MODEL.md): the state is theta0 + omega t_tick at the
+    # tick of t, t_tick = round(t 2^36) / 2^36, at most 7.3 ps from t (2.2e-11 rad at 3 rad/s)
+    t_tick = np.rint(t * 2.0**36) / 2.0**36
+    assert np.abs(t_tick - t).max() <= 2.0**-37 and np.abs(t_tick - t).max() > 0
+    assert th == pytest.approx(0.2 + w0 * t_tick, rel=1e-12)
 
 
 # --- an independent implementation of eqs. (1)-(5) with the readings of MODEL.md ---
