@@ -7,9 +7,10 @@ Usage::
 The surface FMU through ``co_sim.Plant``, the part at rest at the surface's centre, from the
 same saved state each repetition, the conveying field's valves open on four patterns: none,
 only the jets farther than 8 mm from the part, only the nearer ones, all 96.  It prints the
-median time per period.  The right-hand side already skips an open jet whose reach band misses
-the part (``culled()`` in ``fmu_build/src/thrust.c``): jets out of reach cost about what closed
-valves cost, and the time of a period with jets open is the jets within reach.
+median time per period, under each numerics (the FMU parameter ``numerics``).  The right-hand
+side already skips an open jet whose reach band misses the part (``culled()`` in
+``fmu_build/src/thrust.c``): jets out of reach cost about what closed valves cost, and the time
+of a period with jets open is the jets within reach.
 
 It also times one run in a batch whose other slots are idle, against the same run alone
 (the C lockstep, ``co_sim.core.lockstep``): what an idle slot of a batch costs.
@@ -32,9 +33,9 @@ from airjet_ctrl.randomness import episode_key  # noqa: E402
 from co_sim import BatchSimulation, Plant, get_task, make_local_controller  # noqa: E402
 
 
-def plant_by_reach(repeat: int, periods: int) -> None:
+def plant_by_reach(repeat: int, periods: int, numerics: int) -> None:
     task = get_task("conveying")
-    with Plant("surface", task.fixed) as p:
+    with Plant("surface", {**task.fixed, "numerics": numerics}) as p:
         lay = p.layout
         field = task.static_field(lay).astype(np.int8)
         d = np.hypot(lay.nozzle_xy[:, 0] - 7.5, lay.nozzle_xy[:, 1] - 7.5)
@@ -75,8 +76,9 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=9)
     parser.add_argument("--periods", type=int, default=5)
     args = parser.parse_args()
-    print("plant period by the open jets' reach (part at rest at the centre):")
-    plant_by_reach(args.repeat, args.periods)
+    for numerics, name in enumerate(("switch-located", "paper-ode45")):
+        print(f"plant period by the open jets' reach (part at rest at the centre), numerics {name}:")
+        plant_by_reach(args.repeat, args.periods, numerics)
     print("idle slots of a batch:")
     idle_slots(max(3, args.repeat // 3))
 
