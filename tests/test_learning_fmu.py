@@ -403,7 +403,8 @@ def _machine(fmu: Path, ctl):
         def _mirror_state(self):
             m = self.mirror
             return {"cells": [bytes(c._cell) for c in m.cells], **{k: getattr(m, k) for k in (
-                "seed", "max_periods", "steps", "started", "done")}, "valves": list(m.valves)}
+                "seed", "max_periods", "steps", "started", "done")}, "valves": list(m.valves),
+                "mode": self.state}  # an FMU state holds the FMU's mode (issue 40)
 
         def _restore_mirror(self, saved):
             m = self.mirror
@@ -412,6 +413,7 @@ def _machine(fmu: Path, ctl):
             for k in ("seed", "max_periods", "steps", "started", "done"):
                 setattr(m, k, saved[k])
             m.valves = list(saved["valves"])
+            self.state = saved["mode"]
 
     return LearningFuzz
 

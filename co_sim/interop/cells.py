@@ -662,7 +662,8 @@ def _surface_dynamic(n_cells: int):
 
     class _Dynamic(ctypes.Structure):
         _fields_ = [("magic", ctypes.c_uint32), ("version", ctypes.c_uint32), ("kind_magic", ctypes.c_uint32),
-                    ("bytes", ctypes.c_uint32), ("ep", _Episode), ("seed", ctypes.c_int32),
+                    ("bytes", ctypes.c_uint32), ("mode", ctypes.c_uint32), ("ep", _Episode),
+                    ("seed", ctypes.c_int32),
                     ("learning", ctypes.c_int32), ("max_periods", ctypes.c_int32), ("episode", ctypes.c_int32),
                     ("valves", ctypes.c_int8 * n_cells), ("cells", _Cell * n_cells)]
 
@@ -702,8 +703,9 @@ def read_cell_tables(paths: list[Path]) -> dict:
 
     class _CellDynamic(ctypes.Structure):
         _fields_ = [("magic", ctypes.c_uint32), ("version", ctypes.c_uint32), ("kind_magic", ctypes.c_uint32),
-                    ("bytes", ctypes.c_uint32), ("ep", _Episode), ("cell", ctypes.c_int32), ("seed", ctypes.c_int32),
-                    ("learning", ctypes.c_int32), ("held_bits", ctypes.c_uint8), ("valve", ctypes.c_int8),
+                    ("bytes", ctypes.c_uint32), ("mode", ctypes.c_uint32), ("ep", _Episode), ("cell", ctypes.c_int32),
+                    ("seed", ctypes.c_int32), ("learning", ctypes.c_int32), ("held_bits", ctypes.c_uint8),
+                    ("valve", ctypes.c_int8),
                     ("state", _Cell)]
 
     cells_ = []

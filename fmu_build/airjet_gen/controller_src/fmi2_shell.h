@@ -7,6 +7,7 @@
 
 #include "fmi2Functions.h"
 
+#define SHELL_LOGS_ERRORS_WHEN_OFF 1 /* FMI 2.0, 2.1.3: errors are not debug output */
 #define SHELL_CALLBACKS fmi2CallbackFunctions cb;
 #include "learning_shell.h"
 

@@ -5,7 +5,7 @@
 #include <stdint.h>
 
 #define STATE_MAGIC 0x414c5354u /* "ALST" */
-#define STATE_VERSION 2u
-#define DYNAMIC_HEADER uint32_t magic, version, kind_magic, bytes
+#define STATE_VERSION 3u /* 3: the FMU's mode in the header (a restore puts the FMU back in it) */
+#define DYNAMIC_HEADER uint32_t magic, version, kind_magic, bytes, mode
 
 #endif

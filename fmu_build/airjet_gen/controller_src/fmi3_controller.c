@@ -42,9 +42,11 @@ typedef struct {
     ControllerCore core;
 } Instance;
 
+/* FMI 3.0, 2.3.1: with logging off nothing is logged, errors included (the plant's FMI 3.0 rule); the status
+ * codes report them */
 static void log3(Instance *c, fmi3Status status, const char *category, const char *fn, const char *text)
 {
-    if (c != NULL && c->logger != NULL && (c->logging || status >= fmi3Warning)) {
+    if (c != NULL && c->logger != NULL && c->logging) {
         char msg[200];
         strncpy(msg, fn, sizeof msg - 1);
         msg[sizeof msg - 1] = '\0';
@@ -87,8 +89,8 @@ fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String in
                                           fmi3InstanceEnvironment instanceEnvironment,
                                           fmi3LogMessageCallback logMessage)
 {
-    (void)instanceName; (void)instantiationToken; (void)resourcePath; (void)visible; (void)loggingOn;
-    if (logMessage != NULL) {
+    (void)instanceName; (void)instantiationToken; (void)resourcePath; (void)visible;
+    if (logMessage != NULL && loggingOn) {
         logMessage(instanceEnvironment, fmi3Error, "logStatusError",
                    "fmi3InstantiateModelExchange: this FMU supports co-simulation only");
     }
@@ -103,9 +105,9 @@ fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3Stri
                                                fmi3LockPreemptionCallback lockPreemption,
                                                fmi3UnlockPreemptionCallback unlockPreemption)
 {
-    (void)instanceName; (void)instantiationToken; (void)resourcePath; (void)visible; (void)loggingOn;
+    (void)instanceName; (void)instantiationToken; (void)resourcePath; (void)visible;
     (void)clockUpdate; (void)lockPreemption; (void)unlockPreemption;
-    if (logMessage != NULL) {
+    if (logMessage != NULL && loggingOn) {
         logMessage(instanceEnvironment, fmi3Error, "logStatusError",
                    "fmi3InstantiateScheduledExecution: this FMU supports co-simulation only");
     }
@@ -125,7 +127,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
     (void)resourcePath; (void)visible; (void)earlyReturnAllowed; (void)requiredIntermediateVariables;
     (void)nRequiredIntermediateVariables; (void)intermediateUpdate;
     if (instantiationToken == NULL || strcmp(instantiationToken, AIRJET_POLICY3_TOKEN) != 0 || eventModeUsed) {
-        if (logMessage != NULL) {
+        if (logMessage != NULL && loggingOn) {
             logMessage(instanceEnvironment, fmi3Error, "logStatusError",
                        "fmi3InstantiateCoSimulation: expected instantiation token " AIRJET_POLICY3_TOKEN
                        " and no event mode");

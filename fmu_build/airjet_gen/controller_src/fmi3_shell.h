@@ -11,6 +11,7 @@
 
 #include <stdlib.h>
 
+#define SHELL_LOGS_ERRORS_WHEN_OFF 0 /* FMI 3.0, 2.3.1: with loggingOn false nothing is logged */
 #define SHELL_CALLBACKS                                                                                             \
     fmi3InstanceEnvironment env;                                                                                    \
     fmi3LogMessageCallback logger;                                                                                  \
@@ -37,8 +38,9 @@ fmi3Status airjet3_unsupported(fmi3Instance instance, const char *function) {
 
 const char *fmi3GetVersion(void) { return fmi3Version; }
 
-static void refuse(fmi3InstanceEnvironment env, fmi3LogMessageCallback log, const char *message) {
-    if (log != NULL) log(env, fmi3Error, "logStatusError", message);
+static void refuse(fmi3InstanceEnvironment env, fmi3LogMessageCallback log, fmi3Boolean loggingOn,
+                   const char *message) {
+    if (log != NULL && loggingOn) log(env, fmi3Error, "logStatusError", message);
 }
 
 fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String instantiationToken,
@@ -46,7 +48,8 @@ fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String in
                                           fmi3InstanceEnvironment instanceEnvironment,
                                           fmi3LogMessageCallback logMessage) {
     (void)instanceName, (void)instantiationToken, (void)resourcePath, (void)visible, (void)loggingOn;
-    refuse(instanceEnvironment, logMessage, "fmi3InstantiateModelExchange: this FMU supports co-simulation only");
+    refuse(instanceEnvironment, logMessage, loggingOn,
+           "fmi3InstantiateModelExchange: this FMU supports co-simulation only");
     return NULL;
 }
 
@@ -58,7 +61,8 @@ fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3Stri
                                                fmi3UnlockPreemptionCallback unlockPreemption) {
     (void)instanceName, (void)instantiationToken, (void)resourcePath, (void)visible, (void)loggingOn;
     (void)clockUpdate, (void)lockPreemption, (void)unlockPreemption;
-    refuse(instanceEnvironment, logMessage, "fmi3InstantiateScheduledExecution: this FMU supports co-simulation only");
+    refuse(instanceEnvironment, logMessage, loggingOn,
+           "fmi3InstantiateScheduledExecution: this FMU supports co-simulation only");
     return NULL;
 }
 
@@ -73,7 +77,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
     (void)resourcePath, (void)visible, (void)earlyReturnAllowed, (void)requiredIntermediateVariables;
     (void)nRequiredIntermediateVariables, (void)intermediateUpdate;
     if (instantiationToken == NULL || strcmp(instantiationToken, KIND_GUID) != 0 || eventModeUsed) {
-        refuse(instanceEnvironment, logMessage,
+        refuse(instanceEnvironment, logMessage, loggingOn,
                "fmi3InstantiateCoSimulation: expected instantiation token " KIND_GUID " and no event mode");
         return NULL;
     }

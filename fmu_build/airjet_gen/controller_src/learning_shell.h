@@ -74,8 +74,12 @@ static int kind_fits(const Dynamic *d);
 static void kind_take_tables(Dynamic *into, const Dynamic *file);
 static void kind_restored(Dynamic *d);
 
+/* The plant's rule (fmu_build/src/instance.c, aj_log): FMI 2.0 logs errors and warnings even with logging off
+ * (they are not debug output, 2.1.3); FMI 3.0 logs nothing then (2.3.1: "any logging is disabled").  The shell
+ * says which (SHELL_LOGS_ERRORS_WHEN_OFF); the status codes report the errors either way. */
 static void logf_(Instance *c, int status, const char *message) {
-    if (c != NULL && (c->logging || status >= SHELL_WARNING)) shell_log(c, status, message);
+    if (c != NULL && (c->logging || (SHELL_LOGS_ERRORS_WHEN_OFF && status >= SHELL_WARNING)))
+        shell_log(c, status, message);
 }
 
 static const char *state_name(RunState s) {
@@ -106,7 +110,7 @@ static void dynamic_header(Dynamic *d) {
 
 static int fits(const Dynamic *d) {
     return d->magic == STATE_MAGIC && d->version == STATE_VERSION && d->kind_magic == KIND_MAGIC &&
-           d->bytes == (uint32_t)sizeof *d && kind_fits(d);
+           d->bytes == (uint32_t)sizeof *d && d->mode <= (uint32_t)S_ERROR && kind_fits(d);
 }
 
 /* Fresh tables and a run that has not begun (the header, then the kind's). */
@@ -283,6 +287,7 @@ static int state_get(Instance *c, const char *fn, void **s) {
         }
     }
     memcpy(d, &c->d, sizeof *d);
+    d->mode = (uint32_t)c->state; /* the FMU's mode: a restore puts it back there (FMI 2.0, 2.1.8) */
     *s = d;
     return SHELL_OK;
 }
@@ -297,6 +302,7 @@ static int state_set(Instance *c, const char *fn, const void *s) {
     }
     memcpy(&c->d, d, sizeof c->d);
     kind_restored(&c->d);
+    c->state = (RunState)d->mode;
     return SHELL_OK;
 }
 

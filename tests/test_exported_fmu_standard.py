@@ -1,0 +1,172 @@
+"""The exported FMUs by the standard, as the plant is (issue 40): their logging rule and their FMU states' mode.
+
+- Logging: the plant's rule (fmu_build/src/instance.c, aj_log). FMI 3.0 logs nothing with logging off (2.3.1:
+  "any logging is disabled"), errors included: fmusim starts FMUs so and got "[Error] fmi3FreeFMUState" from the
+  learning FMU. FMI 2.0 logs errors even then (2.1.3: they are not debug output). The status codes report the
+  errors either way.
+- FMU states hold the FMU's mode: restored into a fresh instance, a state saved in step mode steps on (fmusim's
+  `fmi2DoStep ... not allowed in state Instantiated` before); a state saved before initialization takes a
+  stepping instance back there.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import subprocess
+import sys
+
+import pytest
+from conftest import ROOT
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+from fmpy.fmi3 import FMU3Slave
+
+from co_sim.core.plant import fmu_layout
+from co_sim.interop import cells
+from co_sim.studies.readings import DEFAULT_READING, READINGS
+from co_sim.studies.training import make_local_controller
+
+READING = READINGS[DEFAULT_READING]
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory):
+    """The SOaN surface's learning FMU in FMI 2.0 and 3.0, and the static field's controller FMU in FMI 3.0."""
+    tmp = tmp_path_factory.mktemp("standard")
+    ctl = make_local_controller("soan", fmu_layout("surface"), choices=READING.choices)
+    out = {"learning2": cells.build_learning_fmu(tmp / "l2.fmu", ctl, READING, continues=False),
+           "learning3": cells.build_learning_fmu(tmp / "l3.fmu", ctl, READING, continues=False,
+                                                 kind="AirJetLearningController3")}
+    r = subprocess.run([sys.executable, "-m", "co_sim.cli", "export", "pvf", "--task", "stabilization", "--as", "fmu",
+                        "--out", str(tmp / "ctl")], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    out["controller3"] = tmp / "ctl" / "fmi3" / "AirJetController.fmu"
+    return out, tmp
+
+
+class Log3:
+    """An FMI 3.0 logMessage callback that keeps what it is given."""
+
+    def __init__(self):
+        self.messages = []
+
+        def log(env, status, category, message):
+            self.messages.append((status, message.decode() if message else ""))
+        self.callback = log
+
+
+def slave3(fmu, folder, name, logging_on: bool, log: Log3, init: bool = True) -> FMU3Slave:
+    md = read_model_description(str(fmu), validate=False)
+    s = FMU3Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName=name)
+    s.instantiate(loggingOn=logging_on, logMessage=log.callback)
+    if init:
+        s.enterInitializationMode(startTime=0.0)
+        s.exitInitializationMode()
+    return s
+
+
+@pytest.mark.parametrize("kind", ["learning3", "controller3"])
+def test_fmi3_exported_fmus_log_nothing_with_logging_off_and_still_report_the_error(fmus, kind, tmp_path):
+    paths, _ = fmus
+    folder = extract(str(paths[kind]), unzipdir=str(tmp_path / "x"))
+    for logging_on in (False, True):
+        log = Log3()
+        s = slave3(paths[kind], folder, f"i{int(logging_on)}", logging_on, log)
+        with pytest.raises(FMICallException) as info:
+            s.doStep(0.0, 0.0)  # refused: a step of no length
+        assert info.value.status == 3  # fmi3Error
+        if logging_on:
+            assert any("communicationStepSize must be > 0" in m for _, m in log.messages), log.messages
+        else:
+            assert log.messages == []
+        s.freeInstance()
+
+
+def test_fmi3_learning_fmu_refuses_another_fmus_state_silently_with_logging_off(fmus, tmp_path):
+    """fmusim's case: fmi3FreeFMUState of a state this FMU does not know, logging off: fmi3Error, no message."""
+    paths, _ = fmus
+    folder = extract(str(paths["learning3"]), unzipdir=str(tmp_path / "x"))
+    log = Log3()
+    s = slave3(paths["learning3"], folder, "a", False, log)
+    with pytest.raises(FMICallException) as info:
+        s.freeFMUState(ctypes.c_void_p(12345))  # a pointer the FMU never gave: looked up, not followed
+    assert info.value.status == 3
+    assert log.messages == []
+    s.freeInstance()
+
+
+def _callbacks2(messages: list):
+    cb = fmi2CallbackFunctions()
+    cb.logger = fmi2CallbackLoggerTYPE(lambda env, name, status, category, message, *args:
+                                       messages.append((status, message.decode())))
+    cb.allocateMemory, cb.freeMemory = defaultCallbacks.allocateMemory, defaultCallbacks.freeMemory
+    return cb
+
+
+def test_fmi2_learning_fmu_logs_errors_with_logging_off_as_the_plant(fmus, tmp_path):
+    paths, _ = fmus
+    fmu = paths["learning2"]
+    md = read_model_description(str(fmu), validate=False)
+    folder = extract(str(fmu), unzipdir=str(tmp_path / "x"))
+    messages: list = []
+    cb = _callbacks2(messages)
+    s = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName="a")
+    s.instantiate(callbacks=cb, loggingOn=False)
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    with pytest.raises(FMICallException):
+        s.doStep(0.0, 0.0)
+    # the shell logs ("%s", message): ctypes does not see the variadic part, the status tells the error
+    assert [status for status, _ in messages] == [3]
+    s.terminate()
+    s.freeInstance()
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_a_restored_state_puts_the_learning_fmu_back_in_its_mode(fmus, version, tmp_path):
+    paths, _ = fmus
+    fmu = paths[f"learning{version}"]
+    md = read_model_description(str(fmu), validate=False)
+    folder = extract(str(fmu), unzipdir=str(tmp_path / "x"))
+    messages: list = []
+    log = Log3()
+
+    def make(name, init):
+        if version == 3:
+            return slave3(fmu, folder, name, True, log, init=init)
+        s = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName=name)
+        s.instantiate(callbacks=_callbacks2(messages), loggingOn=True)
+        if init:
+            s.setupExperiment(startTime=0.0)
+            s.enterInitializationMode()
+            s.exitInitializationMode()
+        return s
+
+    get = (lambda s: s.getFMUState()) if version == 3 else (lambda s: s.getFMUstate())
+    put = (lambda s, st: s.setFMUState(st)) if version == 3 else (lambda s, st: s.setFMUstate(st))
+    free = (lambda s, st: s.freeFMUState(st)) if version == 3 else (lambda s, st: s.freeFMUstate(st))
+    stepping = make("stepping", True)
+    for k in range(3):
+        stepping.doStep(k * 0.01, 0.01)
+    saved = get(stepping)
+    fresh = make("fresh", False)  # instantiated only
+    put(fresh, saved)
+    fresh.doStep(0.03, 0.01)  # in step mode, as the state was saved
+    before = make("before", False)
+    early = get(before)  # saved in the instantiated mode
+    put(stepping, early)
+    with pytest.raises(FMICallException):
+        stepping.doStep(0.03, 0.01)  # back in the instantiated mode: no step
+    if version == 3:
+        assert any("not allowed in state Instantiated" in m for _, m in log.messages), log.messages
+    else:
+        assert 3 in [status for status, _ in messages]
+    free(stepping, saved)
+    free(before, early)
+    for s in (stepping, fresh, before):
+        s.freeInstance()
