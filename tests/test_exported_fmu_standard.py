@@ -170,3 +170,39 @@ def test_a_restored_state_puts_the_learning_fmu_back_in_its_mode(fmus, version, 
     free(before, early)
     for s in (stepping, fresh, before):
         s.freeInstance()
+
+
+OMS = "{https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd}"
+SSD = "{http://ssp-standard.org/SSP1/SystemStructureDescription}"
+SSC = "{http://ssp-standard.org/SSP1/SystemStructureCommon}"
+
+
+def _oms_master(ssp) -> list:
+    """The fixed-step masters OMSimulator reads from the SSP's system (its vendor annotation, well-formed XML)."""
+    import xml.etree.ElementTree as ET
+    import zipfile
+
+    with zipfile.ZipFile(ssp) as z:
+        root = ET.fromstring(z.read("SystemStructure.ssd"))  # raises on XML that is not well-formed
+    system = root.find(f"{SSD}System")
+    assert [child.tag for child in system][-1] == f"{SSD}Annotations"  # last, as the SSD schema orders a system
+    return [m.attrib for a in system.findall(f"{SSD}Annotations/{SSC}Annotation[@type='org.openmodelica']")
+            for m in a.findall(f"{OMS}Annotations/{OMS}SimulationInformation/{OMS}FixedStepMaster")]
+
+
+def test_every_ssp_carries_omsimulators_system_annotation(fmus, tmp_path):
+    """OMSimulator's command line reads a system's type from its vendor annotation and aborts without it
+    (`[NewSystem] internal error`, rc 134): the closed loop's, the learning loop's and the per-cell SSPs carry a
+    fixed-step master at the plant's period."""
+    paths, tmp = fmus
+    r = subprocess.run([sys.executable, "-m", "co_sim.cli", "export", "pvf", "--task", "stabilization", "--as", "ssp",
+                        "--out", str(tmp_path / "loop")], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    ctl = make_local_controller("soan", fmu_layout("surface"), choices=READING.choices)
+    cell = cells.build_learning_fmu(tmp_path / "AirJetLearningCell.fmu", ctl, READING, continues=False,
+                                    kind="AirJetLearningCell")
+    reward = cells.build_learning_fmu(tmp_path / "AirJetReward.fmu", ctl, READING, continues=False, kind="AirJetReward")
+    for ssp in (tmp_path / "loop" / "AirJetClosedLoop.ssp", cells.learning_ssp(tmp_path / "l.ssp", paths["learning2"],
+                                                                               READING),
+                cells.per_cell_ssp(tmp_path / "c.ssp", cell, reward, READING)):
+        assert _oms_master(ssp) == [{"description": "oms-ma", "stepSize": "0.01", "relativeTolerance": "0.0001"}], ssp

@@ -486,7 +486,8 @@ _PER_CELL_SSD = """<?xml version="1.0" encoding="UTF-8"?>
 <ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
   xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"
   xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"
-  xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations" version="1.0" name="AirJetLearningCells"
+  xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations"
+  xmlns:oms="{oms_namespace}" version="1.0" name="AirJetLearningCells"
   generationTool="AirJet co_sim.interop.cells">
   <ssd:System name="AirJetLearningCells" description="An AirJet plant, its reward and one learning FMU per cell">
     <ssd:Elements>
@@ -495,6 +496,7 @@ _PER_CELL_SSD = """<?xml version="1.0" encoding="UTF-8"?>
     <ssd:Connections>
 {connections}
     </ssd:Connections>
+{oms_annotation}
   </ssd:System>
   <ssd:DefaultExperiment startTime="0.0" stopTime="{stop!r}">
     <ssd:Annotations>
@@ -554,8 +556,11 @@ def per_cell_ssp(out: Path, cell_fmu: Path, reward_fmu: Path, reading) -> Path:
         links.append((name, "valve", "plant", f"valve[{i + 1}]"))
     connections = "\n".join(f'      <ssd:Connection startElement="{a}" startConnector="{b}" endElement="{c}" '
                              f'endConnector="{d}"/>' for a, b, c, d in links)
+    from airjet_gen.controllers import OMS_NAMESPACE, oms_system_annotation
+
     ssd = _PER_CELL_SSD.format(components="\n".join(components), connections=connections, period=period,
-                               stop=float(task.max_duration + 3 * period))
+                               stop=float(task.max_duration + 3 * period), oms_namespace=OMS_NAMESPACE,
+                               oms_annotation=oms_system_annotation(period))
     zip_entries(out, [("SystemStructure.ssd", ssd.encode()), (f"resources/{plant_fmu.name}", plant_fmu.read_bytes()),
                       (f"resources/{reward_fmu.name}", reward_fmu.read_bytes()),
                       (f"resources/{cell_fmu.name}", cell_fmu.read_bytes())])

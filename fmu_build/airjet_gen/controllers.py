@@ -54,7 +54,8 @@ STATE_INPUTS = (("x", "m"), ("y", "m"), ("theta", "rad"), ("vx", "m/s"), ("vy", 
 GENERATOR = "airjet_gen.controllers"
 
 __all__ = ["ExportError", "Tables", "tables_of", "c_sources", "write_c", "compile_c", "build_fmu", "build_fmu3",
-           "write_ssp", "cell_firmware", "LOGIC", "CFLAGS", "MODEL_IDENTIFIER", "STATE_INPUTS"]
+           "write_ssp", "cell_firmware", "LOGIC", "CFLAGS", "MODEL_IDENTIFIER", "STATE_INPUTS", "OMS_NAMESPACE",
+           "oms_system_annotation"]
 
 
 class ExportError(AirJetError, ValueError):
@@ -393,6 +394,32 @@ def _parameter(name: str, value) -> str:
     return f'                <ssv:Parameter name="{name}">{typed}</ssv:Parameter>'
 
 
+#: OMSimulator's namespace for its vendor annotations (its schema's address, as OMSimulator writes it)
+OMS_NAMESPACE = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
+
+
+def oms_system_annotation(period: float, indent: str = "    ") -> str:
+    """The ``ssd:Annotations`` of an ``ssd:System`` that OMSimulator needs besides the standard's content.
+
+    OMSimulator (3.0, its command line) reads a system's type from its own vendor annotation, ``org.openmodelica``:
+    without one it stops with ``[NewSystem] internal error`` (its Python API guesses).  This one declares a
+    weakly coupled system stepped by its fixed-step master every ``period`` s, the loop's own period.  The
+    relativeTolerance is OMSimulator's default, 1e-4; the plant FMUs take an importer's tolerance only to tighten
+    their own, which 1e-4 does not (fmu_build/MODEL.md).  Other tools skip the annotation (SSP 1.0, 2.2.6).
+    """
+    period = _period(period)
+    i = indent
+    return (f'{i}<ssd:Annotations>\n'
+            f'{i}  <ssc:Annotation type="org.openmodelica">\n'
+            f'{i}    <oms:Annotations>\n'
+            f'{i}      <oms:SimulationInformation>\n'
+            f'{i}        <oms:FixedStepMaster description="oms-ma" stepSize="{period!r}" relativeTolerance="0.0001"/>\n'
+            f'{i}      </oms:SimulationInformation>\n'
+            f'{i}    </oms:Annotations>\n'
+            f'{i}  </ssc:Annotation>\n'
+            f'{i}</ssd:Annotations>')
+
+
 def system_structure(plant_fmu: str, controller_fmu: str, *, n_nozzles: int, reads: str, n_detectors: int,
                      plant_parameters: dict, stop_time: float, period: float, name: str = "AirJetClosedLoop",
                      also_reads: tuple = ()) -> str:
@@ -421,7 +448,8 @@ def system_structure(plant_fmu: str, controller_fmu: str, *, n_nozzles: int, rea
 <ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
   xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"
   xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"
-  xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations" version="1.0" name="{name}"
+  xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations"
+  xmlns:oms="{OMS_NAMESPACE}" version="1.0" name="{name}"
   generationTool="AirJet {GENERATOR}">
   <ssd:System name="{name}" description="An AirJet plant and its controller, stepped every {period:g} s">
     <ssd:Elements>
@@ -450,6 +478,7 @@ def system_structure(plant_fmu: str, controller_fmu: str, *, n_nozzles: int, rea
     <ssd:Connections>
 {connections}
     </ssd:Connections>
+{oms_system_annotation(period)}
   </ssd:System>
   <ssd:DefaultExperiment startTime="0.0" stopTime="{float(stop_time)!r}">
     <ssd:Annotations>

@@ -41,9 +41,11 @@ void airjet_set_defaults(ModelData *md) {
 }
 
 double airjet_tolerance_in_use(const ModelData *md, int tolerance_defined, double tolerance) {
+    /* an importer's tolerance tightens down to the floors of the parameters' ranges at most (rtol 1e-14; 1e-15 m,
+     * where the integration still converges), so an extreme one cannot stall the integration */
     if (md->numerics == AIRJET_NUMERICS_PAPER_ODE45)
-        return tolerance_defined ? fmin(md->rtol, tolerance) : md->rtol;
-    return tolerance_defined ? fmin(md->position_tolerance, tolerance * AIRJET_TOLERANCE_LENGTH)
+        return tolerance_defined ? fmin(md->rtol, fmax(tolerance, 1e-14)) : md->rtol;
+    return tolerance_defined ? fmin(md->position_tolerance, fmax(tolerance * AIRJET_TOLERANCE_LENGTH, 1e-15))
                              : md->position_tolerance;
 }
 
