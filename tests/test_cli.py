@@ -105,6 +105,8 @@ def test_bad_option_value_is_one_line_and_exit_2(tmp_path):
     (["export", "--as", "fmu", "--learning", "--calls", "10"], "--calls: the record of the C export's replay harness"),
     (["export", "--as", "c", "--learning", "--episodes", "3"], "--episodes: the episodes of the SSP's reference"),
     (["export", "--as", "fmu", "--learning", "--per-cell"], "--per-cell: the loop of one FMU per cell is an SSP"),
+    (["export", "--as", "fmu", "--learning", "--task", "conveying-local"],
+     "--task conveying-local: the learning cells are the conveying-local task's, whatever --task says"),
     (["table1", "--choice", "command_delay=2"], "--choice command_delay=2: outside [0, 1] periods"),
     (["table1", "--choice", "command_delay=0.5"], "--choice command_delay=0.5: expected a whole number in [0, 1]"),
     (["train", "--task", "stabilization", "--choice", "decision_rule=sometimes"],

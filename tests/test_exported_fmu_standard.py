@@ -206,3 +206,12 @@ def test_every_ssp_carries_omsimulators_system_annotation(fmus, tmp_path):
                                                                                READING),
                 cells.per_cell_ssp(tmp_path / "c.ssp", cell, reward, READING)):
         assert _oms_master(ssp) == [{"description": "oms-ma", "stepSize": "0.01", "relativeTolerance": "0.0001"}], ssp
+
+
+def test_the_learning_export_names_each_file_with_its_folder_and_fmi_version(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "co_sim.cli", "export", "--as", "fmu", "--learning", "--out",
+                        str(tmp_path / "o")], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip().endswith("AirJetLearningController.fmu (FMI 2.0), fmi3/AirJetLearningController.fmu "
+                                     "(FMI 3.0)"), r.stdout
+    assert (tmp_path / "o" / "fmi3" / "AirJetLearningController.fmu").is_file()

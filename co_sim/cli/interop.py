@@ -64,6 +64,9 @@ def run_learning_export(args) -> None:
     from co_sim.studies.training import make_local_controller
 
     bundle = args.command == "bundle"
+    if getattr(args, "task", None) is not None:
+        raise UsageError(f"--task {args.task}: the learning cells are the conveying-local task's, whatever --task "
+                         "says; drop --task with --learning")
     if not bundle and args.source is not None:
         raise UsageError(f"--learning: {args.source!r}: a learning export takes no positional source; continue a "
                          "trained policy with --policy FILE, or start fresh cells of --learner")
@@ -106,7 +109,14 @@ def run_learning_export(args) -> None:
     as_ = "ssp-per-cell" if args.per_cell else args.as_
     out = out_dir(args.out, LEARNING_FILES[as_], args.force)
     files = export_learning_fmi(out, controller, reading, as_, source=source, seed=args.seed, episodes=episodes)
-    print(f"wrote {len(files)} files in {out}: " + ", ".join(p.name for p in files))
+    print(f"wrote {len(files)} files in {out}: " + ", ".join(_labelled(p.relative_to(out)) for p in files))
+
+
+def _labelled(path: Path) -> str:
+    """A written file as the export's line names it: its folder, and for an FMU the FMI version it is."""
+    if path.suffix != ".fmu":
+        return str(path)
+    return f"{path} (FMI {'3.0' if path.parts[0].startswith('fmi3') else '2.0'})"
 
 
 def modelica_check(rtol: float, limit: float | None) -> int:
