@@ -215,3 +215,117 @@ def test_the_learning_export_names_each_file_with_its_folder_and_fmi_version(tmp
     assert r.stdout.strip().endswith("AirJetLearningController.fmu (FMI 2.0), fmi3/AirJetLearningController.fmu "
                                      "(FMI 3.0)"), r.stdout
     assert (tmp_path / "o" / "fmi3" / "AirJetLearningController.fmu").is_file()
+
+
+# -- a period is time ---------------------------------------------------------------------------------------------
+
+PERIOD = 0.01
+
+
+def _learning_slave(fmu, folder, version, name):
+    md = read_model_description(str(fmu), validate=False)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    if version == 3:
+        s = slave3(fmu, folder, name, False, Log3())
+    else:
+        s = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName=name)
+        s.instantiate(callbacks=_callbacks2([]))
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+    return s, vr
+
+
+def _drive_learning(fmu, folder, version, splits, periods=100, seed=3):
+    """Per-period valves of the surface's learning FMU: the inputs (detectors, x, y) set on the grid only, each
+    period stepped in the sub-steps ``splits(k)`` gives (fractions of the period summing to 1)."""
+    import math
+
+    import numpy as np
+
+    s, vr = _learning_slave(fmu, folder, version, f"run{seed}")
+    rng = np.random.default_rng(seed)
+    out, t = [], 0.0
+    for k in range(periods):
+        bits = [bool(b) for b in rng.random(100) < 0.2]
+        xy = [0.0075 + 0.001 * math.sin(k), 0.0075]
+        if version == 3:
+            s.setBoolean([vr["sensor"]], bits)
+            s.setFloat64([vr["x"], vr["y"]], xy)
+        else:
+            s.setBoolean([vr[f"sensor[{j + 1}]"] for j in range(100)], bits)
+            s.setReal([vr["x"], vr["y"]], xy)
+        for f in splits(k):
+            s.doStep(t, f * PERIOD)
+            t += f * PERIOD
+        t = (k + 1) * PERIOD  # the master lands on the grid
+        if version == 3:
+            out.append(list(s.getInt8([vr["valve"]], nValues=96)))
+        else:
+            out.append(list(s.getInteger([vr[f"valve[{i + 1}]"] for i in range(96)])))
+    s.freeInstance()
+    return out
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_a_learning_fmu_stepped_off_the_grid_gives_the_on_grid_commands_bit_for_bit(fmus, version, tmp_path):
+    """fmusim and fmpy split steps at an input table's times: 100 periods, each cut into 1 to 3 sub-steps at random
+    points, the inputs changing on the grid only: the same commands every period as one step per period (before
+    issue 40 each call was a period: 116 calls, 440 of 9,696 valve values differed)."""
+    import numpy as np
+
+    paths, _ = fmus
+    fmu = paths[f"learning{version}"]
+    folder = extract(str(fmu), unzipdir=str(tmp_path / "x"))
+    rng = np.random.default_rng(11)
+
+    def cut(k):
+        n = int(rng.integers(1, 4))
+        edges = np.sort(rng.random(n - 1))
+        return list(np.diff(np.concatenate([[0.0], edges, [1.0]])))
+
+    on_grid = _drive_learning(fmu, folder, version, lambda k: [1.0])
+    off_grid = _drive_learning(fmu, folder, version, cut)
+    assert any(any(v != 0 for v in row) for row in on_grid)  # the cells command valves
+    assert off_grid == on_grid
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_a_step_over_several_periods_runs_each_period_in_order(fmus, version, tmp_path):
+    """One step of 3 periods (the inputs held over them, as a master that steps over them holds them) gives the
+    commands of three steps of one period with the same inputs, and learns as they do."""
+    import math
+
+    import numpy as np
+
+    paths, _ = fmus
+    fmu = paths[f"learning{version}"]
+    folder = extract(str(fmu), unzipdir=str(tmp_path / "x"))
+
+    def run(one_step: bool):
+        s, vr = _learning_slave(fmu, folder, version, f"r{int(one_step)}")
+        rng = np.random.default_rng(5)
+        out = []
+        for j in range(20):
+            bits = [bool(b) for b in rng.random(100) < 0.2]
+            xy = [0.0075 + 0.001 * math.sin(j), 0.0075]
+            if version == 3:
+                s.setBoolean([vr["sensor"]], bits)
+                s.setFloat64([vr["x"], vr["y"]], xy)
+            else:
+                s.setBoolean([vr[f"sensor[{i + 1}]"] for i in range(100)], bits)
+                s.setReal([vr["x"], vr["y"]], xy)
+            if one_step:
+                s.doStep(3 * j * PERIOD, 3 * PERIOD)
+            else:
+                for m in range(3):
+                    s.doStep((3 * j + m) * PERIOD, PERIOD)
+            if version == 3:
+                out.append(list(s.getInt8([vr["valve"]], nValues=96)))
+            else:
+                out.append(list(s.getInteger([vr[f"valve[{i + 1}]"] for i in range(96)])))
+        s.freeInstance()
+        return out
+
+    assert run(True) == run(False)

@@ -447,7 +447,7 @@ def build_learning_fmu(out: Path, controller: OptionsController, reading, *, con
     limit = int(round(task.max_duration / period)) if max_periods is None else int(max_periods)
     config = _config(controller, continues, {"task": "conveying-local", "reading": reading.name})
     header = lc.fmu_header(guid="GUID", area=layout.area, x_target=task.x_target(layout), seed=seed,
-                           max_periods=limit)
+                           max_periods=limit, period=period)
     view = lc.view_header(layout.view, layout.n_detectors)
     guid = _guid(kind, *config.values(), header, view, find_fmu(task.fmu).name)
     header = header.replace('"GUID"', f'"{guid}"')

@@ -75,8 +75,15 @@ fmi2Status fmi2SetDebugLogging(fmi2Component comp, fmi2Boolean loggingOn, size_t
 
 fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
-    (void)toleranceDefined, (void)tolerance, (void)startTime, (void)stopTimeDefined, (void)stopTime;
-    return checked(comp, "fmi2SetupExperiment", BEFORE_INIT) ? fmi2OK : fmi2Error;
+    Instance *c = checked(comp, "fmi2SetupExperiment", BEFORE_INIT);
+    (void)toleranceDefined, (void)tolerance, (void)stopTimeDefined, (void)stopTime;
+    if (c == NULL) return fmi2Error;
+    if (!isfinite(startTime)) {
+        logf_(c, fmi2Error, "fmi2SetupExperiment: startTime must be finite");
+        return fmi2Error;
+    }
+    c->t0 = startTime; /* the first sample instant */
+    return fmi2OK;
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component comp) {
@@ -104,9 +111,8 @@ fmi2Status fmi2Reset(fmi2Component comp) {
 fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
     Instance *c = checked(comp, "fmi2DoStep", BIT(S_STEPPING));
-    (void)currentCommunicationPoint;
     (void)noSetFMUStatePriorToCurrentPoint;
-    return c == NULL ? fmi2Error : (fmi2Status)shell_step(c, communicationStepSize);
+    return c == NULL ? fmi2Error : (fmi2Status)shell_step(c, currentCommunicationPoint, communicationStepSize);
 }
 
 SHELL_MAY_BE_UNUSED static fmi2Status set_paths2(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,

@@ -121,8 +121,13 @@ fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, siz
 fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean toleranceDefined, fmi3Float64 tolerance,
                                        fmi3Float64 startTime, fmi3Boolean stopTimeDefined, fmi3Float64 stopTime) {
     Instance *c = checked(instance, "fmi3EnterInitializationMode", BEFORE_INIT);
-    (void)toleranceDefined, (void)tolerance, (void)startTime, (void)stopTimeDefined, (void)stopTime;
+    (void)toleranceDefined, (void)tolerance, (void)stopTimeDefined, (void)stopTime;
     if (c == NULL) return fmi3Error;
+    if (!isfinite(startTime)) {
+        logf_(c, fmi3Error, "fmi3EnterInitializationMode: startTime must be finite");
+        return fmi3Error;
+    }
+    c->t0 = startTime; /* the first sample instant */
     c->state = S_INITIALIZATION;
     return fmi3OK;
 }
@@ -157,7 +162,7 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
         logf_(c, fmi3Error, "fmi3DoStep: NULL output arguments");
         return fmi3Error;
     }
-    status = shell_step(c, communicationStepSize);
+    status = shell_step(c, currentCommunicationPoint, communicationStepSize);
     *eventHandlingNeeded = fmi3False;
     *terminateSimulation = fmi3False;
     *earlyReturn = fmi3False;

@@ -26,9 +26,11 @@
 #ifndef AIRJET_LEARNING_SHELL_H
 #define AIRJET_LEARNING_SHELL_H
 
+#include "airjet_learning_fmu.h" /* AIRJET_LEARNING_PERIOD */
 #include "fmi2_shell_state.h"
 #include "registry.h"
 
+#include <math.h>
 #include <stddef.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -57,6 +59,7 @@ typedef struct {
     char name[64];
     int logging;
     RunState state;
+    double t0; /* the experiment's start: the sample instants are t0 + k AIRJET_LEARNING_PERIOD */
     Inputs in;
     char tables_in[PATH_MAX_], tables_out[PATH_MAX_];
     int written; /* tables_out holds the tables as they are */
@@ -201,22 +204,45 @@ static int shell_reset(Instance *c) {
     memset(&c->in, 0, sizeof c->in);
     c->tables_in[0] = c->tables_out[0] = 0;
     c->written = 0;
+    c->t0 = 0.0;
     c->state = S_INSTANTIATED;
     return SHELL_OK;
 }
 
-static int shell_step(Instance *c, double h) {
-    const int was_done = c->d.ep.done;
-    if (!(h > 0.0)) {
-        logf_(c, SHELL_ERROR, "DoStep: communicationStepSize must be > 0");
+/* A sampled system: its period is time, not a call.  The sample instants are t_k = t0 + k T (T, the plant FMU's
+ * period, AIRJET_LEARNING_PERIOD).  A step from t over h runs one period at each instant in [t, t + h), in order,
+ * with the inputs as the master set them at t (held between communication points): none when it ends before the
+ * next instant, so a step cut off the grid holds the outputs, and learning happens once per period, never per call.
+ * An instant within 1e-9 T of a communication point counts as on it (the masters' clocks round). */
+#define SHELL_MAX_INSTANTS 1000000L /* per step: a longer one is refused, not run for hours */
+
+static long instants_before(const Instance *c, double t) {
+    return (long)ceil((t - c->t0) / AIRJET_LEARNING_PERIOD - 1e-9);
+}
+
+static int shell_step(Instance *c, double t, double h) {
+    if (!(h > 0.0) || !isfinite(t) || !isfinite(t + h)) {
+        logf_(c, SHELL_ERROR, "DoStep: communicationStepSize must be > 0 (and the step's time finite)");
         return SHELL_ERROR;
     }
-    kind_period(c);
-    if (!c->d.ep.done) {
-        c->written = 0; /* the tables changed */
-    } else if (!was_done) { /* the episode ended in this step: its tables, once */
-        if (c->tables_out[0] != 0 && write_tables(c) != 0) return SHELL_ERROR;
-        c->written = 1;
+    const double first = (t - c->t0) / AIRJET_LEARNING_PERIOD, last = (t + h - c->t0) / AIRJET_LEARNING_PERIOD;
+    if (!(fabs(first) < 1e15 && fabs(last) < 1e15) || last - first > (double)SHELL_MAX_INSTANTS + 1) {
+        char msg[200];
+        snprintf(msg, sizeof msg, "DoStep: a step from t = %g s by %g s crosses more than %ld sample instants of "
+                 "%g s; step at most %g s at a time", t, h, SHELL_MAX_INSTANTS, AIRJET_LEARNING_PERIOD,
+                 SHELL_MAX_INSTANTS * AIRJET_LEARNING_PERIOD);
+        logf_(c, SHELL_ERROR, msg);
+        return SHELL_ERROR;
+    }
+    for (long k = instants_before(c, t), end = instants_before(c, t + h); k < end; k++) {
+        const int was_done = c->d.ep.done;
+        kind_period(c);
+        if (!c->d.ep.done) {
+            c->written = 0; /* the tables changed */
+        } else if (!was_done) { /* the episode ended in this period: its tables, once */
+            if (c->tables_out[0] != 0 && write_tables(c) != 0) return SHELL_ERROR;
+            c->written = 1;
+        }
     }
     return SHELL_OK;
 }
