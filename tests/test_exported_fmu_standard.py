@@ -329,3 +329,67 @@ def test_a_step_over_several_periods_runs_each_period_in_order(fmus, version, tm
         return out
 
     assert run(True) == run(False)
+
+
+@pytest.fixture(scope="module")
+def dvf_fmus(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("dvf")
+    r = subprocess.run([sys.executable, "-m", "co_sim.cli", "export", "dvf", "--task", "stabilization", "--as", "fmu",
+                        "--out", str(tmp / "o")], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    return {2: tmp / "o" / "AirJetController.fmu", 3: tmp / "o" / "fmi3" / "AirJetController.fmu"}
+
+
+def _drive_controller(fmu, folder, version, splits, periods=100):
+    """Per-period valves of a controller FMU reading the state: a damped swing about y_g fed on the grid only."""
+    import math
+
+    md = read_model_description(str(fmu), validate=False)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    if version == 3:
+        s = slave3(fmu, folder, "c", False, Log3())
+        n = next(int(d.start) for v in md.modelVariables if v.name == "valve" for d in v.dimensions)
+    else:
+        s = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName="c")
+        s.instantiate(callbacks=_callbacks2([]))
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+        n = sum(v.name.startswith("valve[") for v in md.modelVariables)
+    out, names = [], ("x", "y", "theta", "vx", "vy", "omega")
+    for k in range(periods):
+        t = k * PERIOD
+        state = [1e-3, 9.5e-3 + 2e-3 * math.exp(-t) * math.cos(9 * t), 0.0, 0.0,
+                 -2e-3 * math.exp(-t) * 9 * math.sin(9 * t), 0.0]
+        (s.setFloat64 if version == 3 else s.setReal)([vr[x] for x in names], state)
+        for f in splits(k):
+            s.doStep(t, f * PERIOD)
+            t += f * PERIOD
+        out.append(list(s.getInt8([vr["valve"]], nValues=n)) if version == 3 else
+                   list(s.getInteger([vr[f"valve[{i + 1}]"] for i in range(n)])))
+    s.freeInstance()
+    return out
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_a_controller_fmu_stepped_off_the_grid_gives_the_on_grid_commands_bit_for_bit(dvf_fmus, version, tmp_path):
+    import numpy as np
+
+    fmu = dvf_fmus[version]
+    folder = extract(str(fmu), unzipdir=str(tmp_path / "x"))
+    rng = np.random.default_rng(13)
+
+    def cut(k):
+        n = int(rng.integers(1, 4))
+        return list(np.diff(np.concatenate([[0.0], np.sort(rng.random(n - 1)), [1.0]])))
+
+    on_grid = _drive_controller(fmu, folder, version, lambda k: [1.0])
+    off_grid = _drive_controller(fmu, folder, version, cut)
+    assert len({tuple(r) for r in on_grid}) > 3  # the commands follow the state
+    assert off_grid == on_grid
+    # two periods in one step: both instants run, in order (the first is not a sample: closed; the second samples
+    # the inputs held from the step's start), where one step counted as one period left the valves closed
+    assert on_grid[0] == [0] * len(on_grid[0])
+    held = _drive_controller(fmu, folder, version, lambda k: [2.0] if k % 2 == 0 else [], periods=2)
+    assert held[0] != [0] * len(on_grid[0])

@@ -223,6 +223,8 @@ def c_sources(controller, provenance: dict, *, period: float) -> dict[str, str]:
 #define AIRJET_POLICY_TABLES_SHA256 "{digest}"
 #define AIRJET_POLICY_GUID "{guid}"
 #define AIRJET_POLICY_SOURCE_SHA256 "{provenance.get('source_sha256', '')}"
+/* the sample period T, s (the plant FMU's step): the controller FMUs sample at t0 + k T */
+#define AIRJET_POLICY_PERIOD {_c_double(period)}
 
 extern const airjet_controller AIRJET_POLICY;
 

@@ -1,6 +1,7 @@
 /* The part of an exported controller's FMU that FMI 2.0 and 3.0 share: see controller_core.h. */
 #include "controller_core.h"
 
+#include <math.h>
 #include <string.h>
 
 const char *controller_state_name(ControllerState s)
@@ -21,6 +22,7 @@ void controller_core_clear(ControllerCore *core)
     memset(core->valves, 0, sizeof core->valves);
     core->steps = 0;
     core->time = 0.0;
+    core->t0 = 0.0;
     airjet_controller_reset(&core->memory);
 }
 
@@ -40,6 +42,22 @@ int controller_core_step(ControllerCore *core)
         }
     }
     core->steps += 1;
+    return 0;
+}
+
+static long instants_before(const ControllerCore *core, double t)
+{
+    return (long)ceil((t - core->t0) / AIRJET_POLICY_PERIOD - 1e-9);
+}
+
+int controller_core_span(ControllerCore *core, double t, double h)
+{
+    const double first = (t - core->t0) / AIRJET_POLICY_PERIOD, last = (t + h - core->t0) / AIRJET_POLICY_PERIOD;
+    long k, end;
+    if (!(fabs(first) < 1e15 && fabs(last) < 1e15) || last - first > (double)CONTROLLER_MAX_INSTANTS + 1) return -2;
+    for (k = instants_before(core, t), end = instants_before(core, t + h); k < end; ++k) {
+        if (controller_core_step(core) != 0) return -1;
+    }
     return 0;
 }
 

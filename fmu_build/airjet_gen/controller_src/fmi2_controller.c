@@ -2,13 +2,16 @@
  * The FMI 2.0 co-simulation wrapper of an exported AirJet controller.
  *
  * Inputs are named after the plant FMU's outputs (x, y, theta, vx, vy, omega in SI, or
- * sensor[j]), outputs are valve[i], so the two FMUs connect name to name.  Each
- * fmi2DoStep(t, h) samples the inputs set before it and holds the command it computes as
- * the output for the next period: in a master that exchanges values between steps (Jacobi,
- * as fmpy's SSP runner and libcosim do), the plant applies over period k the command of
- * the sample taken at t_(k-1), one period of computation delay.  The first step's inputs
- * are not a sample (masters differ on what they pass before the first exchange: zeros,
- * start values), so the first step keeps the valves closed and samples nothing.
+ * sensor[j]), outputs are valve[i], so the two FMUs connect name to name.  A sampled system:
+ * its period is time, not a call.  At each sample instant t_k = t0 + k T (T the plant FMU's
+ * period, t0 the experiment's start) that a step covers, it samples the inputs (as set at the
+ * step's start) and holds the command it computes as the output until the next instant
+ * (controller_core_span): in a master that exchanges values every period (Jacobi, as fmpy's
+ * SSP runner and libcosim do), the plant applies over period k the command of the sample
+ * taken at t_(k-1), one period of computation delay; a step cut off the grid changes nothing
+ * until the next instant.  The first instant's inputs are not a sample (masters differ on
+ * what they pass before the first exchange: zeros, start values), so the valves stay closed
+ * over it.
  *
  * Every call checks its instance and its arguments; a bad call gets fmi2Error (or
  * fmi2Fatal where nothing can be trusted) and a log message, never a crash.
@@ -18,6 +21,7 @@
 #include "controller_core.h"
 #include "registry.h"
 
+#include <math.h>
 #include <stddef.h>
 #include <string.h>
 
@@ -132,12 +136,18 @@ fmi2Status fmi2SetDebugLogging(fmi2Component comp, fmi2Boolean loggingOn, size_t
 fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
 {
+    Instance *c = checked(comp, "fmi2SetupExperiment", BEFORE_INIT);
     (void)toleranceDefined;
     (void)tolerance;
-    (void)startTime;
     (void)stopTimeDefined;
     (void)stopTime;
-    return checked(comp, "fmi2SetupExperiment", BEFORE_INIT) ? fmi2OK : fmi2Error;
+    if (c == NULL) return fmi2Error;
+    if (!isfinite(startTime)) {
+        logf_(c, fmi2Error, "logStatusError", "fmi2SetupExperiment: startTime must be finite");
+        return fmi2Error;
+    }
+    c->core.t0 = startTime; /* the first sample instant */
+    return fmi2OK;
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component comp)
@@ -325,14 +335,20 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint, fm
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint)
 {
     Instance *c = checked(comp, "fmi2DoStep", 1u << S_STEPPING);
-    (void)currentCommunicationPoint;
+    int status;
     (void)noSetFMUStatePriorToCurrentPoint;
     if (c == NULL) return fmi2Error;
     if (!(communicationStepSize > 0.0)) {
         logf_(c, fmi2Error, "logStatusError", "fmi2DoStep: communicationStepSize must be > 0");
         return fmi2Error;
     }
-    if (controller_core_step(&c->core) != 0) {
+    status = controller_core_span(&c->core, currentCommunicationPoint, communicationStepSize);
+    if (status == -2) {
+        logf_(c, fmi2Error, "logStatusError", "fmi2DoStep: the step crosses more than 1000000 sample instants "
+              "(or its time is not finite): step at most 1000000 periods at a time");
+        return fmi2Error;
+    }
+    if (status != 0) {
         logf_(c, fmi2Error, "logStatusError", "fmi2DoStep: the controller refused its inputs");
         return fmi2Error;
     }

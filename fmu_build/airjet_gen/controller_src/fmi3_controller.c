@@ -14,6 +14,7 @@
 #include "controller_core.h"
 #include "registry.h"
 
+#include <math.h>
 #include <stddef.h>
 #include <stdint.h>
 #include <stdlib.h>
@@ -179,7 +180,11 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
     Instance *c = checked(instance, "fmi3EnterInitializationMode", BIT(S_INSTANTIATED));
     (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
     if (c == NULL) return fmi3Error;
-    c->core.time = startTime;
+    if (!isfinite(startTime)) {
+        log3(c, fmi3Error, "logStatusError", "fmi3EnterInitializationMode", "startTime must be finite");
+        return fmi3Error;
+    }
+    c->core.time = c->core.t0 = startTime; /* the first sample instant */
     c->core.state = S_INITIALIZATION;
     return fmi3OK;
 }
@@ -326,7 +331,13 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
         log3(c, fmi3Error, "logStatusError", "fmi3DoStep", "communicationStepSize must be > 0, flags not NULL");
         return fmi3Error;
     }
-    if (controller_core_step(&c->core) != 0) {
+    switch (controller_core_span(&c->core, currentCommunicationPoint, communicationStepSize)) {
+    case 0: break;
+    case -2:
+        log3(c, fmi3Error, "logStatusError", "fmi3DoStep", "the step crosses more than 1000000 sample instants "
+             "(or its time is not finite): step at most 1000000 periods at a time");
+        return fmi3Error;
+    default:
         log3(c, fmi3Error, "logStatusError", "fmi3DoStep", "the controller refused its inputs");
         return fmi3Error;
     }
