@@ -8,7 +8,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 FMU_INPUTS := $(filter-out fmu_build/airjet_gen/controllers.py,$(wildcard fmu_build/src/*.c fmu_build/src/*.h fmu_build/layouts/*.json fmu_build/airjet_gen/*.py)) fmu_build/generate.py fmu_build/build.py fmu_build/MODEL.md
 
-.PHONY: bad-input-doc docs setup system-deps fmus release modelica compare demo test bench mutation clean wheel
+.PHONY: bad-input-doc docs setup system-deps fmus release modelica compare demo test bench mutation clean wheel cross-check
 
 setup: $(STAMP) build/.fmus
 
@@ -52,6 +52,10 @@ system-deps:
 
 release: setup system-deps
 	$(PY) fmu_build/build.py --out build --release
+
+# the plant FMUs in the FMI Cross-Check layout (build/cross-check/fmus/...), checked by fmpy's validator
+cross-check: setup
+	$(PY) -m co_sim.interop.cross_check --out build/cross-check
 
 modelica: $(STAMP)
 	$(PY) fmu_build/generate.py --modelica modelica/AirJet
