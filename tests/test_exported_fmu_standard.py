@@ -393,3 +393,65 @@ def test_a_controller_fmu_stepped_off_the_grid_gives_the_on_grid_commands_bit_fo
     assert on_grid[0] == [0] * len(on_grid[0])
     held = _drive_controller(fmu, folder, version, lambda k: [2.0] if k % 2 == 0 else [], periods=2)
     assert held[0] != [0] * len(on_grid[0])
+
+
+def _drive2(fmu, folder, inputs, outputs, splits, periods=100):
+    """Per-period outputs of an FMI 2.0 FMU whose ``inputs(k)`` (name -> value) are set on the grid only, each
+    period stepped in the sub-steps ``splits(k)`` gives."""
+    md = read_model_description(str(fmu), validate=False)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    kinds = {v.name: v.type for v in md.modelVariables}
+    s = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName="k")
+    s.instantiate(callbacks=_callbacks2([]))
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    setter = {"Real": s.setReal, "Integer": s.setInteger, "Boolean": s.setBoolean}
+    getter = {"Real": s.getReal, "Integer": s.getInteger, "Boolean": s.getBoolean}
+    out = []
+    for k in range(periods):
+        for name, value in inputs(k).items():
+            setter[kinds[name]]([vr[name]], [value])
+        t = k * PERIOD
+        for f in splits(k):
+            s.doStep(t, f * PERIOD)
+            t += f * PERIOD
+        out.append(tuple(getter[kinds[n]]([vr[n]])[0] for n in outputs))
+    s.terminate()
+    s.freeInstance()
+    return out
+
+
+@pytest.mark.parametrize("kind", ["AirJetLearningCell", "AirJetReward"])
+def test_the_cell_and_reward_fmus_stepped_off_the_grid_give_the_on_grid_outputs(kind, tmp_path):
+    """The per-cell loop's FMUs share the learning shell's clock: off-grid sub-steps change nothing (a Q-learning
+    cell, whose exploration opens its valve from the first periods on)."""
+    import math
+
+    import numpy as np
+
+    ctl = make_local_controller("q", fmu_layout("surface"), choices=READING.choices)
+    fmu = cells.build_learning_fmu(tmp_path / f"{kind}.fmu", ctl, READING, continues=False, kind=kind)
+    folder = extract(str(fmu), unzipdir=str(tmp_path / "x"))
+    if kind == "AirJetReward":
+        def inputs(k):
+            return {"x": 0.0075 + 0.004 * math.sin(0.1 * k), "y": 0.002 + 0.00015 * k}
+        outputs = ["reward", "call", "flags", "done"]
+    else:
+        def inputs(k):
+            r = np.random.default_rng([7, k])
+            # the first call (the second step: the first is no exchange) starts an episode (flags: start 1, end 2,
+            # terminal 4, airjet_ctrl.native.CELL_FLAGS)
+            return {**{f"bit[{j + 1}]": bool(b) for j, b in enumerate(r.random(5) < 0.4)},
+                    "reward": float(r.normal()), "call": True, "flags": 1 if k == 1 else 0}
+        outputs = ["valve", "done"]
+    rng = np.random.default_rng(17)
+
+    def cut(k):
+        n = int(rng.integers(1, 4))
+        return list(np.diff(np.concatenate([[0.0], np.sort(rng.random(n - 1)), [1.0]])))
+
+    on_grid = _drive2(fmu, folder, inputs, outputs, lambda k: [1.0])
+    assert len(set(on_grid)) > 2  # the outputs follow the inputs
+    assert _drive2(fmu, folder, inputs, outputs, cut) == on_grid
