@@ -42,6 +42,8 @@ def fmus(tmp_path_factory):
                         "--out", str(tmp / "ctl")], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0, r.stderr
     out["controller3"] = tmp / "ctl" / "fmi3" / "AirJetController.fmu"
+    for kind, name in (("AirJetLearningCell3", "cell3"), ("AirJetReward3", "reward3")):
+        out[name] = cells.build_learning_fmu(tmp / f"{name}.fmu", ctl, READING, continues=False, kind=kind)
     return out, tmp
 
 
@@ -67,7 +69,7 @@ def slave3(fmu, folder, name, logging_on: bool, log: Log3, init: bool = True) ->
     return s
 
 
-@pytest.mark.parametrize("kind", ["learning3", "controller3"])
+@pytest.mark.parametrize("kind", ["learning3", "controller3", "cell3", "reward3"])
 def test_fmi3_exported_fmus_log_nothing_with_logging_off_and_still_report_the_error(fmus, kind, tmp_path):
     paths, _ = fmus
     folder = extract(str(paths[kind]), unzipdir=str(tmp_path / "x"))
@@ -395,20 +397,25 @@ def test_a_controller_fmu_stepped_off_the_grid_gives_the_on_grid_commands_bit_fo
     assert held[0] != [0] * len(on_grid[0])
 
 
-def _drive2(fmu, folder, inputs, outputs, splits, periods=100):
-    """Per-period outputs of an FMI 2.0 FMU whose ``inputs(k)`` (name -> value) are set on the grid only, each
-    period stepped in the sub-steps ``splits(k)`` gives."""
+def _drive(fmu, folder, inputs, outputs, splits, periods=100):
+    """Per-period outputs of an FMI 2.0 or 3.0 FMU whose ``inputs(k)`` (name -> value) are set on the grid only,
+    each period stepped in the sub-steps ``splits(k)`` gives."""
     md = read_model_description(str(fmu), validate=False)
     vr = {v.name: v.valueReference for v in md.modelVariables}
     kinds = {v.name: v.type for v in md.modelVariables}
-    s = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier,
-                  instanceName="k")
-    s.instantiate(callbacks=_callbacks2([]))
-    s.setupExperiment(startTime=0.0)
-    s.enterInitializationMode()
-    s.exitInitializationMode()
-    setter = {"Real": s.setReal, "Integer": s.setInteger, "Boolean": s.setBoolean}
-    getter = {"Real": s.getReal, "Integer": s.getInteger, "Boolean": s.getBoolean}
+    if md.fmiVersion == "3.0":
+        s = slave3(fmu, folder, "k3", False, Log3())
+        setter = {"Float64": s.setFloat64, "Int32": s.setInt32, "Boolean": s.setBoolean}
+        getter = {"Float64": s.getFloat64, "Int32": s.getInt32, "Boolean": s.getBoolean, "Int8": s.getInt8}
+    else:
+        s = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName="k")
+        s.instantiate(callbacks=_callbacks2([]))
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+        setter = {"Real": s.setReal, "Integer": s.setInteger, "Boolean": s.setBoolean}
+        getter = {"Real": s.getReal, "Integer": s.getInteger, "Boolean": s.getBoolean}
     out = []
     for k in range(periods):
         for name, value in inputs(k).items():
@@ -452,6 +459,80 @@ def test_the_cell_and_reward_fmus_stepped_off_the_grid_give_the_on_grid_outputs(
         n = int(rng.integers(1, 4))
         return list(np.diff(np.concatenate([[0.0], np.sort(rng.random(n - 1)), [1.0]])))
 
-    on_grid = _drive2(fmu, folder, inputs, outputs, lambda k: [1.0])
+    on_grid = _drive(fmu, folder, inputs, outputs, lambda k: [1.0])
     assert len(set(on_grid)) > 2  # the outputs follow the inputs
-    assert _drive2(fmu, folder, inputs, outputs, cut) == on_grid
+    assert _drive(fmu, folder, inputs, outputs, cut) == on_grid
+
+
+def test_the_fmi3_reward_fmu_gives_the_fmi2_outputs_on_and_off_the_grid(tmp_path):
+    import math
+
+    import numpy as np
+    from fmpy.validation import validate_fmu
+
+    ctl = make_local_controller("q", fmu_layout("surface"), choices=READING.choices)
+    fmu2 = cells.build_learning_fmu(tmp_path / "r2.fmu", ctl, READING, continues=False, kind="AirJetReward")
+    fmu3 = cells.build_learning_fmu(tmp_path / "r3.fmu", ctl, READING, continues=False, kind="AirJetReward3")
+    assert validate_fmu(str(fmu3)) == []
+    assert read_model_description(str(fmu3)).fmiVersion == "3.0"
+
+    def inputs(k):
+        return {"x": 0.0075 + 0.004 * math.sin(0.1 * k), "y": 0.002 + 0.00015 * k}
+
+    outputs = ["reward", "call", "flags", "done"]
+    rng = np.random.default_rng(19)
+
+    def cut(k):
+        n = int(rng.integers(1, 4))
+        return list(np.diff(np.concatenate([[0.0], np.sort(rng.random(n - 1)), [1.0]])))
+
+    two = _drive(fmu2, extract(str(fmu2), unzipdir=str(tmp_path / "a")), inputs, outputs, lambda k: [1.0])
+    folder3 = extract(str(fmu3), unzipdir=str(tmp_path / "b"))
+    three = _drive(fmu3, folder3, inputs, outputs, lambda k: [1.0])
+    assert [tuple(float(v) for v in r) for r in three] == [tuple(float(v) for v in r) for r in two]
+    assert len(set(two)) > 2 and any(r[3] for r in two)  # rewards change, and the episode ends (y crosses)
+    assert _drive(fmu3, folder3, inputs, outputs, cut) == three
+
+
+def test_the_fmi3_cell_fmu_gives_the_fmi2_cells_commands_on_and_off_the_grid(tmp_path):
+    import numpy as np
+    from fmpy.validation import validate_fmu
+
+    ctl = make_local_controller("q", fmu_layout("surface"), choices=READING.choices)
+    fmu2 = cells.build_learning_fmu(tmp_path / "c2.fmu", ctl, READING, continues=False, kind="AirJetLearningCell")
+    fmu3 = cells.build_learning_fmu(tmp_path / "c3.fmu", ctl, READING, continues=False, kind="AirJetLearningCell3")
+    assert validate_fmu(str(fmu3)) == []
+
+    def inputs(names):
+        def of(k):
+            r = np.random.default_rng([7, k])
+            return {**{names(j): bool(b) for j, b in enumerate(r.random(5) < 0.4)},
+                    "reward": float(r.normal()), "call": True, "flags": 1 if k == 1 else 0}
+        return of
+
+    two = _drive(fmu2, extract(str(fmu2), unzipdir=str(tmp_path / "a")), inputs(lambda j: f"bit[{j + 1}]"),
+                  ["valve", "done"], lambda k: [1.0])
+    folder3 = extract(str(fmu3), unzipdir=str(tmp_path / "b"))
+    three = _drive(fmu3, folder3, inputs(lambda j: f"bit_{j + 1}"), ["valve", "done"], lambda k: [1.0])
+    assert [(int(v), bool(d)) for v, d in three] == [(int(v), bool(d)) for v, d in two]
+    assert len({v for v, _ in two}) > 1
+    rng = np.random.default_rng(23)
+
+    def cut(k):
+        n = int(rng.integers(1, 4))
+        return list(np.diff(np.concatenate([[0.0], np.sort(rng.random(n - 1)), [1.0]])))
+
+    assert _drive(fmu3, folder3, inputs(lambda j: f"bit_{j + 1}"), ["valve", "done"], cut) == three
+
+
+def test_the_per_cell_export_carries_the_fmi3_cell_and_reward_fmus(tmp_path):
+    from fmpy.validation import validate_fmu
+
+    r = subprocess.run([sys.executable, "-m", "co_sim.cli", "export", "--as", "ssp", "--learning", "--per-cell",
+                        "--episodes", "1", "--out", str(tmp_path / "o")], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    assert "fmi3/AirJetLearningCell.fmu (FMI 3.0)" in r.stdout and "fmi3/AirJetReward.fmu (FMI 3.0)" in r.stdout
+    for name in ("AirJetLearningCell", "AirJetReward"):
+        fmu = tmp_path / "o" / "fmi3" / f"{name}.fmu"
+        assert read_model_description(str(fmu)).fmiVersion == "3.0" and validate_fmu(str(fmu)) == []
+    assert "fmi3/AirJetLearningCell.fmu" in (tmp_path / "o" / "README.md").read_text()

@@ -439,8 +439,8 @@ def build_learning_fmu(out: Path, controller: OptionsController, reading, *, con
     from co_sim.core.plant import find_fmu, fmu_layout
     from co_sim.interop.export import _fmi2_include
 
-    if kind not in (*lc.KINDS, "AirJetLearningController3"):
-        raise ExportError(f"kind {kind!r}: expected one of {', '.join(lc.KINDS)}, AirJetLearningController3")
+    if kind not in (*lc.KINDS, *lc.KINDS3):
+        raise ExportError(f"kind {kind!r}: expected one of {', '.join((*lc.KINDS, *lc.KINDS3))}")
     task = reading.task("conveying-local")
     layout = fmu_layout(task.fmu)
     period = fmu_period(task.fmu)
@@ -454,11 +454,15 @@ def build_learning_fmu(out: Path, controller: OptionsController, reading, *, con
     headers = {"airjet_learning_fmu.h": header, "airjet_learning_view.h": view,
                "airjet_fmu_guid.h": f'#define AIRJET_FMU_GUID "{guid}"\n'}
     about = {"learner": controller.learners.kind, "decision": controller.decide, "reading": reading.name}
-    if kind == "AirJetLearningController3":  # FMI 3.0: arrays, its own stubs
-        md3 = lc.learning_model_description3(token=guid, n_cells=layout.n_nozzles, n_detectors=layout.n_detectors,
-                                             seed=seed, max_periods=limit, period=period, provenance=about)
+    if kind in lc.KINDS3:  # FMI 3.0: its types (arrays for the surface's), its own stubs
+        md3 = lc.learning_model_description3(
+            token=guid, n_cells=layout.n_nozzles, n_detectors=layout.n_detectors, seed=seed, max_periods=limit,
+            period=period, provenance=about) if kind == "AirJetLearningController3" else \
+            lc.cell_model_description3(token=guid, n_cells=layout.n_nozzles, seed=seed, period=period,
+                                       provenance=about) if kind == "AirJetLearningCell3" else \
+            lc.reward_model_description3(token=guid, max_periods=limit, period=period)
         with tempfile.TemporaryDirectory(prefix="airjet-learning-fmu-") as tmp:
-            return lc.build_learning_fmu3(out, config, headers, md3, _fmi2_include(), Path(tmp) / "fmu")
+            return lc.build_learning_fmu3(out, config, headers, md3, _fmi2_include(), Path(tmp) / "fmu", kind=kind)
     md = {"AirJetLearningController": lambda: lc.learning_model_description(
               guid=guid, n_cells=layout.n_nozzles, n_detectors=layout.n_detectors, seed=seed, max_periods=limit,
               period=period, provenance=about),
@@ -716,7 +720,9 @@ def read_cell_tables(paths: list[Path]) -> dict:
     cells_ = []
     for path in paths:
         raw = Path(path).read_bytes()
-        if len(raw) != ctypes.sizeof(_CellDynamic) or np.frombuffer(raw[8:12], "<u4")[0] != 0x414C434C:
+        # the FMI 2.0 ("ALCL") and FMI 3.0 ("ALC3") cell FMUs share the layout
+        if len(raw) != ctypes.sizeof(_CellDynamic) or np.frombuffer(raw[8:12], "<u4")[0] not in (0x414C434C,
+                                                                                                 0x414C4333):
             raise ExportError(f"{path}: not a tables file of this build of the learning cell FMU")
         cells_.append(_CellDynamic.from_buffer_copy(raw).state)
     out = {k: np.array([np.array(getattr(c, k)[:]).reshape(32, 3) for c in cells_]) for k in ("Q", "Qmax", "F", "E")}
@@ -849,7 +855,7 @@ def run_learning_fmpy(plant_fmu: Path, learning_fmu: Path, reading, episodes: in
 LEARNING_FILES = {"fmu": ["AirJetLearningController.fmu", "fmi3"],
                   "ssp": ["AirJetLearningController.fmu", "fmi3", "AirJetLearningLoop.ssp", "episodes.csv",
                           "reference.npz", "README.md"],
-                  "ssp-per-cell": ["AirJetLearningCell.fmu", "AirJetReward.fmu", "AirJetLearningCells.ssp",
+                  "ssp-per-cell": ["AirJetLearningCell.fmu", "AirJetReward.fmu", "fmi3", "AirJetLearningCells.ssp",
                                    "episodes.csv", "reference.npz", "README.md"]}
 
 _LOOP_README = """# AirJet's learning loop for any FMI master
@@ -897,6 +903,8 @@ Written by `airjet export --as ssp --learning --per-cell` ({source}, reading {re
 `bit[1..5]` (its view's detectors), `reward`, `call`, `flags`; output `valve`; parameter `cell` (its index) |
 | `AirJetReward.fmu` | FMI 2.0 co-simulation: eq. (13) and the episode's clock from the plant's x and y, broadcast to \
 the cells as `call`, `flags` (start 1, end 2, terminal 4) and `reward` |
+| `fmi3/AirJetLearningCell.fmu`, `fmi3/AirJetReward.fmu` | the same two FMUs for FMI 3.0 importers (the \
+cell's bits as `bit_1` .. `bit_5`; `valve` Int8, `flags` Int32), the same commands and rewards bit for bit |
 | `AirJetLearningCells.ssp` | SSP 1.0: the plant, the reward FMU and {n_cells} cell FMUs, cell i's bits connected to \
 its view's detectors and its valve to the plant's valve[i + 1], stepped every {period:g} s |
 | `episodes.csv` | the plant's start of each episode as AirJet's loop draws it (seed {seed}) |
@@ -950,6 +958,11 @@ def _write_learning_fmi(stage: Path, controller: OptionsController, reading, as_
         reward = build_learning_fmu(stage / "AirJetReward.fmu", controller, reading, continues=continues,
                                     kind="AirJetReward")
         per_cell_ssp(stage / "AirJetLearningCells.ssp", cell, reward, reading)
+        (stage / "fmi3").mkdir()  # the same FMUs for FMI 3.0 importers (the SSP connects the FMI 2.0 ones)
+        build_learning_fmu(stage / "fmi3" / "AirJetLearningCell.fmu", controller, reading, continues=continues,
+                           seed=seed, kind="AirJetLearningCell3")
+        build_learning_fmu(stage / "fmi3" / "AirJetReward.fmu", controller, reading, continues=continues,
+                           kind="AirJetReward3")
     else:
         fmu = build_learning_fmu(stage / "AirJetLearningController.fmu", controller, reading,
                                  continues=continues, seed=seed)

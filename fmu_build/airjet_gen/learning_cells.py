@@ -480,13 +480,23 @@ def learning_model_description3(*, token: str, n_cells: int, n_detectors: int, s
         '    <Float64 name="time" valueReference="12" causality="independent" variability="continuous" unit="s" '
         'description="Simulation time"/>',
     ]
-    outputs = "\n".join(f'    <Output valueReference="{vr}" dependencies=""/>' for vr in (2, 4, 6, 9))
-    desc = q(f"AirJet learning cells ({n_cells} nozzles, conveying-local, FMI 3.0): "
-             + "; ".join(f"{k} {v}" for k, v in provenance.items()))
+    desc = (f"AirJet learning cells ({n_cells} nozzles, conveying-local, FMI 3.0): "
+            + "; ".join(f"{k} {v}" for k, v in provenance.items()))
+    return _model_description3(LEARNING_IDENTIFIER, token, desc, period, rows, [2, 4, 6, 9], naming="structured")
+
+
+def _model_description3(identifier: str, token: str, description: str, period: float, rows: list[str],
+                        outputs: list[int], naming: str = "flat") -> str:
+    """An FMI 3.0 co-simulation model description of a learning loop's FMU (the shell's capabilities): its variables'
+    ``rows``, the value references of its ``outputs``, its ``naming`` convention (structured: it has arrays)."""
+    from xml.sax.saxutils import quoteattr
+
+    structure = "\n".join(f'    <Output valueReference="{vr}" dependencies=""/>' for vr in outputs)
     return f"""<?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="3.0" modelName="{LEARNING_IDENTIFIER}" instantiationToken="{token}" description={desc}
-  author="AirJet project" generationTool="AirJet airjet_gen.learning_cells" variableNamingConvention="structured">
-  <CoSimulation modelIdentifier="{LEARNING_IDENTIFIER}" canHandleVariableCommunicationStepSize="true"
+<fmiModelDescription fmiVersion="3.0" modelName="{identifier}" instantiationToken="{token}"
+  description={quoteattr(description)} author="AirJet project" generationTool="AirJet airjet_gen.learning_cells"
+  variableNamingConvention="{naming}">
+  <CoSimulation modelIdentifier="{identifier}" canHandleVariableCommunicationStepSize="true"
     canGetAndSetFMUState="true" canSerializeFMUState="true" providesDirectionalDerivatives="false"
     providesAdjointDerivatives="false" hasEventMode="false" providesIntermediateUpdate="false"
     canReturnEarlyAfterIntermediateUpdate="false" needsExecutionTool="false"
@@ -503,26 +513,109 @@ def learning_model_description3(*, token: str, n_cells: int, n_detectors: int, s
 {chr(10).join(rows)}
   </ModelVariables>
   <ModelStructure>
-{outputs}
+{structure}
   </ModelStructure>
 </fmiModelDescription>
 """
 
 
-#: the FMI 3.0 functions fmi3_shell.h and fmi3_learning.c implement (the others: generated stubs)
-FMI3_LEARNING_IMPLEMENTED = {
+def cell_model_description3(*, token: str, n_cells: int, seed: int, period: float, provenance: dict) -> str:
+    """One learning cell's FMI 3.0 ``modelDescription.xml`` (fmi3_cell.c's variables; the bits as bit_1 .. bit_5)."""
+    from xml.sax.saxutils import quoteattr
+
+    rows = [f'    <Boolean name="bit_{b + 1}" valueReference="{b}" causality="input" variability="discrete" '
+            f'start="false" description="Detector {b + 1} of the cell\'s view (ordered along its nozzle\'s +axis) '
+            f'covered"/>' for b in range(5)]
+    rows += [
+        '    <Float64 name="reward" valueReference="5" causality="input" variability="discrete" start="0.0" '
+        'description="The reward FMU\'s reward of the period call due"/>',
+        '    <Boolean name="call" valueReference="6" causality="input" variability="discrete" start="false" '
+        'description="The reward FMU\'s: a period call is due"/>',
+        '    <Int32 name="flags" valueReference="7" causality="input" variability="discrete" min="0" max="7" start="0" '
+        'description="The reward FMU\'s flags of the call: start 1, end 2, terminal 4"/>',
+        '    <Int8 name="valve" valueReference="8" causality="output" variability="discrete" initial="exact" min="-1" '
+        'max="1" start="0" description="The cell\'s valve command: -1, 0 (closed), +1"/>',
+        f'    <Int32 name="cell" valueReference="9" causality="parameter" variability="fixed" min="0" '
+        f'max="{n_cells - 1}" start="0" description="The cell\'s index on the surface (its share of each period\'s '
+        f'variates)"/>',
+        f'    <Int32 name="seed" valueReference="10" causality="parameter" variability="fixed" min="0" '
+        f'start="{int(seed)}" description="The episodes\' key word: episode n draws from episode_key(seed, n)"/>',
+        '    <Boolean name="learning" valueReference="11" causality="parameter" variability="fixed" start="true" '
+        'description="Explore and learn (true) or act greedily on the tables (false)"/>',
+        f'    <String name="tables_in" valueReference="12" causality="parameter" variability="fixed" '
+        f'description={quoteattr(_TABLES_IN)}><Start value=""/></String>',
+        f'    <String name="tables_out" valueReference="13" causality="parameter" variability="fixed" '
+        f'description={quoteattr(_TABLES_OUT)}><Start value=""/></String>',
+        '    <Boolean name="done" valueReference="14" causality="output" variability="discrete" initial="exact" '
+        'start="false" description="The cell has made its episode\'s last call"/>',
+        '    <Float64 name="time" valueReference="15" causality="independent" variability="continuous" unit="s" '
+        'description="Simulation time"/>',
+    ]
+    desc = "AirJet learning cell (one nozzle, FMI 3.0): " + "; ".join(f"{k} {v}" for k, v in provenance.items())
+    return _model_description3("AirJetLearningCell", token, desc, period, rows, [8, 14])
+
+
+def reward_model_description3(*, token: str, max_periods: int, period: float) -> str:
+    """The reward FMU's FMI 3.0 ``modelDescription.xml`` (fmi3_reward.c's variables)."""
+    rows = [
+        '    <Float64 name="x" valueReference="0" causality="input" variability="continuous" unit="m" start="0.0" '
+        'description="The plant output x: the centre\'s x, m"/>',
+        '    <Float64 name="y" valueReference="1" causality="input" variability="continuous" unit="m" start="0.0" '
+        'description="The plant output y: the centre\'s y, m"/>',
+        '    <Float64 name="reward" valueReference="2" causality="output" variability="discrete" initial="exact" '
+        'start="0.0" description="The reward of the period call due, eq. (13)"/>',
+        '    <Boolean name="call" valueReference="3" causality="output" variability="discrete" initial="exact" '
+        'start="false" description="The cells\' period call is due"/>',
+        '    <Int32 name="flags" valueReference="4" causality="output" variability="discrete" initial="exact" '
+        'start="0" description="The call\'s flags: start 1, end 2, terminal 4"/>',
+        '    <Boolean name="done" valueReference="5" causality="output" variability="discrete" initial="exact" '
+        'start="false" description="The episode has ended"/>',
+        f'    <Int32 name="max_periods" valueReference="6" causality="parameter" variability="fixed" min="1" '
+        f'start="{int(max_periods)}" description="The episode\'s time limit, periods"/>',
+        '    <Float64 name="time" valueReference="7" causality="independent" variability="continuous" unit="s" '
+        'description="Simulation time"/>',
+    ]
+    return _model_description3("AirJetReward", token, "AirJet conveying reward (eq. 13) and episode clock, FMI 3.0",
+                               period, rows, [2, 3, 4, 5])
+
+
+#: the FMI 3.0 functions fmi3_shell.h implements for every kind
+FMI3_SHELL_IMPLEMENTED = {
     "fmi3GetVersion", "fmi3SetDebugLogging", "fmi3InstantiateModelExchange", "fmi3InstantiateCoSimulation",
     "fmi3InstantiateScheduledExecution", "fmi3FreeInstance", "fmi3EnterInitializationMode",
     "fmi3ExitInitializationMode", "fmi3Terminate", "fmi3Reset", "fmi3DoStep", "fmi3GetFMUState", "fmi3SetFMUState",
     "fmi3FreeFMUState", "fmi3SerializedFMUStateSize", "fmi3SerializeFMUState", "fmi3DeserializeFMUState",
+}
+#: the FMI 3.0 functions fmi3_shell.h and fmi3_learning.c implement (the others: generated stubs)
+FMI3_LEARNING_IMPLEMENTED = FMI3_SHELL_IMPLEMENTED | {
     "fmi3GetFloat64", "fmi3SetFloat64", "fmi3GetBoolean", "fmi3SetBoolean", "fmi3GetInt8", "fmi3GetInt32",
     "fmi3SetInt32", "fmi3GetString", "fmi3SetString",
+}
+#: each FMI 3.0 kind's implemented functions (the others log and fail)
+FMI3_IMPLEMENTED = {
+    "AirJetLearningController3": FMI3_LEARNING_IMPLEMENTED,
+    "AirJetLearningCell3": FMI3_LEARNING_IMPLEMENTED,
+    "AirJetReward3": FMI3_SHELL_IMPLEMENTED | {"fmi3GetFloat64", "fmi3SetFloat64", "fmi3GetBoolean", "fmi3GetInt32",
+                                               "fmi3SetInt32"},
+}
+
+
+#: the FMI 3.0 builds: kind -> (model identifier, its C file, the C files it compiles with; FMI3_IMPLEMENTED: the
+#: functions it implements, the others are generated stubs)
+KINDS3 = {
+    "AirJetLearningController3": ("AirJetLearningController", "fmi3_learning.c",
+                                  ("learn_cell.c", "learning_cell.c", "airjet_learning_config.c", "airjet_cell.c",
+                                   "registry.c")),
+    "AirJetLearningCell3": ("AirJetLearningCell", "fmi3_cell.c", ("learn_cell.c", "learning_cell.c",
+                                                                   "airjet_learning_config.c", "registry.c")),
+    "AirJetReward3": ("AirJetReward", "fmi3_reward.c", ("registry.c",)),
 }
 
 
 def build_learning_fmu3(out: Path, config: dict[str, str], headers: dict[str, str], model_description: str,
-                        include: Path, work: Path, cc: str = "gcc") -> Path:
-    """The surface's learning controller FMU for FMI 3.0 co-simulation (this machine's binary and the sources)."""
+                        include: Path, work: Path, cc: str = "gcc", kind: str = "AirJetLearningController3") -> Path:
+    """A learning loop's FMU for FMI 3.0 co-simulation (this machine's binary and the sources): ``kind`` of
+    :data:`KINDS3` (the surface's learning controller by default)."""
     from .archive import zip_folder
     from .c_tables import fmi3_stubs_c
     from .controllers import FMI3_HEADERS, host_platform3
@@ -531,19 +624,19 @@ def build_learning_fmu3(out: Path, config: dict[str, str], headers: dict[str, st
     write_learning_c(srcs, config)
     for name, text in headers.items():
         (srcs / name).write_text(text)
-    for name in ("fmi3_learning.c", *_SHELL):
+    identifier, kind_c, others = KINDS3[kind]
+    implemented = FMI3_IMPLEMENTED[kind]
+    for name in (kind_c, *_SHELL):
         shutil.copy2(SRC / name, srcs / name)
     for name in ("registry.h", "registry.c"):
         shutil.copy2(PLANT_SRC / name, srcs / name)
     for name in FMI3_HEADERS:
         shutil.copy2(include / name, srcs / name)
-    (srcs / "fmi3_learning_stubs.c").write_text(fmi3_stubs_c(include / "fmi3FunctionTypes.h",
-                                                             FMI3_LEARNING_IMPLEMENTED))
+    (srcs / "fmi3_learning_stubs.c").write_text(fmi3_stubs_c(include / "fmi3FunctionTypes.h", implemented))
     (work / "modelDescription.xml").write_text(model_description)
-    binary = work / "binaries" / host_platform3() / f"{LEARNING_IDENTIFIER}.so"
+    binary = work / "binaries" / host_platform3() / f"{identifier}.so"
     binary.parent.mkdir(parents=True, exist_ok=True)
-    names = ("fmi3_learning.c", "fmi3_learning_stubs.c", "learn_cell.c", "learning_cell.c",
-             "airjet_learning_config.c", "airjet_cell.c", "registry.c")
+    names = (kind_c, "fmi3_learning_stubs.c", *others)
     _run([cc, *CFLAGS, "-fPIC", "-shared", f"-I{srcs}", *[str(srcs / n) for n in names], "-o", str(binary), "-lm"])
     zip_folder(work, out)
     return out
@@ -558,7 +651,7 @@ KINDS = {
     "AirJetReward": ("fmi2_reward.c", ("registry.c",)),
 }
 _SHELL = ("learning_shell.h", "fmi2_shell.h", "fmi3_shell.h", "fmi2_shell_state.h", "learning_surface.h",
-          "conveying_episode.h", "airjet_cell.c", "airjet_cell.h")
+          "conveying_episode.h", "airjet_cell.c", "airjet_cell.h", "reward_kind.h", "cell_kind.h")
 
 
 def build_kind_fmu(out: Path, identifier: str, config: dict[str, str], headers: dict[str, str],

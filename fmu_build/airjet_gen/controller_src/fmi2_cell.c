@@ -14,85 +14,9 @@
  * a command acts two periods after its sample (AirJet's command_delay = 2), and the cells learn
  * exactly what AirJet's loop learns under that delay.
  */
-#include "airjet_fmu_guid.h"
-#include "airjet_learning_config.h"
-#include "airjet_learning_fmu.h"
-#include "fmi2_shell_state.h"
-#include "learning_cell.h"
-
-#define VR_BIT0 0u
-#define VR_REWARD 5u
-#define VR_CALL 6u
-#define VR_FLAGS 7u
-#define VR_VALVE 8u
-#define VR_CELL 9u
-#define VR_SEED 10u
-#define VR_LEARNING 11u
-#define VR_TABLES_IN 12u
-#define VR_TABLES_OUT 13u
-#define VR_DONE 14u
-
-#define KIND_GUID AIRJET_FMU_GUID
 #define KIND_MAGIC 0x414c434cu /* "ALCL" */
-
-typedef struct {
-    int64_t steps;
-    int32_t started, done; /* done: the cell has made the episode's last call */
-    double reward;
-} AjEpisode;
-
-typedef struct {
-    DYNAMIC_HEADER;
-    AjEpisode ep;
-    int32_t cell, seed, learning;
-    uint8_t held_bits; /* the bits of the step before: the sample of the call due now */
-    int8_t valve;
-    AjLearningCell state;
-} Dynamic;
-
-typedef struct {
-    uint8_t bit[5];
-    double reward;
-    uint8_t call;
-    int32_t flags;
-} Inputs;
-
-#include "fmi2_shell.h"
-
-static int kind_fresh(Dynamic *d) {
-    static const uint64_t no_words[1] = {0};
-    d->cell = 0, d->seed = AIRJET_LEARNING_SEED, d->learning = 1;
-    return airjet_learning_setup(&d->state, 0, 1, no_words, 0) == 0 ? 0 : -1;
-}
-
-static void kind_begin(Instance *c) {
-    AjLearningCell *cell = &c->d.state;
-    cell->agent = (uint32_t)c->d.cell;
-    cell->key_words[0] = (uint64_t)(uint32_t)c->d.seed;
-    cell->n_key_words = 1;
-    cell->learning = c->d.learning != 0;
-}
-
-static int kind_fits(const Dynamic *d) { return d->cell >= 0 && d->cell < (int32_t)AIRJET_LEARNING_N_CELLS; }
-
-static void kind_take_tables(Dynamic *into, const Dynamic *file) { into->state = file->state; }
-
-static void kind_restored(Dynamic *d) { d->state.rule = &airjet_learning_rule; }
-
-static void kind_period(Instance *c) {
-    Dynamic *d = &c->d;
-    uint8_t bits = 0;
-    int k;
-    d->ep.steps += 1;
-    if (d->ep.steps > 1 && c->in.call && !d->ep.done) { /* the first step's inputs are no exchange */
-        const uint8_t flags = (uint8_t)c->in.flags;
-        d->valve = aj_learning_cell_period(&d->state, d->held_bits, c->in.reward, flags);
-        d->ep.reward = c->in.reward;
-        if (flags & AJ_CELL_END) d->ep.done = 1;
-    }
-    for (k = 0; k < 5; k++) bits = (uint8_t)(bits | (c->in.bit[k] ? 1u << k : 0u));
-    d->held_bits = bits;
-}
+#define AIRJET_SHELL "fmi2_shell.h"
+#include "cell_kind.h"
 
 fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
     Instance *c = checked(comp, "fmi2GetReal", ANY);

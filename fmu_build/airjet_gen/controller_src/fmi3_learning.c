@@ -31,12 +31,6 @@ static size_t n_int8(fmi3ValueReference vr) { return vr == VR_VALVE ? (size_t)N_
 static size_t n_int32(fmi3ValueReference vr) { return (vr >= VR_SEED && vr <= VR_EPISODE) ? 1u : 0u; }
 static size_t n_string(fmi3ValueReference vr) { return (vr == VR_TABLES_IN || vr == VR_TABLES_OUT) ? 1u : 0u; }
 
-#define VALUES(fn, counter, allowed)                                                                               \
-    Instance *c = checked(instance, fn, allowed);                                                                   \
-    size_t i, k = 0;                                                                                                \
-    if (c == NULL || bad_refs(c, fn, vr, nvr, values)) return fmi3Error;                                           \
-    if (nvr > 0 && values_of(c, fn, vr, nvr, nValues, counter) == 0) return fmi3Error;
-
 fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 values[],
                           size_t nValues) {
     VALUES("fmi3GetFloat64", n_float64, ANY)

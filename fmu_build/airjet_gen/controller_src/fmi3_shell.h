@@ -195,6 +195,16 @@ static size_t values_of(Instance *c, const char *fn, const fmi3ValueReference vr
     return total;
 }
 
+/* The head of a kind's value function: the instance checked in the states `allowed`, its references and nValues
+ * against `counter` (the values each reference holds: arrays count their elements); i and k for its loops. */
+#define VALUES(fn, counter, allowed)                                                                               \
+    Instance *c = checked(instance, fn, allowed);                                                                   \
+    size_t i, k = 0;                                                                                                \
+    (void)k; /* a kind of scalars counts with i alone */                                                           \
+    if (c == NULL || bad_refs(c, fn, vr, nvr, values)) return fmi3Error;                                           \
+    if (nvr > 0 && values_of(c, fn, vr, nvr, nValues, counter) == 0) return fmi3Error;
+
+
 /* -- FMU states ---------------------------------------------------------------------------------- */
 
 fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *s) {
