@@ -20,7 +20,6 @@ check it bit for bit).
 from __future__ import annotations
 
 import ctypes
-import shutil
 from collections import OrderedDict
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -34,7 +33,7 @@ from airjet_ctrl.randomness import CounterStream
 from .errors import FMIError, InputError
 from .lockstep import native_lockstep
 from .master import TO_OBSERVATION, Episode
-from .plant import PeriodCall, Plant, _extract, find_fmu, fmu_home, show_value
+from .plant import PeriodCall, Plant, _extract, _release, find_fmu, fmu_home, show_value
 from .tasks import Perturbation, Task
 
 __all__ = ["BatchPlant", "BatchSimulation", "ControllerGroup", "EpisodeSummary", "PerRunControllers"]
@@ -248,7 +247,7 @@ class BatchPlant:
             p.close()
         self.plants = []
         if self._dir is not None:
-            shutil.rmtree(self._dir, ignore_errors=True)
+            _release(self._dir)
 
     def __enter__(self) -> BatchPlant:
         return self

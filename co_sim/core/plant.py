@@ -13,12 +13,14 @@ step (``DefaultExperiment/@stepSize``), read here and nowhere else.
 
 from __future__ import annotations
 
+import atexit
 import ctypes
 import itertools
 import math
 import numbers
 import os
 import shutil
+import sys
 import tempfile
 import weakref
 import zipfile
@@ -383,6 +385,26 @@ ARCHIVE_ERRORS = (zipfile.BadZipFile, zlib.error, EOFError, RuntimeError, NotImp
 MAX_FMU_BYTES = 2**30
 
 
+#: the folders this process extracted FMUs into and has not removed yet: an object left open (a script or a
+#: notebook cell without ``with``) has its folder removed at the interpreter's exit, silently (_remove_live_folders)
+_LIVE_FOLDERS: set[str] = set()
+
+
+def _release(folder: str | None) -> None:
+    """Remove an extracted FMU's folder (once; a folder already gone is no error)."""
+    if folder:
+        shutil.rmtree(folder, ignore_errors=True)
+        _LIVE_FOLDERS.discard(folder)
+
+
+@atexit.register
+def _remove_live_folders() -> None:
+    """At exit (before the interpreter's teardown, so nothing here imports or prints): every folder left."""
+    for folder in list(_LIVE_FOLDERS):
+        shutil.rmtree(folder, ignore_errors=True)
+    _LIVE_FOLDERS.clear()
+
+
 def _extract(path: Path, prefix: str = "airjet-fmu-") -> str:
     """``path`` extracted into a new temporary folder (``prefix*``), removed again if anything fails; the
     machine's refusals (a full disk, a file-size limit, an unwritable TMPDIR) as one :class:`MachineError`, an
@@ -401,6 +423,7 @@ def _extract(path: Path, prefix: str = "airjet-fmu-") -> str:
     folder, done = None, False
     try:
         folder = tempfile.mkdtemp(prefix=prefix)
+        _LIVE_FOLDERS.add(folder)
         extract(str(path), folder)
         done = True
         return folder
@@ -413,7 +436,7 @@ def _extract(path: Path, prefix: str = "airjet-fmu-") -> str:
                            "disk, a file-size limit or an unwritable temporary folder; TMPDIR names another)") from None
     finally:
         if folder is not None and not done:  # a half-extracted folder (or an interrupted one) is not left behind
-            shutil.rmtree(folder, ignore_errors=True)
+            _release(folder)
 
 
 class Snapshot:
@@ -848,7 +871,7 @@ class Plant:
                 self._fmu = None
         _LOGS.pop(getattr(self, "_log_key", None), None)
         if getattr(self, "_owns_dir", False) and getattr(self, "_dir", None):
-            shutil.rmtree(self._dir, ignore_errors=True)
+            _release(self._dir)
             self._dir = None
 
     def __enter__(self) -> Plant:
@@ -857,16 +880,10 @@ class Plant:
     def __exit__(self, *exc) -> None:
         self.close()
 
-    def __del__(self) -> None:  # pragma: no cover - best effort
-        import sys
-
-        if sys.is_finalizing():  # Python is exiting: the FMU's logger callback could no longer enter it (a fatal
-            try:  # error, "PyThreadState_Get"); the process's end frees the instance, and its folder goes here
-                if self._owns_dir and self._dir:
-                    shutil.rmtree(self._dir, ignore_errors=True)
-            except Exception:
-                pass
-            return
+    def __del__(self, _finalizing=sys.is_finalizing) -> None:  # pragma: no cover - best effort
+        # no import here: at the interpreter's teardown an import fails ("import of sys halted") and prints
+        if _finalizing():  # Python is exiting: the FMU's logger callback could no longer enter it (a fatal
+            return  # error, "PyThreadState_Get"); the process's end frees the instance, _remove_live_folders its folder
         try:
             self.close()
         except Exception:
