@@ -19,6 +19,7 @@ import itertools
 import math
 import numbers
 import os
+import re
 import shutil
 import sys
 import tempfile
@@ -397,6 +398,53 @@ def _release(folder: str | None) -> None:
         _LIVE_FOLDERS.discard(folder)
 
 
+#: a folder of ours in TMPDIR: airjet-<kind>-<pid of the process that made it>-<random>
+_OUR_FOLDER = re.compile(r"^airjet-[a-z0-9]+-(\d+)-")
+#: a stale folder is at least this old (s) before the sweep removes it
+STALE_AGE = 60.0
+_swept = False
+
+
+def sweep_stale_folders(folder: str | None = None, min_age: float = STALE_AGE) -> list[str]:
+    """Remove the extraction folders in ``folder`` (default: TMPDIR) that processes which no longer exist left
+    behind (a SIGKILL, an out-of-memory kill, a power cut): ``airjet-<kind>-<pid>-*`` of this user, whose pid is
+    not alive, untouched for ``min_age`` s.  A live process's folder, another user's and a young one are never
+    touched.  Returns the folders removed."""
+    import time
+
+    root = Path(folder or tempfile.gettempdir())
+    removed = []
+    try:
+        entries = list(os.scandir(root))
+    except OSError:
+        return removed
+    now = time.time()
+    for entry in entries:
+        m = _OUR_FOLDER.match(entry.name)
+        if not m or not entry.is_dir(follow_symlinks=False):
+            continue
+        pid = int(m.group(1))
+        try:
+            st = entry.stat(follow_symlinks=False)
+        except OSError:
+            continue
+        if pid == os.getpid() or st.st_uid != os.getuid() or now - st.st_mtime < min_age or _alive(pid):
+            continue
+        shutil.rmtree(entry.path, ignore_errors=True)
+        removed.append(entry.path)
+    return removed
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError, OSError):
+        return True  # someone's, or not a pid we can ask about: not ours to remove
+    return True
+
+
 @atexit.register
 def _remove_live_folders() -> None:
     """At exit (before the interpreter's teardown, so nothing here imports or prints): every folder left."""
@@ -412,6 +460,7 @@ def _extract(path: Path, prefix: str = "airjet-fmu-") -> str:
 
     from airjet_ctrl.errors import MACHINE_ERRNOS, MachineError
 
+    global _swept
     try:
         with zipfile.ZipFile(path) as z:
             claimed = sum(m.file_size for m in z.infolist())
@@ -422,7 +471,10 @@ def _extract(path: Path, prefix: str = "airjet-fmu-") -> str:
                            f"{MAX_FMU_BYTES} (AirJet's own hold about 1 MB)")
     folder, done = None, False
     try:
-        folder = tempfile.mkdtemp(prefix=prefix)
+        if not _swept:  # once per process: what killed processes left
+            _swept = True
+            sweep_stale_folders()
+        folder = tempfile.mkdtemp(prefix=f"{prefix}{os.getpid()}-")
         _LIVE_FOLDERS.add(folder)
         extract(str(path), folder)
         done = True
