@@ -141,3 +141,41 @@ def pytest_collection_modifyitems(config, items):
     """The longest files first (:data:`LONGEST_FIRST`), every other item in its collection order after them."""
     rank = {name: k for k, name in enumerate(LONGEST_FIRST)}
     items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # a stable sort: the order within a file stays
+
+
+def run_libcosim(fmu, start: dict, valves, outputs=("x", "y", "theta", "vx", "vy", "omega")):
+    """One run of a plant FMU in libcosim (libcosimpy; skips without it), stepped every 0.01 s: its parameters
+    ``start`` set before initialization, ``valves[k]`` over step k (an (n, M) array: n steps), the ``outputs``
+    after each step as an (n, len(outputs)) array."""
+    import numpy as np
+
+    pytest.importorskip("libcosimpy")
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimManipulator import CosimManipulator
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    log_output_level(CosimLogLevel.WARNING)
+    md = read_model_description(str(fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    types = {v.name: v.type for v in md.modelVariables}
+    ex = CosimExecution.from_step_size(step_size=10_000_000)  # ns: 0.01 s
+    slave = ex.add_local_slave(CosimLocalSlave(fmu_path=str(fmu), instance_name="plant"))
+    observer = CosimObserver.create_last_value()
+    ex.add_observer(observer)
+    override = CosimManipulator.create_override()
+    ex.add_manipulator(override)
+    for name, value in start.items():
+        {"Real": lambda: ex.real_initial_value(slave, vr[name], float(value)),
+         "Boolean": lambda: ex.boolean_initial_value(slave, vr[name], bool(value))}.get(
+            types[name], lambda: ex.integer_initial_value(slave, vr[name], int(value)))()
+    valves = np.asarray(valves)
+    valve_vr = [vr[f"valve[{i + 1}]"] for i in range(valves.shape[1])]
+    out_vr = [vr[k] for k in outputs]
+    rows = []
+    for v in valves:
+        override.slave_integer_values(slave, valve_vr, [int(a) for a in v])
+        assert ex.step()
+        rows.append(observer.last_real_values(slave, out_vr))
+    return np.array(rows)

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import run_libcosim
 from fmpy import simulate_fmu
 from fmpy.cross_check import validate_result
 from fmpy.cross_check.validate_vendor_repo import read_csv
@@ -56,33 +57,13 @@ def test_fmpy_reproduces_each_reference_from_its_inputs(tree):
 
 
 def test_libcosim_reproduces_the_fmi2_references(tree):
-    pytest.importorskip("libcosimpy")
-    from fmpy import read_model_description
-    from libcosimpy.CosimExecution import CosimExecution
-    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-    from libcosimpy.CosimManipulator import CosimManipulator
-    from libcosimpy.CosimObserver import CosimObserver
-    from libcosimpy.CosimSlave import CosimLocalSlave
-
-    log_output_level(CosimLogLevel.WARNING)
     _, written = tree
     for d in (d for d in written if "/2.0/" in str(d)):
         model = d.name
-        fmu = d / f"{model}.fmu"
-        vr = {v.name: v.valueReference for v in read_model_description(str(fmu)).modelVariables}
         inputs = read_csv(d / f"{model}_in.csv")
         reference = read_csv(d / f"{model}_ref.csv")
         names = list(inputs.dtype.names[1:])
-        ex = CosimExecution.from_step_size(step_size=10_000_000)
-        slave = ex.add_local_slave(CosimLocalSlave(fmu_path=str(fmu), instance_name="plant"))
-        observer = CosimObserver.create_last_value()
-        ex.add_observer(observer)
-        override = CosimManipulator.create_override()
-        ex.add_manipulator(override)
-        rows = []
-        for k in range(len(reference) - 1):
-            override.slave_integer_values(slave, [vr[n] for n in names], [int(inputs[n][k]) for n in names])
-            assert ex.step()
-            rows.append(observer.last_real_values(slave, [vr[n] for n in OUTPUTS]))
+        valves = np.array([[int(inputs[n][k]) for n in names] for k in range(len(reference) - 1)])
+        rows = run_libcosim(d / f"{model}.fmu", {}, valves, OUTPUTS)
         ref = np.array([[reference[n][k + 1] for n in OUTPUTS] for k in range(len(reference) - 1)])
-        assert np.abs(np.array(rows) - ref).max() < 1e-9, d
+        assert np.abs(rows - ref).max() < 1e-9, d

@@ -224,6 +224,18 @@ def test_the_learning_export_names_each_file_with_its_folder_and_fmi_version(tmp
 PERIOD = 0.01
 
 
+def random_cuts(seed: int):
+    """splits(k) for the drivers: each period cut into 1 to 3 sub-steps at random points (fractions summing to 1)."""
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+
+    def cut(k):
+        n = int(rng.integers(1, 4))
+        return list(np.diff(np.concatenate([[0.0], np.sort(rng.random(n - 1)), [1.0]])))
+    return cut
+
+
 def _learning_slave(fmu, folder, version, name):
     md = read_model_description(str(fmu), validate=False)
     vr = {v.name: v.valueReference for v in md.modelVariables}
@@ -275,17 +287,11 @@ def test_a_learning_fmu_stepped_off_the_grid_gives_the_on_grid_commands_bit_for_
     """fmusim and fmpy split steps at an input table's times: 100 periods, each cut into 1 to 3 sub-steps at random
     points, the inputs changing on the grid only: the same commands every period as one step per period (before
     issue 40 each call was a period: 116 calls, 440 of 9,696 valve values differed)."""
-    import numpy as np
 
     paths, _ = fmus
     fmu = paths[f"learning{version}"]
     folder = extract(str(fmu), unzipdir=str(tmp_path / "x"))
-    rng = np.random.default_rng(11)
-
-    def cut(k):
-        n = int(rng.integers(1, 4))
-        edges = np.sort(rng.random(n - 1))
-        return list(np.diff(np.concatenate([[0.0], edges, [1.0]])))
+    cut = random_cuts(11)
 
     on_grid = _drive_learning(fmu, folder, version, lambda k: [1.0])
     off_grid = _drive_learning(fmu, folder, version, cut)
@@ -376,15 +382,10 @@ def _drive_controller(fmu, folder, version, splits, periods=100):
 
 @pytest.mark.parametrize("version", [2, 3])
 def test_a_controller_fmu_stepped_off_the_grid_gives_the_on_grid_commands_bit_for_bit(dvf_fmus, version, tmp_path):
-    import numpy as np
 
     fmu = dvf_fmus[version]
     folder = extract(str(fmu), unzipdir=str(tmp_path / "x"))
-    rng = np.random.default_rng(13)
-
-    def cut(k):
-        n = int(rng.integers(1, 4))
-        return list(np.diff(np.concatenate([[0.0], np.sort(rng.random(n - 1)), [1.0]])))
+    cut = random_cuts(13)
 
     on_grid = _drive_controller(fmu, folder, version, lambda k: [1.0])
     off_grid = _drive_controller(fmu, folder, version, cut)
@@ -453,11 +454,7 @@ def test_the_cell_and_reward_fmus_stepped_off_the_grid_give_the_on_grid_outputs(
             return {**{f"bit[{j + 1}]": bool(b) for j, b in enumerate(r.random(5) < 0.4)},
                     "reward": float(r.normal()), "call": True, "flags": 1 if k == 1 else 0}
         outputs = ["valve", "done"]
-    rng = np.random.default_rng(17)
-
-    def cut(k):
-        n = int(rng.integers(1, 4))
-        return list(np.diff(np.concatenate([[0.0], np.sort(rng.random(n - 1)), [1.0]])))
+    cut = random_cuts(17)
 
     on_grid = _drive(fmu, folder, inputs, outputs, lambda k: [1.0])
     assert len(set(on_grid)) > 2  # the outputs follow the inputs
@@ -467,7 +464,6 @@ def test_the_cell_and_reward_fmus_stepped_off_the_grid_give_the_on_grid_outputs(
 def test_the_fmi3_reward_fmu_gives_the_fmi2_outputs_on_and_off_the_grid(tmp_path):
     import math
 
-    import numpy as np
     from fmpy.validation import validate_fmu
 
     ctl = make_local_controller("q", fmu_layout("surface"), choices=READING.choices)
@@ -480,11 +476,7 @@ def test_the_fmi3_reward_fmu_gives_the_fmi2_outputs_on_and_off_the_grid(tmp_path
         return {"x": 0.0075 + 0.004 * math.sin(0.1 * k), "y": 0.002 + 0.00015 * k}
 
     outputs = ["reward", "call", "flags", "done"]
-    rng = np.random.default_rng(19)
-
-    def cut(k):
-        n = int(rng.integers(1, 4))
-        return list(np.diff(np.concatenate([[0.0], np.sort(rng.random(n - 1)), [1.0]])))
+    cut = random_cuts(19)
 
     two = _drive(fmu2, extract(str(fmu2), unzipdir=str(tmp_path / "a")), inputs, outputs, lambda k: [1.0])
     folder3 = extract(str(fmu3), unzipdir=str(tmp_path / "b"))
@@ -516,11 +508,7 @@ def test_the_fmi3_cell_fmu_gives_the_fmi2_cells_commands_on_and_off_the_grid(tmp
     three = _drive(fmu3, folder3, inputs(lambda j: f"bit_{j + 1}"), ["valve", "done"], lambda k: [1.0])
     assert [(int(v), bool(d)) for v, d in three] == [(int(v), bool(d)) for v, d in two]
     assert len({v for v, _ in two}) > 1
-    rng = np.random.default_rng(23)
-
-    def cut(k):
-        n = int(rng.integers(1, 4))
-        return list(np.diff(np.concatenate([[0.0], np.sort(rng.random(n - 1)), [1.0]])))
+    cut = random_cuts(23)
 
     assert _drive(fmu3, folder3, inputs(lambda j: f"bit_{j + 1}"), ["valve", "done"], cut) == three
 

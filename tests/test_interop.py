@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import fmu_path
+from conftest import fmu_path, run_libcosim
 from fmpy import read_model_description
 
 from co_sim import Plant
@@ -31,45 +31,14 @@ def run_fmpy(layout: str) -> np.ndarray:
     return np.array(rows)
 
 
-def run_libcosim(layout: str) -> np.ndarray:
-    libcosim = pytest.importorskip("libcosimpy")
-    from libcosimpy.CosimExecution import CosimExecution
-    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-    from libcosimpy.CosimManipulator import CosimManipulator
-    from libcosimpy.CosimObserver import CosimObserver
-    from libcosimpy.CosimSlave import CosimLocalSlave
-
-    del libcosim
-    log_output_level(CosimLogLevel.WARNING)
-    path = str(fmu_path(layout))
-    md = read_model_description(path)
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    types = {v.name: v.type for v in md.modelVariables}
-    ex = CosimExecution.from_step_size(step_size=10_000_000)  # ns: 0.01 s
-    slave = ex.add_local_slave(CosimLocalSlave(fmu_path=path, instance_name="plant"))
-    observer = CosimObserver.create_last_value()
-    ex.add_observer(observer)
-    override = CosimManipulator.create_override()
-    ex.add_manipulator(override)
-    for name, value in START.items():
-        if types[name] == "Integer":
-            ex.integer_initial_value(slave, vr[name], int(value))
-        else:
-            ex.real_initial_value(slave, vr[name], float(value))
-    n = sum(1 for v in md.modelVariables if v.name.startswith("valve["))
-    valves = [vr[f"valve[{i + 1}]"] for i in range(n)]
-    out_vr = [vr[k] for k in ("x", "y", "theta", "vx", "vy", "omega")]
-    rows = []
-    for v in schedule(n):
-        override.slave_integer_values(slave, valves, v.tolist())
-        assert ex.step()
-        rows.append(observer.last_real_values(slave, out_vr))
-    return np.array(rows)
+def run_libcosim_schedule(layout: str) -> np.ndarray:
+    n = sum(1 for v in read_model_description(str(fmu_path(layout))).modelVariables if v.name.startswith("valve["))
+    return run_libcosim(fmu_path(layout), START, schedule(n))
 
 
 @pytest.mark.parametrize("layout", ["surface", "strip"])
 def test_libcosim_gives_the_fmpy_trajectory(layout):
-    a, b = run_fmpy(layout), run_libcosim(layout)
+    a, b = run_fmpy(layout), run_libcosim_schedule(layout)
     assert np.abs(a[-1, :2] - a[0, :2]).max() > 1e-4  # the part moves
     rel = np.abs(a - b) / np.maximum(np.abs(a), 1e-12)
     print(f"\n{layout}: max relative difference libcosim vs fmpy {rel.max():.2e} "

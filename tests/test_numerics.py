@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import ROOT, fmu_path
+from conftest import ROOT, fmu_path, run_libcosim
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
@@ -217,43 +217,11 @@ def test_the_importers_tolerance_gives_the_same_10_s_trajectory():
 
 
 def test_libcosim_gives_the_fmpy_trajectory_over_10_s():
-    libcosimpy = pytest.importorskip("libcosimpy")
-    del libcosimpy
-    from fmpy import read_model_description
-    from libcosimpy.CosimExecution import CosimExecution
-    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-    from libcosimpy.CosimManipulator import CosimManipulator
-    from libcosimpy.CosimObserver import CosimObserver
-    from libcosimpy.CosimSlave import CosimLocalSlave
-
-    log_output_level(CosimLogLevel.WARNING)
-    path = str(fmu_path("strip"))
-    md = read_model_description(path)
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    types = {v.name: v.type for v in md.modelVariables}
-    ex = CosimExecution.from_step_size(step_size=10_000_000)  # ns: 0.01 s
-    slave = ex.add_local_slave(CosimLocalSlave(fmu_path=path, instance_name="plant"))
-    observer = CosimObserver.create_last_value()
-    ex.add_observer(observer)
-    override = CosimManipulator.create_override()
-    ex.add_manipulator(override)
-    for name, value in STRIP_START.items():
-        if types[name] == "Real":
-            ex.real_initial_value(slave, vr[name], float(value))
-        elif types[name] == "Boolean":
-            ex.boolean_initial_value(slave, vr[name], bool(value))
-        else:
-            ex.integer_initial_value(slave, vr[name], int(value))
-    nozzles = [v for v in md.modelVariables if v.name.startswith("valve[")]
     with Plant("strip") as plant:
         lay = plant.layout
     valves = np.where(lay.nozzle_axis == 1, np.sign(9.5 - lay.nozzle_xy[:, 1]), 1).astype(int)
-    override.slave_integer_values(slave, [v.valueReference for v in nozzles], valves.tolist())
-    rows = []
-    for _ in range(1000):
-        assert ex.step()
-        rows.append(observer.last_real_values(slave, [vr["x"], vr["y"]]))
-    assert np.abs(np.array(rows) - strip_run_fmpy(None)).max() <= 1e-6
+    rows = run_libcosim(fmu_path("strip"), STRIP_START, np.tile(valves, (1000, 1)), ("x", "y"))
+    assert np.abs(rows - strip_run_fmpy(None)).max() <= 1e-6
 
 
 # every kind of switch: parts straddling nozzles, vertices at the openings' edges, faces at the main jet /

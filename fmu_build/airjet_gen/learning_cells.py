@@ -444,6 +444,15 @@ static const int16_t AIRJET_LEARNING_VIEW[{len(view)}][5] = {{
 """
 
 
+#: the plant's x and y as the FMI 3.0 learning and reward FMUs read them (value references 0 and 1)
+_XY_INPUTS3 = [
+    '    <Float64 name="x" valueReference="0" causality="input" variability="continuous" unit="m" start="0.0" '
+    'description="The plant output x: the centre\'s x, m"/>',
+    '    <Float64 name="y" valueReference="1" causality="input" variability="continuous" unit="m" start="0.0" '
+    'description="The plant output y: the centre\'s y, m"/>',
+]
+
+
 def learning_model_description3(*, token: str, n_cells: int, n_detectors: int, seed: int, max_periods: int,
                                 period: float, provenance: dict) -> str:
     """The surface's learning controller FMU's FMI 3.0 ``modelDescription.xml`` (fmi3_learning.c's variables)."""
@@ -452,10 +461,7 @@ def learning_model_description3(*, token: str, n_cells: int, n_detectors: int, s
     q = quoteattr
     falses, zeros = " ".join(["false"] * n_detectors), " ".join(["0"] * n_cells)
     rows = [
-        '    <Float64 name="x" valueReference="0" causality="input" variability="continuous" unit="m" start="0.0" '
-        'description="The plant output x: the centre\'s x, m"/>',
-        '    <Float64 name="y" valueReference="1" causality="input" variability="continuous" unit="m" start="0.0" '
-        'description="The plant output y: the centre\'s y, m"/>',
+        *_XY_INPUTS3,
         '    <Float64 name="reward" valueReference="2" causality="output" variability="discrete" initial="exact" '
         'start="0.0" description="The reward of the last period, eq. (13) of the paper, from x and y"/>',
         f'    <Boolean name="sensor" valueReference="3" causality="input" variability="discrete" start="{falses}" '
@@ -558,10 +564,7 @@ def cell_model_description3(*, token: str, n_cells: int, seed: int, period: floa
 def reward_model_description3(*, token: str, max_periods: int, period: float) -> str:
     """The reward FMU's FMI 3.0 ``modelDescription.xml`` (fmi3_reward.c's variables)."""
     rows = [
-        '    <Float64 name="x" valueReference="0" causality="input" variability="continuous" unit="m" start="0.0" '
-        'description="The plant output x: the centre\'s x, m"/>',
-        '    <Float64 name="y" valueReference="1" causality="input" variability="continuous" unit="m" start="0.0" '
-        'description="The plant output y: the centre\'s y, m"/>',
+        *_XY_INPUTS3,
         '    <Float64 name="reward" valueReference="2" causality="output" variability="discrete" initial="exact" '
         'start="0.0" description="The reward of the period call due, eq. (13)"/>',
         '    <Boolean name="call" valueReference="3" causality="output" variability="discrete" initial="exact" '

@@ -277,6 +277,22 @@ static int step_bounds(const ModelData *md, int steps, double h, double t, doubl
     return 0;
 }
 
+/* The trial step from t with the proposal h_prop: to t_end when it reaches it (or falls short of it by 1e-12 of the
+ * span; *last is then 1), the proposal otherwise. */
+static double trial_step(double h_prop, double t, double t_end, double span, int *last) {
+    *last = t + h_prop >= t_end || t_end - (t + h_prop) <= 1e-12 * span;
+    return *last ? t_end - t : h_prop;
+}
+
+/* The next proposal after a rejected step of size h and error norm err > 1 (ode45's controller). */
+static double rejected_step(double h, double err) { return h * fmax(0.2, 0.9 * pow(err, -0.2)); }
+
+/* The next proposal after an accepted step of size h, factor fac (step_factor): a step shortened to land on
+ * t_end (last) says nothing against the proposal it was cut from. */
+static double accepted_step(double h_prop, double h, double fac, int last) {
+    return (last && fac >= 1.0) ? fmax(h_prop, h * fac) : h * fac;
+}
+
 /* The step-size factor after an accepted step of error norm err (ode45's controller). */
 static double step_factor(double err, int last_rejected) {
     double fac = err > 0 ? 0.9 * pow(err, -0.2) : 5.0;
@@ -298,12 +314,8 @@ static int integrate_ode45(ModelData *md, double t_end, long cell, int *steps, c
     rhs_mode(md, y, cell, NULL, NULL, k[0]);
     md->n_rhs += 1;
     while (t < t_end) {
-        double h = h_prop;
-        int last = 0;
-        if (t + h >= t_end || t_end - (t + h) <= 1e-12 * span) {
-            h = t_end - t;
-            last = 1;
-        }
+        int last;
+        const double h = trial_step(h_prop, t, t_end, span, &last);
         if (step_bounds(md, ++*steps, h, t, t_end, y, msg, len)) return 1;
         dopri_step(md, y, h, cell, NULL, NULL, k, yn);
         md->n_rhs += 6;
@@ -317,12 +329,11 @@ static int integrate_ode45(ModelData *md, double t_end, long cell, int *steps, c
             md->n_accepted += 1;
             t = last ? t_end : t + h;
             memcpy(y, yn, sizeof(yn));
-            /* a step shortened to land on t_end says nothing against h_prop */
-            h_prop = (last && fac >= 1.0) ? fmax(h_prop, h * fac) : h * fac;
+            h_prop = accepted_step(h_prop, h, fac, last);
             memcpy(k[0], k[6], sizeof(k[6])); /* first same as last */
         } else {
             md->n_rejected += 1;
-            h_prop = h * fmax(0.2, 0.9 * pow(err, -0.2));
+            h_prop = rejected_step(h, err);
             last_rejected = 1;
         }
     }
@@ -426,12 +437,8 @@ static int integrate_located(ModelData *md, double t_end, long cell, int *steps,
     rhs_mode(md, y, cell, NULL, mode, k[0]);
     md->n_rhs += 1;
     while (t < t_end) {
-        double h = h_prop;
-        int last = 0;
-        if (t + h >= t_end || t_end - (t + h) <= 1e-12 * span) {
-            h = t_end - t;
-            last = 1;
-        }
+        int last;
+        const double h = trial_step(h_prop, t, t_end, span, &last);
         if (step_bounds(md, ++*steps, h, t, t_end, y, msg, len)) return 1;
         dopri_step(md, y, h, cell, mode, cont, k, yn);
         md->n_rhs += 6;
@@ -441,7 +448,7 @@ static int integrate_located(ModelData *md, double t_end, long cell, int *steps,
         if (not_finite(md, err, yn, k, h, t, msg, len)) return 1;
         if (err > 1.0) {
             md->n_rejected += 1;
-            h_prop = h * fmax(0.2, 0.9 * pow(err, -0.2));
+            h_prop = rejected_step(h, err);
             last_rejected = 1;
             continue;
         }
@@ -456,7 +463,7 @@ static int integrate_located(ModelData *md, double t_end, long cell, int *steps,
             h_prop = h * fac;
         } else {
             t = last ? t_end : t + h;
-            h_prop = (last && fac >= 1.0) ? fmax(h_prop, h * fac) : h * fac;
+            h_prop = accepted_step(h_prop, h, fac, last);
         }
         memcpy(y, yn, sizeof(yn));
         if (n_changed || th <= 1) { /* on from here with the state's own switches */
