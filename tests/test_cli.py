@@ -76,6 +76,12 @@ def test_bad_option_value_is_one_line_and_exit_2(tmp_path):
      "parameter K = -1: expected a finite Real >= 0"),
     (["simulate", "--task", "stabilization", "--controller", "pvf", "--param", "m=-1"],
      "AirJetStrip.fmu refuses K = 0.00275, m = -1, numerics = 0: [Error] fmi2SetReal: m = -1 must be > 0"),
+    (["simulate", "--task", "stabilization", "--controller", "pvf", "--choice", "numerics=ode45"],
+     "--choice numerics='ode45': expected one of switch-located, paper-ode45"),
+    (["simulate", "--task", "stabilization", "--controller", "pvf", "--param", "numerics=2"],
+     "--param numerics=2: expected 0 (switch-located) or 1 (paper-ode45), or --choice numerics=NAME"),
+    (["simulate", "--task", "stabilization", "--controller", "pvf", "--param", "numerics=1", "--choice",
+      "numerics=switch-located"], "disagree: give one of them"),
     (["readings", "--vary", "fmu.m=1e-6,0"], "--vary fmu.m: AirJetStrip.fmu refuses m = 0: [Error] fmi2SetReal: m = 0 "
                                             "must be > 0"),
     (["readings", "--vary", "beta=2"], "--vary beta = 2.0: expected a number in ]0, 1]"),
