@@ -23,6 +23,7 @@ import re
 import shutil
 import sys
 import tempfile
+import threading
 import weakref
 import zipfile
 import zlib
@@ -386,6 +387,10 @@ ARCHIVE_ERRORS = (zipfile.BadZipFile, zlib.error, EOFError, RuntimeError, NotImp
 MAX_FMU_BYTES = 2**30
 
 
+#: held while fmpy loads an FMU's library: fmpy changes the process's working directory into the library's folder
+#: and back, so a thread that read the working directory meanwhile would restore another plant's folder (which its
+#: close then removes: every later os.getcwd() of the process fails)
+_LOAD_LOCK = threading.Lock()
 #: the folders this process extracted FMUs into and has not removed yet: an object left open (a script or a
 #: notebook cell without ``with``) has its folder removed at the interpreter's exit, silently (_remove_live_folders)
 _LIVE_FOLDERS: set[str] = set()
@@ -616,14 +621,15 @@ class Plant:
         if addLoggerProxy is not None:
             addLoggerProxy(ctypes.byref(self._callbacks))
         ident = self.model_description.coSimulation.modelIdentifier
-        cwd = os.getcwd()
-        try:  # fmpy raises plain exceptions: no binary for this platform, a library that does not load, ...
-            fmu = FMU2Slave(guid=self.model_description.guid, unzipDirectory=self._dir,
-                            modelIdentifier=ident, instanceName=instance_name)
-        except Exception as exc:
-            raise FMUFileError(f"{self.path}: its binary for this platform cannot be loaded ({exc})") from None
-        finally:  # fmpy works in the library's folder while it loads it: a stop then must not leave the process there
-            os.chdir(cwd)
+        with _LOAD_LOCK:  # the working directory is the process's: two threads loading at once must not interleave
+            cwd = os.getcwd()
+            try:  # fmpy raises plain exceptions: no binary for this platform, a library that does not load, ...
+                fmu = FMU2Slave(guid=self.model_description.guid, unzipDirectory=self._dir,
+                                modelIdentifier=ident, instanceName=instance_name)
+            except Exception as exc:
+                raise FMUFileError(f"{self.path}: its binary for this platform cannot be loaded ({exc})") from None
+            finally:  # fmpy works in the library's folder while it loads it: a stop must not leave the process there
+                os.chdir(cwd)
         try:
             fmu.instantiate(callbacks=self._callbacks, loggingOn=False)
         except Exception as exc:  # fmi2Instantiate returned NULL: another GUID, a resources folder it refuses
