@@ -71,7 +71,7 @@ demo: setup
 # package), then the suite on every core
 test: setup system-deps
 	$(PY) -m ruff check .
-	$(PY) -m pytest -n auto --dist loadfile
+	$(PY) tests/own_tmpdir.py -m pytest -n auto --dist loadfile
 
 bench: setup
 	$(PY) benchmarks/bench_fmu.py

@@ -179,3 +179,31 @@ def run_libcosim(fmu, start: dict, valves, outputs=("x", "y", "theta", "vx", "vy
         assert ex.step()
         rows.append(observer.last_real_values(slave, out_vr))
     return np.array(rows)
+
+
+@contextlib.contextmanager
+def local_cluster(space: Path, **options):
+    """A Dask LocalCluster (processes, no dashboard) whose scheduler and workers keep their temporary files in
+    ``space`` (Dask's scratch space and lock files, the workers' AirJet roots), not in the suite's TMPDIR.  A worker
+    the cluster stops while it runs a task dies with its folders; at the close, what it left is what
+    :func:`airjet_ctrl.scratch.sweep_stale` removes (a dead process's root), and nothing else of AirJet's stays."""
+    import tempfile
+
+    distributed = pytest.importorskip("distributed")
+    from airjet_ctrl import scratch
+
+    space.mkdir(parents=True, exist_ok=True)
+    saved = os.environ.get("TMPDIR"), tempfile.tempdir, os.environ.pop("AIRJET_SCRATCH", None)
+    os.environ["TMPDIR"], tempfile.tempdir = str(space), str(space)
+    try:
+        with distributed.LocalCluster(processes=True, dashboard_address=None, local_directory=str(space),
+                                      **options) as cluster:
+            yield cluster
+    finally:
+        tmp, tempfile.tempdir, ours = saved
+        os.environ.pop("TMPDIR", None) if tmp is None else os.environ.__setitem__("TMPDIR", tmp)
+        if ours is not None:
+            os.environ["AIRJET_SCRATCH"] = ours
+    scratch.sweep_stale(space, min_age=0.0)
+    left = sorted(p.name for p in space.iterdir() if p.name.startswith("airjet-"))
+    assert left == [], f"a Dask worker's AirJet folders outlived the sweep: {left}"

@@ -133,8 +133,12 @@ def _import_everything() -> None:
 
 
 def _temp_leftovers() -> set:
-    tmp = Path(tempfile.gettempdir())
-    return {p.name for p in tmp.glob("airjet-*")} | {p.name for p in tmp.glob("tmp*airjet*")}
+    """AirJet's folders in TMPDIR, and in this process's scratch root (which itself lives until the exit)."""
+    from airjet_ctrl import scratch
+
+    tmp, mine = Path(tempfile.gettempdir()), Path(scratch.root())
+    return ({p.name for p in tmp.glob("airjet-*") if p != mine} | {p.name for p in tmp.glob("tmp*airjet*")}
+            | {f"{mine.name}/{p.name}" for p in mine.iterdir()})
 
 
 def _run(argv: list[str], out: Path) -> tuple[int, str, str]:

@@ -24,6 +24,7 @@ from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, initialize, rule, run_state_machine_as_test
 
+from airjet_ctrl import scratch
 from airjet_ctrl.frozen import FrozenLocalPolicy
 from airjet_gen import controllers as gen
 from co_sim.core.master import Simulation
@@ -56,7 +57,7 @@ def controller_fmu(tmp_path_factory):
 
 def _machine(fmu, policy):
     md = read_model_description(str(fmu))
-    folder = extract(str(fmu))
+    folder = extract(str(fmu), unzipdir=scratch.folder("fuzz"))
     sensors = [v.valueReference for v in md.modelVariables if v.name.startswith("sensor[")]
     valves = [v.valueReference for v in md.modelVariables if v.name.startswith("valve[")]
     all_vr = sensors + valves

@@ -7,7 +7,7 @@ import subprocess
 import sys
 
 import pytest
-from conftest import ROOT
+from conftest import ROOT, local_cluster
 
 SWEEP = """
 [sweep]
@@ -24,14 +24,14 @@ def _table(path):
 
 def test_dask_local_cluster_sweep_equals_the_local_pool(tmp_path):
     """The same rows from two processes (seeds batched), one process with every run alone, and Dask."""
-    distributed = pytest.importorskip("dask.distributed")
+    pytest.importorskip("dask.distributed")
     from co_sim.studies.sweep import sweep
 
     cfg = tmp_path / "sweep.toml"
     cfg.write_text(SWEEP)
     local = sweep(cfg, tmp_path / "local", jobs=2)
     sweep(cfg, tmp_path / "one", jobs=1, batch=1)  # one process, every run alone: no batch at all
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
+    with local_cluster(tmp_path / "dask-space", n_workers=2, threads_per_worker=1) as cl:
         on_dask = sweep(cfg, tmp_path / "dask", scheduler=cl.scheduler_address)
     assert len(local) == 4 and all(r["status"] == "ok" for r in local)
     assert _table(tmp_path / "local" / "results.csv") == _table(tmp_path / "dask" / "results.csv")
@@ -171,13 +171,13 @@ def test_a_dask_worker_killed_mid_sweep_loses_no_run(tmp_path):
     import threading
     import time
 
-    distributed = pytest.importorskip("dask.distributed")
+    pytest.importorskip("dask.distributed")
     from co_sim.studies.sweep import sweep
 
     cfg = tmp_path / "sweep.toml"
     cfg.write_text(LONG_SWEEP)
     calm = sweep(cfg, tmp_path / "calm", jobs=2)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
+    with local_cluster(tmp_path / "dask-space", n_workers=2, threads_per_worker=1) as cl:
         pid_of = {n.worker_address: n.process.pid for n in cl.workers.values()}
         killed = []
 

@@ -260,7 +260,7 @@ def test_the_controller_fmu_refuses_bad_calls_without_crashing(trained, tmp_path
     fmu = gen.build_fmu(controller, tmp_path / "c.fmu", {"source": "t"}, partner._fmi2_include(),
                         period=_period(task), work=tmp_path / "work")
     md = read_model_description(str(fmu))
-    d = extract(str(fmu))
+    d = extract(str(fmu), unzipdir=str(tmp_path / "x"))
     lib = ctypes.CDLL(f"{d}/binaries/linux64/AirJetController.so")
     lib.fmi2DoStep.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int]
     assert lib.fmi2DoStep(None, 0.0, 0.01, 1) == 3  # NULL instance: fmi2Error

@@ -12,6 +12,7 @@ from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
 
+from airjet_ctrl import scratch
 from co_sim import Plant
 
 START = {"x0": 0.006, "y0": 0.007, "theta0": 0.2, "vx0": 0.01}
@@ -29,7 +30,8 @@ class Slave3:
         self.md = read_model_description(str(path))
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.n = next(v.dimensions[0].start for v in self.md.modelVariables if v.name == "valve")
-        self.fmu = FMU3Slave(guid=self.md.guid, unzipDirectory=folder or extract(str(path)),
+        folder = folder or extract(str(path), unzipdir=scratch.folder("fmi3"))
+        self.fmu = FMU3Slave(guid=self.md.guid, unzipDirectory=folder,
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="fmi3")
         self.fmu.instantiate()
 
@@ -158,7 +160,8 @@ def test_fmi3_scalar_variant_has_no_arrays_and_gives_the_array_trajectory(layout
     vr = {v.name: v.valueReference for v in md.modelVariables}
     n = sum(1 for v in md.modelVariables if v.name.startswith("valve_"))
     d = sum(1 for v in md.modelVariables if v.name.startswith("sensor_"))
-    s = FMU3Slave(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier=md.coSimulation.modelIdentifier,
+    s = FMU3Slave(guid=md.guid, unzipDirectory=extract(str(path), unzipdir=scratch.folder("fmi3")),
+                  modelIdentifier=md.coSimulation.modelIdentifier,
                   instanceName="scalar")
     s.instantiate()
     s.enterInitializationMode(startTime=0.0)

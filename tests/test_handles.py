@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import ctypes
 import re
-import tempfile
 
 import pytest
 from conftest import BUILD, fmu_path
@@ -20,6 +19,8 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.fmi3 import FMU3Slave
+
+from airjet_ctrl import scratch
 
 
 class Slave2:
@@ -29,7 +30,7 @@ class Slave2:
         path = fmu_path("surface")
         md = read_model_description(str(path), validate=False)
         if folder is None:
-            folder = tempfile.mkdtemp(prefix="airjet-handles-")
+            folder = scratch.folder("handles")
             extract(str(path), folder)
         self.folder, self.log = folder, []
         self._logger = fmi2CallbackLoggerTYPE(lambda env, inst, status, cat, msg: self.log.append(msg.decode()))
@@ -178,7 +179,7 @@ def _slave3(name: str, folder: str, log: list):
 def test_fmi3_freed_foreign_and_by_value_handles_are_refused():
     """FMI 3.0: fmi3DoStep on a freed instance or garbage; fmi3SetFMUState with a freed state or one of another
     instance; fmi3FreeFMUState with the state itself: fmi3Error each, no crash, the log names the case."""
-    folder = tempfile.mkdtemp(prefix="airjet-handles3-")
+    folder = scratch.folder("handles3")
     extract(str(BUILD / "fmi3" / "AirJetSurface.fmu"), folder)
     la, lb = [], []
     a, b = _slave3("a", folder, la), _slave3("b", folder, lb)

@@ -29,6 +29,7 @@ from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, initialize, rule, run_state_machine_as_test
 
+from airjet_ctrl import scratch
 from airjet_ctrl.native import CELL_FLAGS, LearningCell
 from airjet_ctrl.randomness import episode_key
 from co_sim.core.learner_path import library
@@ -245,7 +246,7 @@ class _Mirror:
 
 def _machine(fmu: Path, ctl):
     md = read_model_description(str(fmu))
-    folder = extract(str(fmu))
+    folder = extract(str(fmu), unzipdir=scratch.folder("fuzz"))
     vr = {v.name: v.valueReference for v in md.modelVariables}
     layout = fmu_layout("surface")
     sensors = [vr[f"sensor[{j + 1}]"] for j in range(layout.n_detectors)]

@@ -12,7 +12,6 @@ import math
 import re
 import subprocess
 import sys
-import tempfile
 
 import numpy as np
 import pytest
@@ -21,6 +20,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 
+from airjet_ctrl import scratch
 from co_sim import Plant
 from co_sim.core.errors import FMIError, InputError
 
@@ -144,7 +144,7 @@ class RawSlave:
     def __init__(self, name: str):
         path = fmu_path(name)
         self.md = read_model_description(str(path), validate=False)
-        self.dir = tempfile.mkdtemp(prefix="airjet-raw-")
+        self.dir = scratch.folder("raw")
         extract(str(path), self.dir)
         self.log: list[str] = []
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
@@ -206,7 +206,7 @@ def test_fmi3_set_fmu_state_refuses_a_state_of_another_model():
     for name in ("strip", "surface"):
         path = BUILD / "fmi3" / f"AirJet{name.capitalize()}.fmu"
         md = read_model_description(str(path), validate=False)
-        d = tempfile.mkdtemp(prefix="airjet-raw3-")
+        d = scratch.folder("raw3")
         extract(str(path), d)
         logs[name] = []
         s = FMU3Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ROOT
+from conftest import ROOT, local_cluster
 
 psutil = pytest.importorskip("psutil")
 
@@ -290,47 +290,79 @@ def test_a_signal_inside_signals_held_is_raised_when_the_block_ends_even_with_an
     assert steps == ["the held step ended"] and caught.value.signum == signal.SIGTERM
 
 
-#: the command lines stopped at any moment (each small: a stop lands in the imports, the checks or the work)
+#: the command lines stopped at any moment, and the window (s after the start) the moment is drawn from: from the
+#: interpreter's start-up through the imports, the checks, the workers' start and the work, to the commit of the
+#: small ones.  A signal in the interpreter's own start (its site packages, before the first line of
+#: ``co_sim.cli`` runs: 40 ms on an idle machine, 0.1 s seen under load) is Python's and not AirJet's; it is not
+#: drawn.  ``{sweep}`` is a sweep file with four short runs and two long ones
 ANY_MOMENT = {
-    "simulate": ["simulate", "--task", "stabilization", "--controller", "pvf", "--duration", "3"],
-    "demo": ["demo", "--duration", "1.5"],
-    "export": ["export", "pvf", "--as", "fmu", "--task", "stabilization"],
-    "train": ["train", "--task", "stabilization", "--trials", "6"],
+    "simulate": (["simulate", "--task", "stabilization", "--controller", "pvf", "--duration", "3"], 2.5),
+    "demo": (["demo", "--duration", "1.5"], 2.5),
+    "export": (["export", "pvf", "--as", "fmu", "--task", "stabilization"], 2.5),
+    "bundle": (["bundle", "--policy", "pvf", "--task", "stabilization"], 4.0),
+    "train": (["train", "--task", "stabilization", "--trials", "6"], 3.0),
+    "table1": (["table1", "--runs", "2", "--episodes", "3", "--eval-episodes", "2", "--jobs", "2", "--no-progress"],
+               4.0),
+    "compare": (["compare", "--quick"], 4.0),
+    "reproduce": (["reproduce", "--no-animations", "--quiet"], 4.0),
+    "readings": (["readings", "--quick", "--seeds", "1", "--readings", "weak-damping", "--quiet"], 4.0),
+    "sweep": (["sweep", "{sweep}", "--jobs", "2", "--quiet"], 4.0),
+    "sweep-dask": (["sweep", "{sweep}", "--scheduler", "{scheduler}", "--quiet"], 4.0),
 }
-#: the delays after the start at which the signal is sent, s.  A signal in the interpreter's own start (its site
-#: packages, before the first line of ``co_sim.cli`` runs: 40 ms on an idle machine, 0.1 s seen under load) is
-#: Python's and not AirJet's; it is not drawn
-DELAYS = (0.25, 0.4, 0.55, 0.8, 1.2, 1.8)
-#: the address space each stopped command runs in (ulimit -v)
+#: how a stop comes: a terminal's Ctrl-C (SIGINT to the whole process group, the workers included) or a
+#: SIGTERM to the parent alone (a supervisor's, ``kill``'s)
+HOW = {"SIGINT to the group": signal.SIGINT, "SIGTERM to the parent": signal.SIGTERM}
+#: the address space each stopped command runs in (ulimit -v), set on the command's process: its workers inherit it
 MEMORY_BOUND = 8 * 2**30
 
 
-def _moments(n: int) -> list[tuple[str, int, float]]:
-    every = [(c, s, d) for c in ANY_MOMENT for s in (signal.SIGINT, signal.SIGTERM) for d in DELAYS]
-    order = np.random.default_rng(20261221).permutation(len(every))
-    return [every[i] for i in order[:n]]
+def _moments(n: int) -> list[tuple[str, str, float]]:
+    """``n`` drawn moments for each command and each way of stopping it (seeded: the same moments every run)."""
+    rng = np.random.default_rng(20261225)
+    return [(c, how, round(float(rng.uniform(0.25, ANY_MOMENT[c][1])), 3))
+            for c in ANY_MOMENT for how in HOW for _ in range(n)]
 
 
-@pytest.mark.parametrize("command, signum, delay", _moments(int(__import__("os").environ.get(
-    "AIRJET_STOP_MOMENTS", "10"))))
+@pytest.fixture(scope="module")
+def scheduler(tmp_path_factory):
+    """A Dask scheduler with one worker process (its scratch in a folder of its own), for ``sweep --scheduler``."""
+    with local_cluster(tmp_path_factory.mktemp("dask"), n_workers=1, threads_per_worker=1) as cluster:
+        yield cluster.scheduler_address
+
+
+@pytest.mark.parametrize("command, how, delay", _moments(int(__import__("os").environ.get(
+    "AIRJET_STOP_MOMENTS", "1"))))
 def test_a_command_stopped_at_any_moment_exits_128_plus_the_signal_with_one_line_and_leaves_nothing(
-        tmp_path, command, signum, delay):
-    """SIGINT or SIGTERM at a drawn moment of simulate, demo, export or train (under ulimit -v 8 GiB): exit 0 or
-    128 + the signal with one line, no traceback, nothing half-written in --out (nothing, the checkpoint of train,
-    or a run committed before the stop came), nothing in TMPDIR."""
+        tmp_path, request, command, how, delay):
+    """A terminal's Ctrl-C (SIGINT to the process group) or a SIGTERM to the parent at a drawn moment of every long
+    command, its workers included (under ulimit -v 8 GiB): exit 0 or 128 + the signal with one line, no traceback,
+    nothing half-written in --out (nothing, the checkpoint of train, or a run committed before the stop came), no
+    process left, and nothing in the command's own TMPDIR."""
     import os
     import resource
 
     tmpdir, out = tmp_path / "tmp", tmp_path / "out"
     tmpdir.mkdir()
+    (tmp_path / "sweep.toml").write_text(SWEEP)
+    fill = {"sweep": str(tmp_path / "sweep.toml")}
+    if "{scheduler}" in ANY_MOMENT[command][0]:
+        fill["scheduler"] = request.getfixturevalue("scheduler")
+    args = [a.format(**fill) for a in ANY_MOMENT[command][0]]
+    signum = HOW[how]
 
     def bounded():
         resource.setrlimit(resource.RLIMIT_AS, (MEMORY_BOUND, MEMORY_BOUND))
 
-    proc = _start([*ANY_MOMENT[command], "--out", str(out)], env={**os.environ, "TMPDIR": str(tmpdir)},
-                  preexec_fn=bounded)
+    env = {**os.environ, "TMPDIR": str(tmpdir)}
+    env.pop("AIRJET_SCRATCH", None)
+    proc = _start([*args, "--out", str(out)], env=env, preexec_fn=bounded, start_new_session=True)
     time.sleep(delay)
-    proc.send_signal(signum)
+    seen = _children(proc) if proc.poll() is None else []
+    if how.endswith("group"):
+        with __import__("contextlib").suppress(ProcessLookupError):
+            os.killpg(proc.pid, signum)
+    else:
+        proc.send_signal(signum)
     _, err = proc.communicate(timeout=60)
     assert "Traceback" not in err, err
     assert proc.returncode in (0, 128 + signum), (proc.returncode, err)
@@ -339,11 +371,15 @@ def test_a_command_stopped_at_any_moment_exits_128_plus_the_signal_with_one_line
         assert f"stopped by {signal.Signals(signum).name}" in err, err
         left = sorted(p.name for p in out.iterdir()) if out.exists() else []
         # nothing half-written: --out holds nothing, or (a stop that came after the commit) the whole run with its
-        # marker; a stopped train keeps its checkpoint (and says so)
+        # marker; a stopped train keeps its checkpoint, a stopped sweep its table of finished and not-run rows
         if ".airjet-complete" not in left:
-            assert set(left) <= ({"checkpoint.npz"} if command == "train" else set()), left
+            kept = {"train": {"checkpoint.npz"}, "sweep": {"results.csv"}, "sweep-dask": {"results.csv"}}
+            assert set(left) <= kept.get(command, set()), left
         assert not [n for n in left if n.startswith(".airjet-tmp-")], left
-    assert not list(tmpdir.iterdir()), sorted(p.name for p in tmpdir.iterdir())
+    time.sleep(0.2)
+    alive = [c.pid for c in seen if c.is_running() and c.status() != psutil.STATUS_ZOMBIE]
+    assert alive == [], f"child processes survived: {alive}"
+    assert not list(tmpdir.iterdir()), sorted(str(p.relative_to(tmpdir)) for p in tmpdir.rglob("*"))
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])

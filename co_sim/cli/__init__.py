@@ -44,12 +44,14 @@ def _said_stop(signum: int) -> int:
     return 128 + signum
 
 
-def main(argv: list[str] | None = None, *, _after=None) -> int:
+def main(argv: list[str] | None = None, *, _after=None, _own_process: bool = False) -> int:
     """Run one ``airjet`` command: 0 on success, 2 with one line on stderr for a refused input, 128 + the
     signal when stopped (SIGINT, SIGTERM), at any moment after the call.
 
     The signal handlers in force before the call are restored after it (``_after``: :func:`program`'s
-    instead: the handler for a stop that comes once the command is done).
+    instead: the handler for a stop that comes once the command is done; ``_own_process``: the process is this
+    command's, and every temporary file it and its children make goes into its scratch root,
+    :func:`airjet_ctrl.scratch.adopt`, removed at exit).
     """
     held = threading.current_thread() is threading.main_thread()
     _FIRED.clear()
@@ -57,6 +59,11 @@ def main(argv: list[str] | None = None, *, _after=None) -> int:
     try:
         try:
             from .command import main as run
+
+            if _own_process:
+                from airjet_ctrl.scratch import adopt
+
+                adopt()
         except BaseException:
             # a stop during the imports: a library may have turned it into another error (numpy's import makes it
             # an ImportError); nothing was made yet
@@ -77,7 +84,7 @@ def program() -> None:
     """The ``airjet`` program (its console script, and ``python -m co_sim.cli``): :func:`main`, then exit with its
     code. A stop that arrives once the command is done, while Python exits, is ignored: the command's outputs
     are whole and its exit code stands (else Python's default handlers would end it by the signal)."""
-    raise SystemExit(main(sys.argv[1:], _after=signal.SIG_IGN))
+    raise SystemExit(main(sys.argv[1:], _after=signal.SIG_IGN, _own_process=True))
 
 
 def __getattr__(name: str):

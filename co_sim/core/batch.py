@@ -91,7 +91,7 @@ class BatchPlant:
         self._dir = None
         self.plants: list[Plant] = []
         try:
-            self._dir = _extract(path, prefix="airjet-batch-")
+            self._dir = _extract(path, kind="batch")
             for r in range(n):
                 self.plants.append(Plant(path, parameters, tolerance=tolerance, instance_name=f"plant{r}",
                                          extracted=self._dir))

@@ -13,14 +13,11 @@ step (``DefaultExperiment/@stepSize``), read here and nowhere else.
 
 from __future__ import annotations
 
-import atexit
 import ctypes
 import itertools
 import math
 import numbers
 import os
-import re
-import shutil
 import sys
 import tempfile
 import threading
@@ -36,6 +33,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2LastSuccessfulTime
 
+from airjet_ctrl import scratch
 from airjet_ctrl.layout import Layout
 from airjet_ctrl.readers import finite_number
 
@@ -340,7 +338,9 @@ def _convert(name: str, var, value):
         lo = float(var.min) if var.min is not None else -math.inf
         hi = float(var.max) if var.max is not None else math.inf
         if not (finite_number(value) and lo <= value <= hi):
-            raise InputError(f"parameter {name} = {show_value(value)}: expected a finite Real{_range_text(lo, hi)}")
+            why = f" ({var.description})" if finite_number(value) and var.description else ""
+            raise InputError(f"parameter {name} = {show_value(value)}: expected a finite Real{_range_text(lo, hi)}"
+                             f"{why}")
         return float(value)
     raise InputError(f"parameter {name}: variables of type {type_} cannot be set")  # pragma: no cover
 
@@ -391,81 +391,20 @@ MAX_FMU_BYTES = 2**30
 #: and back, so a thread that read the working directory meanwhile would restore another plant's folder (which its
 #: close then removes: every later os.getcwd() of the process fails)
 _LOAD_LOCK = threading.Lock()
-#: the folders this process extracted FMUs into and has not removed yet: an object left open (a script or a
-#: notebook cell without ``with``) has its folder removed at the interpreter's exit, silently (_remove_live_folders)
-_LIVE_FOLDERS: set[str] = set()
-
-
 def _release(folder: str | None) -> None:
-    """Remove an extracted FMU's folder (once; a folder already gone is no error)."""
-    if folder:
-        shutil.rmtree(folder, ignore_errors=True)
-        _LIVE_FOLDERS.discard(folder)
+    """Remove an extracted FMU's folder at once (a folder already gone is no error); an unclosed object's goes
+    with the process's scratch root at exit (:mod:`airjet_ctrl.scratch`)."""
+    scratch.release(folder)
 
 
-#: a folder of ours in TMPDIR: airjet-<kind>-<pid of the process that made it>-<random>
-_OUR_FOLDER = re.compile(r"^airjet-[a-z0-9]+-(\d+)-")
-#: a stale folder is at least this old (s) before the sweep removes it
-STALE_AGE = 60.0
-_swept = False
-
-
-def sweep_stale_folders(folder: str | None = None, min_age: float = STALE_AGE) -> list[str]:
-    """Remove the extraction folders in ``folder`` (default: TMPDIR) that processes which no longer exist left
-    behind (a SIGKILL, an out-of-memory kill, a power cut): ``airjet-<kind>-<pid>-*`` of this user, whose pid is
-    not alive, untouched for ``min_age`` s.  A live process's folder, another user's and a young one are never
-    touched.  Returns the folders removed."""
-    import time
-
-    root = Path(folder or tempfile.gettempdir())
-    removed = []
-    try:
-        entries = list(os.scandir(root))
-    except OSError:
-        return removed
-    now = time.time()
-    for entry in entries:
-        m = _OUR_FOLDER.match(entry.name)
-        if not m or not entry.is_dir(follow_symlinks=False):
-            continue
-        pid = int(m.group(1))
-        try:
-            st = entry.stat(follow_symlinks=False)
-        except OSError:
-            continue
-        if pid == os.getpid() or st.st_uid != os.getuid() or now - st.st_mtime < min_age or _alive(pid):
-            continue
-        shutil.rmtree(entry.path, ignore_errors=True)
-        removed.append(entry.path)
-    return removed
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except (PermissionError, OverflowError, OSError):
-        return True  # someone's, or not a pid we can ask about: not ours to remove
-    return True
-
-
-@atexit.register
-def _remove_live_folders() -> None:
-    """At exit (before the interpreter's teardown, so nothing here imports or prints): every folder left."""
-    for folder in list(_LIVE_FOLDERS):
-        shutil.rmtree(folder, ignore_errors=True)
-    _LIVE_FOLDERS.clear()
-
-
-def _extract(path: Path, prefix: str = "airjet-fmu-") -> str:
-    """``path`` extracted into a new temporary folder (``prefix*``), removed again if anything fails; the
-    machine's refusals (a full disk, a file-size limit, an unwritable TMPDIR) as one :class:`MachineError`, an
-    archive that claims more than :data:`MAX_FMU_BYTES` or is damaged as an :class:`FMUFileError`."""
+def _extract(path: Path, kind: str = "fmu") -> str:
+    """``path`` extracted into a new folder ``<kind>-*`` of the process's scratch root, removed again if anything
+    fails; the machine's refusals (a full disk, a file-size limit, an unwritable TMPDIR) as one
+    :class:`MachineError`, an archive that claims more than :data:`MAX_FMU_BYTES` or is damaged as an
+    :class:`FMUFileError`."""
 
     from airjet_ctrl.errors import MACHINE_ERRNOS, MachineError
 
-    global _swept
     try:
         with zipfile.ZipFile(path) as z:
             claimed = sum(m.file_size for m in z.infolist())
@@ -476,11 +415,7 @@ def _extract(path: Path, prefix: str = "airjet-fmu-") -> str:
                            f"{MAX_FMU_BYTES} (AirJet's own hold about 1 MB)")
     folder, done = None, False
     try:
-        if not _swept:  # once per process: what killed processes left
-            _swept = True
-            sweep_stale_folders()
-        folder = tempfile.mkdtemp(prefix=f"{prefix}{os.getpid()}-")
-        _LIVE_FOLDERS.add(folder)
+        folder = scratch.folder(kind)
         extract(str(path), folder)
         done = True
         return folder
@@ -489,7 +424,8 @@ def _extract(path: Path, prefix: str = "airjet-fmu-") -> str:
     except OSError as exc:
         if exc.errno not in MACHINE_ERRNOS and not isinstance(exc, FileNotFoundError):
             raise
-        raise MachineError(f"{path}: cannot be extracted into {tempfile.gettempdir()}: {exc.strerror or exc} (a full "
+        where = os.path.dirname(folder) if folder else tempfile.gettempdir()
+        raise MachineError(f"{path}: cannot be extracted into {where}: {exc.strerror or exc} (a full "
                            "disk, a file-size limit or an unwritable temporary folder; TMPDIR names another)") from None
     finally:
         if folder is not None and not done:  # a half-extracted folder (or an interrupted one) is not left behind

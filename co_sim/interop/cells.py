@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from airjet_ctrl import scratch
 from airjet_ctrl.controller import Controller
 from airjet_ctrl.learners import SOaN
 from airjet_ctrl.local import OptionsController, local_observations
@@ -461,7 +462,7 @@ def build_learning_fmu(out: Path, controller: OptionsController, reading, *, con
             lc.cell_model_description3(token=guid, n_cells=layout.n_nozzles, seed=seed, period=period,
                                        provenance=about) if kind == "AirJetLearningCell3" else \
             lc.reward_model_description3(token=guid, max_periods=limit, period=period)
-        with tempfile.TemporaryDirectory(prefix="airjet-learning-fmu-") as tmp:
+        with tempfile.TemporaryDirectory(prefix="learning-fmu-", dir=scratch.root()) as tmp:
             return lc.build_learning_fmu3(out, config, headers, md3, _fmi2_include(), Path(tmp) / "fmu", kind=kind)
     md = {"AirJetLearningController": lambda: lc.learning_model_description(
               guid=guid, n_cells=layout.n_nozzles, n_detectors=layout.n_detectors, seed=seed, max_periods=limit,
@@ -469,7 +470,7 @@ def build_learning_fmu(out: Path, controller: OptionsController, reading, *, con
           "AirJetLearningCell": lambda: lc.cell_model_description(guid=guid, n_cells=layout.n_nozzles, seed=seed,
                                                                   period=period, provenance=about),
           "AirJetReward": lambda: lc.reward_model_description(guid=guid, max_periods=limit, period=period)}[kind]()
-    with tempfile.TemporaryDirectory(prefix="airjet-learning-fmu-") as tmp:
+    with tempfile.TemporaryDirectory(prefix="learning-fmu-", dir=scratch.root()) as tmp:
         return lc.build_kind_fmu(out, kind, config, headers, md, _fmi2_include(), Path(tmp) / "fmu")
 
 

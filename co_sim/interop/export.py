@@ -39,6 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
+from airjet_ctrl import scratch
 from airjet_ctrl.controller import VALVE_DTYPE, Controller
 from airjet_ctrl.policies import load_policy
 from airjet_ctrl.policy_files import PolicyFileError, controller_kind, file_checksum, read_policy
@@ -436,9 +437,12 @@ def run_fmi3_closed_loop(plant_fmu: Path, controller_fmu: Path, parameters: dict
     from fmpy import extract, read_model_description
     from fmpy.fmi3 import FMU3Slave
 
+    folders = []
+
     def slave(path, name):
         md = read_model_description(str(path))
-        fmu = FMU3Slave(guid=md.guid, unzipDirectory=extract(str(path)),
+        folders.append(extract(str(path), unzipdir=scratch.folder("fmu3")))
+        fmu = FMU3Slave(guid=md.guid, unzipDirectory=folders[-1],
                         modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
         fmu.instantiate()
         fmu.enterInitializationMode(startTime=0.0)
@@ -483,6 +487,8 @@ def run_fmi3_closed_loop(plant_fmu: Path, controller_fmu: Path, parameters: dict
     for fmu in (plant, ctrl):
         fmu.terminate()
         fmu.freeInstance()
+    for folder in folders:
+        scratch.release(folder)
     return {"state": np.array(states), "valves": np.array(applied, dtype=np.int8)}
 
 

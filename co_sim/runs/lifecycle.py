@@ -39,6 +39,7 @@ from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
+from airjet_ctrl import scratch
 from airjet_ctrl.errors import InputError
 
 from .stops import Interrupted, send_again, swallowed_here
@@ -150,11 +151,15 @@ class WorkerPool:
 
     def __init__(self, workers: int):
         self.workers = workers
+        scratch.root()  # made before the workers start: theirs nest in it, and go with it
         self.executor = ProcessPoolExecutor(max_workers=workers, initializer=_worker_init, initargs=(os.getpid(),))
         self._ok = False
+        self._pids: set[int] = set()  # every worker this pool started (a broken pool forgets its processes)
 
     def submit(self, fn: Callable, *args):
-        return self.executor.submit(fn, *args)
+        future = self.executor.submit(fn, *args)
+        self._pids.update(getattr(self.executor, "_processes", None) or {})
+        return future
 
     @property
     def broken(self) -> bool:
@@ -170,6 +175,7 @@ class WorkerPool:
                            window or 2 * self.workers, _wait_any)
 
     def close(self, kill: bool) -> None:
+        """Stop the workers (``kill``: at once) and remove the folders they made (:mod:`airjet_ctrl.scratch`)."""
         procs = list((getattr(self.executor, "_processes", None) or {}).values())
         if kill:
             for p in procs:
@@ -181,6 +187,7 @@ class WorkerPool:
                     p.join(2.0)  # reap: no zombie left behind
         else:
             self.executor.shutdown(wait=True)
+        scratch.remove_roots_of(self._pids | {p.pid for p in procs if p.pid is not None})
 
     def __enter__(self):
         return self
@@ -302,19 +309,6 @@ def list_in_marker(folder: Path, names: list[str]) -> bool:
         os.close(fd)
 
 
-def _alive(pid: int) -> bool:
-    """Whether a process ``pid`` exists (one of another user counts as alive)."""
-    if pid <= 0:
-        return True
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
 _WRITE_ERRNOS = {errno.ENOSPC, errno.EFBIG, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM, errno.EIO}
 
 
@@ -363,7 +357,7 @@ class OutputFolder:
         """
         for entry in self.out.iterdir():
             match = _STAGE_NAME.match(entry.name) or _TEMP_NAME.match(entry.name)
-            if match is None or _alive(int(match.group(1))):  # not ours, or its process lives
+            if match is None or scratch.alive(int(match.group(1))):  # not ours, or its process lives
                 continue
             if entry.is_dir() and not entry.is_symlink():
                 shutil.rmtree(entry, ignore_errors=True)

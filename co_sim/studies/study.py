@@ -42,6 +42,7 @@ from pathlib import Path
 import numpy as np
 
 import airjet_ctrl
+from airjet_ctrl import scratch
 from airjet_ctrl.errors import InputError
 from airjet_ctrl.randomness import CounterStream, episode_key
 from co_sim.core.learner_path import default_path, progress_note
@@ -411,7 +412,7 @@ def job_learned(task_name: str, reading: Reading, seeds: list[int], trials: int)
     hyper = _hyper(reading.choices, f"fig{task.figure}")
     cfgs = [TrainConfig.paper(task_name, trials=trials, seed=s, checkpoint_every=trials,
                               tiling_step_mm=reading.tiling_step(task), **hyper) for s in seeds]
-    with tempfile.TemporaryDirectory(prefix="airjet-study-") as tmp:
+    with tempfile.TemporaryDirectory(prefix="study-", dir=scratch.root()) as tmp:
         outs = [Path(tmp) / f"seed-{s}" for s in seeds]
         results = train_batch(task, cfgs, outs, progress=False, reading=reading)
     out = {}

@@ -87,6 +87,14 @@ class Variable:
         return "discrete"
 
 
+#: the physical bounds of the part and the air (a reading: the paper gives none; fmu_build/MODEL.md, "Ranges"):
+#: the micromanipulator's part is millimetres across and milligrams heavy; these bounds are three orders and more
+#: above it, and refuse only values no air-jet surface can hold (K = 1e30 failed inside the first step, m = 1e30
+#: froze the part silently)
+MAX_MASS = 1.0  # kg
+MAX_LENGTH = 1.0  # m: the part's size, a jet's reach and opening
+SPEED_OF_SOUND = 343.0  # m/s, in air at 20 C: the model's jets are incompressible flows, below it
+
 #: the largest start speed, m/s: the air cannot drive the part much faster than the main jet (5.5 m/s); a start
 #: above twice that is no state of this model (a reading: fmu_build/MODEL.md, "Ranges")
 MAX_START_SPEED = 10.0
@@ -101,21 +109,32 @@ def variables(layout: dict) -> list[Variable]:
     y_mid = 0.5 * (area["y_min"] + area["y_max"]) * 1e-3
     P = "parameter"
     v = [
-        Variable("m", "Real", P, "Object's mass m (appendix A: 6.6e-3 g)", "m", 6.6e-6, "kg", positive=True),
-        Variable("J", "Real", P, "Object's moment of inertia J about z (appendix A: 0.05 g.mm2)", "J", 5e-11, "kg.m2", positive=True),
-        Variable("Cx", "Real", P, "Drag coefficient C_x of eq. (1)", "Cx", 1.11, None, min=0.0),
-        Variable("rho", "Real", P, "Air density rho of eq. (1)", "rho", 1.3, "kg/m3", min=0.0),
-        Variable("eta", "Real", P, "Air viscosity eta of eq. (6)", "eta", 1.81e-5, "Pa.s", min=0.0),
-        Variable("K", "Real", P, "Geometric viscosity coefficient K of eq. (6), read as a length (appendix A: 2.75, unit not given; read as mm)", "K", 2.75e-3, "m", min=0.0),
-        Variable("l", "Real", P, "Object's thickness l (height of each face)", "l", 0.25e-3, "m", positive=True),
-        Variable("R", "Real", P, "Object's circumradius (the cylinder of 2 mm diameter)", "R", 1e-3, "m", positive=True),
+        Variable("m", "Real", P, "Object's mass m (appendix A: 6.6e-3 g; at most 1 kg: no air-jet surface lifts more)", "m", 6.6e-6, "kg",
+                 positive=True, max=MAX_MASS),
+        Variable("J", "Real", P, "Object's moment of inertia J about z (appendix A: 0.05 g.mm2; at most that of 1 kg at 1 m)", "J",
+                 5e-11, "kg.m2", positive=True, max=MAX_MASS * MAX_LENGTH**2),
+        Variable("Cx", "Real", P, "Drag coefficient C_x of eq. (1) (at most 10: a body's drag coefficient is of order 1)", "Cx", 1.11, None,
+                 min=0.0, max=10.0),
+        Variable("rho", "Real", P, "Air density rho of eq. (1) (at most water's, 1000 kg/m3)", "rho", 1.3, "kg/m3", min=0.0,
+                 max=1000.0),
+        Variable("eta", "Real", P, "Air viscosity eta of eq. (6) (at most 1 Pa.s, a thousand times water's)", "eta", 1.81e-5, "Pa.s",
+                 min=0.0, max=1.0),
+        Variable("K", "Real", P, "Geometric viscosity coefficient K of eq. (6), read as a length (appendix A: 2.75, unit not given; read as mm; at most 1 km: the readings span 2.75 mm to 2.75 m, and beyond 1 km the damping time m/(K eta) of the paper's part falls under 1 ms)", "K", 2.75e-3, "m", min=0.0, max=1000.0),
+        Variable("l", "Real", P, "Object's thickness l (height of each face; at most 1 m)", "l", 0.25e-3, "m", positive=True,
+                 max=MAX_LENGTH),
+        Variable("R", "Real", P, "Object's circumradius (the cylinder of 2 mm diameter; at most 1 m)", "R", 1e-3, "m", positive=True,
+                 max=MAX_LENGTH),
         Variable("N", "Integer", P, "Number of faces of the polygon that models the object", "N", 21, None, min=3, max=64),
-        Variable("v_jet", "Real", P, "Eq. (3): speed of the main jet at the nozzle (5500 mm/s)", "v_jet", 5.5, "m/s", min=0.0),
-        Variable("c_jet", "Real", P, "Eq. (3): the main jet decays as exp(-d^2/c_jet) (3.38 mm2)", "c_jet", 3.38e-6, "m2", positive=True),
-        Variable("v_counter", "Real", P, "Eq. (3): speed of the counter-jet at the nozzle (1000 mm/s)", "v_counter", 1.0, "m/s", min=0.0),
-        Variable("c_counter", "Real", P, "Eq. (3): the counter-jet decays as exp(-d^2/c_counter) (0.08 mm2)", "c_counter", 0.08e-6, "m2", positive=True),
-        Variable("reach", "Real", P, "Faces farther than this from a nozzle along its jet get no thrust from it", "reach", 5e-3, "m", min=0.0),
-        Variable("nozzle_opening", "Real", P, "Lateral span of a nozzle's opening (the wet area's width)", "nozzle_opening", 1e-3, "m", positive=True),
+        Variable("v_jet", "Real", P, "Eq. (3): speed of the main jet at the nozzle (5500 mm/s; at most 343 m/s: the jets are incompressible, below the speed of sound)", "v_jet", 5.5, "m/s", min=0.0, max=SPEED_OF_SOUND),
+        Variable("c_jet", "Real", P, "Eq. (3): the main jet decays as exp(-d^2/c_jet) (3.38 mm2; at most 1 m2)", "c_jet", 3.38e-6, "m2",
+                 positive=True, max=MAX_LENGTH**2),
+        Variable("v_counter", "Real", P, "Eq. (3): speed of the counter-jet at the nozzle (1000 mm/s; at most 343 m/s, the speed of sound)", "v_counter", 1.0, "m/s", min=0.0, max=SPEED_OF_SOUND),
+        Variable("c_counter", "Real", P, "Eq. (3): the counter-jet decays as exp(-d^2/c_counter) (0.08 mm2; at most 1 m2)", "c_counter", 0.08e-6,
+                 "m2", positive=True, max=MAX_LENGTH**2),
+        Variable("reach", "Real", P, "Faces farther than this from a nozzle along its jet get no thrust from it (at most 1 m)", "reach", 5e-3,
+                 "m", min=0.0, max=MAX_LENGTH),
+        Variable("nozzle_opening", "Real", P, "Lateral span of a nozzle's opening (the wet area's width; at most 1 m)", "nozzle_opening", 1e-3, "m",
+                 positive=True, max=MAX_LENGTH),
         Variable("failure_probability", "Real", P, "Probability that an elementary force f_{i,n} is zeroed (actuator failure)", "failure_probability", 0.05, None, min=0.0, max=1.0),
         Variable("failure_period", "Real", P, "Failures are redrawn on a fixed time grid of this period", "failure_period", 0.01, "s", positive=True),
         Variable("seed", "Integer", P, "Seed of the failure draws and of the nozzle gains", "seed", 0, None),
