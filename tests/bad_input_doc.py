@@ -63,8 +63,8 @@ SECTIONS = [
      "A bad option value prints one line `airjet CMD: error: ...` naming the option and the expected "
      "form, exits with code 2, prints no traceback and makes no output folder; an existing output is "
      "never overwritten without `--force`.",
-     ["test_cli.py", "test_sweep_validation.py", "test_atomic_outputs.py", "test_signals.py", "test_readings.py",
-      "test_sweep_keys.py"]),
+     ["test_cli.py", "test_sweep_validation.py", "test_atomic_outputs.py", "test_full_disk.py", "test_signals.py",
+      "test_readings.py", "test_sweep_keys.py", "test_left_open.py"]),
     ("Animations (`airjet animate`, `simulate --animate`)",
      "A run folder that is not one of `airjet simulate` (a file missing, a column missing, a command or "
      "detector string of the wrong length) is refused with an `AnimationError` naming the file and line; "

@@ -73,7 +73,7 @@ def test_bad_option_value_is_one_line_and_exit_2(tmp_path):
     (["simulate", "--task", "stabilization", "--controller", "pvf", "--param", "Q=1"],
      "unknown parameter 'Q' of AirJetStrip.fmu; known: Cx, J, K"),
     (["simulate", "--task", "stabilization", "--controller", "pvf", "--param", "K=-1"],
-     "parameter K = -1: expected a finite Real >= 0"),
+     "parameter K = -1: expected a finite Real in [0, 1000] (Geometric viscosity coefficient K"),
     (["simulate", "--task", "stabilization", "--controller", "pvf", "--param", "m=-1"],
      "AirJetStrip.fmu refuses K = 0.00275, m = -1, numerics = 0: [Error] fmi2SetReal: m = -1 must be > 0"),
     (["simulate", "--task", "stabilization", "--controller", "pvf", "--choice", "numerics=ode45"],

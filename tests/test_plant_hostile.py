@@ -326,8 +326,16 @@ PARAMETER_CASES = [
     ({"m": math.nan}, r"^parameter m = nan: expected a finite Real"),
     ({"y0": math.inf}, r"^parameter y0 = inf: expected a finite Real"),
     ({"m": "1e-6"}, r"^parameter m = '1e-6': expected a finite Real"),
-    ({"failure_probability": 1.5}, r"^parameter failure_probability = 1\.5: expected a finite Real in \[0, 1\]$"),
-    ({"Cx": -1.0}, r"^parameter Cx = -1\.0: expected a finite Real >= 0$"),
+    ({"failure_probability": 1.5},
+     r"^parameter failure_probability = 1\.5: expected a finite Real in \[0, 1\] \(Probability"),
+    ({"Cx": -1.0}, r"^parameter Cx = -1\.0: expected a finite Real in \[0, 10\] \(Drag coefficient"),
+    # finite but absurd: refused with the physical bound and its reason (the FMU declares the same maximum)
+    ({"K": 1e30}, r"^parameter K = 1e\+30: expected a finite Real in \[0, 1000\] \(.*at most 1 km"),
+    ({"m": 1e30}, r"^parameter m = 1e\+30: expected a finite Real <= 1 \(.*at most 1 kg: no air-jet surface"),
+    ({"J": 1e308}, r"^parameter J = 1e\+308: expected a finite Real <= 1 \("),
+    ({"v_jet": 1e4}, r"^parameter v_jet = 10000\.0: expected a finite Real in \[0, 343\] \(.*speed of sound"),
+    ({"rho": 1e308}, r"^parameter rho = 1e\+308: expected a finite Real in \[0, 1000\] \(.*water's"),
+    ({"eta": 10.0}, r"^parameter eta = 10\.0: expected a finite Real in \[0, 1\] \("),
     ({"lock_x": 2}, r"^parameter lock_x = 2: expected a Boolean \(True, False, 0 or 1\)$"),
     ({"lock_x": "yes"}, r"^parameter lock_x = 'yes': expected a Boolean"),
     ({"lock_x": 0.5}, r"^parameter lock_x = 0\.5: expected a Boolean"),
@@ -394,3 +402,24 @@ def test_plant_wraps_fmi_errors_of_raw_integer_sets():
     with Plant("strip") as p:
         with pytest.raises(FMIError, match=r"max_steps = 2147483647 is outside"):
             p.call("setInteger", [p.vr("max_steps")], [2**31 - 1])
+
+
+@pytest.mark.parametrize("name, value", [("K", 1e30), ("m", 1e30), ("v_jet", 1e4), ("rho", 1e308), ("R", 2.0)])
+def test_the_fmu_itself_refuses_finite_but_absurd_parameters(name, value):
+    """An importer that bypasses co_sim (fmi2SetReal straight on the FMU) with a finite value beyond the declared
+    physical maximum: fmi2Error and one logged message naming the parameter and the bound; the parameter keeps its
+    value."""
+    slave = RawSlave("strip")
+    try:
+        slave.fmu.reset()
+        slave.fmu.setupExperiment(startTime=0.0)
+        slave.fmu.enterInitializationMode()
+        before = slave.reals(name)
+        with pytest.raises(FMICallException) as info:
+            slave.fmu.setReal([slave.vr[name]], [value])
+        assert info.value.status == 3
+        assert any(re.search(rf"fmi2SetReal: {name} = .* (must be|is above|outside|<=|\[)", m) for m in slave.log), \
+            slave.log
+        assert slave.reals(name) == before
+    finally:
+        slave.close()

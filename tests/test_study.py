@@ -344,7 +344,7 @@ def test_vary_takes_fmu_parameters_checked_against_both_fmus():
     assert len(_work(rows, [1], STUDY_FULL)) == 3 * len(_work(rows[:1], [1], STUDY_FULL))
     with pytest.raises(InputError, match=r"--vary fmu.mass: unknown parameter 'mass' of AirJetStrip.fmu"):
         parse_vary(["fmu.mass=1"])
-    with pytest.raises(InputError, match=r"--vary fmu.K: parameter K = -1.0: expected a finite Real >= 0"):
+    with pytest.raises(InputError, match=r"--vary fmu.K: parameter K = -1.0: expected a finite Real in \[0, 1000\]"):
         parse_vary(["fmu.K=-1.0"])
     with pytest.raises(InputError, match=r"--vary fmu.m: AirJetStrip.fmu refuses m = -1: .*m = -1 must be > 0"):
         parse_vary(["fmu.m=-1"])  # a rule the model description cannot state: the FMU's own

@@ -17,7 +17,7 @@ HEAD = '[sweep]\ntask = "conveying-local"\ncontroller = "q"\n'
     (HEAD + 'episodes = "ten"\n', "episodes = 'ten': expected a whole number of episodes in [1, 100000]"),
     (HEAD + 'reading = "K-in-km"\n', "reading = 'K-in-km': expected one of weak-damping, strong-damping"),
     (HEAD + "fmu.Q = [1.0]\n", "fmu.Q: unknown parameter 'Q' of AirJetSurface.fmu; known: Cx, J, K"),
-    (HEAD + "fmu.K = [2.75e-3, -1.0]\n", "fmu.K: parameter K = -1.0: expected a finite Real >= 0"),
+    (HEAD + "fmu.K = [2.75e-3, -1.0]\n", "fmu.K: parameter K = -1.0: expected a finite Real in [0, 1000]"),
     (HEAD + "fmu.m = [6.6e-6, 0.0]\n", "AirJetSurface.fmu refuses K = 0.00275, m = 0.0: [Error] fmi2SetReal: m = 0 "
      "must be > 0"),
     (HEAD + 'fmu.K = "big"\n', "fmu.K = 'big': expected a number (or true/false)"),

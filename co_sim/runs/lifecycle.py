@@ -268,7 +268,26 @@ def check_out(path: Path, option: str = "--out") -> Path:
         os.rmdir(tempfile.mkdtemp(prefix=".airjet-probe-", dir=existing))
     except OSError as exc:
         raise OutputError(f"{option} {text}: cannot write in {existing} ({exc.strerror})") from None
+    free = _free_bytes(existing)
+    if free is not None and free < MIN_FREE_BYTES:  # a full disk, before minutes of computing
+        raise OutputError(f"{option} {text}: No space left on device: the disk of {existing} has {free} bytes "
+                          f"free; AirJet needs at least {MIN_FREE_BYTES} free before it computes (free some, or "
+                          "choose another folder)")
     return path
+
+
+#: the least free space --out's disk must have before a command computes, bytes: a full disk is refused at once,
+#: not after minutes of work (a disk that fills while the outputs are written is refused then, the earlier ones kept)
+MIN_FREE_BYTES = 64 * 1024
+
+
+def _free_bytes(folder: Path) -> int | None:
+    """The bytes this process may still write on ``folder``'s disk (None where the system does not say)."""
+    try:
+        st = os.statvfs(folder)
+    except OSError:
+        return None
+    return st.f_bavail * st.f_frsize if os.geteuid() != 0 else st.f_bfree * st.f_frsize
 
 
 def unique_temp(path: Path) -> Path:
