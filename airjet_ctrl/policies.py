@@ -19,18 +19,28 @@ allocated before its size is checked):
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
+
+import numpy as np
 
 from .errors import InputError
 from .layout import Layout
 from .policy_files import PolicyFileError, controller_kind, read_policy
 from .readers import refusal
 
-__all__ = ["load_policy", "why_refused"]
+__all__ = ["VALUE_SLACK", "check_values", "load_policy", "why_refused"]
+
+
+#: how far beyond the largest value the rewards can produce a value table may go before it is refused: the bound
+#: R / (1 - gamma) + bias holds for Q-learning's updates (a convex mix of the old value and r + gamma max Q); the
+#: slack leaves room for the learners whose steps are not such a mix (traces, hysteresis), and still refuses a
+#: forged or corrupted table (1e308, 1e30)
+VALUE_SLACK = 10.0
 
 
 def load_policy(path: str | Path, layout: Layout | None = None, *, task: str | None = None,
-                learning: bool = False):
+                learning: bool = False, reward_bound: float | None = None):
     """The controller a policy file holds, checked whole (see the module) before it is built.
 
     Parameters
@@ -44,6 +54,9 @@ def load_policy(path: str | Path, layout: Layout | None = None, *, task: str | N
         The task the controller will run (``"stabilization"``, ``"conveying"``): a policy of another task is refused.
     learning : bool
         Build the controller learning (its tables go on changing) or greedy.
+    reward_bound : float, optional
+        The largest |reward| of the task (``co_sim.core.tasks.Task.reward_bound``): a value table (Q, Qmax) beyond
+        :data:`VALUE_SLACK` x (reward_bound / (1 - gamma) + the record's start bias) is refused, with the bound.
 
     Returns
     -------
@@ -66,17 +79,40 @@ def load_policy(path: str | Path, layout: Layout | None = None, *, task: str | N
         if layout is None:
             raise InputError(f"load_policy({path}): a fully decentralized policy is checked against the layout it "
                              "will drive: pass layout= (an FMU's, co_sim.core.plant.fmu_layout)")
-        return OptionsController.load(path, layout, learning=learning)
-    from .tabular import TabularController
+        ctl = OptionsController.load(path, layout, learning=learning)
+    else:
+        from .tabular import TabularController
 
-    ctl = TabularController.load(path, learning=learning)
-    if layout is not None and ctl.n_nozzles != layout.n_nozzles:
-        raise PolicyFileError(f"{path}: a policy for {ctl.n_nozzles} nozzles, not for the {layout.name or 'given'} "
-                              f"layout's {layout.n_nozzles}")
+        ctl = TabularController.load(path, learning=learning)
+        if layout is not None and ctl.n_nozzles != layout.n_nozzles:
+            raise PolicyFileError(f"{path}: a policy for {ctl.n_nozzles} nozzles, not for the "
+                                  f"{layout.name or 'given'} layout's {layout.n_nozzles}")
+    if reward_bound is not None:
+        check_values(path, ctl.learners, meta, reward_bound)
     return ctl
 
 
-def why_refused(path: str | Path, layout: Layout | None = None, *, task: str | None = None) -> str | None:
+def check_values(path: str | Path, learners, meta: dict, reward_bound: float) -> None:
+    """Refuse value tables (Q, Qmax) that rewards within +/- ``reward_bound`` cannot produce (see
+    :data:`VALUE_SLACK`); ``meta`` is the policy's record (its ``config.gamma``, ``train_config.bias``)."""
+    gamma = float(meta.get("config", {}).get("gamma", 0.0))
+    bias = (meta.get("train_config") or {}).get("bias", 0.0)
+    bias = abs(float(bias)) if isinstance(bias, (int, float)) and math.isfinite(bias) else 0.0
+    bound = reward_bound / (1.0 - gamma) + bias
+    for name in ("Q", "Qmax"):
+        table = getattr(learners, name, None)
+        if table is None or np.size(table) == 0:
+            continue
+        worst = float(np.max(np.abs(table)))
+        if worst > VALUE_SLACK * bound:
+            raise PolicyFileError(f"{path}: table {name} holds a value of {worst:.6g}; rewards within +/- "
+                                  f"{reward_bound:g} with gamma = {gamma:g} and a start bias of {bias:g} produce at "
+                                  f"most {bound:.6g} (refused beyond {VALUE_SLACK:g} x that): not a policy this "
+                                  "task trained")
+
+
+def why_refused(path: str | Path, layout: Layout | None = None, *, task: str | None = None,
+                reward_bound: float | None = None) -> str | None:
     """Why :func:`load_policy` refuses ``path`` for ``layout`` and ``task`` (its error's message), or None if it
     accepts it. Nothing is written; ``airjet check`` prints this."""
-    return refusal(load_policy, path, layout, task=task)
+    return refusal(load_policy, path, layout, task=task, reward_bound=reward_bound)

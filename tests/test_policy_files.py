@@ -117,3 +117,58 @@ def test_a_policy_file_given_as_a_checkpoint_is_refused_in_one_line(tmp_path):
     assert r.stderr.strip().splitlines() == [f"airjet train: error: {out / 'checkpoint.npz'}: a policy file, not a "
                                              "checkpoint (it records no checkpoint_episode); train writes its "
                                              "checkpoint as DIR/checkpoint.npz: run without --resume"]
+
+
+def test_every_task_s_reward_bound_holds_and_is_reached():
+    """Task.reward_bound is the largest |reward| of the task's reward: over states drawn across its area (and
+    beyond it), no reward exceeds it, and one reaches it."""
+    from co_sim.core.plant import fmu_layout
+    from co_sim.core.tasks import TASKS
+
+    rng = np.random.default_rng(7)
+    for task in TASKS.values():
+        layout = fmu_layout(task.fmu)
+        x0, x1, y0, y1 = layout.area
+        s = np.zeros((20000, 6))
+        s[:, 0] = rng.uniform(x0 - 2, x1 + 2, len(s))
+        s[:, 1] = rng.uniform(y0 - 2, y1 + 2, len(s))
+        s[:5000, 0] = task.x_target(layout) if hasattr(task, "x_target") else s[:5000, 0]
+        prev = s.copy()
+        prev[:, 1] -= rng.uniform(-0.5, 0.5, len(s))
+        r = np.abs(task.reward(s, prev, layout))
+        assert r.max() <= task.reward_bound and np.isclose(r.max(), task.reward_bound), (task.name, r.max())
+
+
+@pytest.mark.parametrize("value", [1e30, -1e308, 1e4])
+def test_a_q_table_beyond_what_the_rewards_can_produce_is_refused_with_the_bound(tmp_path, value):
+    """A policy whose Q holds a finite value far beyond R / (1 - gamma) (forged, or a corrupted table with its checksum
+    remade): refused by the command and by airjet check, with the value, the bound and why."""
+    from co_sim.studies.files import why_refused
+
+    ctl = TabularController(QLearners(10, stabilization_tiling().n_states, 3, LearnerConfig()), stabilization_tiling(),
+                            np.arange(38) % 10, "y", meta={"task": "stabilization"})
+    ctl.learners.Q.flat[3] = value
+    ctl.save(tmp_path / "p.npz")
+    why = why_refused(tmp_path / "p.npz")
+    assert why is not None and f"table Q holds a value of {abs(value):.6g}" in why, why
+    assert "rewards within +/- 1 with gamma = 0.9 and a start bias of 0 produce at most 10" in why, why
+    r = subprocess.run([sys.executable, "-m", "co_sim.cli", "simulate", "--task", "stabilization", "--controller",
+                        "learned", "--policy", str(tmp_path / "p.npz"), "--out", str(tmp_path / "o")],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "table Q holds a value" in r.stderr and not (tmp_path / "o").exists(), r.stderr
+
+
+def test_trained_q_tables_stay_within_the_rewards_bound(tmp_path):
+    """The values training produces (stabilization's Q-learning, conveying's biased Q(0.7)) lie within
+    R / (1 - gamma) + bias itself, not only within the refusal's slack."""
+    from airjet_ctrl.policies import load_policy
+    from co_sim.core.tasks import TASKS
+
+    for task, trials in (("stabilization", 40), ("conveying", 6)):
+        out = tmp_path / task
+        r = subprocess.run([sys.executable, "-m", "co_sim.cli", "train", "--task", task, "--trials", str(trials),
+                            "--no-progress", "--out", str(out)], capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
+        ctl = load_policy(out / "policy.npz", task=task, reward_bound=TASKS[task].reward_bound)
+        gamma, bias = ctl.learners.config.gamma, ctl.meta["train_config"]["bias"]
+        assert np.abs(ctl.learners.Q).max() <= TASKS[task].reward_bound / (1 - gamma) + bias

@@ -120,7 +120,7 @@ def run_simulate(args) -> None:
     if args.policy is not None:  # read and checked whole against the task's layout before any output folder is made
         from airjet_ctrl.policies import load_policy
 
-        load_policy(args.policy, fmu_layout(task.fmu), task=task.name)
+        load_policy(args.policy, fmu_layout(task.fmu), task=task.name, reward_bound=task.reward_bound)
     reading = reading_of(args, [task.fmu])
     if args.vx0 and len(set(args.vx0)) != len(args.vx0):
         raise UsageError(f"--vx0 {' '.join(f'{v:g}' for v in args.vx0)}: each speed once (a run per speed)")

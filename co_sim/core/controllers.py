@@ -27,7 +27,8 @@ def make_controller(kind: str, sim: Simulation, policy: str | None = None) -> Co
         if policy is None:
             raise InputError("--controller learned needs --policy FILE (a policy file of airjet train or of "
                              "airjet table1's policies/)")
-        return on_path(load_policy(policy, layout, task=task.name, learning=False))
+        return on_path(load_policy(policy, layout, task=task.name, learning=False,
+                                     reward_bound=task.reward_bound))
     if kind in CONTROLLERS and kind not in task.classical:
         raise InputError(f"controller {kind!r} does not apply to the {task.name} task (its built-in controllers: "
                          f"{', '.join(task.classical) or 'none'}, and learned)")

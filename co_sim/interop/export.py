@@ -166,7 +166,7 @@ def exportable(source: str, task_name: str | None = None, parameters: dict | Non
         params.update(parameters)
     with Simulation(task, params) as sim:
         layout, plant, period = sim.layout, Path(sim.plant.path), sim.period
-    learned = on_path(load_policy(path, layout, task=task.name))
+    learned = on_path(load_policy(path, layout, task=task.name, reward_bound=task.reward_bound))
     training = {k: meta[k] for k in ("algo", "learner", "run", "episodes", "seed", "train_config", "config",
                                      "decision_rule") if k in meta}
     delay = policy_command_delay(meta)

@@ -234,7 +234,8 @@ def read_checkpoint(path: Path, cfg: TrainConfig | None = None, *, parameters: d
     """
     from airjet_ctrl.policies import load_policy
 
-    saved = load_policy(path, task=None if cfg is None else cfg.task, learning=True)
+    bound = None if cfg is None or cfg.task not in TASKS else TASKS[cfg.task].reward_bound
+    saved = load_policy(path, task=None if cfg is None else cfg.task, learning=True, reward_bound=bound)
     if not isinstance(saved, TabularController):
         raise PolicyFileError(f"{path}: a fully decentralized policy, not a checkpoint of airjet train")
     meta = saved.meta
