@@ -24,6 +24,12 @@ AXIS_Y = 1
 _AXES = {"x": AXIS_X, "y": AXIS_Y}
 
 
+#: the largest coordinate of a layout, mm: a distributed micromanipulator is millimetres to centimetres across
+#: (the paper's surface 15 mm, its strip 19 mm); the plant's lengths are bounded by 1 m as well (fmu_build/MODEL.md)
+MAX_COORDINATE_MM = 1000.0
+_BOUND_REASON = "a micromanipulator's surface is millimetres to centimetres across"
+
+
 @dataclass(frozen=True, eq=False)
 class Layout:
     """A nozzle layout.
@@ -79,6 +85,9 @@ class Layout:
             raise LayoutError(f"{source}: 'area' must hold numbers x_min, x_max, y_min, y_max") from exc
         if not (all(math.isfinite(b) for b in box) and box[0] < box[1] and box[2] < box[3]):
             raise LayoutError(f"{source}: 'area' {box}: expected finite x_min < x_max and y_min < y_max (mm)")
+        if not all(abs(b) <= MAX_COORDINATE_MM for b in box):
+            raise LayoutError(f"{source}: 'area' {box}: expected coordinates within +/- {MAX_COORDINATE_MM:g} mm "
+                              f"({_BOUND_REASON})")
         nozzles = need(data, "nozzles", "the layout")
         detectors = need(data, "detectors", "the layout")
         if not isinstance(nozzles, list) or not nozzles:
@@ -95,6 +104,9 @@ class Layout:
                 raise LayoutError(f"{source}: {where}: x and y must be numbers (mm)") from exc
             if not all(math.isfinite(c) for c in xy[-1]):
                 raise LayoutError(f"{source}: {where}: x and y must be finite (mm), got {xy[-1]}")
+            if not all(abs(c) <= MAX_COORDINATE_MM for c in xy[-1]):
+                raise LayoutError(f"{source}: {where}: x and y must lie within +/- {MAX_COORDINATE_MM:g} mm, got "
+                                  f"{xy[-1]} ({_BOUND_REASON})")
             a = need(nz, "axis", where)
             if not isinstance(a, str) or a not in _AXES:
                 raise LayoutError(f"{source}: {where}: axis must be 'x' or 'y', got {a!r}")
@@ -114,6 +126,9 @@ class Layout:
                 raise LayoutError(f"{source}: detector {j + 1}: x and y must be numbers (mm)") from exc
             if not all(math.isfinite(c) for c in det[-1]):
                 raise LayoutError(f"{source}: detector {j + 1}: x and y must be finite (mm), got {det[-1]}")
+            if not all(abs(c) <= MAX_COORDINATE_MM for c in det[-1]):
+                raise LayoutError(f"{source}: detector {j + 1}: x and y must lie within +/- {MAX_COORDINATE_MM:g} "
+                                  f"mm, got {det[-1]} ({_BOUND_REASON})")
         name = data.get("name", "")
         if not isinstance(name, str):
             raise LayoutError(f"{source}: 'name' must be a string, got {type(name).__name__}")

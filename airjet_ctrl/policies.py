@@ -55,8 +55,9 @@ def load_policy(path: str | Path, layout: Layout | None = None, *, task: str | N
     learning : bool
         Build the controller learning (its tables go on changing) or greedy.
     reward_bound : float, optional
-        The largest |reward| of the task (``co_sim.core.tasks.Task.reward_bound``): a value table (Q, Qmax) beyond
-        :data:`VALUE_SLACK` x (reward_bound / (1 - gamma) + the record's start bias) is refused, with the bound.
+        The largest absolute reward of the task (``co_sim.core.tasks.Task.reward_bound``): a value table (Q,
+        Qmax) beyond :data:`VALUE_SLACK` x (reward_bound / (1 - gamma) + the record's start bias) is refused,
+        with the bound.
 
     Returns
     -------

@@ -208,11 +208,15 @@ FUZZER = """## Beyond the cases: the fuzzers
 A list of cases cannot close a class. Four fuzzers draw hostile input instead, and their properties
 hold for every example. The files they draw come from one stock (`tests/hostile_files.py`): one valid
 file of every kind the commands read (a policy, a checkpoint, a sweep TOML, a run folder, a layout, a
-thrust map, an FMU), copied and then kept, truncated at a drawn byte, with up to eight bytes
-overwritten, with a word of its text replaced by a hostile value (nan, -1, 1e300, a string, a list, a
-table, null, 99999999999), or, for policies and checkpoints, with one field of the record (or of a
-table in it) replaced by None, -1, 10^12, nan, a string, a list or a table, or one table replaced by
-one of another shape or dtype, the checksum made anew so that only the record's own checks can refuse it.
+thrust map, an FMU, a serialized FMU state, a learning FMU's tables file), copied and then kept,
+truncated at a drawn byte, with up to eight bytes overwritten, with a word of its text replaced by a
+hostile value (nan, -1, 1e300, a string, a list, a table, null, 99999999999), with a field put out of
+its range but the file otherwise well-formed and checksummed anew (`OUT_OF_RANGE`: a Q-value of 1e30,
+10^12 episodes, a nozzle at 1e300 mm, a speed of 1e300 mm/s, a thrust of 1e300 N, a period of 1e300 s,
+K = 1e30 inside a serialized state, a frequency of 2 in a tables file; each refused, tested one by one),
+or, for policies and checkpoints, with one field of the record (or of a table in it) replaced by None,
+-1, 10^12, nan, a string, a list or a table, or one table replaced by one of another shape or dtype, the
+checksum made anew so that only the record's own checks can refuse it.
 
 - **The readers** (`tests/test_readers.py`; 200 examples in CI, 20,000 with `--hypothesis-profile nightly`),
   under an address-space bound of 4 GiB (`ulimit -v`): each file's `why_refused` returns None or one line,
@@ -224,16 +228,20 @@ one of another shape or dtype, the checksum made anew so that only the record's 
   edge number (0, -1, 1e300, nan, inf, 0x10, 1_000), an empty, unicode or 300-character string, a path
   that exists or not, a folder, or a file drawn from the stock. Every run exits 0, or 2 with one line
   (argparse's usage errors: its usage and one error line), prints no traceback, leaves nothing in
-  `--out` after an exit 2 and no `airjet-*` file or folder in the temporary directory. A run that passes
-  every check and starts real work is cut after 1.5 s and counted as such; `--jobs` is 1 and no
-  scheduler address is drawn.
+  `--out` after an exit 2 and no `airjet-*` file or folder in the temporary directory. Half the examples
+  also draw a Ctrl-C (a real SIGINT to the process) 0.02 to 1.2 s after the start: such a run exits 130
+  with one line and nothing half-written in `--out` (or finished first). A run that passes every check and
+  starts real work is cut after 1.5 s and counted as such; `--jobs` is 1 and no scheduler address is drawn.
 - **Stops at any moment** (`tests/test_signals.py`, `test_a_command_stopped_at_any_moment...`): a real
-  `airjet` process (simulate, demo, export, train), each under `ulimit -v` 8 GiB and a temporary
-  directory of its own, gets SIGINT or SIGTERM at a drawn moment from 0.25 s to 1.8 s after its start
-  (in the imports, the checks or the work; 10 of the 48 moments in CI, `AIRJET_STOP_MOMENTS=48` for all):
-  it exits 0 (done first) or 128 + the signal with one line, no traceback, nothing in `--out` (a stopped
-  `train` keeps its checkpoint) and nothing in its temporary directory. A signal in the interpreter's own
-  start, before the first line of `co_sim.cli` runs (40 ms idle), is Python's.
+  `airjet` process (simulate, demo, export, bundle, train, table1, compare, reproduce, readings, sweep on
+  the local pool and on Dask), each under `ulimit -v` 8 GiB (which its workers inherit: each process has
+  the bound) and a temporary directory of its own, gets a terminal's Ctrl-C (SIGINT to its whole process
+  group, the workers included) or a SIGTERM to the parent alone at a drawn moment from 0.25 s to 2.5-4 s
+  after its start (in the imports, the checks, the workers' start or the work; one moment per command and
+  way in CI, `AIRJET_STOP_MOMENTS=N` for N): it exits 0 (done first) or 128 + the signal with one line, no
+  traceback, nothing half-written in `--out` (a stopped `train` keeps its checkpoint, a sweep its table),
+  no process left and nothing in its temporary directory. A signal in the interpreter's own start, before
+  the first line of `co_sim.cli` runs (40 ms idle), is Python's.
 - **The FMUs' raw functions** (`tests/test_fmu_fuzz.py`, `tests/test_fmu3_fuzz.py`) and **the controller
   FMUs** (`tests/test_controller_fuzz.py`, and `tests/test_learning_fmu.py` for the learning one, learning
   on): hostile call orders, handles, value references and states; a status, never a crash."""

@@ -56,8 +56,72 @@ def make_valid_files(d: Path) -> dict[str, Path]:
     assert main(["simulate", "--task", "stabilization", "--controller", "pvf", "--duration", "0.05",
                  "--out", str(d / "run")]) == 0
     shutil.copy2(find_fmu("strip"), d / "strip.fmu")
+    write_state_file(d / "strip.fmustate")
+    write_tables_file(d / "tables.bin")
     return {"policy": d / "policy.npz", "checkpoint": d / "checkpoint.npz", "sweep": d / "sweep.toml",
-            "run": d / "run", "layout": d / "layout.json", "thrust-map": d / "map.npz", "fmu": d / "strip.fmu"}
+            "run": d / "run", "layout": d / "layout.json", "thrust-map": d / "map.npz", "fmu": d / "strip.fmu",
+            "fmu-state": d / "strip.fmustate", "tables": d / "tables.bin"}
+
+
+def write_state_file(path: Path) -> None:
+    """A serialized state of the strip after 20 periods of all-open valves."""
+    from co_sim import Plant
+
+    with Plant("strip") as plant:
+        plant.reset()
+        for _ in range(20):
+            plant.step(np.ones(plant.layout.n_nozzles))
+        snap = plant.save_state()
+        path.write_bytes(plant.serialize_state(snap))
+        plant.free_state(snap)
+
+
+def write_tables_file(path: Path, **values) -> None:
+    """A tables file of the surface's learning FMU (its tables_out, FMI 2.0 kind): cells with a few learned values
+    (``values``: {table: (flat index, value)} written over them)."""
+    import ctypes
+
+    from airjet_ctrl.cell_tables import STATE_MAGIC, SURFACE_CELLS, _surface_dynamic
+
+    kind = _surface_dynamic(SURFACE_CELLS)
+    d = kind()
+    d.magic, d.version, d.kind_magic, d.bytes = STATE_MAGIC, 1, 0x414C524E, ctypes.sizeof(kind)
+    rng = np.random.default_rng(3)
+    for c in d.cells:
+        c.Q[:] = rng.uniform(-3, 10, 96).tolist()
+        c.Qmax[:] = rng.uniform(-3, 10, 96).tolist()
+        c.F[:] = rng.uniform(0, 1, 96).tolist()
+        c.greedy[:] = rng.integers(-1, 3, 32).tolist()
+        c.visited[:] = rng.integers(0, 2, 96).tolist()
+    for table, (at, value) in values.items():
+        getattr(d.cells[at // 96], table)[at % 96] = value
+    path.write_bytes(bytes(d))
+
+
+def fnv1a(data: bytes) -> int:
+    """The FMU's FNV-1a checksum (64 bits) of serialized states."""
+    h = 0xCBF29CE484222325
+    for b in data:
+        h = ((h ^ b) * 0x100000001B3) & 0xFFFFFFFFFFFFFFFF
+    return h
+
+
+def state_with(src: Path, dst: Path, name: str, value: float) -> None:
+    """``src`` (a serialized state of the strip) with the Real ``name`` of its payload set to ``value`` and the
+    checksum made anew: only the FMU's checks of the values can refuse it."""
+    import struct
+
+    from fmpy import read_model_description
+
+    at = 108  # the header: name, version, FMI version, model identifier, GUID, payload bytes
+    for v in sorted(read_model_description(str(find_fmu("strip"))).modelVariables, key=lambda v: v.valueReference):
+        if v.name == name:
+            break
+        at += 8 if v.type == "Real" else 4
+    raw = bytearray(src.read_bytes())
+    struct.pack_into("<d", raw, at, value)
+    struct.pack_into("<Q", raw, len(raw) - 8, fnv1a(bytes(raw[:-8])))
+    dst.write_bytes(bytes(raw))
 
 
 def _forge_record(draw, src: Path, dst: Path) -> None:
@@ -95,8 +159,8 @@ def hostile_files(draw, valid: dict[str, Path], folder: Path, kinds: list[str] |
     else:
         shutil.copy2(src, dst)
         target = dst
-    how = draw(st.sampled_from(["valid", "truncate", "flip", "field"] if kind in ("policy", "checkpoint") else
-                               ["valid", "truncate", "flip", "text"]))
+    how = draw(st.sampled_from(["valid", "truncate", "flip", "field", "range"] if kind in ("policy", "checkpoint")
+                               else ["valid", "truncate", "flip", "text", "range"]))
     raw = target.read_bytes()
     if how == "truncate":
         target.write_bytes(raw[:draw(st.integers(0, max(0, len(raw) - 1)))])
@@ -107,6 +171,8 @@ def hostile_files(draw, valid: dict[str, Path], folder: Path, kinds: list[str] |
         target.write_bytes(bytes(b))
     elif how == "field":
         _forge_record(draw, src, dst)
+    elif how == "range":
+        out_of_range(kind, src, dst, draw(st.sampled_from(range(len(OUT_OF_RANGE[kind])))))
     elif how == "text" and target.suffix in (".json", ".toml", ".csv"):
         text = raw.decode()
         words = [w for w in set(text.replace(",", " ").replace(":", " ").split()) if w]
@@ -114,3 +180,70 @@ def hostile_files(draw, valid: dict[str, Path], folder: Path, kinds: list[str] |
             old = draw(st.sampled_from(sorted(words)))
             target.write_text(text.replace(old, draw(st.sampled_from(HOSTILE_WORDS)), 1))
     return kind, dst
+
+
+#: for each kind, edits of a valid file that keep it well-formed (its checksum made anew) but put a finite value
+#: out of its range: each must be refused (tests/test_readers.py), and the fuzzer draws them
+OUT_OF_RANGE = {
+    "policy": ["Q = 1e30", "Q = -1e308"],
+    "checkpoint": ["Q = 1e30"],
+    "sweep": ["episodes = 10**12", "seed = -1", "fmu.K = 1e30"],
+    "run": ["a position of 1e300 mm", "a speed of 1e300 mm/s"],
+    "layout": ["a nozzle at x = 1e300 mm", "an area 1e300 mm wide"],
+    "thrust-map": ["a force of 1e300 N"],
+    "fmu": ["a period of 1e300 s", "a period of -0.01 s"],
+    "fmu-state": ["K = 1e30", "m = 1e30", "failure_probability = 2"],
+    "tables": ["F = 2 (a frequency)", "a greedy action 7", "a visited flag 3"],
+}
+
+
+def out_of_range(kind: str, src: Path, dst: Path, which: int) -> None:
+    """``src`` with the ``which``-th edit of :data:`OUT_OF_RANGE`\\ ``[kind]``, written to ``dst``."""
+    import csv
+    import json
+
+    edit = OUT_OF_RANGE[kind][which]
+    if kind in ("policy", "checkpoint"):
+        meta, data = read_policy(src)
+        data["Q"] = np.array(data["Q"], dtype=float)
+        data["Q"].flat[1] = float(edit.split(" = ")[1])
+        write_policy(dst, meta, data)
+    elif kind == "sweep":
+        name, value = edit.split(" = ")
+        text = SWEEP.replace("episodes = 2", "episodes = 1000000000000") if name == "episodes" else \
+            SWEEP.replace("seed = [1, 2]", "seed = [1, -1]") if name == "seed" else SWEEP + "fmu.K = 1e30\n"
+        dst.write_text(text)
+    elif kind == "run":
+        rows = list(csv.reader(open(src / "trajectory.csv", newline="")))
+        col = rows[0].index("y_mm" if "position" in edit else "vy_mm_s")
+        rows[3][col] = "1e300"
+        with open(dst / "trajectory.csv", "w", newline="") as f:
+            csv.writer(f).writerows(rows)
+    elif kind == "layout":
+        data = json.loads(src.read_text())
+        if "nozzle" in edit:
+            data["nozzles"][0]["x"] = 1e300
+        else:
+            data["area"]["x_max"] = 1e300
+        dst.write_text(json.dumps(data))
+    elif kind == "thrust-map":
+        with np.load(src) as z:
+            arrays = {k: z[k] for k in z.files}
+        arrays["force"] = np.full_like(arrays["force"], 1e300)
+        np.savez(dst, **arrays)
+    elif kind == "fmu":
+        period = "1e300" if "1e300" in edit else "-0.01"
+        with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w", zipfile.ZIP_DEFLATED) as zout:
+            for info in zin.infolist():
+                data = zin.read(info.filename)
+                if info.filename == "modelDescription.xml":
+                    data = data.replace(b'stepSize="0.01"', f'stepSize="{period}"'.encode())
+                zout.writestr(info, data)
+    elif kind == "fmu-state":
+        name, value = edit.split(" = ")
+        state_with(src, dst, name, float(value))
+    elif kind == "tables":
+        value = {"F": ("F", 2.0), "a greedy action 7": ("greedy", 7), "a visited flag 3": ("visited", 3)}
+        table, v = value["F" if edit.startswith("F") else edit]
+        write_tables_file(dst, **{table: (5, v)})
+

@@ -8,7 +8,8 @@ sweep TOML, a run folder, an FMU), valid, truncated or of another kind.  It runs
 (``co_sim.cli.main``) against a fresh ``--out``, and must:
 
 * exit 0, or exit 2 with exactly one line on stderr (argparse's usage errors are two lines: its usage
-  and its one error line), or 130/143 on a signal;
+  and its one error line), or 130 with one line when the SIGINT the example drew (Ctrl-C at a moment
+  from 0.02 to 1.2 s, half the examples) stopped it, with nothing half-written in ``--out``;
 * print no traceback (an exception escaping ``main`` fails the example);
 * leave nothing in ``--out`` after an exit 2, and no ``airjet-*`` folder or file in the temporary
   directory after any run;
@@ -141,20 +142,29 @@ def _temp_leftovers() -> set:
             | {f"{mine.name}/{p.name}" for p in mine.iterdir()})
 
 
-def _run(argv: list[str], out: Path) -> tuple[int, str, str]:
-    """``main(argv + --out out)`` in this process, cut after RUN_BUDGET_S: (exit code, stdout, stderr)."""
+def _run(argv: list[str], out: Path, stop_after: float | None = None) -> tuple[int, str, str]:
+    """``main(argv + --out out)`` in this process, cut after RUN_BUDGET_S: (exit code, stdout, stderr).
+    ``stop_after``: a SIGINT to this process that many seconds after the start (Ctrl-C at a drawn moment)."""
     stdout, stderr = io.StringIO(), io.StringIO()
     parser = SUBCOMMANDS[argv[0]]
     takes_out = any("--out" in a.option_strings for a in parser._actions)
     full = [*argv, *(["--out", str(out)] if takes_out else []),
             *(["--force"] if any("--force" in a.option_strings for a in parser._actions) else [])]
 
+    stops = [stop_after] if stop_after is not None and stop_after < RUN_BUDGET_S else []
+
     def cut(signum, frame):
+        if stops:  # the drawn stop: a real SIGINT, which the command handles; the budget runs on
+            stops.clear()
+            signal.setitimer(signal.ITIMER_REAL, RUN_BUDGET_S)
+            os.kill(os.getpid(), signal.SIGINT)
+            return
         raise _Budget
 
     old = signal.signal(signal.SIGALRM, cut)
+    old_int = signal.signal(signal.SIGINT, lambda *_: None)  # a stop that lands once main is over is dropped
     cwd = os.getcwd()
-    signal.setitimer(signal.ITIMER_REAL, RUN_BUDGET_S)
+    signal.setitimer(signal.ITIMER_REAL, stops[0] if stops else RUN_BUDGET_S)
     try:
         with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
             try:
@@ -166,6 +176,7 @@ def _run(argv: list[str], out: Path) -> tuple[int, str, str]:
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, old)
+        signal.signal(signal.SIGINT, old_int)
         os.chdir(cwd)  # a cut is an exception at any line: inside fmpy's load it leaves the process in the FMU's folder
     return code, stdout.getvalue(), stderr.getvalue()
 
@@ -186,6 +197,11 @@ def _check(argv, code, err, out: Path) -> None:
         OUTCOMES["ran past its checks (cut)"] += 1
         return
     assert code in (0, 2, 130, 143), (argv, code, err)
+    if code == 130:  # stopped by the drawn SIGINT: one line, and --out holds nothing or a whole committed run
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("airjet") and "stopped by SIGINT" in lines[0], (argv, err)
+        left = sorted(p.name for p in out.iterdir()) if out.is_dir() else []
+        assert not [n for n in left if n.startswith(".airjet-tmp-")], (argv, left)
     if code == 2:
         lines = err.strip().splitlines()
         # one line of ours, or argparse's usage line(s) and its one error line
@@ -222,11 +238,11 @@ def test_the_airjet_command_fuzzed_never_tracebacks_leaks_or_leaves_an_out(files
     drawn = tmp_path / "drawn"
 
     @settings(max_examples=examples, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
-    @given(argv=command_lines(paths, valid, drawn))
-    def run(argv):
+    @given(argv=command_lines(paths, valid, drawn), stop_after=st.none() | st.floats(0.02, 1.2))
+    def run(argv, stop_after):
         nonlocal before
         out = tmp_path / f"o{next(counter)}"
-        code, _, err = _run(argv, out)
+        code, _, err = _run(argv, out, stop_after)
         _check(argv, code, err, out)
         shutil.rmtree(drawn, ignore_errors=True)
         if code == "ran":  # cut by SIGALRM, which no command handles: its workers stopped, its leftovers forgiven

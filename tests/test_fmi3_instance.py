@@ -15,6 +15,8 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi3 import FMU3Slave
 
+from airjet_ctrl import scratch
+
 ERROR = 3
 
 
@@ -24,7 +26,7 @@ def fmu3(layout: str = "strip"):
 
 @pytest.fixture(scope="module")
 def unzipped():
-    return extract(str(fmu3()))
+    return extract(str(fmu3()), unzipdir=scratch.folder("fmi3"))
 
 
 class Inst:

@@ -33,10 +33,12 @@ from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, initialize, precondition, rule, run_state_machine_as_test
 
+from airjet_ctrl import scratch
+
 EXAMPLES = int(os.environ.get("AIRJET_FUZZ3_EXAMPLES", "150"))
 PATH = BUILD / "fmi3" / "AirJetStrip.fmu"  # the smaller model: more calls per second
 MD = read_model_description(str(PATH))
-FOLDER = extract(str(PATH))
+FOLDER = extract(str(PATH), unzipdir=scratch.folder("fuzz3"))
 VARS = {v.name: v for v in MD.modelVariables}
 N_VALVES = int(VARS["valve"].dimensions[0].start)
 N_SENSORS = int(VARS["sensor"].dimensions[0].start)

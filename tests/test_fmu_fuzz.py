@@ -60,10 +60,12 @@ from hypothesis.stateful import (
     run_state_machine_as_test,
 )
 
+from airjet_ctrl import scratch
+
 EXAMPLES = int(os.environ.get("AIRJET_FUZZ_EXAMPLES", "300"))
 PATH = fmu_path("strip")
 MD = read_model_description(str(PATH))
-FOLDER = extract(str(PATH))
+FOLDER = extract(str(PATH), unzipdir=scratch.folder("fuzz"))
 VARS = MD.modelVariables
 BY_VR = {v.valueReference: v for v in VARS}
 REAL_VR = [v.valueReference for v in VARS if v.type == "Real"]

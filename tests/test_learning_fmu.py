@@ -30,6 +30,7 @@ from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, initialize, rule, run_state_machine_as_test
 
 from airjet_ctrl import scratch
+from airjet_ctrl.cell_tables import read_cell_tables, read_tables
 from airjet_ctrl.native import CELL_FLAGS, LearningCell
 from airjet_ctrl.randomness import episode_key
 from co_sim.core.learner_path import library
@@ -75,7 +76,7 @@ def test_fifty_learning_episodes_in_an_fmi_loop_are_airjets_loop_bit_for_bit(lea
         assert len(a["valves"]) == len(b["valves"]) + 1, k
         assert a["valves"][:-1].tobytes() == b["valves"].tobytes(), f"episode {k}: commands"
         assert a["state"][:-1].tobytes() == b["state"].tobytes(), f"episode {k}: states"
-    t = cells.read_tables(tables)
+    t = read_tables(tables)
     assert (t["episodes"] == EPISODES).all()
     assert _tables_equal(t, L) == dict.fromkeys(("Q", "Qmax", "F", "E", "visited"), 0)
     assert (t["greedy"] == L.last_greedy[: L.n_agents]).all()
@@ -95,7 +96,7 @@ def test_fifty_learning_episodes_in_libcosim_give_airjets_commands(learning, ref
     # libcosim's clock keeps integer nanoseconds: its communication points are not k * 0.01 s to the bit, and the
     # plant integrates to them (measured: 9.5e-10 mm over the 50 episodes)
     assert worst < 1e-8, worst
-    t = cells.read_tables(tables)
+    t = read_tables(tables)
     for name in ("Q", "Qmax", "E"):
         assert np.allclose(t[name], getattr(L, name)[: L.n_agents], rtol=1e-11, atol=1e-12), name
     assert (t["visited"] == L.visited[: L.n_agents]).all() and (t["episodes"] == EPISODES).all()
@@ -450,7 +451,7 @@ def test_the_exported_learning_loop_runs_in_libcosim_as_its_readme_says(tmp_path
     runs, tables = cells.run_learning_libcosim(out / "AirJetLearningLoop.ssp", rows, tmp_path, seed=5)
     for k, run in enumerate(runs):
         assert run["valves"][:-1].tobytes() == ref[f"valves_{k}"].tobytes(), k
-    assert np.allclose(cells.read_tables(tables)["Q"], ref["tables_Q"], rtol=1e-11, atol=1e-12)
+    assert np.allclose(read_tables(tables)["Q"], ref["tables_Q"], rtol=1e-11, atol=1e-12)
     assert "tables_in" in (out / "README.md").read_text()
 
 
@@ -477,7 +478,7 @@ def test_one_fmu_per_cell_in_libcosim_learns_as_airjets_loop_with_the_rewards_pe
         assert a["valves"][:-2].tobytes() == b["valves"].tobytes(), f"episode {k}: commands"
         worst = max(worst, float(np.abs(a["state"][:-2] - b["state"]).max()))
     assert worst < 1e-8, worst  # libcosim's nanosecond clock, as for the one-FMU loop
-    t = cells.read_cell_tables(tables)
+    t = read_cell_tables(tables)
     L = ctl.learners
     assert (t["episodes"] == EPISODES).all() and (t["visited"] == L.visited[: L.n_agents]).all()
     for name in ("Q", "Qmax", "E"):
@@ -549,7 +550,7 @@ def test_fifty_learning_episodes_of_the_fmi3_learning_fmu_are_airjets_loop_bit_f
     for k, (a, b) in enumerate(zip(fmi, runs)):
         assert a["valves"][:-1].tobytes() == b["valves"].tobytes(), f"episode {k}: commands"
         assert a["state"][:-1].tobytes() == b["state"].tobytes(), f"episode {k}: states"
-    t = cells.read_tables(tables)
+    t = read_tables(tables)
     assert _tables_equal(t, L) == dict.fromkeys(("Q", "Qmax", "F", "E", "visited"), 0)
 
 

@@ -13,7 +13,7 @@ from conftest import ROOT, fmu_path
 from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-from airjet_ctrl import Controller
+from airjet_ctrl import Controller, scratch
 from co_sim.core.controllers import make_controller
 from co_sim.core.master import Episode, Simulation
 from co_sim.core.metrics import conveying_metrics, stabilization_metrics
@@ -116,7 +116,7 @@ def test_master_reproduces_fmpy_by_hand():
     md = read_model_description(str(fmu_path("surface")))
     from fmpy import extract
 
-    folder = extract(str(fmu_path("surface")))
+    folder = extract(str(fmu_path("surface")), unzipdir=scratch.folder("master"))
     vr = {v.name: v.valueReference for v in md.modelVariables}
     fmu = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier,
                     instanceName="by-hand")

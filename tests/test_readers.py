@@ -421,7 +421,7 @@ def _rezip(src: Path, dst: Path, edit_md=None, drop=(), extra=()) -> Path:
                  "cannot be loaded", id="an FMU whose binary is not its modelIdentifier's (fmpy's Exception before)"),
     pytest.param(lambda s: s.replace('valueReference="32"', 'valueReference="99999999999"', 1),
                  "expected 0 .. 2^32 - 1", id="a value reference past 32 bits (an OverflowError before)"),
-    pytest.param(lambda s: s.replace('stepSize="0.01"', 'stepSize="inf"'), "positive finite DefaultExperiment",
+    pytest.param(lambda s: s.replace('stepSize="0.01"', 'stepSize="inf"'), "no DefaultExperiment stepSize in ]0, 1] s",
                  id="an FMU of period inf (accepted before)"),
     pytest.param(lambda s: s.replace('<ScalarVariable name="valve[38]"', '<ScalarVariable name="valve[99]"'),
                  "valve variables, but its layout (strip) has 38", id="valves that are not the layout's"),
@@ -485,3 +485,50 @@ def test_a_stop_inside_fmpys_load_leaves_the_working_directory_as_it_was(tmp_pat
     with pytest.raises(KeyboardInterrupt):
         Plant("strip")
     assert os.getcwd() == cwd
+
+
+def test_every_kind_has_out_of_range_edits_and_each_is_refused(valid, tmp_path):
+    """For every kind of file, each edit of tests/hostile_files.py's OUT_OF_RANGE (well-formed, checksummed anew, a
+    finite value out of its range: Q = 1e30, episodes = 10**12, a nozzle at 1e300 mm, K = 1e30 in a serialized
+    state, a frequency of 2 in a learning FMU's tables): refused by its why_refused, naming why."""
+    from hostile_files import OUT_OF_RANGE, out_of_range
+
+    assert set(OUT_OF_RANGE) == set(KINDS)
+    accepted = []
+    for kind, edits in OUT_OF_RANGE.items():
+        for which, edit in enumerate(edits):
+            home = tmp_path / f"{kind}-{which}"
+            home.mkdir()
+            dst = home / valid[kind].name
+            if kind == "run":
+                shutil.copytree(valid[kind], dst)
+            out_of_range(kind, valid[kind], dst, which)
+            why = why_refused(dst, kind)
+            if why is None:
+                accepted.append(f"{kind}: {edit}")
+    assert accepted == [], "\n".join(accepted)
+
+
+def test_a_serialized_state_and_a_tables_file_are_checked_by_airjet_check(valid, tmp_path):
+    """`airjet check` on a state file (told by .fmustate) and a learning FMU's tables file (.bin): accepted whole;
+    truncated, of another FMU, or with a checksum that does not match: refused in one line each, exit 2."""
+    from co_sim.core.plant import read_state_file
+
+    assert read_state_file(valid["fmu-state"]) == valid["fmu-state"].read_bytes()
+    cut = tmp_path / "cut.fmustate"
+    cut.write_bytes(valid["fmu-state"].read_bytes()[:-9])
+    flipped = tmp_path / "flip.fmustate"
+    raw = bytearray(valid["fmu-state"].read_bytes())
+    raw[150] ^= 0xFF
+    flipped.write_bytes(bytes(raw))
+    short = tmp_path / "short.bin"
+    short.write_bytes(valid["tables"].read_bytes()[:-1])
+    assert "checksum mismatch" in why_refused(flipped)
+    assert "of another layout or build" in why_refused(valid["fmu-state"], fmu="surface") or \
+        "another layout or build" in why_refused(valid["fmu-state"], fmu="surface")
+    assert "bytes; a tables file of the learning FMU (96 cells) of this build is" in why_refused(short)
+    r = subprocess.run([sys.executable, "-m", "co_sim.cli", "check", str(valid["fmu-state"]), str(valid["tables"]),
+                        str(cut), str(short)], capture_output=True, text=True, cwd=ROOT)
+    lines = r.stdout.splitlines()
+    assert r.returncode == 2 and lines[0].endswith("fmu-state: accepted") and lines[1].endswith("tables: accepted")
+    assert "refused" in lines[2] and "refused" in lines[3], r.stdout

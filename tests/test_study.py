@@ -10,7 +10,7 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import ROOT
+from conftest import ROOT, local_cluster
 
 from co_sim.core.errors import InputError
 from co_sim.core.master import Episode
@@ -322,11 +322,11 @@ def test_training_start_speeds_are_a_choice_and_at_rest_the_draws_are_unchanged(
 
 def test_a_study_on_a_dask_cluster_equals_the_local_one(tmp_path):
     """The same seed gives byte-identical tables from one local process and from two Dask workers."""
-    distributed = pytest.importorskip("dask.distributed")
+    pytest.importorskip("dask.distributed")
     kw = dict(seeds=2, budget=STUDY_TINY, readings=["strong-damping"], k_grid=(), progress=False,
               claims=["figure 11", "table 1"])
     study(tmp_path / "local", jobs=1, **kw)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
+    with local_cluster(tmp_path / "dask-space", n_workers=2, threads_per_worker=1) as cl:
         study(tmp_path / "dask", scheduler=cl.scheduler_address, **kw)
     for name in ("claims.md", "claims.csv", "per_seed.csv"):
         assert (tmp_path / "local" / name).read_bytes() == (tmp_path / "dask" / name).read_bytes(), name

@@ -190,7 +190,7 @@ def add_check(sub) -> None:
     from co_sim.studies.files import KINDS
 
     p = sub.add_parser("check", help="say whether AirJet accepts a file (policy, checkpoint, sweep, run folder, "
-                                     "layout, thrust map, FMU) and, if not, why",
+                                     "layout, thrust map, FMU, FMU state, learning tables) and, if not, why",
                        description="Check files as the commands that read them would, with the same reader and the "
                        "same message: " + "; ".join(f"{k}: {v}" for k, v in KINDS.items()) + ". Nothing is written. "
                        "Exit 0 if every file is accepted, 2 if any is refused.")
@@ -198,8 +198,9 @@ def add_check(sub) -> None:
     p.add_argument("--kind", choices=list(KINDS), default=None,
                    help="the kind of every file (default: told from each one's name and tables)")
     p.add_argument("--fmu", default=None,
-                   help="a policy or checkpoint: the FMU whose layout it must fit (a path, surface or strip; default: "
-                        "that of the task its record names)")
+                   help="a policy or checkpoint: the FMU whose layout it must fit; an FMU state: the FMU that reads "
+                        "it (a path, surface or strip; default: that of the task its record names, or of the model "
+                        "the state's header names)")
     p.set_defaults(handler=run_check)
 
 

@@ -199,14 +199,42 @@ def fmu_period(fmu: str | Path) -> float:
     path = find_fmu(fmu) if str(fmu) in ("surface", "strip") else Path(fmu)
     if path not in _PERIODS:
         md = read_model_description(str(path), validate=False)
-        step = md.defaultExperiment.stepSize if md.defaultExperiment is not None else None
-        if step is None:
-            raise FMUFileError(f"{path}: no DefaultExperiment stepSize (the sample period)")
-        _PERIODS[path] = float(step)
+        _PERIODS[path] = checked_period(md.defaultExperiment, path)
     return _PERIODS[path]
 
 
 _PERIODS: dict[Path, float] = {}
+
+
+def declared_range(fmu: str | Path, name: str) -> tuple[float, float]:
+    """The range ``[min, max]`` an FMU declares for its variable ``name`` (-inf / inf where it declares none)."""
+    path = find_fmu(fmu) if str(fmu) in ("surface", "strip") else Path(fmu)
+    var = next((v for v in read_model_description(str(path), validate=False).modelVariables if v.name == name), None)
+    if var is None:
+        raise FMUFileError(f"{path}: no variable {name!r}")
+    lo = float(var.min) if var.min is not None else -math.inf
+    hi = float(var.max) if var.max is not None else math.inf
+    return lo, hi
+
+
+#: the longest sample period an FMU may declare, s: the part crosses the paper's surface in tenths of a second, and
+#: a loop sampled more slowly than once a second controls nothing (the paper's period: 0.01 s)
+MAX_PERIOD = 1.0
+
+
+def checked_period(experiment, path) -> float:
+    """The sample period a model description's DefaultExperiment declares (its stepSize, s), refused as an
+    :class:`FMUFileError` unless it is a number in ]0, :data:`MAX_PERIOD`]."""
+    given = getattr(experiment, "stepSize", None)
+    try:
+        step = float(given)
+    except (TypeError, ValueError):
+        step = float("nan")
+    if not 0 < step <= MAX_PERIOD:  # NaN too
+        raise FMUFileError(f"{path}: the model description gives no DefaultExperiment stepSize in ]0, "
+                           f"{MAX_PERIOD:g}] s (got {given!r}); it is the sample period (AirJet's: 0.01 s; a loop "
+                           "sampled more slowly than once a second controls nothing here)")
+    return step
 
 
 def parameter_range(fmu: str | Path, name: str) -> tuple[float, float]:
@@ -432,6 +460,48 @@ def _extract(path: Path, kind: str = "fmu") -> str:
             _release(folder)
 
 
+#: the most a serialized state file may hold, bytes: a surface state is about 2 kB
+MAX_STATE_BYTES = 2**20
+#: a serialized state's header: "AirJetState" (16 bytes), version, FMI version (u32 each), model identifier
+_STATE_HEADER = 16 + 4 + 4 + 32
+
+
+def read_state_file(path: str | Path, fmu: str | None = None) -> bytes:
+    """The bytes of a file of :meth:`Plant.serialize_state`, checked whole by the FMU that reads it: its size
+    (stat'ed first, at most :data:`MAX_STATE_BYTES`), then deserialized into a plant of ``fmu`` (default: the FMU
+    its header names, ``AirJetStrip`` or ``AirJetSurface``), whose C refuses another FMU's, a truncated or corrupted
+    state, or one whose values fail the parameter checks.  Returns the bytes.
+
+    Raises
+    ------
+    FMUFileError
+        The file is missing, too large, or not a state the FMU accepts; the message says why.
+    """
+    path = Path(path)
+    try:
+        if not path.is_file():
+            raise FMUFileError(f"{path}: {'not a regular file' if path.exists() else 'no such file'}; expected a "
+                               "serialized FMU state (Plant.serialize_state's bytes)")
+        size = path.stat().st_size
+        if size > MAX_STATE_BYTES:
+            raise FMUFileError(f"{path}: {size} bytes; a serialized FMU state holds at most {MAX_STATE_BYTES}")
+        data = path.read_bytes()
+    except OSError as exc:
+        raise FMUFileError(f"{path}: cannot be read ({exc.strerror}); expected a serialized FMU state") from None
+    if fmu is None:
+        named = data[24:_STATE_HEADER].split(b"\0")[0] if data[:11] == b"AirJetState" else b""
+        fmu = {b"AirJetStrip": "strip", b"AirJetSurface": "surface"}.get(named)
+        if fmu is None:
+            raise FMUFileError(f"{path}: not a serialized state of an AirJet plant (its header names "
+                               f"{named.decode('ascii', 'replace') or 'no model'}); give the FMU it belongs to")
+    with Plant(fmu) as plant:
+        try:
+            plant.free_state(plant.deserialize_state(data))
+        except FMIError as exc:
+            raise FMUFileError(f"{path}: refused by {Path(plant.path).name}: {exc}") from None
+    return data
+
+
 class Snapshot:
     """A saved state of one :class:`Plant` (an FMU state), opaque.
 
@@ -592,16 +662,7 @@ class Plant:
 
     # -- helpers ---------------------------------------------------------------
     def _default_step(self) -> float:
-        experiment = self.model_description.defaultExperiment
-        step = getattr(experiment, "stepSize", None)
-        try:
-            step = float(step)
-        except (TypeError, ValueError):
-            step = float("nan")
-        if not 0 < step < math.inf:  # NaN too
-            raise FMUFileError(f"{self.path}: the model description gives no positive finite DefaultExperiment "
-                               f"stepSize (got {getattr(experiment, 'stepSize', None)!r}); it is the sample period")
-        return step
+        return checked_period(self.model_description.defaultExperiment, self.path)
 
     def _vr_array(self, names: list[str]) -> np.ndarray:
         missing = [n for n in names if n not in self._vr]

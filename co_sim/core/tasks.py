@@ -85,7 +85,7 @@ class Task:
         The paper's training settings of the task (:meth:`co_sim.studies.training.TrainConfig.paper`);
         None: the task is trained by the table-1 protocol only.
     reward_bound : float or None
-        The largest |reward| :meth:`reward` gives (None: not known, a subclass's own reward): a policy's value
+        The largest absolute reward :meth:`reward` gives (None: not known, a subclass's own reward): a policy's value
         tables are checked against what such rewards can produce (:func:`airjet_ctrl.policies.load_policy`).
     """
 
@@ -186,7 +186,7 @@ class Stabilization(Task):
     fixed: dict = field(default_factory=lambda: {"lock_x": True, "lock_theta": True})
     figure: int = 11
     tiling_choice: str = "stabilization_dy_mm"
-    reward_bound: float = 1.0  #: the largest |reward| of eq. (12): 1 held, -1 lost
+    reward_bound: float = 1.0  #: the largest absolute reward of eq. (12): 1 held, -1 lost
     start_values: dict = field(default_factory=lambda: {"y0": None})
     paper_training: dict | None = field(default_factory=lambda: dict(algo="q", trials=300, lam=0.0, bias=0.0))
     y_g: float = 9.5
@@ -265,7 +265,7 @@ class Conveying(Task):
 
     name: str = "conveying"
     fmu: str = "surface"
-    reward_bound: float = 10.0  #: the largest |reward| of eq. (13): 10 at the target, -3 at another border
+    reward_bound: float = 10.0  #: the largest absolute reward of eq. (13): 10 at the target, -3 at another border
     start_values: dict = field(default_factory=lambda: {"vx0": (-500.0, 500.0)})
     paper_training: dict | None = field(default_factory=lambda: dict(algo="qlambda", trials=1000, lam=0.7, bias=1.0))
     x_start: float = 7.5

@@ -216,12 +216,35 @@ def load_runs(run_dir: Path) -> list[RecordedRun]:
             raise AnimationError(f"{path}: run {label!r}: sensors on {len(sensors)} of {n + 1} rows")
         if not all(math.isfinite(x) for row in state for x in row):
             raise AnimationError(f"{path}: run {label!r}: a state that is not finite")
+        _check_reach(path, label, np.array(state), layout, task, period)
         if not all(math.isfinite(x) for x in t) or any(b <= a for a, b in zip(t, t[1:])):
             raise AnimationError(f"{path}: run {label!r}: t_s must be finite and increase from row to row")
         runs.append(RecordedRun(task, controller, label, np.array(t), np.array(state),
                                 np.array(valves, np.int8).reshape(n, layout.n_nozzles),
                                 np.array(sensors, bool) if sensors else None, layout, sides, radius, period))
     return runs
+
+
+def _check_reach(path: Path, label: str, state: np.ndarray, layout: Layout, task, period: float) -> None:
+    """Refuse positions and speeds no run of the task can reach: a speed above the FMU's declared bound of start
+    speeds (10 m/s: twice the main jet's, more than the air can give the part), a centre farther from the layout's
+    area than one period at that speed plus the part itself (an episode ends when the centre leaves the area)."""
+    from co_sim.core.plant import declared_range
+
+    top = max(abs(b) for b in declared_range(task.fmu, "vx0")) * 1e3  # mm/s
+    fastest = float(np.abs(state[:, 3:5]).max(initial=0.0))
+    if fastest > top:
+        raise AnimationError(f"{path}: run {label!r}: a speed of {fastest:.6g} mm/s; a part of this model moves at "
+                             f"most {top:g} mm/s (twice the main jet's: more than the air can give it)")
+    x0, x1, y0, y1 = layout.area
+    margin = top * period + 10.0  # a period at the top speed, and the part's size
+    out = (state[:, 0] < x0 - margin) | (state[:, 0] > x1 + margin) | (state[:, 1] < y0 - margin) | \
+        (state[:, 1] > y1 + margin)
+    if out.any():
+        x, y = state[np.argmax(out), :2]
+        raise AnimationError(f"{path}: run {label!r}: a centre at ({x:.6g}, {y:.6g}) mm, farther than {margin:g} mm "
+                             f"from the {layout.name} layout's area {layout.area} (an episode ends when the centre "
+                             "leaves it)")
 
 
 def default_every(period: float, speed: float) -> int:

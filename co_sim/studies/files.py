@@ -1,24 +1,28 @@
 """Every kind of file the ``airjet`` commands read, with its one reader and the reason it refuses a file.
 
-=============  ==========================================  ===================================================
-kind           reader (which checks it whole)              why it refuses a file
-=============  ==========================================  ===================================================
-policy         :func:`airjet_ctrl.policies.load_policy`    :func:`airjet_ctrl.policies.why_refused`
-checkpoint     :func:`~co_sim.studies.training.            :func:`~co_sim.studies.training.
-               read_checkpoint`                            why_refused_checkpoint`
-sweep          :func:`~co_sim.studies.sweep.load_sweep`    :func:`co_sim.studies.sweep.why_refused`
-run            :func:`~co_sim.studies.animate.load_runs`   :func:`co_sim.studies.animate.why_refused`
-layout         :meth:`airjet_ctrl.Layout.from_json`        :meth:`airjet_ctrl.Layout.why_refused`
-thrust-map     :meth:`airjet_ctrl.dynamic_vf.ThrustMap.    :meth:`airjet_ctrl.dynamic_vf.ThrustMap.why_refused`
+=============  ============================================  ===================================================
+kind           reader (which checks it whole)                why it refuses a file
+=============  ============================================  ===================================================
+policy         :func:`airjet_ctrl.policies.load_policy`      :func:`airjet_ctrl.policies.why_refused`
+checkpoint     :func:`~co_sim.studies.training.              :func:`~co_sim.studies.training.
+               read_checkpoint`                              why_refused_checkpoint`
+sweep          :func:`~co_sim.studies.sweep.load_sweep`      :func:`co_sim.studies.sweep.why_refused`
+run            :func:`~co_sim.studies.animate.load_runs`     :func:`co_sim.studies.animate.why_refused`
+layout         :meth:`airjet_ctrl.Layout.from_json`          :meth:`airjet_ctrl.Layout.why_refused`
+thrust-map     :meth:`airjet_ctrl.dynamic_vf.ThrustMap.      :meth:`airjet_ctrl.dynamic_vf.ThrustMap.why_refused`
                load`
-fmu            :class:`co_sim.core.plant.Plant`            :func:`why_refused_fmu`
-=============  ==========================================  ===================================================
+fmu            :class:`co_sim.core.plant.Plant`              :func:`why_refused_fmu`
+fmu-state      :func:`co_sim.core.plant.read_state_file`     :func:`why_refused` (the FMU's C checks the bytes)
+tables         :func:`airjet_ctrl.cell_tables.read_tables`   :func:`airjet_ctrl.cell_tables.why_refused`
+=============  ============================================  ===================================================
 
 Each ``why_refused`` runs its reader and returns the reader's message, so ``airjet check`` (which
 prints them), the commands that read the files, and the API refuse a file for one reason, said
-once. The FMU states a plant serializes and the tables files of the learning FMUs are read by the
-C of the FMUs themselves (``fmi2DeSerializeFMUstate``, ``tables_in``), which refuse them with an
-error status and a logged message (docs/BAD_INPUT.md).
+once. The FMU states a plant serializes are checked by the C of the FMU that reads them
+(``fmi2DeSerializeFMUstate``: header, checksum, every value as strictly as a set call), run on the
+file by :func:`~co_sim.core.plant.read_state_file`; the learning FMUs' C reads their tables files
+(``tables_in``) and refuses them with an error status and a logged message, and
+:mod:`airjet_ctrl.cell_tables` checks the same files in Python (size, header, values).
 
 May import: :mod:`co_sim.core`, :mod:`co_sim.runs`, :mod:`airjet_ctrl` (it is a module of the studies wing).
 """
@@ -41,6 +45,8 @@ KINDS = {
     "layout": "a layout (JSON: the nozzles, their views and the detectors)",
     "thrust-map": "a thrust map of ThrustMap.save (.npz)",
     "fmu": "a plant FMU of AirJet (.fmu)",
+    "fmu-state": "a serialized FMU state of Plant.serialize_state (.fmustate)",
+    "tables": "a tables file of a learning FMU (tables_out: the surface's, or one cell's; .bin)",
 }
 
 
@@ -50,7 +56,7 @@ def guess_kind(path: str | Path) -> str:
     if path.is_dir():
         return "run"
     suffix = path.suffix.lower()
-    by_suffix = {".toml": "sweep", ".json": "layout", ".fmu": "fmu"}
+    by_suffix = {".toml": "sweep", ".json": "layout", ".fmu": "fmu", ".fmustate": "fmu-state", ".bin": "tables"}
     if suffix in by_suffix:
         return by_suffix[suffix]
     if suffix == ".npz":
@@ -101,7 +107,8 @@ def why_refused(path: str | Path, kind: str | None = None, *, fmu: str | None = 
         One of :data:`KINDS`.
     fmu : str, optional
         For a policy or a checkpoint: the FMU (a path, ``"surface"`` or ``"strip"``) whose layout it must fit;
-        by default that of the task its record names.
+        by default that of the task its record names.  For an FMU state: the FMU that reads it; by default the
+        one its header names.
 
     Raises
     ------
@@ -146,6 +153,14 @@ def why_refused(path: str | Path, kind: str | None = None, *, fmu: str | None = 
             from airjet_ctrl.dynamic_vf import ThrustMap
 
             return ThrustMap.why_refused(path)
+        if kind == "fmu-state":
+            from co_sim.core.plant import read_state_file
+
+            return refusal(read_state_file, path, fmu)
+        if kind == "tables":
+            from airjet_ctrl.cell_tables import why_refused as tables_why
+
+            return tables_why(path)
         return why_refused_fmu(path)
     except AirJetError as exc:
         return str(exc)

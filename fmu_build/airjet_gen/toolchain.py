@@ -14,14 +14,23 @@ import os
 import subprocess
 import tempfile
 
-from airjet_ctrl import scratch
-
 __all__ = ["run_tool"]
+
+
+def _scratch() -> str | None:
+    """The process's scratch root (airjet_ctrl.scratch), or None where the generator runs without AirJet's
+    packages (a wheel's isolated build environment: its own TMPDIR, which the build removes)."""
+    try:
+        from airjet_ctrl import scratch
+    except ImportError:
+        return None
+    return scratch.root()
 
 
 def run_tool(cmd: list[str], *, check: bool = False) -> subprocess.CompletedProcess:
     """``cmd`` run to its end (text output captured), with a private ``TMPDIR``; as :func:`subprocess.run`."""
-    with tempfile.TemporaryDirectory(prefix="cc-", dir=scratch.root()) as private:
+    root = _scratch()
+    with tempfile.TemporaryDirectory(prefix="cc-" if root else "airjet-cc-", dir=root) as private:
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                 env={**os.environ, "TMPDIR": private})
         try:
