@@ -100,16 +100,16 @@ def adopt() -> str:
 
 
 def remove_roots_of(pids: Iterable[int]) -> None:
-    """Remove the roots that the processes ``pids`` (this process's workers, stopped) made inside this root."""
+    """Remove the roots that the processes ``pids`` (this process's workers, stopped) made: inside this root, or
+    in ``TMPDIR`` where a worker did not nest its root (it was given a ``TMPDIR`` that does not hold this one)."""
     with _lock:
         mine = _state["root"] if _state["pid"] == os.getpid() else None
-    if not mine:
-        return
     wanted = {int(p) for p in pids}
-    for entry in _entries(mine):
-        m = _OURS.match(entry.name)
-        if m and int(m.group(1)) in wanted and not alive(int(m.group(1))):
-            shutil.rmtree(entry.path, ignore_errors=True)
+    for where in dict.fromkeys(w for w in (mine, tempfile.gettempdir()) if w):
+        for entry in _entries(where):
+            m = _OURS.match(entry.name)
+            if m and int(m.group(1)) in wanted and not alive(int(m.group(1))):
+                shutil.rmtree(entry.path, ignore_errors=True)
 
 
 def sweep_stale(where: str | os.PathLike | None = None, min_age: float = STALE_AGE) -> list[str]:

@@ -88,7 +88,8 @@ def test_fmu_tests_pass_under_address_and_undefined_behaviour_sanitizers(tmp_pat
     tests = [str(ROOT / "tests" / f) for f in ("test_bad_input.py", "test_failures_and_state.py", "test_physics.py",
                                                "test_fmu_fuzz.py", "test_handles.py",
                                                "test_portable_states.py", "test_fmu3_fuzz.py")]
-    r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *tests], env=env,
+    r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                        f"--basetemp={tmp_path / 'basetemp'}", *tests], env=env,
                        capture_output=True, text=True, timeout=900, cwd=ROOT)
     print("\n" + r.stdout.strip().splitlines()[-1])
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
