@@ -108,7 +108,7 @@ def test_signal_on_sweep_keeps_finished_rows(tmp_path, signum):
     time.sleep(4.0)  # the four short runs (0.05 s each) finish; the two long ones run for hours
     children = _children(proc)
     took, _, err = _stop(proc, signum, children)
-    assert proc.returncode == 128 + signum
+    assert proc.returncode == 128 + signum, err
     line = _one_line(err)
     assert f"stopped by {signal.Signals(signum).name}" in line and "4 of 6 runs finished" in line, line
     assert "'not run'" in line and str(out / "results.csv") in line
@@ -243,7 +243,7 @@ def test_signal_on_animate_keeps_the_finished_files_and_leaves_no_part(tmp_path,
     time.sleep(3.0)  # 1901 frames of the strip: drawing takes longer than this
     assert proc.poll() is None, "the animation ended before the signal: make it longer"
     took, _, err = _stop(proc, signum, [])
-    assert proc.returncode == 128 + signum
+    assert proc.returncode == 128 + signum, err
     line = _one_line(err)
     assert f"stopped by {signal.Signals(signum).name}" in line and "a.gif not written" in line, line
     assert "finished: none" in line and took < STOP_WITHIN_S, (line, took)
