@@ -207,3 +207,19 @@ def local_cluster(space: Path, **options):
     scratch.sweep_stale(space, min_age=0.0)
     left = sorted(p.name for p in space.iterdir() if p.name.startswith("airjet-"))
     assert left == [], f"a Dask worker's AirJet folders outlived the sweep: {left}"
+
+
+@contextlib.contextmanager
+def mount_tmpfs(path: Path, options: str):
+    """A tmpfs mounted at ``path`` with mount ``options`` (``size=160k``, ``ro,size=64k``) for the block, unmounted
+    after it; skips the test where that is impossible (not root, no mount), saying why (CI runs as root)."""
+    if os.geteuid() != 0:
+        pytest.skip("mounting a tmpfs needs root (CI runs as root)")
+    path.mkdir(parents=True, exist_ok=True)
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(path)], capture_output=True, text=True)
+    if r.returncode != 0:
+        pytest.skip(f"mount unavailable here: {r.stderr.strip()}")
+    try:
+        yield path
+    finally:
+        subprocess.run(["umount", "-l", str(path)], check=False)

@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import ROOT
+from conftest import ROOT, mount_tmpfs
 
 SIM = ["simulate", "--task", "stabilization", "--controller", "pvf", "--duration", "0.2"]
 
@@ -27,20 +27,6 @@ def _one_line_exit_2(r):
     assert r.returncode == 2, r.stderr
     assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
     return lines[0]
-
-
-@contextlib.contextmanager
-def _mount_tmpfs(path: Path, options: str):
-    if os.geteuid() != 0:
-        pytest.skip("mounting a tmpfs needs root")
-    path.mkdir(parents=True, exist_ok=True)
-    r = subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(path)], capture_output=True, text=True)
-    if r.returncode != 0:
-        pytest.skip(f"mount unavailable here: {r.stderr.strip()}")
-    try:
-        yield path
-    finally:
-        subprocess.run(["umount", "-l", str(path)], check=False)
 
 
 @pytest.mark.parametrize("kind", ["a file", "under a file", "/dev/null", "a too long name"])
@@ -63,7 +49,7 @@ def test_read_only_out_is_refused_before_the_run(tmp_path):
     computing (table1 of 10^5 episodes refused at once)."""
     ro = tmp_path / "ro"
     if os.geteuid() == 0:
-        ctx = _mount_tmpfs(ro, "ro,size=64k")
+        ctx = mount_tmpfs(ro, "ro,size=64k")
     else:
         ro.mkdir()
         ro.chmod(0o500)
@@ -98,7 +84,7 @@ def test_write_failure_during_simulate_force_keeps_the_earlier_run_whole(tmp_pat
 def test_full_disk_during_simulate_force_keeps_the_earlier_run_whole(tmp_path):
     """A full disk (a 400 kB tmpfs) during `simulate --force`: one line, exit 2; the earlier run's files are unchanged
     and nothing of the new run is left."""
-    with _mount_tmpfs(tmp_path / "small", "size=400k") as disk:
+    with mount_tmpfs(tmp_path / "small", "size=400k") as disk:
         out = disk / "sim"
         first = _airjet([*SIM, "--out", str(out)])
         assert first.returncode == 0, first.stderr
@@ -285,7 +271,7 @@ def test_a_full_disk_under_each_kind_of_temporary_file_gives_one_line_and_leaves
         assert not list(tmpdir.iterdir()), sorted(p.name for p in tmpdir.iterdir())
         assert not out.exists() or (out.is_dir() and not any(out.iterdir())), out
         return
-    with _mount_tmpfs(tmp_path / "small", "size=160k") as disk:
+    with mount_tmpfs(tmp_path / "small", "size=160k") as disk:
         tmpdir = disk / "tmp" if small == "tmp" else tmp_path / "tmp"
         tmpdir.mkdir()
         out = (tmp_path if small == "tmp" else disk) / ("out.gif" if args[0] == "animate" else "out")
@@ -303,7 +289,7 @@ def test_a_full_disk_under_each_kind_of_temporary_file_gives_one_line_and_leaves
 def test_a_read_only_temporary_directory_is_passed_over_and_the_run_completes(tmp_path):
     """TMPDIR a read-only tmpfs: Python's tempfile passes over it to the next writable candidate (/tmp), the run
     completes (exit 0) and nothing is written there."""
-    with _mount_tmpfs(tmp_path / "ro", "ro,size=64k") as ro:
+    with mount_tmpfs(tmp_path / "ro", "ro,size=64k") as ro:
         r = _airjet([*SIM, "--out", str(tmp_path / "out")], env={**os.environ, "TMPDIR": str(ro)})
         assert r.returncode == 0, r.stderr
         assert not list(ro.iterdir())

@@ -17,7 +17,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from conftest import ROOT
+from conftest import ROOT, mount_tmpfs
 
 SIM = ["simulate", "--task", "stabilization", "--controller", "pvf", "--duration", "0.2"]
 SWEEP = '[sweep]\ntask = "stabilization"\ncontroller = "pvf"\nepisodes = 1\nseed = [1, 2]\n'
@@ -40,21 +40,6 @@ KINDS = {
 def _airjet(args, **kw):
     return subprocess.run([sys.executable, "-m", "co_sim.cli", *args], cwd=ROOT, capture_output=True, text=True,
                           timeout=600, **kw)
-
-
-@contextlib.contextmanager
-def _tmpfs(path: Path, size: str):
-    if os.geteuid() != 0:
-        pytest.skip("mounting a tmpfs needs root (CI runs as root)")
-    path.mkdir(parents=True, exist_ok=True)
-    r = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)], capture_output=True,
-                       text=True)
-    if r.returncode != 0:
-        pytest.skip(f"mount unavailable here: {r.stderr.strip()}")
-    try:
-        yield path
-    finally:
-        subprocess.run(["umount", "-l", str(path)], check=False)
 
 
 def _fill(disk: Path) -> Path:
@@ -92,7 +77,7 @@ def test_a_full_disk_gives_one_line_exit_2_and_keeps_the_earlier_outputs(tmp_pat
     first, again = KINDS[kind]
     (tmp_path / "sweep.toml").write_text(SWEEP)
     fill = {"SWEEP": str(tmp_path / "sweep.toml"), "RUN": str(recorded_run)}
-    with _tmpfs(tmp_path / "disk", "16m") as disk:
+    with mount_tmpfs(tmp_path / "disk", "size=16m") as disk:
         out = disk / ("a.gif" if kind == "animation" else "out")
         if first is None:  # compare takes minutes: its earlier report is planted
             out.mkdir()
@@ -125,7 +110,7 @@ def test_a_nearly_full_disk_is_refused_before_minutes_of_computing(tmp_path):
 
     from co_sim.runs.lifecycle import MIN_FREE_BYTES
 
-    with _tmpfs(tmp_path / "disk", "4m") as disk:
+    with mount_tmpfs(tmp_path / "disk", "size=4m") as disk:
         filler = _fill(disk)
         os.truncate(filler, filler.stat().st_size - 32 * 1024)
         free = os.statvfs(disk).f_bfree * os.statvfs(disk).f_frsize
