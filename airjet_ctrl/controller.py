@@ -35,7 +35,7 @@ from .randomness import key_of
 
 __all__ = ["Controller", "BatchController", "OBS_X", "OBS_Y", "OBS_THETA", "OBS_VX", "OBS_VY", "OBS_OMEGA",
            "OBS_FIELDS",
-           "VALVE_DTYPE", "VALVE_COMMANDS", "N_ACTIONS", "CLOSED_ACTION", "valves_of_actions",
+           "VALVE_DTYPE", "VALVE_COMMANDS", "N_ACTIONS", "CLOSED_ACTION", "COMMAND_DELAYS", "valves_of_actions",
            "actions_of_valves"]
 
 OBS_X, OBS_Y, OBS_THETA, OBS_VX, OBS_VY, OBS_OMEGA = range(6)
@@ -50,6 +50,11 @@ VALVE_COMMANDS = np.array([-1, 0, 1], dtype=VALVE_DTYPE)
 N_ACTIONS = len(VALVE_COMMANDS)
 #: action index of the closed valve (the fixed policy of a non-controlled observation, section 5.2)
 CLOSED_ACTION = int(np.flatnonzero(VALVE_COMMANDS == 0)[0])
+#: the command timings a loop may run, in periods between a sample and the command's action: 0 (AirJet's loop), 1
+#: (a Jacobi FMI master, a real cell's computation time), 2 (a broadcast reward one period late: the learning cells'
+#: SSP with its reward FMU).  Typed here only: the masters take their sets from it (co_sim.core.master), and a
+#: policy file or checkpoint that records another is refused
+COMMAND_DELAYS = (0, 1, 2)
 
 
 def valves_of_actions(actions: np.ndarray) -> np.ndarray:

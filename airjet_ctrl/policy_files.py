@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .controller import VALVE_COMMANDS
+from .controller import COMMAND_DELAYS, VALVE_COMMANDS
 from .errors import FileFormatError
 from .readers import finite_number, show
 
@@ -37,6 +37,10 @@ KINDS = ("tabular", "local")
 
 class PolicyFileError(FileFormatError):
     """A policy or checkpoint file is unreadable, corrupt or does not fit; the message says which."""
+
+
+#: the command timings a record may hold, in words ("0, 1 or 2")
+_DELAYS_TEXT = ", ".join(map(str, COMMAND_DELAYS[:-1])) + f" or {COMMAND_DELAYS[-1]}"
 
 
 def checksum(arrays: dict) -> str:
@@ -124,8 +128,8 @@ def _check_provenance(path: Path, meta: dict) -> None:
         if field in meta and not isinstance(value, dict):
             bad(field, "a table (a JSON object)")
     value = meta.get("command_delay", 0)
-    if isinstance(value, bool) or value not in (0, 1, 2, 3):
-        bad("command_delay", "0, 1, 2 or 3 periods")
+    if isinstance(value, bool) or value not in COMMAND_DELAYS:
+        bad("command_delay", f"{_DELAYS_TEXT} periods")
     reading = meta.get("reading") or {}
     for field, value in (("fmu_parameters", meta.get("fmu_parameters", {})),
                          ("reading.fmu_parameters", reading.get("fmu_parameters", {}))):
@@ -138,8 +142,8 @@ def _check_provenance(path: Path, meta: dict) -> None:
     if not isinstance(value, dict):
         bad("reading.choices", "a table of the reading's open choices")
     value = (reading.get("choices") or {}).get("command_delay", 0)
-    if isinstance(value, bool) or value not in (0, 1, 2, 3):
-        bad("reading.choices.command_delay", "0, 1, 2 or 3 periods")
+    if isinstance(value, bool) or value not in COMMAND_DELAYS:
+        bad("reading.choices.command_delay", f"{_DELAYS_TEXT} periods")
     for field in ("run", "episodes", "seed"):
         value = meta.get(field)
         if field in meta and (isinstance(value, bool) or not isinstance(value, int) or value < 0):

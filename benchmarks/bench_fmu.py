@@ -39,12 +39,9 @@ def patterns(n_nozzles: int) -> np.ndarray:
 
 
 def build_harness(work: Path) -> Path:
-    include = Path(__import__("fmpy").__file__).parent / "c-code"
-    exe = work / "fmi_harness"
-    subprocess.run(["gcc", "-O2", "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-Wall", "-Werror",
-                    f"-I{include}", str(ROOT / "benchmarks" / "fmi_harness.c"), "-o", str(exe), "-ldl"],
-                   check=True)
-    return exe
+    from harnesses import compile_harness
+
+    return compile_harness("fmi_harness.c", work / "fmi_harness")
 
 
 def harness_command(exe: Path, plant: Plant, work: Path, pats: np.ndarray, steps: int) -> list[str]:

@@ -3,7 +3,7 @@
  *
  *   core_harness PATTERNS N_STEPS EPISODE_STEPS X0 Y0
  *
- * Same loop as fmi_harness.c: valve pattern k mod n_patterns, 0.01 s per step, the state
+ * Same loop as fmi_harness.c: valve pattern k mod n_patterns, one sample period (AIRJET_SAMPLE_PERIOD) per step, the state
  * saved after initialization restored every EPISODE_STEPS steps, outputs (sensors, thrust)
  * computed each step as the FMU does when they are read.  Prints seconds per step and the
  * final x, y.
@@ -53,7 +53,8 @@ int main(int argc, char **argv) {
             j = 0;
         }
         memcpy(md.valve, patterns + (k % n_patterns) * AIRJET_N_NOZZLES, sizeof(md.valve));
-        if (airjet_advance(&md, j * 0.01 + ((j + 1) * 0.01 - j * 0.01), msg, sizeof(msg))) return 1;
+        if (airjet_advance(&md, j * AIRJET_SAMPLE_PERIOD + ((j + 1) * AIRJET_SAMPLE_PERIOD - j * AIRJET_SAMPLE_PERIOD), msg,
+                           sizeof(msg))) return 1;
         j++;
         airjet_update_outputs(&md);
     }

@@ -3,13 +3,17 @@
  *
  *   fmi3_harness LIBRARY TOKEN VR_X0 VR_Y0 VR_VALVE VR_X VR_Y N_VALVES N_STEPS X0 Y0
  *
- * Step k sets valve i to ((i * 7 + k * 3) % 3) - 1, advances 0.01 s; prints the final x, y.
+ * Step k sets valve i to ((i * 7 + k * 3) % 3) - 1, advances one sample period (AIRJET_SAMPLE_PERIOD); prints the final x, y.
  */
 #include <dlfcn.h>
 #include <stdio.h>
 #include <stdlib.h>
 
 #include "fmi3Functions.h"
+
+#ifndef AIRJET_SAMPLE_PERIOD
+#error "compile with -DAIRJET_SAMPLE_PERIOD=<the plant FMU's stepSize> (benchmarks/harnesses.py does)"
+#endif
 
 static void logger(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category, fmi3String message) {
     (void)env;
@@ -47,7 +51,7 @@ int main(int argc, char **argv) {
         if (fmi3SetInt8(c, &vr_valve, 1, valves, (size_t)n) != fmi3OK) return 1;
         fmi3Boolean ev, term, early;
         fmi3Float64 last;
-        if (fmi3DoStep(c, k * 0.01, (k + 1) * 0.01 - k * 0.01, fmi3True, &ev, &term, &early, &last) != fmi3OK) return 1;
+        if (fmi3DoStep(c, k * AIRJET_SAMPLE_PERIOD, (k + 1) * AIRJET_SAMPLE_PERIOD - k * AIRJET_SAMPLE_PERIOD, fmi3True, &ev, &term, &early, &last) != fmi3OK) return 1;
         if (fmi3GetFloat64(c, vr_out, 2, out, 2) != fmi3OK) return 1;
     }
     printf("%.17g %.17g\n", out[0], out[1]);

@@ -19,6 +19,10 @@
 
 #include "fmi2_harness.h"
 
+#ifndef AIRJET_SAMPLE_PERIOD
+#error "compile with -DAIRJET_SAMPLE_PERIOD=<the plant FMU's stepSize> (benchmarks/harnesses.py does)"
+#endif
+
 
 int main(int argc, char **argv) {
     if (argc != 9) {
@@ -74,7 +78,7 @@ int main(int argc, char **argv) {
             j = 0;
         }
         if (fmi2SetInteger(c, vr_valve, n, patterns + (k % n_patterns) * n) > fmi2Warning) return 1;
-        if (fmi2DoStep(c, j * 0.01, (j + 1) * 0.01 - j * 0.01, fmi2True) > fmi2Warning) return 1;
+        if (fmi2DoStep(c, j * AIRJET_SAMPLE_PERIOD, (j + 1) * AIRJET_SAMPLE_PERIOD - j * AIRJET_SAMPLE_PERIOD, fmi2True) > fmi2Warning) return 1;
         j++;
         fmi2GetReal(c, vr_out, n_out, out);
         fmi2GetBoolean(c, vr_sensor, n_det, sensors);

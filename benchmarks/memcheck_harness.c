@@ -10,6 +10,10 @@
 
 #include "fmi2Functions.h"
 
+#ifndef AIRJET_SAMPLE_PERIOD
+#error "compile with -DAIRJET_SAMPLE_PERIOD=<the plant FMU's stepSize> (benchmarks/harnesses.py does)"
+#endif
+
 static void logger(fmi2ComponentEnvironment e, fmi2String n, fmi2Status s, fmi2String c, fmi2String m, ...) {
     (void)e, (void)n, (void)s, (void)c, (void)m;
 }
@@ -43,7 +47,7 @@ int main(int argc, char **argv) {
         for (int k = 0; k < steps; k++) {
             for (int i = 0; i < 96; i++) v[i] = ((i * 5 + k) % 3) - 1;
             fmi2SetInteger(c, vr, 96, v);
-            if (fmi2DoStep(c, k * 0.01, (k + 1) * 0.01 - k * 0.01, fmi2True) > fmi2Warning) return 1;
+            if (fmi2DoStep(c, k * AIRJET_SAMPLE_PERIOD, (k + 1) * AIRJET_SAMPLE_PERIOD - k * AIRJET_SAMPLE_PERIOD, fmi2True) > fmi2Warning) return 1;
             fmi2Real x;
             fmi2GetReal(c, &vr_x, 1, &x);
             if (k == steps / 2) fmi2GetFMUstate(c, &s);

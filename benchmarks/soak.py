@@ -33,7 +33,6 @@ sys.path.insert(0, str(ROOT))
 
 
 def soak_fmu(periods: int) -> bool:
-    import fmpy
     from fmpy import read_model_description
 
     from co_sim import REAL_OUTPUTS, find_fmu
@@ -46,10 +45,9 @@ def soak_fmu(periods: int) -> bool:
         groups = [["x0", "y0"], [f"valve[{i + 1}]" for i in range(96)], list(REAL_OUTPUTS),
                   [f"sensor[{j + 1}]" for j in range(100)]]
         (tmp / "vr.txt").write_text("\n".join(f"{len(g)} " + " ".join(str(vr[n]) for n in g) for g in groups))
-        exe = tmp / "state_harness"
-        include = Path(fmpy.__file__).parent / "c-code"
-        subprocess.run(["gcc", "-O2", "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-Wall", "-Werror", f"-I{include}",
-                        str(ROOT / "benchmarks" / "state_harness.c"), "-o", str(exe), "-ldl"], check=True)
+        from harnesses import compile_harness
+
+        exe = compile_harness("state_harness.c", tmp / "state_harness")
         import zipfile
 
         with zipfile.ZipFile(path) as z:

@@ -22,6 +22,10 @@
 
 #include "fmi2_harness.h"
 
+#ifndef AIRJET_SAMPLE_PERIOD
+#error "compile with -DAIRJET_SAMPLE_PERIOD=<the plant FMU's stepSize> (benchmarks/harnesses.py does)"
+#endif
+
 #define CHECK(call)                                                                            \
     if ((call) != fmi2OK) { fprintf(stderr, "%s failed\n", #call); return 1; }
 
@@ -97,7 +101,7 @@ int main(int argc, char **argv) {
         for (int j = 0; j < n_steps; j++, k++) {
             for (int i = 0; i < n; i++) valves[i] = pattern(k, (unsigned)i);
             CHECK(fmi2SetInteger(c, vr_valve, (size_t)n, valves))
-            CHECK(fmi2DoStep(c, k * 0.01, 0.01, fmi2True))
+            CHECK(fmi2DoStep(c, k * AIRJET_SAMPLE_PERIOD, AIRJET_SAMPLE_PERIOD, fmi2True))
         }
         if (saving && round == 0) {
             fmi2FMUstate s = NULL;
@@ -148,7 +152,7 @@ static int soak(void *lib, const char *guid, fmi2ValueReference *vr_start, fmi2V
         }
         for (int i = 0; i < n; i++) valves[i] = pattern(k, (unsigned)i);
         CHECK(fmi2SetInteger(c, vr_valve, (size_t)n, valves))
-        CHECK(fmi2DoStep(c, k * 0.01, 0.01, fmi2False))
+        CHECK(fmi2DoStep(c, k * AIRJET_SAMPLE_PERIOD, AIRJET_SAMPLE_PERIOD, fmi2False))
         if (k % 50 == 49) {
             fmi2FMUstate s = NULL, t = NULL;
             size_t size = 0;

@@ -223,3 +223,14 @@ def mount_tmpfs(path: Path, options: str):
         yield path
     finally:
         subprocess.run(["umount", "-l", str(path)], check=False)
+
+
+def compile_harness(source: str, out: Path, cc: str = "gcc", *, debug: bool = False) -> Path:
+    """benchmarks/harnesses.py's ``compile_harness``: the one way the C harnesses are compiled (the sample period
+    given to them from the FMU)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("airjet_bench_harnesses", ROOT / "benchmarks" / "harnesses.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.compile_harness(source, out, cc, debug=debug)

@@ -181,6 +181,102 @@ def test_no_stepping_module_types_the_period(name):
     assert [line for line, value in _code_constants(name) if value == 0.01] == []
 
 
+#: every Python source of the house, the benchmarks' included
+SOURCES = sorted(p for d in ("airjet_ctrl", "co_sim", "fmu_build", "benchmarks") for p in (ROOT / d).rglob("*.py")
+                 if "mutation" not in p.parts)
+#: every C source and header of the house
+C_SOURCES = sorted(p for d in ("fmu_build/src", "fmu_build/airjet_gen/controller_src", "benchmarks")
+                   for ext in ("*.c", "*.h") for p in (ROOT / d).glob(ext))
+
+
+def _rel(path: Path) -> str:
+    return str(path.relative_to(ROOT))
+
+
+def test_the_period_is_typed_once_in_the_generator_and_read_once():
+    """The value 0.01 is typed in airjet_gen/variables.py (SAMPLE_PERIOD) and nowhere else of the generator; a
+    model description's stepSize is read by co_sim.core.plant.checked_period alone (fmu-info only shows it)."""
+    typed = [f"{_rel(p)}:{line}" for p in (ROOT / "fmu_build" / "airjet_gen").glob("*.py")
+             for line, value in _code_constants(_rel(p)) if value == 0.01]
+    assert typed == ["fmu_build/airjet_gen/variables.py:93"] or (
+        len(typed) == 1 and typed[0].startswith("fmu_build/airjet_gen/variables.py:")), typed
+    readers = set()
+    for path in SOURCES:
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Attribute) and node.attr == "stepSize":
+                readers.add(_rel(path))
+            if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "getattr" and len(node.args) > 1 \
+                    and isinstance(node.args[1], ast.Constant) and node.args[1].value == "stepSize":
+                readers.add(_rel(path))
+    assert readers == {"co_sim/core/plant.py", "co_sim/interop/fmu_info.py"}, readers
+
+
+def test_no_c_source_types_the_period():
+    """The C harnesses and the FMUs' C take the period from AIRJET_SAMPLE_PERIOD (generated into the plant's
+    configuration header, given to the harnesses by benchmarks/harnesses.py) or from the model's own variables."""
+    number = re.compile(r"(?<![\w.])0\.01(?![\d])")
+    hits = []
+    for path in C_SOURCES:
+        code = re.sub(r"/\*.*?\*/|//[^\n]*", "", path.read_text(encoding="utf-8"), flags=re.S)
+        hits += [f"{_rel(path)}:{i + 1}" for i, line in enumerate(code.splitlines()) if number.search(line)]
+    assert hits == []
+
+
+def test_the_modelica_examples_run_at_the_fmus_period():
+    """Each Modelica example's experiment Interval is the FMU's sample period (modelica-check compares them)."""
+    from co_sim.core.plant import fmu_period
+
+    intervals = {p.name: float(re.search(r"Interval\s*=\s*([0-9.eE+-]+)", p.read_text()).group(1))
+                 for p in (ROOT / "modelica" / "AirJet" / "Examples").glob("*.mo") if "Interval" in p.read_text()}
+    assert intervals and set(intervals.values()) == {fmu_period("strip")}, intervals
+
+
+def _tuples_of(values, near: str = "") -> list[str]:
+    """Where the tuple literal ``values`` is typed in the Python sources (on a line that says ``near``, or one of the
+    two lines above it)."""
+    want, out = tuple(values), []
+    for p in SOURCES:
+        text = p.read_text(encoding="utf-8")
+        lines = text.splitlines()
+        out += [f"{_rel(p)}:{n.lineno}" for n in ast.walk(ast.parse(text))
+                if isinstance(n, ast.Tuple) and all(isinstance(e, ast.Constant) for e in n.elts)
+                and tuple(e.value for e in n.elts) == want
+                and near in " ".join(lines[max(0, n.lineno - 3):n.lineno])]
+    return out
+
+
+def test_the_command_delays_are_typed_once():
+    """COMMAND_DELAYS (airjet_ctrl/controller.py) is the one list; the batched master's narrower set is derived from
+    it, and so are the readings' range and the policy files' check."""
+    from airjet_ctrl.controller import COMMAND_DELAYS
+    from co_sim.core import master
+    from co_sim.studies.readings import CHOICES
+
+    assert [h.split(":")[0] for h in _tuples_of(COMMAND_DELAYS, "DELAY")] == ["airjet_ctrl/controller.py"]
+    for other in ((0, 1), (0, 1, 2), (0, 1, 2, 3)):  # a set of delays typed beside its use
+        assert _tuples_of(other, "delay") == [], other
+    assert set(master.COMMAND_DELAYS) <= set(COMMAND_DELAYS) and master.SINGLE_RUN_DELAYS == COMMAND_DELAYS
+    choice = CHOICES["command_delay"]
+    assert (choice.low, choice.high) == (min(master.COMMAND_DELAYS), max(master.COMMAND_DELAYS))
+
+
+def test_every_reading_choice_takes_its_values_from_their_owner():
+    """The open choices of SOaN and the decision rule list the values their owners define (SOAN_PARTS, DECISION_RULES),
+    and those tuples are typed in the owner alone."""
+    from airjet_ctrl.learners import SOAN_PARTS, SOaNRule
+    from airjet_ctrl.local import DECISION_RULES
+    from co_sim.studies.readings import CHOICES
+
+    choice_of = {"target": "soan_bootstrap"}  # the choice's name says what the part does
+    for part, values in SOAN_PARTS.items():
+        choice = CHOICES[choice_of.get(part, f"soan_{part}")]
+        assert choice.options == values and choice.default == getattr(SOaNRule(), part), part
+        assert [h.split(":")[0] for h in _tuples_of(values)] == ["airjet_ctrl/learners.py"], (part, _tuples_of(values))
+    assert CHOICES["decision_rule"].options == DECISION_RULES
+    assert [h.split(":")[0] for h in _tuples_of(DECISION_RULES)] == ["airjet_ctrl/local.py"]
+
+
 @pytest.mark.parametrize("name", ["co_sim/core/master.py", "co_sim/interop/envs.py", "co_sim/core/controllers.py",
                                   "co_sim/studies/training.py", "airjet_ctrl/dynamic_vf.py"])
 def test_no_controller_module_types_appendix_a(name):

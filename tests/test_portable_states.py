@@ -15,7 +15,7 @@ import zipfile
 
 import numpy as np
 import pytest
-from conftest import ROOT, fmu_path
+from conftest import compile_harness, fmu_path
 from fmpy import read_model_description
 
 from co_sim import REAL_OUTPUTS, Plant
@@ -23,13 +23,7 @@ from co_sim.core.errors import FMIError
 
 
 def _harness(tmp_path):
-    import fmpy
-
-    include = __import__("pathlib").Path(fmpy.__file__).parent / "c-code"
-    exe = tmp_path / "state_harness"
-    subprocess.run(["gcc", "-O2", "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-Wall", "-Werror", f"-I{include}",
-                    str(ROOT / "benchmarks" / "state_harness.c"), "-o", str(exe), "-ldl"], check=True)
-    return exe
+    return compile_harness("state_harness.c", tmp_path / "state_harness")
 
 
 def test_a_state_continues_on_a_build_with_another_struct_layout(tmp_path):

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import BUILD, ROOT, fmu_path
+from conftest import BUILD, ROOT, compile_harness, fmu_path
 from fmpy import read_model_description
 from test_fmu_conformance import FMI2_CS_FUNCTIONS
 
@@ -64,12 +64,7 @@ def test_every_release_binary_exports_the_fmi_functions(tmp_path, layout):
 
 
 def _harness(cc: str, out: Path) -> Path:
-    import fmpy
-
-    include = Path(fmpy.__file__).parent / "c-code"
-    subprocess.run([cc, "-O2", "-std=c99", "-D_POSIX_C_SOURCE=200809L", f"-I{include}",
-                    str(ROOT / "benchmarks" / "fmi_harness.c"), "-o", str(out), "-ldl"], check=True)
-    return out
+    return compile_harness("fmi_harness.c", out, cc)
 
 
 def test_aarch64_library_under_qemu_gives_the_x86_64_trajectory(tmp_path):
@@ -119,13 +114,8 @@ def test_fmi3_release_binaries_export_every_fmi3_function(tmp_path, layout):
 
 
 def test_fmi3_aarch64_binary_under_qemu_gives_the_x86_64_trajectory(tmp_path):
-    import fmpy
-
-    include = Path(fmpy.__file__).parent / "c-code"
-    src = ROOT / "benchmarks" / "fmi3_harness.c"
     for cc, exe in (("gcc", "h_x86"), ("aarch64-linux-gnu-gcc", "h_arm")):
-        subprocess.run([cc, "-O2", "-std=c99", "-D_POSIX_C_SOURCE=200809L", f"-I{include}", str(src), "-o",
-                        str(tmp_path / exe), "-ldl"], check=True)
+        compile_harness("fmi3_harness.c", tmp_path / exe, cc)
     with zipfile.ZipFile(RELEASE / "fmi3" / "AirJetSurface.fmu") as z:
         z.extractall(tmp_path / "fmu")
     md = read_model_description(str(RELEASE / "fmi3" / "AirJetSurface.fmu"))
@@ -144,12 +134,7 @@ def test_fmi3_aarch64_binary_under_qemu_gives_the_x86_64_trajectory(tmp_path):
 
 
 def _state_harness(cc: str, out: Path) -> Path:
-    import fmpy
-
-    include = Path(fmpy.__file__).parent / "c-code"
-    subprocess.run([cc, "-O2", "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-Wall", "-Werror", f"-I{include}",
-                    str(ROOT / "benchmarks" / "state_harness.c"), "-o", str(out), "-ldl"], check=True)
-    return out
+    return compile_harness("state_harness.c", out, cc)
 
 
 @pytest.mark.parametrize("saver, loader", [("x86_64", "aarch64"), ("aarch64", "x86_64")])

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import BUILD, ROOT, fmu_path
+from conftest import BUILD, ROOT, compile_harness, fmu_path
 
 from co_sim import Plant
 
@@ -51,13 +51,9 @@ VALGRIND = shutil.which("valgrind")
 
 @pytest.mark.skipif(VALGRIND is None, reason="valgrind is not installed")
 def test_valgrind_memcheck_1000_steps_and_200_instantiate_free_cycles(tmp_path):
-    import fmpy
     from fmpy import read_model_description
 
-    include = Path(fmpy.__file__).parent / "c-code"
-    exe = tmp_path / "memcheck_harness"
-    subprocess.run(["gcc", "-O1", "-g", "-std=c99", "-D_POSIX_C_SOURCE=200809L", f"-I{include}",
-                    str(ROOT / "benchmarks" / "memcheck_harness.c"), "-o", str(exe), "-ldl"], check=True)
+    exe = compile_harness("memcheck_harness.c", tmp_path / "memcheck_harness", debug=True)
     md = read_model_description(str(fmu_path("surface")))
     lib = BUILD / "fmu" / "surface" / "binaries" / "linux64" / "AirJetSurface.so"
     vr = {v.name: v.valueReference for v in md.modelVariables}

@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import BUILD, ROOT
+from conftest import BUILD, ROOT, compile_harness
 
 pytestmark = pytest.mark.wheel
 WHEELS = ROOT / "fmu_build" / "wheels.py"
@@ -315,16 +315,6 @@ def test_the_core_install_leaves_out_the_extras(dist):
     assert r.returncode == 2 and "airjet[modelica]" in r.stderr and r.stderr.strip().count("\n") == 0
 
 
-def _harness(cc: str, source: str, out: Path) -> Path:
-    """benchmarks' FMI harness (``fmi_harness.c``: FMI 2.0, ``fmi3_harness.c``: FMI 3.0) compiled by ``cc``."""
-    import fmpy
-
-    include = Path(fmpy.__file__).parent / "c-code"
-    subprocess.run([cc, "-O2", "-std=c99", "-D_POSIX_C_SOURCE=200809L", f"-I{include}",
-                    str(ROOT / "benchmarks" / source), "-o", str(out), "-ldl"], check=True)
-    return out
-
-
 def _fmu_binary(wheel: Path, fmu: str, binary: str, folder: Path) -> tuple[Path, Path]:
     """(the FMU ``fmu`` of the wheel, its ``binary`` extracted into ``folder``)."""
     folder.mkdir(parents=True)
@@ -356,7 +346,7 @@ def test_the_aarch64_wheels_fmus_run_under_qemu_and_give_the_x86_64_trajectory(d
         groups = [["x0", "y0"], valves, list(REAL_OUTPUTS), [n for n in vr if n.startswith("sensor[")]]
         (tmp_path / "vr.txt").write_text("\n".join(f"{len(g)} " + " ".join(str(vr[n]) for n in g) for g in groups))
         np.random.default_rng(2024).integers(-1, 2, (200, len(valves))).astype(np.int32).tofile(tmp_path / "p.bin")
-        exe = _harness(cc, "fmi_harness.c", tmp_path / arch / "fmi2_harness")
+        exe = compile_harness("fmi_harness.c", tmp_path / arch / "fmi2_harness", cc)
         out = subprocess.run([*runner, str(exe), str(lib), md.guid, str(tmp_path / "vr.txt"), str(tmp_path / "p.bin"),
                               "300", "100", "0.0075", "0.0075"], capture_output=True, text=True, check=True,
                              timeout=600).stdout.split()
@@ -365,7 +355,7 @@ def test_the_aarch64_wheels_fmus_run_under_qemu_and_give_the_x86_64_trajectory(d
                                  f"binaries/{arch}-linux/AirJetSurface.so", tmp_path / arch / "fmi3")
         md3 = read_model_description(str(fmu3))
         vr3 = {v.name: v.valueReference for v in md3.modelVariables}
-        exe3 = _harness(cc, "fmi3_harness.c", tmp_path / arch / "fmi3_harness")
+        exe3 = compile_harness("fmi3_harness.c", tmp_path / arch / "fmi3_harness", cc)
         out = subprocess.run([*runner, str(exe3), str(lib3), md3.guid, *(str(vr3[k]) for k in ("x0", "y0", "valve", "x",
                               "y")), str(len(valves)), "300", "0.0075", "0.0075"], capture_output=True, text=True,
                              check=True, timeout=600).stdout.split()

@@ -14,6 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from airjet_ctrl.controller import COMMAND_DELAYS as ALL_COMMAND_DELAYS
 from airjet_ctrl.controller import Controller
 
 from .plant import Plant
@@ -21,20 +22,25 @@ from .tasks import Perturbation, Task
 
 __all__ = ["Episode", "Simulation", "TO_OBSERVATION", "check_delay", "COMMAND_DELAYS", "SINGLE_RUN_DELAYS"]
 
-#: the command timings a loop runs (periods between a sample and the command's action); the batched master and the
-#: readings take 0 and 1, the single-run master also 2 (a broadcast reward one period late: the learning cells'
-#: SSP with its reward FMU, co_sim.interop.cells)
-COMMAND_DELAYS = (0, 1)
-SINGLE_RUN_DELAYS = (0, 1, 2)
+#: the command timings the single-run master runs: every one a loop may (airjet_ctrl.controller.COMMAND_DELAYS)
+SINGLE_RUN_DELAYS = ALL_COMMAND_DELAYS
+#: the batched master's and the readings': 0 and 1 (the reward one period late, 2, is the learning cells' SSP,
+#: which only the single-run master runs)
+COMMAND_DELAYS = ALL_COMMAND_DELAYS[:2]
 
 
 def check_delay(command_delay, allowed: tuple = COMMAND_DELAYS) -> int:
-    """``command_delay`` as an int of ``allowed`` (default :data:`COMMAND_DELAYS`), or an InputError naming it."""
+    """``command_delay`` as an int of ``allowed`` (default :data:`COMMAND_DELAYS`), or an InputError naming it (and,
+    for a narrower set, what runs the others)."""
     from .errors import InputError
 
     if isinstance(command_delay, bool) or not isinstance(command_delay, (int, np.integer)) or \
             int(command_delay) not in allowed:
-        raise InputError(f"command_delay = {command_delay!r}: expected {' or '.join(map(str, allowed))} (periods)")
+        beyond = [d for d in ALL_COMMAND_DELAYS if d not in allowed]
+        more = (f"; {' and '.join(map(str, beyond))} only in the single-run master (co_sim.core.master.Simulation)"
+                if beyond else "")
+        raise InputError(f"command_delay = {command_delay!r}: expected {' or '.join(map(str, allowed))} "
+                         f"(periods){more}")
     return int(command_delay)
 
 #: plant outputs (SI) -> observation units (mm, rad, mm/s, rad/s)

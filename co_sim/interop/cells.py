@@ -32,7 +32,7 @@ from airjet_ctrl.randomness import CounterStream, episode_key
 from airjet_gen import learning_cells as gen
 from airjet_gen.controllers import ExportError
 from co_sim.core.master import TO_OBSERVATION
-from co_sim.core.plant import fmu_period
+from co_sim.core.plant import checked_period, fmu_period
 
 __all__ = ["CellRecord", "record_learning", "continued_controller", "export_learning", "run_replay", "QEMU_BOARDS",
            "ReplayResult"]
@@ -1027,7 +1027,7 @@ def run_learning_fmi3(plant_fmu: Path, learning_fmu: Path, starts: list[dict], w
     md_c = read_model_description(str(learning_fmu), validate=False)
     pv = {v.name: v for v in md_p.modelVariables}
     cv = {v.name: v.valueReference for v in md_c.modelVariables}
-    period = float(md_p.defaultExperiment.stepSize)
+    period = checked_period(md_p.defaultExperiment, plant_fmu)
     m, d = int(pv["valve"].dimensions[0].start), int(pv["sensor"].dimensions[0].start)
     state_vr = [pv[n].valueReference for n in ("x", "y", "theta", "vx", "vy", "omega")]
     dirs = [extract(str(plant_fmu), unzipdir=str(work / "plant3")),

@@ -45,7 +45,7 @@ from airjet_ctrl.policies import load_policy
 from airjet_ctrl.policy_files import PolicyFileError, controller_kind, file_checksum, read_policy
 from airjet_gen import controllers as gen
 from airjet_gen.controllers import ExportError
-from co_sim.core.errors import InputError
+from co_sim.core.errors import FMUFileError, InputError
 from co_sim.core.learner_path import on_path
 
 __all__ = ["ExportError", "SampledController", "Exportable", "exportable", "export", "bundle",
@@ -338,16 +338,14 @@ def _export_into(ex: Exportable, as_: str, stage: Path, seed: int) -> list[Path]
 
 
 def _step_size(md, where) -> float:
-    """The sample period of an FMU, s: the DefaultExperiment stepSize of its model description ``md``."""
-    step = getattr(md.defaultExperiment, "stepSize", None)
+    """The sample period of an FMU, s: :func:`co_sim.core.plant.checked_period` of its model description ``md``
+    (one reader, one set of checks), refused as an :class:`ExportError`."""
+    from co_sim.core.plant import checked_period
+
     try:
-        period = float(step)
-    except (TypeError, ValueError):
-        period = float("nan")
-    if not period > 0:
-        raise ExportError(f"{where}: the model description gives no positive DefaultExperiment stepSize "
-                          f"(got {step!r}); it is the sample period")
-    return period
+        return checked_period(md.defaultExperiment, where)
+    except FMUFileError as exc:
+        raise ExportError(str(exc)) from None
 
 
 def _ssp_plant_period(ssp: Path) -> float:

@@ -35,9 +35,10 @@ import math
 from dataclasses import dataclass, field, replace
 
 from airjet_ctrl.errors import InputError
-from airjet_ctrl.learners import SOaNRule
-from airjet_ctrl.local import DEFAULT_DECISION_RULE
+from airjet_ctrl.learners import SOAN_PARTS, SOaNRule
+from airjet_ctrl.local import DECISION_RULES, DEFAULT_DECISION_RULE
 from airjet_ctrl.readers import finite_number
+from co_sim.core.master import COMMAND_DELAYS as BATCH_DELAYS
 
 __all__ = ["Reading", "Choice", "CHOICES", "NUMERICS", "numerics_of", "READINGS", "DEFAULT_READING", "parse_params",
            "parse_choices", "resolve", "check_against_fmus", "record", "choices_of", "SIDE_BY_SIDE", "default_reading"]
@@ -114,37 +115,37 @@ CHOICES: dict[str, Choice] = {c.name: c for c in (
     Choice("soan_frequency", _SOAN.frequency, "", "section 5.3: SOaN's 'farsighted frequency', its rule not given; "
            "'myopic': a hit (a target reaching Qmax) moves F towards 1; 'farsighted': towards F(s', a*) of the "
            "greedy action a* of the next observation (1 at a terminal transition), so F counts what follows the "
-           "step too (SOaNRule.frequency)", options=("myopic", "farsighted")),
+           "step too (SOaNRule.frequency)", options=SOAN_PARTS["frequency"]),
     Choice("soan_bootstrap", _SOAN.target, "", "section 5.3: SOaN 'sways from optimistic to neutral evaluation'; the "
            "optimistic estimate bootstraps from the swung values E ('swung') or from the optimistic ones Qmax "
-           "('optimistic', distributed Q-learning's target)", options=("swung", "optimistic")),
+           "('optimistic', distributed Q-learning's target)", options=SOAN_PARTS["target"]),
     Choice("soan_new_max", _SOAN.new_max, "", "refs. [19, 22]: what a target above Qmax does to F: counts as one "
-           "more hit ('hit') or sets F to 1 ('restart', as recursive FMQ)", options=("hit", "restart")),
+           "more hit ('hit') or sets F to 1 ('restart', as recursive FMQ)", options=SOAN_PARTS["new_max"]),
     Choice("soan_evaluation", _SOAN.evaluation, "", "section 5.3: the 'heuristic evaluation of the action values': "
            "E = F Qmax + (1 - F) Q ('interpolate') or Qmax while F >= soan_swing_threshold and Q below it "
-           "('swing', the name's swing between optimistic or neutral)", options=("interpolate", "swing")),
+           "('swing', the name's swing between optimistic or neutral)", options=SOAN_PARTS["evaluation"]),
     Choice("soan_swing_threshold", _SOAN.swing_threshold, "", "the frequency at which the 'swing' evaluation "
            "passes from neutral to optimistic, not given", low=0.0, high=1.0),
     Choice("soan_option", _SOAN.option, "", "sections 5.2-5.3: how an option's transition (eq. 17) counts for SOaN: as "
            "any transition ('count'), leaving F as it is ('skip-frequency'), or leaving F and Qmax as they are "
-           "('neutral', only Q learns)", options=("count", "skip-frequency", "neutral")),
+           "('neutral', only Q learns)", options=SOAN_PARTS["option"]),
     Choice("soan_f0", _SOAN.f0, "", "refs. [19, 22]: the initial frequency, not given (1: an untried action is "
            "evaluated optimistically)", low=0.0, high=1.0),
     Choice("soan_qmax_init", _SOAN.qmax_init, "", "refs. [19, 22]: the initial optimistic estimate, not given: an "
            "unvisited pair takes its first target ('first-target') or starts at the initial Q ('q0')",
-           options=("first-target", "q0")),
+           options=SOAN_PARTS["qmax_init"]),
     Choice("soan_tol", _SOAN.tol, "", "the tolerance within which a target reaches Qmax and values tie, not given",
            low=0.0, high=1.0),
     Choice("decision_rule", DEFAULT_DECISION_RULE, "", "section 5.2, eqs. (14)-(17): a controlled agent updates and "
            "decides every period ('every-period', as printed), or only when its five detector bits change, "
            "holding its action meanwhile and learning the held decision with the return and discount of the "
            "periods it lasted ('on-change', a semi-Markov reading); for every fully decentralized learner",
-           options=("every-period", "on-change")),
+           options=DECISION_RULES),
     Choice("command_delay", 0, "periods", "not in the paper: when the command computed from the sample at t_k "
            "acts: over period k (0, AirJet's loop) or over period k + 1 (1: a Jacobi FMI master such as fmpy's "
            "SSP runner or libcosim, and a real cell's computation time; the first sample is not taken, so the "
            "valves stay closed over the first two periods); for every learning and evaluation run",
-           low=0, high=1, integer=True),
+           low=min(BATCH_DELAYS), high=max(BATCH_DELAYS), integer=True),
     Choice("numerics", NUMERICS[0], "", "section 2.2: 'between step the integration method is ODE45', with no "
            "tolerance: switch-located (the FMU's own trajectory within 1 um of the model's exact solution over 1 s, "
            "the thrust's switches located) or paper-ode45 (MATLAB ode45's method and defaults rtol 1e-3, atol 1e-6, "

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from airjet_ctrl import N_ACTIONS, actions_of_valves
+from airjet_ctrl.controller import COMMAND_DELAYS
 from airjet_ctrl.errors import InputError
 from airjet_ctrl.learners import HystereticQ, LearnerConfig, QLearners, SOaN, field_bias
 from airjet_ctrl.local import N_LOCAL_OBS, OptionsController
@@ -268,8 +269,8 @@ def read_checkpoint(path: Path, cfg: TrainConfig | None = None, *, parameters: d
     if not isinstance(theirs_p, dict) or not all(finite_number(v) for v in theirs_p.values()):
         raise PolicyFileError(f"{path}: fmu_parameters: expected a table of parameter values, got {str(theirs_p)[:60]}")
     theirs_d = meta.get("command_delay", 0)  # a checkpoint written before the choice: AirJet's loop
-    if theirs_d not in (0, 1, 2, 3) or isinstance(theirs_d, bool):
-        raise PolicyFileError(f"{path}: command_delay = {theirs_d!r}: expected 0, 1, 2 or 3 periods")
+    if theirs_d not in COMMAND_DELAYS or isinstance(theirs_d, bool):
+        raise PolicyFileError(f"{path}: command_delay = {theirs_d!r}: expected one of {COMMAND_DELAYS} periods")
     if parameters is not None and numerics_of(theirs_p) != numerics_of(parameters):
         raise PolicyFileError(f"{path}: checkpoint trained under numerics {numerics_of(theirs_p)}, not "
                               f"{numerics_of(parameters)}; resume with --choice numerics={numerics_of(theirs_p)}")

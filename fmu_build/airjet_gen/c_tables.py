@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from .variables import Variable, model_identifier, variables3
+from .variables import SAMPLE_PERIOD, Variable, model_identifier, variables3
 
 __all__ = ["config_h", "fmi3_stubs_c", "layout_c", "variables3_c"]
 
@@ -35,6 +35,7 @@ def config_h(layout: dict, variable_list: list[Variable], guid: str) -> str:
 #define AIRJET_N_NOZZLES {len(layout['nozzles'])}
 #define AIRJET_N_DETECTORS {len(layout['detectors'])}
 #define AIRJET_N_VARIABLES {len(variable_list)}
+#define AIRJET_SAMPLE_PERIOD {SAMPLE_PERIOD!r} /* s: the DefaultExperiment stepSize (airjet_gen.variables) */
 
 #endif
 """

@@ -10,7 +10,7 @@ from __future__ import annotations
 import html
 import re
 
-from .variables import VERSION, fmt, model_identifier, variables, variables3
+from .variables import DEFAULT_STOP_TIME, SAMPLE_PERIOD, VERSION, fmt, model_identifier, variables, variables3
 
 __all__ = ["documentation_html", "layout_svg", "model_md"]
 
@@ -105,7 +105,7 @@ def documentation_html(layout: dict, guid: str, fmi_version: str = "2.0") -> str
 <body>
 <h1>{ident}</h1>
 <p>{html.escape(layout['description'])}</p>
-<p>{identity}, version {VERSION}. Default experiment: 0 to 1 s, step 0.01 s.
+<p>{identity}, version {VERSION}. Default experiment: 0 to {DEFAULT_STOP_TIME:g} s, step {SAMPLE_PERIOD:g} s.
 The equations and the readings this implementation takes are in <a href="MODEL.md">MODEL.md</a>;
 the layout (nozzles, jet axes, detectors and each nozzle's five-detector view) is in
 <code>resources/layout.json</code>.</p>{interface}

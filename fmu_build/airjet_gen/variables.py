@@ -87,6 +87,13 @@ class Variable:
         return "discrete"
 
 
+#: the plant's sample period, s: the paper's control period (10 ms), the FMU's DefaultExperiment stepSize.  Typed
+#: here only: the model descriptions, the FMU documentation and the C configuration header take it from here, and
+#: everything that runs an FMU reads it from its model description (co_sim.core.plant.checked_period)
+SAMPLE_PERIOD = 0.01
+#: the FMU's default experiment's stop time, s
+DEFAULT_STOP_TIME = 1.0
+
 #: the physical bounds of the part and the air (a reading: the paper gives none; fmu_build/MODEL.md, "Ranges"):
 #: the micromanipulator's part is millimetres across and milligrams heavy; these bounds are three orders and more
 #: above it, and refuse only values no air-jet surface can hold (K = 1e30 failed inside the first step, m = 1e30
@@ -136,7 +143,7 @@ def variables(layout: dict) -> list[Variable]:
         Variable("nozzle_opening", "Real", P, "Lateral span of a nozzle's opening (the wet area's width; at most 1 m)", "nozzle_opening", 1e-3, "m",
                  positive=True, max=MAX_LENGTH),
         Variable("failure_probability", "Real", P, "Probability that an elementary force f_{i,n} is zeroed (actuator failure)", "failure_probability", 0.05, None, min=0.0, max=1.0),
-        Variable("failure_period", "Real", P, "Failures are redrawn on a fixed time grid of this period", "failure_period", 0.01, "s", positive=True),
+        Variable("failure_period", "Real", P, "Failures are redrawn on a fixed time grid of this period", "failure_period", SAMPLE_PERIOD, "s", positive=True),
         Variable("seed", "Integer", P, "Seed of the failure draws and of the nozzle gains", "seed", 0, None),
         Variable("gain_dispersion", "Real", P, "Standard deviation of each nozzle's relative jet-speed gain (0: identical nozzles)", "gain_dispersion", 0.0, None, min=0.0, max=1.0),
         # the start speeds' bounds (fmu_build/MODEL.md, "Ranges"): a speed the air cannot give the part (about twice

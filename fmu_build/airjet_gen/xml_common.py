@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import xml.etree.ElementTree as ET
 
-from .variables import BASE_UNITS, LOG_CATEGORIES, UNITS, VERSION, Variable, fmt
+from .variables import BASE_UNITS, DEFAULT_STOP_TIME, LOG_CATEGORIES, SAMPLE_PERIOD, UNITS, VERSION, Variable, fmt
 
 __all__ = ["common_elements", "description", "identity", "tree", "value_attributes"]
 
@@ -50,7 +50,8 @@ def common_elements(root: ET.Element, unit_names: set[str], describe=lambda text
     cats = ET.SubElement(root, "LogCategories")
     for name, desc in LOG_CATEGORIES:
         ET.SubElement(cats, "Category", {"name": name, "description": describe(desc)})
-    ET.SubElement(root, "DefaultExperiment", {"startTime": "0.0", "stopTime": "1.0", "stepSize": "0.01"})
+    ET.SubElement(root, "DefaultExperiment", {"startTime": "0.0", "stopTime": repr(DEFAULT_STOP_TIME),
+                                            "stepSize": repr(SAMPLE_PERIOD)})
 
 
 def tree(root: ET.Element) -> ET.ElementTree:
