@@ -162,6 +162,10 @@ class OptionsController(BatchController):
     (episode key, k) only.
     """
 
+    #: the C kernel that steps it (airjet_ctrl.native); it takes every learner with a C step
+    native_kernel = "options"
+    native_learners = None
+
     observation = "detectors"
 
     def __init__(self, learners: IndependentLearners, layout: Layout, *, learning: bool = True,

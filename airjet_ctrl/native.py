@@ -391,19 +391,22 @@ class _OptionsKernel(_Kernel):
 
 
 def supported(ctl, lib: NativeLibrary | None = None) -> str | None:
-    """Why ``ctl`` cannot run on the C path (None: it can)."""
-    from .local import OptionsController
-    from .tabular import TabularController
+    """Why ``ctl`` cannot run on the C path (None: it can).
 
+    A controller class says which C kernel steps it (its ``native_kernel``: ``"tabular"`` or ``"options"``) and
+    which learners that kernel takes (``native_learners``; None: every learner with a C step); this module
+    imports no controller class."""
     L = getattr(ctl, "learners", None)
-    if not isinstance(ctl, (TabularController, OptionsController)):
+    kernel = getattr(type(ctl), "native_kernel", None)
+    if kernel not in _KERNELS:
         return f"{type(ctl).__name__} is not a learning controller of airjet_ctrl"
     cls = _learner_class(L)
-    if cls is None or (isinstance(ctl, TabularController) and cls not in (QLearners, WatkinsQLambda)):
+    takes = getattr(type(ctl), "native_learners", None)
+    if cls is None or (takes is not None and cls not in takes):
         return f"learner {type(L).__name__} has no C step in this controller"
     if L.n_actions + 2 > 16 or L.n_actions > 8:
         return f"{L.n_actions} actions: the C step takes at most 8"
-    if isinstance(ctl, TabularController) and lib is not None and L.n_agents > lib.max_agents:
+    if kernel == "tabular" and lib is not None and L.n_agents > lib.max_agents:
         return f"{L.n_agents} agents: the C step takes at most {lib.max_agents} per run"
     return None
 
@@ -413,12 +416,14 @@ def attach(ctl, lib: NativeLibrary) -> None:
 
     Raises :class:`NativeError` when the controller cannot (:func:`supported`).
     """
-    from .local import OptionsController
-
     why = supported(ctl, lib)
     if why is not None:
         raise NativeError(f"no C path: {why}")
-    ctl._native = (_OptionsKernel if isinstance(ctl, OptionsController) else _TabularKernel)(lib, ctl)
+    ctl._native = _KERNELS[type(ctl).native_kernel](lib, ctl)
+
+
+#: the C kernels, by the name a controller class gives in its ``native_kernel``
+_KERNELS = {"tabular": _TabularKernel, "options": _OptionsKernel}
 
 
 def detach(ctl) -> None:

@@ -90,6 +90,10 @@ class TabularController(BatchController):
     actions and tables do not depend on the batch.
     """
 
+    #: the C kernel that steps it (airjet_ctrl.native), and the learners that kernel takes
+    native_kernel = "tabular"
+    native_learners = (QLearners, WatkinsQLambda)
+
     def __init__(self, learners: IndependentLearners, tiling: TileCoding, agent_of_nozzle, features: str,
                  *, learning: bool = True, meta: dict | None = None) -> None:
         self.learners = learners

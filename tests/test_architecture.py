@@ -118,6 +118,44 @@ def test_the_wings_stand_on_at_most_four_levels_without_a_circle():
         visit(m, ())
 
 
+def _package_graph(folder: Path, package: str) -> dict[str, set[str]]:
+    """{module: the modules of ``package`` it imports} (imports inside functions included; the face left out)."""
+    modules = {}
+    for path in sorted(folder.rglob("*.py")):
+        parts = path.relative_to(folder).with_suffix("").parts
+        modules[".".join((package, *parts[:-1]) if parts[-1] == "__init__" else (package, *parts))] = path
+    graph = {}
+    for name, path in modules.items():
+        targets = set()
+        for module, names in _imports(name, path):
+            for n in names or [""]:
+                targets.add(f"{module}.{n}" if f"{module}.{n}" in modules else module)
+        graph[name] = {t for t in targets if t in modules and t not in (name, package)}
+    return graph
+
+
+@pytest.mark.parametrize("folder, package", [(ROOT / "airjet_ctrl", "airjet_ctrl"),
+                                             (ROOT / "fmu_build" / "airjet_gen", "airjet_gen")])
+def test_no_import_circle_in_the_toolbox_or_the_generator(folder, package):
+    """airjet_ctrl and airjet_gen without a circle among their modules, imports inside functions included (the
+    controllers, native, policy_files and tabular were one before: native now dispatches on the kernel a
+    controller class names, and imports no controller)."""
+    graph = _package_graph(folder, package)
+    state: dict[str, int] = {}
+
+    def visit(m: str, path: tuple) -> None:
+        if state.get(m) == 2:
+            return
+        assert state.get(m) != 1, f"an import circle: {' -> '.join(path + (m,))}"
+        state[m] = 1
+        for t in graph.get(m, ()):
+            visit(t, path + (m,))
+        state[m] = 2
+
+    for m in graph:
+        visit(m, ())
+
+
 @pytest.mark.parametrize("wing", sorted(MAY_IMPORT))
 def test_each_wing_says_what_it_holds_and_may_import(wing):
     doc = ast.get_docstring(ast.parse((PACKAGE / wing / "__init__.py").read_text(encoding="utf-8"))) or ""
