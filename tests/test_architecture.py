@@ -7,6 +7,7 @@ included), so a move that breaks a rule fails here, not in a review.
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 import pytest
@@ -217,10 +218,11 @@ def test_examples_import_only_the_face():
     assert found == []
 
 
-def test_no_function_of_co_sim_runs_over_80_lines_without_a_reason_above_it():
-    """A function longer than 80 lines says why in a ``# long: ...`` comment on the line above its ``def``."""
+def test_no_function_runs_over_80_lines_without_a_reason_above_it():
+    """A Python function of airjet_ctrl, co_sim or airjet_gen longer than 80 lines says why in a ``# long: ...``
+    comment on the line above its ``def``."""
     long = []
-    for path in sorted(PACKAGE.rglob("*.py")):
+    for path in sorted(p for d in ("airjet_ctrl", "co_sim", "fmu_build/airjet_gen") for p in (ROOT / d).rglob("*.py")):
         lines = path.read_text(encoding="utf-8").splitlines()
         for node in ast.walk(ast.parse("\n".join(lines))):
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.end_lineno - node.lineno + 1 > 80:
@@ -228,6 +230,45 @@ def test_no_function_of_co_sim_runs_over_80_lines_without_a_reason_above_it():
                 if not lines[first - 2].strip().startswith("# long:"):
                     long.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.name}")
     assert long == []
+
+
+def _c_functions(text: str):
+    """(name, first line, length in lines) of every function defined in a C file (comments blanked, lines kept)."""
+    code = re.sub(r"/\*.*?\*/", lambda m: "\n" * m.group(0).count("\n"), text, flags=re.S)
+    lines = [re.sub(r"//.*", "", line) for line in code.splitlines()]
+    depth, start = 0, None
+    for i, line in enumerate(lines):
+        same_line = re.search(r"\)\s*\{\s*$", line) and not line.lstrip().startswith(("if", "for", "while", "switch"))
+        own_line = line.strip() == "{" and i and lines[i - 1].rstrip().endswith(")")
+        opens = depth == 0 and (same_line or own_line)
+        if opens:
+            start = i
+            while start > 0 and "(" not in lines[start]:
+                start -= 1
+        depth += line.count("{") - line.count("}")
+        if depth == 0 and start is not None and "}" in line:
+            name = re.search(r"(\w+)\s*\(", lines[start])
+            yield (name.group(1) if name else "?"), start + 1, i - start + 1
+            start = None
+
+
+def test_no_c_function_runs_over_80_lines_without_a_reason_above_it():
+    """A C function of the FMUs, the exported controllers or the harnesses longer than 80 lines says why in a
+    ``/* long: ... */`` comment ending just above its signature."""
+    long = []
+    for path in sorted(p for d in ("fmu_build/src", "fmu_build/airjet_gen/controller_src", "benchmarks")
+                       for ext in ("*.c", "*.h") for p in (ROOT / d).glob(ext)):
+        text = path.read_text(encoding="utf-8")
+        raw = text.splitlines()
+        for name, first, length in _c_functions(text):
+            if length > 80 and "long:" not in " ".join(raw[max(0, first - 5):first - 1]):
+                long.append(f"{path.relative_to(ROOT)}:{first} {name} ({length} lines)")
+    assert long == []
+
+
+def test_the_c_function_finder_finds_both_brace_styles():
+    text = "static int a(int x) {\n" + "    x++;\n" * 90 + "}\n\nstatic int b(int x)\n{\n    return x;\n}\n"
+    assert [(n, length) for n, _, length in _c_functions(text)] == [("a", 92), ("b", 4)]
 
 
 def test_the_face_carries_its_names_and_stays_light():

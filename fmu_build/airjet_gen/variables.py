@@ -109,6 +109,7 @@ MAX_START_SPEED = 10.0
 MAX_START_SPIN = 1e4
 
 
+# long: the FMU's variable table, one row per variable in value-reference order
 def variables(layout: dict) -> list[Variable]:
     """The FMU's variables in value-reference order (vr = position in the list)."""
     area = layout["area"]

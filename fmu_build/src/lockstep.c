@@ -128,6 +128,8 @@ static double reward(const AjLockstep *L, const double *s, const double *s_prev)
 }
 
 /* One period of every active run; returns the number of episodes it ended, or -1 on an FMI failure. */
+/* long: one period of R runs in its four numbered steps (the commands, the plants, states with rewards and
+ * ends, learning), in the order of co_sim.core.batch's Python loop it replaces */
 static int32_t one_period(AjLockstep *L) {
     const int32_t R = L->R, M = L->M, D = L->n_detectors;
     int32_t r, j, n_rows = 0, ended = 0, any_acting = 0;

@@ -225,6 +225,9 @@ static Wrench thrust_of_state(const ModelData *md, const double s[AIRJET_N_STATE
     return w;
 }
 
+/* long: one pass over the nozzles and each nozzle's faces, with the switches frozen (mode), recorded (seen)
+ * or neither; the steps of a nozzle share a dozen of its locals (the opening's span, the polygon's lateral
+ * coordinates, the face flags), and the hot loop stays one function */
 static Wrench thrust_mode(const ModelData *md, const double s[AIRJET_N_STATES], long cell,
                           const ThrustPattern *mode, ThrustPattern *seen, int only, Shape *sh) {
     if (!mode && !seen) return thrust_of_state(md, s, cell, only, sh);

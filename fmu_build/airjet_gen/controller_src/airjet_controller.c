@@ -122,6 +122,8 @@ static void thrust_lookup(const airjet_dvf *d, double along, double lateral, dou
     }
 }
 
+/* long: the dynamic vector field's step of airjet_ctrl.dynamic_vf, in its order (target, goal, the closed
+ * loop's state, the thrust-map lookups, the commands), so that it reads against the Python line for line */
 static int step_dynamic(const airjet_controller *c, const double *obs, int8_t *valves)
 {
     const airjet_dvf *d = c->dvf;
