@@ -30,6 +30,20 @@ MAX_COORDINATE_MM = 1000.0
 _BOUND_REASON = "a micromanipulator's surface is millimetres to centimetres across"
 
 
+def _point(source: str, where: str, x, y) -> tuple[float, float]:
+    """A nozzle's or a detector's (x, y), mm: numbers, finite, within +/- :data:`MAX_COORDINATE_MM`."""
+    try:
+        xy = (float(x), float(y))
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise LayoutError(f"{source}: {where}: x and y must be numbers (mm)") from exc
+    if not all(math.isfinite(c) for c in xy):
+        raise LayoutError(f"{source}: {where}: x and y must be finite (mm), got {xy}")
+    if not all(abs(c) <= MAX_COORDINATE_MM for c in xy):
+        raise LayoutError(f"{source}: {where}: x and y must lie within +/- {MAX_COORDINATE_MM:g} mm, got {xy} "
+                          f"({_BOUND_REASON})")
+    return xy
+
+
 @dataclass(frozen=True, eq=False)
 class Layout:
     """A nozzle layout.
@@ -97,16 +111,7 @@ class Layout:
         xy, axis, view = [], [], []
         for i, nz in enumerate(nozzles):
             where = f"nozzle {i + 1}"
-            raw = (need(nz, "x", where), need(nz, "y", where))
-            try:
-                xy.append((float(raw[0]), float(raw[1])))
-            except (TypeError, ValueError, OverflowError) as exc:
-                raise LayoutError(f"{source}: {where}: x and y must be numbers (mm)") from exc
-            if not all(math.isfinite(c) for c in xy[-1]):
-                raise LayoutError(f"{source}: {where}: x and y must be finite (mm), got {xy[-1]}")
-            if not all(abs(c) <= MAX_COORDINATE_MM for c in xy[-1]):
-                raise LayoutError(f"{source}: {where}: x and y must lie within +/- {MAX_COORDINATE_MM:g} mm, got "
-                                  f"{xy[-1]} ({_BOUND_REASON})")
+            xy.append(_point(source, where, need(nz, "x", where), need(nz, "y", where)))
             a = need(nz, "axis", where)
             if not isinstance(a, str) or a not in _AXES:
                 raise LayoutError(f"{source}: {where}: axis must be 'x' or 'y', got {a!r}")
@@ -119,16 +124,8 @@ class Layout:
             view.append([k - 1 for k in v])
         det = []
         for j, d in enumerate(detectors):
-            raw = (need(d, "x", f"detector {j + 1}"), need(d, "y", f"detector {j + 1}"))
-            try:
-                det.append((float(raw[0]), float(raw[1])))
-            except (TypeError, ValueError, OverflowError) as exc:
-                raise LayoutError(f"{source}: detector {j + 1}: x and y must be numbers (mm)") from exc
-            if not all(math.isfinite(c) for c in det[-1]):
-                raise LayoutError(f"{source}: detector {j + 1}: x and y must be finite (mm), got {det[-1]}")
-            if not all(abs(c) <= MAX_COORDINATE_MM for c in det[-1]):
-                raise LayoutError(f"{source}: detector {j + 1}: x and y must lie within +/- {MAX_COORDINATE_MM:g} "
-                                  f"mm, got {det[-1]} ({_BOUND_REASON})")
+            where = f"detector {j + 1}"
+            det.append(_point(source, where, need(d, "x", where), need(d, "y", where)))
         name = data.get("name", "")
         if not isinstance(name, str):
             raise LayoutError(f"{source}: 'name' must be a string, got {type(name).__name__}")

@@ -102,7 +102,12 @@ def test_the_wings_stand_on_at_most_four_levels_without_a_circle():
         return level[w]
 
     assert max(depth(w) for w in wings) <= 4, level
-    # and no circle among the modules either
+    # and no circle among the modules either (the face, co_sim/__init__.py, left out)
+    _assert_no_circle({m: {t for t in ts if t in graph and t != "co_sim"} for m, ts in graph.items()})
+
+
+def _assert_no_circle(graph: dict[str, set[str]]) -> None:
+    """Fail naming the circle if the import graph ``graph`` ({module: modules it imports}) has one."""
     state: dict[str, int] = {}
 
     def visit(m: str, path: tuple) -> None:
@@ -111,8 +116,7 @@ def test_the_wings_stand_on_at_most_four_levels_without_a_circle():
         assert state.get(m) != 1, f"an import circle: {' -> '.join(path + (m,))}"
         state[m] = 1
         for t in graph.get(m, ()):
-            if t in graph and t != "co_sim":
-                visit(t, path + (m,))
+            visit(t, path + (m,))
         state[m] = 2
 
     for m in graph:
@@ -141,20 +145,7 @@ def test_no_import_circle_in_the_toolbox_or_the_generator(folder, package):
     """airjet_ctrl and airjet_gen without a circle among their modules, imports inside functions included (the
     controllers, native, policy_files and tabular were one before: native now dispatches on the kernel a
     controller class names, and imports no controller)."""
-    graph = _package_graph(folder, package)
-    state: dict[str, int] = {}
-
-    def visit(m: str, path: tuple) -> None:
-        if state.get(m) == 2:
-            return
-        assert state.get(m) != 1, f"an import circle: {' -> '.join(path + (m,))}"
-        state[m] = 1
-        for t in graph.get(m, ()):
-            visit(t, path + (m,))
-        state[m] = 2
-
-    for m in graph:
-        visit(m, ())
+    _assert_no_circle(_package_graph(folder, package))
 
 
 @pytest.mark.parametrize("wing", sorted(MAY_IMPORT))
