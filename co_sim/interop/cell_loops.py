@@ -320,66 +320,135 @@ def run_learning_libcosim(ssp: Path, starts: list[dict], work: Path, seed: int =
     return out, Path(previous)
 
 
-def run_learning_fmpy(plant_fmu: Path, learning_fmu: Path, reading, episodes: int, work: Path,
-                      seed: int = 1) -> tuple[list[dict], Path]:
-    """The learning loop in a Jacobi loop of fmpy's FMU2Slave whose clock counts periods (step k from t_k = k T to
-    t_(k+1), as AirJet's own master), one run of both FMUs per episode, the cells' tables carried by the tables
-    files.
+class _Fmi2Loop:
+    """The FMI 2.0 side of :func:`_learning_episodes`: fmpy's FMU2Slave, valves and sensors as scalars."""
 
-    Returns what :func:`run_learning_libcosim` returns."""
+    def __init__(self, md_p, md_c, plant_fmu: Path):
+        from fmpy.fmi2 import FMU2Slave
+
+        from co_sim.core.plant import fmu_layout
+
+        layout = fmu_layout(plant_fmu)
+        self.slave = FMU2Slave
+        self.pv = {v.name: v for v in md_p.modelVariables}
+        self.cv = {v.name: v.valueReference for v in md_c.modelVariables}
+        self.sensors_p = [self.pv[f"sensor[{j + 1}]"].valueReference for j in range(layout.n_detectors)]
+        self.sensors_c = [self.cv[f"sensor[{j + 1}]"] for j in range(layout.n_detectors)]
+        self.valves_p = [self.pv[f"valve[{i + 1}]"].valueReference for i in range(layout.n_nozzles)]
+        self.valves_c = [self.cv[f"valve[{i + 1}]"] for i in range(layout.n_nozzles)]
+        self.state_p = [self.pv[n].valueReference for n in ("x", "y", "theta", "vx", "vy", "omega")]
+
+    def start(self, fmu) -> None:
+        fmu.instantiate()
+        fmu.setupExperiment(startTime=0.0)
+
+    def set_parameter(self, plant, name: str, value) -> None:
+        var = self.pv[name]
+        {"Real": plant.setReal, "Integer": plant.setInteger, "Boolean": plant.setBoolean}[var.type](
+            [var.valueReference], [value])
+
+    def set_seed(self, ctrl, seed: int) -> None:
+        ctrl.setInteger([self.cv["seed"]], [int(seed)])
+
+    def initialize(self, fmu) -> None:
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+
+    def exchange(self, plant, ctrl) -> list:
+        """Each FMU gets the other's outputs at t_k; the command applied."""
+        det = plant.getBoolean(self.sensors_p)
+        xy = plant.getReal(self.state_p[:2])
+        cmd = ctrl.getInteger(self.valves_c)
+        ctrl.setBoolean(self.sensors_c, det)
+        ctrl.setReal([self.cv["x"], self.cv["y"]], xy)
+        plant.setInteger(self.valves_p, cmd)
+        return cmd
+
+    def state(self, plant) -> list:
+        return plant.getReal(self.state_p)
+
+
+class _Fmi3Loop:
+    """The FMI 3.0 side of :func:`_learning_episodes`: fmpy's FMU3Slave, valves and sensors as arrays."""
+
+    def __init__(self, md_p, md_c, plant_fmu: Path):
+        from fmpy.fmi3 import FMU3Slave
+
+        self.slave = FMU3Slave
+        self.pv = {v.name: v for v in md_p.modelVariables}
+        self.cv = {v.name: v.valueReference for v in md_c.modelVariables}
+        self.m, self.d = int(self.pv["valve"].dimensions[0].start), int(self.pv["sensor"].dimensions[0].start)
+        self.state_vr = [self.pv[n].valueReference for n in ("x", "y", "theta", "vx", "vy", "omega")]
+
+    def start(self, fmu) -> None:
+        fmu.instantiate()
+        fmu.enterInitializationMode(startTime=0.0)
+
+    def set_parameter(self, plant, name: str, value) -> None:
+        var = self.pv[name]
+        {"Float64": plant.setFloat64, "Int32": plant.setInt32, "Boolean": plant.setBoolean}[var.type](
+            [var.valueReference], [value])
+
+    def set_seed(self, ctrl, seed: int) -> None:
+        ctrl.setInt32([self.cv["seed"]], [int(seed)])
+
+    def initialize(self, fmu) -> None:
+        fmu.exitInitializationMode()
+
+    def exchange(self, plant, ctrl) -> list:
+        det = plant.getBoolean([self.pv["sensor"].valueReference], nValues=self.d)
+        xy = plant.getFloat64(self.state_vr[:2])
+        cmd = ctrl.getInt8([self.cv["valve"]], nValues=self.m)
+        ctrl.setBoolean([self.cv["sensor"]], det)
+        ctrl.setFloat64([self.cv["x"], self.cv["y"]], xy)
+        plant.setInt8([self.pv["valve"].valueReference], list(cmd))
+        return list(cmd)
+
+    def state(self, plant) -> list:
+        return plant.getFloat64(self.state_vr)
+
+
+def _learning_episodes(side, plant_fmu: Path, learning_fmu: Path, starts: list[dict], work: Path, seed: int,
+                       tag: str) -> tuple[list[dict], Path]:
+    """The one episode runner of both FMI versions (``side``: :class:`_Fmi2Loop` or :class:`_Fmi3Loop`): the plant
+    and the learning FMU in a Jacobi loop of fmpy's slaves whose clock counts periods (step k from t_k = k T to
+    t_(k+1), as AirJet's own master), one run of both per episode (the plant's parameters ``starts[k]``), the
+    cells' tables carried by the tables files (``work/<tag>_tables_<k>.bin``)."""
     from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
 
-    from co_sim.core.plant import fmu_layout
-
-    period = fmu_period("surface")
-    layout = fmu_layout(plant_fmu)
     md_p = read_model_description(str(plant_fmu), validate=False)
     md_c = read_model_description(str(learning_fmu), validate=False)
-    pv = {v.name: v for v in md_p.modelVariables}
-    cv = {v.name: v.valueReference for v in md_c.modelVariables}
-    sensors_p = [pv[f"sensor[{j + 1}]"].valueReference for j in range(layout.n_detectors)]
-    sensors_c = [cv[f"sensor[{j + 1}]"] for j in range(layout.n_detectors)]
-    valves_p = [pv[f"valve[{i + 1}]"].valueReference for i in range(layout.n_nozzles)]
-    valves_c = [cv[f"valve[{i + 1}]"] for i in range(layout.n_nozzles)]
-    state_p = [pv[n].valueReference for n in ("x", "y", "theta", "vx", "vy", "omega")]
-    dirs = [extract(str(plant_fmu), unzipdir=str(work / "plant")),
-            extract(str(learning_fmu), unzipdir=str(work / "learning"))]
+    io = side(md_p, md_c, plant_fmu)
+    period = checked_period(md_p.defaultExperiment, plant_fmu)
+    suffix = "3" if side is _Fmi3Loop else ""
+    dirs = [extract(str(plant_fmu), unzipdir=str(work / f"plant{suffix}")),
+            extract(str(learning_fmu), unzipdir=str(work / f"learning{suffix}"))]
     out, previous = [], ""
-    for k in range(episodes):
-        plant = FMU2Slave(guid=md_p.guid, unzipDirectory=dirs[0], modelIdentifier=md_p.coSimulation.modelIdentifier,
-                          instanceName="plant")
-        ctrl = FMU2Slave(guid=md_c.guid, unzipDirectory=dirs[1], modelIdentifier=md_c.coSimulation.modelIdentifier,
-                         instanceName="controller")
-        tables = work / f"fmpy_tables_{k}.bin"
+    for k, parameters in enumerate(starts):
+        plant = io.slave(guid=md_p.guid, unzipDirectory=dirs[0], modelIdentifier=md_p.coSimulation.modelIdentifier,
+                         instanceName="plant")
+        ctrl = io.slave(guid=md_c.guid, unzipDirectory=dirs[1], modelIdentifier=md_c.coSimulation.modelIdentifier,
+                        instanceName="controller")
+        tables = work / f"{tag}_tables_{k}.bin"
         try:
             for fmu in (plant, ctrl):
-                fmu.instantiate()
-                fmu.setupExperiment(startTime=0.0)
-            for name, value in episode_parameters(reading, seed, k).items():
-                var = pv[name]
-                {"Real": plant.setReal, "Integer": plant.setInteger, "Boolean": plant.setBoolean}[var.type](
-                    [var.valueReference], [value])
-            ctrl.setInteger([cv["seed"]], [int(seed)])
-            ctrl.setString([cv["tables_in"], cv["tables_out"]], [previous, str(tables)])
+                io.start(fmu)
+            for name, value in parameters.items():
+                io.set_parameter(plant, name, value)
+            io.set_seed(ctrl, seed)
+            ctrl.setString([io.cv["tables_in"], io.cv["tables_out"]], [previous, str(tables)])
             for fmu in (plant, ctrl):
-                fmu.enterInitializationMode()
-                fmu.exitInitializationMode()
+                io.initialize(fmu)
             states, valves, step = [], [], 0
             while True:  # Jacobi: each gets the other's outputs at t_k, then both step
-                det = plant.getBoolean(sensors_p)
-                xy = plant.getReal(state_p[:2])
-                cmd = ctrl.getInteger(valves_c)
-                ctrl.setBoolean(sensors_c, det)
-                ctrl.setReal([cv["x"], cv["y"]], xy)
-                plant.setInteger(valves_p, cmd)
+                cmd = io.exchange(plant, ctrl)
                 t, h = step * period, (step + 1) * period - step * period  # t_k = k T: the steps end on the grid
                 plant.doStep(t, h)
                 ctrl.doStep(t, h)
                 step += 1
-                states.append(plant.getReal(state_p))
+                states.append(io.state(plant))
                 valves.append(cmd)
-                if ctrl.getBoolean([cv["done"]])[0]:
+                if ctrl.getBoolean([io.cv["done"]])[0]:
                     break
             for fmu in (plant, ctrl):
                 fmu.terminate()
@@ -389,6 +458,17 @@ def run_learning_fmpy(plant_fmu: Path, learning_fmu: Path, reading, episodes: in
         out.append({"state": np.array(states) * TO_OBSERVATION, "valves": np.array(valves, dtype=np.int8)})
         previous = str(tables)
     return out, Path(previous)
+
+
+def run_learning_fmpy(plant_fmu: Path, learning_fmu: Path, reading, episodes: int, work: Path,
+                      seed: int = 1) -> tuple[list[dict], Path]:
+    """The learning loop in a Jacobi loop of fmpy's FMU2Slave whose clock counts periods (step k from t_k = k T to
+    t_(k+1), as AirJet's own master), one run of both FMUs per episode, the cells' tables carried by the tables
+    files.
+
+    Returns what :func:`run_learning_libcosim` returns."""
+    starts = [episode_parameters(reading, seed, k) for k in range(episodes)]
+    return _learning_episodes(_Fmi2Loop, plant_fmu, learning_fmu, starts, work, seed, "fmpy")
 
 
 #: what ``airjet export --learning --as fmu|ssp`` writes (``ssp-per-cell``: ``--as ssp --per-cell``)
@@ -419,57 +499,4 @@ def run_learning_fmi3(plant_fmu: Path, learning_fmu: Path, starts: list[dict], w
     of fmpy's FMU3Slave whose clock counts periods, one run per episode, the tables carried by the tables files.
 
     Returns what :func:`run_learning_libcosim` returns."""
-    from fmpy import extract, read_model_description
-    from fmpy.fmi3 import FMU3Slave
-
-    md_p = read_model_description(str(plant_fmu), validate=False)
-    md_c = read_model_description(str(learning_fmu), validate=False)
-    pv = {v.name: v for v in md_p.modelVariables}
-    cv = {v.name: v.valueReference for v in md_c.modelVariables}
-    period = checked_period(md_p.defaultExperiment, plant_fmu)
-    m, d = int(pv["valve"].dimensions[0].start), int(pv["sensor"].dimensions[0].start)
-    state_vr = [pv[n].valueReference for n in ("x", "y", "theta", "vx", "vy", "omega")]
-    dirs = [extract(str(plant_fmu), unzipdir=str(work / "plant3")),
-            extract(str(learning_fmu), unzipdir=str(work / "learning3"))]
-    out, previous = [], ""
-    for k, parameters in enumerate(starts):
-        plant = FMU3Slave(guid=md_p.guid, unzipDirectory=dirs[0],
-                          modelIdentifier=md_p.coSimulation.modelIdentifier, instanceName="plant")
-        ctrl = FMU3Slave(guid=md_c.guid, unzipDirectory=dirs[1],
-                         modelIdentifier=md_c.coSimulation.modelIdentifier, instanceName="controller")
-        tables = work / f"fmi3_tables_{k}.bin"
-        try:
-            for fmu in (plant, ctrl):
-                fmu.instantiate()
-                fmu.enterInitializationMode(startTime=0.0)
-            setter = {"Float64": plant.setFloat64, "Int32": plant.setInt32, "Boolean": plant.setBoolean}
-            for name, value in parameters.items():
-                setter[pv[name].type]([pv[name].valueReference], [value])
-            ctrl.setInt32([cv["seed"]], [int(seed)])
-            ctrl.setString([cv["tables_in"], cv["tables_out"]], [previous, str(tables)])
-            for fmu in (plant, ctrl):
-                fmu.exitInitializationMode()
-            states, valves, step = [], [], 0
-            while True:
-                det = plant.getBoolean([pv["sensor"].valueReference], nValues=d)
-                xy = plant.getFloat64(state_vr[:2])
-                cmd = ctrl.getInt8([cv["valve"]], nValues=m)
-                ctrl.setBoolean([cv["sensor"]], det)
-                ctrl.setFloat64([cv["x"], cv["y"]], xy)
-                plant.setInt8([pv["valve"].valueReference], list(cmd))
-                t, h = step * period, (step + 1) * period - step * period
-                plant.doStep(t, h)
-                ctrl.doStep(t, h)
-                step += 1
-                states.append(plant.getFloat64(state_vr))
-                valves.append(list(cmd))
-                if ctrl.getBoolean([cv["done"]])[0]:
-                    break
-            for fmu in (plant, ctrl):
-                fmu.terminate()
-        finally:
-            for fmu in (plant, ctrl):
-                fmu.freeInstance()
-        out.append({"state": np.array(states) * TO_OBSERVATION, "valves": np.array(valves, dtype=np.int8)})
-        previous = str(tables)
-    return out, Path(previous)
+    return _learning_episodes(_Fmi3Loop, plant_fmu, learning_fmu, starts, work, seed, "fmi3")
