@@ -206,17 +206,6 @@ def fmu_period(fmu: str | Path) -> float:
 _PERIODS: dict[Path, float] = {}
 
 
-def declared_range(fmu: str | Path, name: str) -> tuple[float, float]:
-    """The range ``[min, max]`` an FMU declares for its variable ``name`` (-inf / inf where it declares none)."""
-    path = find_fmu(fmu) if str(fmu) in ("surface", "strip") else Path(fmu)
-    var = next((v for v in read_model_description(str(path), validate=False).modelVariables if v.name == name), None)
-    if var is None:
-        raise FMUFileError(f"{path}: no variable {name!r}")
-    lo = float(var.min) if var.min is not None else -math.inf
-    hi = float(var.max) if var.max is not None else math.inf
-    return lo, hi
-
-
 #: the longest sample period an FMU may declare, s: the part crosses the paper's surface in tenths of a second, and
 #: a loop sampled more slowly than once a second controls nothing (the paper's period: 0.01 s)
 MAX_PERIOD = 1.0

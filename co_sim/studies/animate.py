@@ -229,9 +229,9 @@ def _check_reach(path: Path, label: str, state: np.ndarray, layout: Layout, task
     """Refuse positions and speeds no run of the task can reach: a speed above the FMU's declared bound of start
     speeds (10 m/s: twice the main jet's, more than the air can give the part), a centre farther from the layout's
     area than one period at that speed plus the part itself (an episode ends when the centre leaves the area)."""
-    from co_sim.core.plant import declared_range
+    from co_sim.core.plant import parameter_range
 
-    top = max(abs(b) for b in declared_range(task.fmu, "vx0")) * 1e3  # mm/s
+    top = max(abs(b) for b in parameter_range(task.fmu, "vx0")) * 1e3  # mm/s
     fastest = float(np.abs(state[:, 3:5]).max(initial=0.0))
     if fastest > top:
         raise AnimationError(f"{path}: run {label!r}: a speed of {fastest:.6g} mm/s; a part of this model moves at "
