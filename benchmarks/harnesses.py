@@ -2,7 +2,7 @@
 one way: here.
 
 Each harness steps an FMU every sample period; the period is not typed in the C: it is the plant FMU's
-DefaultExperiment stepSize, read by :func:`co_sim.core.plant.fmu_period` and given to the compiler as
+DefaultExperiment stepSize, read by :func:`co_sim.core.fmu_files.fmu_period` and given to the compiler as
 ``-DAIRJET_SAMPLE_PERIOD`` (the harnesses refuse to compile without it).  Used by benchmarks and tests alike
 (tests put this folder on ``sys.path``).
 """

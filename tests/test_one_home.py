@@ -195,7 +195,7 @@ def _rel(path: Path) -> str:
 
 def test_the_period_is_typed_once_in_the_generator_and_read_once():
     """The value 0.01 is typed in airjet_gen/variables.py (SAMPLE_PERIOD) and nowhere else of the generator; a
-    model description's stepSize is read by co_sim.core.plant.checked_period alone (fmu-info only shows it)."""
+    model description's stepSize is read by co_sim.core.fmu_files.checked_period alone (fmu-info only shows it)."""
     typed = [f"{_rel(p)}:{line}" for p in (ROOT / "fmu_build" / "airjet_gen").glob("*.py")
              for line, value in _code_constants(_rel(p)) if value == 0.01]
     assert typed == ["fmu_build/airjet_gen/variables.py:93"] or (
@@ -209,7 +209,7 @@ def test_the_period_is_typed_once_in_the_generator_and_read_once():
             if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "getattr" and len(node.args) > 1 \
                     and isinstance(node.args[1], ast.Constant) and node.args[1].value == "stepSize":
                 readers.add(_rel(path))
-    assert readers == {"co_sim/core/plant.py", "co_sim/interop/fmu_info.py"}, readers
+    assert readers == {"co_sim/core/fmu_files.py", "co_sim/interop/fmu_info.py"}, readers
 
 
 def test_no_c_source_types_the_period():

@@ -31,9 +31,10 @@ from airjet_ctrl.controller import Controller
 from airjet_ctrl.randomness import CounterStream
 
 from .errors import FMIError, InputError
+from .fmu_files import _extract, _release, find_fmu, fmu_home
 from .lockstep import native_lockstep
 from .master import TO_OBSERVATION, Episode
-from .plant import PeriodCall, Plant, _extract, _release, find_fmu, fmu_home, show_value
+from .plant import PeriodCall, Plant, show_value
 from .tasks import Perturbation, Task
 
 __all__ = ["BatchPlant", "BatchSimulation", "ControllerGroup", "EpisodeSummary", "PerRunControllers"]

@@ -338,7 +338,7 @@ def _export_into(ex: Exportable, as_: str, stage: Path, seed: int) -> list[Path]
 
 
 def _step_size(md, where) -> float:
-    """The sample period of an FMU, s: :func:`co_sim.core.plant.checked_period` of its model description ``md``
+    """The sample period of an FMU, s: :func:`co_sim.core.fmu_files.checked_period` of its model description ``md``
     (one reader, one set of checks), refused as an :class:`ExportError`."""
     from co_sim.core.plant import checked_period
 

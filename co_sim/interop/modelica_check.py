@@ -25,7 +25,7 @@ __all__ = ["MODELICA_ROOT", "DEFAULT_RTOL", "DEFAULT_ATOL", "SCENARIOS", "Scenar
 
 def _modelica_root() -> Path:
     """The folder holding ``AirJet/``: the checkout's ``modelica/`` from a checkout, else the package's copy."""
-    from co_sim.core.plant import CHECKOUT, is_checkout, package_data
+    from co_sim.core.fmu_files import CHECKOUT, is_checkout, package_data
 
     if is_checkout() and (CHECKOUT / "modelica" / "AirJet").is_dir():
         return CHECKOUT / "modelica"

@@ -89,7 +89,7 @@ class Variable:
 
 #: the plant's sample period, s: the paper's control period (10 ms), the FMU's DefaultExperiment stepSize.  Typed
 #: here only: the model descriptions, the FMU documentation and the C configuration header take it from here, and
-#: everything that runs an FMU reads it from its model description (co_sim.core.plant.checked_period)
+#: everything that runs an FMU reads it from its model description (co_sim.core.fmu_files.checked_period)
 SAMPLE_PERIOD = 0.01
 #: the FMU's default experiment's stop time, s
 DEFAULT_STOP_TIME = 1.0
