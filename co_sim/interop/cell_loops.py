@@ -86,19 +86,6 @@ def build_learning_fmu(out: Path, controller: OptionsController, reading, *, con
         return lc.build_kind_fmu(out, kind, config, headers, md, _fmi2_include(), Path(tmp) / "fmu")
 
 
-_SSD_BINDING = """        <ssd:ParameterBindings>
-          <ssd:ParameterBinding>
-            <ssd:ParameterValues>
-              <ssv:ParameterSet version="1.0" name="{name}">
-                <ssv:Parameters>
-{parameters}
-                </ssv:Parameters>
-              </ssv:ParameterSet>
-            </ssd:ParameterValues>
-          </ssd:ParameterBinding>
-        </ssd:ParameterBindings>
-"""
-
 _PER_CELL_SSD = """<?xml version="1.0" encoding="UTF-8"?>
 <ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
   xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -115,28 +102,8 @@ _PER_CELL_SSD = """<?xml version="1.0" encoding="UTF-8"?>
     </ssd:Connections>
 {oms_annotation}
   </ssd:System>
-  <ssd:DefaultExperiment startTime="0.0" stopTime="{stop!r}">
-    <ssd:Annotations>
-      <ssc:Annotation type="com.opensimulationplatform">
-        <osp:Algorithm>
-          <osp:FixedStepAlgorithm baseStepSize="{period!r}"/>
-        </osp:Algorithm>
-      </ssc:Annotation>
-    </ssd:Annotations>
-  </ssd:DefaultExperiment>
-</ssd:SystemStructureDescription>
+{default_experiment}</ssd:SystemStructureDescription>
 """
-
-
-def _component(name: str, fmu: str, connectors: list[str], parameters: dict | None = None, set_name: str = "") -> str:
-    """An SSD component: its FMU in resources/, its connectors, and a parameter set bound to it."""
-    from airjet_gen.controllers import _parameter
-
-    binding = "" if not parameters else _SSD_BINDING.format(
-        name=set_name, parameters="\n".join(_parameter(k, v) for k, v in sorted(parameters.items())))
-    return (f'      <ssd:Component name="{name}" source="resources/{fmu}" type="application/x-fmu-sharedlibrary">\n'
-            f'        <ssd:Connectors>\n' + "\n".join(connectors) + "\n        </ssd:Connectors>\n" + binding
-            + "      </ssd:Component>")
 
 
 def per_cell_ssp(out: Path, cell_fmu: Path, reward_fmu: Path, reading) -> Path:
@@ -144,7 +111,7 @@ def per_cell_ssp(out: Path, cell_fmu: Path, reward_fmu: Path, reading) -> Path:
     flags, reward out) and one learning cell FMU per nozzle (``cell`` = its index; its five bits connected to its
     view's detectors, its valve to the plant's), stepped every period."""
     from airjet_gen.archive import zip_entries
-    from airjet_gen.controllers import _connector
+    from airjet_gen.controllers import ssd_component, ssd_connector
     from co_sim.core.plant import find_fmu, fmu_layout
 
     task = reading.task("conveying-local")
@@ -152,32 +119,32 @@ def per_cell_ssp(out: Path, cell_fmu: Path, reward_fmu: Path, reading) -> Path:
     period = fmu_period(task.fmu)
     plant_fmu = find_fmu(task.fmu)
     M, D = layout.n_nozzles, layout.n_detectors
-    cell_connectors = [_connector(f"bit[{b + 1}]", "input", "Boolean") for b in range(5)]
-    cell_connectors += [_connector("reward", "input", "Real"), _connector("call", "input", "Boolean"),
-                        _connector("flags", "input", "Integer"), _connector("valve", "output", "Integer")]
-    plant = [_connector(f"valve[{i + 1}]", "input", "Integer") for i in range(M)]
-    plant += [_connector(n, "output", "Real") for n in ("x", "y", "theta", "vx", "vy", "omega")]
-    plant += [_connector(f"sensor[{j + 1}]", "output", "Boolean") for j in range(D)]
-    reward = [_connector("x", "input", "Real"), _connector("y", "input", "Real"),
-              _connector("reward", "output", "Real"), _connector("call", "output", "Boolean"),
-              _connector("flags", "output", "Integer"), _connector("done", "output", "Boolean")]
-    components = [_component("plant", plant_fmu.name, plant, {**task.fixed, **reading.parameters_in_force}, "start"),
-                  _component("reward", reward_fmu.name, reward)]
+    cell_connectors = [ssd_connector(f"bit[{b + 1}]", "input", "Boolean") for b in range(5)]
+    cell_connectors += [ssd_connector("reward", "input", "Real"), ssd_connector("call", "input", "Boolean"),
+                        ssd_connector("flags", "input", "Integer"), ssd_connector("valve", "output", "Integer")]
+    plant = [ssd_connector(f"valve[{i + 1}]", "input", "Integer") for i in range(M)]
+    plant += [ssd_connector(n, "output", "Real") for n in ("x", "y", "theta", "vx", "vy", "omega")]
+    plant += [ssd_connector(f"sensor[{j + 1}]", "output", "Boolean") for j in range(D)]
+    reward = [ssd_connector("x", "input", "Real"), ssd_connector("y", "input", "Real"),
+              ssd_connector("reward", "output", "Real"), ssd_connector("call", "output", "Boolean"),
+              ssd_connector("flags", "output", "Integer"), ssd_connector("done", "output", "Boolean")]
+    components = [ssd_component("plant", plant_fmu.name, plant, {**task.fixed, **reading.parameters_in_force}, "start"),
+                  ssd_component("reward", reward_fmu.name, reward)]
     links = [("plant", "x", "reward", "x"), ("plant", "y", "reward", "y")]
     for i in range(M):
         name = f"cell_{i}"
-        components.append(_component(name, cell_fmu.name, cell_connectors, {"cell": i}, "cell"))
+        components.append(ssd_component(name, cell_fmu.name, cell_connectors, {"cell": i}, "cell"))
         links += [("reward", n, name, n) for n in ("reward", "call", "flags")]
         links += [("plant", f"sensor[{int(d) + 1}]", name, f"bit[{b + 1}]") for b, d in enumerate(layout.view[i])
                   if d >= 0]
         links.append((name, "valve", "plant", f"valve[{i + 1}]"))
     connections = "\n".join(f'      <ssd:Connection startElement="{a}" startConnector="{b}" endElement="{c}" '
                              f'endConnector="{d}"/>' for a, b, c, d in links)
-    from airjet_gen.controllers import OMS_NAMESPACE, oms_system_annotation
+    from airjet_gen.controllers import OMS_NAMESPACE, oms_system_annotation, ssd_default_experiment
 
-    ssd = _PER_CELL_SSD.format(components="\n".join(components), connections=connections, period=period,
-                               stop=float(task.max_duration + 3 * period), oms_namespace=OMS_NAMESPACE,
-                               oms_annotation=oms_system_annotation(period))
+    ssd = _PER_CELL_SSD.format(components="\n".join(components), connections=connections,
+                               default_experiment=ssd_default_experiment(task.max_duration + 3 * period, period),
+                               oms_namespace=OMS_NAMESPACE, oms_annotation=oms_system_annotation(period))
     zip_entries(out, [("SystemStructure.ssd", ssd.encode()), (f"resources/{plant_fmu.name}", plant_fmu.read_bytes()),
                       (f"resources/{reward_fmu.name}", reward_fmu.read_bytes()),
                       (f"resources/{cell_fmu.name}", cell_fmu.read_bytes())])

@@ -55,7 +55,7 @@ GENERATOR = "airjet_gen.controllers"
 
 __all__ = ["ExportError", "Tables", "tables_of", "c_sources", "write_c", "compile_c", "build_fmu", "build_fmu3",
            "write_ssp", "cell_firmware", "LOGIC", "CFLAGS", "MODEL_IDENTIFIER", "STATE_INPUTS", "OMS_NAMESPACE",
-           "oms_system_annotation"]
+           "oms_system_annotation", "ssd_component", "ssd_connector", "ssd_default_experiment", "ssd_parameter"]
 
 
 class ExportError(AirJetError, ValueError):
@@ -382,11 +382,51 @@ def build_fmu(controller, out: Path, provenance: dict, include: Path, *, period:
     return out
 
 
-def _connector(name: str, kind: str, type_: str) -> str:
+def ssd_connector(name: str, kind: str, type_: str) -> str:
+    """An SSD component's connector (``kind``: input or output; ``type_``: Real, Integer, Boolean)."""
     return f'          <ssd:Connector name="{name}" kind="{kind}"><ssc:{type_}/></ssd:Connector>'
 
 
-def _parameter(name: str, value) -> str:
+_SSD_BINDING = """        <ssd:ParameterBindings>
+          <ssd:ParameterBinding>
+            <ssd:ParameterValues>
+              <ssv:ParameterSet version="1.0" name="{name}">
+                <ssv:Parameters>
+{parameters}
+                </ssv:Parameters>
+              </ssv:ParameterSet>
+            </ssd:ParameterValues>
+          </ssd:ParameterBinding>
+        </ssd:ParameterBindings>
+"""
+
+
+def ssd_component(name: str, fmu: str, connectors: list[str], parameters: dict | None = None,
+                  set_name: str = "") -> str:
+    """An SSD component: its FMU in resources/, its connectors, and (``parameters``) a parameter set bound to it."""
+    binding = "" if not parameters else _SSD_BINDING.format(
+        name=set_name, parameters="\n".join(ssd_parameter(k, v) for k, v in sorted(parameters.items())))
+    return (f'      <ssd:Component name="{name}" source="resources/{fmu}" type="application/x-fmu-sharedlibrary">\n'
+            f'        <ssd:Connectors>\n' + "\n".join(connectors) + "\n        </ssd:Connectors>\n" + binding
+            + "      </ssd:Component>")
+
+
+def ssd_default_experiment(stop_time: float, period: float) -> str:
+    """An SSD's DefaultExperiment: from 0 to ``stop_time``, the fixed step ``period`` (libcosim's annotation)."""
+    return f"""  <ssd:DefaultExperiment startTime="0.0" stopTime="{float(stop_time)!r}">
+    <ssd:Annotations>
+      <ssc:Annotation type="com.opensimulationplatform">
+        <osp:Algorithm>
+          <osp:FixedStepAlgorithm baseStepSize="{period!r}"/>
+        </osp:Algorithm>
+      </ssc:Annotation>
+    </ssd:Annotations>
+  </ssd:DefaultExperiment>
+"""
+
+
+def ssd_parameter(name: str, value) -> str:
+    """An SSV parameter of a parameter set (Boolean, Integer or Real by the value's type)."""
     if isinstance(value, bool):
         typed = f'<ssv:Boolean value="{str(value).lower()}"/>'
     elif isinstance(value, (int, np.integer)):
@@ -430,20 +470,20 @@ def system_structure(plant_fmu: str, controller_fmu: str, *, n_nozzles: int, rea
     besides them (the learning cells' x and y)."""
     period = _period(period)
     watched = [("x", "Real"), ("y", "Real"), ("theta", "Real"), ("vx", "Real"), ("vy", "Real"), ("omega", "Real")]
-    plant = [_connector(f"valve[{i + 1}]", "input", "Integer") for i in range(n_nozzles)]
-    plant += [_connector(n, "output", t) for n, t in watched]
-    ctrl = [_connector(f"valve[{i + 1}]", "output", "Integer") for i in range(n_nozzles)]
+    plant = [ssd_connector(f"valve[{i + 1}]", "input", "Integer") for i in range(n_nozzles)]
+    plant += [ssd_connector(n, "output", t) for n, t in watched]
+    ctrl = [ssd_connector(f"valve[{i + 1}]", "output", "Integer") for i in range(n_nozzles)]
     links = [("controller", f"valve[{i + 1}]", "plant", f"valve[{i + 1}]") for i in range(n_nozzles)]
     if reads == "state":
-        ctrl += [_connector(n, "input", t) for n, t in watched]
+        ctrl += [ssd_connector(n, "input", t) for n, t in watched]
         links += [("plant", n, "controller", n) for n, _ in watched]
     elif reads == "detectors":
-        plant += [_connector(f"sensor[{j + 1}]", "output", "Boolean") for j in range(n_detectors)]
-        ctrl += [_connector(f"sensor[{j + 1}]", "input", "Boolean") for j in range(n_detectors)]
+        plant += [ssd_connector(f"sensor[{j + 1}]", "output", "Boolean") for j in range(n_detectors)]
+        ctrl += [ssd_connector(f"sensor[{j + 1}]", "input", "Boolean") for j in range(n_detectors)]
         links += [("plant", f"sensor[{j + 1}]", "controller", f"sensor[{j + 1}]") for j in range(n_detectors)]
-        ctrl += [_connector(n, "input", "Real") for n in also_reads]
+        ctrl += [ssd_connector(n, "input", "Real") for n in also_reads]
         links += [("plant", n, "controller", n) for n in also_reads]
-    params = "\n".join(_parameter(k, v) for k, v in sorted(plant_parameters.items()))
+    params = "\n".join(ssd_parameter(k, v) for k, v in sorted(plant_parameters.items()))
     connections = "\n".join(f'      <ssd:Connection startElement="{a}" startConnector="{b}" endElement="{c}" '
                             f'endConnector="{d}"/>' for a, b, c, d in links)
     return f"""<?xml version="1.0" encoding="UTF-8"?>
@@ -482,16 +522,7 @@ def system_structure(plant_fmu: str, controller_fmu: str, *, n_nozzles: int, rea
     </ssd:Connections>
 {oms_system_annotation(period)}
   </ssd:System>
-  <ssd:DefaultExperiment startTime="0.0" stopTime="{float(stop_time)!r}">
-    <ssd:Annotations>
-      <ssc:Annotation type="com.opensimulationplatform">
-        <osp:Algorithm>
-          <osp:FixedStepAlgorithm baseStepSize="{period!r}"/>
-        </osp:Algorithm>
-      </ssc:Annotation>
-    </ssd:Annotations>
-  </ssd:DefaultExperiment>
-</ssd:SystemStructureDescription>
+{ssd_default_experiment(stop_time, period)}</ssd:SystemStructureDescription>
 """
 
 
