@@ -3,7 +3,9 @@
 :func:`find_fmu` and :func:`fmu_home` find a built FMU (``$AIRJET_FMU_DIR``, the checkout's ``build/``,
 or the installed package's); :func:`fmu_period` (through :func:`checked_period`, the one reader of a
 model description's stepSize), :func:`parameter_range`, :func:`fmu_layout` and :func:`check_duration`
-read what a model description and its archive declare; :func:`_extract` unpacks an FMU into the
+read what a model description and its archive declare; :func:`check_parameters` checks parameter values
+against the declared types and ranges (the checks :class:`~co_sim.core.plant.Plant` applies before any FMI
+call, with :func:`show_value` to name a value); :func:`_extract` unpacks an FMU into the
 process's scratch root (:mod:`airjet_ctrl.scratch`), checking the archive first.  No FMI call here:
 :mod:`co_sim.core.plant` instantiates.
 """
@@ -11,22 +13,26 @@ process's scratch root (:mod:`airjet_ctrl.scratch`), checking the archive first.
 from __future__ import annotations
 
 import math
+import numbers
 import os
 import tempfile
 import zipfile
 import zlib
+from collections.abc import Mapping
 from pathlib import Path
 
+import numpy as np
 from fmpy import extract, read_model_description
 
 from airjet_ctrl import scratch
 from airjet_ctrl.layout import Layout
+from airjet_ctrl.readers import finite_number
 
 from .errors import FMUFileError, InputError
 
 __all__ = ["ARCHIVE_ERRORS", "CHECKOUT", "MAX_FMU_BYTES", "MAX_PERIOD", "check_duration", "checked_period",
-           "find_fmu", "fmu_home", "fmu_layout", "fmu_parameters", "fmu_period", "is_checkout", "package_data",
-           "parameter_range"]
+           "check_parameters", "find_fmu", "fmu_home", "fmu_layout", "fmu_parameters", "fmu_period", "is_checkout",
+           "package_data", "parameter_range", "show_value"]
 
 
 #: the package folder and the folder above it (the repository root when running from a checkout)
@@ -226,3 +232,115 @@ def _extract(path: Path, kind: str = "fmu") -> str:
             _release(folder)
 
 
+#: the 32-bit range of an FMI Integer
+_INT32 = (-2**31, 2**31 - 1)
+
+
+def check_parameters(fmu: str | Path, parameters: Mapping[str, float]) -> None:
+    """Refuse a name that is not a parameter of the FMU, or a value outside its declared range (InputError).
+
+    The same checks as :class:`Plant`'s, from the model description alone (read once per FMU).
+    """
+    path = find_fmu(str(fmu))
+    known = fmu_parameters(path)
+    for name, value in parameters.items():
+        if name not in known:
+            raise InputError(f"unknown parameter {name!r} of {path.name}; known: {', '.join(sorted(known))}")
+        _convert(name, known[name], value)
+
+
+def show_value(value) -> str:
+    """A value as a message shows it: numpy scalars as Python numbers, long reprs cut."""
+    if isinstance(value, np.generic):
+        value = value.item()
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _number(x) -> bool:
+    """A real number that is not a bool (nor a string, a complex, ...)."""
+    return isinstance(x, numbers.Real) and not isinstance(x, (bool, np.bool_))
+
+
+def _start_value(var):
+    """A variable's start value from the model description, as its type."""
+    if var.type == "Boolean":
+        return str(var.start).strip().lower() in ("true", "1")
+    if var.type == "Integer":
+        return int(var.start)
+    return float(var.start)
+
+
+def _range_text(lo: float, hi: float) -> str:
+    if lo > -math.inf and hi < math.inf:
+        return f" in [{lo:g}, {hi:g}]"
+    if lo > -math.inf:
+        return f" >= {lo:g}"
+    if hi < math.inf:
+        return f" <= {hi:g}"
+    return ""
+
+
+def _convert(name: str, var, value):
+    """A parameter value as the FMI type wants it, or an :class:`InputError` naming the parameter.
+
+    Exact types and the variable's declared range (from the model description): an Integer
+    is an integer (or an integer-valued float) inside [min, max] and inside 32 bits (no
+    wrap-around), a Real a finite number inside [min, max], a Boolean True, False, 0 or 1.
+    """
+    type_ = var.type
+    if type_ == "Boolean":
+        if isinstance(value, (bool, np.bool_)) or (isinstance(value, numbers.Integral) and value in (0, 1)):
+            return bool(value)
+        raise InputError(f"parameter {name} = {show_value(value)}: expected a Boolean (True, False, 0 or 1)")
+    if type_ == "Integer":
+        lo = max(int(var.min), _INT32[0]) if var.min is not None else _INT32[0]
+        hi = min(int(var.max), _INT32[1]) if var.max is not None else _INT32[1]
+        ok = finite_number(value) and value == int(value) and lo <= int(value) <= hi
+        if not ok:
+            raise InputError(f"parameter {name} = {show_value(value)}: expected an Integer in [{lo}, {hi}]")
+        return int(value)
+    if type_ == "Real":
+        lo = float(var.min) if var.min is not None else -math.inf
+        hi = float(var.max) if var.max is not None else math.inf
+        if not (finite_number(value) and lo <= value <= hi):
+            why = f" ({var.description})" if finite_number(value) and var.description else ""
+            raise InputError(f"parameter {name} = {show_value(value)}: expected a finite Real{_range_text(lo, hi)}"
+                             f"{why}")
+        return float(value)
+    raise InputError(f"parameter {name}: variables of type {type_} cannot be set")  # pragma: no cover
+
+
+def _check_variables(path: Path, model_variables: list, layout: Layout) -> None:
+    """The model description against AirJet's interface and the layout it carries: unique names; one ``valve[i]``
+    (an Integer input) per nozzle and one ``sensor[j]`` (a Boolean output) per detector of the layout, no more, no
+    fewer; value references of 32 bits; every parameter's declared start, min and max numbers. FMUFileError naming
+    the first that is not."""
+    variables = {v.name: v for v in model_variables}
+    if len(variables) != len(model_variables):
+        seen: set[str] = set()
+        twice = next(v.name for v in model_variables if v.name in seen or seen.add(v.name))
+        raise FMUFileError(f"{path}: variable {twice!r} is declared twice")
+    for what, count, type_, causality in (("valve", layout.n_nozzles, "Integer", "input"),
+                                          ("sensor", layout.n_detectors, "Boolean", "output")):
+        names = [n for n in variables if n.startswith(f"{what}[")]
+        if len(names) != count or set(names) != {f"{what}[{i + 1}]" for i in range(count)}:
+            raise FMUFileError(f"{path}: {len(names)} {what} variables, but its layout ({layout.name}) has {count} "
+                               f"{'nozzles' if what == 'valve' else 'detectors'}")
+        odd = next((n for n in names if (variables[n].type, variables[n].causality) != (type_, causality)), None)
+        if odd is not None:
+            raise FMUFileError(f"{path}: {odd} is a {variables[odd].type} {variables[odd].causality}; AirJet's "
+                               f"{what}s are {type_} {causality}s")
+    for name, var in variables.items():
+        vr = var.valueReference
+        if isinstance(vr, bool) or not isinstance(vr, int) or not 0 <= vr < 2**32:
+            raise FMUFileError(f"{path}: variable {name}: valueReference {show_value(vr)}: expected 0 .. 2^32 - 1")
+        if var.causality == "parameter" and var.type in ("Real", "Integer"):
+            for attr in ("start", "min", "max"):
+                value = getattr(var, attr, None)
+                try:
+                    ok = value is None or math.isfinite(float(value)) or attr != "start"
+                except (TypeError, ValueError, OverflowError):
+                    ok = False
+                if not ok:
+                    raise FMUFileError(f"{path}: parameter {name}: {attr} = {show_value(value)}: expected a number")
