@@ -274,3 +274,10 @@ def test_the_face_carries_its_names_and_stays_light():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "[] []", r.stdout
+
+
+def test_no_module_of_co_sim_runs_over_700_lines():
+    """A module a new maintainer reads whole: at most 700 lines (cells.py had 1,148, plant.py 948, study.py 799)."""
+    long = {str(p.relative_to(ROOT)): n for p in sorted(PACKAGE.rglob("*.py"))
+            if (n := len(p.read_text(encoding="utf-8").splitlines())) > 700}
+    assert long == {}
