@@ -69,7 +69,8 @@ class PartModel:
                              "(expected m, K and eta)") from None
 
 
-#: the largest thrust a thrust map may hold, N: five orders above the paper's jets (about 1e-5 N on the part)
+#: the largest thrust a thrust map may hold, N: six orders above the jets' (the surface's at its start: at most
+#: 1.4e-6 N on the part over 50 random valve patterns)
 MAX_THRUST_N = 1.0
 #: the largest offset of a thrust map, mm (a layout's coordinates are bounded alike: airjet_ctrl.layout)
 MAX_OFFSET_MM = 1000.0
@@ -159,7 +160,7 @@ class ThrustMap:
             raise FileFormatError(f"{path}: along and lateral must be strictly ascending offsets (mm)")
         if np.abs(force).max(initial=0.0) > MAX_THRUST_N:
             raise FileFormatError(f"{path}: a thrust of {np.abs(force).max():.6g} N; a nozzle's thrust is at most "
-                                  f"{MAX_THRUST_N:g} N (the paper's jets push the 6.6 mg part with about 1e-5 N)")
+                                  f"{MAX_THRUST_N:g} N (the jets push the 6.6 mg part with micronewtons)")
         if max(np.abs(along).max(initial=0.0), np.abs(lateral).max(initial=0.0)) > MAX_OFFSET_MM:
             raise FileFormatError(f"{path}: an offset beyond +/- {MAX_OFFSET_MM:g} mm; a jet reaches millimetres")
         return cls(along, lateral, force)

@@ -20,6 +20,7 @@ allocated before its size is checked):
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -40,7 +41,7 @@ VALUE_SLACK = 10.0
 
 
 def load_policy(path: str | Path, layout: Layout | None = None, *, task: str | None = None,
-                learning: bool = False, reward_bound: float | None = None):
+                learning: bool = False, reward_bound: float | Mapping[str, float] | None = None):
     """The controller a policy file holds, checked whole (see the module) before it is built.
 
     Parameters
@@ -54,9 +55,10 @@ def load_policy(path: str | Path, layout: Layout | None = None, *, task: str | N
         The task the controller will run (``"stabilization"``, ``"conveying"``): a policy of another task is refused.
     learning : bool
         Build the controller learning (its tables go on changing) or greedy.
-    reward_bound : float, optional
-        The largest absolute reward of the task (``co_sim.core.tasks.Task.reward_bound``): a value table (Q,
-        Qmax) beyond :data:`VALUE_SLACK` x (reward_bound / (1 - gamma) + the record's start bias) is refused,
+    reward_bound : float or mapping, optional
+        The largest absolute reward of the task (``co_sim.core.tasks.Task.reward_bound``), or a mapping from task
+        names to it (the bound of the task the record names; a task it does not hold: no check): a value table
+        (Q, Qmax) beyond :data:`VALUE_SLACK` x (reward_bound / (1 - gamma) + the record's start bias) is refused,
         with the bound.
 
     Returns
@@ -88,6 +90,8 @@ def load_policy(path: str | Path, layout: Layout | None = None, *, task: str | N
         if layout is not None and ctl.n_nozzles != layout.n_nozzles:
             raise PolicyFileError(f"{path}: a policy for {ctl.n_nozzles} nozzles, not for the "
                                   f"{layout.name or 'given'} layout's {layout.n_nozzles}")
+    if isinstance(reward_bound, Mapping):
+        reward_bound = reward_bound.get(meta.get("task")) if isinstance(meta.get("task"), str) else None
     if reward_bound is not None:
         check_values(path, ctl.learners, meta, reward_bound)
     return ctl
@@ -113,7 +117,7 @@ def check_values(path: str | Path, learners, meta: dict, reward_bound: float) ->
 
 
 def why_refused(path: str | Path, layout: Layout | None = None, *, task: str | None = None,
-                reward_bound: float | None = None) -> str | None:
+                reward_bound: float | Mapping[str, float] | None = None) -> str | None:
     """Why :func:`load_policy` refuses ``path`` for ``layout`` and ``task`` (its error's message), or None if it
     accepts it. Nothing is written; ``airjet check`` prints this."""
     return refusal(load_policy, path, layout, task=task, reward_bound=reward_bound)

@@ -163,3 +163,22 @@ def test_a_killed_command_s_root_is_swept_by_the_next_command(tmp_path):
                        capture_output=True, text=True, env={**os.environ, "TMPDIR": str(tmp_path)})
     assert r.returncode == 0, r.stderr
     assert os.listdir(tmp_path) == []
+
+
+def test_a_root_that_cannot_be_made_at_the_start_does_not_stop_the_command(monkeypatch, capsys):
+    """The airjet command's adopt() failing (a full or unwritable TMPDIR) is not an error by itself: a command that
+    needs no temporary folder runs, and one that needs one says so in its own line (an FMU's extraction: test_atomic_
+    outputs' full TMPDIR cases)."""
+    import errno
+
+    from conftest import fmu_path
+
+    from airjet_ctrl import scratch
+    from co_sim.cli import main
+
+    def full():
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(scratch, "adopt", full)
+    assert main(["check", str(fmu_path("strip"))], _own_process=True) == 0
+    assert capsys.readouterr().out.strip().endswith("fmu: accepted")

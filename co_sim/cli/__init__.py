@@ -63,7 +63,10 @@ def main(argv: list[str] | None = None, *, _after=None, _own_process: bool = Fal
             if _own_process:
                 from airjet_ctrl.scratch import adopt
 
-                adopt()
+                try:
+                    adopt()
+                except OSError:  # no root (a full or unwritable TMPDIR): whatever needs a temporary folder says so
+                    pass
         except BaseException:
             # a stop during the imports: a library may have turned it into another error (numpy's import makes it
             # an ImportError); nothing was made yet

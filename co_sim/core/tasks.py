@@ -377,6 +377,8 @@ def _no_more(given: dict, task: str) -> None:
 
 
 TASKS: dict[str, Task] = {t.name: t for t in (Stabilization(), Conveying(), ConveyingLocal())}
+#: each task's largest absolute reward, by name (the bound of a policy's values: airjet_ctrl.policies.load_policy)
+REWARD_BOUNDS: dict[str, float] = {name: t.reward_bound for name, t in TASKS.items() if t.reward_bound is not None}
 
 
 def get_task(name: str) -> Task:

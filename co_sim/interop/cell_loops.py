@@ -290,6 +290,9 @@ def run_learning_libcosim(ssp: Path, starts: list[dict], work: Path, seed: int =
 class _Fmi2Loop:
     """The FMI 2.0 side of :func:`_learning_episodes`: fmpy's FMU2Slave, valves and sensors as scalars."""
 
+    folders = ("plant", "learning")  # where the two FMUs are extracted, in the work folder
+    tables = "fmpy_tables"  # the tables files' name, work/<tables>_<k>.bin
+
     def __init__(self, md_p, md_c, plant_fmu: Path):
         from fmpy.fmi2 import FMU2Slave
 
@@ -338,6 +341,9 @@ class _Fmi2Loop:
 class _Fmi3Loop:
     """The FMI 3.0 side of :func:`_learning_episodes`: fmpy's FMU3Slave, valves and sensors as arrays."""
 
+    folders = ("plant3", "learning3")
+    tables = "fmi3_tables"
+
     def __init__(self, md_p, md_c, plant_fmu: Path):
         from fmpy.fmi3 import FMU3Slave
 
@@ -375,28 +381,27 @@ class _Fmi3Loop:
         return plant.getFloat64(self.state_vr)
 
 
-def _learning_episodes(side, plant_fmu: Path, learning_fmu: Path, starts: list[dict], work: Path, seed: int,
-                       tag: str) -> tuple[list[dict], Path]:
+def _learning_episodes(side, plant_fmu: Path, learning_fmu: Path, starts: list[dict], work: Path,
+                       seed: int) -> tuple[list[dict], Path]:
     """The one episode runner of both FMI versions (``side``: :class:`_Fmi2Loop` or :class:`_Fmi3Loop`): the plant
     and the learning FMU in a Jacobi loop of fmpy's slaves whose clock counts periods (step k from t_k = k T to
     t_(k+1), as AirJet's own master), one run of both per episode (the plant's parameters ``starts[k]``), the
-    cells' tables carried by the tables files (``work/<tag>_tables_<k>.bin``)."""
+    cells' tables carried by the tables files (``work/<side.tables>_<k>.bin``)."""
     from fmpy import extract, read_model_description
 
     md_p = read_model_description(str(plant_fmu), validate=False)
     md_c = read_model_description(str(learning_fmu), validate=False)
     io = side(md_p, md_c, plant_fmu)
     period = checked_period(md_p.defaultExperiment, plant_fmu)
-    suffix = "3" if side is _Fmi3Loop else ""
-    dirs = [extract(str(plant_fmu), unzipdir=str(work / f"plant{suffix}")),
-            extract(str(learning_fmu), unzipdir=str(work / f"learning{suffix}"))]
+    dirs = [extract(str(fmu), unzipdir=str(work / folder)) for fmu, folder in zip((plant_fmu, learning_fmu),
+                                                                                     side.folders)]
     out, previous = [], ""
     for k, parameters in enumerate(starts):
         plant = io.slave(guid=md_p.guid, unzipDirectory=dirs[0], modelIdentifier=md_p.coSimulation.modelIdentifier,
                          instanceName="plant")
         ctrl = io.slave(guid=md_c.guid, unzipDirectory=dirs[1], modelIdentifier=md_c.coSimulation.modelIdentifier,
                         instanceName="controller")
-        tables = work / f"{tag}_tables_{k}.bin"
+        tables = work / f"{side.tables}_{k}.bin"
         try:
             for fmu in (plant, ctrl):
                 io.start(fmu)
@@ -435,7 +440,7 @@ def run_learning_fmpy(plant_fmu: Path, learning_fmu: Path, reading, episodes: in
 
     Returns what :func:`run_learning_libcosim` returns."""
     starts = [episode_parameters(reading, seed, k) for k in range(episodes)]
-    return _learning_episodes(_Fmi2Loop, plant_fmu, learning_fmu, starts, work, seed, "fmpy")
+    return _learning_episodes(_Fmi2Loop, plant_fmu, learning_fmu, starts, work, seed)
 
 
 #: what ``airjet export --learning --as fmu|ssp`` writes (``ssp-per-cell``: ``--as ssp --per-cell``)
@@ -466,4 +471,4 @@ def run_learning_fmi3(plant_fmu: Path, learning_fmu: Path, starts: list[dict], w
     of fmpy's FMU3Slave whose clock counts periods, one run per episode, the tables carried by the tables files.
 
     Returns what :func:`run_learning_libcosim` returns."""
-    return _learning_episodes(_Fmi3Loop, plant_fmu, learning_fmu, starts, work, seed, "fmi3")
+    return _learning_episodes(_Fmi3Loop, plant_fmu, learning_fmu, starts, work, seed)

@@ -227,7 +227,7 @@ def load_runs(run_dir: Path) -> list[RecordedRun]:
 
 def _check_reach(path: Path, label: str, state: np.ndarray, layout: Layout, task, period: float) -> None:
     """Refuse positions and speeds no run of the task can reach: a speed above the FMU's declared bound of start
-    speeds (10 m/s: twice the main jet's, more than the air can give the part), a centre farther from the layout's
+    speeds (10 m/s: about twice the main jet's, more than the air can give the part), a centre farther from the layout's
     area than one period at that speed plus the part itself (an episode ends when the centre leaves the area)."""
     from co_sim.core.plant import parameter_range
 
@@ -235,7 +235,7 @@ def _check_reach(path: Path, label: str, state: np.ndarray, layout: Layout, task
     fastest = float(np.abs(state[:, 3:5]).max(initial=0.0))
     if fastest > top:
         raise AnimationError(f"{path}: run {label!r}: a speed of {fastest:.6g} mm/s; a part of this model moves at "
-                             f"most {top:g} mm/s (twice the main jet's: more than the air can give it)")
+                             f"most {top:g} mm/s (about twice the main jet's: more than the air can give it)")
     x0, x1, y0, y1 = layout.area
     margin = top * period + 10.0  # a period at the top speed, and the part's size
     out = (state[:, 0] < x0 - margin) | (state[:, 0] > x1 + margin) | (state[:, 1] < y0 - margin) | \

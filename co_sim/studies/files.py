@@ -131,12 +131,9 @@ def why_refused(path: str | Path, kind: str | None = None, *, fmu: str | None = 
                             f"layout's {layout.n_nozzles}")
                 return None
             from airjet_ctrl.policies import why_refused as policy_why
-            from airjet_ctrl.policy_files import read_policy
-            from co_sim.core.tasks import TASKS
+            from co_sim.core.tasks import REWARD_BOUNDS
 
-            named = read_policy(path)[0].get("task")  # the task the record names: its rewards bound the values
-            bound = TASKS[named].reward_bound if isinstance(named, str) and named in TASKS else None
-            return policy_why(path, layout, task=task, reward_bound=bound)
+            return policy_why(path, layout, task=task, reward_bound=REWARD_BOUNDS)  # the record's task's bound
         if kind == "sweep":
             from .sweep import why_refused as sweep_why
 

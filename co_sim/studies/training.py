@@ -234,11 +234,9 @@ def read_checkpoint(path: Path, cfg: TrainConfig | None = None, *, parameters: d
         The message names the file and the field.
     """
     from airjet_ctrl.policies import load_policy
-    from airjet_ctrl.policy_files import read_policy
+    from co_sim.core.tasks import REWARD_BOUNDS
 
-    named = cfg.task if cfg is not None else read_policy(path)[0].get("task")  # whose rewards bound the values
-    bound = TASKS[named].reward_bound if isinstance(named, str) and named in TASKS else None
-    saved = load_policy(path, task=None if cfg is None else cfg.task, learning=True, reward_bound=bound)
+    saved = load_policy(path, task=None if cfg is None else cfg.task, learning=True, reward_bound=REWARD_BOUNDS)
     if not isinstance(saved, TabularController):
         raise PolicyFileError(f"{path}: a fully decentralized policy, not a checkpoint of airjet train")
     meta = saved.meta
