@@ -590,29 +590,18 @@ def reward_model_description3(*, token: str, max_periods: int, period: float) ->
                                period, rows, [2, 3, 4, 5])
 
 
-#: the FMI 3.0 functions fmi3_shell.h implements for every kind
+#: the FMI 3.0 functions fmi3_shell.h implements for every kind (the values through the kind's table of variables;
+#: the other functions are generated stubs that log and fail)
 FMI3_SHELL_IMPLEMENTED = {
     "fmi3GetVersion", "fmi3SetDebugLogging", "fmi3InstantiateModelExchange", "fmi3InstantiateCoSimulation",
     "fmi3InstantiateScheduledExecution", "fmi3FreeInstance", "fmi3EnterInitializationMode",
     "fmi3ExitInitializationMode", "fmi3Terminate", "fmi3Reset", "fmi3DoStep", "fmi3GetFMUState", "fmi3SetFMUState",
     "fmi3FreeFMUState", "fmi3SerializedFMUStateSize", "fmi3SerializeFMUState", "fmi3DeserializeFMUState",
-}
-#: the FMI 3.0 functions fmi3_shell.h and fmi3_learning.c implement (the others: generated stubs)
-FMI3_LEARNING_IMPLEMENTED = FMI3_SHELL_IMPLEMENTED | {
-    "fmi3GetFloat64", "fmi3SetFloat64", "fmi3GetBoolean", "fmi3SetBoolean", "fmi3GetInt8", "fmi3GetInt32",
-    "fmi3SetInt32", "fmi3GetString", "fmi3SetString",
-}
-#: each FMI 3.0 kind's implemented functions (the others log and fail)
-FMI3_IMPLEMENTED = {
-    "AirJetLearningController3": FMI3_LEARNING_IMPLEMENTED,
-    "AirJetLearningCell3": FMI3_LEARNING_IMPLEMENTED,
-    "AirJetReward3": FMI3_SHELL_IMPLEMENTED | {"fmi3GetFloat64", "fmi3SetFloat64", "fmi3GetBoolean", "fmi3GetInt32",
-                                               "fmi3SetInt32"},
+    *(f"fmi3{verb}{t}" for verb in ("Get", "Set") for t in ("Float64", "Int32", "Int8", "Boolean", "String")),
 }
 
 
-#: the FMI 3.0 builds: kind -> (model identifier, its C file, the C files it compiles with; FMI3_IMPLEMENTED: the
-#: functions it implements, the others are generated stubs)
+#: the FMI 3.0 builds: kind -> (model identifier, its C file, the C files it compiles with)
 KINDS3 = {
     "AirJetLearningController3": ("AirJetLearningController", "fmi3_learning.c",
                                   ("learn_cell.c", "learning_cell.c", "airjet_learning_config.c", "airjet_cell.c",
@@ -636,14 +625,13 @@ def build_learning_fmu3(out: Path, config: dict[str, str], headers: dict[str, st
     for name, text in headers.items():
         (srcs / name).write_text(text)
     identifier, kind_c, others = KINDS3[kind]
-    implemented = FMI3_IMPLEMENTED[kind]
     for name in (kind_c, *_SHELL):
         shutil.copy2(SRC / name, srcs / name)
     for name in ("registry.h", "registry.c"):
         shutil.copy2(PLANT_SRC / name, srcs / name)
     for name in FMI3_HEADERS:
         shutil.copy2(include / name, srcs / name)
-    (srcs / "fmi3_learning_stubs.c").write_text(fmi3_stubs_c(include / "fmi3FunctionTypes.h", implemented))
+    (srcs / "fmi3_learning_stubs.c").write_text(fmi3_stubs_c(include / "fmi3FunctionTypes.h", FMI3_SHELL_IMPLEMENTED))
     (work / "modelDescription.xml").write_text(model_description)
     binary = work / "binaries" / host_platform3() / f"{identifier}.so"
     binary.parent.mkdir(parents=True, exist_ok=True)

@@ -12,18 +12,6 @@
 #include "fmi2_shell_state.h"
 #include "learning_cell.h"
 
-#define VR_BIT0 0u
-#define VR_REWARD 5u
-#define VR_CALL 6u
-#define VR_FLAGS 7u
-#define VR_VALVE 8u
-#define VR_CELL 9u
-#define VR_SEED 10u
-#define VR_LEARNING 11u
-#define VR_TABLES_IN 12u
-#define VR_TABLES_OUT 13u
-#define VR_DONE 14u
-
 #define KIND_GUID AIRJET_FMU_GUID
 
 typedef struct {
@@ -49,6 +37,30 @@ typedef struct {
 } Inputs;
 
 #include AIRJET_SHELL
+
+/* the variables, in the order of their value references (learning_cells.py writes the model descriptions) */
+static const ShellVar kind_table[] = {
+    VAR("bit_1", V_BOOLEAN, SETTABLE, in.bit[0], 0, 0),
+    VAR("bit_2", V_BOOLEAN, SETTABLE, in.bit[1], 0, 0),
+    VAR("bit_3", V_BOOLEAN, SETTABLE, in.bit[2], 0, 0),
+    VAR("bit_4", V_BOOLEAN, SETTABLE, in.bit[3], 0, 0),
+    VAR("bit_5", V_BOOLEAN, SETTABLE, in.bit[4], 0, 0),
+    VAR("reward", V_FLOAT64, SETTABLE, in.reward, 0, 0),
+    VAR("call", V_BOOLEAN, SETTABLE, in.call, 0, 0),
+    VAR("flags", V_INT32, SETTABLE, in.flags, 0, 7), /* start 1, end 2, terminal 4 */
+    VAR("valve", V_INT8, 0, d.valve, 0, 0),
+    VAR("cell", V_INT32, FIXED, d.cell, 0, (long)AIRJET_LEARNING_N_CELLS - 1),
+    VAR("seed", V_INT32, FIXED, d.seed, 0, INT_MAX_),
+    VAR("learning", V_BOOLEAN, FIXED, d.learning, 0, 0),
+    VAR("tables_in", V_STRING, FIXED, tables_in, 0, 0),
+    VAR("tables_out", V_STRING, FIXED, tables_out, 0, 0),
+    VAR("done", V_BOOLEAN, 0, d.ep.done, 0, 0),
+};
+
+static const ShellVar *kind_vars(size_t *n) {
+    *n = sizeof kind_table / sizeof kind_table[0];
+    return kind_table;
+}
 
 static int kind_fresh(Dynamic *d) {
     static const uint64_t no_words[1] = {0};

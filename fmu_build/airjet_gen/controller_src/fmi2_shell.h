@@ -115,19 +115,74 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint, fm
     return c == NULL ? fmi2Error : (fmi2Status)shell_step(c, currentCommunicationPoint, communicationStepSize);
 }
 
-SHELL_MAY_BE_UNUSED static fmi2Status set_paths2(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
-                                                 const fmi2String value[], unsigned vr_in, unsigned vr_out) {
-    Instance *c = checked(comp, "fmi2SetString", FIXED);
-    if (c == NULL || bad_refs(c, "fmi2SetString", vr, nvr, value)) return fmi2Error;
-    return (fmi2Status)set_paths(c, "fmi2SetString", vr, nvr, value, vr_in, vr_out);
+/* The variable of FMI 2.0 reference vr (its element in *j), or NULL. */
+static const ShellVar *var_of_ref2(unsigned vr, size_t *j) {
+    size_t n, i, first = 0;
+    const ShellVar *vars = kind_vars(&n);
+    for (i = 0; i < n; first += vars[i].count, i++) {
+        if (vr >= first && vr - first < vars[i].count) {
+            *j = vr - first;
+            return &vars[i];
+        }
+    }
+    return NULL;
 }
 
-SHELL_MAY_BE_UNUSED static fmi2Status get_paths2(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
-                                                 fmi2String value[], unsigned vr_in, unsigned vr_out) {
-    Instance *c = checked(comp, "fmi2GetString", ANY);
-    if (c == NULL || bad_refs(c, "fmi2GetString", vr, nvr, value)) return fmi2Error;
-    return (fmi2Status)get_paths(c, "fmi2GetString", vr, nvr, value, vr_in, vr_out);
+/* FMI 2.0's C type of a variable type: Real, Integer (Int32 and Int8), Boolean, String */
+static unsigned class2(unsigned type) { return type == V_INT8 ? V_INT32 : type; }
+
+static ShellValue value_in2(unsigned cls, const void *values, size_t i) {
+    ShellValue x;
+    if (cls == V_FLOAT64) x.f = ((const fmi2Real *)values)[i];
+    else if (cls == V_STRING) x.s = ((const fmi2String *)values)[i];
+    else if (cls == V_BOOLEAN) x.i = ((const fmi2Boolean *)values)[i] != fmi2False;
+    else x.i = ((const fmi2Integer *)values)[i];
+    return x;
 }
+
+static void value_out2(unsigned cls, void *values, size_t i, ShellValue x) {
+    if (cls == V_FLOAT64) ((fmi2Real *)values)[i] = x.f;
+    else if (cls == V_STRING) ((fmi2String *)values)[i] = x.s;
+    else if (cls == V_BOOLEAN) ((fmi2Boolean *)values)[i] = x.i ? fmi2True : fmi2False;
+    else ((fmi2Integer *)values)[i] = (fmi2Integer)x.i;
+}
+
+/* Get (into `out`) or set (from `in`) the variables of FMI 2.0 type cls: every reference and every value checked
+ * before the first is set, so a refused call changes nothing. */
+static fmi2Status values2(fmi2Component comp, const char *fn, unsigned cls, const fmi2ValueReference vr[],
+                          size_t nvr, const void *in, void *out) {
+    Instance *c = checked(comp, fn, in != NULL ? SETTABLE : ANY);
+    size_t i, j;
+    if (c == NULL || bad_refs(c, fn, vr, nvr, in != NULL ? in : out)) return fmi2Error;
+    for (i = 0; i < nvr; ++i) {
+        const ShellVar *v = var_of_ref2(vr[i], &j);
+        if (v == NULL || class2(v->type) != cls) return (fmi2Status)bad_vr(c, fn, vr[i]);
+        if (in != NULL && var_refuses(c, fn, vr[i], v, value_in2(cls, in, i)) != SHELL_OK) return fmi2Error;
+    }
+    for (i = 0; i < nvr; ++i) {
+        const ShellVar *v = var_of_ref2(vr[i], &j);
+        if (in != NULL) var_put(c, v, j, value_in2(cls, in, i));
+        else value_out2(cls, out, i, var_get(c, v, j));
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
+{ return values2(c, "fmi2GetReal", V_FLOAT64, vr, nvr, NULL, value); }
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
+{ return values2(c, "fmi2GetInteger", V_INT32, vr, nvr, NULL, value); }
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
+{ return values2(c, "fmi2GetBoolean", V_BOOLEAN, vr, nvr, NULL, value); }
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
+{ return values2(c, "fmi2GetString", V_STRING, vr, nvr, NULL, value); }
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
+{ return values2(c, "fmi2SetReal", V_FLOAT64, vr, nvr, value, NULL); }
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[])
+{ return values2(c, "fmi2SetInteger", V_INT32, vr, nvr, value, NULL); }
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[])
+{ return values2(c, "fmi2SetBoolean", V_BOOLEAN, vr, nvr, value, NULL); }
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
+{ return values2(c, "fmi2SetString", V_STRING, vr, nvr, value, NULL); }
 
 /* -- FMU states ---------------------------------------------------------------------------------- */
 

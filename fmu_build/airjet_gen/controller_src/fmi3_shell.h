@@ -172,18 +172,47 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
     return (fmi3Status)status;
 }
 
-/* the values' count of the value references (arrays count their elements); 0 with a log message for a
- * reference that is not a variable of the function's type (count_of gives 0 for those) */
-static size_t values_of(Instance *c, const char *fn, const fmi3ValueReference vr[], size_t nvr, size_t nValues,
-                        size_t (*count_of)(fmi3ValueReference)) {
+/* -- values: the kind's table (kind_vars), then the independent time ---------------------------------------- */
+
+static const ShellVar time_var = VAR("time", V_FLOAT64, 0, time, 0, 0);
+
+/* The variable of FMI 3.0 reference vr, or NULL. */
+static const ShellVar *var_of_ref3(unsigned vr) {
+    size_t n;
+    const ShellVar *vars = kind_vars(&n);
+    return vr < n ? &vars[vr] : vr == n ? &time_var : NULL;
+}
+
+static ShellValue value_in3(unsigned type, const void *values, size_t k) {
+    ShellValue x;
+    if (type == V_FLOAT64) x.f = ((const fmi3Float64 *)values)[k];
+    else if (type == V_STRING) x.s = ((const fmi3String *)values)[k];
+    else if (type == V_BOOLEAN) x.i = ((const fmi3Boolean *)values)[k] ? 1 : 0;
+    else if (type == V_INT8) x.i = ((const fmi3Int8 *)values)[k];
+    else x.i = ((const fmi3Int32 *)values)[k];
+    return x;
+}
+
+static void value_out3(unsigned type, void *values, size_t k, ShellValue x) {
+    if (type == V_FLOAT64) ((fmi3Float64 *)values)[k] = x.f;
+    else if (type == V_STRING) ((fmi3String *)values)[k] = x.s;
+    else if (type == V_BOOLEAN) ((fmi3Boolean *)values)[k] = x.i ? fmi3True : fmi3False;
+    else if (type == V_INT8) ((fmi3Int8 *)values)[k] = (fmi3Int8)x.i;
+    else ((fmi3Int32 *)values)[k] = (fmi3Int32)x.i;
+}
+
+/* How many values the references hold (arrays count their elements), or 0 with a log message for a reference
+ * that is no variable of `type` or a count that is not nValues. */
+static size_t values_held(Instance *c, const char *fn, unsigned type, const fmi3ValueReference vr[], size_t nvr,
+                          size_t nValues) {
     size_t i, total = 0;
     for (i = 0; i < nvr; ++i) {
-        const size_t k = count_of(vr[i]);
-        if (k == 0) {
+        const ShellVar *v = var_of_ref3(vr[i]);
+        if (v == NULL || v->type != type) {
             bad_vr(c, fn, vr[i]);
             return 0;
         }
-        total += k;
+        total += v->count;
     }
     if (total != nValues) {
         char msg[160];
@@ -195,15 +224,42 @@ static size_t values_of(Instance *c, const char *fn, const fmi3ValueReference vr
     return total;
 }
 
-/* The head of a kind's value function: the instance checked in the states `allowed`, its references and nValues
- * against `counter` (the values each reference holds: arrays count their elements); i and k for its loops. */
-#define VALUES(fn, counter, allowed)                                                                               \
-    Instance *c = checked(instance, fn, allowed);                                                                   \
-    size_t i, k = 0;                                                                                                \
-    (void)k; /* a kind of scalars counts with i alone */                                                           \
-    if (c == NULL || bad_refs(c, fn, vr, nvr, values)) return fmi3Error;                                           \
-    if (nvr > 0 && values_of(c, fn, vr, nvr, nValues, counter) == 0) return fmi3Error;
+/* Get (into `out`) or set (from `in`) variables of `type`: every reference and every value checked before the
+ * first is set, so a refused call changes nothing. */
+static fmi3Status values3(fmi3Instance instance, const char *fn, unsigned type, const fmi3ValueReference vr[],
+                          size_t nvr, const void *in, void *out, size_t nValues) {
+    Instance *c = checked(instance, fn, in != NULL ? SETTABLE : ANY);
+    size_t i, j, k;
+    if (c == NULL || bad_refs(c, fn, vr, nvr, in != NULL ? in : out)) return fmi3Error;
+    if (nvr == 0) return fmi3OK;
+    if (values_held(c, fn, type, vr, nvr, nValues) == 0) return fmi3Error;
+    for (i = 0, k = 0; in != NULL && i < nvr; ++i)
+        for (j = 0; j < var_of_ref3(vr[i])->count; j++)
+            if (var_refuses(c, fn, vr[i], var_of_ref3(vr[i]), value_in3(type, in, k++)) != SHELL_OK) return fmi3Error;
+    for (i = 0, k = 0; i < nvr; ++i) {
+        const ShellVar *v = var_of_ref3(vr[i]);
+        for (j = 0; j < v->count; j++, k++) {
+            if (in != NULL) var_put(c, v, j, value_in3(type, in, k));
+            else value_out3(type, out, k, var_get(c, v, j));
+        }
+    }
+    return fmi3OK;
+}
 
+#define VALUES3(Type, type)                                                                                         \
+    fmi3Status fmi3Get##Type(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3##Type values[],       \
+                             size_t nValues) {                                                                      \
+        return values3(c, "fmi3Get" #Type, type, vr, nvr, NULL, values, nValues);                                   \
+    }                                                                                                               \
+    fmi3Status fmi3Set##Type(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3##Type values[], \
+                             size_t nValues) {                                                                      \
+        return values3(c, "fmi3Set" #Type, type, vr, nvr, values, NULL, nValues);                                   \
+    }
+VALUES3(Float64, V_FLOAT64)
+VALUES3(Int32, V_INT32)
+VALUES3(Int8, V_INT8)
+VALUES3(Boolean, V_BOOLEAN)
+VALUES3(String, V_STRING)
 
 /* -- FMU states ---------------------------------------------------------------------------------- */
 

@@ -18,9 +18,12 @@
  *   kind_fits(const Dynamic *)   a state or a tables file of this build;
  *   kind_take_tables(Dynamic *into, const Dynamic *file)   the tables of a file, the run kept;
  *   kind_restored(Dynamic *)     after a state was copied in (pointers of this process);
+ *   kind_vars(size_t *n)         its variables' table (ShellVar: name, type, when settable, where
+ *                                in the Instance, range), in the order of their value references;
  *
- * and the value functions of its FMI version, with the helpers here.  Every call checks its
- * instance and its arguments; a bad call gets an error status and a log message, never a crash.
+ * The FMI shells' value functions of every type read and write through that table: one
+ * description a variable for both FMI versions.  Every call checks its instance and its
+ * arguments; a bad call gets an error status and a log message, never a crash.
  * The API shell defines shell_log, shell_alloc and shell_free (its callbacks, or the C library's).
  */
 #ifndef AIRJET_LEARNING_SHELL_H
@@ -37,11 +40,6 @@
 #include <string.h>
 
 #define PATH_MAX_ 1024
-#if defined(__GNUC__)
-#define SHELL_MAY_BE_UNUSED __attribute__((unused)) /* a kind without tables files has no paths */
-#else
-#define SHELL_MAY_BE_UNUSED
-#endif
 
 /* the statuses, in FMI 2.0's and 3.0's order */
 enum { SHELL_OK = 0, SHELL_WARNING = 1, SHELL_ERROR = 3 };
@@ -66,6 +64,29 @@ typedef struct {
     Dynamic d;
 } Instance;
 
+/* -- the variables: one table a kind, read by the value functions of both FMI versions ---------------------- */
+
+/* a variable's type: FMI 3.0's names (FMI 2.0: Real, Integer, Integer, Boolean, String) */
+enum { V_FLOAT64, V_INT32, V_INT8, V_BOOLEAN, V_STRING };
+
+typedef struct {
+    const char *name;
+    unsigned char type;     /* V_* */
+    unsigned char settable; /* the states it may be set in: 0 an output, SETTABLE an input, FIXED a parameter */
+    unsigned short count;   /* its elements: one FMI 3.0 array, or FMI 2.0's count scalars, references in a row */
+    size_t offset, size;    /* element 0 in the Instance; one element's bytes (a String: its buffer's) */
+    long min, max;          /* an Int32's range, checked on set */
+} ShellVar;
+
+/* A variable at `member` of the Instance, or an array of n elements from member[0].  The table's order is the
+ * order of the value references: FMI 3.0's reference is a variable's index, FMI 2.0's counts the elements before
+ * it; FMI 3.0's independent time comes after the last. */
+#define VAR(name, type, settable, member, min, max)                                                                \
+    { name, type, settable, 1, offsetof(Instance, member), sizeof(((Instance *)0)->member), min, max }
+#define VAR_ARRAY(name, type, settable, member, n)                                                                 \
+    { name, type, settable, n, offsetof(Instance, member[0]), sizeof(((Instance *)0)->member[0]), 0, 0 }
+#define INT_MAX_ 2147483647L
+
 static void shell_log(Instance *c, int status, const char *message);
 static void *shell_alloc(Instance *c, size_t bytes); /* zeroed */
 static void shell_free(Instance *c, void *p);
@@ -76,6 +97,7 @@ static void kind_period(Instance *c);
 static int kind_fits(const Dynamic *d);
 static void kind_take_tables(Dynamic *into, const Dynamic *file);
 static void kind_restored(Dynamic *d);
+static const ShellVar *kind_vars(size_t *n); /* the table, and its length */
 
 /* The plant's rule (fmu_build/src/instance.c, aj_log): FMI 2.0 logs errors and warnings even with logging off
  * (they are not debug output, 2.1.3); FMI 3.0 logs nothing then (2.3.1: "any logging is disabled").  The shell
@@ -264,32 +286,52 @@ static int bad_vr(Instance *c, const char *fn, unsigned vr) {
     return SHELL_ERROR;
 }
 
-/* set the tables paths (vr_in, vr_out: their value references) */
-SHELL_MAY_BE_UNUSED static int set_paths(Instance *c, const char *fn, const unsigned *vr, size_t nvr,
-                                         const char *const *value, unsigned vr_in, unsigned vr_out) {
-    size_t i;
-    for (i = 0; i < nvr; ++i) {
-        if (vr[i] != vr_in && vr[i] != vr_out) return bad_vr(c, fn, vr[i]);
-        if (value[i] == NULL || strlen(value[i]) >= PATH_MAX_) {
-            char msg[160];
-            snprintf(msg, sizeof msg, "%s: tables_in / tables_out: expected a path of fewer than 1024 bytes", fn);
-            logf_(c, SHELL_ERROR, msg);
-            return SHELL_ERROR;
-        }
-    }
-    for (i = 0; i < nvr; ++i) strcpy(vr[i] == vr_in ? c->tables_in : c->tables_out, value[i]);
-    return SHELL_OK;
+/* One value on its way in or out of a variable, whatever its FMI version's C type. */
+typedef union {
+    double f;
+    long i; /* Int32, Int8, Boolean (0 or 1) */
+    const char *s;
+} ShellValue;
+
+static void *element_at(Instance *c, const ShellVar *v, size_t j) { return (char *)c + v->offset + j * v->size; }
+
+static ShellValue var_get(Instance *c, const ShellVar *v, size_t j) {
+    const void *p = element_at(c, v, j);
+    ShellValue x;
+    if (v->type == V_FLOAT64) x.f = *(const double *)p;
+    else if (v->type == V_STRING) x.s = (const char *)p;
+    else if (v->size == 4) x.i = *(const int32_t *)p;
+    else x.i = v->type == V_INT8 ? (long)*(const int8_t *)p : (long)*(const uint8_t *)p;
+    if (v->type == V_BOOLEAN) x.i = x.i != 0;
+    return x;
 }
 
-SHELL_MAY_BE_UNUSED static int get_paths(Instance *c, const char *fn, const unsigned *vr, size_t nvr,
-                                         const char **value, unsigned vr_in, unsigned vr_out) {
-    size_t i;
-    for (i = 0; i < nvr; ++i) {
-        if (vr[i] == vr_in) value[i] = c->tables_in;
-        else if (vr[i] == vr_out) value[i] = c->tables_out;
-        else return bad_vr(c, fn, vr[i]);
-    }
-    return SHELL_OK;
+static void var_put(Instance *c, const ShellVar *v, size_t j, ShellValue x) {
+    void *p = element_at(c, v, j);
+    if (v->type == V_FLOAT64) *(double *)p = x.f;
+    else if (v->type == V_STRING) strcpy((char *)p, x.s);
+    else if (v->size == 4) *(int32_t *)p = (int32_t)x.i;
+    else if (v->type == V_INT8) *(int8_t *)p = (int8_t)x.i;
+    else *(uint8_t *)p = (uint8_t)x.i;
+}
+
+/* Why `x` may not go into variable v now (a log message and SHELL_ERROR), or SHELL_OK. */
+static int var_refuses(Instance *c, const char *fn, unsigned vr, const ShellVar *v, ShellValue x) {
+    char msg[PATH_MAX_ + 200];
+    msg[0] = 0;
+    if (v->settable == 0)
+        snprintf(msg, sizeof msg, "%s: %s (value reference %u) is an output", fn, v->name, vr);
+    else if (!(v->settable & BIT(c->state)))
+        snprintf(msg, sizeof msg, "%s: %s (value reference %u) is a fixed parameter: set it before initialization "
+                 "ends", fn, v->name, vr);
+    else if (v->type == V_STRING && (x.s == NULL || strlen(x.s) >= v->size))
+        snprintf(msg, sizeof msg, "%s: %s: expected a path of fewer than %lu bytes", fn, v->name,
+                 (unsigned long)v->size);
+    else if (v->type == V_INT32 && (x.i < v->min || x.i > v->max))
+        snprintf(msg, sizeof msg, "%s: %s = %ld is outside [%ld, %ld]", fn, v->name, x.i, v->min, v->max);
+    if (msg[0] == 0) return SHELL_OK;
+    logf_(c, SHELL_ERROR, msg);
+    return SHELL_ERROR;
 }
 
 /* -- FMU states: the whole Dynamic part -------------------------------------------------------- */

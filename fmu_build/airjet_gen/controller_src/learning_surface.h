@@ -39,6 +39,27 @@ typedef struct {
 
 #include AIRJET_SHELL
 
+/* the variables, in the order of their value references (learning_cells.py writes the model descriptions) */
+static const ShellVar kind_table[] = {
+    VAR("x", V_FLOAT64, SETTABLE, in.x, 0, 0),
+    VAR("y", V_FLOAT64, SETTABLE, in.y, 0, 0),
+    VAR("reward", V_FLOAT64, 0, d.ep.reward, 0, 0),
+    VAR_ARRAY("sensor", V_BOOLEAN, SETTABLE, in.sensor, N_DET),
+    VAR("done", V_BOOLEAN, 0, d.ep.done, 0, 0),
+    VAR("learning", V_BOOLEAN, FIXED, d.learning, 0, 0),
+    VAR_ARRAY("valve", V_INT8, 0, d.valves, N_CELLS),
+    VAR("seed", V_INT32, FIXED, d.seed, 0, INT_MAX_),
+    VAR("max_periods", V_INT32, FIXED, d.max_periods, 1, INT_MAX_),
+    VAR("episode", V_INT32, 0, d.episode, 0, 0),
+    VAR("tables_in", V_STRING, FIXED, tables_in, 0, 0),
+    VAR("tables_out", V_STRING, FIXED, tables_out, 0, 0),
+};
+
+static const ShellVar *kind_vars(size_t *n) {
+    *n = sizeof kind_table / sizeof kind_table[0];
+    return kind_table;
+}
+
 static int kind_fresh(Dynamic *d) { /* fresh cells, the parameters at their start values */
     static const uint64_t no_words[1] = {0};
     uint32_t i;

@@ -1,7 +1,7 @@
 /*
- * The reward FMU's kind (AirJetReward, FMI 2.0 fmi2_reward.c and 3.0 fmi3_reward.c): its variables' value
- * references, its Dynamic (what an FMU state and a tables file hold), its inputs and its period.  The including
- * file defines KIND_MAGIC and AIRJET_SHELL (the API shell) first.
+ * The reward FMU's kind (AirJetReward, FMI 2.0 fmi2_reward.c and 3.0 fmi3_reward.c): its variables, its Dynamic
+ * (what an FMU state holds), its inputs and its period.  The including file defines KIND_MAGIC and AIRJET_SHELL
+ * (the API shell) first.
  */
 #ifndef AIRJET_REWARD_KIND_H
 #define AIRJET_REWARD_KIND_H
@@ -9,14 +9,6 @@
 #include "airjet_fmu_guid.h"
 #include "conveying_episode.h"
 #include "fmi2_shell_state.h"
-
-#define VR_X 0u
-#define VR_Y 1u
-#define VR_REWARD 2u
-#define VR_CALL 3u
-#define VR_FLAGS 4u
-#define VR_DONE 5u
-#define VR_MAX_PERIODS 6u
 
 #define KIND_GUID AIRJET_FMU_GUID
 
@@ -32,6 +24,22 @@ typedef struct {
 } Inputs;
 
 #include AIRJET_SHELL
+
+/* the variables, in the order of their value references (learning_cells.py writes the model descriptions) */
+static const ShellVar kind_table[] = {
+    VAR("x", V_FLOAT64, SETTABLE, in.x, 0, 0),
+    VAR("y", V_FLOAT64, SETTABLE, in.y, 0, 0),
+    VAR("reward", V_FLOAT64, 0, d.ep.reward, 0, 0),
+    VAR("call", V_BOOLEAN, 0, d.call, 0, 0),
+    VAR("flags", V_INT32, 0, d.flags, 0, 0),
+    VAR("done", V_BOOLEAN, 0, d.ep.done, 0, 0),
+    VAR("max_periods", V_INT32, FIXED, d.max_periods, 1, INT_MAX_),
+};
+
+static const ShellVar *kind_vars(size_t *n) {
+    *n = sizeof kind_table / sizeof kind_table[0];
+    return kind_table;
+}
 
 static int kind_fresh(Dynamic *d) {
     d->max_periods = AIRJET_LEARNING_MAX_PERIODS;
