@@ -2,8 +2,9 @@
 
 A fully decentralized controller (random frozen tables over the surface's 100 detectors and 96
 valves) is built into its FMU, and hypothesis drives the raw FMI 2.0 functions in random orders:
-unknown value references, NULL arrays, the outputs set, setString, steps of every sign, the
-FMU-state functions it does not provide, calls in every state.  Every call returns a status,
+unknown value references, NULL arrays, the outputs set, setString, steps of every sign, FMU states
+taken, serialized, restored (an older one too) and freed, the functions it does not provide, calls in
+every state.  Every call returns a status,
 never fmi2Fatal; fmi2EnterInitializationMode, fmi2ExitInitializationMode and fmi2DoStep are
 refused outside their states (FMI 2.0, section 4.2.4); and after every accepted step from the
 second on, the valve outputs are the Python controller's commands for the detector inputs set
@@ -73,6 +74,8 @@ def _machine(fmu, policy):
             self.inputs = np.zeros(len(sensors), bool)
 
         def teardown(self):
+            if hasattr(self, "snapshot"):
+                self.f["fmi2FreeFMUstate"](self.c, ctypes.byref(ctypes.c_void_p(self.snapshot[0])))
             if hasattr(self, "c"):
                 self.f["fmi2FreeInstance"](self.c)
 
@@ -146,12 +149,28 @@ def _machine(fmu, policy):
             self.call(f"fmi2{'Get' if get else 'Set'}{kind}", self.c, None if null else (VR * max(1, n))(*refs), n,
                       None if null else buf())
 
-        @rule(name=st.sampled_from(["fmi2GetFMUstate", "fmi2CancelStep", "fmi2GetStatus"]))
+        @rule(restore=st.booleans())
+        def fmu_state(self, restore):
+            """A state taken (kept as the model's snapshot), or the snapshot serialized, deserialized into a new
+            state and restored: the model goes back to the snapshot's mode and step count."""
+            if not restore or not hasattr(self, "snapshot"):
+                s = ctypes.c_void_p(getattr(self, "snapshot", (None,))[0])
+                assert self.call("fmi2GetFMUstate", self.c, ctypes.byref(s)) == OK  # any state, the old one reused
+                self.snapshot = (s.value, self.state, self.steps)
+                return
+            s, n = ctypes.c_void_p(self.snapshot[0]), ctypes.c_size_t()
+            assert self.call("fmi2SerializedFMUstateSize", self.c, s, ctypes.byref(n)) == OK
+            blob = (ctypes.c_char * n.value)()
+            assert self.call("fmi2SerializeFMUstate", self.c, s, blob, n) == OK
+            copy = ctypes.c_void_p()
+            assert self.call("fmi2DeSerializeFMUstate", self.c, blob, n, ctypes.byref(copy)) == OK
+            assert self.call("fmi2SetFMUstate", self.c, copy) == OK
+            assert self.call("fmi2FreeFMUstate", self.c, ctypes.byref(copy)) == OK and copy.value is None
+            self.state, self.steps = self.snapshot[1:]
+
+        @rule(name=st.sampled_from(["fmi2CancelStep", "fmi2GetStatus"]))
         def unsupported(self, name):
-            if name == "fmi2GetFMUstate":
-                s = ctypes.c_void_p()
-                assert self.call(name, self.c, ctypes.byref(s)) == ERROR
-            elif name == "fmi2CancelStep":
+            if name == "fmi2CancelStep":
                 assert self.call(name, self.c) == ERROR
             else:
                 out = ctypes.c_int()
@@ -170,6 +189,6 @@ def test_controller_fmu_call_sequences_never_crash_and_give_the_python_commands(
     run_state_machine_as_test(_machine(fmu, policy), settings=settings(
         max_examples=120, stateful_step_count=30, deadline=None, derandomize=True,
         suppress_health_check=list(HealthCheck)))
-    for name in ("fmi2DoStep", "fmi2EnterInitializationMode", "fmi2SetBoolean"):
-        assert COVERAGE[name, OK] and COVERAGE[name, ERROR], (name, COVERAGE[name, OK], COVERAGE[name, ERROR])
+    for name in ("fmi2DoStep", "fmi2EnterInitializationMode", "fmi2SetBoolean", "fmi2SetFMUstate"):
+        assert COVERAGE[name, OK] and (COVERAGE[name, ERROR] or name == "fmi2SetFMUstate"), (name, COVERAGE[name, OK])
     print(f"\n{sum(v for k, v in COVERAGE.items() if isinstance(k, str))} calls to the controller FMU")

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import hashlib
 import platform as _platform
+import re
 import shutil
 import subprocess
 import uuid
@@ -43,7 +44,8 @@ PLANT_SRC = HERE / "plant_src" if (HERE / "plant_src").is_dir() else HERE.parent
 #: the controller's logic, the same for every policy
 LOGIC = ["airjet_controller.h", "airjet_controller.c", "airjet_cell.h", "airjet_cell.c"]
 #: what the FMI 2.0 and 3.0 wrappers share (the instance's state machine and the sampling rule)
-WRAPPER_COMMON = ["controller_core.h", "controller_core.c"]
+#: the instance layer of every exported FMU and the controller's kind on it (the FMI shell of each version apart)
+WRAPPER_COMMON = ["fmu_shell.h", "fmi2_shell_state.h", "controller_kind.h"]
 REGISTRY = ["registry.h", "registry.c"]
 #: the flags every target is compiled with (the exported C is also checked with them)
 CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off"]
@@ -328,12 +330,11 @@ def model_description(controller, guid: str, provenance: dict, *, period: float)
   <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" needsExecutionTool="false"
     canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0"
     canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="false"
-    canGetAndSetFMUstate="false" canSerializeFMUstate="false" providesDirectionalDerivative="false">
+    canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false">
     <SourceFiles>
       <File name="airjet_controller.c"/>
       <File name="airjet_cell.c"/>
       <File name="airjet_policy.c"/>
-      <File name="controller_core.c"/>
       <File name="registry.c"/>
       <File name="fmi2_controller.c"/>
     </SourceFiles>
@@ -366,8 +367,9 @@ def build_fmu(controller, out: Path, provenance: dict, include: Path, *, period:
     srcs = work / "sources"
     write_c(controller, srcs, provenance, period=period)
     (srcs / "replay.c").unlink()
-    for name in WRAPPER_COMMON + ["fmi2_controller.c"]:
+    for name in WRAPPER_COMMON + ["fmi2_shell.h", "fmi2_controller.c"]:
         shutil.copy2(SRC / name, srcs / name)
+    (srcs / "fmi2_controller_vars.h").write_text(vars2_h(controller))
     for name in REGISTRY:
         shutil.copy2(PLANT_SRC / name, srcs / name)
     header = c_sources(controller, provenance, period=period)["airjet_policy.h"]
@@ -376,8 +378,7 @@ def build_fmu(controller, out: Path, provenance: dict, include: Path, *, period:
     binary = work / "binaries" / "linux64" / f"{MODEL_IDENTIFIER}.so"
     binary.parent.mkdir(parents=True, exist_ok=True)
     _shared_library(cc, [f"-I{include}", f"-I{srcs}"], [srcs / n for n in (
-        "airjet_controller.c", "airjet_cell.c", "airjet_policy.c", "controller_core.c", "registry.c",
-        "fmi2_controller.c")], binary)
+        "airjet_controller.c", "airjet_cell.c", "airjet_policy.c", "registry.c", "fmi2_controller.c")], binary)
     zip_folder(work, out)
     return out
 
@@ -579,12 +580,14 @@ def cell_firmware(controller, out: Path, cell: int = 0, cc: str = CORTEX_M[0], f
 
 
 # ---- FMI 3.0 -------------------------------------------------------------------------------------
-#: FMI 3.0 functions fmi3_controller.c implements; the others are stubs generated from the FMI 3.0 header
+#: the FMI 3.0 functions fmi3_shell.h implements for every exported FMU (the values through the kind's table of
+#: variables); the others are stubs generated from the FMI 3.0 header that log and fail
 FMI3_IMPLEMENTED = {
     "fmi3GetVersion", "fmi3SetDebugLogging", "fmi3InstantiateModelExchange", "fmi3InstantiateCoSimulation",
     "fmi3InstantiateScheduledExecution", "fmi3FreeInstance", "fmi3EnterInitializationMode",
-    "fmi3ExitInitializationMode", "fmi3Terminate", "fmi3Reset", "fmi3GetFloat64", "fmi3SetFloat64",
-    "fmi3GetBoolean", "fmi3SetBoolean", "fmi3GetInt8", "fmi3DoStep",
+    "fmi3ExitInitializationMode", "fmi3Terminate", "fmi3Reset", "fmi3DoStep", "fmi3GetFMUState", "fmi3SetFMUState",
+    "fmi3FreeFMUState", "fmi3SerializedFMUStateSize", "fmi3SerializeFMUState", "fmi3DeserializeFMUState",
+    *(f"fmi3{verb}{t}" for verb in ("Get", "Set") for t in ("Float64", "Int32", "Int8", "Boolean", "String")),
 }
 FMI3_HEADERS = ["fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h"]
 
@@ -646,7 +649,7 @@ def model_description3(controller, token: str, provenance: dict, scalar: bool = 
 <fmiModelDescription fmiVersion="3.0" modelName="{MODEL_IDENTIFIER}" instantiationToken="{token}" description={desc}
   author="AirJet project" generationTool="AirJet {GENERATOR}" variableNamingConvention="structured">
   <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="true"
-    canGetAndSetFMUState="false" canSerializeFMUState="false" providesDirectionalDerivatives="false"
+    canGetAndSetFMUState="true" canSerializeFMUState="true" providesDirectionalDerivatives="false"
     providesAdjointDerivatives="false" hasEventMode="false" providesIntermediateUpdate="false"
     canReturnEarlyAfterIntermediateUpdate="false" needsExecutionTool="false" canBeInstantiatedOnlyOncePerProcess="false"/>
 {_middle(unit_defs, rows, period)}
@@ -657,14 +660,37 @@ def model_description3(controller, token: str, provenance: dict, scalar: bool = 
 """  # noqa: E501 (the generated model description: one element per line)
 
 
+_C_MEMBER = {"V_REAL_IN": ("V_FLOAT64", "SETTABLE", "in.real_in"), "V_BOOL_IN": ("V_BOOLEAN", "SETTABLE", "in.bool_in"),
+             "V_VALVE_OUT": ("V_INT8", "0", "d.valves")}
+
+
+def _c_variables(rows) -> str:
+    """``CONTROLLER_VARS``: the rows of :func:`variables3` as the instance layer's table (fmu_shell.h: VAR, VAR_ARRAY),
+    one macro of the table's initializers, in value-reference order."""
+    out = []
+    for vr, (name, _t, _c, kind, first, count) in enumerate(rows):
+        if kind == "V_TIME":
+            out.append(f"SHELL_TIME /* {vr}: {name} */")
+            continue
+        type_, settable, member = _C_MEMBER[kind]
+        out.append(f'VAR_ARRAY("{name}", {type_}, {settable}, {member}, {count}) /* {vr} */' if count > 1 else
+                   f'VAR("{name}", {type_}, {settable}, {member}[{first}], 0, 0) /* {vr} */')
+    return "#define CONTROLLER_VARS \\\n" + ", \\\n".join(f"    {r}" for r in out) + "\n"
+
+
+def vars2_h(controller) -> str:
+    """``fmi2_controller_vars.h``: the FMI 2.0 variables (the FMI 3.0 scalars' list without the time, named as the
+    FMI 2.0 model description names them: ``sensor[j]``, ``valve[i]``), consecutive references."""
+    rows = [(re.sub(r"^(sensor|valve)_(\d+)$", r"\1[\2]", r[0]), *r[1:]) for r in variables3(controller, scalar=True)
+            if r[3] != "V_TIME"]
+    return f"/* Generated by {GENERATOR}: the FMI 2.0 variables, value reference = element. */\n" + _c_variables(rows)
+
+
 def vars3_h(controller, token: str, scalar: bool = False) -> str:
-    """``fmi3_controller_vars.h``: the FMI 3.0 variable table the wrapper reads, and the instantiation token."""
-    rows = ",\n".join(f"    {{{kind}, {first}u, {count}u}}  /* {vr}: {name} */"
-                      for vr, (name, _t, _c, kind, first, count) in enumerate(variables3(controller, scalar)))
-    n = len(variables3(controller, scalar))
+    """``fmi3_controller_vars.h``: the FMI 3.0 variable table the instance layer reads, and the instantiation
+    token."""
     return (f"/* Generated by {GENERATOR}: the FMI 3.0 variables, value reference = index. */\n"
-            f'#define AIRJET_POLICY3_TOKEN "{token}"\n#define AIRJET3_N_VARS {n}u\n'
-            f"static const ControllerVar3 AIRJET3_VARS[{n}] = {{\n{rows}\n}};\n")
+            f'#define KIND_GUID "{token}"\n' + _c_variables(variables3(controller, scalar)))
 
 
 def _fmi3_stubs(include: Path) -> str:
@@ -690,7 +716,7 @@ def build_fmu3(controller, out: Path, provenance: dict, include: Path, *, period
     write_c(controller, srcs, provenance, period=period)
     (srcs / "replay.c").unlink()
     token = _token3(controller, provenance, scalar)
-    for name in WRAPPER_COMMON + ["fmi3_controller.c"]:
+    for name in WRAPPER_COMMON + ["fmi3_shell.h", "fmi3_controller.c"]:
         shutil.copy2(SRC / name, srcs / name)
     for name in REGISTRY:
         shutil.copy2(PLANT_SRC / name, srcs / name)
@@ -700,8 +726,8 @@ def build_fmu3(controller, out: Path, provenance: dict, include: Path, *, period
         shutil.copy2(include / name, srcs / name)
     (work / "modelDescription.xml").write_text(model_description3(controller, token, provenance, scalar,
                                                                         period=period))
-    names = ("airjet_controller.c", "airjet_cell.c", "airjet_policy.c", "controller_core.c", "registry.c",
-             "fmi3_controller.c", "fmi3_controller_stubs.c")
+    names = ("airjet_controller.c", "airjet_cell.c", "airjet_policy.c", "registry.c", "fmi3_controller.c",
+             "fmi3_controller_stubs.c")
     host = host_platform3()
     for platform in platforms or (host,):
         binary = work / "binaries" / platform / f"{MODEL_IDENTIFIER}.so"

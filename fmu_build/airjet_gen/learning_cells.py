@@ -590,17 +590,6 @@ def reward_model_description3(*, token: str, max_periods: int, period: float) ->
                                period, rows, [2, 3, 4, 5])
 
 
-#: the FMI 3.0 functions fmi3_shell.h implements for every kind (the values through the kind's table of variables;
-#: the other functions are generated stubs that log and fail)
-FMI3_SHELL_IMPLEMENTED = {
-    "fmi3GetVersion", "fmi3SetDebugLogging", "fmi3InstantiateModelExchange", "fmi3InstantiateCoSimulation",
-    "fmi3InstantiateScheduledExecution", "fmi3FreeInstance", "fmi3EnterInitializationMode",
-    "fmi3ExitInitializationMode", "fmi3Terminate", "fmi3Reset", "fmi3DoStep", "fmi3GetFMUState", "fmi3SetFMUState",
-    "fmi3FreeFMUState", "fmi3SerializedFMUStateSize", "fmi3SerializeFMUState", "fmi3DeserializeFMUState",
-    *(f"fmi3{verb}{t}" for verb in ("Get", "Set") for t in ("Float64", "Int32", "Int8", "Boolean", "String")),
-}
-
-
 #: the FMI 3.0 builds: kind -> (model identifier, its C file, the C files it compiles with)
 KINDS3 = {
     "AirJetLearningController3": ("AirJetLearningController", "fmi3_learning.c",
@@ -618,7 +607,7 @@ def build_learning_fmu3(out: Path, config: dict[str, str], headers: dict[str, st
     :data:`KINDS3` (the surface's learning controller by default)."""
     from .archive import zip_folder
     from .c_tables import fmi3_stubs_c
-    from .controllers import FMI3_HEADERS, host_platform3
+    from .controllers import FMI3_HEADERS, FMI3_IMPLEMENTED, host_platform3
 
     srcs = work / "sources"
     write_learning_c(srcs, config)
@@ -631,7 +620,7 @@ def build_learning_fmu3(out: Path, config: dict[str, str], headers: dict[str, st
         shutil.copy2(PLANT_SRC / name, srcs / name)
     for name in FMI3_HEADERS:
         shutil.copy2(include / name, srcs / name)
-    (srcs / "fmi3_learning_stubs.c").write_text(fmi3_stubs_c(include / "fmi3FunctionTypes.h", FMI3_SHELL_IMPLEMENTED))
+    (srcs / "fmi3_learning_stubs.c").write_text(fmi3_stubs_c(include / "fmi3FunctionTypes.h", FMI3_IMPLEMENTED))
     (work / "modelDescription.xml").write_text(model_description)
     binary = work / "binaries" / host_platform3() / f"{identifier}.so"
     binary.parent.mkdir(parents=True, exist_ok=True)
@@ -649,7 +638,7 @@ KINDS = {
                                            "registry.c")),
     "AirJetReward": ("fmi2_reward.c", ("registry.c",)),
 }
-_SHELL = ("learning_shell.h", "fmi2_shell.h", "fmi3_shell.h", "fmi2_shell_state.h", "learning_surface.h",
+_SHELL = ("fmu_shell.h", "fmi2_shell.h", "fmi3_shell.h", "fmi2_shell_state.h", "learning_surface.h",
           "conveying_episode.h", "airjet_cell.c", "airjet_cell.h", "reward_kind.h", "cell_kind.h")
 
 

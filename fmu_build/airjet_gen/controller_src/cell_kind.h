@@ -12,6 +12,7 @@
 #include "fmi2_shell_state.h"
 #include "learning_cell.h"
 
+#define KIND_PERIOD AIRJET_LEARNING_PERIOD
 #define KIND_GUID AIRJET_FMU_GUID
 
 typedef struct {
@@ -55,6 +56,9 @@ static const ShellVar kind_table[] = {
     VAR("tables_in", V_STRING, FIXED, tables_in, 0, 0),
     VAR("tables_out", V_STRING, FIXED, tables_out, 0, 0),
     VAR("done", V_BOOLEAN, 0, d.ep.done, 0, 0),
+#ifdef SHELL_TIME
+    SHELL_TIME,
+#endif
 };
 
 static const ShellVar *kind_vars(size_t *n) {
@@ -82,7 +86,7 @@ static void kind_take_tables(Dynamic *into, const Dynamic *file) { into->state =
 
 static void kind_restored(Dynamic *d) { d->state.rule = &airjet_learning_rule; }
 
-static void kind_period(Instance *c) {
+static const char *kind_period(Instance *c) {
     Dynamic *d = &c->d;
     uint8_t bits = 0;
     int k;
@@ -95,6 +99,7 @@ static void kind_period(Instance *c) {
     }
     for (k = 0; k < 5; k++) bits = (uint8_t)(bits | (c->in.bit[k] ? 1u << k : 0u));
     d->held_bits = bits;
+    return NULL;
 }
 
 #endif

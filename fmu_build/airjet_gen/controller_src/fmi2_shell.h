@@ -1,5 +1,5 @@
 /*
- * The FMI 2.0 co-simulation functions of AirJet's learning FMUs over learning_shell.h (read its header
+ * The FMI 2.0 co-simulation functions of AirJet's exported FMUs over fmu_shell.h (read its header
  * comment for what a kind's file defines).  The memory comes from the importer's callbacks.
  */
 #ifndef AIRJET_FMI2_SHELL_H
@@ -9,7 +9,7 @@
 
 #define SHELL_LOGS_ERRORS_WHEN_OFF 1 /* FMI 2.0, 2.1.3: errors are not debug output */
 #define SHELL_CALLBACKS fmi2CallbackFunctions cb;
-#include "learning_shell.h"
+#include "fmu_shell.h"
 
 static void shell_log(Instance *c, int status, const char *message) {
     if (c->cb.logger != NULL)

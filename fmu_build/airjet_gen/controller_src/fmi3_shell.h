@@ -1,5 +1,5 @@
 /*
- * The FMI 3.0 co-simulation functions of AirJet's learning FMUs over learning_shell.h (read its header
+ * The FMI 3.0 co-simulation functions of AirJet's exported FMUs over fmu_shell.h (read its header
  * comment for what a kind's file defines): instantiation (co-simulation only, no event mode), the state
  * machine, fmi3DoStep, the FMU states.  The kind's file defines the value functions it has; the other
  * FMI 3.0 functions are generated stubs that log and fail (airjet3_unsupported).
@@ -15,8 +15,11 @@
 #define SHELL_CALLBACKS                                                                                             \
     fmi3InstanceEnvironment env;                                                                                    \
     fmi3LogMessageCallback logger;                                                                                  \
-    fmi3Float64 time; /* the independent variable: where the last step ended */
-#include "learning_shell.h"
+    fmi3Float64 time; /* the independent variable: the start, then where the last step ended */
+#include "fmu_shell.h"
+
+/* FMI 3.0's independent variable, as a kind's table names it */
+#define SHELL_TIME VAR("time", V_FLOAT64, 0, time, 0, 0)
 
 static void shell_log(Instance *c, int status, const char *message) {
     if (c->logger != NULL) c->logger(c->env, (fmi3Status)status, "logStatusError", message);
@@ -127,7 +130,7 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
         logf_(c, fmi3Error, "fmi3EnterInitializationMode: startTime must be finite");
         return fmi3Error;
     }
-    c->t0 = startTime; /* the first sample instant */
+    c->time = c->t0 = startTime; /* the first sample instant */
     c->state = S_INITIALIZATION;
     return fmi3OK;
 }
@@ -174,13 +177,11 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
 
 /* -- values: the kind's table (kind_vars), then the independent time ---------------------------------------- */
 
-static const ShellVar time_var = VAR("time", V_FLOAT64, 0, time, 0, 0);
-
-/* The variable of FMI 3.0 reference vr, or NULL. */
+/* The variable of FMI 3.0 reference vr (its index in the table), or NULL. */
 static const ShellVar *var_of_ref3(unsigned vr) {
     size_t n;
     const ShellVar *vars = kind_vars(&n);
-    return vr < n ? &vars[vr] : vr == n ? &time_var : NULL;
+    return vr < n ? &vars[vr] : NULL;
 }
 
 static ShellValue value_in3(unsigned type, const void *values, size_t k) {

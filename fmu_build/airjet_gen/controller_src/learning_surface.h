@@ -17,6 +17,7 @@
 #define N_DET AIRJET_LEARNING_N_DETECTORS
 #define N_CELLS AIRJET_LEARNING_N_CELLS
 
+#define KIND_PERIOD AIRJET_LEARNING_PERIOD
 #define KIND_GUID AIRJET_LEARNING_GUID
 #ifndef KIND_MAGIC
 #define KIND_MAGIC 0x414c524eu /* "ALRN": FMI 2.0 */
@@ -53,6 +54,9 @@ static const ShellVar kind_table[] = {
     VAR("episode", V_INT32, 0, d.episode, 0, 0),
     VAR("tables_in", V_STRING, FIXED, tables_in, 0, 0),
     VAR("tables_out", V_STRING, FIXED, tables_out, 0, 0),
+#ifdef SHELL_TIME
+    SHELL_TIME,
+#endif
 };
 
 static const ShellVar *kind_vars(size_t *n) {
@@ -89,16 +93,17 @@ static void kind_restored(Dynamic *d) {
     for (i = 0; i < N_CELLS; i++) d->cells[i].rule = &airjet_learning_rule;
 }
 
-static void kind_period(Instance *c) {
+static const char *kind_period(Instance *c) {
     Dynamic *d = &c->d;
     uint8_t flags;
     uint32_t i;
-    if (!episode_step(&d->ep, d->max_periods, c->in.x, c->in.y, &flags)) return;
+    if (!episode_step(&d->ep, d->max_periods, c->in.x, c->in.y, &flags)) return NULL;
     if (flags & AJ_CELL_START) d->episode = (int32_t)d->cells[0].episode;
     for (i = 0; i < N_CELLS; i++) {
         const uint8_t bits = airjet_cell_observation(AIRJET_LEARNING_VIEW[i], c->in.sensor);
         d->valves[i] = aj_learning_cell_period(&d->cells[i], bits, d->ep.reward, flags);
     }
+    return NULL;
 }
 
 #endif

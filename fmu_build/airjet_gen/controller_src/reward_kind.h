@@ -10,6 +10,7 @@
 #include "conveying_episode.h"
 #include "fmi2_shell_state.h"
 
+#define KIND_PERIOD AIRJET_LEARNING_PERIOD
 #define KIND_GUID AIRJET_FMU_GUID
 
 typedef struct {
@@ -34,6 +35,9 @@ static const ShellVar kind_table[] = {
     VAR("flags", V_INT32, 0, d.flags, 0, 0),
     VAR("done", V_BOOLEAN, 0, d.ep.done, 0, 0),
     VAR("max_periods", V_INT32, FIXED, d.max_periods, 1, INT_MAX_),
+#ifdef SHELL_TIME
+    SHELL_TIME,
+#endif
 };
 
 static const ShellVar *kind_vars(size_t *n) {
@@ -51,10 +55,11 @@ static int kind_fits(const Dynamic *d) { return d->max_periods >= 1; }
 static void kind_take_tables(Dynamic *into, const Dynamic *file) { (void)into, (void)file; }
 static void kind_restored(Dynamic *d) { (void)d; }
 
-static void kind_period(Instance *c) {
+static const char *kind_period(Instance *c) {
     uint8_t flags;
     c->d.call = episode_step(&c->d.ep, c->d.max_periods, c->in.x, c->in.y, &flags);
     c->d.flags = flags;
+    return NULL;
 }
 
 #endif

@@ -1,11 +1,13 @@
 /*
- * What the learning FMUs (the surface's cells, one cell, the reward) share whatever their FMI version:
- * the instance, its state machine and checks, the FMU states' blob and the tables files.
- * fmi2_shell.h and fmi3_shell.h put the FMI 2.0 and 3.0 functions over it.
+ * The one instance layer of every FMU AirJet exports (the controller FMUs; the learning FMUs: the
+ * surface's cells, one cell, the reward), whatever its FMI version: the instance, its state machine and
+ * checks, the sampling of each step, the values through a table of variables, the FMU states' blob and
+ * the tables files.  fmi2_shell.h and fmi3_shell.h put the FMI 2.0 and 3.0 functions over it.
  *
  * A kind's file defines, before it includes the FMI shell:
  *
  *   KIND_GUID, KIND_MAGIC        its instantiation token (GUID) and the instance's magic word;
+ *   KIND_PERIOD                  its sample period T, s (the plant FMU's);
  *   Dynamic                      what changes during a run: FMU states and tables files hold it whole;
  *                                it begins with DYNAMIC_HEADER (fmi2_shell_state.h) and has `AjEpisode ep`;
  *   Inputs                       the inputs the master sets (not in the FMU state);
@@ -14,22 +16,22 @@
  *
  *   kind_fresh(Dynamic *)        a fresh run and fresh tables (0, or -1);
  *   kind_begin(Instance *)       the parameters into the run, when initialization ends;
- *   kind_period(Instance *)      one step;
+ *   kind_period(Instance *)      one period: NULL, or why it failed (the instance then in Error);
  *   kind_fits(const Dynamic *)   a state or a tables file of this build;
  *   kind_take_tables(Dynamic *into, const Dynamic *file)   the tables of a file, the run kept;
  *   kind_restored(Dynamic *)     after a state was copied in (pointers of this process);
  *   kind_vars(size_t *n)         its variables' table (ShellVar: name, type, when settable, where
- *                                in the Instance, range), in the order of their value references;
+ *                                in the Instance, range), in the order of their value references
+ *                                (SHELL_TIME, FMI 3.0's independent time, where the kind has it);
  *
  * The FMI shells' value functions of every type read and write through that table: one
  * description a variable for both FMI versions.  Every call checks its instance and its
  * arguments; a bad call gets an error status and a log message, never a crash.
  * The API shell defines shell_log, shell_alloc and shell_free (its callbacks, or the C library's).
  */
-#ifndef AIRJET_LEARNING_SHELL_H
-#define AIRJET_LEARNING_SHELL_H
+#ifndef AIRJET_FMU_SHELL_H
+#define AIRJET_FMU_SHELL_H
 
-#include "airjet_learning_fmu.h" /* AIRJET_LEARNING_PERIOD */
 #include "fmi2_shell_state.h"
 #include "registry.h"
 
@@ -57,7 +59,7 @@ typedef struct {
     char name[64];
     int logging;
     RunState state;
-    double t0; /* the experiment's start: the sample instants are t0 + k AIRJET_LEARNING_PERIOD */
+    double t0; /* the experiment's start: the sample instants are t0 + k KIND_PERIOD */
     Inputs in;
     char tables_in[PATH_MAX_], tables_out[PATH_MAX_];
     int written; /* tables_out holds the tables as they are */
@@ -93,7 +95,7 @@ static void shell_free(Instance *c, void *p);
 
 static int kind_fresh(Dynamic *d);
 static void kind_begin(Instance *c);
-static void kind_period(Instance *c);
+static const char *kind_period(Instance *c);
 static int kind_fits(const Dynamic *d);
 static void kind_take_tables(Dynamic *into, const Dynamic *file);
 static void kind_restored(Dynamic *d);
@@ -232,14 +234,14 @@ static int shell_reset(Instance *c) {
 }
 
 /* A sampled system: its period is time, not a call.  The sample instants are t_k = t0 + k T (T, the plant FMU's
- * period, AIRJET_LEARNING_PERIOD).  A step from t over h runs one period at each instant in [t, t + h), in order,
+ * period, KIND_PERIOD).  A step from t over h runs one period at each instant in [t, t + h), in order,
  * with the inputs as the master set them at t (held between communication points): none when it ends before the
  * next instant, so a step cut off the grid holds the outputs, and learning happens once per period, never per call.
  * An instant within 1e-9 T of a communication point counts as on it (the masters' clocks round). */
 #define SHELL_MAX_INSTANTS 1000000L /* per step: a longer one is refused, not run for hours */
 
 static long instants_before(const Instance *c, double t) {
-    return (long)ceil((t - c->t0) / AIRJET_LEARNING_PERIOD - 1e-9);
+    return (long)ceil((t - c->t0) / KIND_PERIOD - 1e-9);
 }
 
 static int shell_step(Instance *c, double t, double h) {
@@ -247,18 +249,25 @@ static int shell_step(Instance *c, double t, double h) {
         logf_(c, SHELL_ERROR, "DoStep: communicationStepSize must be > 0 (and the step's time finite)");
         return SHELL_ERROR;
     }
-    const double first = (t - c->t0) / AIRJET_LEARNING_PERIOD, last = (t + h - c->t0) / AIRJET_LEARNING_PERIOD;
+    const double first = (t - c->t0) / KIND_PERIOD, last = (t + h - c->t0) / KIND_PERIOD;
     if (!(fabs(first) < 1e15 && fabs(last) < 1e15) || last - first > (double)SHELL_MAX_INSTANTS + 1) {
         char msg[200];
         snprintf(msg, sizeof msg, "DoStep: a step from t = %g s by %g s crosses more than %ld sample instants of "
-                 "%g s; step at most %g s at a time", t, h, SHELL_MAX_INSTANTS, AIRJET_LEARNING_PERIOD,
-                 SHELL_MAX_INSTANTS * AIRJET_LEARNING_PERIOD);
+                 "%g s; step at most %g s at a time", t, h, SHELL_MAX_INSTANTS, KIND_PERIOD,
+                 SHELL_MAX_INSTANTS * KIND_PERIOD);
         logf_(c, SHELL_ERROR, msg);
         return SHELL_ERROR;
     }
     for (long k = instants_before(c, t), end = instants_before(c, t + h); k < end; k++) {
         const int was_done = c->d.ep.done;
-        kind_period(c);
+        const char *failed = kind_period(c);
+        if (failed != NULL) {
+            char msg[200];
+            snprintf(msg, sizeof msg, "DoStep: %s", failed);
+            logf_(c, SHELL_ERROR, msg);
+            c->state = S_ERROR;
+            return SHELL_ERROR;
+        }
         if (!c->d.ep.done) {
             c->written = 0; /* the tables changed */
         } else if (!was_done) { /* the episode ended in this period: its tables, once */
