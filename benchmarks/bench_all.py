@@ -25,18 +25,17 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from bench_fmu import EPISODE, build_harness, run_c, run_fmpy  # noqa: E402
-from bench_loop import loop_rate  # noqa: E402
-from numpy_peer import NumpyPlant  # noqa: E402
+from bench_fmu import EPISODE, build_harness, run_c, run_fmpy
+from bench_loop import loop_rate
+from numpy_peer import NumpyPlant
 
 from co_sim import (
-    Plant,  # noqa: E402
-    Simulation,  # noqa: E402
-    get_task,  # noqa: E402
-    make_local_controller,  # noqa: E402
+    Plant,
+    Simulation,
+    get_task,
+    make_local_controller,
 )
 
 START = (7.5e-3, 7.5e-3)

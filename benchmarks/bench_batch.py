@@ -41,21 +41,20 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from bench_fmu import EPISODE, START, build_harness, run_c  # noqa: E402
+from bench_fmu import EPISODE, START, build_harness, run_c
 
-from airjet_ctrl.randomness import CounterStream, episode_key  # noqa: E402
-from co_sim import (  # noqa: E402  # noqa: E402
+from airjet_ctrl.randomness import CounterStream, episode_key
+from co_sim import (
     BatchPlant,
     BatchSimulation,
-    Plant,  # noqa: E402
-    Simulation,  # noqa: E402
+    Plant,
+    Simulation,
     TrainConfig,
-    get_task,  # noqa: E402
+    get_task,
     make_learning_controller,
-    make_local_controller,  # noqa: E402
+    make_local_controller,
 )
 
 

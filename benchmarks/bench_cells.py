@@ -27,20 +27,16 @@ from __future__ import annotations
 import argparse
 import copy
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from co_sim.core.plant import find_fmu, fmu_layout  # noqa: E402
-from co_sim.interop import cells  # noqa: E402
-from co_sim.studies.readings import DEFAULT_READING, READINGS  # noqa: E402
-from co_sim.studies.training import make_local_controller  # noqa: E402
+from co_sim.core.plant import find_fmu, fmu_layout
+from co_sim.interop import cells
+from co_sim.studies.readings import DEFAULT_READING, READINGS
+from co_sim.studies.training import make_local_controller
 
 READING = READINGS[DEFAULT_READING]
 

@@ -18,7 +18,6 @@ import argparse
 import platform
 import statistics
 import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -26,9 +25,8 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
 
-from co_sim import REAL_OUTPUTS, Plant  # noqa: E402
+from co_sim import REAL_OUTPUTS, Plant
 
 EPISODE = 50
 START = (7.5e-3, 7.5e-3)

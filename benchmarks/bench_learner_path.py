@@ -27,15 +27,11 @@ import argparse
 import statistics
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from airjet_ctrl.randomness import episode_key  # noqa: E402
-from co_sim import BatchSimulation, TrainConfig, get_task, make_learning_controller, make_local_controller  # noqa: E402
+from airjet_ctrl.randomness import episode_key
+from co_sim import BatchSimulation, TrainConfig, get_task, make_learning_controller, make_local_controller
 
 
 class _Replay:

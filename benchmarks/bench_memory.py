@@ -14,11 +14,6 @@ from __future__ import annotations
 
 import argparse
 import resource
-import sys
-from pathlib import Path
-
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
 
 
 def peak_mb() -> float:

@@ -20,17 +20,12 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from airjet_ctrl.randomness import episode_key  # noqa: E402
-from co_sim import BatchSimulation, Plant, get_task, make_local_controller  # noqa: E402
+from airjet_ctrl.randomness import episode_key
+from co_sim import BatchSimulation, Plant, get_task, make_local_controller
 
 
 def plant_by_reach(repeat: int, periods: int, numerics: int) -> None:

@@ -14,19 +14,14 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from co_sim import (  # noqa: E402
-    Simulation,  # noqa: E402
+from co_sim import (
+    Simulation,
     TrainConfig,
-    get_task,  # noqa: E402
+    get_task,
     make_learning_controller,
 )
 

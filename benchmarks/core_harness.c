@@ -13,7 +13,8 @@
 #include <string.h>
 #include <time.h>
 
-#include "model.h"
+#include "model.h" /* AIRJET_SAMPLE_PERIOD: the generated config.h */
+#include "harness.h"
 
 static unsigned vr_of(const char *name) {
     for (unsigned vr = 0; vr < (unsigned)AIRJET_N_VARIABLES; vr++)
@@ -27,15 +28,9 @@ int main(int argc, char **argv) {
         fprintf(stderr, "usage: %s PATTERNS N_STEPS EPISODE_STEPS X0 Y0\n", argv[0]);
         return 2;
     }
-    FILE *f = fopen(argv[1], "rb");
-    if (!f) return 1;
-    fseek(f, 0, SEEK_END);
-    long bytes = ftell(f);
-    fseek(f, 0, SEEK_SET);
-    const long n_patterns = bytes / (long)(AIRJET_N_NOZZLES * sizeof(int));
-    int *patterns = malloc(bytes);
-    if (!patterns || n_patterns < 1 || fread(patterns, 1, bytes, f) != (size_t)bytes) return 1;
-    fclose(f);
+    long n_patterns;
+    int *patterns = read_patterns(argv[1], AIRJET_N_NOZZLES, &n_patterns);
+    if (!patterns) return 1;
     const long n_steps = atol(argv[2]), episode = atol(argv[3]);
     static ModelData md, saved;
     char msg[AIRJET_MSG_LEN];

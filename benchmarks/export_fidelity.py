@@ -22,19 +22,15 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from airjet_ctrl.frozen import freeze  # noqa: E402
-from airjet_ctrl.local import OptionsController  # noqa: E402
-from airjet_ctrl.randomness import CounterStream, episode_key  # noqa: E402
+from airjet_ctrl.frozen import freeze
+from airjet_ctrl.local import OptionsController
+from airjet_ctrl.randomness import CounterStream, episode_key
 from co_sim import (
-    SampledController,  # noqa: E402
-    Simulation,  # noqa: E402
-    get_task,  # noqa: E402
+    SampledController,
+    Simulation,
+    get_task,
 )
 
 

@@ -20,26 +20,22 @@ import argparse
 import shutil
 import statistics
 import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from airjet_ctrl.frozen import freeze  # noqa: E402
-from airjet_gen import controllers as gen  # noqa: E402
-from co_sim import (  # noqa: E402
-    Simulation,  # noqa: E402
+from airjet_ctrl.frozen import freeze
+from airjet_gen import controllers as gen
+from co_sim import (
+    Simulation,
     TrainConfig,
-    get_task,  # noqa: E402
+    get_task,
     make_learning_controller,
 )
-from co_sim.interop import export as partner  # noqa: E402
-from co_sim.studies.table1 import run_group  # noqa: E402
+from co_sim.interop import export as partner
+from co_sim.studies.table1 import run_group
 
 TARGETS = {"x86_64": "gcc", "aarch64": "aarch64-linux-gnu-gcc"}
 

@@ -25,23 +25,19 @@ import argparse
 import csv
 import ctypes
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from airjet_ctrl.frozen import freeze  # noqa: E402
-from co_sim.core.controllers import make_controller  # noqa: E402
-from co_sim.core.master import Simulation  # noqa: E402
-from co_sim.core.plant import fmu_home  # noqa: E402
-from co_sim.studies.experiments import evaluate_stabilization  # noqa: E402
-from co_sim.studies.readings import NUMERICS, resolve  # noqa: E402
-from co_sim.studies.training import TrainConfig, train_batch  # noqa: E402
+from airjet_ctrl.frozen import freeze
+from co_sim.core.controllers import make_controller
+from co_sim.core.master import Simulation
+from co_sim.core.plant import fmu_home
+from co_sim.studies.experiments import evaluate_stabilization
+from co_sim.studies.readings import NUMERICS, resolve
+from co_sim.studies.training import TrainConfig, train_batch
 
 
 def row(reading_name: str, numerics: str, seeds: int, evaluations: int, out: Path | None) -> dict:

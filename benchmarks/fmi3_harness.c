@@ -5,24 +5,15 @@
  *
  * Step k sets valve i to ((i * 7 + k * 3) % 3) - 1, advances one sample period (AIRJET_SAMPLE_PERIOD); prints the final x, y.
  */
-#include <dlfcn.h>
-#include <stdio.h>
-#include <stdlib.h>
-
 #include "fmi3Functions.h"
+#include "harness.h"
 
-#ifndef AIRJET_SAMPLE_PERIOD
-#error "compile with -DAIRJET_SAMPLE_PERIOD=<the plant FMU's stepSize> (benchmarks/harnesses.py does)"
-#endif
 
 static void logger(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category, fmi3String message) {
     (void)env;
     fprintf(stderr, "[%d] %s: %s\n", (int)status, category, message);
 }
 
-#define LOAD(name)                                                                             \
-    name##TYPE *name = (name##TYPE *)dlsym(lib, #name);                                        \
-    if (!name) { fprintf(stderr, "missing %s\n", #name); return 1; }
 
 int main(int argc, char **argv) {
     if (argc != 12) {

@@ -12,16 +12,12 @@
  * initialization is restored (the object goes back over the surface).
  * Prints the wall time per step in seconds and the final x, y.
  */
-#include <dlfcn.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <time.h>
 
 #include "fmi2_harness.h"
 
-#ifndef AIRJET_SAMPLE_PERIOD
-#error "compile with -DAIRJET_SAMPLE_PERIOD=<the plant FMU's stepSize> (benchmarks/harnesses.py does)"
-#endif
 
 
 int main(int argc, char **argv) {
@@ -35,26 +31,15 @@ int main(int argc, char **argv) {
     LOAD(fmi2ExitInitializationMode) LOAD(fmi2SetInteger) LOAD(fmi2SetReal) LOAD(fmi2GetReal)
     LOAD(fmi2GetBoolean) LOAD(fmi2DoStep) LOAD(fmi2GetFMUstate) LOAD(fmi2SetFMUstate)
     LOAD(fmi2FreeFMUstate) LOAD(fmi2FreeInstance)
-    FILE *fv = fopen(argv[3], "r");
-    if (!fv) { perror(argv[3]); return 1; }
-    int n_start, n, n_out, n_det;
-    fmi2ValueReference *vr_start = read_group(fv, &n_start), *vr_valve = read_group(fv, &n),
-                       *vr_out = read_group(fv, &n_out), *vr_sensor = read_group(fv, &n_det);
-    fclose(fv);
-    if (!vr_start || !vr_valve || !vr_out || !vr_sensor || n_start != 2) {
-        fprintf(stderr, "%s: malformed value-reference file\n", argv[3]);
-        return 1;
-    }
+    fmi2ValueReference *groups[4];
+    int counts[4];
+    if (read_groups(argv[3], groups, counts)) return 1;
+    fmi2ValueReference *vr_start = groups[0], *vr_valve = groups[1], *vr_out = groups[2], *vr_sensor = groups[3];
+    const int n = counts[1], n_out = counts[2], n_det = counts[3];
     const long n_steps = atol(argv[5]), episode = atol(argv[6]);
-    FILE *f = fopen(argv[4], "rb");
-    if (!f) { perror(argv[4]); return 1; }
-    fseek(f, 0, SEEK_END);
-    long bytes = ftell(f);
-    fseek(f, 0, SEEK_SET);
-    const long n_patterns = bytes / (long)(n * sizeof(int));
-    int *patterns = malloc(bytes);
-    if (!patterns || n_patterns < 1 || fread(patterns, 1, bytes, f) != (size_t)bytes) return 1;
-    fclose(f);
+    long n_patterns;
+    int *patterns = read_patterns(argv[4], n, &n_patterns);
+    if (!patterns) return 1;
     fmi2Real *out = malloc(n_out * sizeof(*out));
     fmi2Boolean *sensors = malloc(n_det * sizeof(*sensors));
 

@@ -4,23 +4,14 @@
  *
  *   memcheck_harness LIBRARY GUID VR_VALVE1 VR_X N_STEPS N_CYCLES
  */
-#include <dlfcn.h>
-#include <stdio.h>
-#include <stdlib.h>
-
 #include "fmi2Functions.h"
+#include "harness.h"
 
-#ifndef AIRJET_SAMPLE_PERIOD
-#error "compile with -DAIRJET_SAMPLE_PERIOD=<the plant FMU's stepSize> (benchmarks/harnesses.py does)"
-#endif
 
 static void logger(fmi2ComponentEnvironment e, fmi2String n, fmi2Status s, fmi2String c, fmi2String m, ...) {
     (void)e, (void)n, (void)s, (void)c, (void)m;
 }
 
-#define LOAD(name)                                                                             \
-    name##TYPE *name = (name##TYPE *)dlsym(lib, #name);                                        \
-    if (!name) return 1;
 
 int main(int argc, char **argv) {
     if (argc != 7) return 2;

@@ -28,9 +28,6 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
 
 def soak_fmu(periods: int) -> bool:
     from fmpy import read_model_description

@@ -15,16 +15,12 @@
  * alone, so a run restored at step N continues with the patterns of the run that saved it.
  * Prints the real outputs after the last step (%.17g).
  */
-#include <dlfcn.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "fmi2_harness.h"
 
-#ifndef AIRJET_SAMPLE_PERIOD
-#error "compile with -DAIRJET_SAMPLE_PERIOD=<the plant FMU's stepSize> (benchmarks/harnesses.py does)"
-#endif
 
 #define CHECK(call)                                                                            \
     if ((call) != fmi2OK) { fprintf(stderr, "%s failed\n", #call); return 1; }
@@ -64,16 +60,11 @@ int main(int argc, char **argv) {
     LOAD(fmi2ExitInitializationMode) LOAD(fmi2SetInteger) LOAD(fmi2SetReal) LOAD(fmi2GetReal)
     LOAD(fmi2DoStep) LOAD(fmi2GetFMUstate) LOAD(fmi2SetFMUstate) LOAD(fmi2FreeFMUstate) LOAD(fmi2FreeInstance)
     LOAD(fmi2SerializedFMUstateSize) LOAD(fmi2SerializeFMUstate) LOAD(fmi2DeSerializeFMUstate)
-    FILE *fv = fopen(argv[3], "r");
-    if (!fv) { perror(argv[3]); return 1; }
-    int n_start, n, n_out, n_det;
-    fmi2ValueReference *vr_start = read_group(fv, &n_start), *vr_valve = read_group(fv, &n),
-                       *vr_out = read_group(fv, &n_out), *vr_sensor = read_group(fv, &n_det);
-    fclose(fv);
-    if (!vr_start || !vr_valve || !vr_out || !vr_sensor || n_start != 2) {
-        fprintf(stderr, "%s: malformed value-reference file\n", argv[3]);
-        return 1;
-    }
+    fmi2ValueReference *groups[4];
+    int counts[4];
+    if (read_groups(argv[3], groups, counts)) return 1;
+    fmi2ValueReference *vr_start = groups[0], *vr_valve = groups[1], *vr_out = groups[2];
+    const int n = counts[1], n_out = counts[2];
     if (strcmp(argv[4], "soak") == 0) return soak(lib, argv[2], vr_start, vr_valve, n, atol(argv[6]));
     fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
     fmi2Component c = fmi2Instantiate("state", fmi2CoSimulation, argv[2], "", &cb, fmi2False, fmi2False);

@@ -43,7 +43,6 @@ import numpy as np
 from fmpy import read_model_description
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
 #: numerics (FMU parameter value), label, the tolerance parameter and its values
 FRONT = [
     (1, "paper-ode45", "rtol", [1e-3, 1e-4, 1e-6, 1e-8]),

@@ -40,10 +40,7 @@ typedef struct {
 
 static const ShellVar kind_table[] = {CONTROLLER_VARS};
 
-static const ShellVar *kind_vars(size_t *n) {
-    *n = sizeof kind_table / sizeof kind_table[0];
-    return kind_table;
-}
+KIND_TABLE(kind_table)
 
 static int kind_fresh(Dynamic *d) {
     airjet_controller_reset(&d->memory);

@@ -88,6 +88,12 @@ typedef struct {
 #define VAR_ARRAY(name, type, settable, member, n)                                                                 \
     { name, type, settable, n, offsetof(Instance, member[0]), sizeof(((Instance *)0)->member[0]), 0, 0 }
 #define INT_MAX_ 2147483647L
+/* kind_vars over a kind's table */
+#define KIND_TABLE(table)                                                                                          \
+    static const ShellVar *kind_vars(size_t *n) {                                                                   \
+        *n = sizeof table / sizeof table[0];                                                                        \
+        return table;                                                                                               \
+    }
 
 static void shell_log(Instance *c, int status, const char *message);
 static void *shell_alloc(Instance *c, size_t bytes); /* zeroed */

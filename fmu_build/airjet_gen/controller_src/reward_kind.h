@@ -40,10 +40,7 @@ static const ShellVar kind_table[] = {
 #endif
 };
 
-static const ShellVar *kind_vars(size_t *n) {
-    *n = sizeof kind_table / sizeof kind_table[0];
-    return kind_table;
-}
+KIND_TABLE(kind_table)
 
 static int kind_fresh(Dynamic *d) {
     d->max_periods = AIRJET_LEARNING_MAX_PERIODS;
