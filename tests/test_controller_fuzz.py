@@ -19,8 +19,12 @@ from collections import Counter
 
 import numpy as np
 import pytest
+from fmi_fuzz import ERROR, INIT, INSTANTIATED, OK, ONLY_IN2, TERMINATED, CheckedCalls
+from fmi_fuzz import QUIET_CALLBACKS as CALLBACKS
+from fmi_fuzz import STEP2 as STEP
+from fmi_fuzz import VR2 as VR
 from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+from fmpy.fmi2 import FMU2Slave
 from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, initialize, rule, run_state_machine_as_test
@@ -32,14 +36,6 @@ from co_sim.core.master import Simulation
 from co_sim.core.tasks import get_task
 from co_sim.interop import export as partner
 
-OK, WARNING, DISCARD, ERROR, FATAL = range(5)
-INSTANTIATED, INIT, STEP, TERMINATED, UNKNOWN = "Instantiated", "InitializationMode", "StepComplete", "Terminated", "?"
-ONLY_IN = {"fmi2EnterInitializationMode": INSTANTIATED, "fmi2ExitInitializationMode": INIT, "fmi2DoStep": STEP}
-VR = ctypes.c_uint
-_quiet = fmi2CallbackLoggerTYPE(lambda *a: None)
-CALLBACKS = fmi2CallbackFunctions()
-CALLBACKS.logger = _quiet
-CALLBACKS.allocateMemory, CALLBACKS.freeMemory = defaultCallbacks.allocateMemory, defaultCallbacks.freeMemory
 COVERAGE: Counter = Counter()
 
 
@@ -63,7 +59,9 @@ def _machine(fmu, policy):
     valves = [v.valueReference for v in md.modelVariables if v.name.startswith("valve[")]
     all_vr = sensors + valves
 
-    class ControllerFuzz(RuleBasedStateMachine):
+    class ControllerFuzz(CheckedCalls, RuleBasedStateMachine):
+        ONLY_IN, COVERAGE, UNKNOWN_AFTER = ONLY_IN2, COVERAGE, ("fmi2DoStep",)
+
         @initialize()
         def start(self):
             self.s = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier="AirJetController",
@@ -78,20 +76,6 @@ def _machine(fmu, policy):
                 self.f["fmi2FreeFMUstate"](self.c, ctypes.byref(ctypes.c_void_p(self.snapshot[0])))
             if hasattr(self, "c"):
                 self.f["fmi2FreeInstance"](self.c)
-
-        def call(self, name, *args, valid=None):
-            COVERAGE[name] += 1
-            status = self.f[name](*args)
-            assert status in (OK, WARNING, DISCARD, ERROR), (name, status)
-            COVERAGE[name, status] += 1
-            if name in ONLY_IN and self.state not in (ONLY_IN[name], UNKNOWN):
-                assert status == ERROR, f"{name} in {self.state} returned {status}"
-                return status
-            if valid and self.state == ONLY_IN.get(name, self.state):
-                assert status == OK, f"{name} with valid arguments in {self.state} returned {status}"
-            if status == ERROR and name in ("fmi2DoStep",):
-                self.state = UNKNOWN
-            return status
 
         @rule()
         def setup_and_initialize(self):

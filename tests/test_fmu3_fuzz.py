@@ -27,6 +27,8 @@ from collections import Counter
 
 import numpy as np
 from conftest import BUILD
+from fmi_fuzz import ERROR, INIT, INSTANTIATED, OK, ONLY_IN3, TERMINATED, UNKNOWN, CheckedCalls
+from fmi_fuzz import STEP3 as STEP
 from fmpy import extract, read_model_description
 from fmpy.fmi3 import FMU3Slave
 from hypothesis import HealthCheck, settings
@@ -44,11 +46,6 @@ N_VALVES = int(VARS["valve"].dimensions[0].start)
 N_SENSORS = int(VARS["sensor"].dimensions[0].start)
 FLOAT_VR = [v.valueReference for v in MD.modelVariables if v.type == "Float64"]
 ALL_VR = [v.valueReference for v in MD.modelVariables]
-OK, WARNING, DISCARD, ERROR, FATAL = range(5)
-INSTANTIATED, INIT, STEP, TERMINATED, UNKNOWN = "Instantiated", "InitializationMode", "StepMode", "Terminated", "?"
-#: the functions whose states FMI 3.0 fixes without doubt (co-simulation, no event mode)
-ONLY_IN = {"fmi3EnterInitializationMode": INSTANTIATED, "fmi3ExitInitializationMode": INIT, "fmi3DoStep": STEP,
-           "fmi3Terminate": STEP}
 VR = ctypes.c_uint32
 floats = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.sampled_from([0.0, -0.0, 1e-300, 1e300, 7e-3]))
 vrs = st.one_of(st.sampled_from(ALL_VR), st.integers(min_value=0, max_value=2**32 - 1))
@@ -85,28 +82,16 @@ WITNESS = new_slave("witness")
 REFERENCE = reference_run(WITNESS)
 
 
-class FMI3Fuzz(RuleBasedStateMachine):
+class FMI3Fuzz(CheckedCalls, RuleBasedStateMachine):
+    # after any error the standard leaves the mode to the FMU (a refusal or the error state): reset to know
+    ONLY_IN, COVERAGE, UNKNOWN_AFTER = ONLY_IN3, COVERAGE, None
+
     @initialize()
     def start(self):
         self.s = new_slave("fuzzed")
         self.f, self.c = self.s._functions, self.s.component
         self.state, self.time = INSTANTIATED, 0.0
         self.states: list[ctypes.c_void_p] = []  # taken; some freed since (kept: hostile reuse)
-
-    def call(self, name, *args, valid=None):
-        """Call, check the status, and apply the state machine; returns the status."""
-        COVERAGE[name] += 1
-        status = self.f[name](*args)
-        assert status in (OK, WARNING, DISCARD, ERROR), (name, status)
-        COVERAGE[name, status] += 1
-        if name in ONLY_IN and self.state not in (ONLY_IN[name], UNKNOWN):
-            assert status == ERROR, f"{name} in {self.state} returned {status}"
-            return status  # refused: the instance keeps its state
-        if valid is True and name in ONLY_IN and self.state == ONLY_IN[name]:
-            assert status == OK, f"{name} in {self.state} with valid arguments returned {status}"
-        if status == ERROR:
-            self.state = UNKNOWN  # the standard leaves it to the FMU (a refusal or the error state): reset to know
-        return status
 
     def teardown(self):
         if hasattr(self, "s"):

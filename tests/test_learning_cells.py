@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from variants import SOAN_VARIANTS
 
 from airjet_ctrl.learners import DistributedQ, HystereticQ, LearnerConfig, QLearners, RecursiveFMQ, SOaN, SOaNRule
 from airjet_ctrl.local import N_LOCAL_OBS, OptionsController
@@ -45,14 +46,6 @@ def _layout():
     return fmu_layout("surface")
 
 
-SOAN_VARIANTS = [
-    {},
-    {"frequency": "myopic", "evaluation": "interpolate", "alpha_f": 0.05},
-    {"target": "optimistic", "new_max": "restart"},
-    {"option": "skip-frequency", "qmax_init": "q0", "f0": 0.5},
-    {"option": "neutral", "evaluation": "swing", "swing_threshold": 0.7, "tol": 0.0},
-    {"frequency": "farsighted", "option": "neutral", "alpha_max": 0.5, "target": "optimistic"},
-]
 
 
 def _learners(kind: str, variant: dict | None = None):

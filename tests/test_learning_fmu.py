@@ -23,8 +23,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fmi_fuzz import ERROR, INIT, INSTANTIATED, OK, ONLY_IN2, TERMINATED, CheckedCalls
+from fmi_fuzz import QUIET_CALLBACKS as CALLBACKS
+from fmi_fuzz import STEP2 as STEP
+from fmi_fuzz import VR2 as VR
 from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+from fmpy.fmi2 import FMU2Slave
 from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, initialize, rule, run_state_machine_as_test
@@ -41,7 +45,6 @@ from co_sim.studies.training import make_local_controller
 
 READING = READINGS[DEFAULT_READING]
 EPISODES = 50
-OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 
 
 @pytest.fixture(scope="module")
@@ -193,13 +196,6 @@ def test_tables_files_that_do_not_fit_are_refused(learning, tmp_path):
 
 # -- hostile call sequences -------------------------------------------------------------------------
 
-INSTANTIATED, INIT, STEP, TERMINATED, UNKNOWN = "Instantiated", "InitializationMode", "StepComplete", "Terminated", "?"
-ONLY_IN = {"fmi2EnterInitializationMode": INSTANTIATED, "fmi2ExitInitializationMode": INIT, "fmi2DoStep": STEP}
-VR = ctypes.c_uint
-_quiet = fmi2CallbackLoggerTYPE(lambda *a: None)
-CALLBACKS = fmi2CallbackFunctions()
-CALLBACKS.logger = _quiet
-CALLBACKS.allocateMemory, CALLBACKS.freeMemory = defaultCallbacks.allocateMemory, defaultCallbacks.freeMemory
 COVERAGE: Counter = Counter()
 
 
@@ -254,7 +250,9 @@ def _machine(fmu: Path, ctl):
     valves = [vr[f"valve[{i + 1}]"] for i in range(layout.n_nozzles)]
     all_vr = sorted(vr.values())
 
-    class LearningFuzz(RuleBasedStateMachine):
+    class LearningFuzz(CheckedCalls, RuleBasedStateMachine):
+        ONLY_IN, COVERAGE = ONLY_IN2, COVERAGE
+
         @initialize()
         def start(self):
             self.s = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier,
@@ -271,18 +269,6 @@ def _machine(fmu: Path, ctl):
                 for st_ in self.saved:
                     self.f["fmi2FreeFMUstate"](self.c, ctypes.byref(st_[0]))
                 self.f["fmi2FreeInstance"](self.c)
-
-        def call(self, name, *args, valid=None):
-            COVERAGE[name] += 1
-            status = self.f[name](*args)
-            assert status in (OK, WARNING, DISCARD, ERROR), (name, status)
-            COVERAGE[name, status] += 1
-            if name in ONLY_IN and self.state not in (ONLY_IN[name], UNKNOWN):
-                assert status == ERROR, f"{name} in {self.state} returned {status}"
-                return status
-            if valid and self.state == ONLY_IN.get(name, self.state):
-                assert status == OK, f"{name} with valid arguments in {self.state} returned {status}"
-            return status
 
         @rule()
         def setup_and_initialize(self):

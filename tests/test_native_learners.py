@@ -14,6 +14,7 @@ import copy
 
 import numpy as np
 import pytest
+from variants import SOAN_VARIANTS
 
 from airjet_ctrl import Layout
 from airjet_ctrl.learners import (
@@ -175,14 +176,6 @@ def _detector_maker(lay: Layout):
     return make
 
 
-SOAN_VARIANTS = [
-    {},
-    {"frequency": "myopic", "evaluation": "interpolate", "alpha_f": 0.05},
-    {"target": "optimistic", "new_max": "restart"},
-    {"option": "skip-frequency", "qmax_init": "q0", "f0": 0.5},
-    {"option": "neutral", "evaluation": "swing", "swing_threshold": 0.7, "tol": 0.0},
-    {"frequency": "farsighted", "option": "neutral", "alpha_max": 0.5, "target": "optimistic"},
-]
 
 
 def _local(kind: str, R: int, decide: str, variant: dict | None = None, diagnostics: bool = True):
