@@ -49,3 +49,15 @@ class CheckedCalls:
         if status == ERROR and (self.UNKNOWN_AFTER is None or name in self.UNKNOWN_AFTER):
             self.state = UNKNOWN
         return status
+
+    def initialize2(self) -> bool:
+        """FMI 2.0's setup and initialization with valid arguments, the mode followed; True when it reached Step
+        mode."""
+        if self.call("fmi2SetupExperiment", self.c, 0, 0.0, 0.0, 0, 0.0) != OK:
+            return False
+        if self.call("fmi2EnterInitializationMode", self.c, valid=True) == OK:
+            self.state = INIT
+        if self.call("fmi2ExitInitializationMode", self.c, valid=True) == OK:
+            self.state = STEP2
+            return True
+        return False

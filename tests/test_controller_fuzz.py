@@ -54,6 +54,7 @@ def controller_fmu(tmp_path_factory):
 
 def _machine(fmu, policy):
     md = read_model_description(str(fmu))
+    period = float(md.defaultExperiment.stepSize)
     folder = extract(str(fmu), unzipdir=scratch.folder("fuzz"))
     sensors = [v.valueReference for v in md.modelVariables if v.name.startswith("sensor[")]
     valves = [v.valueReference for v in md.modelVariables if v.name.startswith("valve[")]
@@ -77,13 +78,12 @@ def _machine(fmu, policy):
             if hasattr(self, "c"):
                 self.f["fmi2FreeInstance"](self.c)
 
-        @rule()
-        def setup_and_initialize(self):
-            if self.call("fmi2SetupExperiment", self.c, 0, 0.0, 0.0, 0, 0.0) == OK:
-                if self.call("fmi2EnterInitializationMode", self.c, valid=True) == OK:
-                    self.state = INIT
-                if self.call("fmi2ExitInitializationMode", self.c, valid=True) == OK:
-                    self.state = STEP
+        @rule(periods=st.integers(0, 3))
+        def setup_and_initialize(self, periods):
+            """Initialized, then stepped a few periods (hypothesis's swarm of rules may leave do_step out)."""
+            if self.initialize2():
+                for _ in range(periods):
+                    self.do_step(0.01)
 
         @rule()
         def enter_init(self):
@@ -99,8 +99,8 @@ def _machine(fmu, policy):
         def do_step(self, h):
             valid = h > 0 and not math.isinf(h) if not math.isnan(h) else False
             status = self.call("fmi2DoStep", self.c, self.time, h, 1, valid=valid)
-            if status == OK:
-                self.state, self.steps = STEP, self.steps + 1
+            if status == OK:  # the sample instants of [t, t + h), t on the grid: h / T of them
+                self.state, self.steps = STEP, self.steps + round(h / period)
                 self.time += h
                 out = (ctypes.c_int * len(valves))()
                 assert self.call("fmi2GetInteger", self.c, (VR * len(valves))(*valves), len(valves), out) == OK

@@ -25,7 +25,6 @@ import numpy as np
 import pytest
 from fmi_fuzz import ERROR, INIT, INSTANTIATED, OK, ONLY_IN2, TERMINATED, CheckedCalls
 from fmi_fuzz import QUIET_CALLBACKS as CALLBACKS
-from fmi_fuzz import STEP2 as STEP
 from fmi_fuzz import VR2 as VR
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
@@ -272,12 +271,8 @@ def _machine(fmu: Path, ctl):
 
         @rule()
         def setup_and_initialize(self):
-            if self.call("fmi2SetupExperiment", self.c, 0, 0.0, 0.0, 0, 0.0) == OK:
-                if self.call("fmi2EnterInitializationMode", self.c, valid=True) == OK:
-                    self.state = INIT
-                if self.call("fmi2ExitInitializationMode", self.c, valid=True) == OK:
-                    self.state = STEP
-                    self.mirror.begin()
+            if self.initialize2():
+                self.mirror.begin()
 
         @rule(h=st.sampled_from([0.01, 0.01, 0.01, 0.0, -0.01, math.nan, math.inf]))
         def do_step(self, h):

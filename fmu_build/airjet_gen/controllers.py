@@ -294,6 +294,25 @@ def _middle(unit_defs: str, rows: list[str], period: float) -> str:
             f'stepSize="{_period(period)!r}"/>\n  <ModelVariables>\n' + "\n".join(rows) + "\n  </ModelVariables>")
 
 
+def fmi2_head(identifier: str, guid: str, description: str, generator: str, sources) -> str:
+    """The head of an exported FMU's FMI 2.0 ``modelDescription.xml``, up to ``</CoSimulation>``: the instance layer's
+    capabilities (fmu_shell.h: co-simulation, variable steps, FMU states) and the C ``sources`` to compile;
+    ``description``: the attribute's quoted value."""
+    files = "\n".join(f'      <File name="{n}"/>' for n in sources)
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="{identifier}" guid="{guid}" description={description}
+  author="AirJet project" generationTool="AirJet {generator}" variableNamingConvention="structured"
+  numberOfEventIndicators="0">
+  <CoSimulation modelIdentifier="{identifier}" needsExecutionTool="false"
+    canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0"
+    canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="false"
+    canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false">
+    <SourceFiles>
+{files}
+    </SourceFiles>
+  </CoSimulation>"""  # noqa: E501 (the generated model description: one element per line)
+
+
 def model_description(controller, guid: str, provenance: dict, *, period: float) -> str:
     """The controller FMU's FMI 2.0 ``modelDescription.xml`` (its default step: the plant's ``period``, s)."""
     tb = tables_of(controller)
@@ -323,22 +342,8 @@ def model_description(controller, guid: str, provenance: dict, *, period: float)
     units = {u for _, u in STATE_INPUTS} if tb.reads == "state" else set()
     base = {"m": 'm="1"', "rad": 'rad="1"', "m/s": 'm="1" s="-1"', "rad/s": 'rad="1" s="-1"'}
     unit_defs = "".join(f'    <Unit name="{u}"><BaseUnit {base[u]}/></Unit>\n' for u in sorted(units))
-    return f"""<?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="{MODEL_IDENTIFIER}" guid="{guid}" description={desc}
-  author="AirJet project" generationTool="AirJet {GENERATOR}" variableNamingConvention="structured"
-  numberOfEventIndicators="0">
-  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" needsExecutionTool="false"
-    canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0"
-    canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="false"
-    canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false">
-    <SourceFiles>
-      <File name="airjet_controller.c"/>
-      <File name="airjet_cell.c"/>
-      <File name="airjet_policy.c"/>
-      <File name="registry.c"/>
-      <File name="fmi2_controller.c"/>
-    </SourceFiles>
-  </CoSimulation>
+    sources = ("airjet_controller.c", "airjet_cell.c", "airjet_policy.c", "registry.c", "fmi2_controller.c")
+    return f"""{fmi2_head(MODEL_IDENTIFIER, guid, desc, GENERATOR, sources)}
 {_middle(unit_defs, rows, period)}
   <ModelStructure>
     <Outputs>

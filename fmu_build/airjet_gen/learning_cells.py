@@ -277,6 +277,11 @@ class _Variables:
 
         self.quote, self.rows, self.outputs = quoteattr, [], []
 
+    def add_tables(self) -> None:
+        """The string parameters tables_in and tables_out (fmu_shell.h reads and writes the files)."""
+        self.add("tables_in", "parameter", "fixed", '<String start=""/>', _TABLES_IN, "exact")
+        self.add("tables_out", "parameter", "fixed", '<String start=""/>', _TABLES_OUT, "exact")
+
     def add(self, name, causality, variability, typed, description, initial=None) -> None:
         vr = len(self.rows)
         init = f' initial="{initial}"' if initial else ""
@@ -291,20 +296,10 @@ def _model_description(identifier: str, guid: str, description: str, period: flo
                        sources: tuple) -> str:
     from xml.sax.saxutils import quoteattr
 
-    files = "\n".join(f'      <File name="{n}"/>' for n in sources)
+    from .controllers import fmi2_head
+
     outs = "\n".join(f'      <Unknown index="{i}" dependencies=""/>' for i in v.outputs)
-    return f"""<?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="{identifier}" guid="{guid}" description={quoteattr(description)}
-  author="AirJet project" generationTool="AirJet airjet_gen.learning_cells" variableNamingConvention="structured"
-  numberOfEventIndicators="0">
-  <CoSimulation modelIdentifier="{identifier}" needsExecutionTool="false"
-    canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0"
-    canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="false"
-    canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false">
-    <SourceFiles>
-{files}
-    </SourceFiles>
-  </CoSimulation>
+    return f"""{fmi2_head(identifier, guid, quoteattr(description), "airjet_gen.learning_cells", sources)}
   <UnitDefinitions>
     <Unit name="m"><BaseUnit m="1"/></Unit>
   </UnitDefinitions>
@@ -358,8 +353,7 @@ def learning_model_description(*, guid: str, n_cells: int, n_detectors: int, see
           "The episode's time limit, periods", "exact")
     v.add("episode", "output", "discrete", '<Integer start="-1"/>',
           "This run's episode number (the cells' episodes so far), -1 until the first call", "exact")
-    v.add("tables_in", "parameter", "fixed", '<String start=""/>', _TABLES_IN, "exact")
-    v.add("tables_out", "parameter", "fixed", '<String start=""/>', _TABLES_OUT, "exact")
+    v.add_tables()
     desc = (f"AirJet learning cells ({n_cells} nozzles, conveying-local): "
             + "; ".join(f"{k} {val}" for k, val in provenance.items()))
     return _model_description(LEARNING_IDENTIFIER, guid, desc, period, v, _sources(LEARNING_IDENTIFIER))
@@ -383,8 +377,7 @@ def cell_model_description(*, guid: str, n_cells: int, seed: int, period: float,
           "The episodes' key word: episode n draws from episode_key(seed, n)", "exact")
     v.add("learning", "parameter", "fixed", '<Boolean start="true"/>',
           "Explore and learn (true) or act greedily on the tables (false)", "exact")
-    v.add("tables_in", "parameter", "fixed", '<String start=""/>', _TABLES_IN, "exact")
-    v.add("tables_out", "parameter", "fixed", '<String start=""/>', _TABLES_OUT, "exact")
+    v.add_tables()
     v.add("done", "output", "discrete", '<Boolean start="false"/>', "The cell has made its episode's last call",
           "exact")
     desc = "AirJet learning cell (one nozzle): " + "; ".join(f"{k} {val}" for k, val in provenance.items())
