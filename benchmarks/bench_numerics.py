@@ -23,9 +23,8 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from bench_batch import Baseline, time_command  # noqa: E402
+from bench_batch import Baseline, time_command
 
 COMMANDS = {"table1": ["table1", "--no-progress"], "compare": ["compare", "--quick"]}
 #: bench_all.py's loops (3) and (4), each tree's own code and FMUs, in a fresh process; prints steps/s.  NUMERICS:

@@ -7,6 +7,13 @@ from pathlib import Path
 from .options import SEED, UsageError, add_out, add_reading, finite, out_dir, reading_of
 
 
+def add_cell_learner(p) -> None:
+    """``--learner``: the learning cells' rule, one of the decentralized task's learners."""
+    from co_sim.core.tasks import get_task
+
+    p.add_argument("--learner", default=None, choices=list(get_task("conveying-local").learners),
+                   help="--learning: the cells' learner, fresh tables (default soan)")
+
 def run_partner(args) -> None:
     """``airjet export`` and ``airjet bundle`` (co_sim.interop.export): every check before --out is touched."""
     from co_sim.core.tasks import get_task
@@ -228,8 +235,7 @@ def add_export(sub) -> None:
                    help="with --as c: the learning cells of the fully decentralized controller (conveying-local): "
                         "the C that learns online on each cell's chip, the same source as the training path's "
                         "learner, with a recorded run and its replay harness (docs/CELLS.md)")
-    p.add_argument("--learner", default=None, choices=["q", "hysteretic", "soan"],
-                   help="--learning: the cells' learner, fresh tables (default soan)")
+    add_cell_learner(p)
     p.add_argument("--policy", default=None, help="--learning: continue learning from this trained local policy")
     p.add_argument("--calls", type=int, default=None,
                    help="--learning --as c: period calls to record for the replay harness (whole episodes; "
@@ -259,8 +265,7 @@ def add_bundle(sub) -> None:
                    help="the learning cells for a cell designer: their C with the replay harness (c/), the learning "
                         "loops as SSP (fmu/: the surface's learning FMU; cells/: one FMU per cell) and a README with "
                         "the cell's measured memory and time on Cortex-M (docs/CELLS.md)")
-    p.add_argument("--learner", default=None, choices=["q", "hysteretic", "soan"],
-                   help="--learning: the cells' learner, fresh tables (default soan)")
+    add_cell_learner(p)
     p.add_argument("--seed", type=SEED, default=1, help="seed of the closed loop's episode start (default 1)")
     add_reading(p, choices=False)
     add_out(p)
