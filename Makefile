@@ -32,8 +32,8 @@ wheel: $(STAMP)
 	$(PY) fmu_build/wheels.py --outdir dist
 
 # Debian's cross compilers and qemu-user for the partner-platform builds and their tests, the
-# Cortex-M compiler for the per-cell controller (tests/test_export.py) and qemu-system-arm for the learning
-# cell's bare-metal replay (tests/test_learning_cells.py), and valgrind for the
+# Cortex-M compiler for the per-cell controller (tests/interop/test_export.py) and qemu-system-arm for the learning
+# cell's bare-metal replay (tests/interop/test_learning_cells.py), and valgrind for the
 # memory test; each entry is tool=package[,package...]
 SYSTEM_TOOLS := x86_64-w64-mingw32-gcc=gcc-mingw-w64-x86-64 aarch64-linux-gnu-gcc=gcc-aarch64-linux-gnu,libc6-dev-arm64-cross \
 	qemu-aarch64=qemu-user valgrind=valgrind arm-none-eabi-gcc=gcc-arm-none-eabi qemu-system-arm=qemu-system-arm

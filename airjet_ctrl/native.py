@@ -8,7 +8,7 @@ bookkeeping.  Both are built into ``libairjet_step.so`` (``make fmus``; the whee
 The Python classes (:mod:`airjet_ctrl.learners`, :class:`~airjet_ctrl.tabular.TabularController`,
 :class:`~airjet_ctrl.local.OptionsController`) stay the readable reference: the C step works
 on *their* numpy arrays (tables, traces, bookkeeping) and gives their numbers bit for bit
-(``tests/test_native_learners.py``), so a controller can switch path at any period and its
+(``tests/ctrl/test_native_learners.py``), so a controller can switch path at any period and its
 ``state_dict``, policy files and checkpoints are the same whichever path ran.
 
 This module imports neither fmpy nor co_sim: a controller that drives hardware uses the C

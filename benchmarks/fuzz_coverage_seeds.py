@@ -4,7 +4,7 @@ Usage::
 
     python benchmarks/fuzz_coverage_seeds.py [EXAMPLES] [SEEDS]
 
-runs the state machine of ``tests/test_fmu_fuzz.py`` with EXAMPLES examples (default 300, the
+runs the state machine of ``tests/fmu/test_fmu_fuzz.py`` with EXAMPLES examples (default 300, the
 test's default) for each seed 0 .. SEEDS - 1 (default 10) and prints, per seed, the seconds it
 took and the coverage requirements it missed (an empty list: all met).
 """

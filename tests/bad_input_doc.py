@@ -57,48 +57,48 @@ SECTIONS = [
      "Each bad call returns an error status and logs a message naming the variable or argument and "
      "the value; the instance survives (`fmi2Reset` or a saved state goes on), and a rejected set "
      "stores none of its values.",
-     ["test_bad_input.py", "test_plant_hostile.py", "test_fmi3_instance.py", "test_fmu_fuzz.py", "test_handles.py",
-      "test_portable_states.py"]),
+     ["fmu/test_bad_input.py", "fmu/test_plant_hostile.py", "fmu/test_fmi3_instance.py", "fmu/test_fmu_fuzz.py", "fmu/test_handles.py",
+      "fmu/test_portable_states.py"]),
     ("The `airjet` command",
      "A bad option value prints one line `airjet CMD: error: ...` naming the option and the expected "
      "form, exits with code 2, prints no traceback and makes no output folder; an existing output is "
      "never overwritten without `--force`.",
-     ["test_cli.py", "test_sweep_validation.py", "test_atomic_outputs.py", "test_full_disk.py", "test_signals.py",
-      "test_readings.py", "test_sweep_keys.py", "test_left_open.py"]),
+     ["cli/test_cli.py", "studies/test_sweep_validation.py", "runs/test_atomic_outputs.py", "test_full_disk.py", "test_signals.py",
+      "studies/test_readings.py", "studies/test_sweep_keys.py", "test_left_open.py"]),
     ("Animations (`airjet animate`, `simulate --animate`)",
      "A run folder that is not one of `airjet simulate` (a file missing, a column missing, a command or "
      "detector string of the wrong length) is refused with an `AnimationError` naming the file and line; "
      "a bad option names the option and its range; no file is written and none overwritten without "
      "`--force`.",
-     ["test_animate.py"]),
+     ["studies/test_animate.py"]),
     ("The environments (Gymnasium, PettingZoo)",
      "Actions are checked against the action spaces; calls out of the APIs' order are refused.",
-     ["test_envs_strict.py", "test_envs_vector.py"]),
+     ["interop/test_envs_strict.py", "interop/test_envs_vector.py"]),
     ("Files: policies, checkpoints, sweeps, run folders, layouts, thrust maps, FMUs",
      "Each kind of file has one reader, which checks it whole (every size against the bytes the file holds "
      "and the layout it will drive, before anything of that size is allocated) and refuses it with a "
      "`FileFormatError` naming the file and the field; nothing is half-loaded. Next to each reader, one "
      "`why_refused` returns that message (`co_sim.studies.files`), and `airjet check FILE...` prints it.",
-     ["test_readers.py", "test_policy_files.py", "test_learning.py", "test_layouts.py"]),
+     ["studies/test_readers.py", "ctrl/test_policy_files.py", "ctrl/test_learning.py", "fmu/test_layouts.py"]),
     ("Sweeps under faults (a failing run, a killed worker)",
      "No run is lost: a failed batch is run again (each run alone), a lost worker is replaced, and the row "
      "records its attempts.",
-     ["test_ecosystem.py"]),
+     ["interop/test_ecosystem.py"]),
     ("The batched master (`co_sim.core.batch`) and the episode keys",
      "Bad commands and keys are refused with an InputError naming the value, before any instance steps.",
-     ["test_batch.py"]),
+     ["core/test_batch.py"]),
     ("Exported controllers (`airjet export`, `airjet bundle`, the controller FMUs)",
      "A corrupted or foreign policy is refused in one line before `--out` is made; a bad call to a "
      "controller FMU gets an error status and a log message, never a crash.",
-     ["test_export.py", "test_learning_fmu.py"]),
+     ["interop/test_export.py", "interop/test_learning_fmu.py"]),
 ]
 
 _EXPECTED_PARAMS = ("message", "match", "error", "expected")
 #: files that test more than bad input: only their parametrized cases with a message are rows
-_CASES_ONLY = {"test_layouts.py", "test_learning.py", "test_fmi3_instance.py"}
+_CASES_ONLY = {"fmu/test_layouts.py", "ctrl/test_learning.py", "fmu/test_fmi3_instance.py"}
 #: files that test more than bad input: only the tests whose name holds the word are rows
-_ONLY_NAMED = {"test_batch.py": ("refuse", "saves_as_a_one_run"), "test_ecosystem.py": ("killed", "failing"),
-               "test_learning_fmu.py": ("refuse", "never_crash")}
+_ONLY_NAMED = {"core/test_batch.py": ("refuse", "saves_as_a_one_run"), "interop/test_ecosystem.py": ("killed", "failing"),
+               "interop/test_learning_fmu.py": ("refuse", "never_crash")}
 
 
 class _Collector:
@@ -202,7 +202,7 @@ def render(rows: dict[str, list[tuple[str, str]]]) -> str:
     return "\n".join(out) + "\n"
 
 
-#: what the command's fuzzer checks (tests/test_cli_fuzz.py): beyond the cases above, the classes they stand for
+#: what the command's fuzzer checks (tests/cli/test_cli_fuzz.py): beyond the cases above, the classes they stand for
 FUZZER = """## Beyond the cases: the fuzzers
 
 A list of cases cannot close a class. Four fuzzers draw hostile input instead, and their properties
@@ -218,10 +218,10 @@ or, for policies and checkpoints, with one field of the record (or of a table in
 -1, 10^12, nan, a string, a list or a table, or one table replaced by one of another shape or dtype, the
 checksum made anew so that only the record's own checks can refuse it.
 
-- **The readers** (`tests/test_readers.py`; 200 examples in CI, 20,000 with `--hypothesis-profile nightly`),
+- **The readers** (`tests/studies/test_readers.py`; 200 examples in CI, 20,000 with `--hypothesis-profile nightly`),
   under an address-space bound of 4 GiB (`ulimit -v`): each file's `why_refused` returns None or one line,
   and nothing but the reader's own error escapes; a file it accepts loads.
-- **The `airjet` command** (`tests/test_cli_fuzz.py`, hypothesis, derandomized; 300 examples in CI,
+- **The `airjet` command** (`tests/cli/test_cli_fuzz.py`, hypothesis, derandomized; 300 examples in CI,
   20,000 with `--hypothesis-profile nightly`), in the fuzzer's process under an address-space
   bound of 8 GiB. Argument lists are drawn from every subcommand's own argparse parser (a new option is
   fuzzed the day it is added): a subcommand, up to four of its options, each with one of its choices, an
@@ -242,8 +242,8 @@ checksum made anew so that only the record's own checks can refuse it.
   traceback, nothing half-written in `--out` (a stopped `train` keeps its checkpoint, a sweep its table),
   no process left and nothing in its temporary directory. A signal in the interpreter's own start, before
   the first line of `co_sim.cli` runs (40 ms idle), is Python's.
-- **The FMUs' raw functions** (`tests/test_fmu_fuzz.py`, `tests/test_fmu3_fuzz.py`) and **the controller
-  FMUs** (`tests/test_controller_fuzz.py`, and `tests/test_learning_fmu.py` for the learning one, learning
+- **The FMUs' raw functions** (`tests/fmu/test_fmu_fuzz.py`, `tests/fmu/test_fmu3_fuzz.py`) and **the controller
+  FMUs** (`tests/interop/test_controller_fuzz.py`, and `tests/interop/test_learning_fmu.py` for the learning one, learning
   on): hostile call orders, handles, value references and states; a status, never a crash."""
 
 

@@ -4,7 +4,7 @@
 :func:`hostile_files` draws one of them, copied and then kept, truncated, with bytes flipped, with a
 word of its text replaced by a hostile value, or (policies and checkpoints) with one field of its
 record or one table replaced by a hostile one and the checksum made anew, so that only the record's
-own checks can refuse it.  Used by tests/test_readers.py (the readers) and tests/test_cli_fuzz.py
+own checks can refuse it.  Used by tests/studies/test_readers.py (the readers) and tests/cli/test_cli_fuzz.py
 (the command).
 """
 
@@ -183,7 +183,7 @@ def hostile_files(draw, valid: dict[str, Path], folder: Path, kinds: list[str] |
 
 
 #: for each kind, edits of a valid file that keep it well-formed (its checksum made anew) but put a finite value
-#: out of its range: each must be refused (tests/test_readers.py), and the fuzzer draws them
+#: out of its range: each must be refused (tests/studies/test_readers.py), and the fuzzer draws them
 OUT_OF_RANGE = {
     "policy": ["Q = 1e30", "Q = -1e308"],
     "checkpoint": ["Q = 1e30"],

@@ -281,3 +281,22 @@ def test_no_module_of_co_sim_runs_over_700_lines():
     long = {str(p.relative_to(ROOT)): n for p in sorted(PACKAGE.rglob("*.py"))
             if (n := len(p.read_text(encoding="utf-8").splitlines())) > 700}
     assert long == {}
+
+
+#: the tests' folders: one a package or wing (ctrl: airjet_ctrl; fmu: the plant FMU, its build and its Modelica
+#: twin; core, runs, studies, interop, cli: co_sim's wings)
+TEST_FOLDERS = {"ctrl": ROOT / "airjet_ctrl", "fmu": ROOT / "fmu_build", **{w: PACKAGE / w for w in MAY_IMPORT}}
+#: the cross-cutting tiers, at the top of tests/: the house's shape, one home a fact, the documents, nothing left
+#: behind, signals, a full disk, reliability (threads, valgrind, sanitizers), the installed wheel
+CROSS_CUTTING = {"test_architecture.py", "test_one_home.py", "test_docs.py", "test_api_docs.py", "test_left_open.py",
+                 "test_signals.py", "test_full_disk.py", "test_reliability.py", "test_wheel.py"}
+
+
+def test_the_tests_mirror_the_packages():
+    """Every test file is in the folder of the package or wing it tests, or is a named cross-cutting tier."""
+    tests = ROOT / "tests"
+    folders = {p.name for p in tests.iterdir() if p.is_dir() and any(p.glob("test_*.py"))}
+    assert folders == set(TEST_FOLDERS), folders ^ set(TEST_FOLDERS)
+    assert all(path.is_dir() for path in TEST_FOLDERS.values())
+    assert {p.name for p in tests.glob("test_*.py")} == CROSS_CUTTING
+    assert not list(tests.glob("*/*/test_*.py")), "one level of folders"

@@ -4,7 +4,7 @@ For each kind of output (a run folder, a policy with its checkpoint, table1, com
 bundle, an animation) the command is run again with --force on the full disk: one line on stderr, exit 2,
 nothing half-written (no staging folder, no part file) and the earlier outputs byte for byte as they were.
 Mounting needs root (CI runs as root); elsewhere the tests skip and say why.  The disk that fills *while* the
-outputs are written is tests/test_atomic_outputs.py's (160 kB and 400 kB tmpfs, ulimit -f).
+outputs are written is tests/runs/test_atomic_outputs.py's (160 kB and 400 kB tmpfs, ulimit -f).
 """
 
 from __future__ import annotations

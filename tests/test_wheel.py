@@ -331,7 +331,7 @@ QEMU = ["qemu-aarch64", "-L", "/usr/aarch64-linux-gnu"]
 @need_cross
 def test_the_aarch64_wheels_fmus_run_under_qemu_and_give_the_x86_64_trajectory(dist, tmp_path):
     """The aarch64 wheel's plant binaries (FMI 2.0 and 3.0), loaded and stepped by the FMI harnesses of
-    tests/test_release.py under qemu-user: 300 periods of random valve patterns end where the x86_64 wheel's do."""
+    tests/fmu/test_release.py under qemu-user: 300 periods of random valve patterns end where the x86_64 wheel's do."""
     from fmpy import read_model_description
 
     from co_sim import REAL_OUTPUTS

@@ -83,7 +83,7 @@ In a Jacobi master (libcosim, fmpy's SSP runner) the plant applies over period k
 t_(k-1): AirJet's `command_delay` = 1. The reward (eq. 13) and the episode's end come from the plant's x and y, which
 the learning FMU reads in the same exchange as the detectors, so the cells learn the period that ended before they
 choose the next command, as AirJet's loop does. A master whose clock counts periods (t_k = k T) gives AirJet's loop
-bit for bit: states, commands and tables (`tests/test_learning_fmu.py`); libcosim, whose clock keeps integer
+bit for bit: states, commands and tables (`tests/interop/test_learning_fmu.py`); libcosim, whose clock keeps integer
 nanoseconds, gives the same commands, states within 1e-8 mm and tables within a few units in their last places.
 
 The FMU state (`fmi2GetFMUstate`, `fmi2SerializeFMUstate`) holds every cell's tables and the run: a master can
@@ -118,7 +118,7 @@ wrote the episode before (empty for the first) and `tables_out` to a new file. S
 In a Jacobi master (libcosim) the reward FMU's outputs at t_k come from its sample at t_(k-1), a period behind the
 detectors: a broadcast reward that arrives a period late. Each cell therefore makes the call due with the bits of
 the step before (the sample the reward belongs to), and a command acts two periods after its sample: AirJet's loop
-under command_delay = 2, which this loop gives command for command (`tests/test_learning_fmu.py`, 50 episodes in
+under command_delay = 2, which this loop gives command for command (`tests/interop/test_learning_fmu.py`, 50 episodes in
 libcosim). The surface's single learning FMU (`airjet export --as ssp --learning`) reads x and y itself and runs
 under command_delay = 1.
 """

@@ -55,7 +55,7 @@ class Scenario:
 
 
 #: example name -> scenario.  Measured on the development machine (2 cores, rumoca 0.10.2) with
-#: ``airjet modelica-check`` and ``pytest tests/test_modelica.py`` (rtol 1e-9), largest |difference|
+#: ``airjet modelica-check`` and ``pytest tests/fmu/test_modelica.py`` (rtol 1e-9), largest |difference|
 #: of x or y and of theta over the run (range over the runs; rumoca's result varies slightly):
 #: SingleJet 3.79e-12 m, 5.3e-18 .. 1.32e-17 rad; CounterJetBounce 1.22e-12 m, 4.3e-19 .. 5.54e-19 rad;
 #: StripVectorField 6.89e-08 .. 7.44e-08 m, 0 rad (theta is locked in both).

@@ -77,7 +77,7 @@ def check_doc(doc: Path | None) -> None:
         text = Path(doc).read_text(encoding="utf-8")
     except OSError as exc:
         raise InputError(f"--doc {doc}: cannot read it ({exc.strerror})") from None
-    except UnicodeDecodeError:  # a binary file (found by tests/test_cli_fuzz.py: an FMU given as --doc)
+    except UnicodeDecodeError:  # a binary file (found by tests/cli/test_cli_fuzz.py: an FMU given as --doc)
         raise InputError(f"--doc {doc}: not a UTF-8 text file (expected a Markdown page such as docs/GAMES.md)") \
             from None
     if text.count(DOC_BEGIN) != 1 or text.count(DOC_END) != 1 or text.index(DOC_BEGIN) > text.index(DOC_END):

@@ -2,7 +2,7 @@
 
 The JSON files beside this script are the single source of truth for nozzle,
 jet-axis and detector positions; this script only records how they were made
-(``python make_layouts.py`` rewrites them, and ``tests/test_layouts.py`` checks
+(``python make_layouts.py`` rewrites them, and ``tests/fmu/test_layouts.py`` checks
 that the committed files still follow the rules).
 
 Conventions (all lengths in mm, origin at the south-west corner, x east, y north):

@@ -16,7 +16,7 @@ one find the working tree's ``build/`` through ``AIRJET_FMU_DIR``.
 Usage::
 
     python tests/mutation/run.py                      # the configured tests
-    python tests/mutation/run.py --tests tests/test_master.py::test_stabilization_reward_eq12 ...
+    python tests/mutation/run.py --tests tests/core/test_master.py::test_stabilization_reward_eq12 ...
     python tests/mutation/run.py --show-survivors     # also print each survivor's diff
     python tests/mutation/run.py --keep DIR           # keep the copy (``cd DIR && mutmut show NAME``)
 

@@ -24,7 +24,7 @@ def session():
 @pytest.fixture(scope="module")
 def results(session):
     """The surface's scenarios, run once for the module (the strip's, the longest rumoca run, has its own
-    file, tests/test_modelica_strip.py, so that the two run on two cores)."""
+    file, tests/fmu/test_modelica_strip.py, so that the two run on two cores)."""
     return {name: run_scenario(name, session=session) for name in SCENARIOS if SCENARIOS[name].fmu == "surface"}
 
 

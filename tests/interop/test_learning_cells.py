@@ -33,7 +33,7 @@ from co_sim.interop import cells
 from co_sim.studies.readings import DEFAULT_READING, READINGS
 from co_sim.studies.training import make_local_controller
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 LIB = library()
 START, END, TERMINAL = CELL_FLAGS["start"], CELL_FLAGS["end"], CELL_FLAGS["terminal"]
 HAS_AARCH64 = shutil.which("aarch64-linux-gnu-gcc") is not None and shutil.which("qemu-aarch64") is not None

@@ -22,7 +22,7 @@ from co_sim.core.errors import InputError
 from co_sim.core.master import Simulation
 from co_sim.core.tasks import get_task
 from co_sim.interop.export import SampledController
-from tests.test_decentralized import Recording, bits, one_nozzle
+from tests.ctrl.test_decentralized import Recording, bits, one_nozzle
 
 
 def test_on_change_holds_the_action_and_learns_the_held_decision_once():
@@ -225,7 +225,7 @@ def test_export_to_an_fmi_loop_prints_the_timing_note_on_stdout(tmp_path):
     from co_sim.studies.table1 import table1
 
     table1(tmp_path / "t1", runs=1, episodes=1, jobs=1, progress=False, evaluation=0)
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     r = subprocess.run([sys.executable, "-m", "co_sim.cli", "export", str(tmp_path / "t1" / "policies" / "q_run0.npz"),
                         "--as", "fmu", "--out", str(tmp_path / "fmu")], cwd=root, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr

@@ -226,7 +226,7 @@ def test_no_categories_means_all_and_errors_are_logged_while_logging_is_on(unzip
 
 def test_with_logging_switched_off_nothing_is_logged_errors_included(unzipped):
     """FMI 3.0, 2.3.1: "If loggingOn == fmi3False, then any logging is disabled and the logMessage callback
-    function is not called by the FMU" (FMI 2.0 keeps logging errors: tests/test_instance_logging.py)."""
+    function is not called by the FMU" (FMI 2.0 keeps logging errors: tests/fmu/test_instance_logging.py)."""
     i = Inst(unzipped, logging_on=True)
     i.start()
     i.fmu.setDebugLogging(False, [])

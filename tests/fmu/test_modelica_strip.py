@@ -1,6 +1,6 @@
 """The strip's Modelica scenario against the FMU: the stabilization field, x and theta locked.
 
-Its own file: the longest rumoca run of the cross-check, so that it runs beside tests/test_modelica.py's
+Its own file: the longest rumoca run of the cross-check, so that it runs beside tests/fmu/test_modelica.py's
 (each test file goes to one worker of ``pytest -n auto --dist loadfile``).
 """
 

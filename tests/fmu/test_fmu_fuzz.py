@@ -557,7 +557,7 @@ def _outputs(f, c):
 
 def test_a_non_finite_step_is_an_error_and_leaves_the_fmu_where_it_was():
     """fmi2Error ("the communication step could not be carried out at all"): the state and time of the step's
-    start, the Error state, from which fmi2SetFMUstate goes on (the message: tests/test_bad_input.py)."""
+    start, the Error state, from which fmi2SetFMUstate goes on (the message: tests/fmu/test_bad_input.py)."""
     with initialized_slave("overflow2") as (f, c):
         now = ctypes.c_double()
         assert f["fmi2DoStep"](c, 0.0, 0.01, 1) == OK

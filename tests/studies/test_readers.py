@@ -38,7 +38,7 @@ from co_sim.studies.animate import load_runs
 from co_sim.studies.files import KINDS, guess_kind, why_refused
 from co_sim.studies.training import TrainConfig, read_checkpoint
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 #: the address space the readers run in when fuzzed: a size read from a file and trusted meets it
 MEMORY_BOUND = 4 * 2**30
 

@@ -20,7 +20,7 @@ A run that passes every check starts real work; a budget (``RUN_BUDGET_S``, SIGA
 counts as "ran". ``--jobs`` is always 1 (worker pools are fuzzed by tests/test_signals.py and
 test_executor.py), and ``sweep`` with a scheduler address is not drawn (no network).
 
-``pytest tests/test_cli_fuzz.py -s --hypothesis-profile nightly`` (or ``AIRJET_FUZZ_EXAMPLES=N``) draws the
+``pytest tests/cli/test_cli_fuzz.py -s --hypothesis-profile nightly`` (or ``AIRJET_FUZZ_EXAMPLES=N``) draws the
 nightly size, 20,000, instead of CI's 300 (derandomized: the same examples on every machine) and prints the counts.
 """
 

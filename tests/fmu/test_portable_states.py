@@ -3,7 +3,7 @@
 A state serialized by one build continues on another whose struct layout differs (the same
 model compiled with ``-DAIRJET_LAYOUT_PROBE``, a padding field in front of the model data: the
 earlier format, a copy of the struct, fails there); the cross-machine round trips (x86_64 and
-aarch64 under qemu) are in ``tests/test_release.py``.  A state of another format version, of
+aarch64 under qemu) are in ``tests/fmu/test_release.py``.  A state of another format version, of
 another layout or build (GUID / token), or a damaged one is refused with a message saying which.
 """
 

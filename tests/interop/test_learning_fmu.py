@@ -419,7 +419,7 @@ def test_the_exported_learning_loop_runs_in_libcosim_as_its_readme_says(tmp_path
     import subprocess
     import sys
 
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
     r = subprocess.run([sys.executable, "-m", "co_sim.cli", "export", "--as", "ssp", "--learning", "--learner",
                         "hysteretic", "--episodes", "4", "--seed", "5", "--out", str(tmp_path / "o")],
                        capture_output=True, text=True, cwd=root)

@@ -12,7 +12,7 @@ import pytest
 from airjet_ctrl.errors import InputError
 from airjet_ctrl.games import BENCH_LEARNERS, GAMES, PROTOCOL, TERMINAL, matrix_game, play_game
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_the_games_optimal_values_by_hand():

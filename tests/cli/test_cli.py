@@ -244,7 +244,7 @@ def test_an_output_the_machine_refuses_is_one_line_and_leaves_no_out(tmp_path):
 
 
 def test_games_doc_on_a_binary_file_is_one_line(tmp_path):
-    """`airjet games --doc` on a binary file (an FMU): one line, exit 2, no --out (found by tests/test_cli_fuzz.py:
+    """`airjet games --doc` on a binary file (an FMU): one line, exit 2, no --out (found by tests/cli/test_cli_fuzz.py:
     a UnicodeDecodeError traceback before)."""
     binary = tmp_path / "doc.fmu"
     binary.write_bytes(bytes(range(256)) * 8)
