@@ -57,14 +57,14 @@ SECTIONS = [
      "Each bad call returns an error status and logs a message naming the variable or argument and "
      "the value; the instance survives (`fmi2Reset` or a saved state goes on), and a rejected set "
      "stores none of its values.",
-     ["fmu/test_bad_input.py", "fmu/test_plant_hostile.py", "fmu/test_fmi3_instance.py", "fmu/test_fmu_fuzz.py", "fmu/test_handles.py",
-      "fmu/test_portable_states.py"]),
+     ["fmu/test_bad_input.py", "fmu/test_plant_hostile.py", "fmu/test_fmi3_instance.py", "fmu/test_fmu_fuzz.py",
+      "fmu/test_handles.py", "fmu/test_portable_states.py"]),
     ("The `airjet` command",
      "A bad option value prints one line `airjet CMD: error: ...` naming the option and the expected "
      "form, exits with code 2, prints no traceback and makes no output folder; an existing output is "
      "never overwritten without `--force`.",
-     ["cli/test_cli.py", "studies/test_sweep_validation.py", "runs/test_atomic_outputs.py", "test_full_disk.py", "test_signals.py",
-      "studies/test_readings.py", "studies/test_sweep_keys.py", "test_left_open.py"]),
+     ["cli/test_cli.py", "studies/test_sweep_validation.py", "runs/test_atomic_outputs.py", "test_full_disk.py",
+      "test_signals.py", "studies/test_readings.py", "studies/test_sweep_keys.py", "test_left_open.py"]),
     ("Animations (`airjet animate`, `simulate --animate`)",
      "A run folder that is not one of `airjet simulate` (a file missing, a column missing, a command or "
      "detector string of the wrong length) is refused with an `AnimationError` naming the file and line; "
@@ -97,7 +97,8 @@ _EXPECTED_PARAMS = ("message", "match", "error", "expected")
 #: files that test more than bad input: only their parametrized cases with a message are rows
 _CASES_ONLY = {"fmu/test_layouts.py", "ctrl/test_learning.py", "fmu/test_fmi3_instance.py"}
 #: files that test more than bad input: only the tests whose name holds the word are rows
-_ONLY_NAMED = {"core/test_batch.py": ("refuse", "saves_as_a_one_run"), "interop/test_ecosystem.py": ("killed", "failing"),
+_ONLY_NAMED = {"core/test_batch.py": ("refuse", "saves_as_a_one_run"),
+               "interop/test_ecosystem.py": ("killed", "failing"),
                "interop/test_learning_fmu.py": ("refuse", "never_crash")}
 
 
@@ -242,9 +243,10 @@ checksum made anew so that only the record's own checks can refuse it.
   traceback, nothing half-written in `--out` (a stopped `train` keeps its checkpoint, a sweep its table),
   no process left and nothing in its temporary directory. A signal in the interpreter's own start, before
   the first line of `co_sim.cli` runs (40 ms idle), is Python's.
-- **The FMUs' raw functions** (`tests/fmu/test_fmu_fuzz.py`, `tests/fmu/test_fmu3_fuzz.py`) and **the controller
-  FMUs** (`tests/interop/test_controller_fuzz.py`, and `tests/interop/test_learning_fmu.py` for the learning one, learning
-  on): hostile call orders, handles, value references and states; a status, never a crash."""
+- **The FMUs' raw functions** (`tests/fmu/test_fmu_fuzz.py`, `tests/fmu/test_fmu3_fuzz.py`) and **the
+  controller FMUs** (`tests/interop/test_controller_fuzz.py`, and `tests/interop/test_learning_fmu.py` for the
+  learning one, learning on): hostile call orders, handles, value references and states; a status, never a
+  crash."""
 
 
 def main() -> int:

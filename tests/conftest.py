@@ -28,7 +28,8 @@ def _ensure_built() -> None:
 _ensure_built()
 
 
-#: the fuzzers' on-demand size (tests/cli/test_cli_fuzz.py, tests/studies/test_readers.py): ``pytest --hypothesis-profile nightly``
+#: the fuzzers' on-demand size (tests/cli/test_cli_fuzz.py, tests/studies/test_readers.py):
+#: ``pytest --hypothesis-profile nightly``
 NIGHTLY_EXAMPLES = 20000
 settings.register_profile("nightly", max_examples=NIGHTLY_EXAMPLES, deadline=None)
 
