@@ -148,7 +148,7 @@ def collect() -> dict[str, list[tuple[str, str]]]:
     grouped: dict[tuple[str, str], list[str]] = {}  # (file, test) -> parameter ids, for one-row tests
     order: list[tuple[str, str, object]] = []
     for item in collector.items:
-        name = Path(str(item.path)).name
+        name = Path(str(item.path)).resolve().relative_to(ROOT / "tests").as_posix()  # e.g. fmu/test_handles.py
         if name not in rows:
             continue
         params = getattr(getattr(item, "callspec", None), "params", None) or {}
