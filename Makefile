@@ -6,7 +6,7 @@ PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-FMU_INPUTS := $(filter-out fmu_build/airjet_gen/controllers.py,$(wildcard fmu_build/src/*.c fmu_build/src/*.h fmu_build/layouts/*.json fmu_build/airjet_gen/*.py)) fmu_build/generate.py fmu_build/build.py fmu_build/MODEL.md
+FMU_INPUTS := $(filter-out airjet_gen/controllers.py,$(wildcard fmu_build/src/*.c fmu_build/src/*.h fmu_build/layouts/*.json airjet_gen/*.py)) fmu_build/generate.py fmu_build/build.py fmu_build/MODEL.md
 
 .PHONY: bad-input-doc docs setup system-deps fmus release modelica compare demo test bench mutation clean wheel cross-check
 

@@ -10,10 +10,9 @@ gcc) and copies into ``co_sim/_data/``:
 - ``layouts/*.json`` (``fmu_build/layouts``) and ``modelica/AirJet`` (the Modelica package);
 
 and into ``airjet_gen/plant_src/`` the plant's C (``fmu_build/src``), whose registry of live
-handles the exported controller FMUs compile.  The package ``airjet_gen`` itself
-(``fmu_build/airjet_gen``: the generator, and ``airjet_gen.controllers``, the exporter of
-``airjet export`` with its C in ``controller_src/``) is an ordinary package of the wheel
-(pyproject.toml's ``package-dir`` and ``package-data``).
+handles the exported controller FMUs compile.  The package ``airjet_gen`` itself (the
+generator, and ``airjet_gen.controllers``, the exporter of ``airjet export`` with its C in
+``controller_src/``) is an ordinary package of the wheel (pyproject.toml's ``package-data``).
 
 The wheel carries compiled code, so it is tagged for its platform (``py3-none-<platform>``:
 the binaries do not use the Python ABI), the platform ``$CC`` compiles for

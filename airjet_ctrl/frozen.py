@@ -13,7 +13,7 @@ Freezing a policy fixes every table entry once, by one rule:
    jet closed);
 4. otherwise the first of them in the action coding (-1, 0, +1).
 
-The frozen controllers below are the reference of the exported C (``airjet_gen.controllers``, ``fmu_build/airjet_gen``):
+The frozen controllers below are the reference of the exported C (``airjet_gen.controllers``, ``airjet_gen``):
 the C reads the same tables and must give the same commands bit for bit.
 """
 

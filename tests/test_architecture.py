@@ -140,7 +140,7 @@ def _package_graph(folder: Path, package: str) -> dict[str, set[str]]:
 
 
 @pytest.mark.parametrize("folder, package", [(ROOT / "airjet_ctrl", "airjet_ctrl"),
-                                             (ROOT / "fmu_build" / "airjet_gen", "airjet_gen")])
+                                             (ROOT / "airjet_gen", "airjet_gen")])
 def test_no_import_circle_in_the_toolbox_or_the_generator(folder, package):
     """airjet_ctrl and airjet_gen without a circle among their modules, imports inside functions included (the
     controllers, native, policy_files and tabular were one before: native now dispatches on the kernel a
@@ -213,7 +213,7 @@ def test_no_function_runs_over_80_lines_without_a_reason_above_it():
     """A Python function of airjet_ctrl, co_sim or airjet_gen longer than 80 lines says why in a ``# long: ...``
     comment on the line above its ``def``."""
     long = []
-    for path in sorted(p for d in ("airjet_ctrl", "co_sim", "fmu_build/airjet_gen") for p in (ROOT / d).rglob("*.py")):
+    for path in sorted(p for d in ("airjet_ctrl", "co_sim", "airjet_gen") for p in (ROOT / d).rglob("*.py")):
         lines = path.read_text(encoding="utf-8").splitlines()
         for node in ast.walk(ast.parse("\n".join(lines))):
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.end_lineno - node.lineno + 1 > 80:
@@ -247,7 +247,7 @@ def test_no_c_function_runs_over_80_lines_without_a_reason_above_it():
     """A C function of the FMUs, the exported controllers or the harnesses longer than 80 lines says why in a
     ``/* long: ... */`` comment ending just above its signature."""
     long = []
-    for path in sorted(p for d in ("fmu_build/src", "fmu_build/airjet_gen/controller_src", "benchmarks")
+    for path in sorted(p for d in ("fmu_build/src", "airjet_gen/controller_src", "benchmarks")
                        for ext in ("*.c", "*.h") for p in (ROOT / d).glob(ext)):
         text = path.read_text(encoding="utf-8")
         raw = text.splitlines()

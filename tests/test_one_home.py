@@ -185,7 +185,7 @@ def test_no_stepping_module_types_the_period(name):
 SOURCES = sorted(p for d in ("airjet_ctrl", "co_sim", "fmu_build", "benchmarks") for p in (ROOT / d).rglob("*.py")
                  if "mutation" not in p.parts)
 #: every C source and header of the house
-C_SOURCES = sorted(p for d in ("fmu_build/src", "fmu_build/airjet_gen/controller_src", "benchmarks")
+C_SOURCES = sorted(p for d in ("fmu_build/src", "airjet_gen/controller_src", "benchmarks")
                    for ext in ("*.c", "*.h") for p in (ROOT / d).glob(ext))
 
 
@@ -196,10 +196,10 @@ def _rel(path: Path) -> str:
 def test_the_period_is_typed_once_in_the_generator_and_read_once():
     """The value 0.01 is typed in airjet_gen/variables.py (SAMPLE_PERIOD) and nowhere else of the generator; a
     model description's stepSize is read by co_sim.core.fmu_files.checked_period alone (fmu-info only shows it)."""
-    typed = [f"{_rel(p)}:{line}" for p in (ROOT / "fmu_build" / "airjet_gen").glob("*.py")
+    typed = [f"{_rel(p)}:{line}" for p in (ROOT / "airjet_gen").glob("*.py")
              for line, value in _code_constants(_rel(p)) if value == 0.01]
-    assert typed == ["fmu_build/airjet_gen/variables.py:93"] or (
-        len(typed) == 1 and typed[0].startswith("fmu_build/airjet_gen/variables.py:")), typed
+    assert typed == ["airjet_gen/variables.py:93"] or (
+        len(typed) == 1 and typed[0].startswith("airjet_gen/variables.py:")), typed
     readers = set()
     for path in SOURCES:
         tree = ast.parse(path.read_text(encoding="utf-8"))

@@ -11,7 +11,7 @@ controller (``pvf``, ``dvf``) of a task becomes:
   FMU, their connections and the plant's step, that fmpy's SSP runner and libcosim run.
 
 ``airjet bundle`` writes all of them and the plant FMUs for a partner.  The C generator
-(:mod:`airjet_gen.controllers`, the package ``fmu_build/airjet_gen``) is called from here only.
+(:mod:`airjet_gen.controllers`, the package ``airjet_gen``) is called from here only.
 The sample period every file states is the plant FMU's (its DefaultExperiment stepSize, read
 by :class:`co_sim.core.plant.Plant`): :attr:`Exportable.period`.
 

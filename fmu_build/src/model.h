@@ -8,7 +8,7 @@
  * and FMU states; the thin adapters fmi2_wrapper.c and fmi3_wrapper.c map one FMI
  * standard each onto that layer; this core owns the physics.  Everything is in SI
  * units.  config.h and the layout and variable tables are generated per layout by the
- * generator (fmu_build/airjet_gen, run by fmu_build/build.py and generate.py).
+ * generator (airjet_gen, run by fmu_build/build.py and generate.py).
  */
 #ifndef AIRJET_MODEL_H
 #define AIRJET_MODEL_H

@@ -525,13 +525,14 @@ def test_the_exporter_has_one_error_class_the_projects_taxonomy():
     defined = [path.relative_to(ROOT) for path in _project_modules()
                for node in ast.walk(ast.parse(path.read_text(encoding="utf-8")))
                if isinstance(node, ast.ClassDef) and node.name == "ExportError"]
-    assert [str(p) for p in defined] == ["fmu_build/airjet_gen/controllers.py"]
+    assert [str(p) for p in defined] == ["airjet_gen/controllers.py"]
 
 
 def _project_modules():
-    """Every Python module of the project's packages and of its generator (co_sim, airjet_ctrl, fmu_build)."""
-    return sorted(p for folder in ("co_sim", "airjet_ctrl", "fmu_build") for p in (ROOT / folder).rglob("*.py")
-                  if "__pycache__" not in p.parts)
+    """Every Python module of the project's packages and of its generator (co_sim, airjet_ctrl, airjet_gen,
+    fmu_build)."""
+    return sorted(p for folder in ("co_sim", "airjet_ctrl", "airjet_gen", "fmu_build")
+                  for p in (ROOT / folder).rglob("*.py") if "__pycache__" not in p.parts)
 
 
 def _loads_code_by_path(tree) -> list[str]:
@@ -557,7 +558,7 @@ def _loads_code_by_path(tree) -> list[str]:
 
 
 def test_no_module_of_the_project_loads_code_by_file_path():
-    """co_sim, airjet_ctrl and the generator (fmu_build: airjet_gen, build.py, generate.py) import by name only: no
+    """A module of co_sim, airjet_ctrl, the generator airjet_gen or fmu_build's scripts: imports by name only, no
     importlib.util.spec_from_file_location, no sys.path.insert / append (nor any other edit of sys.path)."""
     modules = _project_modules()
     assert any(p.name == "controllers.py" and p.parent.name == "airjet_gen" for p in modules)

@@ -2,7 +2,7 @@
 
 ``.. airjet-fmu-variables:: LAYOUT``
     The FMI 2.0 FMU's variables for ``fmu_build/layouts/LAYOUT.json``, from the variable table
-    ``fmu_build/airjet_gen/variables.py`` (standard library only: nothing is built).
+    ``airjet_gen/variables.py`` (standard library only: nothing is built).
 ``.. airjet-cli-help::``
     ``airjet --help`` and every subcommand's ``--help``, from ``co_sim.cli.build_parser()``.
 """

@@ -17,7 +17,8 @@ from .variables import VERSION, Variable, model_identifier, variables
 __all__ = ["FMI3_SOURCES", "MODEL_CORE", "MODEL_HEADERS", "MODEL_SOURCES", "SRC", "fingerprint", "generate",
            "generate3"]
 
-HERE = Path(__file__).resolve().parent.parent
+#: what only builds the plant: its C, its layouts, MODEL.md (the checkout's fmu_build/)
+HERE = Path(__file__).resolve().parent.parent / "fmu_build"
 SRC = HERE / "src"
 #: the model core: the physics, no FMI (also built with test_api.c into the tests' library)
 MODEL_CORE = ["model.c", "thrust.c", "failures.c", "dynamics.c"]

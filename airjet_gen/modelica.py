@@ -10,7 +10,7 @@ from .variables import model_identifier
 
 __all__ = ["modelica_files", "write_modelica"]
 
-LAYOUTS = Path(__file__).resolve().parent.parent / "layouts"
+LAYOUTS = Path(__file__).resolve().parent.parent / "fmu_build" / "layouts"
 
 
 def _mo_array(values, fmt) -> str:

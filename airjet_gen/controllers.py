@@ -40,7 +40,7 @@ HERE = Path(__file__).resolve().parent
 SRC = HERE / "controller_src"
 #: the plant FMU's C (``fmu_build/src``), of which the controller FMUs compile the registry of live handles; an
 #: installed wheel carries it inside the package (``airjet_gen/plant_src``, written by setup.py)
-PLANT_SRC = HERE / "plant_src" if (HERE / "plant_src").is_dir() else HERE.parent / "src"
+PLANT_SRC = HERE / "plant_src" if (HERE / "plant_src").is_dir() else HERE.parent / "fmu_build" / "src"
 #: the controller's logic, the same for every policy
 LOGIC = ["airjet_controller.h", "airjet_controller.c", "airjet_cell.h", "airjet_cell.c"]
 #: what the FMI 2.0 and 3.0 wrappers share (the instance's state machine and the sampling rule)
