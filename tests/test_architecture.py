@@ -148,6 +148,28 @@ def test_no_import_circle_in_the_toolbox_or_the_generator(folder, package):
     _assert_no_circle(_package_graph(folder, package))
 
 
+#: the packages and the ones each may import: the toolbox stands alone (it drives hardware), the generator on it,
+#: the master on both
+PACKAGES_MAY_IMPORT = {"airjet_ctrl": set(), "airjet_gen": {"airjet_ctrl"}, "co_sim": {"airjet_ctrl", "airjet_gen"}}
+
+
+def test_the_packages_import_one_way_so_the_house_has_no_circle():
+    """airjet_ctrl <- airjet_gen <- co_sim, imports inside functions included: with no circle inside each package
+    (the tests above and co_sim's wings), none in the whole house."""
+    found = {}
+    for package in PACKAGES_MAY_IMPORT:
+        for path in sorted((ROOT / package).rglob("*.py")):
+            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+                names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                         [node.module] if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module else [])
+                for name in names:
+                    top = name.split(".")[0]
+                    if top in PACKAGES_MAY_IMPORT and top != package:
+                        found.setdefault(package, set()).add(top)
+    assert {k: v - PACKAGES_MAY_IMPORT[k] for k, v in found.items() if v - PACKAGES_MAY_IMPORT[k]} == {}
+    assert found == {k: v for k, v in PACKAGES_MAY_IMPORT.items() if v}, found
+
+
 @pytest.mark.parametrize("wing", sorted(MAY_IMPORT))
 def test_each_wing_says_what_it_holds_and_may_import(wing):
     doc = ast.get_docstring(ast.parse((PACKAGE / wing / "__init__.py").read_text(encoding="utf-8"))) or ""
