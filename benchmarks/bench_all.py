@@ -23,9 +23,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-
-ROOT = Path(__file__).resolve().parent.parent
-
 from bench_fmu import EPISODE, build_harness, run_c, run_fmpy
 from bench_loop import loop_rate
 from numpy_peer import NumpyPlant
@@ -36,6 +33,8 @@ from co_sim import (
     get_task,
     make_local_controller,
 )
+
+ROOT = Path(__file__).resolve().parent.parent
 
 START = (7.5e-3, 7.5e-3)
 

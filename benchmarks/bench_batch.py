@@ -39,9 +39,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-
-ROOT = Path(__file__).resolve().parent.parent
-
 from bench_fmu import EPISODE, START, build_harness, run_c
 
 from airjet_ctrl.randomness import CounterStream, episode_key
@@ -55,6 +52,8 @@ from co_sim import (
     make_learning_controller,
     make_local_controller,
 )
+
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def learner_patterns(n: int = 2000) -> np.ndarray:

@@ -24,9 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-
 from co_sim import REAL_OUTPUTS, Plant
+
+ROOT = Path(__file__).resolve().parent.parent
 
 EPISODE = 50
 START = (7.5e-3, 7.5e-3)

@@ -22,9 +22,9 @@ import statistics
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-
 from bench_batch import Baseline, time_command
+
+ROOT = Path(__file__).resolve().parent.parent
 
 COMMANDS = {"table1": ["table1", "--no-progress"], "compare": ["compare", "--quick"]}
 #: bench_all.py's loops (3) and (4), each tree's own code and FMUs, in a fresh process; prints steps/s.  NUMERICS:
