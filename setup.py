@@ -53,7 +53,9 @@ class BuildPyWithFMUs(build_py):
         cmd = [sys.executable, str(HERE / "fmu_build" / "build.py"), "--out", str(stage),
                "--cc", os.environ.get("CC", "gcc"), "--fmi3-scalar"]
         self.announce(f"building the FMUs: {' '.join(cmd)}", level=2)
-        subprocess.run(cmd, check=True)
+        # the generator is the source tree's airjet_gen (its C and layouts stand beside it in fmu_build/)
+        path = os.pathsep.join(p for p in (str(HERE), os.environ.get("PYTHONPATH", "")) if p)
+        subprocess.run(cmd, check=True, env={**os.environ, "PYTHONPATH": path})
         data = Path(self.build_lib) / "co_sim" / "_data"
         shutil.rmtree(data, ignore_errors=True)
         fmus = data / "fmus"

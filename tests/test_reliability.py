@@ -81,9 +81,9 @@ def test_fmu_tests_pass_under_address_and_undefined_behaviour_sanitizers(tmp_pat
     env = {**os.environ, "AIRJET_FMU_DIR": str(tmp_path), "LD_PRELOAD": f"{ASAN} {ubsan}",
            "ASAN_OPTIONS": "detect_leaks=0", "UBSAN_OPTIONS": "halt_on_error=1:print_stacktrace=1",
            "AIRJET_FUZZ3_EXAMPLES": "60"}  # FMI 3.0 fuzz: 60 examples here (150 in the plain run)
-    tests = [str(ROOT / "tests" / f) for f in ("test_bad_input.py", "test_failures_and_state.py", "test_physics.py",
-                                               "test_fmu_fuzz.py", "test_handles.py",
-                                               "test_portable_states.py", "test_fmu3_fuzz.py")]
+    tests = [str(ROOT / "tests" / "fmu" / f) for f in ("test_bad_input.py", "test_failures_and_state.py",
+                                                      "test_physics.py", "test_fmu_fuzz.py", "test_handles.py",
+                                                      "test_portable_states.py", "test_fmu3_fuzz.py")]
     r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
                         f"--basetemp={tmp_path / 'basetemp'}", *tests], env=env,
                        capture_output=True, text=True, timeout=900, cwd=ROOT)

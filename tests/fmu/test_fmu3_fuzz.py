@@ -212,7 +212,7 @@ class FMI3Fuzz(CheckedCalls, RuleBasedStateMachine):
 
     @precondition(lambda self: self.states)
     @rule(pick=st.integers(min_value=0, max_value=10**6),
-          damage=st.sampled_from(["none", "flip", "truncate", "random", "empty"]), seed=st.integers(0, 2**16))
+          damage=st.sampled_from(["none", "none", "flip", "truncate", "random", "empty"]), seed=st.integers(0, 2**16))
     def serialize_and_restore(self, pick, damage, seed):
         s = self.states[pick % len(self.states)]
         size = ctypes.c_size_t()

@@ -26,7 +26,7 @@ sys.path.insert(0, str(ROOT / "fmu_build"))
 from build import CFLAGS, STEP_SOURCES, fmi2_include  # noqa: E402
 
 #: the tests that must kill them
-TESTS = ("test_native_learners.py", "test_native_lockstep.py", "test_learning_cells.py")
+TESTS = ("ctrl/test_native_learners.py", "core/test_native_lockstep.py", "interop/test_learning_cells.py")
 #: (file, text, replacement): each must occur exactly once
 MUTANTS = [
     ("learn_cell.c", "step = (rule->kind == AJ_HYSTERETIC && !(delta >= 0) ? rule->beta : rule->alpha) * delta;",
