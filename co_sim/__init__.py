@@ -23,7 +23,7 @@ __all__ = ["AirJetError", "InputError", "FileFormatError", "FMIError", "FMUFileE
            "CONTROLLERS", "make_controller", "BatchPlant", "stabilization_metrics", "conveying_metrics",
            "TrainConfig", "make_learning_controller", "make_local_controller", "train", "plot_stabilization",
            "plot_trajectories",
-           "AirJetEnv", "AirJetVectorEnv", "AirJetLocalParallelEnv", "SampledController"]
+           "AirJetEnv", "AirJetVectorEnv", "AirJetLocalParallelEnv", "GYM_IDS", "SampledController"]
 
 # every name is imported when first asked for (``import co_sim`` costs nothing: no numpy, no fmpy, no matplotlib,
 # no Gymnasium), from the wing that holds it
@@ -39,7 +39,7 @@ _HOME = {
                     "core.tasks"),
     **dict.fromkeys(["TrainConfig", "make_learning_controller", "train", "make_local_controller"], "studies.training"),
     **dict.fromkeys(["plot_stabilization", "plot_trajectories"], "studies.plots"),
-    **dict.fromkeys(["AirJetEnv", "AirJetVectorEnv", "AirJetLocalParallelEnv"], "interop.envs"),
+    **dict.fromkeys(["AirJetEnv", "AirJetVectorEnv", "AirJetLocalParallelEnv", "GYM_IDS"], "interop.envs"),
     "SampledController": "interop.export",
 }
 

@@ -177,12 +177,17 @@ def test_each_wing_says_what_it_holds_and_may_import(wing):
 
 
 def test_the_core_imports_only_airjet_ctrl_fmpy_and_the_scientific_stack():
+    """core: airjet_ctrl, fmpy, numpy, scipy; and matplotlib in its drawing alone (the picture of an instant that
+    airjet animate and the environments' render share), inside the function that makes a drawing."""
     allowed = {"airjet_ctrl", "fmpy", "numpy", "scipy", "co_sim"}
     stdlib = __import__("sys").stdlib_module_names
     extra = sorted({(m, module) for m, path in _modules().items() if _wing(m) == "core"
                     for module, _ in _imports(m, path)
                     if module.split(".")[0] not in allowed | set(stdlib)})
-    assert extra == []
+    assert {m for m, module in extra if module.split(".")[0] == "matplotlib"} <= {"co_sim.core.drawing"}, extra
+    assert [e for e in extra if e[1].split(".")[0] != "matplotlib"] == []
+    top = ast.parse((PACKAGE / "core" / "drawing.py").read_text(encoding="utf-8")).body
+    assert not any(isinstance(n, (ast.Import, ast.ImportFrom)) and "matplotlib" in ast.dump(n) for n in top)
 
 
 def _task_name_comparisons(path: Path) -> list[int]:

@@ -5,13 +5,18 @@
 :class:`AirJetVectorEnv` runs ``num_envs`` copies of :class:`AirJetEnv` on one
 :class:`co_sim.core.batch.BatchPlant`, all stepped in one call into C.  One ``step`` is one
 sample period T of the FMU (its default step, 0.01 s).
+
+Every environment renders (``render_mode="rgb_array"``: the frame of the current period, an (H, W, 3) uint8
+array; ``"human"``: the same frame in a matplotlib window) with the drawing of ``airjet animate``
+(:class:`co_sim.core.drawing.RunDrawing`); with ``render_mode=None`` nothing is drawn or made.  The
+registered ids carry the task's time limit as ``max_episode_steps``: ``gym.make`` puts Gymnasium's
+``TimeLimit`` over the environment, which is then the one limit.
 """
 
 from __future__ import annotations
 
 import functools
 import operator
-import reprlib
 from collections.abc import Mapping
 
 import gymnasium
@@ -27,19 +32,21 @@ from airjet_ctrl.controller import N_ACTIONS, VALVE_COMMANDS, valves_of_actions
 from airjet_ctrl.errors import AirJetError, InputError
 from airjet_ctrl.local import N_LOCAL_OBS, local_observations
 from co_sim.core.batch import BatchSimulation
+from co_sim.core.fmu_files import fmu_period
 from co_sim.core.master import TO_OBSERVATION, Simulation
 from co_sim.core.tasks import get_task
 
+from .env_checks import INT_TYPES, checked_actions, is_action, kind, listing, short, unsigned
+from .env_frames import RENDER_MODES, RENDER_MODES_HERE, Renderer, checked_render_mode, instance_metadata
+
 __all__ = ["AirJetEnv", "AirJetVectorEnv", "AirJetLocalParallelEnv", "ResetNeeded", "ClosedEnvironmentError", "GYM_IDS",
-           "OBSERVATIONS"]
+           "OBSERVATIONS", "RENDER_MODES", "RENDER_MODES_HERE", "episode_steps"]
 
 #: the observation options of the Gymnasium environments
 OBSERVATIONS = ("state", "detectors", "state+detectors")
 
 #: bounds of the state observation: mm, mm, rad, mm/s, mm/s, rad/s, far beyond any run
 _STATE_BOUND = np.array([1e4, 1e4, 1e6, 1e4, 1e4, 1e6])
-
-
 class ResetNeeded(AirJetError, gym_error.ResetNeeded):
     """``step`` out of the API's order (before ``reset``, after the end): Gymnasium's error, and an AirJetError."""
 
@@ -52,7 +59,7 @@ def _observation_option(observation, who: str) -> str:
     """``observation`` if it is one of :data:`OBSERVATIONS`, else InputError naming the argument."""
     if isinstance(observation, str) and observation in OBSERVATIONS:
         return observation
-    raise InputError(f"{who}: observation = {_short(observation)}: expected one of "
+    raise InputError(f"{who}: observation = {short(observation)}: expected one of "
                      f"{', '.join(map(repr, OBSERVATIONS))}")
 
 
@@ -73,10 +80,9 @@ def _observation(observation: str, state: np.ndarray, sensors) -> object:
     return detectors if observation == "detectors" else {"state": state.copy(), "detectors": detectors}
 
 
-def _listing(names, limit: int = 8, shown=repr) -> str:
-    """``'a', 'b', ...`` for an error message: the first ``limit`` names, then how many in all."""
-    shown = ", ".join(map(shown, names[:limit]))
-    return shown if len(names) <= limit else f"{shown}, ... ({len(names)} in all)"
+def episode_steps(task, period: float) -> int:
+    """The task's time limit in steps of the plant: its duration over the FMU's period."""
+    return int(round(task.max_duration / period))
 
 
 class _Episode:
@@ -91,7 +97,10 @@ class _Episode:
         self.sim = Simulation(self.task, parameters)
         self.layout = self.sim.layout
         self.period = self.sim.period
-        self.n_max = int(round(self.task.max_duration / self.period))
+        #: the task's time limit, periods; None: no limit of its own (a TimeLimit wrapper's)
+        self.n_max = episode_steps(self.task, self.period)
+        #: the command applied over the period that ended (closed before the first step)
+        self.valves = np.zeros(self.layout.n_nozzles, np.int8)
         #: "new" (no reset yet), "running", "terminated", "truncated", "failed" (a step raised) or "closed"
         self.phase = "new"
 
@@ -120,6 +129,7 @@ class _Episode:
         self.sim.start_episode(start)
         self.k = 0
         self.state = self.sim.observation()
+        self.valves[:] = 0
         self.phase = "running"
         return self.state
 
@@ -131,10 +141,11 @@ class _Episode:
             self.phase = "failed"
             raise
         self.k += 1
+        self.valves = valves
         self.state = self.sim.observation()
         reward = float(self.task.reward(self.state, prev, self.layout))
         terminated = bool(self.task.terminated(self.state, self.layout))
-        truncated = not terminated and self.k >= self.n_max
+        truncated = not terminated and self.n_max is not None and self.k >= self.n_max
         info = {"time_s": self.k * self.period}
         if terminated:
             info["success"] = self.task.success(self.state, prev, self.layout)
@@ -142,6 +153,10 @@ class _Episode:
         elif truncated:
             self.phase = "truncated"
         return reward, terminated, truncated, info
+
+    def frame(self, renderer: Renderer) -> np.ndarray:
+        """The frame of the current period."""
+        return renderer.frame(self.state, self.valves, lambda: self.sim.plant.sensors, self.k * self.period)
 
     def close(self) -> None:
         self.phase = "closed"
@@ -166,32 +181,59 @@ class AirJetEnv(gymnasium.Env):
     Reward          the task's: eq. (12) (stabilization) or eq. (13) (conveying)
     Start           the task's start; ``options={"start": {"vx0": -30}}`` fixes values (mm, mm/s)
     Termination     the centre leaves the task's area
-    Truncation      the task's time limit (10 s = 1000 steps)
+    Truncation      the task's time limit (10 s = 1000 steps): the registered ids'
+                    ``spec.max_episode_steps``, so ``gym.make`` puts a ``TimeLimit``
+                    over the environment and that wrapper is the one limit
+                    (``gym.make(id, max_episode_steps=N)`` changes it, ``-1`` removes
+                    it); made directly, the environment truncates at the task's limit
+                    itself
     After the end   ``step`` after ``terminated`` or ``truncated``, or before the first
                     ``reset``, raises ``gymnasium.error.ResetNeeded`` until ``reset``
     Seeding         ``reset(seed=s)``: the same start and, for the same actions, the
-                    same trajectory (the FMU's failure seed is drawn from the seed)
+                    same trajectory (the FMU's failure seed is drawn from the seed),
+                    rendering or not
+    Rendering       ``render_mode="rgb_array"``: ``render()`` returns the frame of the
+                    current period, an (H, W, 3) uint8 array drawn as ``airjet animate``
+                    draws (the part, the jets of the command of the period that ended,
+                    the covered detectors); ``"human"``: the frame in a matplotlib
+                    window after every ``reset`` and ``step`` (refused in one line
+                    where there is no display); ``None`` (default): nothing drawn.
+                    ``metadata["render_modes"]``: the modes this machine has ("human"
+                    only with a display); ``metadata["render_fps"]``: the plant's periods
+                    per second
     Close           ``close()`` twice is fine; ``step`` or ``reset`` after it raise
                     ``gymnasium.error.ClosedEnvironmentError``
     Arguments       ``task`` ("stabilization", "conveying", "conveying-local"),
                     ``parameters``: FMU parameters (SI), ``observation`` ("state",
-                    "detectors", "state+detectors"; anything else raises ``InputError``)
+                    "detectors", "state+detectors"), ``render_mode`` (None, "rgb_array",
+                    "human"); anything else raises ``InputError``
     ==============  ==========================================================
 
     Version history: v0 (AirJet 0.1); strict actions and call order (AirJet 0.1);
-    the ``observation`` option (AirJet 0.1).
+    the ``observation`` option (AirJet 0.1); render modes and the time limit in the
+    spec (AirJet 0.1).
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": list(RENDER_MODES_HERE), "render_fps": None}
 
-    def __init__(self, task: str = "conveying", parameters: dict | None = None, observation: str = "state"):
+    def __init__(self, task: str = "conveying", parameters: dict | None = None, observation: str = "state",
+                 render_mode: str | None = None):
         self._observation = _observation_option(observation, "AirJetEnv")
+        self.render_mode = checked_render_mode(render_mode, "AirJetEnv")
         self._ep = _Episode(task, parameters)
+        self.metadata = instance_metadata(type(self).metadata, self._ep.period)
+        self._renderer = Renderer(self.render_mode, self._ep.sim, "AirJetEnv")
         m = self._ep.layout.n_nozzles
         self.observation_space = _observation_space(self._observation, self._ep.layout.n_detectors)
         self.action_space = spaces.MultiDiscrete([N_ACTIONS] * m)
         self._expected = (f"expected an integer array of shape ({m},) with entries in {{0, 1, 2}} "
                           f"(MultiDiscrete([3] * {m}); 0, 1, 2 = valve -1, 0, +1)")
+
+    @property
+    def simulation(self) -> Simulation:
+        """The :class:`~co_sim.core.master.Simulation` under the environment: its task, layout and plant, for
+        AirJet's own controllers on the same plant (``co_sim.make_controller("dvf", env.unwrapped.simulation)``)."""
+        return self._ep.sim
 
     def _observe(self):
         return _observation(self._observation, self._ep.state, lambda: self._ep.sim.plant.sensors)
@@ -199,19 +241,37 @@ class AirJetEnv(gymnasium.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         self._ep.check_reset("AirJetEnv")
         super().reset(seed=seed)
+        if self.spec is not None:
+            self._ep.n_max = None  # made by gym.make (it sets the spec): the TimeLimit it put on is the one limit
         self._ep.start(self.np_random, options)
+        if self.render_mode == "human":
+            self._renderer.show(self._ep.frame(self._renderer))
         return self._observe(), {}
 
     def step(self, action):
         self._ep.check_step("AirJetEnv")
         reward, terminated, truncated, info = self._ep.step(valves_of_actions(self._action(action)))
+        if self.render_mode == "human":
+            self._renderer.show(self._ep.frame(self._renderer))
         return self._observe(), reward, terminated, truncated, info
+
+    def render(self):
+        """The frame of the current period (``render_mode="rgb_array"``): an (H, W, 3) uint8 array; None for
+        ``"human"`` (drawn at each step) and, with a warning, for no render mode."""
+        if self.render_mode is None:
+            gymnasium.logger.warn("AirJetEnv.render() without a render mode: make the environment with "
+                                  "render_mode='rgb_array' (or 'human')")
+            return None
+        if self._ep.phase == "new":
+            raise ResetNeeded("AirJetEnv.render() before reset(): call reset() first")
+        return self._ep.frame(self._renderer) if self.render_mode == "rgb_array" else None
 
     def _action(self, action) -> np.ndarray:
         """``action`` as an integer array in the action space, or InputError (nothing truncated or wrapped)."""
-        return _checked_actions(action, self.action_space.shape, "action", self._expected)
+        return checked_actions(action, self.action_space.shape, "action", self._expected)
 
     def close(self):
+        self._renderer.close()
         self._ep.close()
 
 
@@ -259,21 +319,35 @@ class AirJetVectorEnv(gymnasium.vector.VectorEnv):
                     (an FMI error, Ctrl-C), raises ``gymnasium.error.ResetNeeded``;
                     ``close()`` twice is fine, ``step`` or ``reset`` after it raise
                     ``gymnasium.error.ClosedEnvironmentError``
+    Time limit      ``max_episode_steps`` (``gym.make_vec`` passes the spec's): each
+                    sub-environment is truncated after that many steps; None: the
+                    task's (10 s = 1000 steps)
+    Rendering       ``render_mode="rgb_array"``: ``render()`` returns a tuple of
+                    ``num_envs`` frames, each :class:`AirJetEnv`'s of that
+                    sub-environment; ``"human"``: them tiled in one matplotlib window
+                    after every ``reset`` and ``step``; None (default): nothing drawn
     Arguments       ``num_envs`` (a positive int), ``task``, ``parameters``,
-                    ``observation`` as :class:`AirJetEnv`
+                    ``observation``, ``render_mode`` as :class:`AirJetEnv`,
+                    ``max_episode_steps`` (a positive int or None)
     ==============  ==========================================================
 
-    Version history: v0 (AirJet 0.1).
+    Version history: v0 (AirJet 0.1); render modes and ``max_episode_steps`` (AirJet 0.1).
     """
 
-    metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
+    metadata = {"render_modes": list(RENDER_MODES_HERE), "render_fps": None, "autoreset_mode": AutoresetMode.NEXT_STEP}
 
     def __init__(self, num_envs: int, task: str = "conveying", parameters: dict | None = None,
-                 observation: str = "state"):
+                 observation: str = "state", render_mode: str | None = None, max_episode_steps: int | None = None):
         if not (isinstance(num_envs, (int, np.integer)) and not isinstance(num_envs, (bool, np.bool_))
                 and num_envs >= 1):
-            raise InputError(f"AirJetVectorEnv: num_envs = {_short(num_envs)}: expected a positive int")
+            raise InputError(f"AirJetVectorEnv: num_envs = {short(num_envs)}: expected a positive int")
+        if max_episode_steps is not None and not (isinstance(max_episode_steps, (int, np.integer))
+                                                  and not isinstance(max_episode_steps, (bool, np.bool_))
+                                                  and max_episode_steps >= 1):
+            raise InputError(f"AirJetVectorEnv: max_episode_steps = {short(max_episode_steps)}: expected a "
+                             f"positive int, or None for the task's time limit")
         self._observation = _observation_option(observation, "AirJetVectorEnv")
+        self.render_mode = checked_render_mode(render_mode, "AirJetVectorEnv")
         self.num_envs = n = int(num_envs)
         self.task = get_task(task)
         self._phase = "new"  # "new", "running", "failed" (a step or reset raised), "closed"
@@ -281,7 +355,10 @@ class AirJetVectorEnv(gymnasium.vector.VectorEnv):
         self._plant = self._sim.plant
         self.layout = self._sim.layout
         self.period = self._sim.period
-        self.n_max = round(self.task.max_duration / self.period)
+        self.n_max = episode_steps(self.task, self.period) if max_episode_steps is None else int(max_episode_steps)
+        self.metadata = instance_metadata(type(self).metadata, self.period)
+        self._renderer = Renderer(self.render_mode, self._sim, "AirJetEnv")  # its sub-environments
+        self._valves = np.zeros((n, self.layout.n_nozzles), np.int8)  # the commands of the period that ended
         m = self.layout.n_nozzles
         self.single_observation_space = _observation_space(self._observation, self.layout.n_detectors)
         self.single_action_space = spaces.MultiDiscrete([N_ACTIONS] * m)
@@ -309,7 +386,7 @@ class AirJetVectorEnv(gymnasium.vector.VectorEnv):
             rows = range(n)
         else:
             if not (isinstance(mask, np.ndarray) and mask.dtype == np.bool_ and mask.shape == (n,) and mask.any()):
-                raise InputError(f"AirJetVectorEnv.reset: options['reset_mask'] = {_short(mask)}: expected a numpy "
+                raise InputError(f"AirJetVectorEnv.reset: options['reset_mask'] = {short(mask)}: expected a numpy "
                                  f"bool array of shape ({n},) with at least one True")
             if self._phase != "running" and not mask.all():
                 raise ResetNeeded("AirJetVectorEnv.reset: a reset_mask needs every sub-environment started: "
@@ -326,6 +403,8 @@ class AirJetVectorEnv(gymnasium.vector.VectorEnv):
             self._phase = "failed"
             raise
         self._phase = "running"
+        if self.render_mode == "human":
+            self._show()
         return self._observe(), {}
 
     def _seeds(self, seed) -> list:
@@ -341,7 +420,7 @@ class AirJetVectorEnv(gymnasium.vector.VectorEnv):
             return [int(seed) + i for i in range(n)]
         if isinstance(seed, (list, tuple)) and len(seed) == n and all(s is None or is_seed(s) for s in seed):
             return [None if s is None else int(s) for s in seed]
-        raise InputError(f"AirJetVectorEnv.reset: seed = {_short(seed)}: expected None, an int >= 0 "
+        raise InputError(f"AirJetVectorEnv.reset: seed = {short(seed)}: expected None, an int >= 0 "
                          f"(sub-environment i gets seed + i) or a list of {n} seeds (ints >= 0 or None)")
 
     def _begin(self, i: int, start: dict | None) -> None:
@@ -351,6 +430,7 @@ class AirJetVectorEnv(gymnasium.vector.VectorEnv):
         if self._detectors:
             self._plant.read_sensors(i)
         self._k[i] = 0
+        self._valves[i] = 0
         self._autoreset[i] = False
 
     def _observe(self):
@@ -362,16 +442,19 @@ class AirJetVectorEnv(gymnasium.vector.VectorEnv):
         truncations, infos."""
         if self._phase != "running":
             self._refuse_step()
-        a = _checked_actions(actions, self.action_space.shape, "actions", self._expected)
+        a = checked_actions(actions, self.action_space.shape, "actions", self._expected)
         auto = self._autoreset
         resetting = auto.any()
         active = ~auto
         plant, task, layout = self._plant, self.task, self.layout
         try:
-            plant.step(VALVE_COMMANDS[a], active if resetting else None, sensors=self._detectors)
+            commands = VALVE_COMMANDS[a]
+            plant.step(commands, active if resetting else None, sensors=self._detectors)
         except BaseException:  # the instances' states are not their episodes' any more
             self._phase = "failed"
             raise
+        if self.render_mode is not None:
+            self._valves[active] = commands[active]
         prev = self._state
         state = plant.outputs[:, :6] * TO_OBSERVATION
         self._k += active
@@ -402,7 +485,37 @@ class AirJetVectorEnv(gymnasium.vector.VectorEnv):
                 self._phase = "failed"
                 raise
         self._autoreset = terminated | truncated
+        if self.render_mode == "human":
+            self._show()
         return self._observe(), rewards, terminated, truncated, infos
+
+    def render(self):
+        """The frames of the current period (``render_mode="rgb_array"``): a tuple of ``num_envs`` (H, W, 3) uint8
+        arrays; None for ``"human"`` (drawn at each step) and, with a warning, for no render mode."""
+        if self.render_mode is None:
+            gymnasium.logger.warn("AirJetVectorEnv.render() without a render mode: make the environments with "
+                                  "render_mode='rgb_array' (or 'human')")
+            return None
+        if self._phase == "new":
+            raise ResetNeeded("AirJetVectorEnv.render() before reset(): call reset() first")
+        return self._frames() if self.render_mode == "rgb_array" else None
+
+    def _frames(self) -> tuple:
+        plant = self._plant
+        if self.layout.n_detectors and not self._detectors:
+            for i in range(self.num_envs):
+                plant.read_sensors(i)
+        return tuple(self._renderer.frame(self._state[i], self._valves[i], plant.sensors[i], self._k[i] * self.period)
+                     for i in range(self.num_envs))
+
+    def _show(self) -> None:
+        """The sub-environments' frames tiled in one window, as square a grid as they fill."""
+        frames = self._frames()
+        cols = int(np.ceil(np.sqrt(len(frames))))
+        blank = np.full_like(frames[0], 255)
+        rows = [np.concatenate([*frames[r:r + cols], *[blank] * (r + cols - len(frames))][:cols], axis=1)
+                for r in range(0, len(frames), cols)]
+        self._renderer.show(np.concatenate(rows, axis=0))
 
     def _refuse_step(self):
         if self._phase == "new":
@@ -415,6 +528,9 @@ class AirJetVectorEnv(gymnasium.vector.VectorEnv):
 
     def close_extras(self, **kwargs):
         self._phase = "closed"
+        renderer = getattr(self, "_renderer", None)
+        if renderer is not None:
+            renderer.close()
         sim = getattr(self, "_sim", None)
         if sim is not None:
             sim.close()
@@ -427,7 +543,11 @@ class AirJetLocalParallelEnv(ParallelEnv):
     Agents          ``nozzle_1`` .. ``nozzle_M`` (FMU ``valve[i]``); all live from
                     ``reset`` to the end of the episode, none after it
     Observation     ``Discrete(32)`` per agent: omega = sum_k bit_k 2^k of its five
-                    detectors along its jet axis (0: non-controlled, section 5.2)
+                    detectors along its jet axis (0: non-controlled, section 5.2), a
+                    ``numpy.int64`` as ``Discrete.sample()`` gives
+    State           ``state()``: the part's state for centralized critics (MAPPO, QMIX),
+                    ``state_space`` = ``Box(6)`` of float64: x, y (mm), theta (rad), vx,
+                    vy (mm/s), omega (rad/s), as :class:`AirJetEnv`'s observation
     Action          ``Discrete(3)`` per agent: 0, 1, 2 = valve -1, 0, +1; ``step`` takes
                     a dict with exactly the live agents (``env.agents``), each action an
                     int or numpy integer in {0, 1, 2}.  Missing or unknown agents, bools,
@@ -440,17 +560,27 @@ class AirJetLocalParallelEnv(ParallelEnv):
                     the first ``reset``, raises ``gymnasium.error.ResetNeeded`` until ``reset``
     Seeding         ``reset(seed=s)`` seeds ``np_random`` (the start, the failure seed);
                     ``reset()`` goes on with the same generator
+    Rendering       ``render_mode`` as :class:`AirJetEnv` (``render()``: the frame of the
+                    current period, or a window at each step)
     Close           ``close()`` twice is fine; ``step`` or ``reset`` after it raise
                     ``gymnasium.error.ClosedEnvironmentError``
+    Name            ``metadata["name"]`` = ``"airjet_local_v0"``, PettingZoo's
+                    ``<name>_v<version>``; :mod:`co_sim.interop.airjet_local_v0` holds its
+                    ``env()`` (AEC), ``parallel_env()`` and ``raw_env()``
     ==============  ==========================================================
 
-    Version history: v0 (AirJet 0.1); strict actions, agents and call order (AirJet 0.1).
+    Version history: v0 (AirJet 0.1); strict actions, agents and call order (AirJet 0.1); numpy
+    observations, ``state()``, render modes (AirJet 0.1).
     """
 
-    metadata = {"render_modes": [], "name": "airjet_local_v0"}
+    metadata = {"render_modes": list(RENDER_MODES_HERE), "render_fps": None, "name": "airjet_local_v0"}
 
-    def __init__(self, task: str = "conveying-local", parameters: dict | None = None):
+    def __init__(self, task: str = "conveying-local", parameters: dict | None = None, render_mode: str | None = None):
+        self.render_mode = checked_render_mode(render_mode, "AirJetLocalParallelEnv")
         self._ep = _Episode(task, parameters)
+        self.metadata = instance_metadata(type(self).metadata, self._ep.period)
+        self._renderer = Renderer(self.render_mode, self._ep.sim, "AirJetLocalParallelEnv")
+        self.state_space = spaces.Box(-_STATE_BOUND, _STATE_BOUND, dtype=np.float64)
         self.possible_agents = [f"nozzle_{i + 1}" for i in range(self._ep.layout.n_nozzles)]
         self.agents = []
         self._all = frozenset(self.possible_agents)
@@ -467,8 +597,25 @@ class AirJetLocalParallelEnv(ParallelEnv):
         return spaces.Discrete(N_ACTIONS)
 
     def _observe(self) -> dict:
-        omega = local_observations(self._ep.sim.plant.sensors, self._view)
-        return {a: int(o) for a, o in zip(self.possible_agents, omega)}
+        omega = local_observations(self._ep.sim.plant.sensors, self._view).astype(np.int64)
+        return dict(zip(self.possible_agents, omega))
+
+    def state(self) -> np.ndarray:
+        """The part's state now (a fresh float64 array in ``state_space``): x, y (mm), theta (rad), vx, vy (mm/s),
+        omega (rad/s)."""
+        if self._ep.phase == "new":
+            raise ResetNeeded("AirJetLocalParallelEnv.state() before reset(): call reset() first")
+        return np.array(self._ep.state, dtype=np.float64)
+
+    def render(self):
+        """The frame of the current period (``render_mode="rgb_array"``), as :meth:`AirJetEnv.render`."""
+        if self.render_mode is None:
+            gymnasium.logger.warn("AirJetLocalParallelEnv.render() without a render mode: make the environment "
+                                  "with render_mode='rgb_array' (or 'human')")
+            return None
+        if self._ep.phase == "new":
+            raise ResetNeeded("AirJetLocalParallelEnv.render() before reset(): call reset() first")
+        return self._ep.frame(self._renderer) if self.render_mode == "rgb_array" else None
 
     def reset(self, seed: int | None = None, options: dict | None = None):
         self._ep.check_reset("AirJetLocalParallelEnv")
@@ -477,6 +624,8 @@ class AirJetLocalParallelEnv(ParallelEnv):
             self._seeded = True
         self._ep.start(self.np_random, options)
         self.agents = list(self.possible_agents)
+        if self.render_mode == "human":
+            self._renderer.show(self._ep.frame(self._renderer))
         return self._observe(), {a: {} for a in self.agents}
 
     def step(self, actions: dict):
@@ -488,122 +637,39 @@ class AirJetLocalParallelEnv(ParallelEnv):
                {a: truncated for a in agents}, {a: dict(info) for a in agents})
         if terminated or truncated:
             self.agents = []
+        if self.render_mode == "human":
+            self._renderer.show(self._ep.frame(self._renderer))
         return out
 
     def _actions(self, actions) -> np.ndarray:
         """The live agents' actions in ``possible_agents`` order, or InputError (nothing defaulted or ignored)."""
         if not isinstance(actions, Mapping):
-            raise InputError(f"actions = {_short(actions)} (a {_kind(actions)}): expected a dict keyed by "
+            raise InputError(f"actions = {short(actions)} (a {kind(actions)}): expected a dict keyed by "
                              f"agent, one action in {{0, 1, 2}} for each of env.agents")
         if actions.keys() != self._all:  # every agent is live from reset to the end
             missing = [a for a in self.possible_agents if a not in actions]
             unknown = [k for k in actions if k not in self._all]
-            said = [f"missing {len(missing)} live agent{'s' * (len(missing) > 1)}: {_listing(missing)}"] * bool(missing)
-            said += [f"unknown agent{'s' * (len(unknown) > 1)}: {_listing(unknown)}"] * bool(unknown)
+            said = [f"missing {len(missing)} live agent{'s' * (len(missing) > 1)}: {listing(missing)}"] * bool(missing)
+            said += [f"unknown agent{'s' * (len(unknown) > 1)}: {listing(unknown)}"] * bool(unknown)
             raise InputError(f"actions: {'; '.join(said)}; step needs one action for exactly the live agents "
                              f"(env.agents: nozzle_1 .. nozzle_{len(self.possible_agents)})")
         values = self._in_order(actions)
         if len(self.possible_agents) == 1:
             values = (values,)
-        if set(map(type, values)) <= _INT_TYPES:
+        if set(map(type, values)) <= INT_TYPES:
             a = np.array(values)
-            if a.dtype.kind in "iu" and a.view(_unsigned(a.dtype)).max() < N_ACTIONS:
+            if a.dtype.kind in "iu" and a.view(unsigned(a.dtype)).max() < N_ACTIONS:
                 return a
-        bad = [f"{agent!r} = {_short(v)} ({_kind(v)})"
-               for agent, v in zip(self.possible_agents, values) if not _is_action(v)]
+        bad = [f"{agent!r} = {short(v)} ({kind(v)})"
+               for agent, v in zip(self.possible_agents, values) if not is_action(v)]
         if bad:
-            raise InputError(f"action{'s' * (len(bad) > 1)} outside Discrete(3): {_listing(bad, shown=str)}"
+            raise InputError(f"action{'s' * (len(bad) > 1)} outside Discrete(3): {listing(bad, shown=str)}"
                              f"; expected an int in {{0, 1, 2}} (Discrete(3); 0, 1, 2 = valve -1, 0, +1)")
         return np.array([int(v) for v in values])  # 0-d integer arrays, mixed integer types
 
     def close(self):
+        self._renderer.close()
         self._ep.close()
-
-
-def _checked_actions(action, shape: tuple, name: str, expected: str) -> np.ndarray:
-    """``action`` as an integer array of ``shape`` with entries in {0, 1, 2}, or InputError naming the entry.
-
-    Nothing is truncated, wrapped or broadcast: lists and tuples (nested for more than one
-    dimension) of ints are taken, bools, floats (even with integer values), strings and
-    other shapes are refused.
-    """
-    a = action
-    if not isinstance(a, np.ndarray):
-        if isinstance(a, (list, tuple)):
-            _refuse_entries(a, name, expected, _is_integer)
-        try:
-            a = np.asarray(a)
-        except (ValueError, TypeError):  # ragged nesting
-            raise InputError(f"{name} = {_short(action)}: ragged, not an array; {expected}") from None
-    if a.dtype.kind in "iu" and a.shape == shape:
-        # one reduction: negative entries become huge in the unsigned view of the same width
-        if a.view(_unsigned(a.dtype)).max() < N_ACTIONS:
-            return a
-        bad = np.argwhere((a < 0) | (a >= N_ACTIONS))
-        at = tuple(int(j) for j in bad[0])
-        more = f" ({len(bad)} entries outside)" if len(bad) > 1 else ""
-        raise InputError(f"{name}{_at(at)} = {a[at]} is outside {{0, 1, 2}}{more}; {expected}")
-    if isinstance(action, (list, tuple)) and a.dtype == object:  # ints beyond int64
-        _refuse_entries(action, name, expected, _is_action)
-    what = "" if isinstance(action, np.ndarray) else f" (a {_kind(action)})"
-    raise InputError(f"{name} = {_short(action)}{what}: shape {a.shape}, dtype {a.dtype}; {expected}")
-
-
-def _refuse_entries(seq, name: str, expected: str, ok, at: tuple = ()) -> None:
-    """InputError naming the first entry of nested lists and tuples that is not ``ok``."""
-    if ok is _is_integer and set(map(type, seq)) <= _INT_TYPES:  # the usual case, without a loop in Python
-        return
-    for i, v in enumerate(seq):
-        if isinstance(v, (list, tuple)):
-            _refuse_entries(v, name, expected, ok, at + (i,))
-        elif isinstance(v, np.ndarray) and v.ndim > 0:
-            if v.dtype.kind not in "iu":
-                raise InputError(f"{name}{_at(at + (i,))} = {_short(v)} (numpy.ndarray of {v.dtype}) is not "
-                                 f"integers in {{0, 1, 2}}; {expected}")
-        elif not ok(v):
-            raise InputError(f"{name}{_at(at + (i,))} = {_short(v)} ({_kind(v)}) is not an integer in {{0, 1, 2}}; "
-                             f"{expected}")
-
-
-def _at(index: tuple) -> str:
-    return f"[{', '.join(map(str, index))}]"
-
-
-def _is_integer(v) -> bool:
-    """Whether ``v`` is an int, a numpy integer or a 0-d integer array (range checked later)."""
-    return type(v) in _INT_TYPES or (isinstance(v, np.ndarray) and v.shape == () and v.dtype.kind in "iu")
-
-
-#: the scalar types of an integer action (bool is not one: True would be action 1)
-_INT_TYPES = frozenset({int} | {t for t in np.sctypeDict.values()
-                               if issubclass(t, np.integer) and not issubclass(t, np.timedelta64)})
-
-
-@functools.cache
-def _unsigned(dtype: np.dtype) -> np.dtype:
-    """The unsigned integer dtype of ``dtype``'s width: viewed through it, a negative entry is huge."""
-    return np.dtype(dtype.str.replace("i", "u"))
-
-
-def _is_action(v) -> bool:
-    """Whether ``v`` is one action in {0, 1, 2}: an int, a numpy integer or a 0-d integer array (as
-    Discrete(3).contains)."""
-    if type(v) in _INT_TYPES or (isinstance(v, np.ndarray) and v.shape == () and v.dtype.kind in "iu"):
-        return bool(0 <= v < N_ACTIONS)
-    return False
-
-
-def _short(v) -> str:
-    """A repr short enough for a one-line message."""
-    if isinstance(v, np.ndarray):
-        return np.array2string(v, threshold=8, edgeitems=3)
-    return str(v) if isinstance(v, np.generic) else reprlib.repr(v)
-
-
-def _kind(v) -> str:
-    """The type's name for a message: ``int``, ``numpy.bool``, ``numpy.ndarray``."""
-    t = type(v)
-    return f"numpy.{t.__name__}" if t.__module__ == "numpy" else t.__name__
 
 
 #: the Gymnasium ids: ``gym.make("AirJet/Conveying-v0")`` after ``import co_sim.interop.envs`` (or
@@ -614,10 +680,13 @@ GYM_IDS = {"AirJet/Stabilization-v0": "stabilization", "AirJet/Conveying-v0": "c
 
 
 def _register() -> None:
-    for env_id, task in GYM_IDS.items():
+    """The ids, each with its task's time limit as ``max_episode_steps`` (the FMU's own period: read from it)."""
+    for env_id, name in GYM_IDS.items():
         if env_id not in gymnasium.registry:
+            task = get_task(name)
             gymnasium.register(env_id, entry_point=f"{__name__}:AirJetEnv",
-                               vector_entry_point=f"{__name__}:AirJetVectorEnv", kwargs={"task": task})
+                               vector_entry_point=f"{__name__}:AirJetVectorEnv", kwargs={"task": name},
+                               max_episode_steps=episode_steps(task, fmu_period(task.fmu)))
 
 
 _register()
