@@ -158,6 +158,22 @@ class _Episode:
         """The frame of the current period."""
         return renderer.frame(self.state, self.valves, lambda: self.sim.plant.sensors, self.k * self.period)
 
+    def render(self, renderer: Renderer, who: str):
+        """``render()`` of an environment over this episode: the frame (rgb_array), None (human: drawn at each
+        step; no render mode: with a warning), ResetNeeded before the first reset."""
+        if renderer.render_mode is None:
+            gymnasium.logger.warn(f"{who}.render() without a render mode: make the environment with "
+                                  f"render_mode='rgb_array' (or 'human')")
+            return None
+        if self.phase == "new":
+            raise ResetNeeded(f"{who}.render() before reset(): call reset() first")
+        return self.frame(renderer) if renderer.render_mode == "rgb_array" else None
+
+    def show(self, renderer: Renderer) -> None:
+        """The frame in the window, for ``render_mode="human"`` (after a reset or a step)."""
+        if renderer.render_mode == "human":
+            renderer.show(self.frame(renderer))
+
     def close(self) -> None:
         self.phase = "closed"
         self.sim.close()  # a second close is a no-op (Plant.close is idempotent)
@@ -244,27 +260,19 @@ class AirJetEnv(gymnasium.Env):
         if self.spec is not None:
             self._ep.n_max = None  # made by gym.make (it sets the spec): the TimeLimit it put on is the one limit
         self._ep.start(self.np_random, options)
-        if self.render_mode == "human":
-            self._renderer.show(self._ep.frame(self._renderer))
+        self._ep.show(self._renderer)
         return self._observe(), {}
 
     def step(self, action):
         self._ep.check_step("AirJetEnv")
         reward, terminated, truncated, info = self._ep.step(valves_of_actions(self._action(action)))
-        if self.render_mode == "human":
-            self._renderer.show(self._ep.frame(self._renderer))
+        self._ep.show(self._renderer)
         return self._observe(), reward, terminated, truncated, info
 
     def render(self):
         """The frame of the current period (``render_mode="rgb_array"``): an (H, W, 3) uint8 array; None for
         ``"human"`` (drawn at each step) and, with a warning, for no render mode."""
-        if self.render_mode is None:
-            gymnasium.logger.warn("AirJetEnv.render() without a render mode: make the environment with "
-                                  "render_mode='rgb_array' (or 'human')")
-            return None
-        if self._ep.phase == "new":
-            raise ResetNeeded("AirJetEnv.render() before reset(): call reset() first")
-        return self._ep.frame(self._renderer) if self.render_mode == "rgb_array" else None
+        return self._ep.render(self._renderer, "AirJetEnv")
 
     def _action(self, action) -> np.ndarray:
         """``action`` as an integer array in the action space, or InputError (nothing truncated or wrapped)."""
@@ -609,13 +617,7 @@ class AirJetLocalParallelEnv(ParallelEnv):
 
     def render(self):
         """The frame of the current period (``render_mode="rgb_array"``), as :meth:`AirJetEnv.render`."""
-        if self.render_mode is None:
-            gymnasium.logger.warn("AirJetLocalParallelEnv.render() without a render mode: make the environment "
-                                  "with render_mode='rgb_array' (or 'human')")
-            return None
-        if self._ep.phase == "new":
-            raise ResetNeeded("AirJetLocalParallelEnv.render() before reset(): call reset() first")
-        return self._ep.frame(self._renderer) if self.render_mode == "rgb_array" else None
+        return self._ep.render(self._renderer, "AirJetLocalParallelEnv")
 
     def reset(self, seed: int | None = None, options: dict | None = None):
         self._ep.check_reset("AirJetLocalParallelEnv")
@@ -624,8 +626,7 @@ class AirJetLocalParallelEnv(ParallelEnv):
             self._seeded = True
         self._ep.start(self.np_random, options)
         self.agents = list(self.possible_agents)
-        if self.render_mode == "human":
-            self._renderer.show(self._ep.frame(self._renderer))
+        self._ep.show(self._renderer)
         return self._observe(), {a: {} for a in self.agents}
 
     def step(self, actions: dict):
@@ -637,8 +638,7 @@ class AirJetLocalParallelEnv(ParallelEnv):
                {a: truncated for a in agents}, {a: dict(info) for a in agents})
         if terminated or truncated:
             self.agents = []
-        if self.render_mode == "human":
-            self._renderer.show(self._ep.frame(self._renderer))
+        self._ep.show(self._renderer)
         return out
 
     def _actions(self, actions) -> np.ndarray:
