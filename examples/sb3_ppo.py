@@ -8,10 +8,13 @@ Q-learning, all on the same evaluation starts.
 For each seed it trains PPO (``MlpPolicy``, SB3's defaults, ``--n-envs`` copies of the environment made by
 ``make_vec_env``) for ``--steps`` environment steps, then evaluates it greedily (``deterministic=True``) and as
 the stochastic policy it learned, on ``--eval-episodes`` starts: ``reset(seed=10000 + j)``, the same for every
-policy.  Beside it, on those starts: uniformly random valves, the closed-loop dynamic vector field (stabilization
-only) and the paper's tabular Q-learning (the task's paper training, ``co_sim.TrainConfig.paper``, one run per
-seed).  A return is the episode's sum of rewards: at most 1000 steps (the spec's
-``max_episode_steps``), eq. (12) gives +1 a step in the band.  Everything is written to OUT/results.json and
+policy.  Beside it, on those starts: uniformly random valves, the task's classical controller (the closed-loop
+dynamic vector field where the task has one, else the static programmable field) and, where the paper trains
+one for the task (stabilization, conveying), its tabular Q-learning (the task's paper training,
+``co_sim.TrainConfig.paper``, one run per seed).  A return is the episode's sum of rewards over at most 1000
+steps (the spec's ``max_episode_steps``): eq. (12) gives +1 a step held in the band and -1 on leaving the strip
+(stabilization: at most 1000); eq. (13) gives up to 10 on crossing the north border at the target and -3 on
+leaving by another (conveying: one reward, at the end).  Everything is written to OUT/results.json and
 summarized (median and range over seeds and starts) on standard output.
 """
 
@@ -102,9 +105,10 @@ def main(argv: list[str] | None = None) -> dict:
     base = results["baselines"]
     base["random valves"] = evaluate(args.env, lambda env, j: (
         lambda obs, rng=np.random.default_rng(j): rng.integers(0, 3, env.action_space.shape)), args.eval_episodes)
-    if "dvf" in task.classical:
-        base["dynamic vector field"] = evaluate(args.env, lambda env, j: controller_act(env, "dvf"),
-                                                args.eval_episodes)
+    kind = next((k for k in ("dvf", "pvf") if k in task.classical), None)  # the closed loop where there is one
+    if kind is not None:
+        name = {"dvf": "dynamic vector field", "pvf": "static vector field"}[kind]
+        base[name] = evaluate(args.env, lambda env, j: controller_act(env, kind), args.eval_episodes)
     if task.paper_training is not None:
         base["paper q-learning"], walls = [], []
         for seed in args.seeds:

@@ -149,40 +149,40 @@ static void value_out2(unsigned cls, void *values, size_t i, ShellValue x) {
 
 /* Get (into `out`) or set (from `in`) the variables of FMI 2.0 type cls: every reference and every value checked
  * before the first is set, so a refused call changes nothing. */
-static fmi2Status values2(fmi2Component comp, const char *fn, unsigned cls, const fmi2ValueReference vr[],
+static fmi2Status values2(fmi2Component comp, const char *fn, unsigned cls, int set, const fmi2ValueReference vr[],
                           size_t nvr, const void *in, void *out) {
-    Instance *c = checked(comp, fn, in != NULL ? SETTABLE : ANY);
+    Instance *c = checked(comp, fn, set ? SETTABLE : ANY);
     size_t i, j;
-    if (c == NULL || bad_refs(c, fn, vr, nvr, in != NULL ? in : out)) return fmi2Error;
+    if (c == NULL || bad_refs(c, fn, vr, nvr, set ? in : out)) return fmi2Error;
     for (i = 0; i < nvr; ++i) {
         const ShellVar *v = var_of_ref2(vr[i], &j);
         if (v == NULL || class2(v->type) != cls) return (fmi2Status)bad_vr(c, fn, vr[i]);
-        if (in != NULL && var_refuses(c, fn, vr[i], v, value_in2(cls, in, i)) != SHELL_OK) return fmi2Error;
+        if (set && var_refuses(c, fn, vr[i], v, value_in2(cls, in, i)) != SHELL_OK) return fmi2Error;
     }
     for (i = 0; i < nvr; ++i) {
         const ShellVar *v = var_of_ref2(vr[i], &j);
-        if (in != NULL) var_put(c, v, j, value_in2(cls, in, i));
+        if (set) var_put(c, v, j, value_in2(cls, in, i));
         else value_out2(cls, out, i, var_get(c, v, j));
     }
     return fmi2OK;
 }
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
-{ return values2(c, "fmi2GetReal", V_FLOAT64, vr, nvr, NULL, value); }
+{ return values2(c, "fmi2GetReal", V_FLOAT64, 0, vr, nvr, NULL, value); }
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
-{ return values2(c, "fmi2GetInteger", V_INT32, vr, nvr, NULL, value); }
+{ return values2(c, "fmi2GetInteger", V_INT32, 0, vr, nvr, NULL, value); }
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
-{ return values2(c, "fmi2GetBoolean", V_BOOLEAN, vr, nvr, NULL, value); }
+{ return values2(c, "fmi2GetBoolean", V_BOOLEAN, 0, vr, nvr, NULL, value); }
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
-{ return values2(c, "fmi2GetString", V_STRING, vr, nvr, NULL, value); }
+{ return values2(c, "fmi2GetString", V_STRING, 0, vr, nvr, NULL, value); }
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
-{ return values2(c, "fmi2SetReal", V_FLOAT64, vr, nvr, value, NULL); }
+{ return values2(c, "fmi2SetReal", V_FLOAT64, 1, vr, nvr, value, NULL); }
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[])
-{ return values2(c, "fmi2SetInteger", V_INT32, vr, nvr, value, NULL); }
+{ return values2(c, "fmi2SetInteger", V_INT32, 1, vr, nvr, value, NULL); }
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[])
-{ return values2(c, "fmi2SetBoolean", V_BOOLEAN, vr, nvr, value, NULL); }
+{ return values2(c, "fmi2SetBoolean", V_BOOLEAN, 1, vr, nvr, value, NULL); }
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
-{ return values2(c, "fmi2SetString", V_STRING, vr, nvr, value, NULL); }
+{ return values2(c, "fmi2SetString", V_STRING, 1, vr, nvr, value, NULL); }
 
 /* -- FMU states ---------------------------------------------------------------------------------- */
 

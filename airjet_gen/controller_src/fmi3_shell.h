@@ -227,34 +227,34 @@ static size_t values_held(Instance *c, const char *fn, unsigned type, const fmi3
 
 /* Get (into `out`) or set (from `in`) variables of `type`: every reference and every value checked before the
  * first is set, so a refused call changes nothing. */
-static fmi3Status values3(fmi3Instance instance, const char *fn, unsigned type, const fmi3ValueReference vr[],
-                          size_t nvr, const void *in, void *out, size_t nValues) {
-    Instance *c = checked(instance, fn, in != NULL ? SETTABLE : ANY);
+static fmi3Status values3(fmi3Instance instance, const char *fn, unsigned type, int set,
+                          const fmi3ValueReference vr[], size_t nvr, const void *in, void *out, size_t nValues) {
+    Instance *c = checked(instance, fn, set ? SETTABLE : ANY);
     size_t i, j, k;
-    if (c == NULL || bad_refs(c, fn, vr, nvr, in != NULL ? in : out)) return fmi3Error;
+    if (c == NULL || bad_refs(c, fn, vr, nvr, set ? in : out)) return fmi3Error;
     if (nvr == 0) return fmi3OK;
     if (values_held(c, fn, type, vr, nvr, nValues) == 0) return fmi3Error;
-    for (i = 0, k = 0; in != NULL && i < nvr; ++i)
+    for (i = 0, k = 0; set && i < nvr; ++i)
         for (j = 0; j < var_of_ref3(vr[i])->count; j++)
             if (var_refuses(c, fn, vr[i], var_of_ref3(vr[i]), value_in3(type, in, k++)) != SHELL_OK) return fmi3Error;
     for (i = 0, k = 0; i < nvr; ++i) {
         const ShellVar *v = var_of_ref3(vr[i]);
         for (j = 0; j < v->count; j++, k++) {
-            if (in != NULL) var_put(c, v, j, value_in3(type, in, k));
+            if (set) var_put(c, v, j, value_in3(type, in, k));
             else value_out3(type, out, k, var_get(c, v, j));
         }
     }
     return fmi3OK;
 }
 
-#define VALUES3(Type, type)                                                                                         \
+#define VALUES3(Type, type)                                                                                        \
     fmi3Status fmi3Get##Type(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3##Type values[],       \
-                             size_t nValues) {                                                                      \
-        return values3(c, "fmi3Get" #Type, type, vr, nvr, NULL, values, nValues);                                   \
-    }                                                                                                               \
+                             size_t nValues) {                                                                     \
+        return values3(c, "fmi3Get" #Type, type, 0, vr, nvr, NULL, values, nValues);                               \
+    }                                                                                                              \
     fmi3Status fmi3Set##Type(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3##Type values[], \
-                             size_t nValues) {                                                                      \
-        return values3(c, "fmi3Set" #Type, type, vr, nvr, values, NULL, nValues);                                   \
+                             size_t nValues) {                                                                     \
+        return values3(c, "fmi3Set" #Type, type, 1, vr, nvr, values, NULL, nValues);                               \
     }
 VALUES3(Float64, V_FLOAT64)
 VALUES3(Int32, V_INT32)

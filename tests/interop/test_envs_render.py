@@ -191,6 +191,16 @@ def test_rendering_changes_no_trajectory_and_the_same_seed_gives_the_same_frames
             env.close()
 
 
+def test_gymnasiums_render_benchmark_runs():
+    """gymnasium.utils.performance.benchmark_render (it raised NotImplementedError before render modes)."""
+    from gymnasium.utils.performance import benchmark_render
+
+    env = gym.make("AirJet/Conveying-v0", render_mode="rgb_array")
+    env.reset(seed=1)
+    assert benchmark_render(env.unwrapped, target_duration=0.2) > 1.0  # frames per second
+    env.close()
+
+
 def test_render_out_of_order_or_without_a_mode():
     env = AirJetEnv("stabilization", render_mode="rgb_array")
     with pytest.raises(ResetNeeded, match="before reset"):
