@@ -73,7 +73,7 @@ SECTIONS = [
      ["studies/test_animate.py"]),
     ("The environments (Gymnasium, PettingZoo)",
      "Actions are checked against the action spaces; calls out of the APIs' order are refused.",
-     ["interop/test_envs_strict.py", "interop/test_envs_vector.py"]),
+     ["interop/test_envs_strict.py", "interop/test_envs_vector.py", "interop/test_envs_render.py"]),
     ("Files: policies, checkpoints, sweeps, run folders, layouts, thrust maps, FMUs",
      "Each kind of file has one reader, which checks it whole (every size against the bytes the file holds "
      "and the layout it will drive, before anything of that size is allocated) and refuses it with a "

@@ -69,7 +69,8 @@ def test_the_metadata_lists_the_modes_and_the_plants_frame_rate():
 
 @pytest.mark.parametrize("make", [lambda: AirJetEnv("stabilization", render_mode="human"),
                                   lambda: AirJetVectorEnv(2, "stabilization", render_mode="human"),
-                                  lambda: AirJetLocalParallelEnv(render_mode="human")])
+                                  lambda: AirJetLocalParallelEnv(render_mode="human")],
+                         ids=["AirJetEnv", "AirJetVectorEnv", "AirJetLocalParallelEnv"])
 def test_human_rendering_is_refused_in_one_line_where_no_window_can_open(make, monkeypatch):
     """``render_mode="human"`` without a display: InputError naming it and the way out, before any FMU loads."""
     monkeypatch.delenv("DISPLAY", raising=False)
@@ -81,6 +82,8 @@ def test_human_rendering_is_refused_in_one_line_where_no_window_can_open(make, m
 
 @pytest.mark.parametrize("render_mode", ["RGB", 3, "ansi"])
 def test_an_unknown_render_mode_is_refused_naming_the_modes(render_mode):
+    """An unknown ``render_mode`` (AirJetEnv; the three environments share the check): InputError naming it and the
+    modes, before any FMU loads."""
     with pytest.raises(InputError, match=r"render_mode = .*expected None or one of 'rgb_array', 'human'"):
         AirJetEnv("stabilization", render_mode=render_mode)
 
@@ -131,8 +134,8 @@ def _dvf_run(env, n_steps: int, seed: int = 2) -> tuple[int, bool, bool]:
 
 
 def test_gym_make_truncates_at_max_episode_steps_and_its_timelimit_is_the_one_limit():
-    """The stabilization field holds the part: gym.make's TimeLimit truncates at the spec's 1000 steps, at 30 when
-    asked, and a longer one runs past the task's 1000 (the environment then sets no limit of its own), none with
+    """With the stabilization field holding the part, gym.make's TimeLimit truncates at the spec's 1000 steps, at 30
+    when asked, and a longer one runs past the task's 1000 (the environment then sets no limit of its own), none with
     -1; made directly, the environment truncates at 1000 itself."""
     env_id = "AirJet/Stabilization-v0"
     for make, want in [(lambda: gym.make(env_id), (1000, False, True)),
@@ -243,8 +246,13 @@ def test_gym_make_vec_passes_the_time_limit_and_the_render_mode_to_the_vector_en
         assert len(vec.render()) == 2
     finally:
         vec.close()
-    with pytest.raises(InputError, match="max_episode_steps = 0: expected a positive int"):
-        AirJetVectorEnv(2, "stabilization", max_episode_steps=0)
+
+
+@pytest.mark.parametrize("limit", [0, -5, 2.5, True, "1000"])
+def test_a_vector_env_time_limit_that_is_not_a_positive_int_is_refused(limit):
+    """``AirJetVectorEnv(max_episode_steps=...)`` not a positive int: InputError naming it, before any FMU loads."""
+    with pytest.raises(InputError, match=r"max_episode_steps = .*: expected a positive int"):
+        AirJetVectorEnv(2, "stabilization", max_episode_steps=limit)
 
 
 def test_pettingzoos_aec_api_test_passes_on_the_conversion_and_the_parallel_tests_on_the_env():
